@@ -1,0 +1,55 @@
+//! Typed errors of pml-core: every invalid construction or query is one variant.
+
+use thiserror::Error;
+
+/// Errors raised while building or querying a [`PmlModel`](crate::PmlModel).
+///
+/// The messages name the offending argument (`axes`, `values`, `boundary`, `x`)
+/// and value, so the Python layer can forward them unchanged.
+// Variant fields are the values each message names; they need no docs of their own.
+#[allow(missing_docs)]
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum PmlError {
+    /// A model needs at least one axis.
+    #[error("axes: a PML model needs at least one axis, got 0")]
+    NoAxes,
+    /// More axes than the evaluator supports (2^N corners per evaluation).
+    #[error("axes: {ndim} axes exceed the supported maximum of {max}")]
+    TooManyAxes { ndim: usize, max: usize },
+    /// An axis with fewer than two vertices has no cell.
+    #[error("axes[{axis}]: needs at least 2 vertices, got {count}")]
+    TooFewVertices { axis: usize, count: usize },
+    /// A NaN or infinite vertex.
+    #[error("axes[{axis}]: vertex {index} is not finite ({value})")]
+    NonFiniteVertex { axis: usize, index: usize, value: f64 },
+    /// Vertices must be strictly increasing (SPEC §1.1).
+    #[error("axes[{axis}]: vertices must be strictly increasing, but vertex {index} ({value}) does not exceed vertex {previous_index} ({previous})")]
+    NotIncreasing { axis: usize, index: usize, previous_index: usize, previous: f64, value: f64 },
+    /// A table needs at least one output per vertex.
+    #[error("values: need at least one output per vertex, got 0")]
+    NoOutputs,
+    /// The flat value table does not have `n_1 * ... * n_N * m` entries.
+    #[error("values: the grid needs {expected} entries, got {found}")]
+    ValuesLength { expected: usize, found: usize },
+    /// A NaN or infinite vertex value.
+    #[error("values: entry {index} (flat, C order) is not finite ({value})")]
+    NonFiniteValue { index: usize, value: f64 },
+    /// The boundary list does not give one policy per axis.
+    #[error("boundary: expected one policy per axis ({expected}), got {found}")]
+    BoundaryCount { expected: usize, found: usize },
+    /// A periodic axis must span exactly one period (SPEC §1.2).
+    #[error("boundary[{axis}]: periodic period {period} must equal the axis span {span}")]
+    PeriodMismatch { axis: usize, period: f64, span: f64 },
+    /// A query point with the wrong number of coordinates.
+    #[error("x: expected {expected} coordinates per point, got {found}")]
+    WrongDimension { expected: usize, found: usize },
+    /// A coordinate outside an axis whose policy is `error`.
+    #[error("x: coordinate {value} on axis {axis} is outside [{lower}, {upper}] (boundary 'error')")]
+    OutOfBounds { axis: usize, value: f64, lower: f64, upper: f64 },
+    /// An output buffer of the wrong length.
+    #[error("out: expected {expected} entries, got {found}")]
+    OutputLength { expected: usize, found: usize },
+    /// An error at one point of a batch.
+    #[error("point {index}: {source}")]
+    AtPoint { index: usize, source: Box<PmlError> },
+}

@@ -1,0 +1,442 @@
+//! `pmlrs.PmlModel`: the Python face of [`pml_core::PmlModel`] (API.md, SPEC §1).
+
+use std::sync::Arc;
+
+use numpy::{IntoPyArray, PyArrayMethods};
+use pml_core::{grid_points, Axis, Boundary, PmlError, PmlModel, MAX_AXES};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::{PyList, PyString, PyTuple, PyType};
+
+use crate::arrays::{float64_scalar, float_array, output_array, to_array};
+use crate::errors::pml_error;
+
+/// Points per GIL-free slice of a batch; signals (Ctrl-C) are checked between slices.
+const SLICE_POINTS: usize = 1 << 17;
+/// Batches smaller than this are evaluated without releasing the GIL.
+const DETACH_POINTS: usize = 256;
+
+/// A piecewise multi-linear model on a rectilinear grid (SPEC §1).
+///
+/// Parameters
+/// ----------
+/// axes : sequence of array_like
+///     N strictly increasing 1-D vertex arrays, at least 2 vertices each.
+/// values : array_like
+///     Vertex values of shape ``(n_1, ..., n_N)`` or ``(n_1, ..., n_N, m)``.
+/// boundary : str or tuple or sequence, default "extrapolate"
+///     One policy for all axes or one per axis: ``"extrapolate"``, ``"clamp"``,
+///     ``"error"`` or ``("periodic", P)`` with P equal to the axis span.
+#[pyclass(frozen, module = "pmlrs._core", name = "PmlModel")]
+pub struct PyPmlModel {
+    /// The core model, shared with controllers built from it.
+    pub inner: Arc<PmlModel>,
+    /// Whether the table had no trailing output axis (results drop it too).
+    scalar: bool,
+}
+
+/// What a batch call returns per point.
+#[derive(Clone, Copy)]
+enum Quantity {
+    Value,
+    Gradient,
+    Hessian,
+}
+
+#[pymethods]
+impl PyPmlModel {
+    #[new]
+    #[pyo3(signature = (axes, values, boundary = None))]
+    fn new(axes: &Bound<'_, PyAny>, values: &Bound<'_, PyAny>, boundary: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+        let vertices = parse_axes(axes)?;
+        let axes = build_axes(vertices, boundary)?;
+        let values = float_array("values", values)?;
+        Self::from_table(axes, values.shape(), values.as_slice().to_vec())
+    }
+
+    /// Builds a model by sampling ``f`` at every vertex (SPEC §1.5).
+    ///
+    /// Parameters
+    /// ----------
+    /// f : callable
+    ///     Called once with all vertices as a ``(K, N)`` array; returns ``(K,)`` or ``(K, m)``.
+    /// axes, boundary
+    ///     As for the constructor.
+    #[classmethod]
+    #[pyo3(signature = (f, axes, boundary = None))]
+    fn from_function(
+        _cls: &Bound<'_, PyType>,
+        py: Python<'_>,
+        f: &Bound<'_, PyAny>,
+        axes: &Bound<'_, PyAny>,
+        boundary: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let axes = build_axes(parse_axes(axes)?, boundary)?;
+        let points = grid_points(&axes);
+        let count = points.len() / axes.len();
+        let grid = to_array(py, points, &[count, axes.len()])?;
+        let result = f.call1((grid,))?;
+        let result = float_array("f(points)", &result)?;
+        let mut shape: Vec<usize> = axes.iter().map(Axis::len).collect();
+        match result.shape() {
+            [k] if *k == count => {}
+            [k, m] if *k == count => shape.push(*m),
+            found => {
+                return Err(PyValueError::new_err(format!(
+                    "f(points): expected shape ({count},) or ({count}, m) for {count} vertices, got {found:?}"
+                )))
+            }
+        }
+        Self::from_table(axes, &shape, result.as_slice().to_vec())
+    }
+
+    /// Number of axes N.
+    #[getter]
+    fn ndim(&self) -> usize {
+        self.inner.ndim()
+    }
+
+    /// Number of outputs m (1 for a scalar table).
+    #[getter]
+    fn n_outputs(&self) -> usize {
+        self.inner.n_outputs()
+    }
+
+    /// The vertex arrays, one per axis (copies).
+    #[getter]
+    fn axes<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        PyTuple::new(py, self.inner.axes().iter().map(|a| a.vertices().to_vec().into_pyarray(py)))
+    }
+
+    /// The vertex values, shape ``(n_1, ..., n_N)`` or ``(n_1, ..., n_N, m)`` (a copy).
+    #[getter]
+    fn values<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_array(py, self.inner.values().to_vec(), &self.table_shape())
+    }
+
+    /// The boundary policy of each axis.
+    #[getter]
+    fn boundary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        let policies = self.inner.axes().iter().map(|a| -> PyResult<Bound<'py, PyAny>> {
+            Ok(match a.boundary() {
+                Boundary::Extrapolate => PyString::new(py, "extrapolate").into_any(),
+                Boundary::Clamp => PyString::new(py, "clamp").into_any(),
+                Boundary::Error => PyString::new(py, "error").into_any(),
+                Boundary::Periodic { period } => ("periodic", period).into_pyobject(py)?.into_any(),
+            })
+        });
+        PyList::new(py, policies.collect::<PyResult<Vec<_>>>()?)
+    }
+
+    /// Value at ``x`` of shape ``(..., N)``: ``(...,)`` or ``(..., m)`` (SPEC §1.3).
+    #[pyo3(signature = (x, *, out = None, parallel = true))]
+    fn __call__<'py>(
+        &self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+        out: Option<&Bound<'py, PyAny>>,
+        parallel: bool,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        if out.is_none() && self.scalar {
+            if let Some(point) = single_point(x, self.inner.ndim()) {
+                let value = self.inner.value(&point[..self.inner.ndim()]).map_err(pml_error)?;
+                return float64_scalar(py, value);
+            }
+        }
+        self.evaluate(py, x, out, parallel, Quantity::Value)
+    }
+
+    /// Cell-wise gradient at ``x``: ``(..., N)`` or ``(..., m, N)`` (SPEC §1.4).
+    #[pyo3(signature = (x, *, out = None, parallel = true))]
+    fn gradient<'py>(
+        &self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+        out: Option<&Bound<'py, PyAny>>,
+        parallel: bool,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        self.evaluate(py, x, out, parallel, Quantity::Gradient)
+    }
+
+    /// Cell-wise Hessian at ``x``: ``(..., N, N)`` or ``(..., m, N, N)``; zero diagonal (SPEC §1.4).
+    #[pyo3(signature = (x, *, out = None, parallel = true))]
+    fn hessian<'py>(
+        &self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+        out: Option<&Bound<'py, PyAny>>,
+        parallel: bool,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        self.evaluate(py, x, out, parallel, Quantity::Hessian)
+    }
+
+    /// Cell indices (int64) and local coordinates of ``x``, both ``(..., N)`` (SPEC §1.2).
+    fn cell<'py>(&self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        let x = float_array("x", x)?;
+        let (leading, _) = self.leading_shape(x.shape())?;
+        let mut index = vec![0usize; x.as_slice().len()];
+        let mut t = vec![0.0; x.as_slice().len()];
+        self.inner.cells_into(x.as_slice(), &mut index, &mut t).map_err(pml_error)?;
+        let mut shape = leading;
+        shape.push(self.inner.ndim());
+        let index: Vec<i64> = index.into_iter().map(|i| i as i64).collect();
+        Ok((index.into_pyarray(py).reshape(shape.clone())?.into_any(), to_array(py, t, &shape)?))
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        let this = slf.get();
+        let args = (this.axes(py)?, this.values(py)?, this.boundary(py)?);
+        PyTuple::new(py, [slf.get_type().into_any(), args.into_pyobject(py)?.into_any()])
+    }
+
+    fn __repr__(&self) -> String {
+        let shape = self.table_shape();
+        let policies: Vec<String> = self.inner.axes().iter().map(|a| format!("{:?}", a.boundary())).collect();
+        format!("PmlModel(ndim={}, shape={:?}, boundary=[{}])", self.inner.ndim(), shape, policies.join(", "))
+    }
+}
+
+impl PyPmlModel {
+    /// Wraps a core model; `scalar` drops the output axis from results.
+    pub fn from_core(inner: PmlModel, scalar: bool) -> Self {
+        Self { inner: Arc::new(inner), scalar }
+    }
+
+    fn from_table(axes: Vec<Axis>, shape: &[usize], values: Vec<f64>) -> PyResult<Self> {
+        let grid: Vec<usize> = axes.iter().map(Axis::len).collect();
+        let scalar = shape == grid.as_slice();
+        if !scalar && !(shape.len() == grid.len() + 1 && shape[..grid.len()] == grid[..]) {
+            return Err(PyValueError::new_err(format!(
+                "values: expected shape {grid:?} or {grid:?} + (m,) to match the axes, got {shape:?}"
+            )));
+        }
+        let n_outputs = if scalar { 1 } else { shape[grid.len()] };
+        let model = PmlModel::new(axes, values, n_outputs).map_err(pml_error)?;
+        Ok(Self::from_core(model, scalar))
+    }
+
+    fn table_shape(&self) -> Vec<usize> {
+        let mut shape: Vec<usize> = self.inner.axes().iter().map(Axis::len).collect();
+        if !self.scalar {
+            shape.push(self.inner.n_outputs());
+        }
+        shape
+    }
+
+    /// Splits a query shape `(..., N)` into its leading shape and point count.
+    fn leading_shape(&self, shape: &[usize]) -> PyResult<(Vec<usize>, usize)> {
+        let n = self.inner.ndim();
+        match shape.split_last() {
+            None if n == 1 => Ok((vec![], 1)),
+            Some((&last, leading)) if last == n => Ok((leading.to_vec(), leading.iter().product())),
+            _ => {
+                let error = PmlError::WrongDimension { expected: n, found: shape.last().copied().unwrap_or(1) };
+                Err(crate::errors::PmlError::new_err(format!("{error} (x has shape {shape:?})")))
+            }
+        }
+    }
+
+    fn evaluate<'py>(
+        &self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+        out: Option<&Bound<'py, PyAny>>,
+        parallel: bool,
+        quantity: Quantity,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let x = float_array("x", x)?;
+        let (leading, count) = self.leading_shape(x.shape())?;
+        let (n, m) = (self.inner.ndim(), self.inner.n_outputs());
+        let mut per_point: Vec<usize> = if self.scalar { vec![] } else { vec![m] };
+        match quantity {
+            Quantity::Value => {}
+            Quantity::Gradient => per_point.push(n),
+            Quantity::Hessian => per_point.extend([n, n]),
+        }
+        let width = m * per_point.iter().skip(usize::from(!self.scalar)).product::<usize>();
+        let shape: Vec<usize> = leading.iter().chain(&per_point).copied().collect();
+        let run = |out: &mut [f64]| self.run_batch(py, x.as_slice(), out, count, width, parallel, quantity);
+        match out {
+            Some(out) => {
+                let array = output_array(out, &shape)?;
+                {
+                    let mut writable = array.try_readwrite().map_err(|e| PyValueError::new_err(format!("out: {e}")))?;
+                    run(writable.as_slice_mut().map_err(|e| PyValueError::new_err(format!("out: {e}")))?)?;
+                }
+                Ok(array.into_any())
+            }
+            None => {
+                let mut data = vec![0.0; count * width];
+                run(&mut data)?;
+                if shape.is_empty() {
+                    float64_scalar(py, data[0])
+                } else {
+                    to_array(py, data, &shape)
+                }
+            }
+        }
+    }
+
+    /// Evaluates a batch in GIL-free slices, checking for Ctrl-C between them.
+    #[allow(clippy::too_many_arguments)]
+    fn run_batch(
+        &self,
+        py: Python<'_>,
+        points: &[f64],
+        out: &mut [f64],
+        count: usize,
+        width: usize,
+        parallel: bool,
+        quantity: Quantity,
+    ) -> PyResult<()> {
+        let model = &*self.inner;
+        let n = model.ndim();
+        let eval = |pts: &[f64], o: &mut [f64]| match quantity {
+            Quantity::Value => model.values_into(pts, o, parallel),
+            Quantity::Gradient => model.gradients_into(pts, o, parallel),
+            Quantity::Hessian => model.hessians_into(pts, o, parallel),
+        };
+        if count < DETACH_POINTS {
+            return eval(points, out).map_err(pml_error);
+        }
+        for (slice, (pts, o)) in points.chunks(SLICE_POINTS * n).zip(out.chunks_mut(SLICE_POINTS * width)).enumerate() {
+            py.detach(|| eval(pts, o)).map_err(|e| pml_error(shift_point(e, slice * SLICE_POINTS)))?;
+            py.check_signals()?;
+        }
+        Ok(())
+    }
+}
+
+/// Renumbers a batch error's point by the slice's offset.
+fn shift_point(error: PmlError, offset: usize) -> PmlError {
+    match error {
+        PmlError::AtPoint { index, source } => PmlError::AtPoint { index: index + offset, source },
+        other => other,
+    }
+}
+
+/// A single point given as a float64 1-D array, tuple or list of length `n`, read
+/// without building an array (the cheap single-point call).
+fn single_point(x: &Bound<'_, PyAny>, n: usize) -> Option<[f64; MAX_AXES]> {
+    let mut point = [0.0; MAX_AXES];
+    if let Ok(array) = x.cast::<numpy::PyArray1<f64>>() {
+        let array = array.try_readonly().ok()?;
+        let slice = array.as_slice().ok()?;
+        if slice.len() != n {
+            return None;
+        }
+        point[..n].copy_from_slice(slice);
+        return Some(point);
+    }
+    let items = if let Ok(t) = x.cast::<PyTuple>() {
+        t.as_slice().to_vec()
+    } else if let Ok(l) = x.cast::<PyList>() {
+        l.iter().collect()
+    } else {
+        return None;
+    };
+    if items.len() != n {
+        return None;
+    }
+    for (p, item) in point.iter_mut().zip(items) {
+        *p = item.extract::<f64>().ok()?;
+    }
+    Some(point)
+}
+
+/// Reads `axes` as a sequence of 1-D float arrays.
+fn parse_axes(axes: &Bound<'_, PyAny>) -> PyResult<Vec<Vec<f64>>> {
+    if axes.is_instance_of::<PyString>() {
+        return Err(pyo3::exceptions::PyTypeError::new_err("axes: expected a sequence of 1-D arrays, got a str"));
+    }
+    let items: Vec<Bound<'_, PyAny>> = axes
+        .try_iter()
+        .map_err(|_| {
+            pyo3::exceptions::PyTypeError::new_err(format!(
+                "axes: expected a sequence of 1-D arrays, got {}",
+                axes.get_type().name().map(|n| n.to_string()).unwrap_or_default()
+            ))
+        })?
+        .collect::<PyResult<_>>()?;
+    items
+        .iter()
+        .enumerate()
+        .map(|(k, item)| {
+            let array = float_array(&format!("axes[{k}]"), item)?;
+            if array.shape().len() != 1 {
+                return Err(PyValueError::new_err(format!(
+                    "axes[{k}]: expected a 1-D array of vertices, got shape {:?}",
+                    array.shape()
+                )));
+            }
+            Ok(array.as_slice().to_vec())
+        })
+        .collect()
+}
+
+/// Builds the axes with their boundary policies.
+fn build_axes(vertices: Vec<Vec<f64>>, boundary: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<Axis>> {
+    if vertices.is_empty() {
+        return Err(pml_error(PmlError::NoAxes));
+    }
+    let policies = parse_boundary(boundary, vertices.len())?;
+    vertices
+        .into_iter()
+        .zip(policies)
+        .enumerate()
+        .map(|(k, (v, b))| Axis::numbered(k, v, b).map_err(pml_error))
+        .collect()
+}
+
+/// `boundary`: None, one policy for every axis, or one per axis.
+fn parse_boundary(boundary: Option<&Bound<'_, PyAny>>, ndim: usize) -> PyResult<Vec<Boundary>> {
+    let Some(boundary) = boundary else {
+        return Ok(vec![Boundary::Extrapolate; ndim]);
+    };
+    if let Some(policy) = parse_policy(boundary)? {
+        return Ok(vec![policy; ndim]);
+    }
+    let items: Vec<Bound<'_, PyAny>> = match boundary.try_iter() {
+        Ok(iter) => iter.collect::<PyResult<_>>()?,
+        Err(_) => return Err(unknown_policy("boundary", boundary)),
+    };
+    if items.len() != ndim {
+        return Err(pml_error(PmlError::BoundaryCount { expected: ndim, found: items.len() }));
+    }
+    items
+        .iter()
+        .enumerate()
+        .map(|(k, item)| parse_policy(item)?.ok_or_else(|| unknown_policy(&format!("boundary[{k}]"), item)))
+        .collect()
+}
+
+/// A single policy, or `None` when `obj` is not one (it may be a per-axis list).
+fn parse_policy(obj: &Bound<'_, PyAny>) -> PyResult<Option<Boundary>> {
+    if let Ok(name) = obj.extract::<String>() {
+        return match name.as_str() {
+            "extrapolate" => Ok(Some(Boundary::Extrapolate)),
+            "clamp" => Ok(Some(Boundary::Clamp)),
+            "error" => Ok(Some(Boundary::Error)),
+            "periodic" => Err(PyValueError::new_err("boundary: 'periodic' needs its period: ('periodic', P)")),
+            _ => Err(unknown_policy("boundary", obj)),
+        };
+    }
+    let pair = obj.cast::<PyTuple>().ok().filter(|t| t.len() == 2);
+    if let Some(pair) = pair {
+        if pair.get_item(0)?.extract::<String>().is_ok_and(|s| s == "periodic") {
+            let period: f64 = pair
+                .get_item(1)?
+                .extract()
+                .map_err(|_| PyValueError::new_err(format!("boundary: the period of {} must be a number", obj.repr().map(|r| r.to_string()).unwrap_or_default())))?;
+            return Ok(Some(Boundary::Periodic { period }));
+        }
+    }
+    Ok(None)
+}
+
+fn unknown_policy(arg: &str, obj: &Bound<'_, PyAny>) -> PyErr {
+    let shown = obj.repr().map(|r| r.to_string()).unwrap_or_default();
+    PyValueError::new_err(format!(
+        "{arg}: unknown policy {shown}; expected 'extrapolate', 'clamp', 'error' or ('periodic', P)"
+    ))
+}
