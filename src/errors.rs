@@ -24,3 +24,36 @@ pub fn pml_error(error: CoreError) -> PyErr {
         _ => PmlError::new_err(error.to_string()),
     }
 }
+
+create_exception!(
+    pmlrs,
+    ControlError,
+    PmlError,
+    "Invalid plant, controller, reference or simulation input (a ValueError)."
+);
+create_exception!(
+    pmlrs,
+    SingularControlError,
+    ControlError,
+    "A singular decoupling matrix (|det A| < 1e-9) or a non-finite A, b or mu (SPEC §5).\n\n\
+     Raised by ``Controller.control``; a simulation reports it as status \"singular\" instead.\n\
+     Attributes ``t``, ``det`` and ``state`` say where."
+);
+
+/// The Python exception for a closed-loop error; a singular control carries `t`, `det`, `state`.
+pub fn control_error(error: pml_core::ControlError) -> PyErr {
+    let err = match &error {
+        pml_core::ControlError::Singular { .. } => SingularControlError::new_err(error.to_string()),
+        _ => return ControlError::new_err(error.to_string()),
+    };
+    if let pml_core::ControlError::Singular { t, det, state } = error {
+        pyo3::Python::attach(|py| {
+            let value = err.value(py);
+            // Attributes are a convenience; the message already says everything.
+            let _ = value.setattr("t", t);
+            let _ = value.setattr("det", det);
+            let _ = value.setattr("state", state);
+        });
+    }
+    err
+}

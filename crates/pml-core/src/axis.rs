@@ -21,11 +21,17 @@ pub enum Boundary {
 
 /// Relative tolerance for "the axis spans exactly one period" (SPEC §1.2).
 const PERIOD_TOLERANCE: f64 = 1e-12;
-/// Relative spread of the cell widths under which an axis counts as uniform.
-const UNIFORM_TOLERANCE: f64 = 1e-9;
+/// Compile-time tags of the boundary policies, for [`Axis::locate_as`].
+const EXTRAPOLATE: u8 = 0;
+const CLAMP: u8 = 1;
+const ERROR: u8 = 2;
+const PERIODIC: u8 = 3;
+
+/// Most lookup buckets per axis (their table is `u32`s: at most 256 KiB).
+const MAX_BUCKETS: usize = 1 << 16;
 
 /// Where a coordinate falls on an axis: its cell, local coordinate and slope.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Location {
     /// Cell index σ in `0..n-1` (SPEC §1.2).
     pub index: usize,
@@ -40,8 +46,18 @@ pub struct Location {
 pub struct Axis {
     vertices: Vec<f64>,
     boundary: Boundary,
-    /// `(n - 1) / span` when the vertices are uniformly spaced: O(1) lookup.
-    uniform_scale: Option<f64>,
+    /// `1 / (d[j+1] - d[j])` per cell: the lookup multiplies instead of dividing.
+    inverse_widths: Vec<f64>,
+    /// Bucketed lookup: `buckets` equal intervals over the span, each at most half
+    /// the narrowest cell wide (up to [`MAX_BUCKETS`]); `first_cell[b]` is the cell
+    /// of bucket b's left end, so a coordinate's cell is at most a step from it. O(1) on uniform and on non-uniform axes alike.
+    first_cell: Vec<u32>,
+    /// Buckets per unit length.
+    bucket_scale: f64,
+    /// Index of the last bucket, as a float for clamping.
+    last_bucket: f64,
+    /// The period P of a periodic axis (its span otherwise).
+    period: f64,
 }
 
 impl Axis {
@@ -53,7 +69,10 @@ impl Axis {
     /// As [`Axis::new`], naming the axis `axis` in errors.
     pub fn numbered(axis: usize, vertices: Vec<f64>, boundary: Boundary) -> Result<Self, PmlError> {
         if vertices.len() < 2 {
-            return Err(PmlError::TooFewVertices { axis, count: vertices.len() });
+            return Err(PmlError::TooFewVertices {
+                axis,
+                count: vertices.len(),
+            });
         }
         if let Some((index, &value)) = vertices.iter().enumerate().find(|(_, v)| !v.is_finite()) {
             return Err(PmlError::NonFiniteVertex { axis, index, value });
@@ -69,14 +88,49 @@ impl Axis {
         }
         let span = vertices[vertices.len() - 1] - vertices[0];
         if let Boundary::Periodic { period } = boundary {
-            if !period.is_finite() || (period - span).abs() > PERIOD_TOLERANCE * span.abs().max(period.abs()) {
+            if !period.is_finite()
+                || (period - span).abs() > PERIOD_TOLERANCE * span.abs().max(period.abs())
+            {
                 return Err(PmlError::PeriodMismatch { axis, period, span });
             }
         }
-        let cells = (vertices.len() - 1) as f64;
-        let mean = span / cells;
-        let uniform = vertices.windows(2).all(|w| ((w[1] - w[0]) - mean).abs() <= UNIFORM_TOLERANCE * mean);
-        Ok(Self { vertices, boundary, uniform_scale: uniform.then(|| cells / span) })
+        let inverse_widths: Vec<f64> = vertices.windows(2).map(|w| 1.0 / (w[1] - w[0])).collect();
+        let narrowest = vertices
+            .windows(2)
+            .map(|w| w[1] - w[0])
+            .fold(f64::INFINITY, f64::min);
+        let wanted = (2.0 * span / narrowest).ceil();
+        let buckets = if wanted.is_finite() {
+            (wanted as usize).clamp(1, MAX_BUCKETS)
+        } else {
+            MAX_BUCKETS
+        };
+        let bucket_scale = buckets as f64 / span;
+        let last_cell = vertices.len() - 2;
+        let mut cell = 0usize;
+        let first_cell = (0..=buckets)
+            .map(|b| {
+                let left = vertices[0] + b as f64 / bucket_scale;
+                while cell < last_cell && vertices[cell + 1] <= left {
+                    cell += 1;
+                }
+                cell as u32
+            })
+            .collect();
+        let period = if let Boundary::Periodic { period } = boundary {
+            period
+        } else {
+            span
+        };
+        Ok(Self {
+            vertices,
+            boundary,
+            inverse_widths,
+            first_cell,
+            bucket_scale,
+            last_bucket: (buckets - 1) as f64,
+            period,
+        })
     }
 
     /// The vertices `d[0] < … < d[n-1]`.
@@ -99,74 +153,134 @@ impl Axis {
         false
     }
 
-    /// Whether the vertices are uniformly spaced (lookup is then O(1)).
-    pub fn is_uniform(&self) -> bool {
-        self.uniform_scale.is_some()
-    }
-
     /// Locates `x` (axis number `axis`, for errors) after applying the boundary policy.
     ///
     /// A NaN coordinate gives cell 0 with `t = NaN`, so every result built on it is NaN.
-    #[inline(always)]
     pub fn locate(&self, axis: usize, x: f64) -> Result<Location, PmlError> {
+        self.try_locate(x)
+            .ok_or_else(|| self.out_of_bounds(axis, x))
+    }
+
+    /// The error for `x` outside this `error`-policy axis (the cold path of a lookup).
+    #[cold]
+    pub(crate) fn out_of_bounds(&self, axis: usize, x: f64) -> PmlError {
+        let d = &self.vertices;
+        PmlError::OutOfBounds {
+            axis,
+            value: x,
+            lower: d[0],
+            upper: d[d.len() - 1],
+        }
+    }
+
+    /// [`Axis::locate`] without the error value: `None` outside an `error` axis.
+    #[inline(always)]
+    pub(crate) fn try_locate(&self, x: f64) -> Option<Location> {
+        match self.boundary {
+            Boundary::Extrapolate => self.locate_as::<EXTRAPOLATE>(x),
+            Boundary::Clamp => self.locate_as::<CLAMP>(x),
+            Boundary::Error => self.locate_as::<ERROR>(x),
+            Boundary::Periodic { .. } => self.locate_as::<PERIODIC>(x),
+        }
+    }
+
+    /// Locates `xs[p * stride]` for every `p` into `out[p]`, with the policy
+    /// dispatched once for the whole block; `Err(p)` at the first point outside
+    /// an `error` axis.
+    pub(crate) fn locate_block(
+        &self,
+        xs: &[f64],
+        stride: usize,
+        out: &mut [Location],
+    ) -> Result<(), usize> {
+        match self.boundary {
+            Boundary::Extrapolate => self.fill::<EXTRAPOLATE>(xs, stride, out),
+            Boundary::Clamp => self.fill::<CLAMP>(xs, stride, out),
+            Boundary::Error => self.fill::<ERROR>(xs, stride, out),
+            Boundary::Periodic { .. } => self.fill::<PERIODIC>(xs, stride, out),
+        }
+    }
+
+    #[inline(always)]
+    fn fill<const POLICY: u8>(
+        &self,
+        xs: &[f64],
+        stride: usize,
+        out: &mut [Location],
+    ) -> Result<(), usize> {
+        for (p, location) in out.iter_mut().enumerate() {
+            *location = self.locate_as::<POLICY>(xs[p * stride]).ok_or(p)?;
+        }
+        Ok(())
+    }
+
+    /// The lookup under one policy (a compile-time tag, so loops over it stay tight).
+    /// A NaN coordinate gives cell 0 with `t = NaN` under every policy.
+    #[inline(always)]
+    fn locate_as<const POLICY: u8>(&self, x: f64) -> Option<Location> {
         let d = &self.vertices;
         let (lower, upper) = (d[0], d[d.len() - 1]);
-        let mut slope_on = true;
-        let x = match self.boundary {
-            Boundary::Extrapolate => x,
-            Boundary::Periodic { period } => lower + (x - lower).rem_euclid(period),
-            Boundary::Clamp => {
-                if x < lower {
-                    slope_on = false;
-                    lower
-                } else if x > upper {
-                    slope_on = false;
-                    upper
-                } else {
-                    x
-                }
-            }
-            Boundary::Error => {
-                if x < lower || x > upper {
-                    return Err(PmlError::OutOfBounds { axis, value: x, lower, upper });
-                }
-                x
-            }
+        let (x, slope_on) = match POLICY {
+            EXTRAPOLATE => (x, true),
+            PERIODIC if !(x >= lower && x < upper) => (wrap(x, lower, self.period), true),
+            PERIODIC => (x, true),
+            CLAMP if x < lower => (lower, false),
+            CLAMP if x > upper => (upper, false),
+            CLAMP => (x, true),
+            _ if x < lower || x > upper => return None,
+            _ => (x, true),
         };
         let index = self.cell_index(x);
-        let width = d[index + 1] - d[index];
-        let t = (x - d[index]) / width;
-        Ok(Location { index, t, slope: if slope_on { 1.0 / width } else { 0.0 } })
+        let inverse_width = self.inverse_widths[index];
+        // `x = d[n-1]` gives t = 1 exactly, so the last vertex is reproduced exactly
+        // (w · (1/w) can round to 1 − ε).
+        let t = if x == upper {
+            1.0
+        } else {
+            (x - d[index]) * inverse_width
+        };
+        // NaN makes the derivatives NaN too (not the slope of cell 0).
+        let slope = if x.is_nan() {
+            f64::NAN
+        } else if slope_on {
+            inverse_width
+        } else {
+            0.0
+        };
+        Some(Location { index, t, slope })
     }
 
     /// `σ = max{j in [0, n-2] : d[j] <= x}`, 0 below the range or for NaN (SPEC §1.2).
     #[inline(always)]
     fn cell_index(&self, x: f64) -> usize {
         let d = &self.vertices;
-        let last_cell = d.len() - 2;
-        match self.uniform_scale {
-            Some(scale) => {
-                // The float estimate is off by at most one cell; fix it against the vertices.
-                let guess = ((x - d[0]) * scale).floor();
-                let mut j = if guess >= 0.0 { (guess as usize).min(last_cell) } else { 0 };
-                if j > 0 && d[j] > x {
-                    j -= 1;
-                }
-                if j < last_cell && d[j + 1] <= x {
-                    j += 1;
-                }
-                j
-            }
-            None => {
-                // Branchless binary search over the candidate cells 0..=last_cell.
-                let (mut base, mut len) = (0usize, last_cell + 1);
-                while len > 1 {
-                    let half = len / 2;
-                    base = if d[base + half] <= x { base + half } else { base };
-                    len -= half;
-                }
-                base
-            }
+        // Clamped in floating point first (`max` maps NaN to 0), so the conversion
+        // needs no saturation: below the range and NaN give bucket 0.
+        let last_bucket = self.last_bucket;
+        let position = ((x - d[0]) * self.bucket_scale).max(0.0).min(last_bucket);
+        // SAFETY: `position` is finite and in [0, last_bucket] (< 2^16), which fits an i64.
+        let bucket = unsafe { position.to_int_unchecked::<i64>() } as usize;
+        let mut j = self.first_cell[bucket] as usize;
+        // Rounding of the bucket can start one cell too high; step down once then.
+        if j > 0 && d[j] > x {
+            j -= 1;
         }
+        while j < d.len() - 2 && d[j + 1] <= x {
+            j += 1;
+        }
+        j
+    }
+}
+
+/// `lower + ((x - lower) mod period)`, in `[lower, lower + period)` as SPEC §1.2 has it.
+#[inline]
+fn wrap(x: f64, lower: f64, period: f64) -> f64 {
+    let wrapped = lower + (x - lower).rem_euclid(period);
+    // `rem_euclid` can round up to `period` itself; that point is `lower` again.
+    // (A comparison, not `f64::min`, so that NaN stays NaN.)
+    if wrapped >= lower + period {
+        lower
+    } else {
+        wrapped
     }
 }

@@ -21,10 +21,20 @@ pub enum PmlError {
     TooFewVertices { axis: usize, count: usize },
     /// A NaN or infinite vertex.
     #[error("axes[{axis}]: vertex {index} is not finite ({value})")]
-    NonFiniteVertex { axis: usize, index: usize, value: f64 },
+    NonFiniteVertex {
+        axis: usize,
+        index: usize,
+        value: f64,
+    },
     /// Vertices must be strictly increasing (SPEC §1.1).
     #[error("axes[{axis}]: vertices must be strictly increasing, but vertex {index} ({value}) does not exceed vertex {previous_index} ({previous})")]
-    NotIncreasing { axis: usize, index: usize, previous_index: usize, previous: f64, value: f64 },
+    NotIncreasing {
+        axis: usize,
+        index: usize,
+        previous_index: usize,
+        previous: f64,
+        value: f64,
+    },
     /// A table needs at least one output per vertex.
     #[error("values: need at least one output per vertex, got 0")]
     NoOutputs,
@@ -44,8 +54,15 @@ pub enum PmlError {
     #[error("x: expected {expected} coordinates per point, got {found}")]
     WrongDimension { expected: usize, found: usize },
     /// A coordinate outside an axis whose policy is `error`.
-    #[error("x: coordinate {value} on axis {axis} is outside [{lower}, {upper}] (boundary 'error')")]
-    OutOfBounds { axis: usize, value: f64, lower: f64, upper: f64 },
+    #[error(
+        "x: coordinate {value} on axis {axis} is outside [{lower}, {upper}] (boundary 'error')"
+    )]
+    OutOfBounds {
+        axis: usize,
+        value: f64,
+        lower: f64,
+        upper: f64,
+    },
     /// An output buffer of the wrong length.
     #[error("out: expected {expected} entries, got {found}")]
     OutputLength { expected: usize, found: usize },

@@ -8,12 +8,56 @@
 //!
 //! - [`Axis`], [`Boundary`]: one grid axis and its boundary policy (SPEC §1.1–1.2).
 //! - [`PmlModel`]: an N-d PML model with value, gradient and Hessian (SPEC §1.3–1.5).
+//!
+//! The closed loop (SPEC §2–§7):
+//!
+//! - [`Tricycle`], [`Quadrotor`] ([`Plant`], [`AnyPlant`]): the exact extended plants (SPEC §3, §4).
+//! - [`primitives`]: the primitive functions of each plant from three sources —
+//!   exact, PML with derivative PMLs, PML with cell-wise derivatives (SPEC §2).
+//! - [`lie`]: the Lie terms η^(k), b, A of each plant, written once, generic over the primitives.
+//! - [`TrackingController`], [`AnyController`], [`ControllerVariant`], [`Gains`]: the tracking law (SPEC §5).
+//! - [`Reference`] and its implementations: trajectories and chaotic reference models (SPEC §7).
+//! - [`Rk4`], [`rk4_step`]: fixed-step RK4 with preallocated stages (SPEC §6).
+//! - [`simulate`], [`Simulator`], [`simulate_batch`], [`SimResult`]: the closed loop (SPEC §6).
+//! - [`Scenario`]: the seven scenarios of SPEC §7.
+//! - [`ControlError`]: every invalid plant, controller, reference or simulation input.
 #![deny(missing_docs)]
 
 mod axis;
 mod error;
 mod model;
 
+mod control_error;
+mod controller;
+mod integrator;
+pub mod lie;
+mod plant;
+pub mod primitives;
+mod reference;
+mod scenario;
+mod simulation;
+
 pub use axis::{Axis, Boundary, Location};
 pub use error::PmlError;
 pub use model::{grid_points, PmlModel, MAX_AXES};
+
+pub use control_error::{python_float, python_list, ControlError};
+pub use controller::{
+    AnyController, ControllerVariant, Gains, OutputLieTerms, QuadrotorController, Singularity,
+    TrackingController, TricycleController, DET_TOLERANCE,
+};
+pub use integrator::{rk4_step, OdeSystem, Rk4};
+pub use lie::{ControlModel, LieModel, LieTerms};
+pub use plant::{AnyPlant, Plant, PlantKind, Quadrotor, Tricycle};
+pub use primitives::{
+    Grids, QuadrotorPrimitives, QuadrotorTerms, TricyclePrimitives, TricycleTerms,
+};
+pub use reference::{
+    reference_derivatives, reference_rhs, ChaoticQuadrotor, ChaoticTricycle, HarmonicSegment,
+    Lorenz, PathReference, Reference, PAPER_WAYPOINTS,
+};
+pub use scenario::{Scenario, SCENARIO_NAMES};
+pub use simulation::{
+    simulate, simulate_batch, BatchController, BatchJob, ErrorMetrics, Metrics, SimOptions,
+    SimResult, Simulator, Status, DIVERGENCE_BOUND,
+};

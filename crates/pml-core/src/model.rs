@@ -8,6 +8,13 @@ use crate::{Axis, Location, PmlError};
 /// Largest number of axes a model may have (an evaluation visits 2^N corners).
 pub const MAX_AXES: usize = 16;
 
+/// Corners held on the stack: models of up to 6 axes evaluate without allocating;
+/// beyond, one buffer per batch (not per point) holds them.
+const STACK_CORNERS: usize = 1 << 6;
+
+/// Points located together, axis by axis, in a batch.
+const BLOCK: usize = 64;
+
 /// Points per task when a batch is split across threads.
 const PARALLEL_CHUNK: usize = 8192;
 
@@ -34,14 +41,23 @@ impl PmlModel {
             return Err(PmlError::NoAxes);
         }
         if axes.len() > MAX_AXES {
-            return Err(PmlError::TooManyAxes { ndim: axes.len(), max: MAX_AXES });
+            return Err(PmlError::TooManyAxes {
+                ndim: axes.len(),
+                max: MAX_AXES,
+            });
         }
         if n_outputs == 0 {
             return Err(PmlError::NoOutputs);
         }
-        let expected = axes.iter().try_fold(n_outputs, |acc, a| acc.checked_mul(a.len())).unwrap_or(usize::MAX);
+        let expected = axes
+            .iter()
+            .try_fold(n_outputs, |acc, a| acc.checked_mul(a.len()))
+            .unwrap_or(usize::MAX);
         if values.len() != expected {
-            return Err(PmlError::ValuesLength { expected, found: values.len() });
+            return Err(PmlError::ValuesLength {
+                expected,
+                found: values.len(),
+            });
         }
         if let Some((index, &value)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
             return Err(PmlError::NonFiniteValue { index, value });
@@ -51,9 +67,20 @@ impl PmlModel {
             strides[k] = strides[k + 1] * axes[k + 1].len();
         }
         let corner_offsets = (0..1usize << axes.len())
-            .map(|c| (0..axes.len()).filter(|k| c >> k & 1 == 1).map(|k| strides[k]).sum())
+            .map(|c| {
+                (0..axes.len())
+                    .filter(|k| c >> k & 1 == 1)
+                    .map(|k| strides[k])
+                    .sum()
+            })
             .collect();
-        Ok(Self { axes, values, n_outputs, corner_offsets, strides })
+        Ok(Self {
+            axes,
+            values,
+            n_outputs,
+            corner_offsets,
+            strides,
+        })
     }
 
     /// Samples `f` at every vertex (C order) — "the overall PML model is obtained
@@ -66,7 +93,10 @@ impl PmlModel {
         let ndim = axes.len().max(1);
         let mut values = vec![0.0; vertices.len() / ndim * n_outputs];
         if n_outputs > 0 {
-            for (point, out) in vertices.chunks_exact(ndim).zip(values.chunks_exact_mut(n_outputs)) {
+            for (point, out) in vertices
+                .chunks_exact(ndim)
+                .zip(values.chunks_exact_mut(n_outputs))
+            {
                 f(point, out);
             }
         }
@@ -142,29 +172,55 @@ impl PmlModel {
     }
 
     /// Values at many points: `points` is (K × N) row-major, `out` (K × m).
-    pub fn values_into(&self, points: &[f64], out: &mut [f64], parallel: bool) -> Result<(), PmlError> {
-        self.batch(points, out, self.n_outputs, parallel, |x, o| self.dispatch(x, Kernel::Value, o))
+    pub fn values_into(
+        &self,
+        points: &[f64],
+        out: &mut [f64],
+        parallel: bool,
+    ) -> Result<(), PmlError> {
+        self.batch(points, out, Kernel::Value, parallel)
     }
 
     /// Gradients at many points: `out` is (K × m × N).
-    pub fn gradients_into(&self, points: &[f64], out: &mut [f64], parallel: bool) -> Result<(), PmlError> {
-        let width = self.n_outputs * self.ndim();
-        self.batch(points, out, width, parallel, |x, o| self.dispatch(x, Kernel::Gradient, o))
+    pub fn gradients_into(
+        &self,
+        points: &[f64],
+        out: &mut [f64],
+        parallel: bool,
+    ) -> Result<(), PmlError> {
+        self.batch(points, out, Kernel::Gradient, parallel)
     }
 
     /// Hessians at many points: `out` is (K × m × N × N).
-    pub fn hessians_into(&self, points: &[f64], out: &mut [f64], parallel: bool) -> Result<(), PmlError> {
-        let width = self.n_outputs * self.ndim() * self.ndim();
-        self.batch(points, out, width, parallel, |x, o| self.dispatch(x, Kernel::Hessian, o))
+    pub fn hessians_into(
+        &self,
+        points: &[f64],
+        out: &mut [f64],
+        parallel: bool,
+    ) -> Result<(), PmlError> {
+        self.batch(points, out, Kernel::Hessian, parallel)
     }
 
     /// Cells of many points: `index` and `t` are (K × N).
-    pub fn cells_into(&self, points: &[f64], index: &mut [usize], t: &mut [f64]) -> Result<(), PmlError> {
+    pub fn cells_into(
+        &self,
+        points: &[f64],
+        index: &mut [usize],
+        t: &mut [f64],
+    ) -> Result<(), PmlError> {
         let n = self.ndim();
-        check_len(points.len() % n, 0).map_err(|_| PmlError::WrongDimension { expected: n, found: points.len() % n })?;
+        check_len(points.len() % n, 0).map_err(|_| PmlError::WrongDimension {
+            expected: n,
+            found: points.len() % n,
+        })?;
         check_len(index.len(), points.len())?;
         check_len(t.len(), points.len())?;
-        for (i, ((x, ix), tx)) in points.chunks_exact(n).zip(index.chunks_exact_mut(n)).zip(t.chunks_exact_mut(n)).enumerate() {
+        for (i, ((x, ix), tx)) in points
+            .chunks_exact(n)
+            .zip(index.chunks_exact_mut(n))
+            .zip(t.chunks_exact_mut(n))
+            .enumerate()
+        {
             self.cell(x, ix, tx).map_err(|e| at_point(i, e))?;
         }
         Ok(())
@@ -174,24 +230,43 @@ impl PmlModel {
         if x.len() == self.ndim() {
             Ok(())
         } else {
-            Err(PmlError::WrongDimension { expected: self.ndim(), found: x.len() })
+            Err(PmlError::WrongDimension {
+                expected: self.ndim(),
+                found: x.len(),
+            })
         }
     }
 
-    /// Runs `eval` on every point, on all cores when `parallel` and the batch is large.
-    fn batch<E>(&self, points: &[f64], out: &mut [f64], width: usize, parallel: bool, eval: E) -> Result<(), PmlError>
-    where
-        E: Fn(&[f64], &mut [f64]) -> Result<(), PmlError> + Sync,
-    {
+    /// Runs `kernel` on every point, on all cores when `parallel` and the batch is large.
+    /// Inlined into each public batch method, so every kernel gets its own loop.
+    #[inline(always)]
+    fn batch(
+        &self,
+        points: &[f64],
+        out: &mut [f64],
+        kernel: Kernel,
+        parallel: bool,
+    ) -> Result<(), PmlError> {
         let n = self.ndim();
         if points.len() % n != 0 {
-            return Err(PmlError::WrongDimension { expected: n, found: points.len() % n });
+            return Err(PmlError::WrongDimension {
+                expected: n,
+                found: points.len() % n,
+            });
         }
         let count = points.len() / n;
+        let width = kernel.width(n, self.n_outputs);
         check_len(out.len(), count * width)?;
         let serial = |start: usize, pts: &[f64], outs: &mut [f64]| -> Result<(), PmlError> {
-            for (i, (x, o)) in pts.chunks_exact(n).zip(outs.chunks_exact_mut(width)).enumerate() {
-                eval(x, o).map_err(|e| at_point(start + i, e))?;
+            let mut scratch = Vec::new();
+            let mut located = vec![Location::default(); BLOCK * n];
+            for (b, (block, block_out)) in pts
+                .chunks(BLOCK * n)
+                .zip(outs.chunks_mut(BLOCK * width))
+                .enumerate()
+            {
+                self.dispatch_block(block, kernel, block_out, &mut located, &mut scratch)
+                    .map_err(|(i, e)| at_point(start + b * BLOCK + i, e))?;
             }
             Ok(())
         };
@@ -206,74 +281,192 @@ impl PmlModel {
         }
     }
 
-    /// Picks a kernel specialised on the number of axes (unrolled corner loops).
-    #[inline(always)]
+    /// One point, with the kernel specialised on the number of axes.
     fn dispatch(&self, x: &[f64], kernel: Kernel, out: &mut [f64]) -> Result<(), PmlError> {
+        let mut scratch = Vec::new();
         match self.ndim() {
-            1 => self.kernel::<1>(x, kernel, out),
-            2 => self.kernel::<2>(x, kernel, out),
-            3 => self.kernel::<3>(x, kernel, out),
-            4 => self.kernel::<4>(x, kernel, out),
-            5 => self.kernel::<5>(x, kernel, out),
-            6 => self.kernel::<6>(x, kernel, out),
-            _ => self.kernel::<MAX_AXES>(x, kernel, out),
+            1 => self.point::<1>(x, kernel, out, &mut scratch),
+            2 => self.point::<2>(x, kernel, out, &mut scratch),
+            3 => self.point::<3>(x, kernel, out, &mut scratch),
+            4 => self.point::<4>(x, kernel, out, &mut scratch),
+            5 => self.point::<5>(x, kernel, out, &mut scratch),
+            6 => self.point::<6>(x, kernel, out, &mut scratch),
+            _ => self.point::<MAX_AXES>(x, kernel, out, &mut scratch),
         }
     }
 
-    /// One point's value/derivatives. `CAP` is the axis count, or [`MAX_AXES`] for
-    /// "read it at run time"; the corner sums are those of SPEC §1.3–1.4.
+    /// A block of up to [`BLOCK`] points, specialised on the number of axes;
+    /// an error carries the point's index in the block.
     #[inline(always)]
-    fn kernel<const CAP: usize>(&self, x: &[f64], kernel: Kernel, out: &mut [f64]) -> Result<(), PmlError> {
+    fn dispatch_block(
+        &self,
+        points: &[f64],
+        kernel: Kernel,
+        out: &mut [f64],
+        located: &mut [Location],
+        scratch: &mut Vec<f64>,
+    ) -> Result<(), (usize, PmlError)> {
+        match self.ndim() {
+            1 => self.block::<1>(points, kernel, out, located, scratch),
+            2 => self.block::<2>(points, kernel, out, located, scratch),
+            3 => self.block::<3>(points, kernel, out, located, scratch),
+            4 => self.block::<4>(points, kernel, out, located, scratch),
+            5 => self.block::<5>(points, kernel, out, located, scratch),
+            6 => self.block::<6>(points, kernel, out, located, scratch),
+            _ => self.block::<MAX_AXES>(points, kernel, out, located, scratch),
+        }
+    }
+
+    /// `CAP` is the axis count, or [`MAX_AXES`] for "read it at run time".
+    #[inline(always)]
+    fn point<const CAP: usize>(
+        &self,
+        x: &[f64],
+        kernel: Kernel,
+        out: &mut [f64],
+        scratch: &mut Vec<f64>,
+    ) -> Result<(), PmlError> {
+        let n = if CAP == MAX_AXES { self.ndim() } else { CAP };
+        let mut located = [Location::default(); CAP];
+        for (k, (axis, location)) in self.axes.iter().zip(&mut located[..n]).enumerate() {
+            *location = axis
+                .try_locate(x[k])
+                .ok_or_else(|| axis.out_of_bounds(k, x[k]))?;
+        }
+        self.combine::<CAP>(&located, kernel, out, scratch);
+        Ok(())
+    }
+
+    /// Locates every axis for the whole block first (one tight loop per axis,
+    /// into `by_axis`, [`BLOCK`] per axis), then combines the corners point by point.
+    #[inline(always)]
+    fn block<const CAP: usize>(
+        &self,
+        points: &[f64],
+        kernel: Kernel,
+        out: &mut [f64],
+        by_axis: &mut [Location],
+        scratch: &mut Vec<f64>,
+    ) -> Result<(), (usize, PmlError)> {
+        let n = if CAP == MAX_AXES { self.ndim() } else { CAP };
+        let count = points.len() / n;
+        let width = out.len() / count;
+        for (k, (axis, located)) in self
+            .axes
+            .iter()
+            .zip(by_axis.chunks_exact_mut(BLOCK))
+            .enumerate()
+        {
+            axis.locate_block(&points[k..], n, &mut located[..count])
+                .map_err(|p| (p, axis.out_of_bounds(k, points[p * n + k])))?;
+        }
+        for (p, point_out) in out.chunks_exact_mut(width).enumerate() {
+            let mut located = [Location::default(); CAP];
+            for (k, location) in located[..n].iter_mut().enumerate() {
+                *location = by_axis[k * BLOCK + p];
+            }
+            self.combine::<CAP>(&located, kernel, point_out, scratch);
+        }
+        Ok(())
+    }
+
+    /// One point's value and/or derivatives from its cells on every axis.
+    ///
+    /// The corner sums of SPEC §1.3–1.4 are evaluated as a [`reduce`]tion with
+    /// `(c0, c1) = (1 − t, t)` for a weight, or `(−1/Δ, 1/Δ)` on an axis being
+    /// differentiated. Up to 6 axes the corners live in a local array that the
+    /// compiler keeps in registers; beyond, in `scratch`.
+    #[inline(always)]
+    fn combine<const CAP: usize>(
+        &self,
+        located: &[Location; CAP],
+        kernel: Kernel,
+        out: &mut [f64],
+        scratch: &mut Vec<f64>,
+    ) {
         let n = if CAP == MAX_AXES { self.ndim() } else { CAP };
         let m = self.n_outputs;
-        // weight[k] = (ω_k^σ, ω_k^σ+1), slope[k] = (∂ω_k^σ/∂x, ∂ω_k^σ+1/∂x).
         let mut weight = [[0.0f64; 2]; CAP];
         let mut slope = [[0.0f64; 2]; CAP];
         let mut base = 0usize;
         for k in 0..n {
-            let Location { index, t, slope: s } = self.axes[k].locate(k, x[k])?;
+            let Location { index, t, slope: s } = located[k];
             weight[k] = [1.0 - t, t];
             slope[k] = [-s, s];
             base += index * self.strides[k];
         }
-        out.fill(0.0);
-        let with_value = matches!(kernel, Kernel::Value | Kernel::ValueGradient);
-        let (value_out, derivative_out) = out.split_at_mut(if with_value { m } else { 0 });
-        for c in 0..1usize << n {
-            let vertex = &self.values[base + self.corner_offsets[c]..][..m];
-            let bit = |k: usize| (c >> k) & 1;
-            // Product over the axes of the weights, with the slope taken on the axes in `slopes`.
-            let product = |slopes: [usize; 2]| {
-                (0..n).fold(1.0, |w, l| w * if slopes.contains(&l) { slope[l][bit(l)] } else { weight[l][bit(l)] })
-            };
-            if with_value {
-                axpy(product([usize::MAX; 2]), vertex, value_out);
+        let corners = 1usize << n;
+        // The corner values, then work space for one reduction: 1.5 × 2^n numbers.
+        let mut local = [0.0f64; STACK_CORNERS + STACK_CORNERS / 2];
+        let buffer: &mut [f64] = if CAP == MAX_AXES {
+            scratch.resize(corners + corners / 2, 0.0);
+            scratch
+        } else {
+            &mut local[..corners + corners / 2]
+        };
+        let (values, work) = buffer.split_at_mut(corners);
+        let offsets = &self.corner_offsets[..corners];
+        let cell = &self.values[base..base + offsets[corners - 1] + m];
+        // The coefficients of one reduction: the weights, with slopes on the axes in `d`.
+        let with_slopes = |d: &[usize]| {
+            let mut c = weight;
+            d.iter().for_each(|&k| c[k] = slope[k]);
+            c
+        };
+        for o in 0..m {
+            for c in 0..corners {
+                values[c] = cell[offsets[c] + o];
             }
             match kernel {
-                Kernel::Value => {}
+                Kernel::Value => out[o] = reduce(n, values, work, &weight),
                 Kernel::Gradient | Kernel::ValueGradient => {
+                    let offset = if kernel == Kernel::ValueGradient {
+                        out[o] = reduce(n, values, work, &weight);
+                        m
+                    } else {
+                        0
+                    };
                     for k in 0..n {
-                        let g = product([k, usize::MAX]);
-                        for (o, v) in vertex.iter().enumerate() {
-                            derivative_out[o * n + k] += g * v;
-                        }
+                        out[offset + o * n + k] = reduce(n, values, work, &with_slopes(&[k]));
                     }
                 }
                 Kernel::Hessian => {
                     for j in 0..n {
+                        out[(o * n + j) * n + j] = 0.0;
                         for k in (j + 1)..n {
-                            let h = product([j, k]);
-                            for (o, v) in vertex.iter().enumerate() {
-                                derivative_out[(o * n + j) * n + k] += h * v;
-                                derivative_out[(o * n + k) * n + j] += h * v;
-                            }
+                            let h = reduce(n, values, work, &with_slopes(&[j, k]));
+                            out[(o * n + j) * n + k] = h;
+                            out[(o * n + k) * n + j] = h;
                         }
                     }
                 }
             }
         }
-        Ok(())
     }
+}
+
+/// Reduces the 2^n corner `values` one axis at a time, `v ← c0·v[2i] + c1·v[2i+1]`
+/// with `coefficients[k] = (c0, c1)` for axis k (bit k of the corner number);
+/// `work` (2^(n-1) numbers) keeps the corners intact for the next reduction.
+#[inline(always)]
+fn reduce<const CAP: usize>(
+    n: usize,
+    values: &[f64],
+    work: &mut [f64],
+    coefficients: &[[f64; 2]; CAP],
+) -> f64 {
+    let mut len = values.len() / 2;
+    let [c0, c1] = coefficients[0];
+    for i in 0..len {
+        work[i] = c0 * values[2 * i] + c1 * values[2 * i + 1];
+    }
+    for &[c0, c1] in &coefficients[1..n] {
+        len /= 2;
+        for i in 0..len {
+            work[i] = c0 * work[2 * i] + c1 * work[2 * i + 1];
+        }
+    }
+    work[0]
 }
 
 /// What one kernel call computes.
@@ -285,10 +478,15 @@ enum Kernel {
     Hessian,
 }
 
-#[inline(always)]
-fn axpy(w: f64, vertex: &[f64], out: &mut [f64]) {
-    for (o, v) in out.iter_mut().zip(vertex) {
-        *o += w * v;
+impl Kernel {
+    /// Numbers written per point for `n` axes and `m` outputs.
+    fn width(self, n: usize, m: usize) -> usize {
+        match self {
+            Kernel::Value => m,
+            Kernel::Gradient => m * n,
+            Kernel::ValueGradient => m * (1 + n),
+            Kernel::Hessian => m * n * n,
+        }
     }
 }
 
@@ -301,7 +499,10 @@ fn check_len(found: usize, expected: usize) -> Result<(), PmlError> {
 }
 
 fn at_point(index: usize, error: PmlError) -> PmlError {
-    PmlError::AtPoint { index, source: Box::new(error) }
+    PmlError::AtPoint {
+        index,
+        source: Box::new(error),
+    }
 }
 
 /// Every vertex of the grid, C order (last axis fastest), as a (K × N) row-major array.

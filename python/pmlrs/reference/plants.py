@@ -31,7 +31,12 @@ __all__ = [
     "tricycle_outputs",
     "quadrotor_outputs",
     "hover_state",
+    "PLANTS",
+    "resolve_plant",
 ]
+
+#: The two plants, SPEC §3 and §4.
+PLANTS = ("tricycle", "quadrotor")
 
 TRICYCLE_STATE_NAMES = ("x", "y", "theta", "w", "u", "nu")
 TRICYCLE_INPUT_NAMES = ("mu1", "mu2")
@@ -267,3 +272,48 @@ def hover_state(params: QuadrotorParams = QuadrotorParams()) -> NDArray[np.float
     state = np.zeros(14)
     state[12] = params.m * params.g
     return state
+
+
+def resolve_plant(
+    plant: str | TricycleParams | QuadrotorParams,
+    params: TricycleParams | QuadrotorParams | None = None,
+) -> tuple[str, TricycleParams | QuadrotorParams]:
+    """Normalise a plant given by name and/or parameters.
+
+    Parameters
+    ----------
+    plant : {"tricycle", "quadrotor"} or TricycleParams or QuadrotorParams
+        The plant's name, or its parameters (which name it).
+    params : TricycleParams or QuadrotorParams, optional
+        Parameters for a plant given by name; the defaults otherwise.
+
+    Returns
+    -------
+    name : str
+    params : TricycleParams or QuadrotorParams
+
+    Raises
+    ------
+    ValueError
+        Unknown plant name, or parameters of the other plant.
+    TypeError
+        ``plant`` or ``params`` of the wrong type.
+    """
+    if isinstance(plant, TricycleParams | QuadrotorParams):
+        if params is not None and params != plant:
+            raise ValueError(f"plant {plant!r} and params {params!r} disagree")
+        params, plant = plant, ("tricycle" if isinstance(plant, TricycleParams) else "quadrotor")
+    if not isinstance(plant, str):
+        raise TypeError(
+            f"plant must be 'tricycle', 'quadrotor' or a parameter object, got {plant!r}"
+        )
+    if plant not in PLANTS:
+        raise ValueError(f"plant must be one of {PLANTS}, got {plant!r}")
+    expected = TricycleParams if plant == "tricycle" else QuadrotorParams
+    if params is None:
+        params = expected()
+    if not isinstance(params, expected):
+        raise TypeError(
+            f"params for the {plant} must be {expected.__name__}, got {params!r}"
+        )
+    return plant, params

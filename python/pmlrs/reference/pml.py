@@ -11,8 +11,10 @@ a cell is a plain Python loop, vectorised over the query points.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import numbers
+import operator
 from collections.abc import Callable, Sequence
 from typing import Union
 
@@ -380,6 +382,30 @@ class PmlModel:
         _, _, hess = self._evaluate(x, order=2)
         return hess[..., 0, :, :] if self._scalar else hess
 
+    def evaluate(
+        self, x: ArrayLike, order: int = 2
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None, NDArray[np.float64] | None]:
+        """Value, gradient and Hessian in one pass (same shapes as the three methods).
+
+        Parameters
+        ----------
+        x : array_like, shape (..., N)
+        order : {0, 1, 2}
+            Highest derivative wanted; the others are returned as ``None``.
+
+        Returns
+        -------
+        value, gradient, hessian : ndarray or None
+        """
+        if order not in (0, 1, 2):
+            raise ValueError(f"order must be 0, 1 or 2, got {order!r}")
+        value, grad, hess = self._evaluate(x, order)
+        if self._scalar:
+            value = value[..., 0]
+            grad = None if grad is None else grad[..., 0, :]
+            hess = None if hess is None else hess[..., 0, :, :]
+        return value, grad, hess
+
     def cell(self, x: ArrayLike) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
         """The cell of each point and its local coordinates (SPEC §1.2–1.3).
 
@@ -418,7 +444,9 @@ class PmlModel:
         Returns ``(sigma, t, slope, nan)``: cell indices ``(..., N)``, local
         coordinates ``(..., N)``, the derivative ``dt_k/dx_k = 1/Δ_k`` (0
         strictly outside the range of a clamped axis) ``(..., N)``, and a mask
-        ``(...,)`` of points with a NaN coordinate after the policy.
+        ``(...,)`` of points with a non-finite local coordinate (a NaN
+        coordinate, or an infinite one that the policy did not clamp); their
+        ``t`` is set to NaN.
         """
         sigma = np.empty(x.shape, dtype=np.intp)
         t = np.empty(x.shape)
@@ -428,14 +456,15 @@ class PmlModel:
             lo, hi = d[0], d[-1]
             outside = np.zeros(xk.shape, dtype=bool)
             if isinstance(policy, tuple):  # ("periodic", P)
-                xk = lo + np.mod(xk - lo, policy[1])
+                with np.errstate(invalid="ignore"):  # inf wraps to NaN
+                    xk = lo + np.mod(xk - lo, policy[1])
             elif policy == "clamp":
                 outside = (xk < lo) | (xk > hi)
                 xk = np.clip(xk, lo, hi)
             elif policy == "error":
-                bad = np.argwhere((xk < lo) | (xk > hi))
+                bad = np.flatnonzero((xk < lo) | (xk > hi))
                 if bad.size:
-                    where = tuple(int(i) for i in bad[0])
+                    where = tuple(int(i) for i in np.unravel_index(bad[0], xk.shape))
                     value = float(xk[where])
                     at = f"x[{', '.join(map(str, where + (k,)))}]"
                     raise ValueError(
@@ -502,8 +531,5 @@ class PmlModel:
 
 def _product(factors: list[NDArray[np.float64]], skip: tuple[int, ...] = ()) -> NDArray[np.float64]:
     """Product of the per-axis factors, leaving out the axes in ``skip``."""
-    result = np.ones_like(factors[0])
-    for k, factor in enumerate(factors):
-        if k not in skip:
-            result = result * factor
-    return result
+    kept = [factor for k, factor in enumerate(factors) if k not in skip]
+    return functools.reduce(operator.mul, kept) if kept else np.ones_like(factors[0])

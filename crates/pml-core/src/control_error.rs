@@ -1,0 +1,227 @@
+//! Typed errors of plants, controllers, references and simulations.
+//!
+//! [`PmlError`](crate::PmlError) covers PML models; [`ControlError`] covers
+//! everything built on them. Every message names the offending argument and
+//! value, and numbers are printed as Python's `repr` prints them
+//! ([`python_float`]), so the Python layer forwards messages unchanged and they
+//! read the same as the NumPy reference's.
+
+use thiserror::Error;
+
+use crate::PmlError;
+
+/// Errors of the closed-loop layer: invalid parameters, states, options,
+/// references, and a singular decoupling matrix met by a direct control call.
+// Variant fields are the values each message names; they need no docs of their own.
+#[allow(missing_docs)]
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum ControlError {
+    /// A plant, reference or controller parameter outside its domain.
+    #[error("{name} must be {requirement}, got {}", python_float(*.value))]
+    InvalidParameter {
+        name: String,
+        value: f64,
+        requirement: &'static str,
+    },
+    /// An array argument with the wrong number of entries.
+    #[error("{arg} must have {expected} entries, got {found}")]
+    WrongLength {
+        arg: String,
+        expected: usize,
+        found: usize,
+    },
+    /// A NaN or infinite entry of a state, waypoint list or other array.
+    #[error("{arg} must be finite, but entry {index} ({name}) is {}", python_float(*.value))]
+    NonFinite {
+        arg: String,
+        index: usize,
+        name: String,
+        value: f64,
+    },
+    /// The time step of a simulation (docs/conventions.md).
+    #[error("dt must be finite and positive, got {}", python_float(*.0))]
+    InvalidStep(f64),
+    /// The horizon of a simulation (docs/conventions.md).
+    #[error("t_end must be finite and non-negative, got {}", python_float(*.0))]
+    InvalidHorizon(f64),
+    /// Recording every 0th sample.
+    #[error("record_every must be at least 1, got 0")]
+    InvalidRecordEvery,
+    /// A waypoint list the quarter-ellipse chain cannot join (SPEC §7).
+    #[error("waypoint {index} at {}: {detail}", point(*.x, *.y))]
+    Waypoint {
+        index: usize,
+        x: f64,
+        y: f64,
+        detail: String,
+    },
+    /// Fewer than two waypoints.
+    #[error("waypoints must hold at least 2 points, got {0}")]
+    TooFewWaypoints(usize),
+    /// A scenario name that is not one of SPEC §7's.
+    #[error("unknown scenario {name:?}; expected one of {expected}")]
+    UnknownScenario { name: String, expected: String },
+    /// A controller variant that is not one of SPEC §2's.
+    #[error("unknown controller variant {name:?}; expected 'exact', 'pml' or 'pml-cellwise'")]
+    UnknownVariant { name: String },
+    /// A grid override for a coordinate the plant's PMLs do not use.
+    #[error("grids: unknown coordinate {name:?} for the {plant}; expected one of {expected}")]
+    UnknownGrid {
+        name: String,
+        plant: &'static str,
+        expected: String,
+    },
+    /// A grid override that is not a valid PML axis.
+    #[error("grids[{name:?}]: {source}")]
+    Grid {
+        name: &'static str,
+        source: PmlError,
+    },
+    /// Gains of the wrong shape or not finite (SPEC §5).
+    #[error("gains[{output}] {detail}")]
+    Gains { output: usize, detail: String },
+    /// Gains for the wrong number of outputs.
+    #[error("gains must give one array per output ({expected}), got {found}")]
+    GainsCount { expected: usize, found: usize },
+    /// Two parts of a simulation (plant, controller, reference, grids) that belong to different plants.
+    #[error("{what} is for the {found}, but the plant is the {expected}")]
+    PlantMismatch {
+        what: &'static str,
+        expected: &'static str,
+        found: &'static str,
+    },
+    /// A direct control evaluation met a singular decoupling matrix (SPEC §5).
+    #[error(
+        "singular decoupling matrix at t={}: det A = {}, state = {}",
+        python_float(*.t),
+        python_float(*.det),
+        python_list(.state)
+    )]
+    Singular { t: f64, det: f64, state: Vec<f64> },
+    /// A worker pool for batch simulation could not be started.
+    #[error("threads: cannot start {threads} worker threads ({detail})")]
+    Threads { threads: usize, detail: String },
+}
+
+/// `value` as Python's `repr(float)` prints it: shortest round-trip digits,
+/// `1e-05` / `1e+16` exponents, `nan`, `inf`.
+pub fn python_float(value: f64) -> String {
+    if value.is_nan() {
+        return "nan".into();
+    }
+    if value.is_infinite() {
+        return if value > 0.0 {
+            "inf".into()
+        } else {
+            "-inf".into()
+        };
+    }
+    // Rust's Debug switches to exponent notation at the same magnitudes as Python
+    // (below 1e-4, from 1e16); only the exponent's spelling differs.
+    let text = format!("{value:?}");
+    match text.split_once('e') {
+        Some((mantissa, exponent)) => {
+            let (sign, digits) = match exponent.strip_prefix('-') {
+                Some(d) => ('-', d),
+                None => ('+', exponent),
+            };
+            format!("{mantissa}e{sign}{digits:0>2}")
+        }
+        None => text,
+    }
+}
+
+/// `[a, b, ...]` with every entry as [`python_float`] prints it.
+pub fn python_list(values: &[f64]) -> String {
+    let entries: Vec<String> = values.iter().map(|&v| python_float(v)).collect();
+    format!("[{}]", entries.join(", "))
+}
+
+/// A waypoint as `(x, y)`, numbers as Python's `f"{v:g}"` would mostly print them.
+pub(crate) fn point(x: f64, y: f64) -> String {
+    format!("({}, {})", short(x), short(y))
+}
+
+/// Six significant digits without trailing zeros (Python's `:g` for ordinary magnitudes).
+fn short(v: f64) -> String {
+    if !v.is_finite() {
+        return python_float(v);
+    }
+    let rounded: f64 = format!("{v:.5e}").parse().unwrap_or(v);
+    let text = format!("{rounded}");
+    if text == "-0" {
+        "-0".into()
+    } else {
+        text
+    }
+}
+
+/// Checks that `value` is finite, naming it `name` in the error.
+pub(crate) fn finite(name: &str, value: f64) -> Result<f64, ControlError> {
+    if value.is_finite() {
+        Ok(value)
+    } else {
+        Err(ControlError::InvalidParameter {
+            name: name.into(),
+            value,
+            requirement: "finite",
+        })
+    }
+}
+
+/// Checks that `value` is finite and positive, naming it `name` in the error.
+pub(crate) fn positive(name: &str, value: f64) -> Result<f64, ControlError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(ControlError::InvalidParameter {
+            name: name.into(),
+            value,
+            requirement: "finite and positive",
+        })
+    }
+}
+
+/// Checks an array's length and that every entry is finite; `names` label the entries.
+pub(crate) fn check_vector(arg: &str, values: &[f64], names: &[&str]) -> Result<(), ControlError> {
+    if values.len() != names.len() {
+        return Err(ControlError::WrongLength {
+            arg: arg.into(),
+            expected: names.len(),
+            found: values.len(),
+        });
+    }
+    match values.iter().position(|v| !v.is_finite()) {
+        Some(index) => Err(ControlError::NonFinite {
+            arg: arg.into(),
+            index,
+            name: names[index].into(),
+            value: values[index],
+        }),
+        None => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn floats_print_like_python_repr() {
+        assert_eq!(python_float(0.0), "0.0");
+        assert_eq!(python_float(0.01), "0.01");
+        assert_eq!(python_float(1e-5), "1e-05");
+        assert_eq!(python_float(1.5e16), "1.5e+16");
+        assert_eq!(python_float(-2.5e-10), "-2.5e-10");
+        assert_eq!(python_float(1e15), "1000000000000000.0");
+        assert_eq!(python_float(f64::NAN), "nan");
+        assert_eq!(python_float(f64::NEG_INFINITY), "-inf");
+        assert_eq!(python_list(&[1.0, 0.5]), "[1.0, 0.5]");
+    }
+
+    #[test]
+    fn waypoints_print_like_python_g() {
+        assert_eq!(point(26.0, -30.5), "(26, -30.5)");
+        assert_eq!(point(1.0 / 3.0, 0.0), "(0.333333, 0)");
+    }
+}

@@ -1,0 +1,496 @@
+//! The dynamic-feedback-linearizing tracking law (SPEC §5, paper eq. 19, 23).
+//!
+//! For output i with relative degree `r_i`, with errors
+//! `e_i^(k) = η_i^(k)(X) − η_{r,i}^(k)` taken from the *controller's* model,
+//!
+//! ```text
+//! v_i = η_{r,i}^(r_i) − Σ_{k<r_i} F_{i,k} e_i^(k),      μ = A(X)⁻¹ (v − b(X))
+//! ```
+//!
+//! [`TrackingController`] is that law over any [`LieModel`]; [`AnyController`]
+//! chooses the plant and the variant ([`ControllerVariant`]) at run time.
+
+use std::fmt;
+use std::str::FromStr;
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::lie::{ControlModel, LieModel, LieTerms};
+use crate::primitives::{Grids, QuadrotorSource, TricycleSource};
+use crate::{AnyPlant, ControlError, Plant, PlantKind, Quadrotor, Tricycle};
+
+/// `|det A|` below this is singular (SPEC §5).
+pub const DET_TOLERANCE: f64 = 1e-9;
+
+/// What supplies the controller's primitives (SPEC §2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ControllerVariant {
+    /// Analytic functions and derivatives: the paper's conventional controller.
+    Exact,
+    /// PML models and derivative PML models (SPEC §1.5): the paper's choice.
+    Pml,
+    /// PML models and their cell-wise derivatives (SPEC §1.4).
+    PmlCellwise,
+}
+
+impl ControllerVariant {
+    /// Every variant, in SPEC §2's order.
+    pub const ALL: [Self; 3] = [Self::Exact, Self::Pml, Self::PmlCellwise];
+
+    /// `"exact"`, `"pml"` or `"pml-cellwise"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Exact => "exact",
+            Self::Pml => "pml",
+            Self::PmlCellwise => "pml-cellwise",
+        }
+    }
+}
+
+impl fmt::Display for ControllerVariant {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for ControllerVariant {
+    type Err = ControlError;
+
+    fn from_str(name: &str) -> Result<Self, ControlError> {
+        Self::ALL
+            .into_iter()
+            .find(|v| v.name() == name)
+            .ok_or_else(|| ControlError::UnknownVariant { name: name.into() })
+    }
+}
+
+/// Per-output feedback gains `F_i` (length `r_i`, `F_i[k]` multiplies `e_i^(k)`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Gains {
+    per_output: Vec<Vec<f64>>,
+}
+
+impl Gains {
+    /// Checks `per_output` against `relative_degrees`: one finite `F_i` of length `r_i` per output.
+    pub fn new(
+        per_output: Vec<Vec<f64>>,
+        relative_degrees: &[usize],
+    ) -> Result<Self, ControlError> {
+        if per_output.len() != relative_degrees.len() {
+            return Err(ControlError::GainsCount {
+                expected: relative_degrees.len(),
+                found: per_output.len(),
+            });
+        }
+        for (output, (f, &r)) in per_output.iter().zip(relative_degrees).enumerate() {
+            if f.len() != r {
+                let detail = format!(
+                    "must have {r} entries for relative degree {r}, got {}",
+                    f.len()
+                );
+                return Err(ControlError::Gains { output, detail });
+            }
+            if let Some(k) = f.iter().position(|g| !g.is_finite()) {
+                let detail = format!(
+                    "must be finite, but entry {k} is {}",
+                    crate::python_float(f[k])
+                );
+                return Err(ControlError::Gains { output, detail });
+            }
+        }
+        Ok(Self { per_output })
+    }
+
+    /// The LQR gains (Q = I, R = 1) of every output's integrator chain, in closed
+    /// form (SPEC §5): r = 2: `(1, √3)`; r = 3: `(1, 1+√2, 1+√2)`;
+    /// r = 4: `(1, √(5+2√5), 2+√5, √(5+2√5))`. The Python layer hands in scipy's
+    /// numerically solved gains instead; these are the Rust default.
+    pub fn lqr(kind: PlantKind) -> Self {
+        let chain = |r: usize| match r {
+            2 => vec![1.0, 3f64.sqrt()],
+            3 => vec![1.0, 1.0 + 2f64.sqrt(), 1.0 + 2f64.sqrt()],
+            _ => {
+                let outer = (5.0 + 2.0 * 5f64.sqrt()).sqrt();
+                vec![1.0, outer, 2.0 + 5f64.sqrt(), outer]
+            }
+        };
+        Self {
+            per_output: kind.relative_degrees().iter().map(|&r| chain(r)).collect(),
+        }
+    }
+
+    /// `F_i` of every output.
+    pub fn per_output(&self) -> &[Vec<f64>] {
+        &self.per_output
+    }
+}
+
+/// A singular decoupling matrix, or a non-finite A, b or μ (SPEC §5).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Singularity {
+    /// `det A` (NaN when A is not finite).
+    pub det: f64,
+}
+
+/// The tracking law of SPEC §5 over the Lie terms of model `M`.
+#[derive(Debug, Clone)]
+pub struct TrackingController<const N: usize, const P: usize, M> {
+    model: M,
+    /// `F_{i,k}` stacked like [`LieTerms::derivatives`].
+    gains: SVector<f64, N>,
+}
+
+impl<const N: usize, const P: usize, M: LieModel<N, P>> TrackingController<N, P, M> {
+    /// The law with `gains` (checked against the plant's relative degrees).
+    pub fn new(model: M, gains: &Gains) -> Result<Self, ControlError> {
+        let gains = Gains::new(gains.per_output.clone(), &M::Plant::RELATIVE_DEGREES)?;
+        let stacked = SVector::from_iterator(gains.per_output.iter().flatten().copied());
+        Ok(Self {
+            model,
+            gains: stacked,
+        })
+    }
+
+    /// The controller's model.
+    pub fn model(&self) -> &M {
+        &self.model
+    }
+
+    /// The gains, per output.
+    pub fn gains(&self) -> Gains {
+        let mut offset = 0;
+        let per_output = M::Plant::RELATIVE_DEGREES
+            .iter()
+            .map(|&r| {
+                offset += r;
+                self.gains.as_slice()[offset - r..offset].to_vec()
+            })
+            .collect();
+        Gains { per_output }
+    }
+
+    /// The Lie terms at `state` from the controller's primitives.
+    pub fn lie_terms(&self, state: &SVector<f64, N>) -> LieTerms<N, P> {
+        self.model.lie_terms(state)
+    }
+
+    /// μ at `state` for the reference derivatives `reference`: per output i,
+    /// `η_{r,i}^(k)` for `k = 0..=r_i`, stacked (length `N + P`).
+    pub fn control(
+        &self,
+        state: &SVector<f64, N>,
+        reference: &[f64],
+    ) -> Result<SVector<f64, P>, Singularity> {
+        let terms = self.model.lie_terms(state);
+        let mut v = SVector::<f64, P>::zeros();
+        let (mut own, mut theirs) = (0, 0);
+        for (i, &r) in M::Plant::RELATIVE_DEGREES.iter().enumerate() {
+            let feedback: f64 = (0..r)
+                .map(|k| self.gains[own + k] * (terms.derivatives[own + k] - reference[theirs + k]))
+                .sum();
+            v[i] = reference[theirs + r] - feedback;
+            own += r;
+            theirs += r + 1;
+        }
+        solve(&terms.decoupling, &(v - terms.drift))
+    }
+}
+
+/// `μ = A⁻¹ rhs`, refusing a singular or non-finite A, b (in `rhs`) or μ.
+fn solve<const P: usize>(
+    a: &SMatrix<f64, P, P>,
+    rhs: &SVector<f64, P>,
+) -> Result<SVector<f64, P>, Singularity> {
+    if !a.iter().all(|x| x.is_finite()) {
+        return Err(Singularity { det: f64::NAN });
+    }
+    let (det, mu) = eliminate(*a, *rhs);
+    if !rhs.iter().all(|x| x.is_finite())
+        || !(det.abs() >= DET_TOLERANCE)
+        || !mu.iter().all(|x| x.is_finite())
+    {
+        return Err(Singularity { det });
+    }
+    Ok(mu)
+}
+
+/// Gaussian elimination with partial pivoting (LAPACK's `getrf`/`getrs`, as
+/// NumPy's `det` and `solve` use): `(det A, A⁻¹ b)`. An exactly zero pivot
+/// gives `det = 0` and a NaN solution, which [`solve`] refuses.
+fn eliminate<const P: usize>(
+    mut a: SMatrix<f64, P, P>,
+    mut b: SVector<f64, P>,
+) -> (f64, SVector<f64, P>) {
+    let mut det = 1.0;
+    for col in 0..P {
+        let pivot = (col..P).fold(col, |best, row| {
+            if a[(row, col)].abs() > a[(best, col)].abs() {
+                row
+            } else {
+                best
+            }
+        });
+        if pivot != col {
+            a.swap_rows(col, pivot);
+            b.swap_rows(col, pivot);
+            det = -det;
+        }
+        let p = a[(col, col)];
+        if p == 0.0 {
+            return (0.0, SVector::repeat(f64::NAN));
+        }
+        det *= p;
+        for row in col + 1..P {
+            let factor = a[(row, col)] / p;
+            for k in col..P {
+                a[(row, k)] -= factor * a[(col, k)];
+            }
+            b[row] -= factor * b[col];
+        }
+    }
+    for row in (0..P).rev() {
+        let tail: f64 = (row + 1..P).map(|k| a[(row, k)] * b[k]).sum();
+        b[row] = (b[row] - tail) / a[(row, row)];
+    }
+    (det, b)
+}
+
+/// The tricycle's tracking controller over a run-time primitive source.
+pub type TricycleController = TrackingController<6, 2, ControlModel<Tricycle, TricycleSource>>;
+/// The quadrotor's tracking controller over a run-time primitive source.
+pub type QuadrotorController = TrackingController<14, 4, ControlModel<Quadrotor, QuadrotorSource>>;
+
+/// Lie terms as plain arrays (for callers that do not know the plant at compile time).
+#[derive(Debug, Clone, PartialEq)]
+pub struct OutputLieTerms {
+    /// Per output i, `(η_i, …, η_i^(r_i-1))`.
+    pub derivatives: Vec<Vec<f64>>,
+    /// The drift `b` (n_outputs).
+    pub drift: Vec<f64>,
+    /// The decoupling matrix `A`, row-major (n_outputs × n_inputs).
+    pub decoupling: Vec<f64>,
+}
+
+/// A tracking controller of either plant and any variant, chosen at run time.
+#[derive(Debug, Clone)]
+pub enum AnyController {
+    /// The tricycle's.
+    Tricycle(TricycleController),
+    /// The quadrotor's.
+    Quadrotor(QuadrotorController),
+}
+
+impl AnyController {
+    /// The controller of `variant` for `plant`; `grids` and `gains` default to SPEC's.
+    pub fn new(
+        plant: &AnyPlant,
+        variant: ControllerVariant,
+        grids: Option<&Grids>,
+        gains: Option<&Gains>,
+    ) -> Result<Self, ControlError> {
+        let kind = plant.kind();
+        let default_grids = Grids::default_of(kind);
+        let grids = grids.unwrap_or(&default_grids);
+        let default_gains = Gains::lqr(kind);
+        let gains = gains.unwrap_or(&default_gains);
+        Ok(match (plant, grids) {
+            (AnyPlant::Tricycle(p), Grids::Tricycle(g)) => {
+                let model = ControlModel {
+                    plant: *p,
+                    primitives: TricycleSource::new(variant, p, g)?,
+                };
+                Self::Tricycle(TrackingController::new(model, gains)?)
+            }
+            (AnyPlant::Quadrotor(p), Grids::Quadrotor(g)) => {
+                let model = ControlModel {
+                    plant: *p,
+                    primitives: QuadrotorSource::new(variant, p, g)?,
+                };
+                Self::Quadrotor(TrackingController::new(model, gains)?)
+            }
+            _ => {
+                return Err(ControlError::PlantMismatch {
+                    what: "grids",
+                    expected: kind.name(),
+                    found: grids.kind().name(),
+                })
+            }
+        })
+    }
+
+    /// The plant the controller models.
+    pub fn plant(&self) -> AnyPlant {
+        match self {
+            Self::Tricycle(c) => AnyPlant::Tricycle(c.model().plant),
+            Self::Quadrotor(c) => AnyPlant::Quadrotor(c.model().plant),
+        }
+    }
+
+    /// The variant.
+    pub fn variant(&self) -> ControllerVariant {
+        match self {
+            Self::Tricycle(c) => c.model().primitives.variant(),
+            Self::Quadrotor(c) => c.model().primitives.variant(),
+        }
+    }
+
+    /// The PML grids, `None` for the exact variant.
+    pub fn grids(&self) -> Option<Grids> {
+        match self {
+            Self::Tricycle(c) => c.model().primitives.grids().cloned().map(Grids::Tricycle),
+            Self::Quadrotor(c) => c.model().primitives.grids().cloned().map(Grids::Quadrotor),
+        }
+    }
+
+    /// The gains, per output.
+    pub fn gains(&self) -> Gains {
+        match self {
+            Self::Tricycle(c) => c.gains(),
+            Self::Quadrotor(c) => c.gains(),
+        }
+    }
+
+    /// The Lie terms at `state` (checked: the plant's length, finite entries).
+    pub fn lie_terms(&self, state: &[f64]) -> Result<OutputLieTerms, ControlError> {
+        let plant = self.plant();
+        plant.check_state("state", state)?;
+        Ok(match self {
+            Self::Tricycle(c) => {
+                output_terms::<6, 2, Tricycle>(&c.lie_terms(&SVector::from_column_slice(state)))
+            }
+            Self::Quadrotor(c) => {
+                output_terms::<14, 4, Quadrotor>(&c.lie_terms(&SVector::from_column_slice(state)))
+            }
+        })
+    }
+
+    /// μ at time `t` (for the error message) and `state`, for the reference
+    /// derivatives `reference` (per output `η_{r,i}^(k)`, `k = 0..=r_i`, stacked).
+    ///
+    /// A singular decoupling matrix is [`ControlError::Singular`].
+    pub fn control(
+        &self,
+        t: f64,
+        state: &[f64],
+        reference: &[f64],
+    ) -> Result<Vec<f64>, ControlError> {
+        let plant = self.plant();
+        plant.check_state("state", state)?;
+        let expected = plant.kind().n_reference_derivatives();
+        if reference.len() != expected {
+            return Err(ControlError::WrongLength {
+                arg: "reference".into(),
+                expected,
+                found: reference.len(),
+            });
+        }
+        let singular = |s: Singularity| ControlError::Singular {
+            t,
+            det: s.det,
+            state: state.to_vec(),
+        };
+        Ok(match self {
+            Self::Tricycle(c) => c
+                .control(&SVector::from_column_slice(state), reference)
+                .map_err(singular)?
+                .as_slice()
+                .to_vec(),
+            Self::Quadrotor(c) => c
+                .control(&SVector::from_column_slice(state), reference)
+                .map_err(singular)?
+                .as_slice()
+                .to_vec(),
+        })
+    }
+}
+
+/// Splits statically sized Lie terms into per-output arrays.
+fn output_terms<const N: usize, const P: usize, Pl: Plant<N, P>>(
+    terms: &LieTerms<N, P>,
+) -> OutputLieTerms {
+    let mut offset = 0;
+    let derivatives = Pl::RELATIVE_DEGREES
+        .iter()
+        .map(|&r| {
+            offset += r;
+            terms.derivatives.as_slice()[offset - r..offset].to_vec()
+        })
+        .collect();
+    OutputLieTerms {
+        derivatives,
+        drift: terms.drift.as_slice().to_vec(),
+        decoupling: terms.decoupling.transpose().as_slice().to_vec(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn variants_parse_by_name() {
+        for v in ControllerVariant::ALL {
+            assert_eq!(v.name().parse::<ControllerVariant>().unwrap(), v);
+        }
+        let err = "pml_cellwise".parse::<ControllerVariant>().unwrap_err();
+        assert_eq!(err.to_string(), "unknown controller variant \"pml_cellwise\"; expected 'exact', 'pml' or 'pml-cellwise'");
+    }
+
+    #[test]
+    fn gains_are_checked() {
+        assert!(Gains::new(vec![vec![1.0, 2.0, 3.0]; 2], &[3, 3]).is_ok());
+        assert_eq!(
+            Gains::new(vec![vec![1.0; 3]], &[3, 3])
+                .unwrap_err()
+                .to_string(),
+            "gains must give one array per output (2), got 1"
+        );
+        assert_eq!(
+            Gains::new(vec![vec![1.0; 3], vec![1.0; 2]], &[3, 3])
+                .unwrap_err()
+                .to_string(),
+            "gains[1] must have 3 entries for relative degree 3, got 2"
+        );
+        assert!(Gains::new(vec![vec![1.0, f64::NAN, 1.0], vec![1.0; 3]], &[3, 3]).is_err());
+    }
+
+    #[test]
+    fn lqr_gains_match_the_paper() {
+        let g = Gains::lqr(PlantKind::Quadrotor);
+        let expected = [1.0, 3.0777, 4.2361, 3.0777];
+        assert!(g.per_output()[0]
+            .iter()
+            .zip(expected)
+            .all(|(a, b)| (a - b).abs() < 5e-5));
+        assert_eq!(g.per_output()[3].len(), 2);
+    }
+
+    #[test]
+    fn singular_and_non_finite_matrices_are_refused() {
+        let zero = SMatrix::<f64, 2, 2>::zeros();
+        assert_eq!(
+            solve(&zero, &SVector::zeros()),
+            Err(Singularity { det: 0.0 })
+        );
+        let mut a = SMatrix::<f64, 2, 2>::identity();
+        assert!(solve(&a, &SVector::from([1.0, f64::INFINITY])).is_err());
+        a[(0, 1)] = f64::NAN;
+        assert!(solve(&a, &SVector::zeros()).unwrap_err().det.is_nan());
+        assert!(solve(
+            &SMatrix::<f64, 2, 2>::identity(),
+            &SVector::from([1.0, 2.0])
+        )
+        .is_ok());
+    }
+
+    #[test]
+    fn elimination_solves_and_gives_the_determinant() {
+        let a = SMatrix::<f64, 4, 4>::from_fn(|i, j| {
+            1.0 / (1.0 + i as f64 + j as f64) + if i == j { 0.0 } else { 0.3 * j as f64 }
+        });
+        let x = SVector::<f64, 4>::from([1.0, -2.0, 0.5, 3.0]);
+        let (det, solved) = eliminate(a, a * x);
+        assert!((solved - x).amax() < 1e-12);
+        assert!((det - a.determinant()).abs() < 1e-12 * det.abs().max(1.0));
+    }
+}

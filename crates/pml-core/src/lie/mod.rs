@@ -1,0 +1,49 @@
+//! Lie terms (SPEC §3–§5): the output derivatives `η_i^(k)(X)` for `k < r_i`,
+//! the drift `b(X)` and the decoupling matrix `A(X)` of `η^(r) = b + A μ`.
+//!
+//! They are written once per plant ([`tricycle`], [`quadrotor`]) in terms of
+//! the plant's primitives and are generic over the primitive source, so the
+//! controller variants differ only in the primitives they are handed (SPEC §2,
+//! the paper's point).
+
+mod quadrotor;
+mod tricycle;
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::Plant;
+
+/// The Lie terms of one state.
+///
+/// `derivatives` stacks `(η_i, η_i^(1), …, η_i^(r_i-1))` output after output;
+/// its length is `Σ r_i = N` (both plants are full-state linearizable).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LieTerms<const N: usize, const P: usize> {
+    /// `η_i^(k)` for `k < r_i`, output-major.
+    pub derivatives: SVector<f64, N>,
+    /// The drift `b`.
+    pub drift: SVector<f64, P>,
+    /// The decoupling matrix `A`.
+    pub decoupling: SMatrix<f64, P, P>,
+}
+
+/// A plant seen through a primitive source: what the controller knows.
+pub trait LieModel<const N: usize, const P: usize>: Send + Sync {
+    /// The plant whose parameters the model uses.
+    type Plant: Plant<N, P>;
+
+    /// The plant.
+    fn plant(&self) -> &Self::Plant;
+
+    /// The Lie terms at `state`, from this model's primitives.
+    fn lie_terms(&self, state: &SVector<f64, N>) -> LieTerms<N, P>;
+}
+
+/// The controller's model: a plant's parameters and a source of its primitives.
+#[derive(Debug, Clone)]
+pub struct ControlModel<Pl, S> {
+    /// The plant (its parameters enter the Lie terms directly, e.g. `g`, `D`).
+    pub plant: Pl,
+    /// The primitive source (SPEC §2).
+    pub primitives: S,
+}

@@ -1,0 +1,206 @@
+//! The quadrotor with its dynamic compensator (SPEC §4, paper §III-B).
+
+use nalgebra::{Matrix3, SVector, Vector3, Vector4};
+
+use super::{Plant, PlantKind};
+use crate::control_error::positive;
+use crate::ControlError;
+
+/// The quadrotor: mass `m`, inertias `Ix, Iy, Iz`, arm `d`, gravity `g` (SPEC §4).
+///
+/// State `X = (x, y, z, ψ, θ, φ, v1, v2, v3, p, q, r, ζ, ξ)` with z pointing
+/// down, inputs `μ = (μ1, μ2, μ3, μ4)`; aerodynamic terms are 0:
+///
+/// ```text
+/// ṗ = v,  α̇ = W(θ, φ) ω,  v̇ = g e3 + ζ G(α),  ω̇ = ω̇0(ω) + D (μ2, μ3, μ4),  ζ̇ = ξ,  ξ̇ = μ1
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Quadrotor {
+    m: f64,
+    ix: f64,
+    iy: f64,
+    iz: f64,
+    d: f64,
+    g: f64,
+}
+
+impl Default for Quadrotor {
+    /// SPEC §4: `m = 0.7, Ix = Iy = Iz = 1.242, d = 0.3, g = 9.81`.
+    fn default() -> Self {
+        Self {
+            m: 0.7,
+            ix: 1.242,
+            iy: 1.242,
+            iz: 1.242,
+            d: 0.3,
+            g: 9.81,
+        }
+    }
+}
+
+impl Quadrotor {
+    /// A quadrotor; every parameter must be finite and positive.
+    pub fn new(m: f64, ix: f64, iy: f64, iz: f64, d: f64, g: f64) -> Result<Self, ControlError> {
+        Ok(Self {
+            m: positive("m", m)?,
+            ix: positive("Ix", ix)?,
+            iy: positive("Iy", iy)?,
+            iz: positive("Iz", iz)?,
+            d: positive("d", d)?,
+            g: positive("g", g)?,
+        })
+    }
+
+    /// Mass `m` [kg].
+    pub fn mass(&self) -> f64 {
+        self.m
+    }
+
+    /// Moments of inertia `(Ix, Iy, Iz)`.
+    pub fn inertia(&self) -> Vector3<f64> {
+        Vector3::new(self.ix, self.iy, self.iz)
+    }
+
+    /// Arm length `d` [m].
+    pub fn arm(&self) -> f64 {
+        self.d
+    }
+
+    /// Gravity `g` [m/s²] (z points down).
+    pub fn gravity(&self) -> f64 {
+        self.g
+    }
+
+    /// Hover at the origin: every state 0 but the thrust `ζ = m g` (SPEC §7).
+    pub fn hover_state(&self) -> SVector<f64, 14> {
+        let mut state = SVector::zeros();
+        state[12] = self.m * self.g;
+        state
+    }
+
+    /// The thrust direction per unit thrust `G(α)`, `α = (ψ, θ, φ)` (SPEC §4, fix of G2).
+    pub fn thrust_direction(&self, alpha: &Vector3<f64>) -> Vector3<f64> {
+        let (sps, cps) = alpha[0].sin_cos();
+        let (sth, cth) = alpha[1].sin_cos();
+        let (sph, cph) = alpha[2].sin_cos();
+        Vector3::new(
+            -(cph * cps * sth + sph * sps) / self.m,
+            -(cph * sth * sps - sph * cps) / self.m,
+            -(cth * cph) / self.m,
+        )
+    }
+
+    /// `W(θ, φ) = [[0, a, b], [0, c, -s], [1, e, f]]` with `α̇ = W ω` (SPEC §4, fix of rows 4–6).
+    pub fn euler_rates(theta: f64, phi: f64) -> Matrix3<f64> {
+        let cth = theta.cos();
+        let (sph, cph) = phi.sin_cos();
+        let tth = theta.tan();
+        Matrix3::new(
+            0.0,
+            sph / cth,
+            cph / cth,
+            0.0,
+            cph,
+            -sph,
+            1.0,
+            sph * tth,
+            cph * tth,
+        )
+    }
+
+    /// The gyroscopic term `ω̇0(ω) = ((Iy-Iz)/Ix q r, (Iz-Ix)/Iy r p, (Ix-Iy)/Iz p q)` (fix of row 11).
+    pub fn gyroscopic(&self, omega: &Vector3<f64>) -> Vector3<f64> {
+        let (p, q, r) = (omega[0], omega[1], omega[2]);
+        Vector3::new(
+            (self.iy - self.iz) / self.ix * q * r,
+            (self.iz - self.ix) / self.iy * r * p,
+            (self.ix - self.iy) / self.iz * p * q,
+        )
+    }
+
+    /// The torque gains `D = diag(d/Ix, d/Iy, 1/Iz)` as a vector.
+    pub fn torque_gains(&self) -> Vector3<f64> {
+        Vector3::new(self.d / self.ix, self.d / self.iy, 1.0 / self.iz)
+    }
+}
+
+/// The parts of a quadrotor state: `(α, v, ω, ζ, ξ)`.
+pub(crate) fn quadrotor_state(
+    state: &SVector<f64, 14>,
+) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>, f64, f64) {
+    (
+        state.fixed_rows::<3>(3).into_owned(),
+        state.fixed_rows::<3>(6).into_owned(),
+        state.fixed_rows::<3>(9).into_owned(),
+        state[12],
+        state[13],
+    )
+}
+
+impl Plant<14, 4> for Quadrotor {
+    const KIND: PlantKind = PlantKind::Quadrotor;
+    const STATE_NAMES: [&'static str; 14] = [
+        "x", "y", "z", "psi", "theta", "phi", "v1", "v2", "v3", "p", "q", "r", "zeta", "xi",
+    ];
+    const INPUT_NAMES: [&'static str; 4] = ["mu1", "mu2", "mu3", "mu4"];
+    const OUTPUT_NAMES: [&'static str; 4] = ["x", "y", "z", "psi"];
+    const PHYSICAL_INPUT_NAMES: [&'static str; 4] = ["u1", "u2", "u3", "u4"];
+    const RELATIVE_DEGREES: [usize; 4] = [4, 4, 4, 2];
+    const POSITION_OUTPUTS: usize = 3;
+
+    fn rhs(&self, state: &SVector<f64, 14>, mu: &Vector4<f64>) -> SVector<f64, 14> {
+        let (alpha, v, omega, zeta, xi) = quadrotor_state(state);
+        let alpha_dot = Self::euler_rates(alpha[1], alpha[2]) * omega;
+        let v_dot = Vector3::new(0.0, 0.0, self.g) + self.thrust_direction(&alpha) * zeta;
+        let torques = Vector3::new(mu[1], mu[2], mu[3]);
+        let omega_dot = self.gyroscopic(&omega) + self.torque_gains().component_mul(&torques);
+        let mut dstate = SVector::<f64, 14>::zeros();
+        dstate.fixed_rows_mut::<3>(0).copy_from(&v);
+        dstate.fixed_rows_mut::<3>(3).copy_from(&alpha_dot);
+        dstate.fixed_rows_mut::<3>(6).copy_from(&v_dot);
+        dstate.fixed_rows_mut::<3>(9).copy_from(&omega_dot);
+        dstate[12] = xi;
+        dstate[13] = mu[0];
+        dstate
+    }
+
+    fn output(&self, state: &SVector<f64, 14>) -> Vector4<f64> {
+        Vector4::new(state[0], state[1], state[2], state[3])
+    }
+
+    /// Thrust and torques `(u1, u2, u3, u4) = (ζ, μ2, μ3, μ4)`.
+    fn physical_inputs(&self, state: &SVector<f64, 14>, mu: &Vector4<f64>) -> Vector4<f64> {
+        Vector4::new(state[12], mu[1], mu[2], mu[3])
+    }
+
+    fn parameters(&self) -> Vec<(&'static str, f64)> {
+        vec![
+            ("m", self.m),
+            ("Ix", self.ix),
+            ("Iy", self.iy),
+            ("Iz", self.iz),
+            ("d", self.d),
+            ("g", self.g),
+        ]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parameters_are_validated() {
+        assert!(Quadrotor::new(1.0, 1.0, 2.0, 3.0, 0.2, 9.8).is_ok());
+        let err = Quadrotor::new(0.7, 1.0, -1.0, 1.0, 0.3, 9.81).unwrap_err();
+        assert_eq!(err.to_string(), "Iy must be finite and positive, got -1.0");
+        assert!(Quadrotor::new(0.7, 1.0, 1.0, 1.0, 0.3, f64::INFINITY).is_err());
+    }
+
+    #[test]
+    fn hover_is_an_equilibrium() {
+        let plant = Quadrotor::default();
+        let dstate = plant.rhs(&plant.hover_state(), &Vector4::zeros());
+        assert!(dstate.amax() < 1e-15, "{dstate}");
+    }
+}

@@ -1,0 +1,143 @@
+//! The tricycle robot with its dynamic compensator (SPEC §3, paper §III-A).
+
+use std::f64::consts::{FRAC_PI_2, FRAC_PI_3};
+
+use nalgebra::{SVector, Vector2, Vector6};
+
+use super::{Plant, PlantKind};
+use crate::control_error::positive;
+use crate::ControlError;
+
+/// The tricycle robot: wheel base `L` and steering bound `M` (SPEC §3).
+///
+/// State `X = (x, y, θ, w, u, ν)`, inputs `μ = (μ1, μ2)`:
+///
+/// ```text
+/// ẋ = u cos θ   ẏ = u sin θ   θ̇ = u K(w)   ẇ = μ2   u̇ = ν   ν̇ = μ1
+/// K(w) = tan(M tanh w) / L,   steering angle ψ = M tanh w
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tricycle {
+    l: f64,
+    m: f64,
+}
+
+impl Default for Tricycle {
+    /// SPEC §3: `L = 1.0` m, `M = π/3` rad.
+    fn default() -> Self {
+        Self {
+            l: 1.0,
+            m: FRAC_PI_3,
+        }
+    }
+}
+
+impl Tricycle {
+    /// A tricycle with wheel base `l > 0` and steering bound `0 < m < π/2`.
+    pub fn new(l: f64, m: f64) -> Result<Self, ControlError> {
+        positive("L", l)?;
+        positive("M", m)?;
+        if m >= FRAC_PI_2 {
+            return Err(ControlError::InvalidParameter {
+                name: "M".into(),
+                value: m,
+                requirement: "below pi/2",
+            });
+        }
+        Ok(Self { l, m })
+    }
+
+    /// Wheel base `L` [m].
+    pub fn l(&self) -> f64 {
+        self.l
+    }
+
+    /// Steering bound `M` [rad].
+    pub fn m(&self) -> f64 {
+        self.m
+    }
+
+    /// Steering angle `ψ = M tanh w`.
+    pub fn steering_angle(&self, w: f64) -> f64 {
+        self.m * w.tanh()
+    }
+
+    /// Curvature `K(w) = tan(M tanh w) / L`.
+    pub fn curvature(&self, w: f64) -> f64 {
+        self.steering_angle(w).tan() / self.l
+    }
+
+    /// `K'(w) = M sech²(w) sec²(M tanh w) / L`.
+    pub fn curvature_slope(&self, w: f64) -> f64 {
+        self.m / w.cosh().powi(2) / self.steering_angle(w).cos().powi(2) / self.l
+    }
+}
+
+impl Plant<6, 2> for Tricycle {
+    const KIND: PlantKind = PlantKind::Tricycle;
+    const STATE_NAMES: [&'static str; 6] = ["x", "y", "theta", "w", "u", "nu"];
+    const INPUT_NAMES: [&'static str; 2] = ["mu1", "mu2"];
+    const OUTPUT_NAMES: [&'static str; 2] = ["x", "y"];
+    const PHYSICAL_INPUT_NAMES: [&'static str; 2] = ["v_s", "u2"];
+    const RELATIVE_DEGREES: [usize; 2] = [3, 3];
+    const POSITION_OUTPUTS: usize = 2;
+
+    fn rhs(&self, state: &Vector6<f64>, mu: &Vector2<f64>) -> Vector6<f64> {
+        let (theta, w, u, nu) = (state[2], state[3], state[4], state[5]);
+        Vector6::new(
+            u * theta.cos(),
+            u * theta.sin(),
+            u * self.curvature(w),
+            mu[1],
+            nu,
+            mu[0],
+        )
+    }
+
+    fn output(&self, state: &Vector6<f64>) -> Vector2<f64> {
+        Vector2::new(state[0], state[1])
+    }
+
+    /// Driving speed `v_s = u / cos ψ` and steering rate `u2 = ψ̇ = M sech²(w) μ2`.
+    fn physical_inputs(&self, state: &Vector6<f64>, mu: &SVector<f64, 2>) -> Vector2<f64> {
+        let (w, u) = (state[3], state[4]);
+        Vector2::new(
+            u / self.steering_angle(w).cos(),
+            self.m / w.cosh().powi(2) * mu[1],
+        )
+    }
+
+    fn parameters(&self) -> Vec<(&'static str, f64)> {
+        vec![("L", self.l), ("M", self.m)]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parameters_are_validated() {
+        assert!(Tricycle::new(1.0, 1.0).is_ok());
+        assert_eq!(
+            Tricycle::new(0.0, 1.0).unwrap_err().to_string(),
+            "L must be finite and positive, got 0.0"
+        );
+        assert_eq!(
+            Tricycle::new(1.0, 2.0).unwrap_err().to_string(),
+            "M must be below pi/2, got 2.0"
+        );
+        assert!(Tricycle::new(f64::NAN, 1.0).is_err());
+        assert!(Tricycle::new(1.0, -1.0).is_err());
+    }
+
+    #[test]
+    fn curvature_slope_is_the_derivative() {
+        let plant = Tricycle::default();
+        for w in [-2.0, -0.3, 0.0, 0.7, 2.5] {
+            let h = 1e-6;
+            let fd = (plant.curvature(w + h) - plant.curvature(w - h)) / (2.0 * h);
+            assert!((fd - plant.curvature_slope(w)).abs() < 1e-8, "w = {w}");
+        }
+    }
+}

@@ -1,0 +1,194 @@
+//! Primitive sources (SPEC §2): what supplies the few nonlinear functions, and
+//! their partial derivatives, in which every controller is written.
+//!
+//! | variant | value | derivatives |
+//! |---|---|---|
+//! | [`Exact`](crate::ControllerVariant::Exact) | analytic | analytic |
+//! | [`Pml`](crate::ControllerVariant::Pml) | PML model | derivative PML models (SPEC §1.5) |
+//! | [`PmlCellwise`](crate::ControllerVariant::PmlCellwise) | PML model | cell-wise derivatives of it (SPEC §1.4) |
+//!
+//! Each plant has a trait ([`TricyclePrimitives`], [`QuadrotorPrimitives`])
+//! returning its named primitives at a point, three implementations, and an
+//! enum ([`TricycleSource`], [`QuadrotorSource`]) choosing one at run time.
+//! PML grids default to SPEC §3/§4 and can be overridden ([`Grids`]); angles
+//! that wind (θ of the tricycle, ψ of the quadrotor) are periodic with
+//! P = 2π, every other axis extrapolates.
+
+mod quadrotor;
+mod tricycle;
+
+use std::f64::consts::{PI, TAU};
+
+pub use quadrotor::{
+    QuadrotorExact, QuadrotorGrids, QuadrotorPml, QuadrotorPmlCellwise, QuadrotorPrimitives,
+    QuadrotorSource, QuadrotorTerms,
+};
+pub use tricycle::{
+    TricycleExact, TricycleGrids, TricyclePml, TricyclePmlCellwise, TricyclePrimitives,
+    TricycleSource, TricycleTerms,
+};
+
+use crate::{Axis, Boundary, ControlError, PlantKind, PmlModel};
+
+/// The PML vertex grids of one plant's controller.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Grids {
+    /// θ and w (SPEC §3).
+    Tricycle(TricycleGrids),
+    /// ψ, θ and φ (SPEC §4).
+    Quadrotor(QuadrotorGrids),
+}
+
+impl Grids {
+    /// SPEC's grids for `kind`.
+    pub fn default_of(kind: PlantKind) -> Self {
+        match kind {
+            PlantKind::Tricycle => Self::Tricycle(TricycleGrids::default()),
+            PlantKind::Quadrotor => Self::Quadrotor(QuadrotorGrids::default()),
+        }
+    }
+
+    /// The plant these grids are for.
+    pub fn kind(&self) -> PlantKind {
+        match self {
+            Self::Tricycle(_) => PlantKind::Tricycle,
+            Self::Quadrotor(_) => PlantKind::Quadrotor,
+        }
+    }
+
+    /// The coordinate names, in PML-axis order.
+    pub fn names(&self) -> &'static [&'static str] {
+        match self {
+            Self::Tricycle(_) => &["theta", "w"],
+            Self::Quadrotor(_) => &["psi", "theta", "phi"],
+        }
+    }
+
+    /// The vertices of coordinate `name`.
+    pub fn get(&self, name: &str) -> Option<&[f64]> {
+        match (self, name) {
+            (Self::Tricycle(g), "theta") => Some(&g.theta),
+            (Self::Tricycle(g), "w") => Some(&g.w),
+            (Self::Quadrotor(g), "psi") => Some(&g.psi),
+            (Self::Quadrotor(g), "theta") => Some(&g.theta),
+            (Self::Quadrotor(g), "phi") => Some(&g.phi),
+            _ => None,
+        }
+    }
+
+    /// Replaces the vertices of coordinate `name` (checked when the controller is built).
+    pub fn set(&mut self, name: &str, vertices: Vec<f64>) -> Result<(), ControlError> {
+        let slot = match (&mut *self, name) {
+            (Self::Tricycle(g), "theta") => &mut g.theta,
+            (Self::Tricycle(g), "w") => &mut g.w,
+            (Self::Quadrotor(g), "psi") => &mut g.psi,
+            (Self::Quadrotor(g), "theta") => &mut g.theta,
+            (Self::Quadrotor(g), "phi") => &mut g.phi,
+            _ => {
+                return Err(ControlError::UnknownGrid {
+                    name: name.into(),
+                    plant: self.kind().name(),
+                    expected: format!("{:?}", self.names()),
+                })
+            }
+        };
+        *slot = vertices;
+        Ok(())
+    }
+}
+
+/// `n` evenly spaced vertices from `lo` to `hi`, computed as `numpy.linspace` does.
+pub(crate) fn linspace(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+    let step = (hi - lo) / (n - 1) as f64;
+    let mut v: Vec<f64> = (0..n).map(|i| lo + i as f64 * step).collect();
+    v[n - 1] = hi;
+    v
+}
+
+/// SPEC's 13 vertices `-π, -5π/6, …, π` of a winding angle.
+pub(crate) fn angle_grid() -> Vec<f64> {
+    linspace(-PI, PI, 13)
+}
+
+/// A PML axis for coordinate `name`: periodic with P = 2π for a winding angle, else extrapolating.
+pub(crate) fn axis(
+    name: &'static str,
+    vertices: &[f64],
+    periodic: bool,
+) -> Result<Axis, ControlError> {
+    let boundary = if periodic {
+        Boundary::Periodic { period: TAU }
+    } else {
+        Boundary::Extrapolate
+    };
+    Axis::new(vertices.to_vec(), boundary).map_err(|source| ControlError::Grid { name, source })
+}
+
+/// Samples `f` (`n_outputs` values per vertex) on `axes` (SPEC §1.5); errors name `coordinates`.
+pub(crate) fn sampled<F>(
+    coordinates: &'static str,
+    axes: Vec<Axis>,
+    n_outputs: usize,
+    f: F,
+) -> Result<PmlModel, ControlError>
+where
+    F: FnMut(&[f64], &mut [f64]),
+{
+    // The analytic primitives are finite on the default grids; a user grid that
+    // reaches a pole (|θ| = π/2 for the quadrotor) gives a non-finite table.
+    PmlModel::from_function(axes, n_outputs, f).map_err(|source| ControlError::Grid {
+        name: coordinates,
+        source,
+    })
+}
+
+/// What one PML lookup returns.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Lookup {
+    /// The value (m).
+    Value,
+    /// The value (m) then the cell-wise gradient (m × N).
+    ValueGradient,
+    /// The cell-wise Hessian (m × N × N).
+    Hessian,
+}
+
+/// One lookup of `model` at `x` into `out`, allocation-free.
+///
+/// The models are built here with the right dimension and no `error` boundary,
+/// so the lookup cannot fail; if it ever did, `out` is NaN, which the tracking
+/// law reports as a singular decoupling matrix instead of a wrong control.
+#[inline]
+pub(crate) fn lookup(model: &PmlModel, x: &[f64], what: Lookup, out: &mut [f64]) {
+    let result = match what {
+        Lookup::Value => model.value_into(x, out),
+        Lookup::ValueGradient => model.value_gradient_into(x, out),
+        Lookup::Hessian => model.hessian_into(x, out),
+    };
+    if result.is_err() {
+        out.fill(f64::NAN);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn angle_grid_matches_spec() {
+        let g = angle_grid();
+        assert_eq!(g.len(), 13);
+        assert_eq!(g[0], -PI);
+        assert_eq!(g[12], PI);
+        assert!((g[1] + 5.0 * PI / 6.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn grid_overrides_are_named() {
+        let mut grids = Grids::default_of(PlantKind::Tricycle);
+        grids.set("w", vec![-1.0, 1.0]).unwrap();
+        assert_eq!(grids.get("w"), Some(&[-1.0, 1.0][..]));
+        let err = grids.set("psi", vec![]).unwrap_err();
+        assert_eq!(err.to_string(), "grids: unknown coordinate \"psi\" for the tricycle; expected one of [\"theta\", \"w\"]");
+    }
+}

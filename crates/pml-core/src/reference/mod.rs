@@ -1,0 +1,107 @@
+//! Reference trajectories with analytic derivatives (SPEC §7, docs/conventions.md).
+//!
+//! A [`Reference`] supplies, per output i, `η_{r,i}^(k)` for `k = 0..=r_i`, up
+//! to the plant's relative degree (3 for the tricycle's x, y; 4 for the
+//! quadrotor's x, y, z and 2 for its yaw). A reference may carry a state of its
+//! own (a *reference model* `ṙ = f_r(r), η_r = h_r(r)`, integrated with the
+//! plant); its derivatives are then the Lie derivatives of `h_r` along `f_r`.
+//!
+//! - [`PathReference`]: piecewise harmonic paths — the ellipse, the
+//!   quarter-ellipse chain through any waypoints, the quadrotor spirals and
+//!   the three-segment quadrotor path;
+//! - [`ChaoticTricycle`], [`ChaoticQuadrotor`]: Lorenz-driven reference models.
+
+mod chain;
+mod chaotic;
+mod path;
+
+use std::fmt::Debug;
+
+pub use chain::PAPER_WAYPOINTS;
+pub use chaotic::{ChaoticQuadrotor, ChaoticTricycle, Lorenz};
+pub use path::{HarmonicSegment, PathReference};
+
+use crate::{ControlError, PlantKind};
+
+/// A reference for one plant's outputs.
+///
+/// `derivatives` fills `out` output after output: `(η_{r,i}, η_{r,i}^(1), …,
+/// η_{r,i}^(r_i))` for every output i, `Σ (r_i + 1)` entries
+/// ([`PlantKind::n_reference_derivatives`]).
+pub trait Reference: Debug + Send + Sync {
+    /// The plant whose outputs this reference supplies.
+    fn plant(&self) -> PlantKind;
+
+    /// Size of the reference model's state (0 for a plain trajectory).
+    fn n_states(&self) -> usize {
+        0
+    }
+
+    /// The reference model's initial state (length [`n_states`](Self::n_states)).
+    fn initial_state(&self) -> Vec<f64> {
+        Vec::new()
+    }
+
+    /// `ṙ = f_r(r)` into `dstate`; nothing for a plain trajectory.
+    fn rhs(&self, _t: f64, _state: &[f64], _dstate: &mut [f64]) {}
+
+    /// The derivatives at time `t` and reference-model state `state` into `out`.
+    fn derivatives(&self, t: f64, state: &[f64], out: &mut [f64]);
+}
+
+/// `reference`'s derivatives at `t`, with its state checked (`None`: the initial state).
+pub fn reference_derivatives(
+    reference: &dyn Reference,
+    t: f64,
+    state: Option<&[f64]>,
+) -> Result<Vec<f64>, ControlError> {
+    let state = checked_state(reference, state)?;
+    let mut out = vec![0.0; reference.plant().n_reference_derivatives()];
+    reference.derivatives(t, &state, &mut out);
+    Ok(out)
+}
+
+/// `reference`'s `ṙ` at `t`, with its state checked (`None`: the initial state).
+pub fn reference_rhs(
+    reference: &dyn Reference,
+    t: f64,
+    state: Option<&[f64]>,
+) -> Result<Vec<f64>, ControlError> {
+    let state = checked_state(reference, state)?;
+    let mut out = vec![0.0; reference.n_states()];
+    reference.rhs(t, &state, &mut out);
+    Ok(out)
+}
+
+fn checked_state(
+    reference: &dyn Reference,
+    state: Option<&[f64]>,
+) -> Result<Vec<f64>, ControlError> {
+    match state {
+        None => Ok(reference.initial_state()),
+        Some(s) if s.len() == reference.n_states() => Ok(s.to_vec()),
+        Some(s) => Err(ControlError::WrongLength {
+            arg: "reference_state".into(),
+            expected: reference.n_states(),
+            found: s.len(),
+        }),
+    }
+}
+
+/// Checks that every entry of parameter `name` is finite.
+pub(crate) fn finite_all<const K: usize>(
+    name: &str,
+    values: [f64; K],
+) -> Result<[f64; K], ControlError> {
+    for (index, &value) in values.iter().enumerate() {
+        if !value.is_finite() {
+            return Err(ControlError::NonFinite {
+                arg: name.into(),
+                index,
+                name: format!("{name}[{index}]"),
+                value,
+            });
+        }
+    }
+    Ok(values)
+}

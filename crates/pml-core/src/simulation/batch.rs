@@ -1,0 +1,72 @@
+//! Many independent simulations on the current rayon pool.
+
+use std::sync::Arc;
+
+use rayon::prelude::*;
+
+use super::{simulate, SimOptions, SimResult};
+use crate::primitives::Grids;
+use crate::{AnyController, AnyPlant, ControlError, ControllerVariant, Gains, Reference};
+
+/// The controller of a batch job: shared by several jobs, or built per job
+/// from the job's plant (for parameter studies where the model follows the plant).
+#[derive(Debug, Clone)]
+pub enum BatchController {
+    /// One controller for every job that holds it.
+    Shared(Arc<AnyController>),
+    /// Built in the worker from the job's plant.
+    Build {
+        /// The variant.
+        variant: ControllerVariant,
+        /// PML grids, SPEC's when `None`.
+        grids: Option<Grids>,
+        /// Gains, the LQR defaults when `None`.
+        gains: Option<Gains>,
+    },
+}
+
+/// One simulation of a batch.
+#[derive(Debug, Clone)]
+pub struct BatchJob {
+    /// The simulated plant.
+    pub plant: AnyPlant,
+    /// Its controller.
+    pub controller: BatchController,
+    /// The reference.
+    pub reference: Arc<dyn Reference>,
+    /// The plant's initial state.
+    pub initial_state: Vec<f64>,
+    /// Time grid and recording.
+    pub options: SimOptions,
+}
+
+impl BatchJob {
+    /// Runs this job.
+    pub fn run(&self) -> Result<SimResult, ControlError> {
+        let built;
+        let controller = match &self.controller {
+            BatchController::Shared(c) => c.as_ref(),
+            BatchController::Build {
+                variant,
+                grids,
+                gains,
+            } => {
+                built = AnyController::new(&self.plant, *variant, grids.as_ref(), gains.as_ref())?;
+                &built
+            }
+        };
+        simulate(
+            &self.plant,
+            controller,
+            self.reference.as_ref(),
+            &self.initial_state,
+            self.options,
+        )
+    }
+}
+
+/// Runs every job in parallel on the current rayon pool (install a pool to
+/// choose the thread count); results are in job order.
+pub fn simulate_batch(jobs: &[BatchJob]) -> Vec<Result<SimResult, ControlError>> {
+    jobs.par_iter().with_max_len(1).map(BatchJob::run).collect()
+}

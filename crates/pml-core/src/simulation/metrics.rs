@@ -1,0 +1,125 @@
+//! Tracking metrics (SPEC §6, docs/conventions.md).
+
+/// `final`, `max` and `rms` of an error magnitude over the samples.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ErrorMetrics {
+    /// The last sample's error.
+    pub final_error: f64,
+    /// The largest error.
+    pub max_error: f64,
+    /// `sqrt(mean ε²)`, a plain mean over all samples (t = 0 and the last included).
+    pub rms_error: f64,
+}
+
+/// The metrics of one run: the position channels' error norm, and `|e_ψ|` for the quadrotor.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Metrics {
+    /// Over `ε_k = ‖e_pos,k‖₂`.
+    pub position: ErrorMetrics,
+    /// Over `|e_ψ,k|` (quadrotor only).
+    pub yaw: Option<ErrorMetrics>,
+}
+
+/// Running sums for one [`ErrorMetrics`]; NaN everywhere without samples.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct Accumulator {
+    count: usize,
+    last: f64,
+    max: f64,
+    sum_sq: f64,
+}
+
+impl Accumulator {
+    pub(crate) fn push(&mut self, error: f64) {
+        self.max = if self.count == 0 {
+            error
+        } else {
+            self.max.max(error)
+        };
+        self.count += 1;
+        self.last = error;
+        self.sum_sq += error * error;
+    }
+
+    pub(crate) fn metrics(&self) -> ErrorMetrics {
+        if self.count == 0 {
+            return ErrorMetrics {
+                final_error: f64::NAN,
+                max_error: f64::NAN,
+                rms_error: f64::NAN,
+            };
+        }
+        ErrorMetrics {
+            final_error: self.last,
+            max_error: self.max,
+            rms_error: (self.sum_sq / self.count as f64).sqrt(),
+        }
+    }
+}
+
+/// The position and yaw accumulators of one run.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct MetricsAccumulator {
+    positions: usize,
+    has_yaw: bool,
+    position: Accumulator,
+    yaw: Accumulator,
+}
+
+impl MetricsAccumulator {
+    /// Metrics over the first `positions` error entries; the next one is yaw if `has_yaw`.
+    pub(crate) fn new(positions: usize, has_yaw: bool) -> Self {
+        Self {
+            positions,
+            has_yaw,
+            position: Accumulator::default(),
+            yaw: Accumulator::default(),
+        }
+    }
+
+    /// Adds one sample's error `e = η − η_r`.
+    pub(crate) fn push(&mut self, error: &[f64]) {
+        let norm = error[..self.positions]
+            .iter()
+            .map(|e| e * e)
+            .sum::<f64>()
+            .sqrt();
+        self.position.push(norm);
+        if self.has_yaw {
+            self.yaw.push(error[self.positions].abs());
+        }
+    }
+
+    pub(crate) fn metrics(&self) -> Metrics {
+        Metrics {
+            position: self.position.metrics(),
+            yaw: self.has_yaw.then(|| self.yaw.metrics()),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn plain_mean_rms_over_all_samples() {
+        let mut m = MetricsAccumulator::new(3, true);
+        m.push(&[3.0, 4.0, 0.0, -1.0]);
+        m.push(&[0.0, 0.0, 1.0, 0.5]);
+        m.push(&[0.0, 2.0, 0.0, 0.0]);
+        let metrics = m.metrics();
+        assert_eq!(metrics.position.final_error, 2.0);
+        assert_eq!(metrics.position.max_error, 5.0);
+        assert!((metrics.position.rms_error - (30.0f64 / 3.0).sqrt()).abs() < 1e-15);
+        let yaw = metrics.yaw.unwrap();
+        assert_eq!((yaw.final_error, yaw.max_error), (0.0, 1.0));
+        assert!((yaw.rms_error - (1.25f64 / 3.0).sqrt()).abs() < 1e-15);
+    }
+
+    #[test]
+    fn no_samples_give_nan() {
+        let metrics = MetricsAccumulator::new(2, false).metrics();
+        assert!(metrics.position.rms_error.is_nan() && metrics.yaw.is_none());
+    }
+}

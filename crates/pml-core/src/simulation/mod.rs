@@ -1,0 +1,187 @@
+//! Closed-loop simulation (SPEC §6): fixed-step RK4 on the plant plus its
+//! reference model, μ re-evaluated at every stage, the sampling, stopping,
+//! recording and metrics of docs/conventions.md.
+//!
+//! [`simulate`] runs one simulation; [`Simulator`] is the same run in slices
+//! (so a caller can check for interrupts between them); [`simulate_batch`]
+//! runs many on the current rayon pool.
+
+mod batch;
+mod closed_loop;
+mod metrics;
+mod options;
+
+pub use batch::{simulate_batch, BatchController, BatchJob};
+pub use metrics::{ErrorMetrics, Metrics};
+pub use options::SimOptions;
+
+use closed_loop::Run;
+
+use crate::controller::{QuadrotorController, TricycleController};
+use crate::lie::ControlModel;
+use crate::primitives::{QuadrotorSource, TricycleSource};
+use crate::{AnyController, AnyPlant, ControlError, PlantKind, Quadrotor, Reference, Tricycle};
+
+/// `max|X| > 1e6` is divergence (SPEC §5).
+pub const DIVERGENCE_BOUND: f64 = 1e6;
+
+/// How a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Status {
+    /// Reached `t_end`.
+    Ok,
+    /// Met a singular decoupling matrix, or a non-finite A, b or μ (SPEC §5).
+    Singular,
+    /// The state became non-finite or exceeded [`DIVERGENCE_BOUND`].
+    Diverged,
+}
+
+impl Status {
+    /// `"ok"`, `"singular"` or `"diverged"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Ok => "ok",
+            Self::Singular => "singular",
+            Self::Diverged => "diverged",
+        }
+    }
+}
+
+/// The recorded samples of one run; arrays are row-major, one row per sample.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimResult {
+    /// The simulated plant.
+    pub plant: PlantKind,
+    /// Number of recorded samples K.
+    pub n_samples: usize,
+    /// Sample times (K).
+    pub t: Vec<f64>,
+    /// Plant states (K × n_states).
+    pub state: Vec<f64>,
+    /// Stage-1 controls `μ(t_k, X_k)` (K × n_inputs).
+    pub mu: Vec<f64>,
+    /// Physical inputs (K × n_inputs).
+    pub inputs: Vec<f64>,
+    /// Outputs η (K × n_outputs).
+    pub eta: Vec<f64>,
+    /// Reference η_r (K × n_outputs).
+    pub eta_ref: Vec<f64>,
+    /// `e = η − η_r`, yaw not wrapped (K × n_outputs).
+    pub error: Vec<f64>,
+    /// The reference model's state (K × n_reference_states).
+    pub reference_state: Vec<f64>,
+    /// Metrics over every sample (recorded or not).
+    pub metrics: Metrics,
+    /// How the run ended.
+    pub status: Status,
+    /// Empty for [`Status::Ok`]; where and why otherwise.
+    pub message: String,
+}
+
+/// One simulation that can be advanced in slices.
+pub struct Simulator<'a> {
+    run: AnyRun<'a>,
+}
+
+type TricycleRun<'a> = Run<'a, 6, 2, Tricycle, ControlModel<Tricycle, TricycleSource>>;
+type QuadrotorRun<'a> = Run<'a, 14, 4, Quadrotor, ControlModel<Quadrotor, QuadrotorSource>>;
+
+enum AnyRun<'a> {
+    Tricycle(Box<TricycleRun<'a>>),
+    Quadrotor(Box<QuadrotorRun<'a>>),
+}
+
+impl<'a> Simulator<'a> {
+    /// Prepares the simulation of `plant` (the exact plant that is integrated)
+    /// under `controller` (whose model may have other parameters) tracking
+    /// `reference` from `initial_state`.
+    pub fn new(
+        plant: &'a AnyPlant,
+        controller: &'a AnyController,
+        reference: &'a dyn Reference,
+        initial_state: &[f64],
+        options: SimOptions,
+    ) -> Result<Self, ControlError> {
+        let kind = plant.kind();
+        for (what, found) in [
+            ("controller", controller.plant().kind()),
+            ("reference", reference.plant()),
+        ] {
+            if found != kind {
+                return Err(ControlError::PlantMismatch {
+                    what,
+                    expected: kind.name(),
+                    found: found.name(),
+                });
+            }
+        }
+        plant.check_state("initial_state", initial_state)?;
+        let run = match (plant, controller) {
+            (AnyPlant::Tricycle(p), AnyController::Tricycle(c)) => AnyRun::Tricycle(Box::new(
+                tricycle_run(p, c, reference, initial_state, options),
+            )),
+            (AnyPlant::Quadrotor(p), AnyController::Quadrotor(c)) => AnyRun::Quadrotor(Box::new(
+                quadrotor_run(p, c, reference, initial_state, options),
+            )),
+            _ => {
+                let found = controller.plant().kind().name();
+                return Err(ControlError::PlantMismatch {
+                    what: "controller",
+                    expected: kind.name(),
+                    found,
+                });
+            }
+        };
+        Ok(Self { run })
+    }
+
+    /// Runs at most `max_samples` more samples; true once the run has ended.
+    pub fn advance(&mut self, max_samples: usize) -> bool {
+        match &mut self.run {
+            AnyRun::Tricycle(r) => r.advance(max_samples),
+            AnyRun::Quadrotor(r) => r.advance(max_samples),
+        }
+    }
+
+    /// The result, running to the end first if needed.
+    pub fn finish(self) -> SimResult {
+        match self.run {
+            AnyRun::Tricycle(r) => r.finish(),
+            AnyRun::Quadrotor(r) => r.finish(),
+        }
+    }
+}
+
+fn tricycle_run<'a>(
+    plant: &'a Tricycle,
+    controller: &'a TricycleController,
+    reference: &'a dyn Reference,
+    initial_state: &[f64],
+    options: SimOptions,
+) -> TricycleRun<'a> {
+    Run::new(plant, controller, reference, initial_state, options)
+}
+
+fn quadrotor_run<'a>(
+    plant: &'a Quadrotor,
+    controller: &'a QuadrotorController,
+    reference: &'a dyn Reference,
+    initial_state: &[f64],
+    options: SimOptions,
+) -> QuadrotorRun<'a> {
+    Run::new(plant, controller, reference, initial_state, options)
+}
+
+/// Simulates `plant` under `controller` tracking `reference` from `initial_state` (SPEC §6).
+///
+/// Invalid arguments are errors; a singular control or a divergence is not:
+/// it ends the run early with its [`Status`] and message, keeping the samples so far.
+pub fn simulate(
+    plant: &AnyPlant,
+    controller: &AnyController,
+    reference: &dyn Reference,
+    initial_state: &[f64],
+    options: SimOptions,
+) -> Result<SimResult, ControlError> {
+    Ok(Simulator::new(plant, controller, reference, initial_state, options)?.finish())
+}

@@ -1,0 +1,141 @@
+//! The time grid of a simulation (SPEC §6, docs/conventions.md).
+
+use crate::ControlError;
+
+/// Most samples a run may have (the sample index must stay exact in f64).
+const MAX_SAMPLES: f64 = 9.007_199_254_740_992e15;
+
+/// Time step, horizon and recording stride of a simulation.
+///
+/// Samples are `t_k = k·dt` for `k = 0..=n`, `n = floor(t_end/dt + 1e-9)`; when
+/// `t_end − n·dt > 1e-9·dt` one more, shorter step lands on `t_end`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimOptions {
+    dt: f64,
+    t_end: f64,
+    record_every: usize,
+    regular_steps: usize,
+    short_step: bool,
+}
+
+impl SimOptions {
+    /// `dt > 0` and `t_end >= 0`, both finite; every sample recorded.
+    pub fn new(dt: f64, t_end: f64) -> Result<Self, ControlError> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(ControlError::InvalidStep(dt));
+        }
+        if !(t_end.is_finite() && t_end >= 0.0) {
+            return Err(ControlError::InvalidHorizon(t_end));
+        }
+        let n = (t_end / dt + 1e-9).floor();
+        if n >= MAX_SAMPLES {
+            return Err(ControlError::InvalidParameter {
+                name: "t_end / dt".into(),
+                value: n,
+                requirement: "below 2^53 samples",
+            });
+        }
+        let regular_steps = n as usize;
+        let short_step = t_end - regular_steps as f64 * dt > 1e-9 * dt;
+        Ok(Self {
+            dt,
+            t_end,
+            record_every: 1,
+            regular_steps,
+            short_step,
+        })
+    }
+
+    /// Records only every `every`-th sample (and always the last one); metrics still use every sample.
+    pub fn with_record_every(self, every: usize) -> Result<Self, ControlError> {
+        if every == 0 {
+            return Err(ControlError::InvalidRecordEvery);
+        }
+        Ok(Self {
+            record_every: every,
+            ..self
+        })
+    }
+
+    /// The time step.
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// The horizon.
+    pub fn t_end(&self) -> f64 {
+        self.t_end
+    }
+
+    /// The recording stride.
+    pub fn record_every(&self) -> usize {
+        self.record_every
+    }
+
+    /// Number of samples, `t = 0` and `t_end` included.
+    pub fn sample_count(&self) -> usize {
+        self.regular_steps + 1 + usize::from(self.short_step)
+    }
+
+    /// Time of sample `k`: `k·dt`, or `t_end` for the sample after a short last step.
+    pub fn sample_time(&self, k: usize) -> f64 {
+        if k > self.regular_steps {
+            self.t_end
+        } else {
+            k as f64 * self.dt
+        }
+    }
+
+    /// Length of the step from sample `k` to `k + 1`.
+    pub fn step_length(&self, k: usize) -> f64 {
+        if k < self.regular_steps {
+            self.dt
+        } else {
+            self.t_end - self.regular_steps as f64 * self.dt
+        }
+    }
+
+    /// All sample times.
+    pub fn sample_times(&self) -> Vec<f64> {
+        (0..self.sample_count())
+            .map(|k| self.sample_time(k))
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sampling_rule_of_the_conventions() {
+        let o = SimOptions::new(0.01, 0.05).unwrap();
+        assert_eq!(o.sample_count(), 6);
+        assert_eq!(o.sample_time(5), 5.0 * 0.01);
+        let o = SimOptions::new(0.1, 0.25).unwrap();
+        assert_eq!(o.sample_times(), vec![0.0, 0.1, 0.2, 0.25]);
+        assert!((o.step_length(2) - 0.05).abs() < 1e-15);
+        let o = SimOptions::new(0.01, 20.0 * std::f64::consts::PI).unwrap();
+        assert_eq!(o.sample_count(), 6285);
+        assert_eq!(SimOptions::new(0.5, 0.0).unwrap().sample_times(), vec![0.0]);
+    }
+
+    #[test]
+    fn bad_options_are_errors() {
+        assert_eq!(
+            SimOptions::new(0.0, 1.0).unwrap_err().to_string(),
+            "dt must be finite and positive, got 0.0"
+        );
+        assert!(SimOptions::new(f64::NAN, 1.0).is_err());
+        assert_eq!(
+            SimOptions::new(0.1, -1.0).unwrap_err().to_string(),
+            "t_end must be finite and non-negative, got -1.0"
+        );
+        assert!(SimOptions::new(0.1, f64::INFINITY).is_err());
+        assert!(SimOptions::new(1e-300, 1e300).is_err());
+        assert!(SimOptions::new(0.1, 1.0)
+            .unwrap()
+            .with_record_every(0)
+            .is_err());
+    }
+}

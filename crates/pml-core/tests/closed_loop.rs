@@ -1,0 +1,420 @@
+//! The closed loop end to end: Lie terms against the vector field, the tracking
+//! law, RK4 order of the whole loop, statuses, metrics, batches, and no panics.
+
+use std::f64::consts::PI;
+use std::sync::Arc;
+
+use pml_core::{
+    simulate, simulate_batch, AnyController, AnyPlant, BatchController, BatchJob,
+    ControllerVariant, HarmonicSegment, PathReference, PlantKind, Quadrotor, Reference, Scenario, SimOptions,
+    Status, Tricycle, SCENARIO_NAMES,
+};
+use proptest::prelude::*;
+
+/// A deterministic pseudo-random stream in [-1, 1) (no RNG crate needed).
+struct Stream(u64);
+
+impl Stream {
+    fn next(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+}
+
+/// A random state away from the singularities: |u| > 0.5, |θ|, |φ| < 1, ζ > 2.
+fn random_state(kind: PlantKind, s: &mut Stream) -> Vec<f64> {
+    match kind {
+        PlantKind::Tricycle => vec![
+            5.0 * s.next(),
+            5.0 * s.next(),
+            4.0 * s.next(),
+            2.0 * s.next(),
+            1.0 + s.next().abs(),
+            s.next(),
+        ],
+        PlantKind::Quadrotor => {
+            let mut x: Vec<f64> = (0..14).map(|_| s.next()).collect();
+            x[3] *= 3.0;
+            x[12] = 5.0 + 2.0 * s.next();
+            x
+        }
+    }
+}
+
+/// Along `Ẋ = f(X, μ)`, the time derivative of `η^(k)` is `η^(k+1)` for
+/// `k + 1 < r` and `b + A μ` for `k = r − 1` (central differences of the
+/// exact Lie terms along the exact vector field).
+#[test]
+fn exact_lie_terms_are_the_derivatives_along_the_vector_field() {
+    let mut s = Stream(7);
+    for kind in [PlantKind::Tricycle, PlantKind::Quadrotor] {
+        let plant = AnyPlant::default_of(kind);
+        let controller = AnyController::new(&plant, ControllerVariant::Exact, None, None).unwrap();
+        for _ in 0..20 {
+            let x = random_state(kind, &mut s);
+            let mu: Vec<f64> = (0..plant.n_inputs()).map(|_| s.next()).collect();
+            let mut f = vec![0.0; x.len()];
+            plant.rhs(&x, &mu, &mut f).unwrap();
+            let h = 1e-6;
+            let along = |sign: f64| {
+                let moved: Vec<f64> = x
+                    .iter()
+                    .zip(&f)
+                    .map(|(xi, fi)| xi + sign * h * fi)
+                    .collect();
+                controller.lie_terms(&moved).unwrap()
+            };
+            let (up, down, here) = (along(1.0), along(-1.0), controller.lie_terms(&x).unwrap());
+            let n = plant.n_inputs();
+            for (i, r) in kind.relative_degrees().iter().enumerate() {
+                for k in 0..*r {
+                    let fd = (up.derivatives[i][k] - down.derivatives[i][k]) / (2.0 * h);
+                    let expected = if k + 1 < *r {
+                        here.derivatives[i][k + 1]
+                    } else {
+                        here.drift[i]
+                            + (0..n)
+                                .map(|j| here.decoupling[i * n + j] * mu[j])
+                                .sum::<f64>()
+                    };
+                    assert!(
+                        (fd - expected).abs() < 1e-6 * (1.0 + expected.abs()),
+                        "{kind:?} output {i} k {k}: {fd} vs {expected}"
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// The exact quadrotor's `A_p` has an identically zero yaw-torque column (SPEC §4).
+#[test]
+fn exact_yaw_torque_does_not_tilt_the_thrust() {
+    let plant = AnyPlant::default_of(PlantKind::Quadrotor);
+    let controller = AnyController::new(&plant, ControllerVariant::Exact, None, None).unwrap();
+    let mut s = Stream(3);
+    for _ in 0..10 {
+        let terms = controller
+            .lie_terms(&random_state(PlantKind::Quadrotor, &mut s))
+            .unwrap();
+        for i in 0..3 {
+            assert!(terms.decoupling[i * 4 + 3].abs() < 1e-15);
+        }
+    }
+}
+
+fn run(
+    name: &str,
+    variant: ControllerVariant,
+    state: Option<Vec<f64>>,
+    t_end: f64,
+    dt: f64,
+) -> pml_core::SimResult {
+    let scenario = Scenario::named(name).unwrap();
+    let controller = AnyController::new(&scenario.plant, variant, None, None).unwrap();
+    let x0 = state.unwrap_or_else(|| scenario.initial_state.clone());
+    simulate(
+        &scenario.plant,
+        &controller,
+        scenario.reference.as_ref(),
+        &x0,
+        SimOptions::new(dt, t_end).unwrap(),
+    )
+    .unwrap()
+}
+
+#[test]
+fn a_tricycle_at_rest_is_singular_at_the_start() {
+    let result = run(
+        "tricycle-ellipse",
+        ControllerVariant::Pml,
+        Some(vec![5.0, 0.0, PI / 2.0, 0.0, 0.0, 0.0]),
+        1.0,
+        0.01,
+    );
+    assert_eq!(result.status, Status::Singular);
+    assert_eq!(result.n_samples, 0);
+    assert!(
+        result.message.starts_with(
+            "singular decoupling matrix at t=0.0: det A = 0.0, state = [5.0, 0.0, 1.57"
+        ),
+        "{}",
+        result.message
+    );
+}
+
+#[test]
+fn a_quadrotor_without_thrust_is_singular_at_the_start() {
+    let result = run(
+        "quadrotor-spiral-descent",
+        ControllerVariant::Exact,
+        Some(vec![0.0; 14]),
+        1.0,
+        0.01,
+    );
+    assert_eq!(result.status, Status::Singular);
+    assert!(
+        result.message.contains("at t=0.0: det A = "),
+        "{}",
+        result.message
+    );
+}
+
+#[test]
+fn divergence_keeps_the_samples_so_far() {
+    // tracking a straight line along +x that crosses the divergence bound at t = 0.016
+    let start = 1e6 - 0.04;
+    let line = HarmonicSegment::new(0.0, 0.0, 1.0, [start, 0.0, 0.0], [2.5, 0.0, 0.0], [0.0; 3], [0.0; 3]).unwrap();
+    let reference = PathReference::new(PlantKind::Tricycle, vec![line], 0.0).unwrap();
+    let plant = AnyPlant::default_of(PlantKind::Tricycle);
+    let controller = AnyController::new(&plant, ControllerVariant::Exact, None, None).unwrap();
+    let x0 = [start, 0.0, 0.0, 0.0, 2.5, 0.0];
+    let result = simulate(&plant, &controller, &reference, &x0, SimOptions::new(0.01, 1.0).unwrap()).unwrap();
+    assert_eq!(result.status, Status::Diverged);
+    assert_eq!(result.n_samples, 2);
+    assert_eq!(result.t, vec![0.0, 0.01]);
+    assert!(result.message.starts_with("state diverged at t=0.02: state = [1000000.01"), "{}", result.message);
+}
+
+/// Wrong-signed gains make the error dynamics unstable: the run ends early,
+/// singular or diverged, with its samples.
+#[test]
+fn unstable_gains_end_the_run_early() {
+    let scenario = Scenario::named("tricycle-ellipse").unwrap();
+    let gains = pml_core::Gains::new(vec![vec![-50.0, -50.0, -50.0]; 2], &[3, 3]).unwrap();
+    let controller = AnyController::new(&scenario.plant, ControllerVariant::Exact, None, Some(&gains)).unwrap();
+    let options = SimOptions::new(0.01, 63.0).unwrap();
+    let result = simulate(&scenario.plant, &controller, scenario.reference.as_ref(), &scenario.initial_state, options).unwrap();
+    assert_ne!(result.status, Status::Ok);
+    assert!(result.n_samples >= 1 && result.t.len() == result.n_samples && result.state.len() == 6 * result.n_samples);
+    assert!(result.state.iter().chain(&result.mu).all(|v| v.is_finite()));
+}
+
+/// Halving dt divides the closed loop's global error by about 16 (μ is
+/// continuous because it is re-evaluated at every stage).
+#[test]
+fn the_closed_loop_converges_with_fourth_order() {
+    let finest = run(
+        "tricycle-ellipse",
+        ControllerVariant::Exact,
+        None,
+        2.0,
+        0.00125,
+    );
+    let last = |r: &pml_core::SimResult| r.state[r.state.len() - 6..].to_vec();
+    let reference = last(&finest);
+    let errors: Vec<f64> = [0.04, 0.02, 0.01]
+        .iter()
+        .map(|&dt| {
+            let end = last(&run(
+                "tricycle-ellipse",
+                ControllerVariant::Exact,
+                None,
+                2.0,
+                dt,
+            ));
+            end.iter()
+                .zip(&reference)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max)
+        })
+        .collect();
+    for pair in errors.windows(2) {
+        let order = (pair[0] / pair[1]).log2();
+        assert!((order - 4.0).abs() < 0.3, "order {order} from {errors:?}");
+    }
+}
+
+#[test]
+fn sampling_includes_the_last_short_step_and_metrics_are_plain_means() {
+    let result = run(
+        "tricycle-waypoints",
+        ControllerVariant::Pml,
+        None,
+        0.105,
+        0.01,
+    );
+    assert_eq!(result.t.len(), 12);
+    assert_eq!(result.t[10], 10.0 * 0.01);
+    assert_eq!(result.t[11], 0.105);
+    let eps: Vec<f64> = result
+        .error
+        .chunks(2)
+        .map(|e| (e[0] * e[0] + e[1] * e[1]).sqrt())
+        .collect();
+    let rms = (eps.iter().map(|e| e * e).sum::<f64>() / eps.len() as f64).sqrt();
+    assert!((result.metrics.position.rms_error - rms).abs() < 1e-15);
+    assert_eq!(result.metrics.position.final_error, eps[11]);
+    assert_eq!(
+        result.metrics.position.max_error,
+        eps.iter().copied().fold(0.0, f64::max)
+    );
+    assert!(result.metrics.yaw.is_none());
+}
+
+#[test]
+fn recording_every_kth_sample_keeps_the_last() {
+    let every = |k| {
+        let s = Scenario::named("quadrotor-chaotic").unwrap();
+        let c = AnyController::new(&s.plant, ControllerVariant::Pml, None, None).unwrap();
+        let o = SimOptions::new(0.01, 0.5)
+            .unwrap()
+            .with_record_every(k)
+            .unwrap();
+        simulate(&s.plant, &c, s.reference.as_ref(), &s.initial_state, o).unwrap()
+    };
+    let (all, some) = (every(1), every(7));
+    assert_eq!(
+        some.t,
+        vec![
+            0.0,
+            0.07,
+            0.14,
+            0.21,
+            0.28,
+            0.35000000000000003,
+            0.42,
+            0.49,
+            0.5
+        ]
+    );
+    assert_eq!(some.metrics, all.metrics);
+    assert_eq!(
+        &some.reference_state[3 * 8..],
+        &all.reference_state[3 * 50..]
+    );
+    assert!(some.metrics.yaw.is_some());
+}
+
+#[test]
+fn every_scenario_and_variant_starts_well() {
+    for name in SCENARIO_NAMES {
+        for variant in ControllerVariant::ALL {
+            let result = run(name, variant, None, 2.0, 0.01);
+            assert_eq!(
+                result.status,
+                Status::Ok,
+                "{name} {variant}: {}",
+                result.message
+            );
+            assert_eq!(result.n_samples, 201);
+        }
+    }
+}
+
+#[test]
+fn batch_equals_serial_runs_and_may_build_controllers_per_job() {
+    let scenario = Scenario::named("tricycle-ellipse").unwrap();
+    let shared =
+        Arc::new(AnyController::new(&scenario.plant, ControllerVariant::Pml, None, None).unwrap());
+    let options = SimOptions::new(0.01, 1.0).unwrap();
+    let jobs: Vec<BatchJob> = (0..6)
+        .map(|i| {
+            let mut x0 = scenario.initial_state.clone();
+            x0[0] += 0.1 * i as f64;
+            let (plant, controller) = if i % 2 == 0 {
+                (scenario.plant, BatchController::Shared(shared.clone()))
+            } else {
+                let plant = AnyPlant::Tricycle(Tricycle::new(1.0 + 0.1 * i as f64, 1.0).unwrap());
+                (
+                    plant,
+                    BatchController::Build {
+                        variant: ControllerVariant::Pml,
+                        grids: None,
+                        gains: None,
+                    },
+                )
+            };
+            BatchJob {
+                plant,
+                controller,
+                reference: scenario.reference.clone(),
+                initial_state: x0,
+                options,
+            }
+        })
+        .collect();
+    for (job, result) in jobs.iter().zip(simulate_batch(&jobs)) {
+        assert_eq!(result.unwrap(), job.run().unwrap());
+    }
+}
+
+#[test]
+fn mismatched_parts_are_errors() {
+    let tricycle = AnyPlant::default_of(PlantKind::Tricycle);
+    let quadrotor = AnyPlant::default_of(PlantKind::Quadrotor);
+    let controller = AnyController::new(&quadrotor, ControllerVariant::Pml, None, None).unwrap();
+    let ellipse = PathReference::ellipse([10.0, 25.0], 0.1, [0.0; 2]).unwrap();
+    let options = SimOptions::new(0.01, 1.0).unwrap();
+    let err = simulate(&tricycle, &controller, &ellipse, &[0.0; 6], options).unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "controller is for the quadrotor, but the plant is the tricycle"
+    );
+    let err = simulate(&quadrotor, &controller, &ellipse, &[0.0; 14], options).unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "reference is for the tricycle, but the plant is the quadrotor"
+    );
+    let err = simulate(
+        &quadrotor,
+        &controller,
+        &PathReference::paper_spiral(0.1).unwrap(),
+        &[0.0; 13],
+        options,
+    )
+    .unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "initial_state must have 14 entries, got 13"
+    );
+}
+
+/// Any f64 (NaN, ±inf, huge) is fair game.
+fn any_f64() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        4 => -1e3..1e3f64,
+        1 => Just(f64::NAN),
+        1 => Just(f64::INFINITY),
+        1 => Just(-1e300),
+        1 => Just(0.0),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+
+    /// Random parameters and states never panic: they are errors, statuses or numbers.
+    #[test]
+    fn no_panic_on_random_inputs(
+        params in proptest::collection::vec(any_f64(), 6),
+        state in proptest::collection::vec(any_f64(), 14),
+        variant in 0usize..3,
+        quadrotor in any::<bool>(),
+    ) {
+        let variant = ControllerVariant::ALL[variant];
+        let plant = if quadrotor {
+            Quadrotor::new(params[0], params[1], params[2], params[3], params[4], params[5]).map(AnyPlant::Quadrotor)
+        } else {
+            Tricycle::new(params[0], params[1]).map(AnyPlant::Tricycle)
+        };
+        let plant = plant.unwrap_or_else(|_| AnyPlant::default_of(if quadrotor { PlantKind::Quadrotor } else { PlantKind::Tricycle }));
+        let controller = AnyController::new(&plant, variant, None, None).unwrap();
+        let x = &state[..plant.n_states()];
+        let _ = controller.lie_terms(x);
+        let reference: Vec<f64> = state.iter().cycle().take(plant.kind().n_reference_derivatives()).copied().collect();
+        let _ = controller.control(0.0, x, &reference);
+        let scenario_reference: Arc<dyn Reference> = if quadrotor {
+            Arc::new(PathReference::paper_spiral(-0.1).unwrap())
+        } else {
+            Arc::new(PathReference::ellipse([10.0, 25.0], 0.1, [0.0; 2]).unwrap())
+        };
+        if let Ok(result) = simulate(&plant, &controller, scenario_reference.as_ref(), x, SimOptions::new(0.05, 0.5).unwrap()) {
+            prop_assert!(result.state.iter().all(|v| v.is_finite()));
+            prop_assert!(result.mu.iter().all(|v| v.is_finite()));
+        }
+    }
+}

@@ -1,0 +1,395 @@
+"""The ``pmlrs`` command line (also ``python -m pmlrs``).
+
+::
+
+    pmlrs list                                   # the scenarios of SPEC §7
+    pmlrs run SCENARIO [--controller V] [--dt S] [--t-end S] [--out FILE.npz|.csv] [--plot FILE.png]
+    pmlrs paper [--out DIR]                      # every paper experiment: figures, tables, index.html
+    pmlrs study [--out DIR]                      # only the grid-resolution study
+
+Bad arguments (an unknown scenario or variant, ``dt <= 0``, an unwritable
+output) exit with status 2 and a one-line message on stderr; a failure while
+running exits with status 1. Work that takes more than a second shows a tqdm
+progress bar on stderr (``--quiet`` hides it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+
+__all__ = ["main", "build_parser"]
+
+VARIANTS = ("exact", "pml", "pml-cellwise")
+RESULT_SUFFIXES = (".npz", ".csv")
+PLOT_SUFFIXES = (".png", ".svg", ".pdf")
+QUICK_T_END = 5.0
+QUICK_VERTICES = (5, 9, 13, 25)
+
+
+class UsageError(Exception):
+    """A bad command-line argument found after parsing (exit status 2)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line: ``pmlrs run: error: ...``."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
+# ---------------------------------------------------------------------------
+# argument types
+# ---------------------------------------------------------------------------
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    return value
+
+
+def _nonnegative_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(value) and value >= 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text}")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
+    return value
+
+
+def _vertex_list(text: str) -> tuple[int, ...]:
+    try:
+        values = tuple(int(v) for v in text.replace(" ", "").split(",") if v)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from None
+    if not values or any(v < 2 for v in values):
+        raise argparse.ArgumentTypeError(f"vertices per axis must be integers >= 2, got {text!r}")
+    return tuple(sorted(set(values)))
+
+
+# ---------------------------------------------------------------------------
+# checks that need more than the argument itself
+# ---------------------------------------------------------------------------
+def _scenario_names() -> list[str]:
+    import pmlrs
+
+    found = pmlrs.scenarios()
+    if isinstance(found, dict):
+        return list(found)
+    return [getattr(s, "name", s) for s in found]
+
+
+def _check_scenario(name: str) -> None:
+    names = _scenario_names()
+    if name not in names:
+        raise UsageError(f"unknown scenario {name!r}; expected one of: {', '.join(names)}")
+
+
+def _check_output_file(path: str, suffixes: Sequence[str], what: str) -> Path:
+    p = Path(path)
+    if p.suffix.lower() not in suffixes:
+        raise UsageError(f"{what} {path!r} must end in {' or '.join(suffixes)}")
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise UsageError(f"cannot write {what} {path!r}: directory {str(parent)!r} does not exist")
+    if not os.access(parent, os.W_OK) or (p.exists() and not os.access(p, os.W_OK)):
+        raise UsageError(f"cannot write {what} {path!r}: permission denied")
+    if p.is_dir():
+        raise UsageError(f"cannot write {what} {path!r}: it is a directory")
+    return p
+
+
+def _check_output_dir(path: str) -> Path:
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise UsageError(f"output directory {path!r} exists and is not a directory")
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"cannot create output directory {path!r}: {exc.strerror or exc}") from None
+    if not os.access(p, os.W_OK | os.X_OK):
+        raise UsageError(f"output directory {path!r} is not writable")
+    return p
+
+
+# ---------------------------------------------------------------------------
+# subcommands
+# ---------------------------------------------------------------------------
+def _cmd_list(args: argparse.Namespace) -> int:
+    import pmlrs
+
+    found = pmlrs.scenarios()
+    items = list(found.items()) if isinstance(found, dict) else [(getattr(s, "name", s), s) for s in found]
+    rows = []
+    for name, sc in items:
+        obj = sc if not isinstance(sc, str) else _scenario_object(name)
+        plant = _attr(obj, "plant", name.split("-", 1)[0])
+        plant = getattr(plant, "name", plant) if not isinstance(plant, str) else plant
+        if not isinstance(plant, str):
+            plant = type(plant).__name__.lower()
+        dt, t_end = _attr(obj, "dt", None), _attr(obj, "t_end", None)
+        rows.append((name, plant, _num(dt), _num(t_end), _attr(obj, "description", "") or ""))
+    if args.names_only:
+        for row in rows:
+            print(row[0])
+        return 0
+    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(("scenario", "plant", "dt [s]", "t_end [s]"))]
+    header = ("scenario", "plant", "dt [s]", "t_end [s]")
+    print("  ".join(h.ljust(w) for h, w in zip(header, widths)) + "  description")
+    for r in rows:
+        print("  ".join(c.ljust(w) for c, w in zip(r[:4], widths)) + "  " + r[4])
+    return 0
+
+
+def _scenario_object(name: str) -> Any:
+    import pmlrs
+
+    scenario_cls = getattr(pmlrs, "Scenario", None)
+    for attr in ("named", "from_name", "get"):
+        fn = getattr(scenario_cls, attr, None)
+        if callable(fn):
+            try:
+                return fn(name)
+            except Exception:  # noqa: BLE001 - best effort for display only
+                pass
+    return None
+
+
+def _attr(obj: Any, name: str, default: Any) -> Any:
+    if obj is None:
+        return default
+    value = getattr(obj, name, default)
+    return value() if callable(value) and name in ("description",) else value
+
+
+def _num(value: Any) -> str:
+    if value is None:
+        return "?"
+    try:
+        return f"{float(value):.6g}"
+    except (TypeError, ValueError):
+        return str(value)
+
+
+def _progress(total: int, desc: str, quiet: bool) -> Any:
+    from tqdm.auto import tqdm
+
+    # shown only if the work takes more than a second
+    return tqdm(total=total, desc=desc, delay=1.0, disable=quiet, leave=False, file=sys.stderr)
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    _check_scenario(args.scenario)
+    out = _check_output_file(args.out, RESULT_SUFFIXES, "result file") if args.out else None
+    plot = _check_output_file(args.plot, PLOT_SUFFIXES, "plot file") if args.plot else None
+    import pmlrs
+
+    steps = 1 + int(out is not None) + int(plot is not None)
+    start = time.perf_counter()
+    with _progress(steps, f"pmlrs run {args.scenario}", args.quiet) as bar:
+        bar.set_postfix_str("simulating")
+        result = pmlrs.simulate(args.scenario, controller=args.controller, dt=args.dt, t_end=args.t_end)
+        bar.update()
+        if out is not None:
+            bar.set_postfix_str("saving")
+            from pmlrs.io import save_result
+
+            save_result(result, out)
+            bar.update()
+        if plot is not None:
+            bar.set_postfix_str("plotting")
+            from pmlrs.plots import plot_result
+
+            plot_result(result, plot)
+            bar.update()
+    wall = time.perf_counter() - start
+    _print_summary(result, wall)
+    if out is not None:
+        print(f"  wrote {out}")
+    if plot is not None:
+        print(f"  wrote {plot}")
+    return 0
+
+
+def _print_summary(result: Any, wall: float) -> None:
+    t = result.t
+    span = f"t = {t[0]:g} .. {t[-1]:g} s" if len(t) else "no samples"
+    print(f"{result.scenario} [{result.variant}]: status {result.status}, {len(t)} samples, {span} ({wall:.2f} s)")
+    m = result.metrics or {}
+    if all(k in m for k in ("final_error", "max_error", "rms_error")):
+        print(f"  position error: final {m['final_error']:.4g} m, max {m['max_error']:.4g} m, "
+              f"RMS {m['rms_error']:.4g} m")
+    if all(k in m for k in ("final_yaw_error", "max_yaw_error", "rms_yaw_error")):
+        print(f"  yaw error:      final {m['final_yaw_error']:.4g} rad, max {m['max_yaw_error']:.4g} rad, "
+              f"RMS {m['rms_yaw_error']:.4g} rad")
+    if result.status != "ok" and result.message:
+        print(f"  {result.message}")
+
+
+def _cmd_paper(args: argparse.Namespace) -> int:
+    from pmlrs import paper
+
+    t_end = args.t_end if args.t_end is not None else (QUICK_T_END if args.quick else None)
+    vertices = args.study_vertices or (QUICK_VERTICES if args.quick else paper.STUDY_VERTICES)
+    scenarios = args.scenario or None
+    if scenarios:
+        for name in scenarios:
+            _check_scenario(name)
+    out = _check_output_dir(args.out)
+    formats = ("png",) if args.no_svg else ("png", "svg")
+    report = paper.reproduce(
+        out,
+        t_end=t_end,
+        scenarios=scenarios,
+        study=not args.no_study,
+        study_vertices=vertices,
+        jobs=args.jobs,
+        formats=formats,
+        save_results=args.save_results,
+        progress=not args.quiet,
+    )
+    n_fig = len(report.figures)
+    bad = [r for r in report.rows if r["status"] != "ok"]
+    print(f"pmlrs paper: {len(report.rows)} runs, {n_fig} figures, {len(report.files)} files in {out} "
+          f"({report.wall_time:.1f} s)")
+    for r in bad:
+        print(f"  {r['scenario']} [{r['variant']}] stopped: {r['status']} — {r['message']}")
+    print(f"  open {out / 'index.html'}")
+    return 0
+
+
+def _cmd_study(args: argparse.Namespace) -> int:
+    from pmlrs import paper
+
+    out = _check_output_dir(args.out)
+    vertices = args.vertices or paper.STUDY_VERTICES
+    formats = ("png",) if args.no_svg else ("png", "svg")
+    report = paper.grid_study(out, vertices=vertices, t_end=args.t_end, jobs=args.jobs, formats=formats,
+                              progress=not args.quiet)
+    print(f"pmlrs study: {len(report.study_rows)} runs, {len(report.files)} files in {out} "
+          f"({report.wall_time:.1f} s)")
+    return 0
+
+
+# ---------------------------------------------------------------------------
+# parser
+# ---------------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    """The argparse parser of ``pmlrs`` (subcommands ``list``, ``run``, ``paper``, ``study``)."""
+    parser = _Parser(
+        prog="pmlrs",
+        description="PML-model-based trajectory-tracking controllers for a tricycle robot and a quadrotor: "
+                    "run the paper's scenarios and reproduce its figures.",
+    )
+    try:
+        from pmlrs import __version__
+    except ImportError:  # pragma: no cover
+        __version__ = "unknown"
+    parser.add_argument("--version", action="version", version=f"pmlrs {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+
+    p = sub.add_parser("list", help="list the scenarios (SPEC §7)", description="List the scenarios of SPEC §7 "
+                       "with their plant, time step and horizon.")
+    p.add_argument("--names-only", action="store_true", help="print only the names, one per line")
+    p.set_defaults(func=_cmd_list)
+
+    p = sub.add_parser("run", help="simulate one scenario",
+                       description="Simulate one scenario under one controller variant and print its tracking "
+                                   "errors; optionally save the result and plot it.")
+    p.add_argument("scenario", metavar="SCENARIO", help="a scenario name (see 'pmlrs list')")
+    p.add_argument("--controller", "-c", default="pml", choices=VARIANTS, metavar="V",
+                   help="controller variant: exact | pml | pml-cellwise (default: pml)")
+    p.add_argument("--dt", type=_positive_float, default=None, metavar="S",
+                   help="time step in seconds (default: the scenario's)")
+    p.add_argument("--t-end", type=_nonnegative_float, default=None, metavar="S",
+                   help="horizon in seconds (default: the scenario's)")
+    p.add_argument("--out", "-o", default=None, metavar="FILE",
+                   help="save the result to FILE.npz or FILE.csv (read back with pmlrs.load)")
+    p.add_argument("--plot", default=None, metavar="FILE",
+                   help="draw an overview figure to FILE.png (or .svg, .pdf)")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("paper", help="reproduce every experiment of the paper",
+                       description="Run every scenario with the exact, pml and pml-cellwise controllers and write "
+                                   "the paper's figures, Table I, results.md/.csv, the grid-resolution study and "
+                                   "index.html into DIR.")
+    p.add_argument("--out", "-o", default="pmlrs-paper", metavar="DIR",
+                   help="output directory (default: pmlrs-paper/)")
+    p.add_argument("--t-end", type=_positive_float, default=None, metavar="S",
+                   help="one short horizon for every run instead of the scenarios' own")
+    p.add_argument("--quick", action="store_true",
+                   help=f"a quick check: --t-end {QUICK_T_END:g} and study vertices "
+                        f"{','.join(map(str, QUICK_VERTICES))}")
+    p.add_argument("--scenario", action="append", metavar="NAME",
+                   help="only this scenario (repeatable; default: all)")
+    p.add_argument("--study-vertices", type=_vertex_list, default=None, metavar="N,N,...",
+                   help="vertices per axis of the grid-resolution study (default: 5,7,9,13,19,25,37,49)")
+    p.add_argument("--no-study", action="store_true", help="skip the grid-resolution study")
+    p.add_argument("--no-svg", action="store_true", help="write PNG figures only")
+    p.add_argument("--save-results", action="store_true",
+                   help="also save every run as DIR/data/<scenario>--<variant>.npz")
+    p.add_argument("--jobs", "-j", type=_positive_int, default=None, metavar="N",
+                   help="worker processes (default: the usable CPU cores)")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_paper)
+
+    p = sub.add_parser("study", help="only the grid-resolution study",
+                       description="Tracking error against the number of PML vertices per axis, both plants and "
+                                   "both PML variants, with the exact controller as the floor: study.md, study.csv "
+                                   "and figures/grid-study.png in DIR.")
+    p.add_argument("--out", "-o", default="pmlrs-study", metavar="DIR",
+                   help="output directory (default: pmlrs-study/)")
+    p.add_argument("--vertices", type=_vertex_list, default=None, metavar="N,N,...",
+                   help="vertices per axis (default: 5,7,9,13,19,25,37,49)")
+    p.add_argument("--t-end", type=_positive_float, default=None, metavar="S",
+                   help="one horizon for every run instead of the scenarios' own")
+    p.add_argument("--no-svg", action="store_true", help="write PNG figures only")
+    p.add_argument("--jobs", "-j", type=_positive_int, default=None, metavar="N",
+                   help="worker processes (default: the usable CPU cores)")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_study)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``pmlrs`` command line; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except UsageError as exc:
+        print(f"pmlrs {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("pmlrs: interrupted", file=sys.stderr)
+        return 130
+    except (ValueError, TypeError, OSError, RuntimeError) as exc:
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"pmlrs {args.command}: error: {msg}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,573 @@
+"""Figures of simulation results (matplotlib, no display needed).
+
+Every function takes :class:`pmlrs.SimResult` objects (or anything with the
+same fields) and returns a :class:`matplotlib.figure.Figure`; nothing touches
+``pyplot``'s global state, so the functions are safe in worker processes and
+never open a window. :func:`save_figure` writes a figure as PNG (and SVG).
+
+Conventions of every figure: the reference is dotted, the response solid;
+axes carry units; the scenario name is in the title. The PML-variant colours
+are fixed: exact (conventional) controller blue, ``pml`` orange,
+``pml-cellwise`` green.
+
+Paper figures (numbered as in the seed paper):
+
+- :func:`plot_tricycle_path` — Fig. 4 / Fig. 7, reference and tricycle path;
+- :func:`plot_tricycle_inputs` — Fig. 5 / Fig. 8, control inputs u1 and ν1;
+- :func:`plot_position_errors` — Fig. 6 / Fig. 9, position errors;
+- :func:`plot_quadrotor_path` — Fig. 10 / 11 / 12, 3-D path and reference.
+
+Beyond the paper: :func:`plot_comparison` (exact / pml / pml-cellwise on one
+page), :func:`plot_grid_study` (tracking error against PML grid resolution)
+and :func:`plot_result` (an overview of one run, used by ``pmlrs run --plot``).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg", force=False)
+
+import numpy as np  # noqa: E402
+from matplotlib.axes import Axes  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+__all__ = [
+    "VARIANT_COLORS",
+    "VARIANT_LABELS",
+    "DPI",
+    "plot_tricycle_path",
+    "plot_tricycle_inputs",
+    "plot_position_errors",
+    "plot_quadrotor_path",
+    "plot_comparison",
+    "plot_grid_study",
+    "plot_result",
+    "save_figure",
+    "figure_size",
+    "error_norm",
+]
+
+#: Resolution of saved PNGs (dots per inch).
+DPI = 110
+
+VARIANT_COLORS = {"exact": "#1f77b4", "pml": "#ff7f0e", "pml-cellwise": "#2ca02c"}
+VARIANT_LABELS = {
+    "exact": "exact (conventional)",
+    "pml": "pml (derivative PMLs)",
+    "pml-cellwise": "pml-cellwise (cell-wise slopes)",
+}
+_REF_STYLE = {"color": "k", "linestyle": ":", "linewidth": 1.6}
+_MAX_POINTS = 3000
+
+_POSITION_UNITS = {"x": "m", "y": "m", "z": "m", "psi": "rad"}
+_SYMBOL = {"x": "x", "y": "y", "z": "z", "psi": "ψ"}
+
+
+# ---------------------------------------------------------------------------
+# helpers
+# ---------------------------------------------------------------------------
+def _stride(n: int, max_points: int = _MAX_POINTS) -> np.ndarray:
+    """Indices of at most ``max_points`` evenly spread samples, last included."""
+    if n <= max_points:
+        return np.arange(n)
+    idx = np.linspace(0, n - 1, max_points).round().astype(int)
+    return np.unique(idx)
+
+
+def _plant(result: Any) -> str:
+    plant = getattr(result, "plant", None)
+    if plant in ("tricycle", "quadrotor"):
+        return str(plant)
+    n = np.shape(result.state)[-1]
+    return "tricycle" if n == 6 else "quadrotor"
+
+
+def _names(result: Any, field: str, default: Sequence[str]) -> list[str]:
+    names = getattr(result, field, None)
+    return list(names) if names is not None else list(default)
+
+
+def _state(result: Any, name: str) -> np.ndarray:
+    names = _names(result, "state_names", ())
+    return np.asarray(result.state)[:, names.index(name)]
+
+
+def _n_pos(result: Any) -> int:
+    return 2 if _plant(result) == "tricycle" else 3
+
+
+def error_norm(result: Any) -> np.ndarray:
+    """‖e_pos‖ at every sample (position channels only)."""
+    err = np.asarray(result.error)[:, : _n_pos(result)]
+    return np.sqrt(np.sum(err * err, axis=1))
+
+
+def _scenario(result: Any) -> str:
+    return str(getattr(result, "scenario", "") or "custom scenario")
+
+
+def _variant(result: Any) -> str:
+    return str(getattr(result, "variant", "") or "?")
+
+
+def _status_note(result: Any) -> str:
+    status = getattr(result, "status", "ok")
+    if status == "ok":
+        return ""
+    t = np.asarray(result.t)
+    t_stop = f"{t[-1]:.2f} s" if t.size else "start"
+    return f" — {status} at {t_stop}"
+
+
+def _title(result: Any, what: str) -> str:
+    return f"{_scenario(result)}: {what} [{_variant(result)}]{_status_note(result)}"
+
+
+def figure_size(kind: str, plant: str = "tricycle", n_outputs: int | None = None,
+                n_plants: int = 2) -> tuple[float, float]:
+    """Width and height in inches of a figure of ``kind``.
+
+    Kinds: ``path``, ``inputs``, ``errors``, ``compare``, ``study``,
+    ``result``. Saved PNGs are ``round(size * DPI)`` pixels.
+    """
+    if kind == "path":
+        return (5.6, 5.2) if plant == "tricycle" else (6.0, 5.4)
+    if kind == "inputs":
+        return (6.4, 4.6)
+    if kind == "errors":
+        n = n_outputs if n_outputs is not None else (2 if plant == "tricycle" else 4)
+        return (6.4, 1.0 + 1.45 * n)
+    if kind == "compare":
+        return (11.0, 5.4) if plant == "tricycle" else (11.0, 6.4)
+    if kind == "study":
+        return (5.0 * n_plants + 0.6, 9.6)
+    if kind == "result":
+        return (11.0, 6.0)
+    raise ValueError(f"unknown figure kind {kind!r}")
+
+
+def _new_figure(width: float, height: float) -> Figure:
+    fig = Figure(figsize=(width, height), dpi=DPI, layout="constrained")
+    return fig
+
+
+def _mark_stop(ax: Axes, result: Any, xs: np.ndarray, ys: np.ndarray, zs: np.ndarray | None = None) -> None:
+    if getattr(result, "status", "ok") == "ok" or xs.size == 0:
+        return
+    kw = {"marker": "x", "color": "r", "markersize": 9, "linestyle": "none", "label": getattr(result, "status", "")}
+    if zs is None:
+        ax.plot(xs[-1:], ys[-1:], **kw)
+    else:
+        ax.plot(xs[-1:], ys[-1:], zs[-1:], **kw)
+
+
+# ---------------------------------------------------------------------------
+# paper figures
+# ---------------------------------------------------------------------------
+def plot_tricycle_path(result: Any, ax: Axes | None = None, title: str | None = None) -> Figure:
+    """Fig. 4 / Fig. 7: the reference (dotted) and the tricycle's path (solid) in the plane."""
+    fig = _new_figure(*figure_size("path", "tricycle")) if ax is None else ax.figure
+    ax = fig.add_subplot() if ax is None else ax
+    idx = _stride(len(result.t))
+    eta, ref = np.asarray(result.eta)[idx], np.asarray(result.eta_ref)[idx]
+    ax.plot(eta[:, 0], eta[:, 1], color=VARIANT_COLORS.get(_variant(result), "C0"), linewidth=1.6,
+            label="tricycle")
+    # the reference is drawn over the response so it stays visible once tracking converges
+    ax.plot(ref[:, 0], ref[:, 1], label="reference", zorder=3, **_REF_STYLE)
+    if eta.shape[0]:
+        ax.plot(eta[0, 0], eta[0, 1], "o", color=VARIANT_COLORS.get(_variant(result), "C0"), markersize=4,
+                label="start")
+    _mark_stop(ax, result, eta[:, 0], eta[:, 1])
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title(title if title is not None else _title(result, "reference and tricycle path"), fontsize=10)
+    return fig
+
+
+def plot_tricycle_inputs(result: Any, title: str | None = None) -> Figure:
+    """Fig. 5 / Fig. 8: the control inputs u1 (state ``u``) and ν1 (state ``nu``) against time."""
+    fig = _new_figure(*figure_size("inputs", "tricycle"))
+    axes = fig.subplots(2, 1, sharex=True)
+    idx = _stride(len(result.t))
+    t = np.asarray(result.t)[idx]
+    color = VARIANT_COLORS.get(_variant(result), "C0")
+    for ax, name, label in (
+        (axes[0], "u", "u₁ [m/s]"),
+        (axes[1], "nu", "ν₁ [m/s²]"),
+    ):
+        ax.plot(t, _state(result, name)[idx], color=color, linewidth=1.2)
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+    axes[1].set_xlabel("t [s]")
+    fig.suptitle(title if title is not None else _title(result, "control inputs u₁ and ν₁"), fontsize=10)
+    return fig
+
+
+def plot_position_errors(result: Any, title: str | None = None) -> Figure:
+    """Fig. 6 / Fig. 9: the position errors e = η − η_r against time (and the yaw error for a quadrotor)."""
+    names = _names(result, "output_names", ("x", "y", "z", "psi"))
+    n = len(names)
+    fig = _new_figure(*figure_size("errors", _plant(result), n_outputs=n))
+    axes = np.atleast_1d(fig.subplots(n, 1, sharex=True))
+    idx = _stride(len(result.t))
+    t = np.asarray(result.t)[idx]
+    err = np.asarray(result.error)[idx]
+    color = VARIANT_COLORS.get(_variant(result), "C0")
+    for j, (ax, name) in enumerate(zip(axes, names)):
+        ax.plot(t, err[:, j], color=color, linewidth=1.2)
+        ax.axhline(0.0, color="k", linewidth=0.6, alpha=0.5)
+        sym = _SYMBOL.get(name, name)
+        ax.set_ylabel(f"{sym} − {sym}ᵣ [{_POSITION_UNITS.get(name, '')}]")
+        ax.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("t [s]")
+    what = "position errors" if _plant(result) == "tricycle" else "position and yaw errors"
+    fig.suptitle(title if title is not None else _title(result, what), fontsize=10)
+    return fig
+
+
+def _draw_3d(ax: Any, result: Any, color: str, label: str, ref: bool) -> None:
+    idx = _stride(len(result.t))
+    eta, eta_ref = np.asarray(result.eta)[idx], np.asarray(result.eta_ref)[idx]
+    ax.plot(eta[:, 0], eta[:, 1], eta[:, 2], color=color, linewidth=1.6, label=label)
+    if ref:
+        # drawn last so it stays visible on top of a converged response
+        ax.plot(eta_ref[:, 0], eta_ref[:, 1], eta_ref[:, 2], label="reference", **_REF_STYLE)
+    _mark_stop(ax, result, eta[:, 0], eta[:, 1], eta[:, 2])
+
+
+def _label_3d(ax: Any) -> None:
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m] (points down)", labelpad=2)
+    ax.tick_params(labelsize=7)
+    ax.set_box_aspect(None, zoom=0.86)
+
+
+def plot_quadrotor_path(result: Any, title: str | None = None) -> Figure:
+    """Fig. 10 / 11 / 12: the quadrotor's position (solid) and the reference (dotted) in 3-D.
+
+    ``z`` is plotted as simulated (the model's z axis points down), as in the
+    paper's figures.
+    """
+    fig = _new_figure(*figure_size("path", "quadrotor"))
+    ax = fig.add_subplot(projection="3d")
+    _draw_3d(ax, result, VARIANT_COLORS.get(_variant(result), "C0"), "quadrotor", ref=True)
+    _label_3d(ax)
+    ax.legend(loc="upper left", fontsize=8)
+    ax.set_title(title if title is not None else _title(result, "reference and quadrotor path"), fontsize=10)
+    return fig
+
+
+# ---------------------------------------------------------------------------
+# comparison of the three variants
+# ---------------------------------------------------------------------------
+def _ordered(results: Mapping[str, Any] | Sequence[Any]) -> list[tuple[str, Any]]:
+    if isinstance(results, Mapping):
+        items = list(results.items())
+    else:
+        items = [(_variant(r), r) for r in results]
+    order = {v: i for i, v in enumerate(VARIANT_COLORS)}
+    return sorted(items, key=lambda kv: order.get(kv[0], len(order)))
+
+
+def _positive(values: np.ndarray) -> np.ndarray:
+    """``values`` with exact zeros (e.g. at t = 0) replaced by NaN, so log axes keep a useful range."""
+    values = np.asarray(values, dtype=float)
+    return np.where(values > 0, values, np.nan)
+
+
+def _deviation(result: Any, baseline: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Time and ‖η − η_baseline‖ (positions) over the common samples."""
+    k = min(len(result.t), len(baseline.t))
+    npos = _n_pos(result)
+    d = np.asarray(result.eta)[:k, :npos] - np.asarray(baseline.eta)[:k, :npos]
+    return np.asarray(result.t)[:k], np.sqrt(np.sum(d * d, axis=1))
+
+
+def plot_comparison(results: Mapping[str, Any] | Sequence[Any], title: str | None = None) -> Figure:
+    """One page comparing the exact / pml / pml-cellwise runs of one scenario.
+
+    Left: the paths of all variants and the reference (dotted). Right, top:
+    the position-error norm ‖η − η_r‖ of every variant (log scale); right,
+    bottom: how far each PML run's path is from the exact controller's,
+    ‖η − η_exact‖ (log scale), and for a quadrotor the yaw error |ψ − ψ_r|
+    in the middle.
+    """
+    items = _ordered(results)
+    if not items:
+        raise ValueError("plot_comparison needs at least one result")
+    first = items[0][1]
+    plant = _plant(first)
+    quad = plant == "quadrotor"
+    baseline = dict(items).get("exact")
+    n_right = 2 + int(quad)
+    fig = _new_figure(*figure_size("compare", plant))
+    grid = fig.add_gridspec(n_right, 2, width_ratios=[1.0, 1.15])
+    fig.get_layout_engine().set(wspace=0.06)
+    if quad:
+        ax_path = fig.add_subplot(grid[:, 0], projection="3d")
+    else:
+        ax_path = fig.add_subplot(grid[:, 0])
+    right = [fig.add_subplot(grid[i, 1]) for i in range(n_right)]
+    for ax in right[1:]:
+        ax.sharex(right[0])
+
+    # paths
+    widths = {"exact": 2.6, "pml": 1.6, "pml-cellwise": 1.0}
+    for variant, res in items:
+        color = VARIANT_COLORS.get(variant, "C3")
+        label = VARIANT_LABELS.get(variant, variant) + _status_note(res)
+        j = _stride(len(res.t))
+        eta = np.asarray(res.eta)[j]
+        lw = widths.get(variant, 1.2)
+        if quad:
+            ax_path.plot(eta[:, 0], eta[:, 1], eta[:, 2], color=color, linewidth=lw, label=label)
+            _mark_stop(ax_path, res, eta[:, 0], eta[:, 1], eta[:, 2])
+        else:
+            ax_path.plot(eta[:, 0], eta[:, 1], color=color, linewidth=lw, label=label)
+            _mark_stop(ax_path, res, eta[:, 0], eta[:, 1])
+    longest = max((res for _v, res in items), key=lambda r: len(r.t))
+    ref = np.asarray(longest.eta_ref)[_stride(len(longest.t))]
+    if quad:
+        ax_path.plot(ref[:, 0], ref[:, 1], ref[:, 2], label="reference", **_REF_STYLE)
+        _label_3d(ax_path)
+    else:
+        ax_path.plot(ref[:, 0], ref[:, 1], label="reference", zorder=3, **_REF_STYLE)
+        ax_path.set_xlabel("x [m]")
+        ax_path.set_ylabel("y [m]")
+        ax_path.set_aspect("equal", adjustable="datalim")
+        ax_path.grid(True, alpha=0.3)
+    ax_path.legend(loc="upper left", fontsize=7)
+    ax_path.set_title("paths (reference dotted)", fontsize=9)
+
+    # error norms
+    ax = right[0]
+    for variant, res in items:
+        j = _stride(len(res.t))
+        ax.semilogy(np.asarray(res.t)[j], _positive(error_norm(res)[j]),
+                    color=VARIANT_COLORS.get(variant, "C3"), linewidth=widths.get(variant, 1.2) * 0.7,
+                    label=variant)
+    ax.set_ylabel("‖e_pos‖ [m]")
+    ax.set_title("position-error norm ‖η − ηᵣ‖", fontsize=9)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7, loc="upper right")
+
+    if quad:
+        ax = right[1]
+        for variant, res in items:
+            j = _stride(len(res.t))
+            yaw = np.abs(np.asarray(res.error)[j, 3])
+            ax.semilogy(np.asarray(res.t)[j], _positive(yaw), color=VARIANT_COLORS.get(variant, "C3"),
+                        linewidth=widths.get(variant, 1.2) * 0.7, label=variant)
+        ax.set_ylabel("|e_ψ| [rad]")
+        ax.set_title("yaw error |ψ − ψᵣ|", fontsize=9)
+        ax.grid(True, which="both", alpha=0.3)
+
+    ax = right[-1]
+    if baseline is not None:
+        for variant, res in items:
+            if variant == "exact":
+                continue
+            t, dev = _deviation(res, baseline)
+            j = _stride(len(t))
+            ax.semilogy(t[j], _positive(dev[j]), color=VARIANT_COLORS.get(variant, "C3"), linewidth=1.0,
+                        label=variant)
+        ax.set_title("distance from the exact controller's path ‖η − η_exact‖", fontsize=9)
+        ax.legend(fontsize=7, loc="lower right")
+    else:
+        ax.text(0.5, 0.5, "no exact run to compare with", transform=ax.transAxes, ha="center")
+    ax.set_ylabel("‖Δη_pos‖ [m]")
+    ax.set_xlabel("t [s]")
+    ax.grid(True, which="both", alpha=0.3)
+
+    fig.suptitle(title if title is not None else f"{_scenario(first)}: exact vs pml vs pml-cellwise", fontsize=11)
+    return fig
+
+
+# ---------------------------------------------------------------------------
+# grid-resolution study
+# ---------------------------------------------------------------------------
+def _plain_log_ticks(ax: Axes) -> None:
+    """Plain-number labels (4 significant digits) on a log y axis; minor labels if it spans < 1.5 decades."""
+    from matplotlib.ticker import FuncFormatter, NullFormatter
+
+    if ax.get_yscale() != "log":
+        return
+    lo, hi = ax.get_ylim()
+    fmt = FuncFormatter(lambda v, _pos: f"{v:.4g}")
+    ax.yaxis.set_major_formatter(fmt)
+    span = np.log10(hi / lo) if lo > 0 and hi > 0 else np.inf
+    ax.yaxis.set_minor_formatter(fmt if span < 1.5 else NullFormatter())
+    ax.tick_params(axis="y", which="both", labelsize=7)
+
+
+def plot_grid_study(rows: Sequence[Mapping[str, Any]], title: str | None = None) -> Figure:
+    """Log-log tracking error against PML vertices per axis, one column per plant.
+
+    ``rows`` are dicts with keys ``plant``, ``scenario``, ``variant``
+    (``exact`` rows are the floor, drawn as dashed horizontal lines),
+    ``grid`` (``"uniform"``: drawn as lines; ``"paper"``: SPEC's grids, drawn
+    as stars), ``vertices`` (per axis), ``status``, ``rms_error``,
+    ``tail_max_error`` (the largest position error over the second half of
+    the run) and ``deviation_from_exact`` (the largest distance of the run's
+    path from the exact controller's). Runs whose status is not ``ok`` are
+    drawn as crosses on the top edge of their panel.
+
+    Rows of panels: RMS position error; error after the transient; distance
+    from the exact controller's path, with an n⁻² guide.
+    """
+    from matplotlib.ticker import NullLocator
+
+    plants = [p for p in ("tricycle", "quadrotor") if any(r["plant"] == p for r in rows)]
+    if not plants:
+        raise ValueError("plot_grid_study needs rows for at least one plant")
+    panels = (
+        ("rms_error", "RMS position error [m]", True),
+        ("tail_max_error", "max ‖e_pos‖, 2nd half [m]", True),
+        ("deviation_from_exact", "max ‖η − η_exact‖ [m]", False),
+    )
+    fig = _new_figure(*figure_size("study", n_plants=len(plants)))
+    axes = np.asarray(fig.subplots(len(panels), len(plants), squeeze=False, sharex="col"))
+    markers = {"pml": "o", "pml-cellwise": "s"}
+    for col, plant in enumerate(plants):
+        prow = [r for r in rows if r["plant"] == plant]
+        scenario = prow[0].get("scenario", plant)
+        exact = [r for r in prow if r["variant"] == "exact"]
+        ticks: set[int] = set()
+        for (key, ylabel, floor), ax in zip(panels, axes[:, col]):
+            if floor:
+                for r in exact:
+                    if np.isfinite(r.get(key, np.nan)) and r[key] > 0:
+                        ax.axhline(r[key], color=VARIANT_COLORS["exact"], linestyle="--", linewidth=1.4,
+                                   label=f"exact (floor) {r[key]:.3g} m")
+            for variant in ("pml", "pml-cellwise"):
+                color = VARIANT_COLORS[variant]
+                vrows = sorted(
+                    (r for r in prow if r["variant"] == variant and r.get("grid", "uniform") == "uniform"),
+                    key=lambda r: r["vertices"],
+                )
+                ok = [r for r in vrows if r.get("status", "ok") == "ok" and np.isfinite(r.get(key, np.nan))]
+                bad = [r for r in vrows if r not in ok]
+                ticks.update(int(r["vertices"]) for r in vrows)
+                if ok:
+                    ax.loglog([r["vertices"] for r in ok], [max(r[key], 1e-16) for r in ok],
+                              marker=markers[variant], color=color, linewidth=1.3, markersize=5, label=variant)
+                for r in bad:
+                    ax.plot([r["vertices"]], [1.0], marker="x", color=color, markersize=9, linestyle="none",
+                            transform=ax.get_xaxis_transform(), clip_on=False)
+                if bad:
+                    ax.plot([], [], marker="x", color=color, linestyle="none",
+                            label=f"{variant}: stopped ({bad[0].get('status', '?')})")
+                for r in (r for r in prow if r["variant"] == variant and r.get("grid") == "paper"):
+                    if r.get("status", "ok") == "ok" and np.isfinite(r.get(key, np.nan)):
+                        ticks.add(int(r["vertices"]))
+                        ax.plot([r["vertices"]], [max(r[key], 1e-16)], marker="*", color=color, markersize=12,
+                                markeredgecolor="k", markeredgewidth=0.5, linestyle="none",
+                                label=f"{variant}, paper grid")
+            if key == "deviation_from_exact":
+                ref = sorted((r for r in prow if r["variant"] == "pml" and r.get("grid", "uniform") == "uniform"
+                              and r.get("status", "ok") == "ok" and r[key] > 0), key=lambda r: r["vertices"])
+                if ref:
+                    n0, d0 = ref[0]["vertices"], ref[0][key]
+                    ns = np.array([min(ticks), max(ticks)], dtype=float)
+                    ax.loglog(ns, d0 * (ns / n0) ** -2.0, color="0.5", linestyle="-.", linewidth=1.0,
+                              label="∝ n⁻² guide")
+            ax.set_ylabel(ylabel)
+            ax.grid(True, which="both", alpha=0.3)
+            ax.legend(fontsize=6.5, loc="best")
+            _plain_log_ticks(ax)
+        axes[0, col].set_title(f"{plant} ({scenario})", fontsize=10)
+        ax = axes[-1, col]
+        ax.set_xlabel("PML vertices per axis n")
+        if ticks:
+            ax.set_xticks(sorted(ticks))
+            ax.set_xticklabels([str(t) for t in sorted(ticks)], fontsize=7)
+            ax.xaxis.set_minor_locator(NullLocator())
+    fig.suptitle(title if title is not None else "Grid-resolution study: tracking error vs PML vertices per axis",
+                 fontsize=11)
+    return fig
+
+
+# ---------------------------------------------------------------------------
+# one-result overview and saving
+# ---------------------------------------------------------------------------
+def plot_result(result: Any, path: str | os.PathLike[str] | None = None) -> Figure:
+    """An overview of one run: the path with its reference, the errors and (tricycle) u₁, ν₁.
+
+    Parameters
+    ----------
+    result : pmlrs.SimResult
+        The run to draw.
+    path : str or os.PathLike, optional
+        If given, the figure is written there (format from the suffix:
+        ``.png``, ``.svg``, ``.pdf``).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    quad = _plant(result) == "quadrotor"
+    names = _names(result, "output_names", ("x", "y", "z", "psi"))
+    fig = _new_figure(*figure_size("result", _plant(result)))
+    n_right = len(names) + (0 if quad else 2)
+    grid = fig.add_gridspec(n_right, 2, width_ratios=[1.0, 1.1])
+    fig.get_layout_engine().set(wspace=0.06)
+    color = VARIANT_COLORS.get(_variant(result), "C0")
+    if quad:
+        ax_path = fig.add_subplot(grid[:, 0], projection="3d")
+        _draw_3d(ax_path, result, color, "quadrotor", ref=True)
+        _label_3d(ax_path)
+        ax_path.legend(loc="upper left", fontsize=7)
+        ax_path.set_title("path (reference dotted)", fontsize=9)
+    else:
+        ax_path = fig.add_subplot(grid[:, 0])
+        plot_tricycle_path(result, ax=ax_path, title="path (reference dotted)")
+    idx = _stride(len(result.t))
+    t = np.asarray(result.t)[idx]
+    err = np.asarray(result.error)[idx]
+    axes = [fig.add_subplot(grid[i, 1]) for i in range(n_right)]
+    for ax in axes[1:]:
+        ax.sharex(axes[0])
+    for j, name in enumerate(names):
+        ax = axes[j]
+        ax.plot(t, err[:, j], color=color, linewidth=1.1)
+        ax.axhline(0.0, color="k", linewidth=0.6, alpha=0.5)
+        sym = _SYMBOL.get(name, name)
+        ax.set_ylabel(f"e_{sym} [{_POSITION_UNITS.get(name, '')}]", fontsize=8)
+        ax.grid(True, alpha=0.3)
+    if not quad:
+        for ax, name, label in ((axes[-2], "u", "u₁ [m/s]"), (axes[-1], "nu", "ν₁ [m/s²]")):
+            ax.plot(t, _state(result, name)[idx], color=color, linewidth=1.1)
+            ax.set_ylabel(label, fontsize=8)
+            ax.grid(True, alpha=0.3)
+    for ax in axes[:-1]:
+        ax.tick_params(labelbottom=False)
+    axes[-1].set_xlabel("t [s]")
+    metrics = getattr(result, "metrics", {}) or {}
+    summary = ", ".join(f"{k.replace('_error', '')} {metrics[k]:.3g} m" for k in ("final_error", "max_error",
+                                                                                  "rms_error") if k in metrics)
+    fig.suptitle(_title(result, f"errors{' and inputs' if not quad else ''}") + (f"\n‖e‖: {summary}" if summary
+                                                                                   else ""), fontsize=10)
+    if path is not None:
+        fig.savefig(Path(path), dpi=DPI)
+    return fig
+
+
+def save_figure(fig: Figure, stem: str | os.PathLike[str], formats: Sequence[str] = ("png",)) -> list[Path]:
+    """Write ``fig`` as ``stem.<fmt>`` for each format; returns the paths written."""
+    stem = Path(stem)
+    paths = []
+    for fmt in formats:
+        p = stem.with_suffix(f".{fmt}")
+        fig.savefig(p, dpi=DPI, format=fmt)
+        paths.append(p)
+    return paths

@@ -1,0 +1,338 @@
+"""Closed-loop simulation: fixed-step RK4, recording, metrics (SPEC §6).
+
+The closed-loop state is the plant state (with its dynamic compensator)
+followed by the reference model's state, if any. The control law is
+continuous: μ is evaluated afresh at each RK4 stage from that stage's time
+and state. The step loop, sampling rule, statuses and messages are those of
+docs/conventions.md, to the letter.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .lie import Controller, SingularControlError
+from .plants import (
+    QuadrotorParams,
+    TricycleParams,
+    quadrotor_outputs,
+    quadrotor_physical_inputs,
+    quadrotor_rhs,
+    tricycle_outputs,
+    tricycle_physical_inputs,
+    tricycle_rhs,
+)
+from .references import Reference
+
+__all__ = [
+    "DIVERGENCE_BOUND",
+    "SimulationResult",
+    "rk4_step",
+    "sample_times",
+    "compute_metrics",
+    "simulate",
+]
+
+#: ``max|X|`` above this is divergence (SPEC §5).
+DIVERGENCE_BOUND = 1e6
+
+
+@dataclass
+class SimulationResult:
+    """The samples of one closed-loop run (SPEC §6).
+
+    Attributes
+    ----------
+    t : ndarray, shape (K,)
+    state : ndarray, shape (K, n_states)
+        Plant state (with the dynamic compensator).
+    mu : ndarray, shape (K, n_inputs)
+        The stage-1 control ``μ(t_k, X_k)``.
+    inputs : ndarray, shape (K, n_inputs)
+        Physical inputs (docs/conventions.md).
+    eta, eta_ref, error : ndarray, shape (K, n_outputs)
+        Plant output, reference and ``e = η − η_r`` (yaw not wrapped).
+    reference_state : ndarray, shape (K, n_reference_states)
+        The reference model's state (0 columns for a plain trajectory).
+    metrics : dict of str to float
+        ``final_error``, ``max_error``, ``rms_error`` over the position error
+        norm, plus ``final_yaw_error``, ``max_yaw_error``, ``rms_yaw_error``
+        for the quadrotor.
+    status : {"ok", "singular", "diverged"}
+    message : str
+        Empty for ``ok``; says where and why otherwise.
+    plant, variant : str
+    """
+
+    t: NDArray[np.float64]
+    state: NDArray[np.float64]
+    mu: NDArray[np.float64]
+    inputs: NDArray[np.float64]
+    eta: NDArray[np.float64]
+    eta_ref: NDArray[np.float64]
+    error: NDArray[np.float64]
+    reference_state: NDArray[np.float64]
+    metrics: dict[str, float] = field(default_factory=dict)
+    status: str = "ok"
+    message: str = ""
+    plant: str = ""
+    variant: str = ""
+
+
+def rk4_step(
+    f: Callable[[float, NDArray[np.float64]], NDArray[np.float64]],
+    t: float,
+    x: NDArray[np.float64],
+    dt: float,
+    k1: NDArray[np.float64] | None = None,
+) -> NDArray[np.float64]:
+    """One classic fourth-order Runge–Kutta step.
+
+    ::
+
+        k1 = f(t, x)
+        k2 = f(t + dt/2, x + dt/2 k1)
+        k3 = f(t + dt/2, x + dt/2 k2)
+        k4 = f(t + dt,   x + dt k3)
+        x + dt/6 (k1 + 2 k2 + 2 k3 + k4)
+
+    Parameters
+    ----------
+    f : callable
+        ``f(t, x) -> ẋ``.
+    t : float
+    x : ndarray
+    dt : float
+    k1 : ndarray, optional
+        ``f(t, x)`` if already known.
+
+    Returns
+    -------
+    ndarray
+        The state at ``t + dt``.
+    """
+    half = dt / 2
+    if k1 is None:
+        k1 = f(t, x)
+    k2 = f(t + half, x + half * k1)
+    k3 = f(t + half, x + half * k2)
+    k4 = f(t + dt, x + dt * k3)
+    return x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def _check_time(name: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number, got {value!r}")
+    return float(value)
+
+
+def sample_times(dt: float, t_end: float) -> NDArray[np.float64]:
+    """The sample times of SPEC §6 and docs/conventions.md.
+
+    ``n = floor(t_end/dt + 1e-9)``; ``t_k = k dt`` for ``k = 0..n``, and
+    ``t_end`` as one more sample when ``t_end − n dt > 1e-9 dt``.
+
+    Raises
+    ------
+    ValueError
+        ``dt <= 0``, a non-finite ``dt``, ``t_end < 0`` or a non-finite ``t_end``.
+    """
+    dt = _check_time("dt", dt)
+    t_end = _check_time("t_end", t_end)
+    if not (math.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be finite and positive, got {dt!r}")
+    if not (math.isfinite(t_end) and t_end >= 0):
+        raise ValueError(f"t_end must be finite and non-negative, got {t_end!r}")
+    n = math.floor(t_end / dt + 1e-9)
+    times = [k * dt for k in range(n + 1)]
+    if t_end - n * dt > 1e-9 * dt:
+        times.append(t_end)
+    return np.array(times)
+
+
+def compute_metrics(error: ArrayLike, plant: str) -> dict[str, float]:
+    """Tracking metrics over the recorded samples (SPEC §6).
+
+    With ``ε_k = ‖e_pos,k‖₂`` (positions: both tricycle outputs, the
+    quadrotor's first three): ``final_error = ε_last``, ``max_error = max ε``,
+    ``rms_error = sqrt(mean ε²)`` (a plain mean over the samples). The
+    quadrotor adds the same three over ``|e_ψ|``. NaN without samples.
+    """
+    e = np.asarray(error, dtype=np.float64)
+    n_pos = 2 if plant == "tricycle" else 3
+
+    def three(values: NDArray[np.float64], suffix: str) -> dict[str, float]:
+        if values.size == 0:
+            return {f"final_{suffix}": math.nan, f"max_{suffix}": math.nan, f"rms_{suffix}": math.nan}
+        return {
+            f"final_{suffix}": float(values[-1]),
+            f"max_{suffix}": float(np.max(values)),
+            f"rms_{suffix}": float(np.sqrt(np.mean(values**2))),
+        }
+
+    metrics = three(np.linalg.norm(e[:, :n_pos], axis=1), "error")
+    if plant == "quadrotor":
+        metrics.update(three(np.abs(e[:, 3]), "yaw_error"))
+    return metrics
+
+
+def _format_state(state: ArrayLike) -> str:
+    return "[" + ", ".join(repr(float(v)) for v in np.ravel(state)) + "]"
+
+
+def simulate(
+    plant: str | TricycleParams | QuadrotorParams,
+    variant: str,
+    reference: Reference,
+    initial_state: ArrayLike,
+    dt: float,
+    t_end: float,
+    gains: Sequence[ArrayLike] | None = None,
+    grids: Mapping[str, ArrayLike] | None = None,
+    params: TricycleParams | QuadrotorParams | None = None,
+) -> SimulationResult:
+    """Simulate the exact plant under the tracking controller of ``variant`` (SPEC §6).
+
+    The step loop of docs/conventions.md, for each sample k:
+
+    1. ``μ₁ = control(t_k, X_k)``; singular: stop with ``singular`` (sample k
+       not recorded);
+    2. record sample k;
+    3. the last sample: stop with ``ok``;
+    4. RK4 stages 2–4, each with its own control; singular: stop with
+       ``singular`` (sample k stays recorded);
+    5. ``X_{k+1}`` non-finite or ``max|X_{k+1}| > 1e6``: stop with ``diverged``.
+
+    Regular steps have length ``dt``; the optional last step has length
+    ``t_end − n dt`` and is recorded at ``t_end``.
+
+    Parameters
+    ----------
+    plant : {"tricycle", "quadrotor"} or TricycleParams or QuadrotorParams
+    variant : {"exact", "pml", "pml-cellwise"}
+    reference : Reference
+        A reference of the same plant.
+    initial_state : array_like, shape (n_states,)
+        The plant's initial state; a reference model starts from its own
+        ``reference.initial_state``.
+    dt, t_end : float
+    gains : sequence of array_like, optional
+        Per-output gains, default LQR (SPEC §5).
+    grids : mapping, optional
+        PML vertex overrides.
+    params : TricycleParams or QuadrotorParams, optional
+        Plant parameters when ``plant`` is a name.
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    ValueError, TypeError
+        Bad ``dt``/``t_end``, an initial state of the wrong shape or not
+        finite, a reference of the other plant, or bad controller arguments.
+    """
+    times = sample_times(dt, t_end)
+    dt, t_end = float(dt), float(t_end)
+    n_regular = math.floor(t_end / dt + 1e-9)  # steps of length dt
+    controller = Controller(plant, variant, params, grids, gains)
+    name, params = controller.plant, controller.params
+    if not isinstance(reference, Reference):
+        raise TypeError(f"reference must be a Reference, got {reference!r}")
+    if reference.plant != name:
+        raise ValueError(f"reference is for the {reference.plant}, but the plant is the {name}")
+    x0 = np.asarray(initial_state, dtype=np.float64)
+    n_x = controller.n_states
+    if x0.shape != (n_x,):
+        raise ValueError(f"initial_state of the {name} must have shape ({n_x},), got {x0.shape}")
+    if not np.all(np.isfinite(x0)):
+        raise ValueError(f"initial_state must be finite, got {x0.tolist()}")
+    r0 = np.array(reference.initial_state, dtype=np.float64)
+    n_r = r0.size
+
+    rhs = tricycle_rhs if name == "tricycle" else quadrotor_rhs
+    physical = tricycle_physical_inputs if name == "tricycle" else quadrotor_physical_inputs
+    outputs = tricycle_outputs if name == "tricycle" else quadrotor_outputs
+
+    def split(X: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
+        return X[:n_x], (X[n_x:] if n_r else None)
+
+    def mu_at(t: float, X: NDArray[np.float64]) -> NDArray[np.float64]:
+        x, r = split(X)
+        return controller.control(t, x, reference, r)
+
+    def closed_loop(t: float, X: NDArray[np.float64], mu: NDArray[np.float64]) -> NDArray[np.float64]:
+        x, r = split(X)
+        return np.concatenate([rhs(x, mu, params), reference.rhs(t, r) if n_r else np.zeros(0)])
+
+    def f(t: float, X: NDArray[np.float64]) -> NDArray[np.float64]:
+        return closed_loop(t, X, mu_at(t, X))
+
+    rec: dict[str, list] = {k: [] for k in ("t", "state", "mu", "inputs", "eta", "eta_ref", "r")}
+    status, message = "ok", ""
+    X = np.concatenate([x0, r0])
+    last = len(times) - 1
+    for k, t_k in enumerate(times):
+        x, r = split(X)
+        # 1. stage-1 control
+        try:
+            mu1 = mu_at(t_k, X)
+        except SingularControlError as err:
+            status, message = "singular", str(err)
+            break
+        # 2. record sample k
+        rec["t"].append(t_k)
+        rec["state"].append(x.copy())
+        rec["mu"].append(mu1)
+        rec["inputs"].append(physical(x, mu1, params))
+        rec["eta"].append(outputs(x))
+        rec["eta_ref"].append(reference.value(t_k, r))
+        rec["r"].append(X[n_x:].copy())
+        # 3. the last sample
+        if k == last:
+            break
+        # 4. RK4 stages 2-4
+        h = dt if k < n_regular else t_end - n_regular * dt  # the last step may be short
+        try:
+            X_next = rk4_step(f, t_k, X, h, k1=closed_loop(t_k, X, mu1))
+        except SingularControlError as err:
+            status, message = "singular", str(err)
+            break
+        # 5. divergence
+        if not np.all(np.isfinite(X_next)) or np.max(np.abs(X_next)) > DIVERGENCE_BOUND:
+            status = "diverged"
+            # the closed-loop state: the plant's, then the reference model's
+            message = f"state diverged at t={float(times[k + 1])!r}: state = {_format_state(X_next)}"
+            break
+        X = X_next
+
+    n_out = len(controller.relative_degrees)
+    n_u = 2 if name == "tricycle" else 4
+
+    def stacked(key: str, width: int) -> NDArray[np.float64]:
+        return np.array(rec[key], dtype=np.float64).reshape(len(rec[key]), width)
+
+    eta, eta_ref = stacked("eta", n_out), stacked("eta_ref", n_out)
+    error = eta - eta_ref
+    return SimulationResult(
+        t=np.array(rec["t"], dtype=np.float64),
+        state=stacked("state", n_x),
+        mu=stacked("mu", n_u),
+        inputs=stacked("inputs", n_u),
+        eta=eta,
+        eta_ref=eta_ref,
+        error=error,
+        reference_state=stacked("r", n_r),
+        metrics=compute_metrics(error, name),
+        status=status,
+        message=message,
+        plant=name,
+        variant=variant,
+    )
