@@ -557,3 +557,20 @@ def test_controller_rejects_bad_arguments():
         Controller("tricycle", "pml", grids={"theta": np.linspace(0, 1, 3)})
     with pytest.raises(ValueError, match=r"shape \(14,\)"):
         Controller("quadrotor", "exact").lie_terms(np.zeros(6))
+
+
+def test_plant_parameters_are_validated_and_frozen():
+    with pytest.raises(ValueError, match="M must be below pi/2"):
+        TricycleParams(M=2.0)
+    with pytest.raises(ValueError, match="L must be finite and positive"):
+        TricycleParams(L=0.0)
+    with pytest.raises(ValueError, match="m must be finite and positive"):
+        QuadrotorParams(m=-0.7)
+    with pytest.raises(TypeError, match="Iz must be a real number"):
+        QuadrotorParams(Iz="1.242")
+    with pytest.raises(AttributeError):
+        TricycleParams().L = 2.0  # frozen
+    with pytest.raises(ValueError, match=r"state must have shape \(\.\.\., 6\)"):
+        tricycle_rhs(np.zeros(5), np.zeros(2))
+    with pytest.raises(ValueError, match=r"mu must have shape \(\.\.\., 4\)"):
+        quadrotor_rhs(np.zeros(14), np.zeros(2))

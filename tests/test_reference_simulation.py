@@ -444,7 +444,9 @@ def test_waypoint_chain_rejects_malformed_lists():
 # ---------------------------------------------------------------------------
 def test_simulate_rejects_bad_time_grid():
     sc = SCENARIOS["tricycle-ellipse"]
-    for dt, t_end in ((0.0, 1.0), (-0.01, 1.0), (np.nan, 1.0), (np.inf, 1.0), (0.01, -1.0), (0.01, np.nan), (0.01, np.inf)):
+    bad = [(0.0, 1.0), (-0.01, 1.0), (np.nan, 1.0), (np.inf, 1.0)]
+    bad += [(0.01, -1.0), (0.01, np.nan), (0.01, np.inf)]
+    for dt, t_end in bad:
         with pytest.raises(ValueError, match="dt|t_end"):
             simulate(sc.params, "exact", sc.reference, sc.initial_state, dt, t_end)
     with pytest.raises(TypeError, match="dt"):
@@ -463,7 +465,7 @@ def test_simulate_rejects_mismatched_reference_and_plant():
     sc = SCENARIOS["tricycle-ellipse"]
     with pytest.raises(ValueError, match="reference is for the quadrotor"):
         simulate(sc.params, "exact", spiral_reference(), sc.initial_state, 0.01, 1.0)
-    with pytest.raises(TypeError, match="Reference"):
+    with pytest.raises(TypeError, match="Reference.*without plant, initial_state"):
         simulate(sc.params, "exact", lambda t: t, sc.initial_state, 0.01, 1.0)
 
 
@@ -475,3 +477,17 @@ def test_simulate_rejects_bad_controller_arguments():
         simulate(sc.params, "exact", sc.reference, sc.initial_state, 0.01, 1.0, gains=[[1, 2, 3]])
     with pytest.raises(ValueError, match="unknown scenario"):
         run_scenario("tricycle-figure-eight")
+
+
+def test_path_reference_rejects_bad_segments():
+    from pmlrs.reference import HarmonicSegment, PathReference
+
+    flat = HarmonicSegment(0.0, 0.0, 0.1, np.zeros(2), np.zeros(2), np.ones(2), np.ones(2))
+    with pytest.raises(ValueError, match=r"segments\[0\].*3 coordinates"):
+        PathReference("quadrotor", [flat])
+    with pytest.raises(ValueError, match="increasing"):
+        PathReference("tricycle", [flat, flat])
+    with pytest.raises(ValueError, match="empty"):
+        PathReference("tricycle", [])
+    with pytest.raises(ValueError, match="plant"):
+        PathReference("boat", [flat])

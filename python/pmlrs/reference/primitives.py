@@ -621,7 +621,10 @@ class TricyclePrimitiveSource:
 
     def __call__(self, theta: ArrayLike, w: ArrayLike) -> TricyclePrimitives:
         """The primitives at (θ, w) (scalars or broadcastable arrays)."""
-        coords = {"theta": np.asarray(theta, dtype=np.float64), "w": np.asarray(w, dtype=np.float64)}
+        coords = {
+            "theta": np.asarray(theta, dtype=np.float64),
+            "w": np.asarray(w, dtype=np.float64),
+        }
         pv = self.source(coords)
         return TricyclePrimitives(
             C=pv.f("cos"),

@@ -169,7 +169,7 @@ def compute_metrics(error: ArrayLike, plant: str) -> dict[str, float]:
 
     def three(values: NDArray[np.float64], suffix: str) -> dict[str, float]:
         if values.size == 0:
-            return {f"final_{suffix}": math.nan, f"max_{suffix}": math.nan, f"rms_{suffix}": math.nan}
+            return {f"{kind}_{suffix}": math.nan for kind in ("final", "max", "rms")}
         return {
             f"final_{suffix}": float(values[-1]),
             f"max_{suffix}": float(np.max(values)),
@@ -217,7 +217,8 @@ def simulate(
     plant : {"tricycle", "quadrotor"} or TricycleParams or QuadrotorParams
     variant : {"exact", "pml", "pml-cellwise"}
     reference : Reference
-        A reference of the same plant.
+        A reference of the same plant (any object with ``plant``,
+        ``initial_state``, ``derivatives(t, r)`` and ``rhs(t, r)``).
     initial_state : array_like, shape (n_states,)
         The plant's initial state; a reference model starts from its own
         ``reference.initial_state``.
@@ -244,8 +245,13 @@ def simulate(
     n_regular = math.floor(t_end / dt + 1e-9)  # steps of length dt
     controller = Controller(plant, variant, params, grids, gains)
     name, params = controller.plant, controller.params
-    if not isinstance(reference, Reference):
-        raise TypeError(f"reference must be a Reference, got {reference!r}")
+    interface = ("plant", "initial_state", "derivatives", "rhs")
+    missing = [a for a in interface if not hasattr(reference, a)]
+    if missing:  # any object with the interface of Reference will do
+        raise TypeError(
+            f"reference must be a Reference (plant, initial_state, derivatives, rhs), "
+            f"got {reference!r} without {', '.join(missing)}"
+        )
     if reference.plant != name:
         raise ValueError(f"reference is for the {reference.plant}, but the plant is the {name}")
     x0 = np.asarray(initial_state, dtype=np.float64)
@@ -268,7 +274,9 @@ def simulate(
         x, r = split(X)
         return controller.control(t, x, reference, r)
 
-    def closed_loop(t: float, X: NDArray[np.float64], mu: NDArray[np.float64]) -> NDArray[np.float64]:
+    def closed_loop(
+        t: float, X: NDArray[np.float64], mu: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
         x, r = split(X)
         return np.concatenate([rhs(x, mu, params), reference.rhs(t, r) if n_r else np.zeros(0)])
 
@@ -293,7 +301,7 @@ def simulate(
         rec["mu"].append(mu1)
         rec["inputs"].append(physical(x, mu1, params))
         rec["eta"].append(outputs(x))
-        rec["eta_ref"].append(reference.value(t_k, r))
+        rec["eta_ref"].append([d[0] for d in reference.derivatives(t_k, r)])
         rec["r"].append(X[n_x:].copy())
         # 3. the last sample
         if k == last:
@@ -309,7 +317,8 @@ def simulate(
         if not np.all(np.isfinite(X_next)) or np.max(np.abs(X_next)) > DIVERGENCE_BOUND:
             status = "diverged"
             # the closed-loop state: the plant's, then the reference model's
-            message = f"state diverged at t={float(times[k + 1])!r}: state = {_format_state(X_next)}"
+            t_next = float(times[k + 1])
+            message = f"state diverged at t={t_next!r}: state = {_format_state(X_next)}"
             break
         X = X_next
 
