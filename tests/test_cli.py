@@ -121,40 +121,59 @@ def test_run_csv_and_dt(tmp_path):
     np.testing.assert_allclose(res.t, np.arange(21) * 0.05, rtol=0, atol=1e-12)
 
 
-@pytest.mark.parametrize(
-    "args, needles",
-    [
-        (["run", "no-such-scenario"], ["unknown scenario", "no-such-scenario", "tricycle-ellipse"]),
-        (["run", "tricycle-ellipse", "--controller", "fuzzy"], ["invalid choice", "fuzzy"]),
-        (["run", "tricycle-ellipse", "--dt", "0"], ["--dt", "> 0"]),
-        (["run", "tricycle-ellipse", "--dt", "-0.01"], ["--dt"]),
-        (["run", "tricycle-ellipse", "--dt", "nan"], ["--dt"]),
-        (["run", "tricycle-ellipse", "--dt", "abc"], ["--dt", "number"]),
-        (["run", "tricycle-ellipse", "--t-end", "-1"], ["--t-end"]),
-        (["run", "tricycle-ellipse", "--out", "/no/such/dir/r.npz"], ["cannot write", "does not exist"]),
-        (["run", "tricycle-ellipse", "--out", "result.txt"], [".npz", ".csv"]),
-        (["run", "tricycle-ellipse", "--plot", "/no/such/dir/r.png"], ["cannot write"]),
-        (["paper", "--t-end", "0"], ["--t-end"]),
-        (["paper", "--scenario", "nope"], ["unknown scenario", "nope"]),
-        (["paper", "--study-vertices", "1,5"], ["--study-vertices"]),
-        (["paper", "--jobs", "0"], ["--jobs"]),
-        (["study", "--vertices", "x"], ["--vertices"]),
-        (["frobnicate"], ["invalid choice"]),
-    ],
-)
-def test_bad_arguments_exit_2_with_one_line(args, needles, tmp_path):
+BAD_ARGUMENTS = [
+    (["run", "no-such-scenario"], ["unknown scenario", "no-such-scenario", "tricycle-ellipse"]),
+    (["run", "tricycle-ellipse", "--controller", "fuzzy"], ["invalid choice", "fuzzy"]),
+    (["run", "tricycle-ellipse", "--dt", "0"], ["--dt", "> 0"]),
+    (["run", "tricycle-ellipse", "--dt", "-0.01"], ["--dt"]),
+    (["run", "tricycle-ellipse", "--dt", "nan"], ["--dt"]),
+    (["run", "tricycle-ellipse", "--dt", "abc"], ["--dt", "number"]),
+    (["run", "tricycle-ellipse", "--t-end", "-1"], ["--t-end"]),
+    (["run", "tricycle-ellipse", "--out", "/no/such/dir/r.npz"], ["cannot write", "does not exist"]),
+    (["run", "tricycle-ellipse", "--out", "result.txt"], [".npz", ".csv"]),
+    (["run", "tricycle-ellipse", "--plot", "/no/such/dir/r.png"], ["cannot write"]),
+    (["run"], ["SCENARIO"]),
+    (["paper", "--t-end", "0"], ["--t-end"]),
+    (["paper", "--scenario", "nope"], ["unknown scenario", "nope"]),
+    (["paper", "--study-vertices", "1,5"], ["--study-vertices"]),
+    (["paper", "--jobs", "0"], ["--jobs"]),
+    (["study", "--vertices", "x"], ["--vertices"]),
+    (["frobnicate"], ["invalid choice"]),
+]
+
+
+@pytest.mark.parametrize("args, needles", BAD_ARGUMENTS)
+def test_bad_arguments_exit_2_with_one_line(args, needles, tmp_path, monkeypatch, capsys):
+    """In-process (fast): every bad argument is exit status 2 and one line on stderr."""
+    from pmlrs.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    try:
+        code = main(args)
+    except SystemExit as exc:  # argparse's own errors
+        code = exc.code
+    captured = capsys.readouterr()
+    proc = subprocess.CompletedProcess(args, code, captured.out, captured.err)
+    assert_one_line_error(proc, 2, *needles)
+    assert not list(tmp_path.iterdir())  # nothing written
+
+
+@pytest.mark.parametrize("index", [0, 1, 2, 7, 12])
+def test_bad_arguments_through_a_subprocess(index, tmp_path):
+    args, needles = BAD_ARGUMENTS[index]
     proc = pmlrs_cli(*args, cwd=tmp_path)
     assert_one_line_error(proc, 2, *needles)
 
 
-def test_unwritable_output_directory(tmp_path):
+@pytest.mark.parametrize("sub", ["paper", "study"])
+def test_unwritable_output_directory(sub, tmp_path):
     blocker = tmp_path / "a-file"
     blocker.write_text("not a directory")
-    for sub in ("paper", "study"):
-        proc = pmlrs_cli(sub, "--out", blocker / "sub", "--t-end", "0.1")
-        assert_one_line_error(proc, 2, "output directory")
-        proc = pmlrs_cli(sub, "--out", blocker, "--t-end", "0.1")
-        assert_one_line_error(proc, 2, "not a directory")
+    proc = pmlrs_cli(sub, "--out", blocker / "sub", "--t-end", "0.1")
+    assert_one_line_error(proc, 2, "output directory")
+    from pmlrs.cli import main
+
+    assert main([sub, "--out", str(blocker), "--t-end", "0.1"]) == 2
 
 
 # ---------------------------------------------------------------------------
@@ -288,3 +307,20 @@ def test_study_subcommand(tmp_path):
         assert (out / name).is_file(), name
     assert not (out / "figures" / "grid-study.svg").exists()
     assert png_size(out / "figures" / "grid-study.png") == expected_px(plots.figure_size("study", n_plants=2))
+
+
+def test_reproduce_in_process_with_saved_results(tmp_path):
+    """The Python entry point: a subset of scenarios, no study, runs saved as .npz."""
+    report = paper.reproduce(tmp_path, t_end=0.5, scenarios=["tricycle-ellipse"], study=False,
+                             formats=("png",), save_results=True, jobs=1, progress=False)
+    expected = paper.expected_files(["tricycle-ellipse"], study=False, formats=("png",))
+    assert sorted(p.relative_to(tmp_path).as_posix() for p in report.files if p.parent.name != "data") == \
+        sorted(expected)
+    assert [(r["scenario"], r["variant"]) for r in report.rows] == [("tricycle-ellipse", v) for v in VARIANTS]
+    for variant in VARIANTS:
+        saved = pmlrs.io.load(tmp_path / "data" / f"tricycle-ellipse--{variant}.npz")
+        row = next(r for r in report.rows if r["variant"] == variant)
+        assert saved.variant == variant
+        assert saved.metrics["rms_error"] == row["rms_error"]
+    assert not (tmp_path / "study.md").exists()
+    assert "study.md" not in (tmp_path / "index.html").read_text()

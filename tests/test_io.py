@@ -134,3 +134,8 @@ def test_load_errors(tmp_path):
 def test_save_rejects_unknown_suffix(results, tmp_path):
     with pytest.raises(ValueError, match="suffix"):
         io.save_result(results[0], tmp_path / "r.json")
+
+
+def test_load_is_exported():
+    """``pmlrs.load`` is :func:`pmlrs.io.load` (re-exported by the package)."""
+    assert pmlrs.load is io.load

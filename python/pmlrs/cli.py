@@ -93,10 +93,7 @@ def _vertex_list(text: str) -> tuple[int, ...]:
 def _scenario_names() -> list[str]:
     import pmlrs
 
-    found = pmlrs.scenarios()
-    if isinstance(found, dict):
-        return list(found)
-    return [getattr(s, "name", s) for s in found]
+    return list(pmlrs.scenarios())
 
 
 def _check_scenario(name: str) -> None:
@@ -137,58 +134,22 @@ def _check_output_dir(path: str) -> Path:
 # ---------------------------------------------------------------------------
 def _cmd_list(args: argparse.Namespace) -> int:
     import pmlrs
+    from pmlrs.paper import scenario_description
 
-    found = pmlrs.scenarios()
-    items = list(found.items()) if isinstance(found, dict) else [(getattr(s, "name", s), s) for s in found]
-    rows = []
-    for name, sc in items:
-        obj = sc if not isinstance(sc, str) else _scenario_object(name)
-        plant = _attr(obj, "plant", name.split("-", 1)[0])
-        plant = getattr(plant, "name", plant) if not isinstance(plant, str) else plant
-        if not isinstance(plant, str):
-            plant = type(plant).__name__.lower()
-        dt, t_end = _attr(obj, "dt", None), _attr(obj, "t_end", None)
-        rows.append((name, plant, _num(dt), _num(t_end), _attr(obj, "description", "") or ""))
+    names = _scenario_names()
     if args.names_only:
-        for row in rows:
-            print(row[0])
+        print("\n".join(names))
         return 0
-    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(("scenario", "plant", "dt [s]", "t_end [s]"))]
-    header = ("scenario", "plant", "dt [s]", "t_end [s]")
-    print("  ".join(h.ljust(w) for h, w in zip(header, widths)) + "  description")
+    rows = []
+    for name in names:
+        sc = pmlrs.Scenario.named(name)
+        rows.append((name, sc.plant.name, f"{sc.dt:g}", f"{sc.t_end:.6g}", scenario_description(name)))
+    header = ("scenario", "plant", "dt [s]", "t_end [s]", "reference")
+    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(header[:4])]
+    print("  ".join(h.ljust(w) for h, w in zip(header, widths)) + "  " + header[4])
     for r in rows:
         print("  ".join(c.ljust(w) for c, w in zip(r[:4], widths)) + "  " + r[4])
     return 0
-
-
-def _scenario_object(name: str) -> Any:
-    import pmlrs
-
-    scenario_cls = getattr(pmlrs, "Scenario", None)
-    for attr in ("named", "from_name", "get"):
-        fn = getattr(scenario_cls, attr, None)
-        if callable(fn):
-            try:
-                return fn(name)
-            except Exception:  # noqa: BLE001 - best effort for display only
-                pass
-    return None
-
-
-def _attr(obj: Any, name: str, default: Any) -> Any:
-    if obj is None:
-        return default
-    value = getattr(obj, name, default)
-    return value() if callable(value) and name in ("description",) else value
-
-
-def _num(value: Any) -> str:
-    if value is None:
-        return "?"
-    try:
-        return f"{float(value):.6g}"
-    except (TypeError, ValueError):
-        return str(value)
 
 
 def _progress(total: int, desc: str, quiet: bool) -> Any:

@@ -19,7 +19,6 @@ from collections.abc import Sequence
 
 import numpy as np
 import scipy.linalg
-import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = ["integrator_chain", "lqr_gains", "pole_placement_gains", "default_gains"]
@@ -143,6 +142,8 @@ def pole_placement_gains(r: int, poles: ArrayLike) -> NDArray[np.float64]:
         raise ValueError(f"complex poles must come in conjugate pairs, got {poles!r}")
     if np.unique(np.round(p, 12)).size == p.size:
         placed = p.real if np.all(p.imag == 0) else p
+        import scipy.signal  # imported here: it costs ~2 s, and only pole placement needs it
+
         return scipy.signal.place_poles(A, B, placed).gain_matrix[0]
     coefficients = np.real(np.poly(p))  # s^r + c1 s^(r-1) + ... + c_r
     return coefficients[1:][::-1].copy()

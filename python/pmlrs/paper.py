@@ -208,30 +208,20 @@ def simulate_variant(
     t_end: float | None = None,
     grids: Mapping[str, Any] | None = None,
 ) -> Any:
-    """Run ``scenario`` under ``variant`` with the Rust closed loop (``pmlrs.simulate``).
+    """Run ``scenario`` under ``variant`` with the Rust closed loop (:func:`pmlrs.simulate`).
 
-    ``grids`` overrides the controller's PML grids (``pmlrs.Controller(...,
+    ``grids`` overrides the controller's PML grids (as ``pmlrs.Controller(...,
     grids=...)``); ``None`` keeps SPEC's.
     """
     import pmlrs
 
-    if grids is None:
-        return pmlrs.simulate(scenario, controller=variant, t_end=t_end)
-    sc = _scenario_object(scenario)
-    controller = pmlrs.Controller(sc.plant, variant, grids=dict(grids))
-    return pmlrs.simulate(sc, controller=controller, t_end=t_end)
+    return pmlrs.simulate(scenario, controller=variant, t_end=t_end,
+                          grids=None if grids is None else dict(grids))
 
 
-def _scenario_object(name: str) -> Any:
-    import pmlrs
-
-    found = pmlrs.scenarios()
-    if isinstance(found, Mapping):
-        return found[name]
-    for item in found:
-        if getattr(item, "name", item) == name:
-            return item if not isinstance(item, str) else pmlrs.Scenario.named(name)
-    raise ValueError(f"unknown scenario {name!r}")
+def scenario_description(name: str) -> str:
+    """The reference of scenario ``name`` in words (empty for an unknown name)."""
+    return str(_SCENARIOS.get(name, {}).get("reference", ""))
 
 
 Simulator = Callable[[str, str, "float | None", "Mapping[str, Any] | None"], Any]
@@ -311,6 +301,8 @@ class _ScenarioJob:
 
 def _caption(scenario: str, kind: str, number: int | None, plant: str, result: Any) -> str:
     words = _KIND_WORDS[kind].format(plant=plant)
+    if kind == "path" and plant == "quadrotor":
+        words += " in 3-D (z as simulated, pointing down: a climb is drawn going down, as in the paper's figures)"
     ref = _SCENARIOS.get(scenario, {}).get("reference", "")
     label = f"Fig. {number}" if number is not None else ("Not in the paper" if kind != "compare" else "Comparison")
     variant = "" if kind == "compare" else f", {FIGURE_VARIANT} controller"
@@ -413,23 +405,39 @@ def _run_tasks(
     jobs: int,
     progress: bool,
     desc: str,
-    on_result: Callable[[Any, Any], None],
+    on_result: Callable[[Any, Any], Sequence[tuple[Callable[[Any], Any], Any]] | None],
 ) -> None:
+    """Run ``tasks`` (``(function, argument)`` pairs) and hand each result to ``on_result``.
+
+    ``on_result(argument, result)`` may return more tasks, which are run too.
+    With ``jobs > 1`` the tasks go to a pool of ``spawn``-ed processes (safe
+    next to the Rust core's threads); otherwise they run here, in order.
+    """
     from tqdm.auto import tqdm
 
     bar = tqdm(total=len(tasks), desc=desc, unit="task", disable=not progress, leave=False)
     try:
-        if jobs <= 1 or len(tasks) <= 1:
-            for fn, arg in tasks:
-                on_result(arg, fn(arg))
+        if jobs <= 1:
+            queue = list(tasks)
+            while queue:
+                fn, arg = queue.pop(0)
+                more = on_result(arg, fn(arg)) or []
+                bar.total += len(more)
+                queue.extend(more)
                 bar.update()
             return
         ctx = multiprocessing.get_context("spawn")
-        with cf.ProcessPoolExecutor(max_workers=min(jobs, len(tasks)), mp_context=ctx) as pool:
-            futures = {pool.submit(fn, arg): arg for fn, arg in tasks}
-            for fut in cf.as_completed(futures):
-                on_result(futures[fut], fut.result())
-                bar.update()
+        with cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+            pending = {pool.submit(fn, arg): arg for fn, arg in tasks}
+            while pending:
+                done, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
+                for fut in done:
+                    arg = pending.pop(fut)
+                    more = on_result(arg, fut.result()) or []
+                    bar.total += len(more)
+                    for fn, new_arg in more:
+                        pending[pool.submit(fn, new_arg)] = new_arg
+                    bar.update()
     finally:
         bar.close()
 
@@ -597,7 +605,8 @@ def _slope(rows: list[dict[str, Any]], key: str = "deviation_from_exact") -> flo
     """Least-squares slope of log(key) against log(vertices) over the finer half of the grid."""
     pts = [(r["vertices"], r[key]) for r in rows if r["status"] == "ok" and r[key] > 0 and np.isfinite(r[key])]
     pts.sort()
-    pts = pts[len(pts) // 2 - (1 if len(pts) % 2 == 0 and len(pts) > 2 else 0):] if len(pts) > 3 else pts
+    if len(pts) > 3:
+        pts = pts[(len(pts) - 1) // 2:]  # the finer half (with the middle point for an odd count)
     if len(pts) < 2:
         return math.nan
     x = np.log([p[0] for p in pts])
@@ -661,6 +670,7 @@ def _study_markdown(rows: list[dict[str, Any]], t_end: float | None) -> str:
                 if all(q["vertices"] in within for q in finer):
                     n_same = r["vertices"]
                     break
+            paper_row = next((r for r in prow if r["variant"] == variant and r["grid"] == "paper"), None)
             bad = [r["vertices"] for r in vrows if r["status"] != "ok"]
             parts = [f"- **{plant}, {variant}**:"]
             if n_same is not None:
@@ -668,7 +678,8 @@ def _study_markdown(rows: list[dict[str, Any]], t_end: float | None) -> str:
             else:
                 parts.append("RMS error not within 1 % of the exact controller's on any tested grid;")
             if np.isfinite(slope):
-                parts.append(f"the distance from the exact controller's path falls like n^{slope:.2f} on the finer grids;")
+                parts.append(f"the distance from the exact controller's path falls like n^{slope:.2f} "
+                             "on the finer grids;")
             tail_slope = _slope(vrows, "tail_max_error")
             finest = vrows[-1]
             parts.append(f"after the transient the error is {_fmt(finest['tail_max_error'])} m at n = "
@@ -676,6 +687,13 @@ def _study_markdown(rows: list[dict[str, Any]], t_end: float | None) -> str:
                          + (f" against the exact controller's {_fmt(exact['tail_max_error'])} m." if exact else "."))
             if bad:
                 parts.append(f"Runs that stopped early at n = {', '.join(map(str, bad))}.")
+            if paper_row is not None and paper_row["status"] == "ok":
+                as_good = [r["vertices"] for r in vrows
+                           if r["status"] == "ok" and r["tail_max_error"] <= paper_row["tail_max_error"]]
+                verdict = (f"as good as uniform n = {as_good[0]}" if as_good
+                           else f"better than every uniform grid tested (up to n = {vrows[-1]['vertices']})")
+                parts.append(f"SPEC's (paper's) grid: RMS/exact {_fmt(paper_row['rms_ratio_to_exact'])}, "
+                             f"error after the transient {_fmt(paper_row['tail_max_error'])} m — {verdict}.")
             lines.append(" ".join(parts))
         lines.append("")
     return "\n".join(lines)
@@ -723,8 +741,9 @@ def _write_index(out: Path, figures: list[Figure], rows: list[dict[str, Any]], t
         "Feedback Linearization Based on Piecewise Multi-Linear Models”</h1>",
         f"<p>pmlrs {html.escape(version)}; horizon: {html.escape(_horizon_note(t_end))}; "
         f"written in {wall:.1f} s. Tables: <a href='results.md'>results.md</a> "
-        "(<a href='results.csv'>csv</a>), <a href='study.md'>study.md</a> (<a href='study.csv'>csv</a>), "
-        "<a href='table1.md'>table1.md</a> (<a href='table1.csv'>csv</a>).</p>",
+        "(<a href='results.csv'>csv</a>), "
+        + ("<a href='study.md'>study.md</a> (<a href='study.csv'>csv</a>), " if study_rows else "")
+        + "<a href='table1.md'>table1.md</a> (<a href='table1.csv'>csv</a>).</p>",
         "<h2>Results: RMS position error</h2>",
     ]
     by = {(r["scenario"], r["variant"]): r for r in rows}
@@ -799,27 +818,37 @@ def _study_jobs(scenarios: Mapping[str, str], vertices: Sequence[int], t_end: fl
     return jobs
 
 
-def _finish_study(out: Path, rows: list[dict[str, Any]], formats: tuple[str, ...], t_end: float | None
-                  ) -> tuple[list[Path], Figure]:
+@dataclasses.dataclass(frozen=True)
+class _StudyFigureJob:
+    out_dir: str
+    rows: tuple[dict[str, Any], ...]
+    formats: tuple[str, ...]
+    t_end: float | None
+
+
+def _study_figure_task(job: _StudyFigureJob) -> tuple[list[dict[str, Any]], list[Path], Figure]:
+    """Tables and figure of the grid-resolution study, from all its rows."""
     from pmlrs import plots
 
+    out = Path(job.out_dir)
+    rows = [dict(r) for r in job.rows]
     for plant in {r["plant"] for r in rows}:
         _add_ratios_study([r for r in rows if r["plant"] == plant])
     rows.sort(key=lambda r: (r["plant"] != "tricycle", ["exact", "pml", "pml-cellwise"].index(r["variant"]),
                              r["grid"] != "paper", r["vertices"]))
     _write_csv(out / "study.csv", rows, _STUDY_COLUMNS)
-    (out / "study.md").write_text(_study_markdown(rows, t_end), encoding="utf-8")
+    (out / "study.md").write_text(_study_markdown(rows, job.t_end), encoding="utf-8")
     fig = plots.plot_grid_study(rows)
     stem = "figures/grid-study"
-    plots.save_figure(fig, out / stem, formats)
+    plots.save_figure(fig, out / stem, job.formats)
     caption = ("Grid-resolution study (not in the paper), against PML vertices per axis for both PML "
                "variants: top, the RMS position error; middle, the largest position error over the second "
                "half of the run (after the transient), the exact controller dashed as the floor in both; "
                "bottom, the largest distance of each PML run's path from the exact controller's, with an "
                "n⁻² guide. Stars: the paper's grids. Scenarios: "
                + ", ".join(sorted({r["scenario"] for r in rows})) + ".")
-    files = [out / "study.csv", out / "study.md"] + [out / f"{stem}.{fmt}" for fmt in formats]
-    return files, Figure(stem, caption, "study", 0, formats)
+    files = [out / "study.csv", out / "study.md"] + [out / f"{stem}.{fmt}" for fmt in job.formats]
+    return rows, files, Figure(stem, caption, "study", 0, job.formats)
 
 
 def _add_ratios_study(rows: list[dict[str, Any]]) -> None:
@@ -850,7 +879,7 @@ def grid_study(
     rows: list[dict[str, Any]] = []
     tasks = [(_study_task, j) for j in _study_jobs(scenarios or STUDY_SCENARIOS, vertices, t_end, simulator)]
     _run_tasks(tasks, jobs or _default_jobs(), progress, "pmlrs study", lambda _a, r: rows.extend(r))
-    files, figure = _finish_study(out, rows, formats, t_end)
+    rows, files, figure = _study_figure_task(_StudyFigureJob(str(out), tuple(rows), formats, t_end))
     return Report(out, [], rows, [figure], files, time.perf_counter() - start)
 
 
@@ -885,7 +914,9 @@ def reproduce(
     study_scenarios : mapping, optional
         Plant → scenario of the study (default :data:`STUDY_SCENARIOS`).
     jobs : int, optional
-        Worker processes (default: the usable cores; 1 runs in-process).
+        Worker processes (default: the usable cores; 1 runs in-process). The
+        workers are spawned, so a script that calls this with ``jobs > 1``
+        needs the usual ``if __name__ == "__main__":`` guard.
     formats : sequence of str
         Figure formats (default PNG and SVG).
     save_results : bool
@@ -915,36 +946,47 @@ def reproduce(
     t_end = _check_t_end(t_end)
     names = list(scenarios) if scenarios is not None else list(_SCENARIOS)
     known = _known_scenarios()
-    unknown = [n for n in names if known and n not in known]
+    unknown = [n for n in names if n not in known]
     if unknown:
         raise ValueError(f"unknown scenario {unknown[0]!r}, expected one of {sorted(known)}")
     out = _check_out_dir(out_dir)
     formats = tuple(formats)
     version = str(getattr(pmlrs, "__version__", "unknown"))
 
-    # quadrotor scenarios first: their 3-D figures are the slowest tasks
+    # The study's simulations first (they are quick and its figure waits for all of them), then the
+    # quadrotor scenarios (their 3-D figures are the slowest tasks), then the tricycle's.
+    study_jobs = (_study_jobs(study_scenarios or STUDY_SCENARIOS, study_vertices, t_end, simulator)
+                  if study else [])
     names_sorted = sorted(names, key=lambda n: (_plant_of(n) != "quadrotor", names.index(n)))
-    tasks: list[tuple[Callable[[Any], Any], Any]] = [
+    tasks: list[tuple[Callable[[Any], Any], Any]] = [(_study_task, j) for j in study_jobs]
+    tasks += [
         (_scenario_task, _ScenarioJob(n, str(out), t_end, formats, save_results, simulator)) for n in names_sorted
     ]
-    if study:
-        tasks += [(_study_task, j) for j in _study_jobs(study_scenarios or STUDY_SCENARIOS, study_vertices, t_end,
-                                                         simulator)]
     rows: list[dict[str, Any]] = []
     study_rows: list[dict[str, Any]] = []
     figures: list[Figure] = []
+    files: list[Path] = []
+    studies_left = [len(study_jobs)]
 
-    def collect(arg: Any, value: Any) -> None:
+    def collect(arg: Any, value: Any) -> list[tuple[Callable[[Any], Any], Any]]:
         if isinstance(arg, _ScenarioJob):
             r, f = value
             rows.extend(r)
             figures.extend(f)
-        else:
+        elif isinstance(arg, _StudyJob):
             study_rows.extend(value)
+            studies_left[0] -= 1
+            if studies_left[0] == 0:
+                return [(_study_figure_task, _StudyFigureJob(str(out), tuple(study_rows), formats, t_end))]
+        else:
+            sorted_rows, s_files, s_fig = value
+            study_rows[:] = sorted_rows
+            files.extend(s_files)
+            figures.append(s_fig)
+        return []
 
     _run_tasks(tasks, jobs or _default_jobs(), progress, "pmlrs paper", collect)
 
-    files: list[Path] = []
     order = {n: i for i, n in enumerate(names)}
     rows.sort(key=lambda r: (order[r["scenario"]], VARIANTS.index(r["variant"])))
     _add_ratios(rows)
@@ -953,12 +995,9 @@ def reproduce(
     files += [out / "results.csv", out / "results.md"]
     t1_files, t1_summary = _write_table_one(out)
     files += t1_files
-    if study:
-        s_files, s_fig = _finish_study(out, study_rows, formats, t_end)
-        files += s_files
-        figures.append(s_fig)
     for f in figures:
-        files += [out / p for p in f.files]
+        if f.section != "study":
+            files += [out / p for p in f.files]
     if save_results:
         files += sorted((out / "data").glob("*.npz"))
     wall = time.perf_counter() - start
@@ -967,15 +1006,9 @@ def reproduce(
 
 
 def _known_scenarios() -> set[str]:
-    try:
-        import pmlrs
+    import pmlrs
 
-        found = pmlrs.scenarios()
-    except (ImportError, AttributeError):
-        return set(_SCENARIOS)
-    if isinstance(found, Mapping):
-        return set(found)
-    return {getattr(s, "name", s) for s in found}
+    return set(pmlrs.scenarios())
 
 
 def expected_files(scenarios: Sequence[str] | None = None, study: bool = True,

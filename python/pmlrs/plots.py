@@ -296,7 +296,8 @@ def _deviation(result: Any, baseline: Any) -> tuple[np.ndarray, np.ndarray]:
 def plot_comparison(results: Mapping[str, Any] | Sequence[Any], title: str | None = None) -> Figure:
     """One page comparing the exact / pml / pml-cellwise runs of one scenario.
 
-    Left: the paths of all variants and the reference (dotted). Right, top:
+    Left: the paths of all variants and the reference (dotted), with the
+    legend of the variants' colours for every panel. Right, top:
     the position-error norm ‖η − η_r‖ of every variant (log scale); right,
     bottom: how far each PML run's path is from the exact controller's,
     ‖η − η_exact‖ (log scale), and for a quadrotor the yaw error |ψ − ψ_r|
@@ -346,7 +347,7 @@ def plot_comparison(results: Mapping[str, Any] | Sequence[Any], title: str | Non
         ax_path.set_ylabel("y [m]")
         ax_path.set_aspect("equal", adjustable="datalim")
         ax_path.grid(True, alpha=0.3)
-    ax_path.legend(loc="upper left", fontsize=7)
+    ax_path.legend(loc="upper left" if quad else "best", fontsize=7)
     ax_path.set_title("paths (reference dotted)", fontsize=9)
 
     # error norms
@@ -356,10 +357,10 @@ def plot_comparison(results: Mapping[str, Any] | Sequence[Any], title: str | Non
         ax.semilogy(np.asarray(res.t)[j], _positive(error_norm(res)[j]),
                     color=VARIANT_COLORS.get(variant, "C3"), linewidth=widths.get(variant, 1.2) * 0.7,
                     label=variant)
+    _decade_ticks(ax)
     ax.set_ylabel("‖e_pos‖ [m]")
     ax.set_title("position-error norm ‖η − ηᵣ‖", fontsize=9)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7, loc="upper right")
 
     if quad:
         ax = right[1]
@@ -368,6 +369,7 @@ def plot_comparison(results: Mapping[str, Any] | Sequence[Any], title: str | Non
             yaw = np.abs(np.asarray(res.error)[j, 3])
             ax.semilogy(np.asarray(res.t)[j], _positive(yaw), color=VARIANT_COLORS.get(variant, "C3"),
                         linewidth=widths.get(variant, 1.2) * 0.7, label=variant)
+        _decade_ticks(ax)
         ax.set_ylabel("|e_ψ| [rad]")
         ax.set_title("yaw error |ψ − ψᵣ|", fontsize=9)
         ax.grid(True, which="both", alpha=0.3)
@@ -382,9 +384,9 @@ def plot_comparison(results: Mapping[str, Any] | Sequence[Any], title: str | Non
             ax.semilogy(t[j], _positive(dev[j]), color=VARIANT_COLORS.get(variant, "C3"), linewidth=1.0,
                         label=variant)
         ax.set_title("distance from the exact controller's path ‖η − η_exact‖", fontsize=9)
-        ax.legend(fontsize=7, loc="lower right")
     else:
         ax.text(0.5, 0.5, "no exact run to compare with", transform=ax.transAxes, ha="center")
+    _decade_ticks(ax)
     ax.set_ylabel("‖Δη_pos‖ [m]")
     ax.set_xlabel("t [s]")
     ax.grid(True, which="both", alpha=0.3)
@@ -396,6 +398,33 @@ def plot_comparison(results: Mapping[str, Any] | Sequence[Any], title: str | Non
 # ---------------------------------------------------------------------------
 # grid-resolution study
 # ---------------------------------------------------------------------------
+_SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+
+
+def _decade_label(value: float, _pos: Any = None) -> str:
+    """``10⁻³``-style labels for log axes, as plain text (no mathtext: much faster to draw)."""
+    if value <= 0 or not np.isfinite(value):
+        return ""
+    exponent = np.log10(value)
+    if abs(exponent - round(exponent)) > 1e-9:
+        return ""
+    e = int(round(exponent))
+    if e == 0:
+        return "1"
+    if e == 1:
+        return "10"
+    return "10" + str(e).translate(_SUPERSCRIPT)
+
+
+def _decade_ticks(ax: Axes) -> None:
+    """Decade labels on a log y axis without mathtext; minor ticks unlabelled."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    ax.yaxis.set_major_locator(LogLocator(base=10.0, numticks=8))
+    ax.yaxis.set_major_formatter(FuncFormatter(_decade_label))
+    ax.yaxis.set_minor_formatter(NullFormatter())
+
+
 def _plain_log_ticks(ax: Axes) -> None:
     """Plain-number labels (4 significant digits) on a log y axis; minor labels if it spans < 1.5 decades."""
     from matplotlib.ticker import FuncFormatter, NullFormatter
@@ -403,10 +432,13 @@ def _plain_log_ticks(ax: Axes) -> None:
     if ax.get_yscale() != "log":
         return
     lo, hi = ax.get_ylim()
-    fmt = FuncFormatter(lambda v, _pos: f"{v:.4g}")
-    ax.yaxis.set_major_formatter(fmt)
     span = np.log10(hi / lo) if lo > 0 and hi > 0 else np.inf
-    ax.yaxis.set_minor_formatter(fmt if span < 1.5 else NullFormatter())
+    if span < 1.5:
+        fmt = FuncFormatter(lambda v, _pos: f"{v:.4g}")
+        ax.yaxis.set_major_formatter(fmt)
+        ax.yaxis.set_minor_formatter(fmt)
+    else:
+        _decade_ticks(ax)
     ax.tick_params(axis="y", which="both", labelsize=7)
 
 
@@ -422,18 +454,22 @@ def plot_grid_study(rows: Sequence[Mapping[str, Any]], title: str | None = None)
     path from the exact controller's). Runs whose status is not ``ok`` are
     drawn as crosses on the top edge of their panel.
 
-    Rows of panels: RMS position error; error after the transient; distance
-    from the exact controller's path, with an n⁻² guide.
+    Rows of panels (x log scale): RMS position error (linear y, it varies
+    little: the initial transient dominates it); the error after the
+    transient (log y); the distance from the exact controller's path (log y),
+    with an n⁻² guide.
     """
     from matplotlib.ticker import NullLocator
 
     plants = [p for p in ("tricycle", "quadrotor") if any(r["plant"] == p for r in rows)]
     if not plants:
         raise ValueError("plot_grid_study needs rows for at least one plant")
+    # (row key, y label, exact floor drawn, log y): the RMS error, dominated by the initial
+    # transient, varies little, so its axis is linear; the other two span decades.
     panels = (
-        ("rms_error", "RMS position error [m]", True),
-        ("tail_max_error", "max ‖e_pos‖, 2nd half [m]", True),
-        ("deviation_from_exact", "max ‖η − η_exact‖ [m]", False),
+        ("rms_error", "RMS position error [m]", True, False),
+        ("tail_max_error", "max ‖e_pos‖, 2nd half [m]", True, True),
+        ("deviation_from_exact", "max ‖η − η_exact‖ [m]", False, True),
     )
     fig = _new_figure(*figure_size("study", n_plants=len(plants)))
     axes = np.asarray(fig.subplots(len(panels), len(plants), squeeze=False, sharex="col"))
@@ -443,12 +479,15 @@ def plot_grid_study(rows: Sequence[Mapping[str, Any]], title: str | None = None)
         scenario = prow[0].get("scenario", plant)
         exact = [r for r in prow if r["variant"] == "exact"]
         ticks: set[int] = set()
-        for (key, ylabel, floor), ax in zip(panels, axes[:, col]):
+        for (key, ylabel, floor, logy), ax in zip(panels, axes[:, col]):
+            ax.set_xscale("log")
+            ax.set_yscale("log" if logy else "linear")
+            floor_lines = []
             if floor:
                 for r in exact:
                     if np.isfinite(r.get(key, np.nan)) and r[key] > 0:
-                        ax.axhline(r[key], color=VARIANT_COLORS["exact"], linestyle="--", linewidth=1.4,
-                                   label=f"exact (floor) {r[key]:.3g} m")
+                        floor_lines.append(ax.axhline(r[key], color=VARIANT_COLORS["exact"], linestyle="--",
+                                                      linewidth=1.4, label=f"exact (floor) {r[key]:.3g} m"))
             for variant in ("pml", "pml-cellwise"):
                 color = VARIANT_COLORS[variant]
                 vrows = sorted(
@@ -459,7 +498,7 @@ def plot_grid_study(rows: Sequence[Mapping[str, Any]], title: str | None = None)
                 bad = [r for r in vrows if r not in ok]
                 ticks.update(int(r["vertices"]) for r in vrows)
                 if ok:
-                    ax.loglog([r["vertices"] for r in ok], [max(r[key], 1e-16) for r in ok],
+                    ax.plot([r["vertices"] for r in ok], [max(r[key], 1e-16) for r in ok],
                               marker=markers[variant], color=color, linewidth=1.3, markersize=5, label=variant)
                 for r in bad:
                     ax.plot([r["vertices"]], [1.0], marker="x", color=color, markersize=9, linestyle="none",
@@ -479,11 +518,14 @@ def plot_grid_study(rows: Sequence[Mapping[str, Any]], title: str | None = None)
                 if ref:
                     n0, d0 = ref[0]["vertices"], ref[0][key]
                     ns = np.array([min(ticks), max(ticks)], dtype=float)
-                    ax.loglog(ns, d0 * (ns / n0) ** -2.0, color="0.5", linestyle="-.", linewidth=1.0,
+                    ax.plot(ns, d0 * (ns / n0) ** -2.0, color="0.5", linestyle="-.", linewidth=1.0,
                               label="∝ n⁻² guide")
             ax.set_ylabel(ylabel)
-            ax.grid(True, which="both", alpha=0.3)
-            ax.legend(fontsize=6.5, loc="best")
+            ax.grid(True, which="major", alpha=0.3)
+            if key != "tail_max_error":
+                ax.legend(fontsize=6.5, loc="best")
+            elif floor_lines:  # same curves and markers as the top panel: only the floor is new
+                ax.legend(handles=floor_lines, fontsize=6.5, loc="center right")
             _plain_log_ticks(ax)
         axes[0, col].set_title(f"{plant} ({scenario})", fontsize=10)
         ax = axes[-1, col]
@@ -553,21 +595,30 @@ def plot_result(result: Any, path: str | os.PathLike[str] | None = None) -> Figu
         ax.tick_params(labelbottom=False)
     axes[-1].set_xlabel("t [s]")
     metrics = getattr(result, "metrics", {}) or {}
-    summary = ", ".join(f"{k.replace('_error', '')} {metrics[k]:.3g} m" for k in ("final_error", "max_error",
-                                                                                  "rms_error") if k in metrics)
-    fig.suptitle(_title(result, f"errors{' and inputs' if not quad else ''}") + (f"\n‖e‖: {summary}" if summary
-                                                                                   else ""), fontsize=10)
+    labels = {"final_error": "final", "max_error": "max", "rms_error": "RMS"}
+    summary = ", ".join(f"{labels[k]} {metrics[k]:.3g} m" for k in labels if k in metrics)
+    what = "path and errors" if quad else "path, errors and inputs u₁, ν₁"
+    fig.suptitle(_title(result, what) + (f"\nposition error ‖e‖: {summary}" if summary else ""), fontsize=10)
     if path is not None:
         fig.savefig(Path(path), dpi=DPI)
     return fig
 
 
 def save_figure(fig: Figure, stem: str | os.PathLike[str], formats: Sequence[str] = ("png",)) -> list[Path]:
-    """Write ``fig`` as ``stem.<fmt>`` for each format; returns the paths written."""
+    """Write ``fig`` as ``stem.<fmt>`` for each format; returns the paths written.
+
+    The layout is computed once, for the first format, and reused for the
+    others (the figure's layout engine is switched off afterwards).
+    """
     stem = Path(stem)
     paths = []
-    for fmt in formats:
+    for k, fmt in enumerate(formats):
         p = stem.with_suffix(f".{fmt}")
-        fig.savefig(p, dpi=DPI, format=fmt)
+        kwargs: dict[str, Any] = {"pil_kwargs": {"compress_level": 4}} if fmt == "png" else {}
+        # SVG text stays text (smaller and faster than glyph outlines)
+        with matplotlib.rc_context({"svg.fonttype": "none"}):
+            fig.savefig(p, dpi=DPI, format=fmt, **kwargs)
+        if k == 0 and len(formats) > 1:
+            fig.set_layout_engine("none")
         paths.append(p)
     return paths
