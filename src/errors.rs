@@ -5,7 +5,12 @@ use pyo3::create_exception;
 use pyo3::exceptions::PyValueError;
 use pyo3::PyErr;
 
-create_exception!(pmlrs, PmlError, PyValueError, "Invalid PML model or query (a ValueError).");
+create_exception!(
+    pmlrs,
+    PmlError,
+    PyValueError,
+    "Invalid PML model or query (a ValueError)."
+);
 create_exception!(
     pmlrs,
     OutOfBoundsError,
@@ -48,11 +53,12 @@ pub fn control_error(error: pml_core::ControlError) -> PyErr {
     };
     if let pml_core::ControlError::Singular { t, det, state } = error {
         pyo3::Python::attach(|py| {
+            use pyo3::types::PyAnyMethods;
             let value = err.value(py);
             // Attributes are a convenience; the message already says everything.
             let _ = value.setattr("t", t);
             let _ = value.setattr("det", det);
-            let _ = value.setattr("state", state);
+            let _ = value.setattr("state", numpy::IntoPyArray::into_pyarray(state, py));
         });
     }
     err

@@ -4,6 +4,11 @@ mod arrays;
 mod errors;
 mod model;
 
+mod controller;
+mod plant;
+mod reference;
+mod simulation;
+
 use pyo3::prelude::*;
 
 /// The compiled core of pmlrs; use it through the `pmlrs` package.
@@ -13,6 +18,20 @@ mod _core {
     use crate::errors::{OutOfBoundsError, PmlError};
     #[pymodule_export]
     use crate::model::PyPmlModel;
+
+    #[pymodule_export]
+    use crate::controller::PyController;
+    #[pymodule_export]
+    use crate::errors::{ControlError, SingularControlError};
+    #[pymodule_export]
+    use crate::plant::{PyPlant, PyQuadrotor, PyTricycle};
+    #[pymodule_export]
+    use crate::reference::{
+        _scenario_reference, PyChaoticQuadrotor, PyChaoticTricycle, PyEllipse,
+        PyQuadrotorWaypoints, PyQuarterEllipseChain, PyReference, PySpiral,
+    };
+    #[pymodule_export]
+    use crate::simulation::{scenario, scenario_names, simulate, simulate_batch};
 
     use pyo3::prelude::*;
 

@@ -4,15 +4,17 @@ use std::sync::Arc;
 
 use numpy::{IntoPyArray, PyArrayMethods};
 use pml_core::{grid_points, Axis, Boundary, PmlError, PmlModel, MAX_AXES};
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyList, PyString, PyTuple, PyType};
 
 use crate::arrays::{float64_scalar, float_array, output_array, to_array};
 use crate::errors::pml_error;
 
-/// Points per GIL-free slice of a batch; signals (Ctrl-C) are checked between slices.
+/// Most points per GIL-free slice of a batch; signals (Ctrl-C) are checked between slices.
 const SLICE_POINTS: usize = 1 << 17;
+/// Corner reductions per slice and thread (~2 ns each: a slice lasts ~50 ms however
+/// many axes the model has, so Ctrl-C is seen promptly even at 10-16 axes).
+const SLICE_REDUCTIONS: usize = 25_000_000;
 /// Batches smaller than this are evaluated without releasing the GIL.
 const DETACH_POINTS: usize = 256;
 
@@ -47,7 +49,11 @@ enum Quantity {
 impl PyPmlModel {
     #[new]
     #[pyo3(signature = (axes, values, boundary = None))]
-    fn new(axes: &Bound<'_, PyAny>, values: &Bound<'_, PyAny>, boundary: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+    fn new(
+        axes: &Bound<'_, PyAny>,
+        values: &Bound<'_, PyAny>,
+        boundary: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
         let vertices = parse_axes(axes)?;
         let axes = build_axes(vertices, boundary)?;
         let values = float_array("values", values)?;
@@ -82,7 +88,7 @@ impl PyPmlModel {
             [k] if *k == count => {}
             [k, m] if *k == count => shape.push(*m),
             found => {
-                return Err(PyValueError::new_err(format!(
+                return Err(crate::errors::PmlError::new_err(format!(
                     "f(points): expected shape ({count},) or ({count}, m) for {count} vertices, got {found:?}"
                 )))
             }
@@ -105,7 +111,13 @@ impl PyPmlModel {
     /// The vertex arrays, one per axis (copies).
     #[getter]
     fn axes<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
-        PyTuple::new(py, self.inner.axes().iter().map(|a| a.vertices().to_vec().into_pyarray(py)))
+        PyTuple::new(
+            py,
+            self.inner
+                .axes()
+                .iter()
+                .map(|a| a.vertices().to_vec().into_pyarray(py)),
+        )
     }
 
     /// The vertex values, shape ``(n_1, ..., n_N)`` or ``(n_1, ..., n_N, m)`` (a copy).
@@ -117,14 +129,20 @@ impl PyPmlModel {
     /// The boundary policy of each axis.
     #[getter]
     fn boundary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
-        let policies = self.inner.axes().iter().map(|a| -> PyResult<Bound<'py, PyAny>> {
-            Ok(match a.boundary() {
-                Boundary::Extrapolate => PyString::new(py, "extrapolate").into_any(),
-                Boundary::Clamp => PyString::new(py, "clamp").into_any(),
-                Boundary::Error => PyString::new(py, "error").into_any(),
-                Boundary::Periodic { period } => ("periodic", period).into_pyobject(py)?.into_any(),
-            })
-        });
+        let policies = self
+            .inner
+            .axes()
+            .iter()
+            .map(|a| -> PyResult<Bound<'py, PyAny>> {
+                Ok(match a.boundary() {
+                    Boundary::Extrapolate => PyString::new(py, "extrapolate").into_any(),
+                    Boundary::Clamp => PyString::new(py, "clamp").into_any(),
+                    Boundary::Error => PyString::new(py, "error").into_any(),
+                    Boundary::Periodic { period } => {
+                        ("periodic", period).into_pyobject(py)?.into_any()
+                    }
+                })
+            });
         PyList::new(py, policies.collect::<PyResult<Vec<_>>>()?)
     }
 
@@ -139,7 +157,10 @@ impl PyPmlModel {
     ) -> PyResult<Bound<'py, PyAny>> {
         if out.is_none() && self.scalar {
             if let Some(point) = single_point(x, self.inner.ndim()) {
-                let value = self.inner.value(&point[..self.inner.ndim()]).map_err(pml_error)?;
+                let value = self
+                    .inner
+                    .value(&point[..self.inner.ndim()])
+                    .map_err(pml_error)?;
                 return float64_scalar(py, value);
             }
         }
@@ -171,42 +192,71 @@ impl PyPmlModel {
     }
 
     /// Cell indices (int64) and local coordinates of ``x``, both ``(..., N)`` (SPEC §1.2).
-    fn cell<'py>(&self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+    fn cell<'py>(
+        &self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
         let x = float_array("x", x)?;
         let (leading, _) = self.leading_shape(x.shape())?;
         let mut index = vec![0usize; x.as_slice().len()];
         let mut t = vec![0.0; x.as_slice().len()];
-        self.inner.cells_into(x.as_slice(), &mut index, &mut t).map_err(pml_error)?;
+        self.inner
+            .cells_into(x.as_slice(), &mut index, &mut t)
+            .map_err(pml_error)?;
         let mut shape = leading;
         shape.push(self.inner.ndim());
         let index: Vec<i64> = index.into_iter().map(|i| i as i64).collect();
-        Ok((index.into_pyarray(py).reshape(shape.clone())?.into_any(), to_array(py, t, &shape)?))
+        Ok((
+            index.into_pyarray(py).reshape(shape.clone())?.into_any(),
+            to_array(py, t, &shape)?,
+        ))
     }
 
     fn __reduce__<'py>(slf: &Bound<'py, Self>, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
         let this = slf.get();
         let args = (this.axes(py)?, this.values(py)?, this.boundary(py)?);
-        PyTuple::new(py, [slf.get_type().into_any(), args.into_pyobject(py)?.into_any()])
+        PyTuple::new(
+            py,
+            [
+                slf.get_type().into_any(),
+                args.into_pyobject(py)?.into_any(),
+            ],
+        )
     }
 
     fn __repr__(&self) -> String {
         let shape = self.table_shape();
-        let policies: Vec<String> = self.inner.axes().iter().map(|a| format!("{:?}", a.boundary())).collect();
-        format!("PmlModel(ndim={}, shape={:?}, boundary=[{}])", self.inner.ndim(), shape, policies.join(", "))
+        let policies: Vec<String> = self
+            .inner
+            .axes()
+            .iter()
+            .map(|a| format!("{:?}", a.boundary()))
+            .collect();
+        format!(
+            "PmlModel(ndim={}, shape={:?}, boundary=[{}])",
+            self.inner.ndim(),
+            shape,
+            policies.join(", ")
+        )
     }
 }
 
 impl PyPmlModel {
     /// Wraps a core model; `scalar` drops the output axis from results.
     pub fn from_core(inner: PmlModel, scalar: bool) -> Self {
-        Self { inner: Arc::new(inner), scalar }
+        Self {
+            inner: Arc::new(inner),
+            scalar,
+        }
     }
 
     fn from_table(axes: Vec<Axis>, shape: &[usize], values: Vec<f64>) -> PyResult<Self> {
         let grid: Vec<usize> = axes.iter().map(Axis::len).collect();
         let scalar = shape == grid.as_slice();
-        if !scalar && !(shape.len() == grid.len() + 1 && shape[..grid.len()] == grid[..]) {
-            return Err(PyValueError::new_err(format!(
+        let with_outputs = shape.len() == grid.len() + 1 && shape[..grid.len()] == grid[..];
+        if !(scalar || with_outputs) {
+            return Err(crate::errors::PmlError::new_err(format!(
                 "values: expected shape {grid:?} or {grid:?} + (m,) to match the axes, got {shape:?}"
             )));
         }
@@ -230,8 +280,13 @@ impl PyPmlModel {
             None if n == 1 => Ok((vec![], 1)),
             Some((&last, leading)) if last == n => Ok((leading.to_vec(), leading.iter().product())),
             _ => {
-                let error = PmlError::WrongDimension { expected: n, found: shape.last().copied().unwrap_or(1) };
-                Err(crate::errors::PmlError::new_err(format!("{error} (x has shape {shape:?})")))
+                let error = PmlError::WrongDimension {
+                    expected: n,
+                    found: shape.last().copied().unwrap_or(1),
+                };
+                Err(crate::errors::PmlError::new_err(format!(
+                    "{error} (x has shape {shape:?})"
+                )))
             }
         }
     }
@@ -253,15 +308,24 @@ impl PyPmlModel {
             Quantity::Gradient => per_point.push(n),
             Quantity::Hessian => per_point.extend([n, n]),
         }
-        let width = m * per_point.iter().skip(usize::from(!self.scalar)).product::<usize>();
+        let width = m * per_point
+            .iter()
+            .skip(usize::from(!self.scalar))
+            .product::<usize>();
         let shape: Vec<usize> = leading.iter().chain(&per_point).copied().collect();
-        let run = |out: &mut [f64]| self.run_batch(py, x.as_slice(), out, count, width, parallel, quantity);
+        let run = |out: &mut [f64]| {
+            self.run_batch(py, x.as_slice(), out, count, width, parallel, quantity)
+        };
         match out {
             Some(out) => {
                 let array = output_array(out, &shape)?;
                 {
-                    let mut writable = array.try_readwrite().map_err(|e| PyValueError::new_err(format!("out: {e}")))?;
-                    run(writable.as_slice_mut().map_err(|e| PyValueError::new_err(format!("out: {e}")))?)?;
+                    let mut writable = array
+                        .try_readwrite()
+                        .map_err(|e| crate::errors::PmlError::new_err(format!("out: {e}")))?;
+                    run(writable
+                        .as_slice_mut()
+                        .map_err(|e| crate::errors::PmlError::new_err(format!("out: {e}")))?)?;
                 }
                 Ok(array.into_any())
             }
@@ -296,11 +360,33 @@ impl PyPmlModel {
             Quantity::Gradient => model.gradients_into(pts, o, parallel),
             Quantity::Hessian => model.hessians_into(pts, o, parallel),
         };
-        if count < DETACH_POINTS {
+        // The work of one point: 2^N corners times one reduction per output and entry.
+        let reductions = match quantity {
+            Quantity::Value => 1,
+            Quantity::Gradient => n,
+            Quantity::Hessian => (n * n.saturating_sub(1) / 2).max(1),
+        };
+        let per_point = (1usize << n)
+            .saturating_mul(model.n_outputs())
+            .saturating_mul(reductions);
+        // Small batches keep the GIL (releasing it costs more than they do).
+        if count < DETACH_POINTS && count.saturating_mul(per_point) <= SLICE_REDUCTIONS / 16 {
             return eval(points, out).map_err(pml_error);
         }
-        for (slice, (pts, o)) in points.chunks(SLICE_POINTS * n).zip(out.chunks_mut(SLICE_POINTS * width)).enumerate() {
-            py.detach(|| eval(pts, o)).map_err(|e| pml_error(shift_point(e, slice * SLICE_POINTS)))?;
+        let threads = if parallel {
+            rayon::current_num_threads()
+        } else {
+            1
+        };
+        let slice_points =
+            (SLICE_REDUCTIONS.saturating_mul(threads) / per_point).clamp(1, SLICE_POINTS);
+        for (slice, (pts, o)) in points
+            .chunks(slice_points * n)
+            .zip(out.chunks_mut(slice_points * width))
+            .enumerate()
+        {
+            py.detach(|| eval(pts, o))
+                .map_err(|e| pml_error(shift_point(e, slice * slice_points)))?;
             py.check_signals()?;
         }
         Ok(())
@@ -310,7 +396,10 @@ impl PyPmlModel {
 /// Renumbers a batch error's point by the slice's offset.
 fn shift_point(error: PmlError, offset: usize) -> PmlError {
     match error {
-        PmlError::AtPoint { index, source } => PmlError::AtPoint { index: index + offset, source },
+        PmlError::AtPoint { index, source } => PmlError::AtPoint {
+            index: index + offset,
+            source,
+        },
         other => other,
     }
 }
@@ -347,14 +436,19 @@ fn single_point(x: &Bound<'_, PyAny>, n: usize) -> Option<[f64; MAX_AXES]> {
 /// Reads `axes` as a sequence of 1-D float arrays.
 fn parse_axes(axes: &Bound<'_, PyAny>) -> PyResult<Vec<Vec<f64>>> {
     if axes.is_instance_of::<PyString>() {
-        return Err(pyo3::exceptions::PyTypeError::new_err("axes: expected a sequence of 1-D arrays, got a str"));
+        return Err(pyo3::exceptions::PyTypeError::new_err(
+            "axes: expected a sequence of 1-D arrays, got a str",
+        ));
     }
     let items: Vec<Bound<'_, PyAny>> = axes
         .try_iter()
         .map_err(|_| {
             pyo3::exceptions::PyTypeError::new_err(format!(
                 "axes: expected a sequence of 1-D arrays, got {}",
-                axes.get_type().name().map(|n| n.to_string()).unwrap_or_default()
+                axes.get_type()
+                    .name()
+                    .map(|n| n.to_string())
+                    .unwrap_or_default()
             ))
         })?
         .collect::<PyResult<_>>()?;
@@ -364,7 +458,7 @@ fn parse_axes(axes: &Bound<'_, PyAny>) -> PyResult<Vec<Vec<f64>>> {
         .map(|(k, item)| {
             let array = float_array(&format!("axes[{k}]"), item)?;
             if array.shape().len() != 1 {
-                return Err(PyValueError::new_err(format!(
+                return Err(crate::errors::PmlError::new_err(format!(
                     "axes[{k}]: expected a 1-D array of vertices, got shape {:?}",
                     array.shape()
                 )));
@@ -401,12 +495,17 @@ fn parse_boundary(boundary: Option<&Bound<'_, PyAny>>, ndim: usize) -> PyResult<
         Err(_) => return Err(unknown_policy("boundary", boundary)),
     };
     if items.len() != ndim {
-        return Err(pml_error(PmlError::BoundaryCount { expected: ndim, found: items.len() }));
+        return Err(pml_error(PmlError::BoundaryCount {
+            expected: ndim,
+            found: items.len(),
+        }));
     }
     items
         .iter()
         .enumerate()
-        .map(|(k, item)| parse_policy(item)?.ok_or_else(|| unknown_policy(&format!("boundary[{k}]"), item)))
+        .map(|(k, item)| {
+            parse_policy(item)?.ok_or_else(|| unknown_policy(&format!("boundary[{k}]"), item))
+        })
         .collect()
 }
 
@@ -417,17 +516,25 @@ fn parse_policy(obj: &Bound<'_, PyAny>) -> PyResult<Option<Boundary>> {
             "extrapolate" => Ok(Some(Boundary::Extrapolate)),
             "clamp" => Ok(Some(Boundary::Clamp)),
             "error" => Ok(Some(Boundary::Error)),
-            "periodic" => Err(PyValueError::new_err("boundary: 'periodic' needs its period: ('periodic', P)")),
+            "periodic" => Err(crate::errors::PmlError::new_err(
+                "boundary: 'periodic' needs its period: ('periodic', P)",
+            )),
             _ => Err(unknown_policy("boundary", obj)),
         };
     }
     let pair = obj.cast::<PyTuple>().ok().filter(|t| t.len() == 2);
     if let Some(pair) = pair {
-        if pair.get_item(0)?.extract::<String>().is_ok_and(|s| s == "periodic") {
-            let period: f64 = pair
-                .get_item(1)?
-                .extract()
-                .map_err(|_| PyValueError::new_err(format!("boundary: the period of {} must be a number", obj.repr().map(|r| r.to_string()).unwrap_or_default())))?;
+        if pair
+            .get_item(0)?
+            .extract::<String>()
+            .is_ok_and(|s| s == "periodic")
+        {
+            let period: f64 = pair.get_item(1)?.extract().map_err(|_| {
+                crate::errors::PmlError::new_err(format!(
+                    "boundary: the period of {} must be a number",
+                    obj.repr().map(|r| r.to_string()).unwrap_or_default()
+                ))
+            })?;
             return Ok(Some(Boundary::Periodic { period }));
         }
     }
@@ -436,7 +543,7 @@ fn parse_policy(obj: &Bound<'_, PyAny>) -> PyResult<Option<Boundary>> {
 
 fn unknown_policy(arg: &str, obj: &Bound<'_, PyAny>) -> PyErr {
     let shown = obj.repr().map(|r| r.to_string()).unwrap_or_default();
-    PyValueError::new_err(format!(
+    crate::errors::PmlError::new_err(format!(
         "{arg}: unknown policy {shown}; expected 'extrapolate', 'clamp', 'error' or ('periodic', P)"
     ))
 }

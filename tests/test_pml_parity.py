@@ -8,6 +8,7 @@ from conftest import PI, TILT, YAW, random_axes, random_points
 from scipy.interpolate import RegularGridInterpolator
 
 import pmlrs
+from pmlrs.paper import PAPER_TABLE_I
 from pmlrs.reference.pml import PmlModel as ReferenceModel
 
 TOL = 1e-12
@@ -95,19 +96,8 @@ def test_mixed_partials_match_differences_of_the_gradient(rng):
 
 def test_table_one_of_the_paper():
     """The vertex table of sinφ·secθ on the quadrotor's θ/φ grid (paper Table I, SPEC §4)."""
-    table = np.array(
-        [
-            [-3.7321, -0.0607, -0.0303, 0, 0.0303, 0.0607, 3.7321],
-            [-0.9660, -0.0157, -0.0079, 0, 0.0079, 0.0157, 0.9660],
-            [-0.9660, -0.0157, -0.0079, 0, 0.0079, 0.0157, 0.9660],
-            [-0.9659, -0.0157, -0.0079, 0, 0.0079, 0.0157, 0.9659],
-            [-0.9660, -0.0157, -0.0079, 0, 0.0079, 0.0157, 0.9660],
-            [-0.9660, -0.0157, -0.0079, 0, 0.0079, 0.0157, 0.9660],
-            [-3.7321, -0.0607, -0.0303, 0, 0.0303, 0.0607, 3.7321],
-        ]
-    )
     model = pmlrs.PmlModel.from_function(lambda p: np.sin(p[:, 1]) / np.cos(p[:, 0]), [TILT, TILT])
-    np.testing.assert_allclose(model.values, table, atol=5e-5, rtol=0)
+    np.testing.assert_allclose(model.values, PAPER_TABLE_I, atol=5e-5, rtol=0)
 
 
 def test_batches_of_any_leading_shape_and_single_points(rng):

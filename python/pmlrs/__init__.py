@@ -6,10 +6,28 @@ NumPy implementation of the same mathematics that the tests hold the core to.
 """
 
 from pmlrs._core import OutOfBoundsError, PmlError, PmlModel, __version__
+from pmlrs import references
+from pmlrs._core import ControlError, Quadrotor, SingularControlError, Tricycle
+from pmlrs.controller import Controller, LieTerms
+from pmlrs.simulation import Scenario, SimResult, scenarios, simulate, simulate_batch
+from pmlrs.io import load
 
 __all__ = [
     "OutOfBoundsError",
     "PmlError",
     "PmlModel",
     "__version__",
+    "ControlError",
+    "SingularControlError",
+    "Tricycle",
+    "Quadrotor",
+    "Controller",
+    "LieTerms",
+    "Scenario",
+    "SimResult",
+    "scenarios",
+    "simulate",
+    "simulate_batch",
+    "references",
+    "load",
 ]

@@ -58,6 +58,9 @@ pub struct Axis {
     last_bucket: f64,
     /// The period P of a periodic axis (its span otherwise).
     period: f64,
+    /// Some cell's width or its reciprocal is not finite (a cell narrower than
+    /// ~1e-308 or wider than f64::MAX): `t` is then computed by [`exact_t`].
+    extreme_widths: bool,
 }
 
 impl Axis {
@@ -95,6 +98,7 @@ impl Axis {
             }
         }
         let inverse_widths: Vec<f64> = vertices.windows(2).map(|w| 1.0 / (w[1] - w[0])).collect();
+        let extreme_widths = inverse_widths.iter().any(|&r| !(r.is_finite() && r > 0.0));
         let narrowest = vertices
             .windows(2)
             .map(|w| w[1] - w[0])
@@ -130,6 +134,7 @@ impl Axis {
             bucket_scale,
             last_bucket: (buckets - 1) as f64,
             period,
+            extreme_widths,
         })
     }
 
@@ -236,6 +241,8 @@ impl Axis {
         // (w · (1/w) can round to 1 − ε).
         let t = if x == upper {
             1.0
+        } else if self.extreme_widths {
+            exact_t(x, d[index], d[index + 1])
         } else {
             (x - d[index]) * inverse_width
         };
@@ -269,6 +276,18 @@ impl Axis {
             j += 1;
         }
         j
+    }
+}
+
+/// `t = (x - a) / (b - a)` without the reciprocal, which overflows for a subnormal
+/// width; halved when the width itself overflows (an axis spanning ±f64::MAX).
+#[cold]
+fn exact_t(x: f64, a: f64, b: f64) -> f64 {
+    let width = b - a;
+    if width.is_finite() {
+        (x - a) / width
+    } else {
+        (0.5 * x - 0.5 * a) / (0.5 * b - 0.5 * a)
     }
 }
 

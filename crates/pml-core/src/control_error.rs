@@ -44,11 +44,18 @@ pub enum ControlError {
     /// The horizon of a simulation (docs/conventions.md).
     #[error("t_end must be finite and non-negative, got {}", python_float(*.0))]
     InvalidHorizon(f64),
+    /// A run that would record more than [`MAX_RECORDED_SAMPLES`](crate::MAX_RECORDED_SAMPLES) samples.
+    #[error(
+        "t_end / dt gives {samples} samples, too many to record (limit {} with record_every = {record_every}); \
+         raise record_every",
+        crate::MAX_RECORDED_SAMPLES
+    )]
+    TooManySamples { samples: usize, record_every: usize },
     /// Recording every 0th sample.
     #[error("record_every must be at least 1, got 0")]
     InvalidRecordEvery,
     /// A waypoint list the quarter-ellipse chain cannot join (SPEC §7).
-    #[error("waypoint {index} at {}: {detail}", point(*.x, *.y))]
+    #[error("waypoint {index} at {}{detail}", point(*.x, *.y))]
     Waypoint {
         index: usize,
         x: f64,
@@ -59,20 +66,20 @@ pub enum ControlError {
     #[error("waypoints must hold at least 2 points, got {0}")]
     TooFewWaypoints(usize),
     /// A scenario name that is not one of SPEC §7's.
-    #[error("unknown scenario {name:?}; expected one of {expected}")]
+    #[error("unknown scenario '{name}'; expected one of {expected}")]
     UnknownScenario { name: String, expected: String },
     /// A controller variant that is not one of SPEC §2's.
-    #[error("unknown controller variant {name:?}; expected 'exact', 'pml' or 'pml-cellwise'")]
+    #[error("unknown controller variant '{name}'; expected 'exact', 'pml' or 'pml-cellwise'")]
     UnknownVariant { name: String },
     /// A grid override for a coordinate the plant's PMLs do not use.
-    #[error("grids: unknown coordinate {name:?} for the {plant}; expected one of {expected}")]
+    #[error("grids: unknown coordinate '{name}' for the {plant}; expected one of {expected}")]
     UnknownGrid {
         name: String,
         plant: &'static str,
         expected: String,
     },
     /// A grid override that is not a valid PML axis.
-    #[error("grids[{name:?}]: {source}")]
+    #[error("grids['{name}']: {source}")]
     Grid {
         name: &'static str,
         source: PmlError,
@@ -129,6 +136,12 @@ pub fn python_float(value: f64) -> String {
         }
         None => text,
     }
+}
+
+/// `['a', 'b', ...]` as Python prints a list of strings.
+pub(crate) fn python_names(names: &[&str]) -> String {
+    let quoted: Vec<String> = names.iter().map(|n| format!("'{n}'")).collect();
+    format!("[{}]", quoted.join(", "))
 }
 
 /// `[a, b, ...]` with every entry as [`python_float`] prints it.

@@ -158,15 +158,9 @@ impl<const N: usize, const P: usize, M: LieModel<N, P>> TrackingController<N, P,
 
     /// The gains, per output.
     pub fn gains(&self) -> Gains {
-        let mut offset = 0;
-        let per_output = M::Plant::RELATIVE_DEGREES
-            .iter()
-            .map(|&r| {
-                offset += r;
-                self.gains.as_slice()[offset - r..offset].to_vec()
-            })
-            .collect();
-        Gains { per_output }
+        Gains {
+            per_output: per_output(self.gains.as_slice(), &M::Plant::RELATIVE_DEGREES),
+        }
     }
 
     /// The Lie terms at `state` from the controller's primitives.
@@ -206,7 +200,8 @@ fn solve<const P: usize>(
     }
     let (det, mu) = eliminate(*a, *rhs);
     if !rhs.iter().all(|x| x.is_finite())
-        || !(det.abs() >= DET_TOLERANCE)
+        || det.is_nan()
+        || det.abs() < DET_TOLERANCE
         || !mu.iter().all(|x| x.is_finite())
     {
         return Err(Singularity { det });
@@ -274,10 +269,10 @@ pub struct OutputLieTerms {
 /// A tracking controller of either plant and any variant, chosen at run time.
 #[derive(Debug, Clone)]
 pub enum AnyController {
-    /// The tricycle's.
-    Tricycle(TricycleController),
+    /// The tricycle's (boxed, like the quadrotor's: the models are a few hundred bytes).
+    Tricycle(Box<TricycleController>),
     /// The quadrotor's.
-    Quadrotor(QuadrotorController),
+    Quadrotor(Box<QuadrotorController>),
 }
 
 impl AnyController {
@@ -299,14 +294,14 @@ impl AnyController {
                     plant: *p,
                     primitives: TricycleSource::new(variant, p, g)?,
                 };
-                Self::Tricycle(TrackingController::new(model, gains)?)
+                Self::Tricycle(Box::new(TrackingController::new(model, gains)?))
             }
             (AnyPlant::Quadrotor(p), Grids::Quadrotor(g)) => {
                 let model = ControlModel {
                     plant: *p,
                     primitives: QuadrotorSource::new(variant, p, g)?,
                 };
-                Self::Quadrotor(TrackingController::new(model, gains)?)
+                Self::Quadrotor(Box::new(TrackingController::new(model, gains)?))
             }
             _ => {
                 return Err(ControlError::PlantMismatch {
@@ -404,20 +399,25 @@ impl AnyController {
     }
 }
 
+/// Splits a vector stacked output after output (`r_i` entries each) into per-output vectors.
+fn per_output(stacked: &[f64], relative_degrees: &[usize]) -> Vec<Vec<f64>> {
+    let mut rest = stacked;
+    relative_degrees
+        .iter()
+        .map(|&r| {
+            let (head, tail) = rest.split_at(r);
+            rest = tail;
+            head.to_vec()
+        })
+        .collect()
+}
+
 /// Splits statically sized Lie terms into per-output arrays.
 fn output_terms<const N: usize, const P: usize, Pl: Plant<N, P>>(
     terms: &LieTerms<N, P>,
 ) -> OutputLieTerms {
-    let mut offset = 0;
-    let derivatives = Pl::RELATIVE_DEGREES
-        .iter()
-        .map(|&r| {
-            offset += r;
-            terms.derivatives.as_slice()[offset - r..offset].to_vec()
-        })
-        .collect();
     OutputLieTerms {
-        derivatives,
+        derivatives: per_output(terms.derivatives.as_slice(), &Pl::RELATIVE_DEGREES),
         drift: terms.drift.as_slice().to_vec(),
         decoupling: terms.decoupling.transpose().as_slice().to_vec(),
     }
@@ -433,7 +433,10 @@ mod tests {
             assert_eq!(v.name().parse::<ControllerVariant>().unwrap(), v);
         }
         let err = "pml_cellwise".parse::<ControllerVariant>().unwrap_err();
-        assert_eq!(err.to_string(), "unknown controller variant \"pml_cellwise\"; expected 'exact', 'pml' or 'pml-cellwise'");
+        assert_eq!(
+            err.to_string(),
+            "unknown controller variant 'pml_cellwise'; expected 'exact', 'pml' or 'pml-cellwise'"
+        );
     }
 
     #[test]

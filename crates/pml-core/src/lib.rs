@@ -59,5 +59,5 @@ pub use reference::{
 pub use scenario::{Scenario, SCENARIO_NAMES};
 pub use simulation::{
     simulate, simulate_batch, BatchController, BatchJob, ErrorMetrics, Metrics, SimOptions,
-    SimResult, Simulator, Status, DIVERGENCE_BOUND,
+    SimResult, Simulator, Status, DIVERGENCE_BOUND, MAX_RECORDED_SAMPLES,
 };

@@ -102,7 +102,7 @@ impl Scenario {
             _ => {
                 return Err(ControlError::UnknownScenario {
                     name: name.into(),
-                    expected: format!("{SCENARIO_NAMES:?}"),
+                    expected: crate::control_error::python_names(&SCENARIO_NAMES),
                 })
             }
         };
@@ -148,6 +148,6 @@ mod tests {
         let err = Scenario::named("ellipse").unwrap_err();
         assert!(err
             .to_string()
-            .starts_with("unknown scenario \"ellipse\"; expected one of [\"tricycle-ellipse\""));
+            .starts_with("unknown scenario 'ellipse'; expected one of ['tricycle-ellipse'"));
     }
 }

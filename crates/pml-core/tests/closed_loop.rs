@@ -6,8 +6,8 @@ use std::sync::Arc;
 
 use pml_core::{
     simulate, simulate_batch, AnyController, AnyPlant, BatchController, BatchJob,
-    ControllerVariant, HarmonicSegment, PathReference, PlantKind, Quadrotor, Reference, Scenario, SimOptions,
-    Status, Tricycle, SCENARIO_NAMES,
+    ControllerVariant, HarmonicSegment, PathReference, PlantKind, Quadrotor, Reference, Scenario,
+    SimOptions, Status, Tricycle, SCENARIO_NAMES,
 };
 use proptest::prelude::*;
 
@@ -45,8 +45,9 @@ fn random_state(kind: PlantKind, s: &mut Stream) -> Vec<f64> {
 }
 
 /// Along `Ẋ = f(X, μ)`, the time derivative of `η^(k)` is `η^(k+1)` for
-/// `k + 1 < r` and `b + A μ` for `k = r − 1` (central differences of the
-/// exact Lie terms along the exact vector field).
+/// `k + 1 < r` and `b + A μ` for `k = r − 1`: central differences of the exact
+/// Lie terms along the exact vector field, at `(X, μ)` pairs drawn at random and
+/// taken from closed-loop trajectories of every scenario.
 #[test]
 fn exact_lie_terms_are_the_derivatives_along_the_vector_field() {
     let mut s = Stream(7);
@@ -56,36 +57,54 @@ fn exact_lie_terms_are_the_derivatives_along_the_vector_field() {
         for _ in 0..20 {
             let x = random_state(kind, &mut s);
             let mu: Vec<f64> = (0..plant.n_inputs()).map(|_| s.next()).collect();
-            let mut f = vec![0.0; x.len()];
-            plant.rhs(&x, &mu, &mut f).unwrap();
-            let h = 1e-6;
-            let along = |sign: f64| {
-                let moved: Vec<f64> = x
-                    .iter()
-                    .zip(&f)
-                    .map(|(xi, fi)| xi + sign * h * fi)
-                    .collect();
-                controller.lie_terms(&moved).unwrap()
+            check_lie_derivatives(&plant, &controller, &x, &mu);
+        }
+    }
+    for name in SCENARIO_NAMES {
+        let trajectory = run(name, ControllerVariant::Pml, None, 20.0, 0.01);
+        let plant = Scenario::named(name).unwrap().plant;
+        let controller = AnyController::new(&plant, ControllerVariant::Exact, None, None).unwrap();
+        let (n, m) = (plant.n_states(), plant.n_inputs());
+        for k in (0..trajectory.n_samples).step_by(97) {
+            let (x, mu) = (
+                &trajectory.state[k * n..][..n],
+                &trajectory.mu[k * m..][..m],
+            );
+            check_lie_derivatives(&plant, &controller, x, mu);
+        }
+    }
+}
+
+fn check_lie_derivatives(plant: &AnyPlant, controller: &AnyController, x: &[f64], mu: &[f64]) {
+    let mut f = vec![0.0; x.len()];
+    plant.rhs(x, mu, &mut f).unwrap();
+    let h = 1e-6;
+    let along = |sign: f64| {
+        let moved: Vec<f64> = x
+            .iter()
+            .zip(&f)
+            .map(|(xi, fi)| xi + sign * h * fi)
+            .collect();
+        controller.lie_terms(&moved).unwrap()
+    };
+    let (up, down, here) = (along(1.0), along(-1.0), controller.lie_terms(x).unwrap());
+    let n = plant.n_inputs();
+    for (i, r) in plant.relative_degrees().iter().enumerate() {
+        for k in 0..*r {
+            let fd = (up.derivatives[i][k] - down.derivatives[i][k]) / (2.0 * h);
+            let expected = if k + 1 < *r {
+                here.derivatives[i][k + 1]
+            } else {
+                here.drift[i]
+                    + (0..n)
+                        .map(|j| here.decoupling[i * n + j] * mu[j])
+                        .sum::<f64>()
             };
-            let (up, down, here) = (along(1.0), along(-1.0), controller.lie_terms(&x).unwrap());
-            let n = plant.n_inputs();
-            for (i, r) in kind.relative_degrees().iter().enumerate() {
-                for k in 0..*r {
-                    let fd = (up.derivatives[i][k] - down.derivatives[i][k]) / (2.0 * h);
-                    let expected = if k + 1 < *r {
-                        here.derivatives[i][k + 1]
-                    } else {
-                        here.drift[i]
-                            + (0..n)
-                                .map(|j| here.decoupling[i * n + j] * mu[j])
-                                .sum::<f64>()
-                    };
-                    assert!(
-                        (fd - expected).abs() < 1e-6 * (1.0 + expected.abs()),
-                        "{kind:?} output {i} k {k}: {fd} vs {expected}"
-                    );
-                }
-            }
+            assert!(
+                (fd - expected).abs() < 1e-6 * (1.0 + expected.abs()),
+                "{:?} output {i} k {k}: {fd} vs {expected}",
+                plant.kind()
+            );
         }
     }
 }
@@ -167,16 +186,38 @@ fn a_quadrotor_without_thrust_is_singular_at_the_start() {
 fn divergence_keeps_the_samples_so_far() {
     // tracking a straight line along +x that crosses the divergence bound at t = 0.016
     let start = 1e6 - 0.04;
-    let line = HarmonicSegment::new(0.0, 0.0, 1.0, [start, 0.0, 0.0], [2.5, 0.0, 0.0], [0.0; 3], [0.0; 3]).unwrap();
+    let line = HarmonicSegment::new(
+        0.0,
+        0.0,
+        1.0,
+        [start, 0.0, 0.0],
+        [2.5, 0.0, 0.0],
+        [0.0; 3],
+        [0.0; 3],
+    )
+    .unwrap();
     let reference = PathReference::new(PlantKind::Tricycle, vec![line], 0.0).unwrap();
     let plant = AnyPlant::default_of(PlantKind::Tricycle);
     let controller = AnyController::new(&plant, ControllerVariant::Exact, None, None).unwrap();
     let x0 = [start, 0.0, 0.0, 0.0, 2.5, 0.0];
-    let result = simulate(&plant, &controller, &reference, &x0, SimOptions::new(0.01, 1.0).unwrap()).unwrap();
+    let result = simulate(
+        &plant,
+        &controller,
+        &reference,
+        &x0,
+        SimOptions::new(0.01, 1.0).unwrap(),
+    )
+    .unwrap();
     assert_eq!(result.status, Status::Diverged);
     assert_eq!(result.n_samples, 2);
     assert_eq!(result.t, vec![0.0, 0.01]);
-    assert!(result.message.starts_with("state diverged at t=0.02: state = [1000000.01"), "{}", result.message);
+    assert!(
+        result
+            .message
+            .starts_with("state diverged at t=0.02: state = [1000000.01"),
+        "{}",
+        result.message
+    );
 }
 
 /// Wrong-signed gains make the error dynamics unstable: the run ends early,
@@ -185,11 +226,28 @@ fn divergence_keeps_the_samples_so_far() {
 fn unstable_gains_end_the_run_early() {
     let scenario = Scenario::named("tricycle-ellipse").unwrap();
     let gains = pml_core::Gains::new(vec![vec![-50.0, -50.0, -50.0]; 2], &[3, 3]).unwrap();
-    let controller = AnyController::new(&scenario.plant, ControllerVariant::Exact, None, Some(&gains)).unwrap();
+    let controller = AnyController::new(
+        &scenario.plant,
+        ControllerVariant::Exact,
+        None,
+        Some(&gains),
+    )
+    .unwrap();
     let options = SimOptions::new(0.01, 63.0).unwrap();
-    let result = simulate(&scenario.plant, &controller, scenario.reference.as_ref(), &scenario.initial_state, options).unwrap();
+    let result = simulate(
+        &scenario.plant,
+        &controller,
+        scenario.reference.as_ref(),
+        &scenario.initial_state,
+        options,
+    )
+    .unwrap();
     assert_ne!(result.status, Status::Ok);
-    assert!(result.n_samples >= 1 && result.t.len() == result.n_samples && result.state.len() == 6 * result.n_samples);
+    assert!(
+        result.n_samples >= 1
+            && result.t.len() == result.n_samples
+            && result.state.len() == 6 * result.n_samples
+    );
     assert!(result.state.iter().chain(&result.mu).all(|v| v.is_finite()));
 }
 

@@ -20,7 +20,11 @@ fn model(max_axes: usize) -> impl Strategy<Value = PmlModel> {
     (prop::collection::vec(vertices(), 1..=max_axes), 1usize..=2).prop_flat_map(|(vs, m)| {
         let size: usize = vs.iter().map(Vec::len).product::<usize>() * m;
         prop::collection::vec(-5.0f64..5.0, size).prop_map(move |values| {
-            let axes = vs.iter().enumerate().map(|(k, v)| Axis::numbered(k, v.clone(), Boundary::Extrapolate).unwrap()).collect();
+            let axes = vs
+                .iter()
+                .enumerate()
+                .map(|(k, v)| Axis::numbered(k, v.clone(), Boundary::Extrapolate).unwrap())
+                .collect();
             PmlModel::new(axes, values, m).unwrap()
         })
     })
@@ -236,14 +240,22 @@ fn axis(v: &[f64], boundary: Boundary) -> Axis {
 
 #[test]
 fn clamp_holds_the_boundary_value_and_zeroes_the_slope_outside() {
-    let model = PmlModel::new(vec![axis(&[0.0, 1.0, 3.0], Boundary::Clamp)], vec![2.0, 4.0, 0.0], 1).unwrap();
+    let model = PmlModel::new(
+        vec![axis(&[0.0, 1.0, 3.0], Boundary::Clamp)],
+        vec![2.0, 4.0, 0.0],
+        1,
+    )
+    .unwrap();
     assert_eq!(model.value(&[-5.0]).unwrap(), 2.0);
     assert_eq!(model.value(&[7.0]).unwrap(), 0.0);
     assert_eq!(gradient(&model, &[-5.0]), vec![0.0]);
     assert_eq!(gradient(&model, &[7.0]), vec![0.0]);
     assert_eq!(gradient(&model, &[0.5]), vec![2.0]);
     let two = PmlModel::new(
-        vec![axis(&[0.0, 1.0], Boundary::Clamp), axis(&[0.0, 1.0], Boundary::Extrapolate)],
+        vec![
+            axis(&[0.0, 1.0], Boundary::Clamp),
+            axis(&[0.0, 1.0], Boundary::Extrapolate),
+        ],
         vec![0.0, 1.0, 2.0, 5.0],
         1,
     )
@@ -255,7 +267,12 @@ fn clamp_holds_the_boundary_value_and_zeroes_the_slope_outside() {
 
 #[test]
 fn extrapolation_continues_the_boundary_cell() {
-    let model = PmlModel::new(vec![axis(&[0.0, 1.0, 3.0], Boundary::Extrapolate)], vec![2.0, 4.0, 0.0], 1).unwrap();
+    let model = PmlModel::new(
+        vec![axis(&[0.0, 1.0, 3.0], Boundary::Extrapolate)],
+        vec![2.0, 4.0, 0.0],
+        1,
+    )
+    .unwrap();
     assert_eq!(model.value(&[-1.0]).unwrap(), 0.0);
     assert_eq!(model.value(&[5.0]).unwrap(), -4.0);
     assert_eq!(gradient(&model, &[5.0]), vec![-2.0]);
@@ -266,17 +283,37 @@ fn error_axes_reject_points_outside_and_name_them() {
     let model = PmlModel::new(vec![axis(&[0.0, 1.0], Boundary::Error)], vec![0.0, 1.0], 1).unwrap();
     assert_eq!(model.value(&[1.0]).unwrap(), 1.0);
     let err = model.value(&[1.5]).unwrap_err();
-    assert_eq!(err, PmlError::OutOfBounds { axis: 0, value: 1.5, lower: 0.0, upper: 1.0 });
+    assert_eq!(
+        err,
+        PmlError::OutOfBounds {
+            axis: 0,
+            value: 1.5,
+            lower: 0.0,
+            upper: 1.0
+        }
+    );
     let mut out = vec![0.0; 3];
-    let err = model.values_into(&[0.5, 0.25, -2.0], &mut out, false).unwrap_err();
+    let err = model
+        .values_into(&[0.5, 0.25, -2.0], &mut out, false)
+        .unwrap_err();
     assert!(matches!(err, PmlError::AtPoint { index: 2, .. }), "{err}");
     assert!(err.to_string().contains("-2"), "{err}");
 }
 
 #[test]
 fn nan_coordinates_give_nan_under_every_policy() {
-    for boundary in [Boundary::Extrapolate, Boundary::Clamp, Boundary::Error, Boundary::Periodic { period: 2.0 }] {
-        let model = PmlModel::new(vec![axis(&[-1.0, 0.0, 1.0], boundary)], vec![1.0, 2.0, 3.0], 1).unwrap();
+    for boundary in [
+        Boundary::Extrapolate,
+        Boundary::Clamp,
+        Boundary::Error,
+        Boundary::Periodic { period: 2.0 },
+    ] {
+        let model = PmlModel::new(
+            vec![axis(&[-1.0, 0.0, 1.0], boundary)],
+            vec![1.0, 2.0, 3.0],
+            1,
+        )
+        .unwrap();
         assert!(model.value(&[f64::NAN]).unwrap().is_nan(), "{boundary:?}");
         assert!(gradient(&model, &[f64::NAN])[0].is_nan(), "{boundary:?}");
     }
@@ -284,27 +321,71 @@ fn nan_coordinates_give_nan_under_every_policy() {
 
 #[test]
 fn invalid_axes_and_tables_are_typed_errors() {
-    assert_eq!(Axis::new(vec![1.0], Boundary::Extrapolate), Err(PmlError::TooFewVertices { axis: 0, count: 1 }));
-    assert!(matches!(Axis::new(vec![0.0, 0.0], Boundary::Extrapolate), Err(PmlError::NotIncreasing { index: 1, .. })));
-    assert!(matches!(Axis::new(vec![0.0, 2.0, 1.0], Boundary::Extrapolate), Err(PmlError::NotIncreasing { index: 2, .. })));
-    assert!(matches!(Axis::new(vec![0.0, f64::NAN], Boundary::Extrapolate), Err(PmlError::NonFiniteVertex { index: 1, .. })));
+    assert_eq!(
+        Axis::new(vec![1.0], Boundary::Extrapolate),
+        Err(PmlError::TooFewVertices { axis: 0, count: 1 })
+    );
+    assert!(matches!(
+        Axis::new(vec![0.0, 0.0], Boundary::Extrapolate),
+        Err(PmlError::NotIncreasing { index: 1, .. })
+    ));
+    assert!(matches!(
+        Axis::new(vec![0.0, 2.0, 1.0], Boundary::Extrapolate),
+        Err(PmlError::NotIncreasing { index: 2, .. })
+    ));
+    assert!(matches!(
+        Axis::new(vec![0.0, f64::NAN], Boundary::Extrapolate),
+        Err(PmlError::NonFiniteVertex { index: 1, .. })
+    ));
     assert!(matches!(
         Axis::new(vec![0.0, 1.0], Boundary::Periodic { period: 2.0 }),
         Err(PmlError::PeriodMismatch { .. })
     ));
     assert_eq!(PmlModel::new(vec![], vec![], 1), Err(PmlError::NoAxes));
     let a = axis(&[0.0, 1.0], Boundary::Extrapolate);
-    assert_eq!(PmlModel::new(vec![a.clone()], vec![1.0], 1), Err(PmlError::ValuesLength { expected: 2, found: 1 }));
-    assert!(matches!(PmlModel::new(vec![a.clone()], vec![1.0, f64::INFINITY], 1), Err(PmlError::NonFiniteValue { index: 1, .. })));
-    assert_eq!(PmlModel::new(vec![a.clone()], vec![], 0), Err(PmlError::NoOutputs));
+    assert_eq!(
+        PmlModel::new(vec![a.clone()], vec![1.0], 1),
+        Err(PmlError::ValuesLength {
+            expected: 2,
+            found: 1
+        })
+    );
+    assert!(matches!(
+        PmlModel::new(vec![a.clone()], vec![1.0, f64::INFINITY], 1),
+        Err(PmlError::NonFiniteValue { index: 1, .. })
+    ));
+    assert_eq!(
+        PmlModel::new(vec![a.clone()], vec![], 0),
+        Err(PmlError::NoOutputs)
+    );
     let model = PmlModel::new(vec![a], vec![0.0, 1.0], 1).unwrap();
-    assert_eq!(model.value(&[0.0, 1.0]), Err(PmlError::WrongDimension { expected: 1, found: 2 }));
+    assert_eq!(
+        model.value(&[0.0, 1.0]),
+        Err(PmlError::WrongDimension {
+            expected: 1,
+            found: 2
+        })
+    );
 }
 
 #[test]
 fn seven_axes_use_the_run_time_kernel() {
-    let axes: Vec<Axis> = (0..7).map(|k| Axis::numbered(k, vec![0.0, 1.0 + k as f64, 3.0 + k as f64], Boundary::Extrapolate).unwrap()).collect();
-    let sum = |x: &[f64]| x.iter().enumerate().map(|(k, v)| (k + 1) as f64 * v).sum::<f64>();
+    let axes: Vec<Axis> = (0..7)
+        .map(|k| {
+            Axis::numbered(
+                k,
+                vec![0.0, 1.0 + k as f64, 3.0 + k as f64],
+                Boundary::Extrapolate,
+            )
+            .unwrap()
+        })
+        .collect();
+    let sum = |x: &[f64]| {
+        x.iter()
+            .enumerate()
+            .map(|(k, v)| (k + 1) as f64 * v)
+            .sum::<f64>()
+    };
     let model = PmlModel::from_function(axes, 1, |x, out| out[0] = sum(x)).unwrap();
     let x = [0.5, 1.7, 2.2, 0.1, 4.0, 5.5, 8.0];
     assert!(close(model.value(&x).unwrap(), sum(&x), 1e-12));
@@ -313,6 +394,8 @@ fn seven_axes_use_the_run_time_kernel() {
         assert!(close(*gk, (k + 1) as f64, 1e-12));
     }
     let mut batch = vec![0.0; 2];
-    model.values_into(&[x, x].concat(), &mut batch, false).unwrap();
+    model
+        .values_into(&[x, x].concat(), &mut batch, false)
+        .unwrap();
     assert_eq!(batch[0], model.value(&x).unwrap());
 }

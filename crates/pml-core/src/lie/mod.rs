@@ -1,7 +1,7 @@
 //! Lie terms (SPEC §3–§5): the output derivatives `η_i^(k)(X)` for `k < r_i`,
 //! the drift `b(X)` and the decoupling matrix `A(X)` of `η^(r) = b + A μ`.
 //!
-//! They are written once per plant ([`tricycle`], [`quadrotor`]) in terms of
+//! They are written once per plant (modules `tricycle` and `quadrotor`) in terms of
 //! the plant's primitives and are generic over the primitive source, so the
 //! controller variants differ only in the primitives they are handed (SPEC §2,
 //! the paper's point).

@@ -51,7 +51,7 @@ impl Quadrotor {
         })
     }
 
-    /// Mass `m` [kg].
+    /// Mass `m` \[kg\].
     pub fn mass(&self) -> f64 {
         self.m
     }
@@ -61,12 +61,12 @@ impl Quadrotor {
         Vector3::new(self.ix, self.iy, self.iz)
     }
 
-    /// Arm length `d` [m].
+    /// Arm length `d` \[m\].
     pub fn arm(&self) -> f64 {
         self.d
     }
 
-    /// Gravity `g` [m/s²] (z points down).
+    /// Gravity `g` \[m/s²\] (z points down).
     pub fn gravity(&self) -> f64 {
         self.g
     }

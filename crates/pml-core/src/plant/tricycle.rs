@@ -47,12 +47,12 @@ impl Tricycle {
         Ok(Self { l, m })
     }
 
-    /// Wheel base `L` [m].
+    /// Wheel base `L` \[m\].
     pub fn l(&self) -> f64 {
         self.l
     }
 
-    /// Steering bound `M` [rad].
+    /// Steering bound `M` \[rad\].
     pub fn m(&self) -> f64 {
         self.m
     }

@@ -88,7 +88,7 @@ impl Grids {
                 return Err(ControlError::UnknownGrid {
                     name: name.into(),
                     plant: self.kind().name(),
-                    expected: format!("{:?}", self.names()),
+                    expected: crate::control_error::python_names(self.names()),
                 })
             }
         };
@@ -189,6 +189,9 @@ mod tests {
         grids.set("w", vec![-1.0, 1.0]).unwrap();
         assert_eq!(grids.get("w"), Some(&[-1.0, 1.0][..]));
         let err = grids.set("psi", vec![]).unwrap_err();
-        assert_eq!(err.to_string(), "grids: unknown coordinate \"psi\" for the tricycle; expected one of [\"theta\", \"w\"]");
+        assert_eq!(
+            err.to_string(),
+            "grids: unknown coordinate 'psi' for the tricycle; expected one of ['theta', 'w']"
+        );
     }
 }

@@ -310,7 +310,7 @@ mod tests {
         let err = TricyclePml::new(&Tricycle::default(), &bad).unwrap_err();
         assert!(
             err.to_string()
-                .starts_with("grids[\"theta\"]: boundary[0]: periodic period"),
+                .starts_with("grids['theta']: boundary[0]: periodic period"),
             "{err}"
         );
     }

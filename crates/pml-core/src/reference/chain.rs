@@ -39,7 +39,7 @@ impl PathReference {
                     index,
                     x,
                     y,
-                    detail: "is not finite".into(),
+                    detail: " is not finite".into(),
                 });
             }
         }
@@ -57,7 +57,7 @@ impl PathReference {
                         x: x1,
                         y: y1,
                         detail: format!(
-                            "cannot be joined to waypoint {i} at {} by a quarter ellipse: {name} = 0",
+                            " cannot be joined to waypoint {i} at {} by a quarter ellipse: {name} = 0",
                             point(x0, y0)
                         ),
                     });
@@ -118,7 +118,7 @@ fn check_joint(
         x,
         y,
         detail: format!(
-            "the quarter ellipse to waypoint {} at {} would reverse the direction of motion \
+            ": the quarter ellipse to waypoint {} at {} would reverse the direction of motion \
              (arriving along {}{name}, leaving along {}{name})",
             i + 1,
             point(nx, ny),
@@ -169,7 +169,7 @@ mod tests {
         let err =
             PathReference::quarter_ellipse_chain(&[[0.0, 0.0], [10.0, 20.0], [10.0, 30.0]], 0.1)
                 .unwrap_err();
-        assert_eq!(err.to_string(), "waypoint 2 at (10, 30): cannot be joined to waypoint 1 at (10, 20) by a quarter ellipse: Δx = 0");
+        assert_eq!(err.to_string(), "waypoint 2 at (10, 30) cannot be joined to waypoint 1 at (10, 20) by a quarter ellipse: Δx = 0");
         let err =
             PathReference::quarter_ellipse_chain(&[[0.0, 0.0], [10.0, 20.0], [5.0, 30.0]], 0.1)
                 .unwrap_err();

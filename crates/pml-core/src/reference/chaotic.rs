@@ -146,8 +146,8 @@ impl Reference for ChaoticTricycle {
         PlantKind::Tricycle
     }
 
-    fn n_states(&self) -> usize {
-        6
+    fn state_names(&self) -> &'static [&'static str] {
+        &["x_r", "y_r", "theta_r", "lambda1", "lambda2", "lambda3"]
     }
 
     fn initial_state(&self) -> Vec<f64> {
@@ -253,8 +253,8 @@ impl Reference for ChaoticQuadrotor {
         PlantKind::Quadrotor
     }
 
-    fn n_states(&self) -> usize {
-        3
+    fn state_names(&self) -> &'static [&'static str] {
+        &["lambda1", "lambda2", "lambda3"]
     }
 
     fn initial_state(&self) -> Vec<f64> {

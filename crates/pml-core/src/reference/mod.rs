@@ -32,9 +32,14 @@ pub trait Reference: Debug + Send + Sync {
     /// The plant whose outputs this reference supplies.
     fn plant(&self) -> PlantKind;
 
-    /// Size of the reference model's state (0 for a plain trajectory).
+    /// Names of the reference model's state entries (none for a plain trajectory).
+    fn state_names(&self) -> &'static [&'static str] {
+        &[]
+    }
+
+    /// Size of the reference model's state.
     fn n_states(&self) -> usize {
-        0
+        self.state_names().len()
     }
 
     /// The reference model's initial state (length [`n_states`](Self::n_states)).

@@ -188,7 +188,11 @@ impl<'a, const N: usize, const P: usize, Pl: Plant<N, P>, M: LieModel<N, P>> Run
             return self.stop(Status::Singular, s.message());
         }
         // 5. divergence of X_{k+1}
-        if self.y.iter().any(|v| !(v.abs() <= DIVERGENCE_BOUND)) {
+        if self
+            .y
+            .iter()
+            .any(|v| !v.is_finite() || v.abs() > DIVERGENCE_BOUND)
+        {
             let t_next = self.options.sample_time(k + 1);
             let message = format!(
                 "state diverged at t={}: state = {}",

@@ -13,7 +13,7 @@ mod options;
 
 pub use batch::{simulate_batch, BatchController, BatchJob};
 pub use metrics::{ErrorMetrics, Metrics};
-pub use options::SimOptions;
+pub use options::{SimOptions, MAX_RECORDED_SAMPLES};
 
 use closed_loop::Run;
 

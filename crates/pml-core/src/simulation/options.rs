@@ -4,6 +4,8 @@ use crate::ControlError;
 
 /// Most samples a run may have (the sample index must stay exact in f64).
 const MAX_SAMPLES: f64 = 9.007_199_254_740_992e15;
+/// Most samples a run may record (about 14 GB for the quadrotor); beyond, raise `record_every`.
+pub const MAX_RECORDED_SAMPLES: usize = 100_000_000;
 
 /// Time step, horizon and recording stride of a simulation.
 ///
@@ -37,13 +39,14 @@ impl SimOptions {
         }
         let regular_steps = n as usize;
         let short_step = t_end - regular_steps as f64 * dt > 1e-9 * dt;
-        Ok(Self {
+        Self {
             dt,
             t_end,
             record_every: 1,
             regular_steps,
             short_step,
-        })
+        }
+        .checked()
     }
 
     /// Records only every `every`-th sample (and always the last one); metrics still use every sample.
@@ -51,10 +54,23 @@ impl SimOptions {
         if every == 0 {
             return Err(ControlError::InvalidRecordEvery);
         }
-        Ok(Self {
+        Self {
             record_every: every,
             ..self
-        })
+        }
+        .checked()
+    }
+
+    /// Refuses to record more than [`MAX_RECORDED_SAMPLES`] samples.
+    fn checked(self) -> Result<Self, ControlError> {
+        let recorded = self.sample_count().div_ceil(self.record_every) + 1;
+        if recorded > MAX_RECORDED_SAMPLES {
+            return Err(ControlError::TooManySamples {
+                samples: self.sample_count(),
+                record_every: self.record_every,
+            });
+        }
+        Ok(self)
     }
 
     /// The time step.
@@ -133,6 +149,16 @@ mod tests {
         );
         assert!(SimOptions::new(0.1, f64::INFINITY).is_err());
         assert!(SimOptions::new(1e-300, 1e300).is_err());
+        let long = SimOptions::new(1e-3, 1e6);
+        assert_eq!(
+            long.unwrap_err().to_string(),
+            "t_end / dt gives 1000000001 samples, too many to record (limit 100000000 with record_every = 1); \
+             raise record_every"
+        );
+        assert!(SimOptions::new(0.5, 1e6)
+            .unwrap()
+            .with_record_every(100)
+            .is_ok());
         assert!(SimOptions::new(0.1, 1.0)
             .unwrap()
             .with_record_every(0)

@@ -1,0 +1,92 @@
+"""Time pmlrs.PmlModel against its Python peers, side by side in one run.
+
+Grid: the quadrotor's ψ × θ × φ (13 × 7 × 7; θ, φ strongly non-uniform, SPEC §4).
+Peers: scipy's RegularGridInterpolator, the `interpn` package (Rust), and the
+NumPy reference `pmlrs.reference.pml`. Prints ns/point and ratios (peer / pmlrs).
+
+    python benches/bench_pml.py [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import numpy as np
+from scipy.interpolate import RegularGridInterpolator
+
+import pmlrs
+from pmlrs.reference.pml import PmlModel as ReferenceModel
+
+try:
+    import interpn
+except ImportError:  # pragma: no cover - optional peer
+    interpn = None
+
+PI = np.pi
+DELTA = PI / 200
+TILT = np.array([-5 * PI / 12, -DELTA, -DELTA / 2, 0.0, DELTA / 2, DELTA, 5 * PI / 12])
+GRID = [np.linspace(-PI, PI, 13), TILT, TILT]
+
+
+def best(f, repeat: int) -> float:
+    """Best wall time of `repeat` calls (seconds)."""
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        f()
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer repeats and smaller batches")
+    args = parser.parse_args()
+    repeat = 3 if args.quick else 7
+    rng = np.random.default_rng(0)
+    values = rng.normal(size=(13, 7, 7))
+    model = pmlrs.PmlModel(GRID, values)
+    rgi = RegularGridInterpolator(GRID, values, method="linear", bounds_error=False, fill_value=None)
+    reference = ReferenceModel(GRID, values)
+    threads = os.cpu_count() or 1
+    print(f"pmlrs {pmlrs.__version__}, {threads} cores; ns per point (best of {repeat}); ratio = peer / pmlrs")
+    print(f"{'points':>8} {'threads':>7} {'pmlrs':>8} {'grad+val':>8} {'scipy':>9} {'interpn':>8} {'numpy-ref':>9}"
+          f" {'x scipy':>8} {'x interpn':>9} {'x ref':>7}")
+    sizes = [1_000, 100_000] + ([] if args.quick else [1_000_000])
+    for count in sizes:
+        x = np.column_stack([rng.uniform(-PI, PI, count), rng.uniform(-1.3, 1.3, count), rng.uniform(-1.3, 1.3, count)])
+        columns = [np.ascontiguousarray(x[:, k]) for k in range(3)]
+        out = np.empty(count)
+        grad = np.empty((count, 3))
+        scipy_ns = best(lambda: rgi(x), max(1, repeat // 2)) / count * 1e9
+        ref_ns = best(lambda: reference(x), 1) / count * 1e9 if count <= 100_000 else float("nan")
+        for parallel, nthreads in [(False, 1), (True, threads)]:
+            ours = best(lambda: model(x, out=out, parallel=parallel), repeat) / count * 1e9
+            both = best(lambda: (model(x, out=out, parallel=parallel), model.gradient(x, out=grad, parallel=parallel)),
+                        repeat) / count * 1e9
+            if interpn is not None:
+                peer = best(lambda: interpn.interpn(columns, GRID, values, grid_kind="rectilinear",
+                                                    max_threads=nthreads, out=out), repeat) / count * 1e9
+            else:
+                peer = float("nan")
+            print(f"{count:>8} {nthreads:>7} {ours:>8.1f} {both:>8.1f} {scipy_ns:>9.1f} {peer:>8.1f} {ref_ns:>9.1f}"
+                  f" {scipy_ns / ours:>8.1f} {peer / ours:>9.2f} {ref_ns / ours:>7.0f}")
+    point = np.array([0.3, 0.01, -0.2])
+    calls = 2_000 if args.quick else 20_000
+    ours = best(lambda: [model(point) for _ in range(calls)], repeat) / calls * 1e9
+    as_tuple = tuple(point)
+    ours_tuple = best(lambda: [model(as_tuple) for _ in range(calls)], repeat) / calls * 1e9
+    scipy_single = best(lambda: [rgi(point) for _ in range(calls // 20)], 3) / (calls // 20) * 1e9
+    print(f"\nsingle-point call (ns): pmlrs array {ours:.0f}, pmlrs tuple {ours_tuple:.0f}, scipy {scipy_single:.0f}"
+          f"  -> x scipy {scipy_single / ours:.0f}")
+    if interpn is not None:
+        columns = [np.array([v]) for v in point]
+        peer = best(lambda: [interpn.interpn(columns, GRID, values, grid_kind="rectilinear") for _ in range(calls)],
+                    repeat) / calls * 1e9
+        print(f"single-point call (ns): interpn {peer:.0f}  -> x interpn {peer / ours:.1f}")
+
+
+if __name__ == "__main__":
+    main()

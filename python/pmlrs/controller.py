@@ -1,0 +1,230 @@
+"""The tracking controller (SPEC §2, §5) and its Lie terms.
+
+:class:`Controller` is the dynamic-feedback-linearizing tracking law of one
+plant with the primitives of one variant (``"exact"``, ``"pml"``,
+``"pml-cellwise"``). Its gains default to LQR of every output's integrator
+chain (Q = I, R = 1), computed with scipy (:func:`pmlrs.gains.default_gains`)
+and handed to the Rust core.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, Union
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from pmlrs import _core
+from pmlrs.gains import default_gains
+
+__all__ = ["Controller", "LieTerms", "VARIANTS"]
+
+#: The controller variants of SPEC §2.
+VARIANTS = ("exact", "pml", "pml-cellwise")
+
+Gains = Union[Sequence[Union[ArrayLike, None]], Mapping[Union[int, str], ArrayLike], None]
+
+
+@dataclass(frozen=True)
+class LieTerms:
+    """The Lie terms of one state (SPEC §5): ``eta^(r) = b + A mu``.
+
+    Attributes
+    ----------
+    derivatives : list of ndarray
+        One 1-D array per output i: ``(eta_i, eta_i', ..., eta_i^(r_i - 1))``.
+    b : ndarray, shape (n_outputs,)
+        The drift.
+    A : ndarray, shape (n_outputs, n_inputs)
+        The decoupling matrix.
+    """
+
+    derivatives: list[NDArray[np.float64]]
+    b: NDArray[np.float64]
+    A: NDArray[np.float64]
+
+    @property
+    def relative_degrees(self) -> tuple[int, ...]:
+        """``r_i = len(derivatives[i])``."""
+        return tuple(len(d) for d in self.derivatives)
+
+
+def _resolve_gains(gains: Gains, plant: _core.Plant) -> list[NDArray[np.float64]]:
+    """Per-output gains: the defaults with the given outputs overridden."""
+    resolved = default_gains(list(plant.relative_degrees))
+    if gains is None:
+        return resolved
+    names = plant.output_names
+    if isinstance(gains, Mapping):
+        for key, value in gains.items():
+            index = names.index(key) if isinstance(key, str) and key in names else key
+            if isinstance(index, bool) or not isinstance(index, (int, np.integer)) or not 0 <= index < len(names):
+                raise _core.ControlError(
+                    f"gains: unknown output {key!r}; expected an index < {len(names)} or one of {names}"
+                )
+            resolved[int(index)] = np.asarray(value, dtype=np.float64)
+        return resolved
+    if isinstance(gains, (str, bytes)) or not isinstance(gains, (Sequence, np.ndarray)):
+        raise TypeError(f"gains must be a sequence or mapping of 1-D arrays, got {type(gains).__name__}")
+    if len(gains) != len(names):
+        raise _core.ControlError(f"gains must give one array per output ({len(names)}), got {len(gains)}")
+    return [resolved[i] if g is None else np.asarray(g, dtype=np.float64) for i, g in enumerate(gains)]
+
+
+class Controller:
+    """A dynamic-feedback-linearizing tracking controller (SPEC §5).
+
+    Parameters
+    ----------
+    plant : Tricycle or Quadrotor
+        The plant the controller models (its parameters enter the primitives).
+    variant : {"exact", "pml", "pml-cellwise"}, default "pml"
+        What supplies the primitive functions and their derivatives (SPEC §2):
+        the analytic ones, PML models with derivative PML models, or PML models
+        with their cell-wise derivatives.
+    grids : mapping of str to array_like, optional
+        Vertex overrides of the PML grids by coordinate: tricycle ``"theta"``
+        (periodic, must span 2 pi) and ``"w"``; quadrotor ``"psi"`` (periodic,
+        must span 2 pi), ``"theta"``, ``"phi"``. SPEC's grids by default.
+    gains : sequence or mapping, optional
+        ``F_i`` of length ``r_i`` per output (``F_i[k]`` multiplies ``e_i^(k)``):
+        a sequence with one entry per output (``None`` keeps an output's
+        default) or a mapping from output index or name to its gains. The
+        default is LQR with Q = I, R = 1 (:func:`pmlrs.gains.default_gains`).
+
+    Raises
+    ------
+    ControlError
+        An unknown variant or grid coordinate, a bad grid, gains of the wrong
+        length or not finite.
+    TypeError
+        ``plant`` is not a plant.
+
+    Examples
+    --------
+    >>> import pmlrs
+    >>> ctrl = pmlrs.Controller(pmlrs.Tricycle(), variant="pml")
+    >>> terms = ctrl.lie_terms([5.0, 0.0, 1.5707963, 0.0, 2.5, 0.0])
+    >>> terms.A.shape
+    (2, 2)
+    """
+
+    def __init__(
+        self,
+        plant: _core.Plant,
+        variant: str = "pml",
+        grids: Mapping[str, ArrayLike] | None = None,
+        gains: Gains = None,
+    ) -> None:
+        if not isinstance(plant, _core.Plant):
+            raise TypeError(f"plant must be a pmlrs.Tricycle or pmlrs.Quadrotor, got {type(plant).__name__}")
+        if not isinstance(variant, str):
+            raise TypeError(f"variant must be a string, got {variant!r}")
+        self._grids = None if grids is None else dict(grids)
+        self._core = _core.Controller(plant, variant, self._grids, _resolve_gains(gains, plant))
+
+    @property
+    def plant(self) -> _core.Plant:
+        """The plant the controller models."""
+        return self._core.plant
+
+    @property
+    def variant(self) -> str:
+        """``"exact"``, ``"pml"`` or ``"pml-cellwise"``."""
+        return self._core.variant
+
+    @property
+    def gains(self) -> list[NDArray[np.float64]]:
+        """The gains ``F_i`` of every output."""
+        return self._core.gains
+
+    @property
+    def grids(self) -> dict[str, NDArray[np.float64]] | None:
+        """The PML vertex grids by coordinate; ``None`` for the exact variant."""
+        return self._core.grids
+
+    @property
+    def relative_degrees(self) -> tuple[int, ...]:
+        """Relative degree of every output."""
+        return self.plant.relative_degrees
+
+    def lie_terms(self, state: ArrayLike) -> LieTerms:
+        """The Lie terms at ``state`` from this controller's primitives.
+
+        Parameters
+        ----------
+        state : array_like, shape (n_states,)
+
+        Returns
+        -------
+        LieTerms
+
+        Raises
+        ------
+        ControlError
+            ``state`` of the wrong length or not finite.
+        """
+        derivatives, b, A = self._core.lie_terms(state)
+        return LieTerms(list(derivatives), b, A)
+
+    def control(
+        self,
+        t: float,
+        state: ArrayLike,
+        reference: _core.Reference | Sequence[ArrayLike],
+        reference_state: ArrayLike | None = None,
+    ) -> NDArray[np.float64]:
+        """The tracking control ``mu = A^-1 (v - b)`` at time ``t`` (SPEC §5).
+
+        Parameters
+        ----------
+        t : float
+        state : array_like, shape (n_states,)
+            The plant state.
+        reference : Reference or sequence of array_like
+            A reference object, or per output ``(eta_r,i, ..., eta_r,i^(r_i))``.
+        reference_state : array_like, optional
+            The reference model's state (a reference object only); default its
+            initial state.
+
+        Returns
+        -------
+        ndarray, shape (n_inputs,)
+
+        Raises
+        ------
+        SingularControlError
+            ``|det A| < 1e-9`` or a non-finite A, b or mu; its ``t``, ``det``
+            and ``state`` say where.
+        ControlError
+            Arrays of the wrong length or a non-finite state.
+        """
+        if isinstance(reference, _core.Reference):
+            if reference.plant != self.plant.name:
+                raise _core.ControlError(f"reference is for the {reference.plant}, but the plant is the {self.plant.name}")
+            derivatives = reference.derivatives(float(t), reference_state)
+        elif reference_state is not None:
+            raise TypeError("reference_state needs a reference object, not derivative arrays")
+        else:
+            derivatives = self._derivative_arrays(reference)
+        return self._core.control(float(t), state, np.concatenate(derivatives))
+
+    def _derivative_arrays(self, reference: Sequence[ArrayLike]) -> list[NDArray[np.float64]]:
+        degrees = self.relative_degrees
+        if isinstance(reference, (str, bytes)) or len(reference) != len(degrees):
+            raise _core.ControlError(
+                f"reference must give one array per output ({len(degrees)}) of eta_r^(k), k = 0..r_i"
+            )
+        arrays = [np.asarray(d, dtype=np.float64) for d in reference]
+        for i, (d, r) in enumerate(zip(arrays, degrees)):
+            if d.shape != (r + 1,):
+                raise _core.ControlError(f"reference[{i}] must have shape ({r + 1},), got {d.shape}")
+        return arrays
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (Controller, (self.plant, self.variant, self._grids, self.gains))
+
+    def __repr__(self) -> str:
+        return f"Controller({self.plant!r}, variant={self.variant!r})"

@@ -1,0 +1,49 @@
+"""Reference trajectories and reference models (SPEC §7).
+
+Every reference supplies, per output i, ``eta_r,i`` and its time derivatives
+up to the plant's relative degree (3 for the tricycle's ``x, y``; 4 for the
+quadrotor's ``x, y, z`` and 2 for its yaw)::
+
+    ref.plant                  # "tricycle" | "quadrotor"
+    ref.relative_degrees       # (3, 3) | (4, 4, 4, 2)
+    ref.derivatives(t, state)  # list of (r_i + 1,) arrays
+    ref.value(t, state)        # eta_r, (n_outputs,)
+
+A *reference model* has a state of its own (``ref.n_states > 0``,
+``ref.initial_state``, ``ref.rhs(t, state)``) that a simulation integrates
+together with the plant; its derivatives are Lie derivatives along the model.
+
+================================  =========  ==============================================
+class                             plant      what
+================================  =========  ==============================================
+:class:`Ellipse`                  tricycle   ``x_r = cx + A cos wt, y_r = cy + B sin wt``
+:class:`QuarterEllipseChain`      tricycle   quarter ellipses through any waypoint list
+:class:`Spiral`                   quadrotor  the helix of paper eq. 28 (descent / ascent)
+:class:`QuadrotorWaypoints`       quadrotor  the three-segment path of paper eq. 30-32
+:class:`ChaoticTricycle`          tricycle   a unicycle steered by a Lorenz system
+:class:`ChaoticQuadrotor`         quadrotor  a scaled, time-scaled Lorenz state
+================================  =========  ==============================================
+
+Defaults reproduce the scenarios of SPEC §7. All are implemented in the Rust
+core; :mod:`pmlrs.reference.references` is the NumPy reference of the same.
+"""
+
+from pmlrs._core import (
+    ChaoticQuadrotor,
+    ChaoticTricycle,
+    Ellipse,
+    QuadrotorWaypoints,
+    QuarterEllipseChain,
+    Reference,
+    Spiral,
+)
+
+__all__ = [
+    "Reference",
+    "Ellipse",
+    "QuarterEllipseChain",
+    "Spiral",
+    "QuadrotorWaypoints",
+    "ChaoticTricycle",
+    "ChaoticQuadrotor",
+]

@@ -1,0 +1,408 @@
+"""Closed-loop simulation (SPEC §6): scenarios, results, single and batch runs.
+
+The Rust core integrates the exact plant with fixed-step RK4, re-evaluating
+the control law at every stage, and records the samples of
+docs/conventions.md. A singular decoupling matrix or a diverging state ends a
+run early with ``status`` ``"singular"`` or ``"diverged"``, a message naming
+the time and state, and the samples up to that point.
+
+Examples
+--------
+>>> import pmlrs
+>>> res = pmlrs.simulate("tricycle-ellipse", controller="pml", t_end=5.0)
+>>> res.status, res.t.shape, res.state.shape
+('ok', (501,), (501, 6))
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from pmlrs import _core
+from pmlrs.controller import Controller, Gains
+
+__all__ = ["Scenario", "SimResult", "scenarios", "simulate", "simulate_batch"]
+
+
+def scenarios() -> list[str]:
+    """The names of the scenarios of SPEC §7, in order.
+
+    Returns
+    -------
+    list of str
+        ``tricycle-ellipse``, ``tricycle-waypoints``, ``quadrotor-spiral-descent``,
+        ``quadrotor-spiral-ascent``, ``quadrotor-waypoints``, ``tricycle-chaotic``,
+        ``quadrotor-chaotic``.
+    """
+    return list(_core.scenario_names())
+
+
+def _real(name: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number, got {value!r}")
+    return float(value)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A plant, a reference, an initial plant state and the time grid.
+
+    Build your own, or take one of SPEC §7 with :meth:`named`.
+
+    Parameters
+    ----------
+    plant : Tricycle or Quadrotor
+        The simulated plant (and, unless a controller is given, the model of
+        the controller built for it).
+    reference : pmlrs.references.Reference
+        A reference for that plant.
+    initial_state : array_like, shape (n_states,)
+        The plant's initial state; a reference model starts from its own
+        ``reference.initial_state``.
+    dt : float
+        Time step, > 0.
+    t_end : float
+        Horizon, >= 0.
+    name : str, default "custom"
+        Recorded in results.
+
+    Raises
+    ------
+    ControlError
+        A reference of the other plant, an initial state of the wrong length
+        or not finite, or a bad ``dt`` / ``t_end``.
+    TypeError
+        A plant or reference of the wrong type.
+    """
+
+    plant: _core.Plant
+    reference: _core.Reference
+    initial_state: NDArray[np.float64]
+    dt: float
+    t_end: float
+    name: str = "custom"
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.plant, _core.Plant):
+            raise TypeError(f"plant must be a pmlrs.Tricycle or pmlrs.Quadrotor, got {type(self.plant).__name__}")
+        if not isinstance(self.reference, _core.Reference):
+            raise TypeError(f"reference must be a pmlrs.references.Reference, got {type(self.reference).__name__}")
+        if self.reference.plant != self.plant.name:
+            raise _core.ControlError(
+                f"reference is for the {self.reference.plant}, but the plant is the {self.plant.name}"
+            )
+        state = _state(self.initial_state, self.plant, "initial_state")
+        object.__setattr__(self, "initial_state", state)
+        dt, t_end = _real("dt", self.dt), _real("t_end", self.t_end)
+        if not (math.isfinite(dt) and dt > 0):
+            raise _core.ControlError(f"dt must be finite and positive, got {dt!r}")
+        if not (math.isfinite(t_end) and t_end >= 0):
+            raise _core.ControlError(f"t_end must be finite and non-negative, got {t_end!r}")
+        object.__setattr__(self, "dt", dt)
+        object.__setattr__(self, "t_end", t_end)
+
+    @classmethod
+    def named(cls, name: str) -> Scenario:
+        """The scenario ``name`` of SPEC §7 (see :func:`scenarios`).
+
+        Raises
+        ------
+        ControlError
+            An unknown name.
+        """
+        if not isinstance(name, str):
+            raise TypeError(f"scenario name must be a string, got {name!r}")
+        plant, reference, initial_state, dt, t_end = _core.scenario(name)
+        return cls(plant, reference, initial_state, dt, t_end, name)
+
+
+def _state(value: ArrayLike, plant: _core.Plant, arg: str) -> NDArray[np.float64]:
+    state = np.array(value, dtype=np.float64)
+    if state.shape != (plant.n_states,):
+        raise _core.ControlError(f"{arg} of the {plant.name} must have shape ({plant.n_states},), got {state.shape}")
+    bad = np.flatnonzero(~np.isfinite(state))
+    if bad.size:
+        i = int(bad[0])
+        raise _core.ControlError(
+            f"{arg} must be finite, but entry {i} ({plant.state_names[i]}) is {float(state[i])!r}"
+        )
+    return state
+
+
+@dataclass(frozen=True, eq=False)
+class SimResult:
+    """The recorded samples of one closed-loop run (SPEC §6).
+
+    Attributes
+    ----------
+    t : ndarray, shape (K,)
+        Sample times ``k dt`` (and ``t_end`` after a short last step).
+    state : ndarray, shape (K, n_states)
+        Plant states (with the dynamic compensator).
+    mu : ndarray, shape (K, n_inputs)
+        The stage-1 control ``mu(t_k, X_k)``.
+    inputs : ndarray, shape (K, n_inputs)
+        Physical inputs: tricycle ``(v_s, u2)``, quadrotor ``(u1, ..., u4)``.
+    eta, eta_ref, error : ndarray, shape (K, n_outputs)
+        Plant output, reference, and ``e = eta - eta_ref`` (yaw not wrapped).
+    reference_state : ndarray, shape (K, n_reference_states)
+        The reference model's state (no columns for a plain trajectory).
+    metrics : dict of str to float
+        ``final_error``, ``max_error``, ``rms_error`` of the position error
+        norm, plus ``final_yaw_error``, ``max_yaw_error``, ``rms_yaw_error``
+        for the quadrotor; over every sample, NaN without samples.
+    status : {"ok", "singular", "diverged"}
+    message : str
+        Empty when ``status == "ok"``; otherwise where and why it stopped.
+    scenario, variant, plant : str
+        Scenario name, controller variant and ``"tricycle"`` / ``"quadrotor"``.
+    parameters : dict
+        Plant parameters, ``dt``, ``t_end``, ``record_every``, the gains and grids.
+    state_names, input_names, output_names, physical_input_names, reference_state_names : tuple of str
+        Column labels.
+    """
+
+    t: NDArray[np.float64]
+    state: NDArray[np.float64]
+    mu: NDArray[np.float64]
+    inputs: NDArray[np.float64]
+    eta: NDArray[np.float64]
+    eta_ref: NDArray[np.float64]
+    error: NDArray[np.float64]
+    reference_state: NDArray[np.float64]
+    metrics: dict[str, float]
+    status: str
+    message: str
+    scenario: str
+    variant: str
+    plant: str
+    parameters: dict[str, Any]
+    state_names: tuple[str, ...]
+    input_names: tuple[str, ...]
+    output_names: tuple[str, ...]
+    physical_input_names: tuple[str, ...]
+    reference_state_names: tuple[str, ...] = field(default=())
+
+    @property
+    def ok(self) -> bool:
+        """Whether the run reached ``t_end``."""
+        return self.status == "ok"
+
+    def save(self, path: str | Path) -> Path:
+        """Write the result to ``path`` (``.npz`` or ``.csv``) with :func:`pmlrs.io.save_result`."""
+        from pmlrs.io import save_result
+
+        return save_result(self, path)
+
+    def __repr__(self) -> str:
+        shown = ", ".join(f"{k}={v:.4g}" for k, v in self.metrics.items())
+        note = f", message={self.message!r}" if self.message else ""
+        return (
+            f"SimResult(scenario={self.scenario!r}, variant={self.variant!r}, status={self.status!r}, "
+            f"samples={len(self.t)}, {shown}{note})"
+        )
+
+
+def _scenario(scenario: str | Scenario) -> Scenario:
+    if isinstance(scenario, Scenario):
+        return scenario
+    if isinstance(scenario, str):
+        return Scenario.named(scenario)
+    raise TypeError(f"scenario must be a scenario name or a pmlrs.Scenario, got {type(scenario).__name__}")
+
+
+def _controller(
+    controller: str | Controller, plant: _core.Plant, grids: Mapping[str, ArrayLike] | None, gains: Gains
+) -> Controller:
+    if isinstance(controller, Controller):
+        if grids is not None or gains is not None:
+            raise TypeError("grids and gains configure a controller built by name; pass them to pmlrs.Controller instead")
+        if controller.plant.name != plant.name:
+            raise _core.ControlError(
+                f"controller is for the {controller.plant.name}, but the plant is the {plant.name}"
+            )
+        return controller
+    if isinstance(controller, str):
+        return Controller(plant, controller, grids=grids, gains=gains)
+    raise TypeError(f"controller must be a variant name or a pmlrs.Controller, got {type(controller).__name__}")
+
+
+def _parameters(plant: _core.Plant, controller: Controller, dt: float, t_end: float, record_every: int) -> dict[str, Any]:
+    grids = controller.grids
+    return {
+        **plant.parameters,
+        "dt": dt,
+        "t_end": t_end,
+        "record_every": record_every,
+        "gains": [g.tolist() for g in controller.gains],
+        "grids": None if grids is None else {k: v.tolist() for k, v in grids.items()},
+    }
+
+
+def _result(
+    raw: Mapping[str, Any], scenario: Scenario, plant: _core.Plant, controller: Controller, parameters: dict[str, Any]
+) -> SimResult:
+    return SimResult(
+        **{k: raw[k] for k in ("t", "state", "mu", "inputs", "eta", "eta_ref", "error", "reference_state")},
+        metrics=dict(raw["metrics"]),
+        status=raw["status"],
+        message=raw["message"],
+        scenario=scenario.name,
+        variant=controller.variant,
+        plant=plant.name,
+        parameters=parameters,
+        state_names=tuple(plant.state_names),
+        input_names=tuple(plant.input_names),
+        output_names=tuple(plant.output_names),
+        physical_input_names=tuple(plant.physical_input_names),
+        reference_state_names=tuple(scenario.reference.state_names),
+    )
+
+
+def _times(scenario: Scenario, dt: float | None, t_end: float | None) -> tuple[float, float]:
+    dt = scenario.dt if dt is None else _real("dt", dt)
+    t_end = scenario.t_end if t_end is None else _real("t_end", t_end)
+    return dt, t_end
+
+
+def _record_every(value: object) -> int:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"record_every must be an integer, got {value!r}")
+    if value < 1:
+        raise _core.ControlError(f"record_every must be at least 1, got {value!r}")
+    return int(value)
+
+
+def simulate(
+    scenario: str | Scenario,
+    controller: str | Controller = "pml",
+    dt: float | None = None,
+    t_end: float | None = None,
+    initial_state: ArrayLike | None = None,
+    *,
+    grids: Mapping[str, ArrayLike] | None = None,
+    gains: Gains = None,
+    record_every: int = 1,
+) -> SimResult:
+    """Simulate a scenario in closed loop (SPEC §6).
+
+    Parameters
+    ----------
+    scenario : str or Scenario
+        A name from :func:`scenarios`, or a user-built :class:`Scenario`.
+    controller : str or Controller, default "pml"
+        A variant (``"exact"``, ``"pml"``, ``"pml-cellwise"``) for a controller
+        of the scenario's plant, or a :class:`Controller` (whose model may
+        differ from the simulated plant).
+    dt, t_end : float, optional
+        Time step and horizon; the scenario's when ``None``.
+    initial_state : array_like, shape (n_states,), optional
+        The plant's initial state; the scenario's when ``None``.
+    grids, gains : optional
+        As for :class:`Controller`, when ``controller`` is a variant name.
+    record_every : int, default 1
+        Record every k-th sample (the last one always); metrics use every sample.
+
+    Returns
+    -------
+    SimResult
+        ``status`` ``"ok"``, or ``"singular"`` / ``"diverged"`` with the samples
+        recorded before the stop and a message naming the time and state.
+
+    Raises
+    ------
+    ControlError
+        An unknown scenario or variant, ``dt <= 0``, ``t_end < 0``, a state of
+        the wrong length or not finite, or mismatched plant, controller and
+        reference.
+    TypeError
+        Arguments of the wrong type.
+    KeyboardInterrupt
+        Ctrl-C, checked between slices of the run.
+    """
+    sc = _scenario(scenario)
+    dt, t_end = _times(sc, dt, t_end)
+    record_every = _record_every(record_every)
+    x0 = sc.initial_state if initial_state is None else _state(initial_state, sc.plant, "initial_state")
+    ctrl = _controller(controller, sc.plant, grids, gains)
+    raw = _core.simulate(sc.plant, ctrl._core, sc.reference, x0, dt, t_end, record_every)
+    return _result(raw, sc, sc.plant, ctrl, _parameters(sc.plant, ctrl, dt, t_end, record_every))
+
+
+def simulate_batch(
+    scenario: str | Scenario,
+    controller: str | Controller = "pml",
+    *,
+    initial_states: ArrayLike | None = None,
+    plants: Sequence[_core.Plant] | None = None,
+    dt: float | None = None,
+    t_end: float | None = None,
+    grids: Mapping[str, ArrayLike] | None = None,
+    gains: Gains = None,
+    record_every: int = 1,
+    threads: int | None = None,
+) -> list[SimResult]:
+    """Simulate many initial states and/or plant parameter sets, in parallel.
+
+    The runs are spread over ``threads`` worker threads (all cores by default)
+    with the GIL released. ``initial_states`` and ``plants`` are paired
+    element-wise; either may be omitted (the scenario's) or have length 1
+    (used for every run).
+
+    Parameters
+    ----------
+    scenario : str or Scenario
+    controller : str or Controller, default "pml"
+        A variant name: every run gets a controller of that variant built for
+        *its own* plant. A :class:`Controller`: shared by every run, so a
+        parameter set varies the simulated plant only (a robustness study).
+    initial_states : array_like, shape (B, n_states), optional
+    plants : sequence of Tricycle or Quadrotor, optional
+    dt, t_end, grids, gains, record_every
+        As for :func:`simulate`.
+    threads : int, optional
+        Worker threads; default all cores (``RAYON_NUM_THREADS`` is honoured).
+
+    Returns
+    -------
+    list of SimResult
+        One per run, in order; equal to the serial :func:`simulate` runs.
+
+    Raises
+    ------
+    ControlError
+        As :func:`simulate`, naming the run (``jobs[i]``), or mismatched lengths.
+    """
+    sc = _scenario(scenario)
+    dt, t_end = _times(sc, dt, t_end)
+    record_every = _record_every(record_every)
+    states = [sc.initial_state] if initial_states is None else list(np.asarray(initial_states, dtype=np.float64))
+    plant_list = [sc.plant] if plants is None else list(plants)
+    count = max(len(states), len(plant_list))
+    for name, values in (("initial_states", states), ("plants", plant_list)):
+        if len(values) not in (1, count):
+            raise _core.ControlError(f"{name} must have 1 or {count} entries, got {len(values)}")
+    states = states * count if len(states) == 1 else states
+    plant_list = plant_list * count if len(plant_list) == 1 else plant_list
+    for i, plant in enumerate(plant_list):
+        if not isinstance(plant, _core.Plant) or plant.name != sc.plant.name:
+            raise _core.ControlError(f"plants[{i}] must be a {sc.plant.name}, got {plant!r}")
+    per_plant = isinstance(controller, str) and plants is not None
+    shared = None if per_plant else _controller(controller, sc.plant, grids, gains)
+    template = shared if shared is not None else Controller(plant_list[0], controller, grids=grids, gains=gains)
+    jobs = [(p, None if shared is None else shared._core, sc.reference, x) for p, x in zip(plant_list, states)]
+    raws = _core.simulate_batch(
+        jobs, dt, t_end, record_every, threads, template.variant, template._grids, template.gains
+    )
+    return [
+        _result(raw, sc, p, template, _parameters(p, template, dt, t_end, record_every))
+        for raw, p in zip(raws, plant_list)
+    ]

@@ -1,0 +1,346 @@
+//! `pmlrs.Tricycle`, `pmlrs.Quadrotor`: the plants of SPEC §3–§4 (API.md).
+
+use std::f64::consts::FRAC_PI_3;
+
+use pml_core::{AnyPlant, Quadrotor, Tricycle};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyTuple, PyType};
+
+use crate::arrays::{float_array, to_array};
+use crate::errors::control_error;
+
+/// A plant: the exact extended system (plant plus dynamic compensator).
+///
+/// The base class of :class:`Tricycle` and :class:`Quadrotor`; not built directly.
+#[pyclass(frozen, subclass, module = "pmlrs._core", name = "Plant")]
+pub struct PyPlant {
+    /// The core plant.
+    pub inner: AnyPlant,
+}
+
+/// The tricycle robot of SPEC §3 (paper §III-A).
+///
+/// State ``(x, y, theta, w, u, nu)``, inputs ``(mu1, mu2)``, outputs ``(x, y)``,
+/// relative degrees (3, 3); steering angle ``psi = M tanh w``.
+///
+/// Parameters
+/// ----------
+/// L : float, default 1.0
+///     Wheel base [m], > 0.
+/// M : float, default pi/3
+///     Steering bound [rad], ``0 < M < pi/2``.
+///
+/// Raises
+/// ------
+/// ControlError
+///     A parameter outside its domain (the message names it).
+#[pyclass(frozen, extends = PyPlant, module = "pmlrs._core", name = "Tricycle")]
+pub struct PyTricycle;
+
+/// The quadrotor of SPEC §4 (paper §III-B), z pointing down.
+///
+/// State ``(x, y, z, psi, theta, phi, v1, v2, v3, p, q, r, zeta, xi)``, inputs
+/// ``(mu1, ..., mu4)``, outputs ``(x, y, z, psi)``, relative degrees (4, 4, 4, 2).
+///
+/// Parameters
+/// ----------
+/// m : float, default 0.7
+///     Mass [kg].
+/// Ix, Iy, Iz : float, default 1.242
+///     Moments of inertia.
+/// d : float, default 0.3
+///     Arm length [m].
+/// g : float, default 9.81
+///     Gravity [m/s^2].
+///
+/// Raises
+/// ------
+/// ControlError
+///     A parameter that is not finite and positive (the message names it).
+#[pyclass(frozen, extends = PyPlant, module = "pmlrs._core", name = "Quadrotor")]
+pub struct PyQuadrotor;
+
+#[pymethods]
+impl PyTricycle {
+    #[new]
+    #[pyo3(signature = (L = 1.0, M = FRAC_PI_3))]
+    #[allow(non_snake_case)]
+    fn new(L: f64, M: f64) -> PyResult<PyClassInitializer<Self>> {
+        let plant = Tricycle::new(L, M).map_err(control_error)?;
+        Ok(PyClassInitializer::from(PyPlant {
+            inner: AnyPlant::Tricycle(plant),
+        })
+        .add_subclass(Self))
+    }
+
+    /// Wheel base ``L`` [m].
+    #[getter(L)]
+    fn wheel_base(slf: &Bound<'_, Self>) -> f64 {
+        parameter(slf.as_super(), 0)
+    }
+
+    /// Steering bound ``M`` [rad].
+    #[getter(M)]
+    fn steering_bound(slf: &Bound<'_, Self>) -> f64 {
+        parameter(slf.as_super(), 1)
+    }
+}
+
+#[pymethods]
+impl PyQuadrotor {
+    #[new]
+    #[pyo3(signature = (m = 0.7, Ix = 1.242, Iy = 1.242, Iz = 1.242, d = 0.3, g = 9.81))]
+    #[allow(non_snake_case)]
+    fn new(
+        m: f64,
+        Ix: f64,
+        Iy: f64,
+        Iz: f64,
+        d: f64,
+        g: f64,
+    ) -> PyResult<PyClassInitializer<Self>> {
+        let plant = Quadrotor::new(m, Ix, Iy, Iz, d, g).map_err(control_error)?;
+        Ok(PyClassInitializer::from(PyPlant {
+            inner: AnyPlant::Quadrotor(plant),
+        })
+        .add_subclass(Self))
+    }
+
+    /// Mass ``m`` [kg].
+    #[getter]
+    fn m(slf: &Bound<'_, Self>) -> f64 {
+        parameter(slf.as_super(), 0)
+    }
+
+    /// Moment of inertia ``Ix``.
+    #[getter(Ix)]
+    fn ix(slf: &Bound<'_, Self>) -> f64 {
+        parameter(slf.as_super(), 1)
+    }
+
+    /// Moment of inertia ``Iy``.
+    #[getter(Iy)]
+    fn iy(slf: &Bound<'_, Self>) -> f64 {
+        parameter(slf.as_super(), 2)
+    }
+
+    /// Moment of inertia ``Iz``.
+    #[getter(Iz)]
+    fn iz(slf: &Bound<'_, Self>) -> f64 {
+        parameter(slf.as_super(), 3)
+    }
+
+    /// Arm length ``d`` [m].
+    #[getter]
+    fn d(slf: &Bound<'_, Self>) -> f64 {
+        parameter(slf.as_super(), 4)
+    }
+
+    /// Gravity ``g`` [m/s^2].
+    #[getter]
+    fn g(slf: &Bound<'_, Self>) -> f64 {
+        parameter(slf.as_super(), 5)
+    }
+
+    /// Hover at the origin: every state 0 but the thrust ``zeta = m g`` (SPEC §7).
+    fn hover_state<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyAny>> {
+        match slf.as_super().get().inner {
+            AnyPlant::Quadrotor(q) => {
+                to_array(slf.py(), q.hover_state().as_slice().to_vec(), &[14])
+            }
+            AnyPlant::Tricycle(_) => Err(pyo3::exceptions::PyTypeError::new_err(
+                "hover_state: not a quadrotor",
+            )),
+        }
+    }
+}
+
+/// Parameter number `index` of the plant, in constructor order.
+fn parameter(plant: &Bound<'_, PyPlant>, index: usize) -> f64 {
+    plant.get().inner.parameters()[index].1
+}
+
+#[pymethods]
+impl PyPlant {
+    /// ``"tricycle"`` or ``"quadrotor"``.
+    #[getter]
+    fn name(&self) -> &'static str {
+        self.inner.kind().name()
+    }
+
+    /// Names of the state entries.
+    #[getter]
+    fn state_names<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        PyTuple::new(py, self.inner.state_names())
+    }
+
+    /// Names of the new inputs mu.
+    #[getter]
+    fn input_names<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        PyTuple::new(py, self.inner.input_names())
+    }
+
+    /// Names of the outputs eta.
+    #[getter]
+    fn output_names<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        PyTuple::new(py, self.inner.output_names())
+    }
+
+    /// Names of the physical inputs (tricycle ``(v_s, u2)``, quadrotor ``(u1, ..., u4)``).
+    #[getter]
+    fn physical_input_names<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        PyTuple::new(py, self.inner.physical_input_names())
+    }
+
+    /// Relative degree of every output.
+    #[getter]
+    fn relative_degrees<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        PyTuple::new(py, self.inner.relative_degrees())
+    }
+
+    /// Number of states.
+    #[getter]
+    fn n_states(&self) -> usize {
+        self.inner.n_states()
+    }
+
+    /// Number of inputs (equal to the number of outputs).
+    #[getter]
+    fn n_inputs(&self) -> usize {
+        self.inner.n_inputs()
+    }
+
+    /// Number of outputs.
+    #[getter]
+    fn n_outputs(&self) -> usize {
+        self.inner.n_inputs()
+    }
+
+    /// The parameters by name, in constructor order.
+    #[getter]
+    fn parameters<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let dict = PyDict::new(py);
+        for (name, value) in self.inner.parameters() {
+            dict.set_item(name, value)?;
+        }
+        Ok(dict)
+    }
+
+    /// The exact right-hand side ``dX/dt = f(X, mu)`` (SPEC §3, §4).
+    ///
+    /// Parameters
+    /// ----------
+    /// state : array_like, shape (n_states,)
+    /// mu : array_like, shape (n_inputs,)
+    ///
+    /// Returns
+    /// -------
+    /// ndarray, shape (n_states,)
+    fn rhs<'py>(
+        &self,
+        py: Python<'py>,
+        state: &Bound<'py, PyAny>,
+        mu: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let (state, mu) = (float_array("state", state)?, float_array("mu", mu)?);
+        let mut out = vec![0.0; self.inner.n_states()];
+        self.inner
+            .rhs(state.as_slice(), mu.as_slice(), &mut out)
+            .map_err(control_error)?;
+        to_array(py, out, &[self.inner.n_states()])
+    }
+
+    /// The output ``eta(X)``, shape (n_outputs,).
+    fn output<'py>(
+        &self,
+        py: Python<'py>,
+        state: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let eta = self
+            .inner
+            .output(float_array("state", state)?.as_slice())
+            .map_err(control_error)?;
+        to_array(py, eta, &[self.inner.n_inputs()])
+    }
+
+    /// The physical inputs at ``state`` under ``mu`` (docs/conventions.md), shape (n_inputs,).
+    fn physical_inputs<'py>(
+        &self,
+        py: Python<'py>,
+        state: &Bound<'py, PyAny>,
+        mu: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let (state, mu) = (float_array("state", state)?, float_array("mu", mu)?);
+        let inputs = self
+            .inner
+            .physical_inputs(state.as_slice(), mu.as_slice())
+            .map_err(control_error)?;
+        to_array(py, inputs, &[self.inner.n_inputs()])
+    }
+
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        other
+            .cast::<PyPlant>()
+            .is_ok_and(|o| o.get().inner == self.inner)
+    }
+
+    fn __hash__(&self) -> u64 {
+        use std::hash::{Hash, Hasher};
+        let mut hasher = std::collections::hash_map::DefaultHasher::new();
+        self.inner.kind().hash(&mut hasher);
+        for (_, value) in self.inner.parameters() {
+            value.to_bits().hash(&mut hasher);
+        }
+        hasher.finish()
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
+        let py = slf.py();
+        let values: Vec<f64> = slf
+            .get()
+            .inner
+            .parameters()
+            .into_iter()
+            .map(|(_, v)| v)
+            .collect();
+        let class: Bound<'py, PyType> = slf.get_type();
+        PyTuple::new(py, [class.into_any(), PyTuple::new(py, values)?.into_any()])
+    }
+
+    fn __repr__(&self) -> String {
+        let args: Vec<String> = self
+            .inner
+            .parameters()
+            .iter()
+            .map(|(n, v)| format!("{n}={}", pml_core::python_float(*v)))
+            .collect();
+        let class = match self.inner {
+            AnyPlant::Tricycle(_) => "Tricycle",
+            AnyPlant::Quadrotor(_) => "Quadrotor",
+        };
+        format!("{class}({})", args.join(", "))
+    }
+}
+
+/// Reads argument `arg` as a plant.
+pub fn extract_plant(arg: &str, obj: &Bound<'_, PyAny>) -> PyResult<AnyPlant> {
+    obj.cast::<PyPlant>().map(|p| p.get().inner).map_err(|_| {
+        let found = obj
+            .get_type()
+            .name()
+            .map(|n| n.to_string())
+            .unwrap_or_default();
+        pyo3::exceptions::PyTypeError::new_err(format!(
+            "{arg} must be a pmlrs.Tricycle or pmlrs.Quadrotor, got {found}"
+        ))
+    })
+}
+
+/// A new Python plant object of the right class.
+pub fn plant_object(py: Python<'_>, plant: AnyPlant) -> PyResult<Bound<'_, PyAny>> {
+    let init = PyClassInitializer::from(PyPlant { inner: plant });
+    Ok(match plant {
+        AnyPlant::Tricycle(_) => Bound::new(py, init.add_subclass(PyTricycle))?.into_any(),
+        AnyPlant::Quadrotor(_) => Bound::new(py, init.add_subclass(PyQuadrotor))?.into_any(),
+    })
+}

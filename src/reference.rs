@@ -1,0 +1,543 @@
+//! `pmlrs.references`: reference trajectories and reference models (SPEC §7).
+
+use std::f64::consts::{FRAC_PI_2, FRAC_PI_3};
+use std::sync::Arc;
+
+use pml_core::{
+    python_float, reference_derivatives, reference_rhs, ChaoticQuadrotor, ChaoticTricycle, Lorenz,
+    PathReference, Reference, Scenario, PAPER_WAYPOINTS,
+};
+use pyo3::exceptions::PyTypeError;
+use pyo3::prelude::*;
+use pyo3::types::{PyList, PyTuple};
+
+use crate::arrays::{float_array, to_array};
+use crate::errors::{control_error, ControlError};
+
+/// How a reference object is rebuilt when unpickled.
+enum Origin {
+    /// `type(self)(*args)`.
+    Arguments(Py<PyTuple>),
+    /// The reference of a named scenario.
+    Scenario(String),
+}
+
+/// A reference: per output i, ``eta_r,i`` and its time derivatives up to the
+/// relative degree ``r_i`` (SPEC §7).
+///
+/// The base class of the references in :mod:`pmlrs.references`; a scenario's
+/// reference (``pmlrs.Scenario.named(name).reference``) is an instance of it.
+/// A reference *model* has a state of its own (``n_states > 0``), integrated
+/// with the plant; its derivatives depend on that state.
+#[pyclass(frozen, subclass, module = "pmlrs._core", name = "Reference")]
+pub struct PyReference {
+    /// The core reference.
+    pub inner: Arc<dyn Reference>,
+    repr: String,
+    origin: Origin,
+}
+
+impl PyReference {
+    /// A reference built by `class(*args)`; `shown` are the `name=value` pairs of its repr.
+    fn built(
+        inner: impl Reference + 'static,
+        class: &str,
+        shown: &[(&str, String)],
+        args: Bound<'_, PyTuple>,
+    ) -> Self {
+        let shown: Vec<String> = shown.iter().map(|(n, v)| format!("{n}={v}")).collect();
+        Self {
+            inner: Arc::new(inner),
+            repr: format!("{class}({})", shown.join(", ")),
+            origin: Origin::Arguments(args.unbind()),
+        }
+    }
+
+    /// The reference of scenario `name`.
+    pub fn of_scenario(name: &str, inner: Arc<dyn Reference>) -> Self {
+        let repr = format!(
+            "Reference(scenario={name:?}, plant={:?})",
+            inner.plant().name()
+        );
+        Self {
+            inner,
+            repr,
+            origin: Origin::Scenario(name.into()),
+        }
+    }
+
+    /// Per output, the derivatives `η_r^(k)`, `k = 0..=r_i`, at `t` and `state` (default the initial state).
+    fn per_output(&self, t: f64, state: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<Vec<f64>>> {
+        let state = state
+            .map(|s| float_array("state", s).map(|a| a.as_slice().to_vec()))
+            .transpose()?;
+        let flat = reference_derivatives(self.inner.as_ref(), t, state.as_deref())
+            .map_err(control_error)?;
+        let mut rest = flat.as_slice();
+        Ok(self
+            .inner
+            .plant()
+            .relative_degrees()
+            .iter()
+            .map(|&r| {
+                let (head, tail) = rest.split_at(r + 1);
+                rest = tail;
+                head.to_vec()
+            })
+            .collect())
+    }
+}
+
+#[pymethods]
+impl PyReference {
+    /// The plant whose outputs it supplies: ``"tricycle"`` or ``"quadrotor"``.
+    #[getter]
+    fn plant(&self) -> &'static str {
+        self.inner.plant().name()
+    }
+
+    /// The highest derivative supplied per output (the plant's relative degrees).
+    #[getter]
+    fn relative_degrees<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        PyTuple::new(py, self.inner.plant().relative_degrees())
+    }
+
+    /// Size of the reference model's state (0 for a plain trajectory).
+    #[getter]
+    fn n_states(&self) -> usize {
+        self.inner.n_states()
+    }
+
+    /// Names of the reference model's state entries.
+    #[getter]
+    fn state_names<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        PyTuple::new(py, self.inner.state_names())
+    }
+
+    /// The reference model's initial state, shape (n_states,).
+    #[getter]
+    fn initial_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_array(py, self.inner.initial_state(), &[self.inner.n_states()])
+    }
+
+    /// Per output i, ``(eta_r,i, eta_r,i', ..., eta_r,i^(r_i))`` at time ``t``.
+    ///
+    /// Parameters
+    /// ----------
+    /// t : float
+    /// state : array_like, shape (n_states,), optional
+    ///     The reference model's state; default its initial state.
+    ///
+    /// Returns
+    /// -------
+    /// list of ndarray
+    #[pyo3(signature = (t, state = None))]
+    fn derivatives<'py>(
+        &self,
+        py: Python<'py>,
+        t: f64,
+        state: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyList>> {
+        let outputs = self.per_output(t, state)?;
+        let arrays: PyResult<Vec<_>> = outputs
+            .into_iter()
+            .map(|d| {
+                let n = d.len();
+                to_array(py, d, &[n])
+            })
+            .collect();
+        PyList::new(py, arrays?)
+    }
+
+    /// ``eta_r`` at time ``t``, shape (n_outputs,) (``state`` as for :meth:`derivatives`).
+    #[pyo3(signature = (t, state = None))]
+    fn value<'py>(
+        &self,
+        py: Python<'py>,
+        t: f64,
+        state: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let values: Vec<f64> = self.per_output(t, state)?.iter().map(|d| d[0]).collect();
+        let n = values.len();
+        to_array(py, values, &[n])
+    }
+
+    /// ``dr/dt = f_r(r)`` of the reference model, shape (n_states,) (empty for a trajectory).
+    #[pyo3(signature = (t, state = None))]
+    fn rhs<'py>(
+        &self,
+        py: Python<'py>,
+        t: f64,
+        state: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let state = state
+            .map(|s| float_array("state", s).map(|a| a.as_slice().to_vec()))
+            .transpose()?;
+        let dr = reference_rhs(self.inner.as_ref(), t, state.as_deref()).map_err(control_error)?;
+        to_array(py, dr, &[self.inner.n_states()])
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
+        let py = slf.py();
+        match &slf.get().origin {
+            Origin::Arguments(args) => PyTuple::new(
+                py,
+                [slf.get_type().into_any(), args.bind(py).clone().into_any()],
+            ),
+            Origin::Scenario(name) => {
+                let rebuild = py.import("pmlrs._core")?.getattr("_scenario_reference")?;
+                PyTuple::new(py, [rebuild, PyTuple::new(py, [name.as_str()])?.into_any()])
+            }
+        }
+    }
+
+    fn __repr__(&self) -> String {
+        self.repr.clone()
+    }
+}
+
+/// `(a, b, ...)` as Python prints a tuple of floats.
+fn tuple(values: &[f64]) -> String {
+    let shown: Vec<String> = values.iter().map(|&v| python_float(v)).collect();
+    if shown.len() == 1 {
+        format!("({},)", shown[0])
+    } else {
+        format!("({})", shown.join(", "))
+    }
+}
+
+/// The tricycle's ellipse ``x_r = cx + A cos(omega t), y_r = cy + B sin(omega t)`` (SPEC §7).
+///
+/// The defaults are the ``tricycle-ellipse`` scenario's.
+///
+/// Parameters
+/// ----------
+/// semi_axes : (float, float), default (10.0, 25.0)
+///     ``(A, B)`` [m].
+/// omega : float, default 0.1
+///     Angular rate [rad/s].
+/// centre : (float, float), default (0.0, 0.0)
+///     ``(cx, cy)`` [m].
+#[pyclass(frozen, extends = PyReference, module = "pmlrs._core", name = "Ellipse")]
+pub struct PyEllipse;
+
+#[pymethods]
+impl PyEllipse {
+    #[new]
+    #[pyo3(signature = (semi_axes = [10.0, 25.0], omega = 0.1, centre = [0.0, 0.0]))]
+    fn new(
+        py: Python<'_>,
+        semi_axes: [f64; 2],
+        omega: f64,
+        centre: [f64; 2],
+    ) -> PyResult<PyClassInitializer<Self>> {
+        let inner = PathReference::ellipse(semi_axes, omega, centre).map_err(control_error)?;
+        let shown = [
+            ("semi_axes", tuple(&semi_axes)),
+            ("omega", python_float(omega)),
+            ("centre", tuple(&centre)),
+        ];
+        let args = (semi_axes, omega, centre).into_pyobject(py)?;
+        Ok(
+            PyClassInitializer::from(PyReference::built(inner, "Ellipse", &shown, args))
+                .add_subclass(Self),
+        )
+    }
+}
+
+/// Quarter ellipses through passing points (SPEC §7, paper §VI-A-2).
+///
+/// Between consecutive waypoints an axis-aligned quarter ellipse with
+/// semi-axes ``|dx|, |dy|``; the first segment starts with a vertical tangent
+/// and tangents alternate. Each segment's ellipse angle moves a quarter turn at
+/// ``rate``, so each lasts ``(pi/2)/rate`` seconds. The defaults are the
+/// ``tricycle-waypoints`` scenario's.
+///
+/// Parameters
+/// ----------
+/// waypoints : array_like, shape (n, 2), default the paper's five points
+///     At least 2 passing points.
+/// rate : float, default 0.1
+///     The ellipse angle's rate [rad/s], > 0.
+///
+/// Raises
+/// ------
+/// ControlError
+///     A segment with ``dx = 0`` or ``dy = 0``, or one that would reverse the
+///     direction of motion at a joint; the message names the waypoint's index
+///     and coordinates.
+#[pyclass(frozen, extends = PyReference, module = "pmlrs._core", name = "QuarterEllipseChain")]
+pub struct PyQuarterEllipseChain {
+    waypoints: Vec<[f64; 2]>,
+    rate: f64,
+}
+
+#[pymethods]
+impl PyQuarterEllipseChain {
+    #[new]
+    #[pyo3(signature = (waypoints = None, rate = 0.1))]
+    fn new(
+        py: Python<'_>,
+        waypoints: Option<&Bound<'_, PyAny>>,
+        rate: f64,
+    ) -> PyResult<PyClassInitializer<Self>> {
+        let points: Vec<[f64; 2]> = match waypoints {
+            None => PAPER_WAYPOINTS.to_vec(),
+            Some(obj) => {
+                let array = float_array("waypoints", obj)?;
+                match array.shape() {
+                    [_, 2] => array
+                        .as_slice()
+                        .chunks_exact(2)
+                        .map(|p| [p[0], p[1]])
+                        .collect(),
+                    shape => {
+                        let shown: Vec<String> = shape.iter().map(usize::to_string).collect();
+                        let shown = if shown.len() == 1 {
+                            format!("({},)", shown[0])
+                        } else {
+                            format!("({})", shown.join(", "))
+                        };
+                        return Err(ControlError::new_err(format!(
+                            "waypoints must have shape (n, 2), got {shown}"
+                        )));
+                    }
+                }
+            }
+        };
+        let inner = PathReference::quarter_ellipse_chain(&points, rate).map_err(control_error)?;
+        let listed: Vec<String> = points.iter().map(|p| tuple(p)).collect();
+        let shown = [
+            ("waypoints", format!("[{}]", listed.join(", "))),
+            ("rate", python_float(rate)),
+        ];
+        let args = (points.clone(), rate).into_pyobject(py)?;
+        let base = PyReference::built(inner, "QuarterEllipseChain", &shown, args);
+        Ok(PyClassInitializer::from(base).add_subclass(Self {
+            waypoints: points,
+            rate,
+        }))
+    }
+
+    /// The passing points, shape (n, 2).
+    #[getter]
+    fn waypoints<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_array(
+            py,
+            self.waypoints.iter().flatten().copied().collect(),
+            &[self.waypoints.len(), 2],
+        )
+    }
+
+    /// Duration of one segment, ``(pi/2)/rate`` [s].
+    #[getter]
+    fn duration(&self) -> f64 {
+        FRAC_PI_2 / self.rate
+    }
+
+    /// Time at which the last segment reaches the last waypoint [s].
+    #[getter]
+    fn t_end(&self) -> f64 {
+        (self.waypoints.len() - 1) as f64 * self.duration()
+    }
+}
+
+/// The quadrotor spiral of paper eq. 28 (SPEC §7), z pointing down.
+///
+/// ``x_r = R cos(omega t), y_r = R sin(omega t), z_r = z0 + vertical_rate t,
+/// psi_r = yaw``. ``vertical_rate = -0.1`` is ``quadrotor-spiral-descent``
+/// (which, z pointing down, climbs); ``+0.1`` is ``quadrotor-spiral-ascent``.
+///
+/// Parameters
+/// ----------
+/// vertical_rate : float, default -0.1
+/// radius : float, default 0.5
+/// angular_rate : float, default 0.5
+///     Non-zero.
+/// z0 : float, default -1.0
+/// yaw : float, default pi/3
+#[pyclass(frozen, extends = PyReference, module = "pmlrs._core", name = "Spiral")]
+pub struct PySpiral;
+
+#[pymethods]
+impl PySpiral {
+    #[new]
+    #[pyo3(signature = (vertical_rate = -0.1, radius = 0.5, angular_rate = 0.5, z0 = -1.0, yaw = FRAC_PI_3))]
+    fn new(
+        py: Python<'_>,
+        vertical_rate: f64,
+        radius: f64,
+        angular_rate: f64,
+        z0: f64,
+        yaw: f64,
+    ) -> PyResult<PyClassInitializer<Self>> {
+        let inner = PathReference::spiral(vertical_rate, radius, angular_rate, z0, yaw)
+            .map_err(control_error)?;
+        let values = [vertical_rate, radius, angular_rate, z0, yaw];
+        let names = ["vertical_rate", "radius", "angular_rate", "z0", "yaw"];
+        let shown: Vec<(&str, String)> = names
+            .iter()
+            .zip(values)
+            .map(|(&n, v)| (n, python_float(v)))
+            .collect();
+        let args = PyTuple::new(py, values)?;
+        Ok(
+            PyClassInitializer::from(PyReference::built(inner, "Spiral", &shown, args))
+                .add_subclass(Self),
+        )
+    }
+}
+
+/// The quadrotor's three-segment path of paper eq. 30–32 (SPEC §7), ``psi_r = 0``.
+///
+/// 1. ``(5 sin b, 0, 2 cos b + 2)``, ``b = pi - 0.2 t``, for ``0 <= t < 2.5 pi``;
+/// 2. ``(cos(s)/2 + 9/2, sin(s)/2, 2 + s/(5 pi))``, ``s = 0.5 (t - 2.5 pi)``, for 10 pi s;
+/// 3. ``(4 sin b + 4, 0, 3 cos b)``, ``b = -0.2 (t - 12.5 pi)``, from 12.5 pi on.
+#[pyclass(frozen, extends = PyReference, module = "pmlrs._core", name = "QuadrotorWaypoints")]
+pub struct PyQuadrotorWaypoints;
+
+#[pymethods]
+impl PyQuadrotorWaypoints {
+    #[new]
+    fn new(py: Python<'_>) -> PyClassInitializer<Self> {
+        let inner = PathReference::quadrotor_waypoints();
+        PyClassInitializer::from(PyReference::built(
+            inner,
+            "QuadrotorWaypoints",
+            &[],
+            PyTuple::empty(py),
+        ))
+        .add_subclass(Self)
+    }
+}
+
+/// A unicycle whose turn rate is driven by a time-scaled Lorenz system (paper §VI).
+///
+/// State ``r = (x_r, y_r, theta_r, l1, l2, l3)``: ``x_r' = V cos theta_r,
+/// y_r' = V sin theta_r, theta_r' = k l1, l' = tau f(l)`` with the Lorenz field
+/// ``f``; output ``(x_r, y_r)``. Defaults are docs/conventions.md's.
+///
+/// Parameters
+/// ----------
+/// V : float, default 1.0
+///     Speed.
+/// k : float, default 0.02
+///     Turn-rate gain.
+/// tau : float, default 0.1
+///     Lorenz time scale.
+/// sigma, rho, beta : float, default 10, 28, 8/3
+///     Lorenz parameters.
+/// initial_state : sequence of 6 floats, default (0, 0, pi/2, 1, 1, 1)
+#[pyclass(frozen, extends = PyReference, module = "pmlrs._core", name = "ChaoticTricycle")]
+pub struct PyChaoticTricycle;
+
+#[pymethods]
+impl PyChaoticTricycle {
+    #[new]
+    #[pyo3(signature = (V = 1.0, k = 0.02, tau = 0.1, sigma = 10.0, rho = 28.0, beta = 8.0 / 3.0,
+                        initial_state = [0.0, 0.0, FRAC_PI_2, 1.0, 1.0, 1.0]))]
+    #[allow(non_snake_case, clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        V: f64,
+        k: f64,
+        tau: f64,
+        sigma: f64,
+        rho: f64,
+        beta: f64,
+        initial_state: [f64; 6],
+    ) -> PyResult<PyClassInitializer<Self>> {
+        let lorenz = Lorenz::new(sigma, rho, beta).map_err(control_error)?;
+        let inner =
+            ChaoticTricycle::new(V, k, tau, lorenz, initial_state).map_err(control_error)?;
+        let names = ["V", "k", "tau", "sigma", "rho", "beta"];
+        let values = [V, k, tau, sigma, rho, beta];
+        let mut shown: Vec<(&str, String)> = names
+            .iter()
+            .zip(values)
+            .map(|(&n, v)| (n, python_float(v)))
+            .collect();
+        shown.push(("initial_state", tuple(&initial_state)));
+        let args = (V, k, tau, sigma, rho, beta, initial_state).into_pyobject(py)?;
+        Ok(
+            PyClassInitializer::from(PyReference::built(inner, "ChaoticTricycle", &shown, args))
+                .add_subclass(Self),
+        )
+    }
+}
+
+/// The quadrotor's position follows a scaled, time-scaled Lorenz state (paper §VI).
+///
+/// State ``r = l``, ``l' = tau f(l)``; ``p_r = origin + scale (l - l(0))``,
+/// ``psi_r = 0``. Defaults are docs/conventions.md's.
+///
+/// Parameters
+/// ----------
+/// tau : float, default 0.05
+///     Lorenz time scale.
+/// scale : float, default 0.05
+///     Position scale [m].
+/// origin : sequence of 3 floats, default (0, 0, -1)
+/// sigma, rho, beta : float, default 10, 28, 8/3
+/// initial_state : sequence of 3 floats, default (1, 1, 1)
+#[pyclass(frozen, extends = PyReference, module = "pmlrs._core", name = "ChaoticQuadrotor")]
+pub struct PyChaoticQuadrotor;
+
+#[pymethods]
+impl PyChaoticQuadrotor {
+    #[new]
+    #[pyo3(signature = (tau = 0.05, scale = 0.05, origin = [0.0, 0.0, -1.0], sigma = 10.0, rho = 28.0,
+                        beta = 8.0 / 3.0, initial_state = [1.0, 1.0, 1.0]))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        tau: f64,
+        scale: f64,
+        origin: [f64; 3],
+        sigma: f64,
+        rho: f64,
+        beta: f64,
+        initial_state: [f64; 3],
+    ) -> PyResult<PyClassInitializer<Self>> {
+        let lorenz = Lorenz::new(sigma, rho, beta).map_err(control_error)?;
+        let inner = ChaoticQuadrotor::new(tau, scale, origin, lorenz, initial_state)
+            .map_err(control_error)?;
+        let shown = [
+            ("tau", python_float(tau)),
+            ("scale", python_float(scale)),
+            ("origin", tuple(&origin)),
+            ("sigma", python_float(sigma)),
+            ("rho", python_float(rho)),
+            ("beta", python_float(beta)),
+            ("initial_state", tuple(&initial_state)),
+        ];
+        let args = (tau, scale, origin, sigma, rho, beta, initial_state).into_pyobject(py)?;
+        Ok(
+            PyClassInitializer::from(PyReference::built(inner, "ChaoticQuadrotor", &shown, args))
+                .add_subclass(Self),
+        )
+    }
+}
+
+/// The reference of scenario `name` (used to unpickle scenario references).
+#[pyfunction]
+pub fn _scenario_reference(name: &str) -> PyResult<PyReference> {
+    let scenario = Scenario::named(name).map_err(control_error)?;
+    Ok(PyReference::of_scenario(name, scenario.reference))
+}
+
+/// Reads argument `arg` as a reference.
+pub fn extract_reference(arg: &str, obj: &Bound<'_, PyAny>) -> PyResult<Arc<dyn Reference>> {
+    obj.cast::<PyReference>()
+        .map(|r| r.get().inner.clone())
+        .map_err(|_| {
+            let found = obj
+                .get_type()
+                .name()
+                .map(|n| n.to_string())
+                .unwrap_or_default();
+            PyTypeError::new_err(format!(
+                "{arg} must be a pmlrs.references.Reference, got {found}"
+            ))
+        })
+}

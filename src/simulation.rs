@@ -1,0 +1,249 @@
+//! `pmlrs._core.simulate`, `simulate_batch`, `scenario`: the closed loop of
+//! SPEC §6 (wrapped by `pmlrs.simulate`, which builds the result object).
+
+use pml_core::{
+    AnyPlant, BatchController, BatchJob, ControlError, ControllerVariant, Gains, Grids, Scenario,
+    SimOptions, SimResult, Simulator, SCENARIO_NAMES,
+};
+use pyo3::exceptions::PyTypeError;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList, PyTuple};
+
+use crate::arrays::{float_array, to_array};
+use crate::controller::{parse_gains, parse_grids, PyController};
+use crate::errors::control_error;
+use crate::plant::{extract_plant, plant_object};
+use crate::reference::{extract_reference, PyReference};
+
+/// Samples per GIL-free slice of one simulation; Ctrl-C is checked between slices.
+const SLICE_SAMPLES: usize = 20_000;
+/// Samples per worker thread in one GIL-free slice of a batch (~0.1-0.2 s of work):
+/// few slices, so few barriers, yet Ctrl-C is still checked several times a second.
+const SLICE_SAMPLES_PER_THREAD: usize = 50_000;
+
+/// Simulates ``plant`` under ``controller`` tracking ``reference`` (SPEC §6).
+///
+/// Returns a dict of the recorded arrays (``t``, ``state``, ``mu``, ``inputs``,
+/// ``eta``, ``eta_ref``, ``error``, ``reference_state``), ``metrics``, ``status``
+/// and ``message``; ``pmlrs.simulate`` turns it into a ``SimResult``.
+#[pyfunction]
+#[pyo3(signature = (plant, controller, reference, initial_state, dt, t_end, record_every = 1))]
+#[allow(clippy::too_many_arguments)]
+pub fn simulate<'py>(
+    py: Python<'py>,
+    plant: &Bound<'py, PyAny>,
+    controller: PyRef<'py, PyController>,
+    reference: &Bound<'py, PyAny>,
+    initial_state: &Bound<'py, PyAny>,
+    dt: f64,
+    t_end: f64,
+    record_every: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let plant = extract_plant("plant", plant)?;
+    let reference = extract_reference("reference", reference)?;
+    let initial_state = float_array("initial_state", initial_state)?
+        .as_slice()
+        .to_vec();
+    let options = options(dt, t_end, record_every)?;
+    let controller = controller.inner.clone();
+    let mut simulator = Simulator::new(
+        &plant,
+        &controller,
+        reference.as_ref(),
+        &initial_state,
+        options,
+    )
+    .map_err(control_error)?;
+    while !py.detach(|| simulator.advance(SLICE_SAMPLES)) {
+        py.check_signals()?;
+    }
+    result_dict(py, simulator.finish(), &plant, reference.n_states())
+}
+
+/// Runs many simulations on ``threads`` worker threads (all cores by default).
+///
+/// ``jobs`` is a sequence of ``(plant, controller, reference, initial_state)``;
+/// a job whose controller is ``None`` gets one built from its own plant with
+/// ``variant``, ``grids`` and ``gains``. Returns one result dict per job, in order.
+#[pyfunction]
+#[pyo3(signature = (jobs, dt, t_end, record_every = 1, threads = None, variant = "pml", grids = None, gains = None))]
+#[allow(clippy::too_many_arguments)]
+pub fn simulate_batch<'py>(
+    py: Python<'py>,
+    jobs: &Bound<'py, PyAny>,
+    dt: f64,
+    t_end: f64,
+    record_every: usize,
+    threads: Option<usize>,
+    variant: &str,
+    grids: Option<&Bound<'py, PyAny>>,
+    gains: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyList>> {
+    let options = options(dt, t_end, record_every)?;
+    let variant: ControllerVariant = variant.parse().map_err(control_error)?;
+    let gains = gains.map(parse_gains).transpose()?;
+    let mut batch = Vec::new();
+    for (index, job) in jobs.try_iter()?.enumerate() {
+        let job = job?;
+        let (plant, controller, reference, initial_state): (Bound<'_, PyAny>, Bound<'_, PyAny>, Bound<'_, PyAny>, Bound<'_, PyAny>) =
+            job.extract().map_err(|_| {
+                PyTypeError::new_err(format!("jobs[{index}] must be a tuple (plant, controller or None, reference, initial_state)"))
+            })?;
+        let plant = extract_plant(&format!("jobs[{index}].plant"), &plant)?;
+        let controller = if controller.is_none() {
+            let grids = grids
+                .map(|g| parse_grids(g, Grids::default_of(plant.kind())))
+                .transpose()?;
+            let gains = gains
+                .clone()
+                .map(|g| Gains::new(g, plant.relative_degrees()))
+                .transpose()
+                .map_err(control_error)?;
+            BatchController::Build {
+                variant,
+                grids,
+                gains,
+            }
+        } else {
+            let controller = controller.cast::<PyController>().map_err(|_| {
+                PyTypeError::new_err(format!(
+                    "jobs[{index}].controller must be a pmlrs._core.Controller or None"
+                ))
+            })?;
+            BatchController::Shared(controller.get().inner.clone())
+        };
+        let reference = extract_reference(&format!("jobs[{index}].reference"), &reference)?;
+        let initial_state = float_array(&format!("jobs[{index}].initial_state"), &initial_state)?
+            .as_slice()
+            .to_vec();
+        plant
+            .check_state("initial_state", &initial_state)
+            .map_err(|e| in_job(index, e))?;
+        batch.push(BatchJob {
+            plant,
+            controller,
+            reference,
+            initial_state,
+            options,
+        });
+    }
+    let pool = match threads {
+        Some(0) => {
+            return Err(control_error(ControlError::Threads {
+                threads: 0,
+                detail: "need at least 1".into(),
+            }))
+        }
+        Some(n) => Some(
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build()
+                .map_err(|e| {
+                    control_error(ControlError::Threads {
+                        threads: n,
+                        detail: e.to_string(),
+                    })
+                })?,
+        ),
+        None => None,
+    };
+    let workers = pool
+        .as_ref()
+        .map_or_else(rayon::current_num_threads, |p| p.current_num_threads());
+    let mut results = Vec::with_capacity(batch.len());
+    let jobs_per_slice =
+        (workers.max(1) * SLICE_SAMPLES_PER_THREAD / options.sample_count()).max(1);
+    for slice in batch.chunks(jobs_per_slice) {
+        let run = || pml_core::simulate_batch(slice);
+        let done = py.detach(|| match &pool {
+            Some(pool) => pool.install(run),
+            None => run(),
+        });
+        results.extend(done);
+        py.check_signals()?;
+    }
+    let dicts = batch
+        .iter()
+        .zip(results)
+        .enumerate()
+        .map(|(index, (job, result))| {
+            let result = result.map_err(|e| in_job(index, e))?;
+            result_dict(py, result, &job.plant, job.reference.n_states())
+        })
+        .collect::<PyResult<Vec<_>>>()?;
+    PyList::new(py, dicts)
+}
+
+/// The scenario ``name`` of SPEC §7 as ``(plant, reference, initial_state, dt, t_end)``.
+#[pyfunction]
+pub fn scenario<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyTuple>> {
+    let s = Scenario::named(name).map_err(control_error)?;
+    let n = s.initial_state.len();
+    let reference =
+        Bound::new(py, PyReference::of_scenario(&s.name, s.reference.clone()))?.into_any();
+    let items = [
+        plant_object(py, s.plant)?,
+        reference,
+        to_array(py, s.initial_state, &[n])?,
+        s.dt.into_pyobject(py)?.into_any(),
+        s.t_end.into_pyobject(py)?.into_any(),
+    ];
+    PyTuple::new(py, items)
+}
+
+/// The scenario names of SPEC §7, in order.
+#[pyfunction]
+pub fn scenario_names() -> Vec<&'static str> {
+    SCENARIO_NAMES.to_vec()
+}
+
+fn options(dt: f64, t_end: f64, record_every: usize) -> PyResult<SimOptions> {
+    SimOptions::new(dt, t_end)
+        .and_then(|o| o.with_record_every(record_every))
+        .map_err(control_error)
+}
+
+/// A job's error, prefixed with its index.
+fn in_job(index: usize, error: ControlError) -> PyErr {
+    crate::errors::ControlError::new_err(format!("jobs[{index}]: {error}"))
+}
+
+/// The arrays, metrics and status of `result` as a dict.
+fn result_dict<'py>(
+    py: Python<'py>,
+    result: SimResult,
+    plant: &AnyPlant,
+    n_ref: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let (k, n, p) = (result.n_samples, plant.n_states(), plant.n_inputs());
+    let dict = PyDict::new(py);
+    dict.set_item("t", to_array(py, result.t, &[k])?)?;
+    dict.set_item("state", to_array(py, result.state, &[k, n])?)?;
+    for (name, data) in [
+        ("mu", result.mu),
+        ("inputs", result.inputs),
+        ("eta", result.eta),
+        ("eta_ref", result.eta_ref),
+        ("error", result.error),
+    ] {
+        dict.set_item(name, to_array(py, data, &[k, p])?)?;
+    }
+    dict.set_item(
+        "reference_state",
+        to_array(py, result.reference_state, &[k, n_ref])?,
+    )?;
+    let metrics = PyDict::new(py);
+    let put = |suffix: &str, m: pml_core::ErrorMetrics| -> PyResult<()> {
+        metrics.set_item(format!("final_{suffix}"), m.final_error)?;
+        metrics.set_item(format!("max_{suffix}"), m.max_error)?;
+        metrics.set_item(format!("rms_{suffix}"), m.rms_error)
+    };
+    put("error", result.metrics.position)?;
+    if let Some(yaw) = result.metrics.yaw {
+        put("yaw_error", yaw)?;
+    }
+    dict.set_item("metrics", metrics)?;
+    dict.set_item("status", result.status.name())?;
+    dict.set_item("message", result.message)?;
+    Ok(dict)
+}
