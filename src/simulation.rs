@@ -1,9 +1,12 @@
 //! `pmlrs._core.simulate`, `simulate_batch`, `scenario`: the closed loop of
 //! SPEC §6 (wrapped by `pmlrs.simulate`, which builds the result object).
 
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
 use pml_core::{
-    AnyPlant, BatchController, BatchJob, ControlError, ControllerVariant, Gains, Grids, Scenario,
-    SimOptions, SimResult, Simulator, SCENARIO_NAMES,
+    simulate_batch_until, AnyPlant, BatchController, BatchJob, ControlError, ControllerVariant,
+    Gains, Grids, Scenario, SimOptions, SimResult, Simulator, SCENARIO_NAMES,
 };
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
@@ -17,9 +20,8 @@ use crate::reference::{extract_reference, PyReference};
 
 /// Samples per GIL-free slice of one simulation; Ctrl-C is checked between slices.
 const SLICE_SAMPLES: usize = 20_000;
-/// Samples per worker thread in one GIL-free slice of a batch (~0.1-0.2 s of work):
-/// few slices, so few barriers, yet Ctrl-C is still checked several times a second.
-const SLICE_SAMPLES_PER_THREAD: usize = 50_000;
+/// How often the Python thread looks for Ctrl-C while a batch runs.
+const SIGNAL_POLL: Duration = Duration::from_millis(5);
 
 /// Simulates ``plant`` under ``controller`` tracking ``reference`` (SPEC §6).
 ///
@@ -147,21 +149,7 @@ pub fn simulate_batch<'py>(
         ),
         None => None,
     };
-    let workers = pool
-        .as_ref()
-        .map_or_else(rayon::current_num_threads, |p| p.current_num_threads());
-    let mut results = Vec::with_capacity(batch.len());
-    let jobs_per_slice =
-        (workers.max(1) * SLICE_SAMPLES_PER_THREAD / options.sample_count()).max(1);
-    for slice in batch.chunks(jobs_per_slice) {
-        let run = || pml_core::simulate_batch(slice);
-        let done = py.detach(|| match &pool {
-            Some(pool) => pool.install(run),
-            None => run(),
-        });
-        results.extend(done);
-        py.check_signals()?;
-    }
+    let results = run_interruptibly(py, &batch, pool.as_ref())?;
     let dicts = batch
         .iter()
         .zip(results)
@@ -172,6 +160,38 @@ pub fn simulate_batch<'py>(
         })
         .collect::<PyResult<Vec<_>>>()?;
     PyList::new(py, dicts)
+}
+
+/// Runs the batch on a worker thread (and `pool`) while this thread, GIL released,
+/// looks for Ctrl-C every [`SIGNAL_POLL`]; an interrupt cancels the running jobs
+/// (they stop within about a thousand samples) and is raised.
+fn run_interruptibly(
+    py: Python<'_>,
+    batch: &[BatchJob],
+    pool: Option<&rayon::ThreadPool>,
+) -> PyResult<Vec<Result<SimResult, ControlError>>> {
+    let cancel = AtomicBool::new(false);
+    std::thread::scope(|scope| {
+        let worker = scope.spawn(|| match pool {
+            Some(pool) => pool.install(|| simulate_batch_until(batch, &cancel)),
+            None => simulate_batch_until(batch, &cancel),
+        });
+        while !worker.is_finished() {
+            py.detach(|| std::thread::sleep(SIGNAL_POLL));
+            if let Err(interrupt) = py.check_signals() {
+                cancel.store(true, Ordering::Relaxed);
+                py.detach(|| {
+                    while !worker.is_finished() {
+                        std::thread::sleep(SIGNAL_POLL)
+                    }
+                });
+                return Err(interrupt);
+            }
+        }
+        worker.join().map_err(|_| {
+            pyo3::exceptions::PyRuntimeError::new_err("simulate_batch: a worker thread panicked")
+        })
+    })
 }
 
 /// The scenario ``name`` of SPEC §7 as ``(plant, reference, initial_state, dt, t_end)``.

@@ -1,14 +1,40 @@
 """Type stub of the compiled core ``pmlrs._core`` (Rust, pyo3)."""
 
 from collections.abc import Callable, Sequence
-from typing import Literal, overload
+from typing import Any, Literal, final
+
+from typing_extensions import Self, disjoint_base
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __version__: str
+__all__ = [
+    "ChaoticQuadrotor",
+    "ChaoticTricycle",
+    "ControlError",
+    "Controller",
+    "Ellipse",
+    "OutOfBoundsError",
+    "Plant",
+    "PmlError",
+    "PmlModel",
+    "Quadrotor",
+    "QuadrotorWaypoints",
+    "QuarterEllipseChain",
+    "Reference",
+    "SingularControlError",
+    "Spiral",
+    "Tricycle",
+    "__version__",
+    "_scenario_reference",
+    "scenario",
+    "scenario_names",
+    "simulate",
+    "simulate_batch",
+]
 
-Policy = Literal["extrapolate", "clamp", "error"] | tuple[Literal["periodic"], float]
+_Policy = Literal["extrapolate", "clamp", "error"] | tuple[Literal["periodic"], float]
 
 # --- PML models (SPEC §1) -------------------------------------------------
 
@@ -18,21 +44,22 @@ class PmlError(ValueError):
 class OutOfBoundsError(PmlError):
     """A query point outside an axis whose boundary policy is 'error'."""
 
+@final
 class PmlModel:
     """A piecewise multi-linear model on a rectilinear grid (SPEC §1)."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         axes: Sequence[ArrayLike],
         values: ArrayLike,
-        boundary: Policy | Sequence[Policy] | None = None,
-    ) -> None: ...
+        boundary: _Policy | Sequence[_Policy] | None = None,
+    ) -> Self: ...
     @classmethod
     def from_function(
         cls,
         f: Callable[[NDArray[np.float64]], ArrayLike],
         axes: Sequence[ArrayLike],
-        boundary: Policy | Sequence[Policy] | None = None,
+        boundary: _Policy | Sequence[_Policy] | None = None,
     ) -> PmlModel: ...
     @property
     def ndim(self) -> int: ...
@@ -43,11 +70,10 @@ class PmlModel:
     @property
     def values(self) -> NDArray[np.float64]: ...
     @property
-    def boundary(self) -> list[Policy]: ...
-    @overload
-    def __call__(self, x: float | Sequence[float], *, out: None = None, parallel: bool = True) -> np.float64 | NDArray[np.float64]: ...
-    @overload
-    def __call__(self, x: ArrayLike, *, out: NDArray[np.float64] | None = None, parallel: bool = True) -> NDArray[np.float64]: ...
+    def boundary(self) -> list[_Policy]: ...
+    def __call__(
+        self, x: ArrayLike, *, out: NDArray[np.float64] | None = None, parallel: bool = True
+    ) -> np.float64 | NDArray[np.float64]: ...
     def gradient(self, x: ArrayLike, *, out: NDArray[np.float64] | None = None, parallel: bool = True) -> NDArray[np.float64]: ...
     def hessian(self, x: ArrayLike, *, out: NDArray[np.float64] | None = None, parallel: bool = True) -> NDArray[np.float64]: ...
     def cell(self, x: ArrayLike) -> tuple[NDArray[np.int64], NDArray[np.float64]]: ...
@@ -57,7 +83,6 @@ class PmlModel:
 # Written with the closed loop (issue 3); the Python wrappers are pmlrs.Controller,
 # pmlrs.Scenario, pmlrs.simulate and pmlrs.simulate_batch.
 
-from typing import Any
 
 class ControlError(PmlError):
     """Invalid plant, controller, reference or simulation input (a ValueError)."""
@@ -69,6 +94,7 @@ class SingularControlError(ControlError):
     det: float
     state: NDArray[np.float64]
 
+@disjoint_base
 class Plant:
     """A plant: the exact extended system (base of Tricycle and Quadrotor)."""
 
@@ -95,25 +121,28 @@ class Plant:
     def rhs(self, state: ArrayLike, mu: ArrayLike) -> NDArray[np.float64]: ...
     def output(self, state: ArrayLike) -> NDArray[np.float64]: ...
     def physical_inputs(self, state: ArrayLike, mu: ArrayLike) -> NDArray[np.float64]: ...
-    def __eq__(self, other: object) -> bool: ...
+    def __eq__(self, other: object, /) -> bool: ...
     def __hash__(self) -> int: ...
     def __reduce__(self) -> tuple[type[Plant], tuple[float, ...]]: ...
 
+@final
 class Tricycle(Plant):
     """The tricycle robot of SPEC §3."""
 
-    def __init__(self, L: float = 1.0, M: float = ...) -> None: ...
+    def __new__(
+        cls, L: float = 1.0, M: float = ...) -> Self: ...
     @property
     def L(self) -> float: ...
     @property
     def M(self) -> float: ...
 
+@final
 class Quadrotor(Plant):
     """The quadrotor of SPEC §4 (z down)."""
 
-    def __init__(
-        self, m: float = 0.7, Ix: float = 1.242, Iy: float = 1.242, Iz: float = 1.242, d: float = 0.3, g: float = 9.81
-    ) -> None: ...
+    def __new__(
+        cls, m: float = 0.7, Ix: float = 1.242, Iy: float = 1.242, Iz: float = 1.242, d: float = 0.3, g: float = 9.81
+    ) -> Self: ...
     @property
     def m(self) -> float: ...
     @property
@@ -128,6 +157,7 @@ class Quadrotor(Plant):
     def g(self) -> float: ...
     def hover_state(self) -> NDArray[np.float64]: ...
 
+@disjoint_base
 class Reference:
     """A reference trajectory or reference model (SPEC §7)."""
 
@@ -146,13 +176,16 @@ class Reference:
     def rhs(self, t: float, state: ArrayLike | None = None) -> NDArray[np.float64]: ...
     def __reduce__(self) -> tuple[Any, tuple[Any, ...]]: ...
 
+@final
 class Ellipse(Reference):
-    def __init__(
-        self, semi_axes: Sequence[float] = (10.0, 25.0), omega: float = 0.1, centre: Sequence[float] = (0.0, 0.0)
-    ) -> None: ...
+    def __new__(
+        cls, semi_axes: Sequence[float] = ..., omega: float = 0.1, centre: Sequence[float] = ...
+    ) -> Self: ...
 
+@final
 class QuarterEllipseChain(Reference):
-    def __init__(self, waypoints: ArrayLike | None = None, rate: float = 0.1) -> None: ...
+    def __new__(
+        cls, waypoints: ArrayLike | None = None, rate: float = 0.1) -> Self: ...
     @property
     def waypoints(self) -> NDArray[np.float64]: ...
     @property
@@ -160,22 +193,25 @@ class QuarterEllipseChain(Reference):
     @property
     def t_end(self) -> float: ...
 
+@final
 class Spiral(Reference):
-    def __init__(
-        self,
-        vertical_rate: float = -0.1,
+    def __new__(
+        cls,
+        vertical_rate: float = ...,
         radius: float = 0.5,
         angular_rate: float = 0.5,
-        z0: float = -1.0,
+        z0: float = ...,
         yaw: float = ...,
-    ) -> None: ...
+    ) -> Self: ...
 
+@final
 class QuadrotorWaypoints(Reference):
     def __init__(self) -> None: ...
 
+@final
 class ChaoticTricycle(Reference):
-    def __init__(
-        self,
+    def __new__(
+        cls,
         V: float = 1.0,
         k: float = 0.02,
         tau: float = 0.1,
@@ -183,30 +219,32 @@ class ChaoticTricycle(Reference):
         rho: float = 28.0,
         beta: float = ...,
         initial_state: Sequence[float] = ...,
-    ) -> None: ...
+    ) -> Self: ...
 
+@final
 class ChaoticQuadrotor(Reference):
-    def __init__(
-        self,
+    def __new__(
+        cls,
         tau: float = 0.05,
         scale: float = 0.05,
-        origin: Sequence[float] = (0.0, 0.0, -1.0),
+        origin: Sequence[float] = ...,
         sigma: float = 10.0,
         rho: float = 28.0,
         beta: float = ...,
-        initial_state: Sequence[float] = (1.0, 1.0, 1.0),
-    ) -> None: ...
+        initial_state: Sequence[float] = ...,
+    ) -> Self: ...
 
+@final
 class Controller:
     """The tracking controller of SPEC §5 (wrapped by pmlrs.Controller)."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         plant: Plant,
         variant: Literal["exact", "pml", "pml-cellwise"] = "pml",
         grids: dict[str, ArrayLike] | None = None,
         gains: Sequence[ArrayLike] | None = None,
-    ) -> None: ...
+    ) -> Self: ...
     @property
     def plant(self) -> Plant: ...
     @property

@@ -21,7 +21,7 @@ pub enum Boundary {
 
 /// Relative tolerance for "the axis spans exactly one period" (SPEC §1.2).
 const PERIOD_TOLERANCE: f64 = 1e-12;
-/// Compile-time tags of the boundary policies, for [`Axis::locate_as`].
+/// Compile-time tags of the boundary policies, for `Axis::locate_as`.
 const EXTRAPOLATE: u8 = 0;
 const CLAMP: u8 = 1;
 const ERROR: u8 = 2;
@@ -181,11 +181,20 @@ impl Axis {
     /// [`Axis::locate`] without the error value: `None` outside an `error` axis.
     #[inline(always)]
     pub(crate) fn try_locate(&self, x: f64) -> Option<Location> {
+        if self.extreme_widths {
+            self.try_locate_as::<true>(x)
+        } else {
+            self.try_locate_as::<false>(x)
+        }
+    }
+
+    #[inline(always)]
+    fn try_locate_as<const EXACT: bool>(&self, x: f64) -> Option<Location> {
         match self.boundary {
-            Boundary::Extrapolate => self.locate_as::<EXTRAPOLATE>(x),
-            Boundary::Clamp => self.locate_as::<CLAMP>(x),
-            Boundary::Error => self.locate_as::<ERROR>(x),
-            Boundary::Periodic { .. } => self.locate_as::<PERIODIC>(x),
+            Boundary::Extrapolate => self.locate_as::<EXTRAPOLATE, EXACT>(x),
+            Boundary::Clamp => self.locate_as::<CLAMP, EXACT>(x),
+            Boundary::Error => self.locate_as::<ERROR, EXACT>(x),
+            Boundary::Periodic { .. } => self.locate_as::<PERIODIC, EXACT>(x),
         }
     }
 
@@ -198,31 +207,47 @@ impl Axis {
         stride: usize,
         out: &mut [Location],
     ) -> Result<(), usize> {
-        match self.boundary {
-            Boundary::Extrapolate => self.fill::<EXTRAPOLATE>(xs, stride, out),
-            Boundary::Clamp => self.fill::<CLAMP>(xs, stride, out),
-            Boundary::Error => self.fill::<ERROR>(xs, stride, out),
-            Boundary::Periodic { .. } => self.fill::<PERIODIC>(xs, stride, out),
+        if self.extreme_widths {
+            self.locate_block_as::<true>(xs, stride, out)
+        } else {
+            self.locate_block_as::<false>(xs, stride, out)
         }
     }
 
     #[inline(always)]
-    fn fill<const POLICY: u8>(
+    fn locate_block_as<const EXACT: bool>(
+        &self,
+        xs: &[f64],
+        stride: usize,
+        out: &mut [Location],
+    ) -> Result<(), usize> {
+        match self.boundary {
+            Boundary::Extrapolate => self.fill::<EXTRAPOLATE, EXACT>(xs, stride, out),
+            Boundary::Clamp => self.fill::<CLAMP, EXACT>(xs, stride, out),
+            Boundary::Error => self.fill::<ERROR, EXACT>(xs, stride, out),
+            Boundary::Periodic { .. } => self.fill::<PERIODIC, EXACT>(xs, stride, out),
+        }
+    }
+
+    #[inline(always)]
+    fn fill<const POLICY: u8, const EXACT: bool>(
         &self,
         xs: &[f64],
         stride: usize,
         out: &mut [Location],
     ) -> Result<(), usize> {
         for (p, location) in out.iter_mut().enumerate() {
-            *location = self.locate_as::<POLICY>(xs[p * stride]).ok_or(p)?;
+            *location = self.locate_as::<POLICY, EXACT>(xs[p * stride]).ok_or(p)?;
         }
         Ok(())
     }
 
-    /// The lookup under one policy (a compile-time tag, so loops over it stay tight).
+    /// The lookup under one policy (a compile-time tag, so loops over it stay tight);
+    /// `EXACT` (an axis with [`extreme_widths`](Self::extreme_widths)) divides by the
+    /// width instead of multiplying by its reciprocal.
     /// A NaN coordinate gives cell 0 with `t = NaN` under every policy.
     #[inline(always)]
-    fn locate_as<const POLICY: u8>(&self, x: f64) -> Option<Location> {
+    fn locate_as<const POLICY: u8, const EXACT: bool>(&self, x: f64) -> Option<Location> {
         let d = &self.vertices;
         let (lower, upper) = (d[0], d[d.len() - 1]);
         let (x, slope_on) = match POLICY {
@@ -241,7 +266,7 @@ impl Axis {
         // (w · (1/w) can round to 1 − ε).
         let t = if x == upper {
             1.0
-        } else if self.extreme_widths {
+        } else if EXACT {
             exact_t(x, d[index], d[index + 1])
         } else {
             (x - d[index]) * inverse_width
@@ -281,7 +306,7 @@ impl Axis {
 
 /// `t = (x - a) / (b - a)` without the reciprocal, which overflows for a subnormal
 /// width; halved when the width itself overflows (an axis spanning ±f64::MAX).
-#[cold]
+#[inline]
 fn exact_t(x: f64, a: f64, b: f64) -> f64 {
     let width = b - a;
     if width.is_finite() {

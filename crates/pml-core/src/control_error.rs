@@ -108,6 +108,9 @@ pub enum ControlError {
     /// A worker pool for batch simulation could not be started.
     #[error("threads: cannot start {threads} worker threads ({detail})")]
     Threads { threads: usize, detail: String },
+    /// The run was cancelled (a batch interrupted by Ctrl-C).
+    #[error("cancelled")]
+    Cancelled,
 }
 
 /// `value` as Python's `repr(float)` prints it: shortest round-trip digits,

@@ -58,6 +58,6 @@ pub use reference::{
 };
 pub use scenario::{Scenario, SCENARIO_NAMES};
 pub use simulation::{
-    simulate, simulate_batch, BatchController, BatchJob, ErrorMetrics, Metrics, SimOptions,
-    SimResult, Simulator, Status, DIVERGENCE_BOUND, MAX_RECORDED_SAMPLES,
+    simulate, simulate_batch, simulate_batch_until, BatchController, BatchJob, ErrorMetrics,
+    Metrics, SimOptions, SimResult, Simulator, Status, DIVERGENCE_BOUND, MAX_RECORDED_SAMPLES,
 };

@@ -1,10 +1,11 @@
 //! Many independent simulations on the current rayon pool.
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use rayon::prelude::*;
 
-use super::{simulate, SimOptions, SimResult};
+use super::{SimOptions, SimResult, Simulator};
 use crate::primitives::Grids;
 use crate::{AnyController, AnyPlant, ControlError, ControllerVariant, Gains, Reference};
 
@@ -43,6 +44,12 @@ pub struct BatchJob {
 impl BatchJob {
     /// Runs this job.
     pub fn run(&self) -> Result<SimResult, ControlError> {
+        self.run_until(&AtomicBool::new(false))
+    }
+
+    /// Runs this job, giving up with [`ControlError::Cancelled`] once `cancel` is
+    /// set (looked at every [`CANCEL_CHECK_SAMPLES`] samples).
+    pub fn run_until(&self, cancel: &AtomicBool) -> Result<SimResult, ControlError> {
         let built;
         let controller = match &self.controller {
             BatchController::Shared(c) => c.as_ref(),
@@ -55,18 +62,39 @@ impl BatchJob {
                 &built
             }
         };
-        simulate(
+        let mut simulator = Simulator::new(
             &self.plant,
             controller,
             self.reference.as_ref(),
             &self.initial_state,
             self.options,
-        )
+        )?;
+        while !simulator.advance(CANCEL_CHECK_SAMPLES) {
+            if cancel.load(Ordering::Relaxed) {
+                return Err(ControlError::Cancelled);
+            }
+        }
+        Ok(simulator.finish())
     }
 }
+
+/// Samples a batch job runs between looks at its cancel flag (~a millisecond).
+pub const CANCEL_CHECK_SAMPLES: usize = 1_000;
 
 /// Runs every job in parallel on the current rayon pool (install a pool to
 /// choose the thread count); results are in job order.
 pub fn simulate_batch(jobs: &[BatchJob]) -> Vec<Result<SimResult, ControlError>> {
-    jobs.par_iter().with_max_len(1).map(BatchJob::run).collect()
+    simulate_batch_until(jobs, &AtomicBool::new(false))
+}
+
+/// [`simulate_batch`] that stops early once `cancel` is set: the jobs not yet
+/// finished then end with [`ControlError::Cancelled`].
+pub fn simulate_batch_until(
+    jobs: &[BatchJob],
+    cancel: &AtomicBool,
+) -> Vec<Result<SimResult, ControlError>> {
+    jobs.par_iter()
+        .with_max_len(1)
+        .map(|job| job.run_until(cancel))
+        .collect()
 }

@@ -11,7 +11,7 @@ mod closed_loop;
 mod metrics;
 mod options;
 
-pub use batch::{simulate_batch, BatchController, BatchJob};
+pub use batch::{simulate_batch, simulate_batch_until, BatchController, BatchJob};
 pub use metrics::{ErrorMetrics, Metrics};
 pub use options::{SimOptions, MAX_RECORDED_SAMPLES};
 
