@@ -27,8 +27,8 @@ const CLAMP: u8 = 1;
 const ERROR: u8 = 2;
 const PERIODIC: u8 = 3;
 
-/// Most lookup buckets per axis (their table is `u32`s: at most 256 KiB).
-const MAX_BUCKETS: usize = 1 << 16;
+/// Relative spread of the cell widths under which an axis counts as uniform.
+const UNIFORM_TOLERANCE: f64 = 1e-9;
 
 /// Where a coordinate falls on an axis: its cell, local coordinate and slope.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -48,14 +48,9 @@ pub struct Axis {
     boundary: Boundary,
     /// `1 / (d[j+1] - d[j])` per cell: the lookup multiplies instead of dividing.
     inverse_widths: Vec<f64>,
-    /// Bucketed lookup: `buckets` equal intervals over the span, each at most half
-    /// the narrowest cell wide (up to [`MAX_BUCKETS`]); `first_cell[b]` is the cell
-    /// of bucket b's left end, so a coordinate's cell is at most a step from it. O(1) on uniform and on non-uniform axes alike.
-    first_cell: Vec<u32>,
-    /// Buckets per unit length.
-    bucket_scale: f64,
-    /// Index of the last bucket, as a float for clamping.
-    last_bucket: f64,
+    /// `(n - 1) / span` when the vertices are uniformly spaced: the cell is then
+    /// computed, not searched (O(1)).
+    uniform_scale: Option<f64>,
     /// The period P of a periodic axis (its span otherwise).
     period: f64,
     /// Some cell's width or its reciprocal is not finite (a cell narrower than
@@ -99,28 +94,11 @@ impl Axis {
         }
         let inverse_widths: Vec<f64> = vertices.windows(2).map(|w| 1.0 / (w[1] - w[0])).collect();
         let extreme_widths = inverse_widths.iter().any(|&r| !(r.is_finite() && r > 0.0));
-        let narrowest = vertices
+        let cells = (vertices.len() - 1) as f64;
+        let mean = span / cells;
+        let uniform = vertices
             .windows(2)
-            .map(|w| w[1] - w[0])
-            .fold(f64::INFINITY, f64::min);
-        let wanted = (2.0 * span / narrowest).ceil();
-        let buckets = if wanted.is_finite() {
-            (wanted as usize).clamp(1, MAX_BUCKETS)
-        } else {
-            MAX_BUCKETS
-        };
-        let bucket_scale = buckets as f64 / span;
-        let last_cell = vertices.len() - 2;
-        let mut cell = 0usize;
-        let first_cell = (0..=buckets)
-            .map(|b| {
-                let left = vertices[0] + b as f64 / bucket_scale;
-                while cell < last_cell && vertices[cell + 1] <= left {
-                    cell += 1;
-                }
-                cell as u32
-            })
-            .collect();
+            .all(|w| ((w[1] - w[0]) - mean).abs() <= UNIFORM_TOLERANCE * mean);
         let period = if let Boundary::Periodic { period } = boundary {
             period
         } else {
@@ -130,9 +108,7 @@ impl Axis {
             vertices,
             boundary,
             inverse_widths,
-            first_cell,
-            bucket_scale,
-            last_bucket: (buckets - 1) as f64,
+            uniform_scale: (uniform && !extreme_widths).then(|| cells / span),
             period,
             extreme_widths,
         })
@@ -283,24 +259,25 @@ impl Axis {
     }
 
     /// `σ = max{j in [0, n-2] : d[j] <= x}`, 0 below the range or for NaN (SPEC §1.2).
+    ///
+    /// Branch-free: a computed cell with a ±1 correction on uniform axes, the
+    /// standard library's branchless binary search over the interior vertices
+    /// otherwise (random coordinates would mispredict any branch on the cell).
     #[inline(always)]
     fn cell_index(&self, x: f64) -> usize {
         let d = &self.vertices;
-        // Clamped in floating point first (`max` maps NaN to 0), so the conversion
-        // needs no saturation: below the range and NaN give bucket 0.
-        let last_bucket = self.last_bucket;
-        let position = ((x - d[0]) * self.bucket_scale).max(0.0).min(last_bucket);
-        // SAFETY: `position` is finite and in [0, last_bucket] (< 2^16), which fits an i64.
-        let bucket = unsafe { position.to_int_unchecked::<i64>() } as usize;
-        let mut j = self.first_cell[bucket] as usize;
-        // Rounding of the bucket can start one cell too high; step down once then.
-        if j > 0 && d[j] > x {
-            j -= 1;
+        let last_cell = d.len() - 2;
+        match self.uniform_scale {
+            Some(scale) => {
+                // `as usize` saturates: negative and NaN give 0, huge gives usize::MAX.
+                let guess = (((x - d[0]) * scale) as usize).min(last_cell);
+                // Rounding can put the guess one cell off either way; `&` (not `&&`)
+                // keeps both corrections free of branches.
+                let guess = guess - usize::from((guess > 0) & (d[guess] > x));
+                guess + usize::from((guess < last_cell) & (d[guess + 1] <= x))
+            }
+            None => d[1..=last_cell].partition_point(|&v| v <= x),
         }
-        while j < d.len() - 2 && d[j + 1] <= x {
-            j += 1;
-        }
-        j
     }
 }
 

@@ -415,7 +415,10 @@ impl PmlModel {
         };
         for o in 0..m {
             for c in 0..corners {
-                values[c] = cell[offsets[c] + o];
+                // SAFETY: `offsets[c] <= offsets[corners - 1]` (corner offsets are sums
+                // of a subset of the strides; the last corner sums them all) and `o < m`,
+                // so the index is below `cell.len() = offsets[corners - 1] + m`.
+                values[c] = unsafe { *cell.get_unchecked(offsets[c] + o) };
             }
             match kernel {
                 Kernel::Value => out[o] = reduce(n, values, work, &weight),
