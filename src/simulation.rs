@@ -218,9 +218,7 @@ pub fn scenario_names() -> Vec<&'static str> {
 }
 
 fn options(dt: f64, t_end: f64, record_every: usize) -> PyResult<SimOptions> {
-    SimOptions::new(dt, t_end)
-        .and_then(|o| o.with_record_every(record_every))
-        .map_err(control_error)
+    SimOptions::recording(dt, t_end, record_every).map_err(control_error)
 }
 
 /// A job's error, prefixed with its index.

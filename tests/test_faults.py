@@ -108,11 +108,6 @@ def test_ctrl_c_interrupts_a_long_simulation_promptly(scenario, variant):
     assert latency < LATENCY
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason="src/simulation.rs simulate_batch checks signals only between slices of whole jobs "
-    "(at least one job per slice), so Ctrl-C waits for the running jobs to finish",
-)
 def test_ctrl_c_interrupts_a_batch_of_long_simulations_promptly():
     states = np.repeat(pmlrs.Scenario.named("tricycle-ellipse").initial_state[None], 2, axis=0)
     # Two jobs of 1e6 samples (~3 s each), one per worker thread.

@@ -67,7 +67,8 @@ def increasing_axis(draw, max_vertices: int) -> np.ndarray:
 
 
 def policy_for(axis: np.ndarray, tag: int, period: float):
-    span = float(axis[-1] - axis[0])
+    with np.errstate(over="ignore", invalid="ignore"):
+        span = float(axis[-1] - axis[0])
     return ["extrapolate", "clamp", "error", ("periodic", span), ("periodic", period)][tag]
 
 

@@ -96,9 +96,11 @@ impl Axis {
         let extreme_widths = inverse_widths.iter().any(|&r| !(r.is_finite() && r > 0.0));
         let cells = (vertices.len() - 1) as f64;
         let mean = span / cells;
-        let uniform = vertices
-            .windows(2)
-            .all(|w| ((w[1] - w[0]) - mean).abs() <= UNIFORM_TOLERANCE * mean);
+        // (An infinite span makes every width "uniform" against an infinite mean.)
+        let uniform = span.is_finite()
+            && vertices
+                .windows(2)
+                .all(|w| ((w[1] - w[0]) - mean).abs() <= UNIFORM_TOLERANCE * mean);
         let period = if let Boundary::Periodic { period } = boundary {
             period
         } else {

@@ -23,6 +23,15 @@ pub struct SimOptions {
 impl SimOptions {
     /// `dt > 0` and `t_end >= 0`, both finite; every sample recorded.
     pub fn new(dt: f64, t_end: f64) -> Result<Self, ControlError> {
+        Self::recording(dt, t_end, 1)
+    }
+
+    /// As [`SimOptions::new`], recording every `record_every`-th sample (and the
+    /// last); the record limit is checked against that stride.
+    pub fn recording(dt: f64, t_end: f64, record_every: usize) -> Result<Self, ControlError> {
+        if record_every == 0 {
+            return Err(ControlError::InvalidRecordEvery);
+        }
         if !(dt.is_finite() && dt > 0.0) {
             return Err(ControlError::InvalidStep(dt));
         }
@@ -42,7 +51,7 @@ impl SimOptions {
         Self {
             dt,
             t_end,
-            record_every: 1,
+            record_every,
             regular_steps,
             short_step,
         }
