@@ -33,6 +33,16 @@ def models(draw, max_axes=4):
     return grid, values
 
 
+def amplification(model, x):
+    """Condition of the multilinear formula at ``x``: Π_k (|1 − t_k| + |t_k|).
+
+    1 inside the grid; far outside a narrow boundary cell the weights are large and
+    of opposite signs, and round-off grows with them (any two implementations then
+    differ by about this factor times machine epsilon)."""
+    _, t = model.cell(x)
+    return float(np.prod(np.abs(1 - t) + np.abs(t)))
+
+
 def points_in(grid, fractions):
     return np.array([a[0] + f * (a[-1] - a[0]) for a, f in zip(grid, fractions)])
 
@@ -55,7 +65,7 @@ def test_rust_equals_the_reference_everywhere(model_data, f):
     grid, values = model_data
     x = points_in(grid, f)
     model, reference = pmlrs.PmlModel(grid, values), ReferenceModel(grid, values)
-    scale = 1 + np.abs(values).max()
+    scale = (1 + np.abs(values).max()) * amplification(model, x)
     np.testing.assert_allclose(model(x), reference(x), rtol=1e-12, atol=1e-12 * scale)
     np.testing.assert_allclose(model.gradient(x), reference.gradient(x), rtol=1e-10, atol=1e-12 * scale)
 
@@ -64,7 +74,8 @@ def test_rust_equals_the_reference_everywhere(model_data, f):
 @given(axes(), fractions)
 def test_weights_sum_to_one(grid, f):
     model = pmlrs.PmlModel(grid, np.ones(tuple(len(a) for a in grid)))
-    assert abs(model(points_in(grid, f)) - 1.0) < 1e-12
+    x = points_in(grid, f)
+    assert abs(model(x) - 1.0) < 1e-13 * amplification(model, x)
 
 
 @settings(max_examples=150, deadline=None)
