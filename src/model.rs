@@ -5,7 +5,7 @@ use std::sync::Arc;
 use numpy::{IntoPyArray, PyArrayMethods};
 use pml_core::{grid_points, Axis, Boundary, PmlError, PmlModel, MAX_AXES};
 use pyo3::prelude::*;
-use pyo3::types::{PyList, PyString, PyTuple, PyType};
+use pyo3::types::{PyList, PySlice, PyString, PyTuple, PyType};
 
 use crate::arrays::{float64_scalar, float_array, output_array, to_array};
 use crate::errors::pml_error;
@@ -42,6 +42,8 @@ pub struct PyPmlModel {
 enum Quantity {
     Value,
     Gradient,
+    /// Per point the value (m) then the gradient (m × N), in one lookup.
+    ValueGradient,
     Hessian,
 }
 
@@ -179,6 +181,49 @@ impl PyPmlModel {
         self.evaluate(py, x, out, parallel, Quantity::Gradient)
     }
 
+    /// Value and cell-wise gradient at ``x`` in one lookup per point.
+    ///
+    /// Returns
+    /// -------
+    /// value, gradient
+    ///     As from ``m(x)`` and ``m.gradient(x)`` (views of one buffer).
+    #[pyo3(signature = (x, *, parallel = true))]
+    fn value_and_gradient<'py>(
+        &self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+        parallel: bool,
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        let both = self.evaluate(py, x, None, parallel, Quantity::ValueGradient)?;
+        let (n, m) = (self.inner.ndim(), self.inner.n_outputs());
+        let leading = &both.getattr("shape")?.extract::<Vec<usize>>()?;
+        let leading = &leading[..leading.len() - 1];
+        let columns = |start: usize, stop: usize| -> PyResult<Bound<'py, PyAny>> {
+            let all = PySlice::full(py);
+            let index: Vec<Bound<'py, PyAny>> = leading
+                .iter()
+                .map(|_| all.clone().into_any())
+                .chain([PySlice::new(py, start as isize, stop as isize, 1).into_any()])
+                .collect();
+            both.get_item(PyTuple::new(py, index)?)
+        };
+        let mut value_shape = leading.to_vec();
+        let mut gradient_shape = leading.to_vec();
+        if !self.scalar {
+            value_shape.push(m);
+            gradient_shape.push(m);
+        }
+        gradient_shape.push(n);
+        let value = columns(0, m)?;
+        let value = if value_shape.is_empty() {
+            float64_scalar(py, value.call_method0("item")?.extract()?)?
+        } else {
+            value.call_method1("reshape", (value_shape,))?
+        };
+        let gradient = columns(m, m * (1 + n))?.call_method1("reshape", (gradient_shape,))?;
+        Ok((value, gradient))
+    }
+
     /// Cell-wise Hessian at ``x``: ``(..., N, N)`` or ``(..., m, N, N)``; zero diagonal (SPEC §1.4).
     #[pyo3(signature = (x, *, out = None, parallel = true))]
     fn hessian<'py>(
@@ -306,12 +351,18 @@ impl PyPmlModel {
         match quantity {
             Quantity::Value => {}
             Quantity::Gradient => per_point.push(n),
+            Quantity::ValueGradient => per_point = vec![m * (1 + n)],
             Quantity::Hessian => per_point.extend([n, n]),
         }
-        let width = m * per_point
-            .iter()
-            .skip(usize::from(!self.scalar))
-            .product::<usize>();
+        let width = match quantity {
+            Quantity::ValueGradient => m * (1 + n),
+            _ => {
+                m * per_point
+                    .iter()
+                    .skip(usize::from(!self.scalar))
+                    .product::<usize>()
+            }
+        };
         let shape: Vec<usize> = leading.iter().chain(&per_point).copied().collect();
         let run = |out: &mut [f64]| {
             self.run_batch(py, x.as_slice(), out, count, width, parallel, quantity)
@@ -358,12 +409,14 @@ impl PyPmlModel {
         let eval = |pts: &[f64], o: &mut [f64]| match quantity {
             Quantity::Value => model.values_into(pts, o, parallel),
             Quantity::Gradient => model.gradients_into(pts, o, parallel),
+            Quantity::ValueGradient => model.values_gradients_into(pts, o, parallel),
             Quantity::Hessian => model.hessians_into(pts, o, parallel),
         };
         // The work of one point: 2^N corners times one reduction per output and entry.
         let reductions = match quantity {
             Quantity::Value => 1,
             Quantity::Gradient => n,
+            Quantity::ValueGradient => 1 + n,
             Quantity::Hessian => (n * n.saturating_sub(1) / 2).max(1),
         };
         let per_point = (1usize << n)

@@ -65,19 +65,20 @@ def cube_model(n: int, outputs: int = 1) -> pmlrs.PmlModel:
     return pmlrs.PmlModel([np.array([0.0, 1.0])] * n, np.random.default_rng(n).normal(size=shape))
 
 
-# Each batch takes well over a second uninterrupted on this machine (2-10 s).
+# Each batch takes well over the 0.2 s before the signal uninterrupted on this
+# machine (0.7-10 s): (axes, outputs, method, points, parallel).
 BATCHES = {
-    "6 axes, gradient, 2e6 points, parallel": (6, "gradient", 2_000_000, True),
-    "12 axes, value, 3e5 points": (12, "__call__", 300_000, False),
-    "12 axes, gradient, 3e4 points, parallel": (12, "gradient", 30_000, True),
-    "12 axes, Hessian, 5e3 points": (12, "hessian", 5_000, False),
+    "6 axes, 4 outputs, gradient, 2e6 points, parallel": (6, 4, "gradient", 2_000_000, True),
+    "12 axes, value, 3e5 points": (12, 1, "__call__", 300_000, False),
+    "12 axes, gradient, 3e4 points, parallel": (12, 1, "gradient", 30_000, True),
+    "12 axes, Hessian, 5e3 points": (12, 1, "hessian", 5_000, False),
 }
 
 
 @pytest.mark.parametrize("case", BATCHES, ids=list(BATCHES))
 def test_ctrl_c_interrupts_a_long_batch_evaluation(case):
-    n, method, count, parallel = BATCHES[case]
-    model = cube_model(n)
+    n, outputs, method, count, parallel = BATCHES[case]
+    model = cube_model(n, outputs)
     x = np.random.default_rng(1).uniform(-0.5, 1.5, size=(count, n))
     evaluate = getattr(model, method)
     latency, total = interrupt_latency(lambda: evaluate(x, parallel=parallel))

@@ -186,3 +186,51 @@ def test_properties_round_trip_and_pickle(rng):
     points = rng.uniform(-4, 4, size=(50, 2))
     np.testing.assert_array_equal(clone(points), model(points))
     assert "PmlModel" in repr(model)
+
+
+@pytest.mark.parametrize("n_outputs", [None, 3])
+def test_value_and_gradient_equal_the_separate_calls(rng, n_outputs):
+    axes = random_axes(rng, 3)
+    shape = tuple(len(a) for a in axes) + (() if n_outputs is None else (n_outputs,))
+    model = pmlrs.PmlModel(axes, rng.normal(size=shape), ["extrapolate", "clamp", "extrapolate"])
+    points = random_points(rng, axes, 2 * 3 * 7, margin=0.2).reshape(2, 3, 7, 3)
+    value, gradient = model.value_and_gradient(points)
+    np.testing.assert_array_equal(value, model(points))
+    np.testing.assert_array_equal(gradient, model.gradient(points))
+    single_value, single_gradient = model.value_and_gradient(points[1, 2, 3])
+    np.testing.assert_array_equal(single_value, model(points[1, 2, 3]))
+    np.testing.assert_array_equal(single_gradient, model.gradient(points[1, 2, 3]))
+    if n_outputs is None:
+        assert isinstance(single_value, np.float64)
+
+
+_SCALAR_KERNEL_SCRIPT = """
+import sys, numpy as np, pmlrs
+data = np.load(sys.argv[1])
+model = pmlrs.PmlModel([data["a0"], data["a1"], data["a2"]], data["values"],
+                       [("periodic", float(data["a0"][-1] - data["a0"][0])), "clamp", "extrapolate"])
+np.savez(sys.argv[2], value=model(data["x"]), gradient=model.gradient(data["x"]))
+"""
+
+
+def test_the_vectorized_and_scalar_kernels_agree_bit_for_bit(rng, tmp_path):
+    """``PMLRS_SIMD=0`` switches the vectorized batch kernel off; results do not change."""
+    import os
+    import subprocess
+    import sys
+
+    # A uniform, a bucketed and a searched axis (widths from 1e-7 to 1).
+    axes = [np.linspace(-PI, PI, 13), TILT, np.concatenate([[0.0, 1e-7], np.linspace(0.5, 3.0, 6)])]
+    values = rng.normal(size=(13, 7, 8))
+    x = np.column_stack([rng.uniform(-5, 5, 5003), rng.uniform(-1.5, 1.5, 5003), rng.uniform(-0.5, 3.5, 5003)])
+    x[::97] = np.nan
+    np.savez(tmp_path / "in.npz", a0=axes[0], a1=axes[1], a2=axes[2], values=values, x=x)
+    results = {}
+    for simd in ("1", "0"):
+        env = dict(os.environ, PMLRS_SIMD=simd)
+        out = tmp_path / f"out{simd}.npz"
+        subprocess.run([sys.executable, "-c", _SCALAR_KERNEL_SCRIPT, str(tmp_path / "in.npz"), str(out)],
+                       env=env, check=True)
+        results[simd] = np.load(out)
+    for name in ("value", "gradient"):
+        np.testing.assert_array_equal(results["1"][name], results["0"][name])

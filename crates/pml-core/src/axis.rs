@@ -30,6 +30,101 @@ const PERIODIC: u8 = 3;
 /// Relative spread of the cell widths under which an axis counts as uniform.
 const UNIFORM_TOLERANCE: f64 = 1e-9;
 
+/// Largest bucket table of a non-uniform axis (16 KiB); finer grids are searched.
+const MAX_BUCKETS: usize = 1 << 12;
+
+/// How an axis finds the cell of a coordinate, chosen once when it is built.
+///
+/// All three are branch-free on the coordinate: random coordinates would
+/// mispredict any branch on the cell.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) enum Search {
+    /// Uniform vertices too many for buckets: the cell is computed, then corrected
+    /// by ±1 for rounding.
+    Uniform {
+        /// `(n - 1) / span`.
+        scale: f64,
+    },
+    /// Buckets of equal width, each holding at most one interior vertex: the
+    /// bucket's first cell, then one comparison with the next vertex (O(1)).
+    Buckets {
+        /// Buckets per unit length.
+        scale: f64,
+        /// The last bucket's number, as a float (the bucket number is clamped to it).
+        last: f64,
+        /// The cell of the bucket's lowest coordinate, per bucket.
+        first_cell: Vec<u32>,
+    },
+    /// The standard library's branchless binary search over the interior vertices.
+    Binary,
+}
+
+impl Search {
+    /// The lookup for `vertices`: bucketed when a table of at most [`MAX_BUCKETS`]
+    /// buckets separates the vertices (uniform or not), else computed on uniform
+    /// axes and searched on the others.
+    fn for_vertices(vertices: &[f64], uniform: bool) -> Self {
+        let n = vertices.len();
+        let span = vertices[n - 1] - vertices[0];
+        let narrowest = vertices
+            .windows(2)
+            .map(|w| w[1] - w[0])
+            .fold(f64::INFINITY, f64::min);
+        // Buckets half as wide as the narrowest cell; doubled if rounding still
+        // puts two vertices into one bucket.
+        let mut count = (2.0 * span / narrowest).ceil();
+        while count.is_finite() && count <= MAX_BUCKETS as f64 {
+            if let Some(search) = Self::buckets(vertices, count as usize) {
+                return search;
+            }
+            count *= 2.0;
+        }
+        if uniform {
+            Search::Uniform {
+                scale: (n - 1) as f64 / span,
+            }
+        } else {
+            Search::Binary
+        }
+    }
+
+    /// A table of `count` buckets, or `None` if a bucket would hold two interior vertices.
+    fn buckets(vertices: &[f64], count: usize) -> Option<Self> {
+        let n = vertices.len();
+        let scale = count as f64 / (vertices[n - 1] - vertices[0]);
+        let last = (count - 1) as f64;
+        // Bucket numbers of the interior vertices, with the very formula of the lookup;
+        // as it is monotone, `x` in bucket b has exactly the vertices of buckets < b
+        // below it, plus at most the one in bucket b.
+        let of_vertex: Vec<usize> = vertices[1..n - 1]
+            .iter()
+            .map(|&v| bucket(v, vertices[0], scale, last))
+            .collect();
+        if of_vertex.windows(2).any(|w| w[1] == w[0]) {
+            return None;
+        }
+        let first_cell = (0..count)
+            .map(|b| of_vertex.partition_point(|&vb| vb < b) as u32)
+            .collect();
+        Some(Search::Buckets {
+            scale,
+            last,
+            first_cell,
+        })
+    }
+}
+
+/// The bucket of `x`: `⌊(x − lower)·scale⌋` clamped to `[0, last]`; NaN gives 0.
+#[inline(always)]
+pub(crate) fn bucket(x: f64, lower: f64, scale: f64, last: f64) -> usize {
+    let y = (x - lower) * scale;
+    // (Comparisons rather than `f64::max`/`min`: NaN must go to 0, and this is
+    // what the vectorized lookup does lane by lane.)
+    let y = if y >= 0.0 { y } else { 0.0 };
+    let y = if y <= last { y } else { last };
+    y as usize
+}
+
 /// Where a coordinate falls on an axis: its cell, local coordinate and slope.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Location {
@@ -48,9 +143,14 @@ pub struct Axis {
     boundary: Boundary,
     /// `1 / (d[j+1] - d[j])` per cell: the lookup multiplies instead of dividing.
     inverse_widths: Vec<f64>,
-    /// `(n - 1) / span` when the vertices are uniformly spaced: the cell is then
-    /// computed, not searched (O(1)).
-    uniform_scale: Option<f64>,
+    /// `d[j+1]` per cell `j`, and NaN for the last cell: "does x lie in the next
+    /// cell" is then one comparison `next <= x`, false past the last cell even for x = +∞.
+    next_vertex: Vec<f64>,
+    /// How the cell of a coordinate is found.
+    search: Search,
+    /// Per cell j: `[d[j], 1/Δ_j, next_vertex[j], 1/Δ_{j+1}]` (0 past the last cell),
+    /// everything a vectorized lookup needs after the bucket, in one 32-byte load.
+    rows: Vec<[f64; 4]>,
     /// The period P of a periodic axis (its span otherwise).
     period: f64,
     /// Some cell's width or its reciprocal is not finite (a cell narrower than
@@ -94,8 +194,7 @@ impl Axis {
         }
         let inverse_widths: Vec<f64> = vertices.windows(2).map(|w| 1.0 / (w[1] - w[0])).collect();
         let extreme_widths = inverse_widths.iter().any(|&r| !(r.is_finite() && r > 0.0));
-        let cells = (vertices.len() - 1) as f64;
-        let mean = span / cells;
+        let mean = span / (vertices.len() - 1) as f64;
         // (An infinite span makes every width "uniform" against an infinite mean.)
         let uniform = span.is_finite()
             && vertices
@@ -106,11 +205,29 @@ impl Axis {
         } else {
             span
         };
+        let search = if extreme_widths {
+            Search::Binary
+        } else {
+            Search::for_vertices(&vertices, uniform)
+        };
+        let next_vertex: Vec<f64> = vertices[1..vertices.len() - 1]
+            .iter()
+            .copied()
+            .chain([f64::NAN])
+            .collect();
+        let rows = (0..vertices.len() - 1)
+            .map(|j| {
+                let after = inverse_widths.get(j + 1).copied().unwrap_or(0.0);
+                [vertices[j], inverse_widths[j], next_vertex[j], after]
+            })
+            .collect();
         Ok(Self {
             vertices,
             boundary,
             inverse_widths,
-            uniform_scale: (uniform && !extreme_widths).then(|| cells / span),
+            next_vertex,
+            search,
+            rows,
             period,
             extreme_widths,
         })
@@ -124,6 +241,26 @@ impl Axis {
     /// The boundary policy.
     pub fn boundary(&self) -> Boundary {
         self.boundary
+    }
+
+    /// How a coordinate's cell is found.
+    pub(crate) fn search(&self) -> &Search {
+        &self.search
+    }
+
+    /// `[d[j], 1/Δ_j, next_vertex[j], 1/Δ_{j+1}]` per cell j.
+    pub(crate) fn rows(&self) -> &[[f64; 4]] {
+        &self.rows
+    }
+
+    /// Whether some cell needs [`exact_t`] (its width or reciprocal is not finite).
+    pub(crate) fn has_extreme_widths(&self) -> bool {
+        self.extreme_widths
+    }
+
+    /// Maps `x` into `[d[0], d[0] + P)` on a periodic axis, as the lookup does.
+    pub(crate) fn wrap(&self, x: f64) -> f64 {
+        wrap(x, self.vertices[0], self.period)
     }
 
     /// Number of vertices.
@@ -260,17 +397,22 @@ impl Axis {
         Some(Location { index, t, slope })
     }
 
-    /// `σ = max{j in [0, n-2] : d[j] <= x}`, 0 below the range or for NaN (SPEC §1.2).
-    ///
-    /// Branch-free: a computed cell with a ±1 correction on uniform axes, the
-    /// standard library's branchless binary search over the interior vertices
-    /// otherwise (random coordinates would mispredict any branch on the cell).
+    /// `σ = max{j in [0, n-2] : d[j] <= x}`, 0 below the range or for NaN (SPEC §1.2),
+    /// by the axis's [`Search`].
     #[inline(always)]
     fn cell_index(&self, x: f64) -> usize {
         let d = &self.vertices;
         let last_cell = d.len() - 2;
-        match self.uniform_scale {
-            Some(scale) => {
+        match self.search {
+            Search::Buckets {
+                scale,
+                last,
+                ref first_cell,
+            } => {
+                let cell = first_cell[bucket(x, d[0], scale, last)] as usize;
+                cell + usize::from(self.next_vertex[cell] <= x)
+            }
+            Search::Uniform { scale } => {
                 // `as usize` saturates: negative and NaN give 0, huge gives usize::MAX.
                 let guess = (((x - d[0]) * scale) as usize).min(last_cell);
                 // Rounding can put the guess one cell off either way; `&` (not `&&`)
@@ -278,7 +420,7 @@ impl Axis {
                 let guess = guess - usize::from((guess > 0) & (d[guess] > x));
                 guess + usize::from((guess < last_cell) & (d[guess + 1] <= x))
             }
-            None => d[1..=last_cell].partition_point(|&v| v <= x),
+            Search::Binary => d[1..=last_cell].partition_point(|&v| v <= x),
         }
     }
 }
@@ -305,5 +447,97 @@ fn wrap(x: f64, lower: f64, period: f64) -> f64 {
         lower
     } else {
         wrapped
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// σ by its definition: the number of interior vertices at or below x (SPEC §1.2).
+    fn sigma(d: &[f64], x: f64) -> usize {
+        d[1..d.len() - 1].iter().filter(|&&v| v <= x).count()
+    }
+
+    /// Coordinates where a lookup can go wrong: every vertex and its neighbouring
+    /// doubles, points between them, far outside, ±∞.
+    fn probes(d: &[f64]) -> Vec<f64> {
+        let mut xs = vec![f64::NEG_INFINITY, f64::INFINITY, -1e300, 1e300];
+        for w in d.windows(2) {
+            for f in [0.25, 0.5, 0.999] {
+                xs.push(w[0] + f * (w[1] - w[0]));
+            }
+        }
+        for &v in d {
+            let (mut below, mut above) = (v, v);
+            for _ in 0..3 {
+                below = below.next_down();
+                above = above.next_up();
+                xs.extend([below, above]);
+            }
+            xs.push(v);
+        }
+        xs
+    }
+
+    fn check(d: Vec<f64>, expect: fn(&Search) -> bool) {
+        let axis = Axis::new(d.clone(), Boundary::Extrapolate).unwrap();
+        assert!(expect(axis.search()), "{:?} for {:?}", axis.search(), d);
+        for x in probes(&d) {
+            assert_eq!(axis.cell_index(x), sigma(&d, x), "x = {x:e} on {d:?}");
+        }
+        assert_eq!(axis.cell_index(f64::NAN), 0);
+    }
+
+    #[test]
+    fn uniform_axes_compute_the_cell() {
+        check(vec![0.0, 1.0], |s| matches!(s, Search::Uniform { .. }));
+        check((0..13).map(|i| -3.0 + 0.5 * i as f64).collect(), |s| {
+            matches!(s, Search::Uniform { .. })
+        });
+    }
+
+    #[test]
+    fn non_uniform_axes_use_buckets() {
+        let delta = std::f64::consts::PI / 200.0;
+        let tilt = vec![-1.3, -delta, -delta / 2.0, 0.0, delta / 2.0, delta, 1.3];
+        check(tilt, |s| matches!(s, Search::Buckets { .. }));
+        // Vertices that fall exactly on bucket edges.
+        check(vec![0.0, 0.25, 0.5, 1.0, 2.0], |s| {
+            matches!(s, Search::Buckets { .. })
+        });
+        check(vec![-1.0, 0.1, 0.3, 0.35, 7.0], |s| {
+            matches!(s, Search::Buckets { .. })
+        });
+    }
+
+    #[test]
+    fn a_bucket_holds_at_most_one_interior_vertex() {
+        let d: Vec<f64> = (0..40).map(|i| (i as f64 * 0.37).powi(2) - 3.0).collect();
+        let axis = Axis::new(d.clone(), Boundary::Extrapolate).unwrap();
+        let Search::Buckets {
+            scale,
+            last,
+            first_cell,
+        } = axis.search()
+        else {
+            panic!("{:?}", axis.search())
+        };
+        for (b, w) in first_cell.windows(2).enumerate() {
+            assert!(w[1] - w[0] <= 1, "bucket {b}: {w:?}");
+        }
+        for &v in &d[1..d.len() - 1] {
+            let b = bucket(v, d[0], *scale, *last);
+            assert_eq!(first_cell[b] as usize + 1, sigma(&d, v), "vertex {v}");
+        }
+    }
+
+    #[test]
+    fn widely_varying_widths_are_searched() {
+        // 1e-9 next to 1: a table of 2e9 buckets would be needed.
+        check(vec![0.0, 1e-9, 1.0, 2.0], |s| matches!(s, Search::Binary));
+        check((0..50).map(|i| 1.5f64.powi(i)).collect(), |s| {
+            matches!(s, Search::Binary)
+        });
     }
 }

@@ -5,12 +5,11 @@ use rayon::prelude::*;
 
 use crate::{Axis, Location, PmlError};
 
+#[cfg(target_arch = "x86_64")]
+mod avx2;
+
 /// Largest number of axes a model may have (an evaluation visits 2^N corners).
 pub const MAX_AXES: usize = 16;
-
-/// Corners held on the stack: models of up to 6 axes evaluate without allocating;
-/// beyond, one buffer per batch (not per point) holds them.
-const STACK_CORNERS: usize = 1 << 6;
 
 /// Points located together, axis by axis, in a batch.
 const BLOCK: usize = 64;
@@ -28,7 +27,8 @@ pub struct PmlModel {
     values: Vec<f64>,
     n_outputs: usize,
     /// Flat offset (in table entries) of each of the 2^N cell corners from corner 0;
-    /// bit k of the corner number selects the upper vertex on axis k.
+    /// bit `N − 1 − k` of the corner number selects the upper vertex on axis k, so
+    /// corners `2i` and `2i + 1` are neighbours along the last axis.
     corner_offsets: Vec<usize>,
     /// Flat stride (in table entries) of one step along each axis.
     strides: Vec<usize>,
@@ -66,10 +66,11 @@ impl PmlModel {
         for k in (0..axes.len() - 1).rev() {
             strides[k] = strides[k + 1] * axes[k + 1].len();
         }
-        let corner_offsets = (0..1usize << axes.len())
+        let n = axes.len();
+        let corner_offsets = (0..1usize << n)
             .map(|c| {
-                (0..axes.len())
-                    .filter(|k| c >> k & 1 == 1)
+                (0..n)
+                    .filter(|k| c >> (n - 1 - k) & 1 == 1)
                     .map(|k| strides[k])
                     .sum()
             })
@@ -191,6 +192,17 @@ impl PmlModel {
         self.batch(points, out, Kernel::Gradient, parallel)
     }
 
+    /// Values and gradients at many points in one lookup each: `out` is (K × m(1 + N)),
+    /// per point the value (m) followed by the gradient (m × N).
+    pub fn values_gradients_into(
+        &self,
+        points: &[f64],
+        out: &mut [f64],
+        parallel: bool,
+    ) -> Result<(), PmlError> {
+        self.batch(points, out, Kernel::ValueGradient, parallel)
+    }
+
     /// Hessians at many points: `out` is (K × m × N × N).
     pub fn hessians_into(
         &self,
@@ -257,7 +269,12 @@ impl PmlModel {
         let count = points.len() / n;
         let width = kernel.width(n, self.n_outputs);
         check_len(out.len(), count * width)?;
+        let vectorized = self.vectorized(kernel);
         let serial = |start: usize, pts: &[f64], outs: &mut [f64]| -> Result<(), PmlError> {
+            // The vectorized kernel takes whole groups of points; the scalar blocks
+            // take the rest, and report any point outside an `error` axis.
+            let done = vectorized.map_or(0, |run| run(self, pts, outs));
+            let (start, pts, outs) = (start + done, &pts[done * n..], &mut outs[done * width..]);
             let mut scratch = Vec::new();
             let mut located = vec![Location::default(); BLOCK * n];
             for (b, (block, block_out)) in pts
@@ -281,17 +298,32 @@ impl PmlModel {
         }
     }
 
+    /// The vectorized batch kernel for `kernel` on this model, if this CPU and
+    /// model have one: it evaluates the leading whole groups of points of a batch
+    /// and returns how many it did.
+    fn vectorized(&self, kernel: Kernel) -> Option<VectorKernel> {
+        #[cfg(target_arch = "x86_64")]
+        {
+            avx2::kernel(self, kernel)
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            let _ = kernel;
+            None
+        }
+    }
+
     /// One point, with the kernel specialised on the number of axes.
     fn dispatch(&self, x: &[f64], kernel: Kernel, out: &mut [f64]) -> Result<(), PmlError> {
         let mut scratch = Vec::new();
         match self.ndim() {
-            1 => self.point::<1>(x, kernel, out, &mut scratch),
-            2 => self.point::<2>(x, kernel, out, &mut scratch),
-            3 => self.point::<3>(x, kernel, out, &mut scratch),
-            4 => self.point::<4>(x, kernel, out, &mut scratch),
-            5 => self.point::<5>(x, kernel, out, &mut scratch),
-            6 => self.point::<6>(x, kernel, out, &mut scratch),
-            _ => self.point::<MAX_AXES>(x, kernel, out, &mut scratch),
+            1 => self.point::<1, 3>(x, kernel, out, &mut scratch),
+            2 => self.point::<2, 6>(x, kernel, out, &mut scratch),
+            3 => self.point::<3, 12>(x, kernel, out, &mut scratch),
+            4 => self.point::<4, 24>(x, kernel, out, &mut scratch),
+            5 => self.point::<5, 48>(x, kernel, out, &mut scratch),
+            6 => self.point::<6, 96>(x, kernel, out, &mut scratch),
+            _ => self.point::<MAX_AXES, 0>(x, kernel, out, &mut scratch),
         }
     }
 
@@ -307,19 +339,22 @@ impl PmlModel {
         scratch: &mut Vec<f64>,
     ) -> Result<(), (usize, PmlError)> {
         match self.ndim() {
-            1 => self.block::<1>(points, kernel, out, located, scratch),
-            2 => self.block::<2>(points, kernel, out, located, scratch),
-            3 => self.block::<3>(points, kernel, out, located, scratch),
-            4 => self.block::<4>(points, kernel, out, located, scratch),
-            5 => self.block::<5>(points, kernel, out, located, scratch),
-            6 => self.block::<6>(points, kernel, out, located, scratch),
-            _ => self.block::<MAX_AXES>(points, kernel, out, located, scratch),
+            1 => self.block::<1, 3>(points, kernel, out, located, scratch),
+            2 => self.block::<2, 6>(points, kernel, out, located, scratch),
+            3 => self.block::<3, 12>(points, kernel, out, located, scratch),
+            4 => self.block::<4, 24>(points, kernel, out, located, scratch),
+            5 => self.block::<5, 48>(points, kernel, out, located, scratch),
+            6 => self.block::<6, 96>(points, kernel, out, located, scratch),
+            _ => self.block::<MAX_AXES, 0>(points, kernel, out, located, scratch),
         }
     }
 
-    /// `CAP` is the axis count, or [`MAX_AXES`] for "read it at run time".
+    /// `CAP` is the axis count, or [`MAX_AXES`] for "read it at run time";
+    /// `BUFFER` is the corners' stack buffer, 1.5 × 2^CAP: models of up to 6 axes
+    /// evaluate without allocating; beyond (`BUFFER` = 0), one `scratch` buffer per
+    /// batch (not per point) holds them.
     #[inline(always)]
-    fn point<const CAP: usize>(
+    fn point<const CAP: usize, const BUFFER: usize>(
         &self,
         x: &[f64],
         kernel: Kernel,
@@ -333,14 +368,14 @@ impl PmlModel {
                 .try_locate(x[k])
                 .ok_or_else(|| axis.out_of_bounds(k, x[k]))?;
         }
-        self.combine::<CAP>(&located, kernel, out, scratch);
+        self.combine::<CAP, BUFFER>(&located, kernel, out, scratch);
         Ok(())
     }
 
     /// Locates every axis for the whole block first (one tight loop per axis,
     /// into `by_axis`, [`BLOCK`] per axis), then combines the corners point by point.
     #[inline(always)]
-    fn block<const CAP: usize>(
+    fn block<const CAP: usize, const BUFFER: usize>(
         &self,
         points: &[f64],
         kernel: Kernel,
@@ -365,7 +400,7 @@ impl PmlModel {
             for (k, location) in located[..n].iter_mut().enumerate() {
                 *location = by_axis[k * BLOCK + p];
             }
-            self.combine::<CAP>(&located, kernel, point_out, scratch);
+            self.combine::<CAP, BUFFER>(&located, kernel, point_out, scratch);
         }
         Ok(())
     }
@@ -377,7 +412,7 @@ impl PmlModel {
     /// differentiated. Up to 6 axes the corners live in a local array that the
     /// compiler keeps in registers; beyond, in `scratch`.
     #[inline(always)]
-    fn combine<const CAP: usize>(
+    fn combine<const CAP: usize, const BUFFER: usize>(
         &self,
         located: &[Location; CAP],
         kernel: Kernel,
@@ -386,18 +421,19 @@ impl PmlModel {
     ) {
         let n = if CAP == MAX_AXES { self.ndim() } else { CAP };
         let m = self.n_outputs;
+        // Coefficients in corner-bit order: bit n − 1 − k is axis k.
         let mut weight = [[0.0f64; 2]; CAP];
         let mut slope = [[0.0f64; 2]; CAP];
         let mut base = 0usize;
         for k in 0..n {
             let Location { index, t, slope: s } = located[k];
-            weight[k] = [1.0 - t, t];
-            slope[k] = [-s, s];
+            weight[n - 1 - k] = [1.0 - t, t];
+            slope[n - 1 - k] = [-s, s];
             base += index * self.strides[k];
         }
         let corners = 1usize << n;
         // The corner values, then work space for one reduction: 1.5 × 2^n numbers.
-        let mut local = [0.0f64; STACK_CORNERS + STACK_CORNERS / 2];
+        let mut local = [0.0f64; BUFFER];
         let buffer: &mut [f64] = if CAP == MAX_AXES {
             scratch.resize(corners + corners / 2, 0.0);
             scratch
@@ -410,7 +446,7 @@ impl PmlModel {
         // The coefficients of one reduction: the weights, with slopes on the axes in `d`.
         let with_slopes = |d: &[usize]| {
             let mut c = weight;
-            d.iter().for_each(|&k| c[k] = slope[k]);
+            d.iter().for_each(|&k| c[n - 1 - k] = slope[n - 1 - k]);
             c
         };
         for o in 0..m {
@@ -449,7 +485,7 @@ impl PmlModel {
 }
 
 /// Reduces the 2^n corner `values` one axis at a time, `v ← c0·v[2i] + c1·v[2i+1]`
-/// with `coefficients[k] = (c0, c1)` for axis k (bit k of the corner number);
+/// with `coefficients[b] = (c0, c1)` for bit b of the corner number (the last axis first);
 /// `work` (2^(n-1) numbers) keeps the corners intact for the next reduction.
 #[inline(always)]
 fn reduce<const CAP: usize>(
@@ -471,6 +507,10 @@ fn reduce<const CAP: usize>(
     }
     work[0]
 }
+
+/// A vectorized batch kernel: evaluates the leading whole groups of `points`
+/// into `out` and returns the number of points done.
+type VectorKernel = fn(&PmlModel, &[f64], &mut [f64]) -> usize;
 
 /// What one kernel call computes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
