@@ -2,9 +2,12 @@
 
 Grid: the quadrotor's ψ × θ × φ (13 × 7 × 7; θ, φ strongly non-uniform, SPEC §4).
 Peers: scipy's RegularGridInterpolator, the `interpn` package (Rust), and the
-NumPy reference `pmlrs.reference.pml`. Prints ns/point and ratios (peer / pmlrs).
+NumPy reference `pmlrs.reference.pml`. Prints ns/point and ratios (peer / pmlrs),
+and the cost of `value_and_gradient` (one lookup) relative to a value (`vg/v`,
+both allocating their results).
 
     python benches/bench_pml.py [--quick]
+    PMLRS_SIMD=0 python benches/bench_pml.py   # the scalar kernels only
 """
 
 from __future__ import annotations
@@ -52,27 +55,27 @@ def main() -> None:
     reference = ReferenceModel(GRID, values)
     threads = os.cpu_count() or 1
     print(f"pmlrs {pmlrs.__version__}, {threads} cores; ns per point (best of {repeat}); ratio = peer / pmlrs")
-    print(f"{'points':>8} {'threads':>7} {'pmlrs':>8} {'grad+val':>8} {'scipy':>9} {'interpn':>8} {'numpy-ref':>9}"
-          f" {'x scipy':>8} {'x interpn':>9} {'x ref':>7}")
+    print(f"{'points':>8} {'threads':>7} {'pmlrs':>8} {'val+grad':>8} {'scipy':>9} {'interpn':>8} {'numpy-ref':>9}"
+          f" {'x scipy':>8} {'x interpn':>9} {'x ref':>7} {'vg/v':>5}")
     sizes = [1_000, 100_000] + ([] if args.quick else [1_000_000])
     for count in sizes:
         x = np.column_stack([rng.uniform(-PI, PI, count), rng.uniform(-1.3, 1.3, count), rng.uniform(-1.3, 1.3, count)])
         columns = [np.ascontiguousarray(x[:, k]) for k in range(3)]
         out = np.empty(count)
-        grad = np.empty((count, 3))
         scipy_ns = best(lambda: rgi(x), max(1, repeat // 2)) / count * 1e9
         ref_ns = best(lambda: reference(x), 1) / count * 1e9 if count <= 100_000 else float("nan")
         for parallel, nthreads in [(False, 1), (True, threads)]:
             ours = best(lambda: model(x, out=out, parallel=parallel), repeat) / count * 1e9
-            both = best(lambda: (model(x, out=out, parallel=parallel), model.gradient(x, out=grad, parallel=parallel)),
-                        repeat) / count * 1e9
+            # Both allocate their results: value_and_gradient has no `out=`.
+            both = best(lambda: model.value_and_gradient(x, parallel=parallel), repeat) / count * 1e9
+            alone = best(lambda: model(x, parallel=parallel), repeat) / count * 1e9
             if interpn is not None:
                 peer = best(lambda: interpn.interpn(columns, GRID, values, grid_kind="rectilinear",
                                                     max_threads=nthreads, out=out), repeat) / count * 1e9
             else:
                 peer = float("nan")
             print(f"{count:>8} {nthreads:>7} {ours:>8.1f} {both:>8.1f} {scipy_ns:>9.1f} {peer:>8.1f} {ref_ns:>9.1f}"
-                  f" {scipy_ns / ours:>8.1f} {peer / ours:>9.2f} {ref_ns / ours:>7.0f}")
+                  f" {scipy_ns / ours:>8.1f} {peer / ours:>9.2f} {ref_ns / ours:>7.0f} {both / alone:>5.2f}")
     point = np.array([0.3, 0.01, -0.2])
     calls = 2_000 if args.quick else 20_000
     ours = best(lambda: [model(point) for _ in range(calls)], repeat) / calls * 1e9

@@ -1,5 +1,6 @@
 //! Hot path of PML evaluation on the quadrotor's ψ × θ × φ grid (13 × 7 × 7,
-//! non-uniform θ/φ, SPEC §4): single-point value and gradient, and a 1e6-point batch.
+//! non-uniform θ/φ, SPEC §4): single-point value and gradient, and a 1e6-point batch
+//! (vectorized where the CPU has AVX2; `PMLRS_SIMD=0` for the scalar kernels).
 
 use std::f64::consts::PI;
 use std::hint::black_box;
@@ -66,6 +67,7 @@ fn batch(c: &mut Criterion) {
     let pts = points(COUNT);
     let mut out = vec![0.0; COUNT];
     let mut grads = vec![0.0; 3 * COUNT];
+    let mut both = vec![0.0; 4 * COUNT];
     let mut group = c.benchmark_group("batch_1e6");
     group
         .sample_size(10)
@@ -78,6 +80,9 @@ fn batch(c: &mut Criterion) {
     });
     group.bench_function("gradient_serial", |b| {
         b.iter(|| model.gradients_into(black_box(&pts), &mut grads, false))
+    });
+    group.bench_function("value_gradient_serial", |b| {
+        b.iter(|| model.values_gradients_into(black_box(&pts), &mut both, false))
     });
     group.finish();
 }

@@ -151,6 +151,9 @@ pub struct Axis {
     /// Per cell j: `[d[j], 1/Δ_j, next_vertex[j], 1/Δ_{j+1}]` (0 past the last cell),
     /// everything a vectorized lookup needs after the bucket, in one 32-byte load.
     rows: Vec<[f64; 4]>,
+    /// The row of each bucket's first cell (empty unless bucketed): the vectorized
+    /// lookup loads it with the bucket's first cell, not after it.
+    bucket_rows: Vec<[f64; 4]>,
     /// The period P of a periodic axis (its span otherwise).
     period: f64,
     /// Some cell's width or its reciprocal is not finite (a cell narrower than
@@ -220,7 +223,13 @@ impl Axis {
                 let after = inverse_widths.get(j + 1).copied().unwrap_or(0.0);
                 [vertices[j], inverse_widths[j], next_vertex[j], after]
             })
-            .collect();
+            .collect::<Vec<_>>();
+        let bucket_rows = match &search {
+            Search::Buckets { first_cell, .. } => {
+                first_cell.iter().map(|&c| rows[c as usize]).collect()
+            }
+            _ => Vec::new(),
+        };
         Ok(Self {
             vertices,
             boundary,
@@ -228,6 +237,7 @@ impl Axis {
             next_vertex,
             search,
             rows,
+            bucket_rows,
             period,
             extreme_widths,
         })
@@ -251,6 +261,11 @@ impl Axis {
     /// `[d[j], 1/Δ_j, next_vertex[j], 1/Δ_{j+1}]` per cell j.
     pub(crate) fn rows(&self) -> &[[f64; 4]] {
         &self.rows
+    }
+
+    /// The row of each bucket's first cell (bucketed axes).
+    pub(crate) fn bucket_rows(&self) -> &[[f64; 4]] {
+        &self.bucket_rows
     }
 
     /// Whether some cell needs [`exact_t`] (its width or reciprocal is not finite).
@@ -490,10 +505,18 @@ mod tests {
     }
 
     #[test]
-    fn uniform_axes_compute_the_cell() {
-        check(vec![0.0, 1.0], |s| matches!(s, Search::Uniform { .. }));
+    fn uniform_axes_too_fine_for_buckets_compute_the_cell() {
+        let fine: Vec<f64> = (0..5001).map(|i| -3.0 + 1e-3 * i as f64).collect();
+        check(fine, |s| matches!(s, Search::Uniform { .. }));
+        let wide: Vec<f64> = (0..3001).map(|i| 1e6 * i as f64).collect();
+        check(wide, |s| matches!(s, Search::Uniform { .. }));
+    }
+
+    #[test]
+    fn small_uniform_axes_use_buckets() {
+        check(vec![0.0, 1.0], |s| matches!(s, Search::Buckets { .. }));
         check((0..13).map(|i| -3.0 + 0.5 * i as f64).collect(), |s| {
-            matches!(s, Search::Uniform { .. })
+            matches!(s, Search::Buckets { .. })
         });
     }
 

@@ -128,7 +128,7 @@ unsafe fn batch<const CAP: usize, const CORNERS: usize, const KERNEL: u8>(
 
 /// Groups located together, axis by axis, before their corners are combined: the
 /// lookup of one axis then runs as a tight loop, its policy and search resolved once.
-const BLOCK_GROUPS: usize = 16;
+const BLOCK_GROUPS: usize = 8;
 
 /// A block's lookups: per group, the flat index of corner 0 of each lane's cell;
 /// per axis and group, the local coordinates and slopes.
@@ -220,7 +220,9 @@ unsafe fn locate_groups<const CAP: usize, const POLICY: u8, const SEARCH: u8>(
         };
         block.base[g] = _mm_add_epi32(block.base[g], _mm_mullo_epi32(located.cell, axis.stride));
         block.t[k][g] = located.t;
-        block.slope[k][g] = located.slope;
+        if slopes {
+            block.slope[k][g] = located.slope;
+        }
     }
     true
 }
@@ -502,18 +504,21 @@ unsafe fn cell_index<const SEARCH: u8>(
     x: __m256d,
 ) -> (__m128i, __m256d, __m256d) {
     let axis = lanes.axis;
-    let guess = match SEARCH {
+    let (guess, table) = match SEARCH {
         BUCKETS => {
             let bucket = scaled(x, lanes.lower, lanes.scale, lanes.last);
             // SAFETY: the bucket numbers are clamped to the table's last entry.
-            _mm_i32gather_epi32::<4>(lanes.first_cell.as_ptr().cast(), bucket)
+            let cell = _mm_i32gather_epi32::<4>(lanes.first_cell.as_ptr().cast(), bucket);
+            // The first cell's row, by bucket: loaded alongside the cell, not after it.
+            (cell, rows(axis.bucket_rows(), bucket))
         }
         UNIFORM => {
             let guess = scaled(x, lanes.lower, lanes.scale, lanes.last);
             // One step down where rounding overshot (never below cell 0).
             let above = _mm256_cmp_pd::<_CMP_GT_OQ>(gather(axis.vertices(), guess), x);
             let positive = _mm_cmpgt_epi32(guess, _mm_setzero_si128());
-            _mm_add_epi32(guess, _mm_and_si128(narrow(above), positive))
+            let guess = _mm_add_epi32(guess, _mm_and_si128(narrow(above), positive));
+            (guess, rows(axis.rows(), guess))
         }
         _ => {
             let interior = lanes.interior;
@@ -528,12 +533,12 @@ unsafe fn cell_index<const SEARCH: u8>(
                 base = _mm_blendv_epi8(base, middle, narrow(below));
                 size -= half;
             }
-            base
+            (base, rows(axis.rows(), base))
         }
     };
     // One cell up where the next vertex is at or below x (never past the last
     // cell, whose next vertex is NaN); the row holds both cells' vertex and 1/Δ.
-    let [start, inverse_width, next, inverse_next] = rows(axis.rows(), guess);
+    let [start, inverse_width, next, inverse_next] = table;
     let up = _mm256_cmp_pd::<_CMP_LE_OQ>(next, x);
     (
         _mm_sub_epi32(guess, narrow(up)),
@@ -548,7 +553,7 @@ unsafe fn cell_index<const SEARCH: u8>(
 unsafe fn rows(table: &[[f64; 4]], cell: __m128i) -> [__m256d; 4] {
     let mut index = [0i32; LANES];
     _mm_storeu_si128(index.as_mut_ptr().cast(), cell);
-    // SAFETY: the cells are valid cells, so each row is in the table.
+    // SAFETY: the indices are valid cells (or buckets), so each row is in the table.
     let [r0, r1, r2, r3] = index.map(|j| _mm256_loadu_pd(table.as_ptr().add(j as usize).cast()));
     let (a, b) = (_mm256_unpacklo_pd(r0, r1), _mm256_unpackhi_pd(r0, r1));
     let (c, d) = (_mm256_unpacklo_pd(r2, r3), _mm256_unpackhi_pd(r2, r3));

@@ -260,7 +260,7 @@ impl PmlModel {
         parallel: bool,
     ) -> Result<(), PmlError> {
         let n = self.ndim();
-        if points.len() % n != 0 {
+        if !points.len().is_multiple_of(n) {
             return Err(PmlError::WrongDimension {
                 expected: n,
                 found: points.len() % n,

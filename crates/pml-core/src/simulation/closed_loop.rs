@@ -177,7 +177,10 @@ impl<'a, const N: usize, const P: usize, Pl: Plant<N, P>, M: LieModel<N, P>> Run
             return self.stop(Status::Singular, s.message());
         }
         // 2. record sample k
-        self.record(t, k % self.options.record_every() == 0 || k == last);
+        self.record(
+            t,
+            k.is_multiple_of(self.options.record_every()) || k == last,
+        );
         // 3. the last sample
         if k == last {
             return self.stop(Status::Ok, String::new());
