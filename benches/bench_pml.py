@@ -4,7 +4,8 @@ Grid: the quadrotor's ψ × θ × φ (13 × 7 × 7; θ, φ strongly non-uniform,
 Peers: scipy's RegularGridInterpolator, the `interpn` package (Rust), and the
 NumPy reference `pmlrs.reference.pml`. Prints ns/point and ratios (peer / pmlrs),
 and the cost of `value_and_gradient` (one lookup) relative to a value (`vg/v`,
-both allocating their results).
+both allocating their results). pmlrs, interpn and scipy are timed in interleaved
+rounds (best of each), so that the machine's drifting speed affects all alike.
 
     python benches/bench_pml.py [--quick]
     PMLRS_SIMD=0 python benches/bench_pml.py   # the scalar kernels only
@@ -35,12 +36,19 @@ GRID = [np.linspace(-PI, PI, 13), TILT, TILT]
 
 def best(f, repeat: int) -> float:
     """Best wall time of `repeat` calls (seconds)."""
-    times = []
+    return interleaved({"f": f}, repeat)["f"]
+
+
+def interleaved(calls: dict, repeat: int) -> dict:
+    """Best wall time (seconds) of each call over `repeat` rounds that run every call
+    once, in turn: the machine's speed drifts, and so side-by-side ratios stay fair."""
+    times = {name: float("inf") for name in calls}
     for _ in range(repeat):
-        start = time.perf_counter()
-        f()
-        times.append(time.perf_counter() - start)
-    return min(times)
+        for name, f in calls.items():
+            start = time.perf_counter()
+            f()
+            times[name] = min(times[name], time.perf_counter() - start)
+    return times
 
 
 def main() -> None:
@@ -62,18 +70,23 @@ def main() -> None:
         x = np.column_stack([rng.uniform(-PI, PI, count), rng.uniform(-1.3, 1.3, count), rng.uniform(-1.3, 1.3, count)])
         columns = [np.ascontiguousarray(x[:, k]) for k in range(3)]
         out = np.empty(count)
-        scipy_ns = best(lambda: rgi(x), max(1, repeat // 2)) / count * 1e9
         ref_ns = best(lambda: reference(x), 1) / count * 1e9 if count <= 100_000 else float("nan")
+        scipy_ns = float("nan")
         for parallel, nthreads in [(False, 1), (True, threads)]:
-            ours = best(lambda: model(x, out=out, parallel=parallel), repeat) / count * 1e9
-            # Both allocate their results: value_and_gradient has no `out=`.
+            calls = {"ours": lambda: model(x, out=out, parallel=parallel)}
+            if interpn is not None:
+                calls["peer"] = lambda: interpn.interpn(columns, GRID, values, grid_kind="rectilinear",
+                                                        max_threads=nthreads, out=out)
+            if not parallel:
+                calls["scipy"] = lambda: rgi(x)
+            ns = {name: t / count * 1e9 for name, t in interleaved(calls, repeat).items()}
+            ours = ns["ours"]
+            # Both allocate their results (value_and_gradient has no `out=`); timed one
+            # after the other, not interleaved, so that each reuses its own freed buffer.
             both = best(lambda: model.value_and_gradient(x, parallel=parallel), repeat) / count * 1e9
             alone = best(lambda: model(x, parallel=parallel), repeat) / count * 1e9
-            if interpn is not None:
-                peer = best(lambda: interpn.interpn(columns, GRID, values, grid_kind="rectilinear",
-                                                    max_threads=nthreads, out=out), repeat) / count * 1e9
-            else:
-                peer = float("nan")
+            peer = ns.get("peer", float("nan"))
+            scipy_ns = ns.get("scipy", scipy_ns)
             print(f"{count:>8} {nthreads:>7} {ours:>8.1f} {both:>8.1f} {scipy_ns:>9.1f} {peer:>8.1f} {ref_ns:>9.1f}"
                   f" {scipy_ns / ours:>8.1f} {peer / ours:>9.2f} {ref_ns / ours:>7.0f} {both / alone:>5.2f}")
     point = np.array([0.3, 0.01, -0.2])

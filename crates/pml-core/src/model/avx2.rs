@@ -26,10 +26,11 @@ const VALUE_GRADIENT: u8 = 2;
 
 /// The vectorized kernel for `kernel` on `model`, if there is one here: AVX2 on
 /// this CPU, at most six axes, values or gradients, no cell needing exact division,
-/// and a table small enough for 32-bit gather indices.
+/// and tables small enough for 32-bit indices and byte offsets.
 pub(super) fn kernel(model: &PmlModel, kernel: Kernel) -> Option<VectorKernel> {
     let eligible = model.ndim() <= 6
         && model.values.len() <= i32::MAX as usize
+        && model.axes.iter().all(|a| a.len() < 1 << 26)
         && !model.axes.iter().any(Axis::has_extreme_widths);
     if !(eligible && enabled()) {
         return None;
@@ -100,7 +101,7 @@ unsafe fn batch<const CAP: usize, const CORNERS: usize, const KERNEL: u8>(
         _ => m * (1 + CAP),
     };
     let axes: [AxisLanes; CAP] = std::array::from_fn(|k| AxisLanes::new(model, k));
-    let offsets: [i32; CORNERS] = std::array::from_fn(|c| model.corner_offsets[c] as i32);
+    let offsets: [u32; CORNERS] = std::array::from_fn(|c| model.corner_offsets[c] as u32);
     let groups = points.len() / (LANES * CAP);
     let (points, out) = (
         &points[..groups * LANES * CAP],
@@ -207,21 +208,26 @@ unsafe fn locate_groups<const CAP: usize, const POLICY: u8, const SEARCH: u8>(
     k: usize,
     block: &mut Block<CAP>,
 ) -> bool {
+    // The last coordinate read, of lane 3 of group count − 1, is inside `xs`.
+    assert!(count <= BLOCK_GROUPS && (count == 0 || (LANES * count - 1) * stride < xs.len()));
+    let x = xs.as_ptr();
+    let (bases, t, slope) = (&mut block.base, &mut block.t[k], &mut block.slope[k]);
     for g in 0..count {
-        let p = 4 * g * stride;
+        let p = LANES * g * stride;
+        // SAFETY: p + 3·stride <= (4·count − 1)·stride < xs.len(), asserted above.
         let x = _mm256_setr_pd(
-            xs[p],
-            xs[p + stride],
-            xs[p + 2 * stride],
-            xs[p + 3 * stride],
+            *x.add(p),
+            *x.add(p + stride),
+            *x.add(p + 2 * stride),
+            *x.add(p + 3 * stride),
         );
         let Some(located) = locate::<POLICY, SEARCH>(axis, x, slopes) else {
             return false;
         };
-        block.base[g] = _mm_add_epi32(block.base[g], _mm_mullo_epi32(located.cell, axis.stride));
-        block.t[k][g] = located.t;
+        bases[g] = _mm_add_epi32(bases[g], _mm_mullo_epi32(located.cell, axis.stride));
+        t[g] = located.t;
         if slopes {
-            block.slope[k][g] = located.slope;
+            slope[g] = located.slope;
         }
     }
     true
@@ -292,7 +298,7 @@ struct Located {
 #[inline(always)]
 unsafe fn corners<const CAP: usize, const CORNERS: usize, const KERNEL: u8>(
     model: &PmlModel,
-    offsets: &[i32; CORNERS],
+    offsets: &[u32; CORNERS],
     block: &Block<CAP>,
     g: usize,
     out: &mut [f64],
@@ -309,8 +315,8 @@ unsafe fn corners<const CAP: usize, const CORNERS: usize, const KERNEL: u8>(
         slope[CAP - 1 - k] = [negate(s), s];
     }
     let m = model.n_outputs;
-    let mut lane_base = [0i32; LANES];
-    // SAFETY: `lane_base` holds four i32, the 16 bytes stored.
+    let mut lane_base = [0u32; LANES];
+    // SAFETY: `lane_base` holds four u32, the 16 bytes stored.
     unsafe { _mm_storeu_si128(lane_base.as_mut_ptr().cast(), base) };
     let mut values = [zero; CORNERS];
     for o in 0..m {
@@ -320,7 +326,7 @@ unsafe fn corners<const CAP: usize, const CORNERS: usize, const KERNEL: u8>(
             for (value, &offset) in values.iter_mut().zip(offsets) {
                 // Every lane's cell has all its corners in the table, so the index
                 // is below values.len() <= i32::MAX.
-                let index = _mm_add_epi32(base, _mm_set1_epi32(offset + o as i32));
+                let index = _mm_add_epi32(base, _mm_set1_epi32((offset + o as u32) as i32));
                 *value = gather(&model.values, index);
             }
         }
@@ -366,8 +372,8 @@ unsafe fn scatter(out: &mut [f64], offset: usize, result: __m256d) {
 #[inline(always)]
 unsafe fn pairs<const CORNERS: usize>(
     table: &[f64],
-    lane_base: &[i32; LANES],
-    offsets: &[i32; CORNERS],
+    lane_base: &[u32; LANES],
+    offsets: &[u32; CORNERS],
     values: &mut [__m256d; CORNERS],
 ) {
     for (i, pair) in values.chunks_exact_mut(2).enumerate() {
@@ -551,10 +557,13 @@ unsafe fn cell_index<const SEARCH: u8>(
 /// `d[j]`, `1/Δ_j`, `next_vertex[j]`, `1/Δ_{j+1}`.
 #[inline(always)]
 unsafe fn rows(table: &[[f64; 4]], cell: __m128i) -> [__m256d; 4] {
-    let mut index = [0i32; LANES];
-    _mm_storeu_si128(index.as_mut_ptr().cast(), cell);
+    // Byte offsets of the 32-byte rows, unsigned (no sign extension per lane):
+    // `kernel` admits axes of fewer than 2^26 cells, so they fit in 32 bits.
+    let mut offset = [0u32; LANES];
+    _mm_storeu_si128(offset.as_mut_ptr().cast(), _mm_slli_epi32::<5>(cell));
+    let start = table.as_ptr().cast::<u8>();
     // SAFETY: the indices are valid cells (or buckets), so each row is in the table.
-    let [r0, r1, r2, r3] = index.map(|j| _mm256_loadu_pd(table.as_ptr().add(j as usize).cast()));
+    let [r0, r1, r2, r3] = offset.map(|o| _mm256_loadu_pd(start.add(o as usize).cast()));
     let (a, b) = (_mm256_unpacklo_pd(r0, r1), _mm256_unpackhi_pd(r0, r1));
     let (c, d) = (_mm256_unpacklo_pd(r2, r3), _mm256_unpackhi_pd(r2, r3));
     [
