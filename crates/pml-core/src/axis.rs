@@ -141,15 +141,13 @@ pub struct Location {
 pub struct Axis {
     vertices: Vec<f64>,
     boundary: Boundary,
-    /// `1 / (d[j+1] - d[j])` per cell: the lookup multiplies instead of dividing.
-    inverse_widths: Vec<f64>,
-    /// `d[j+1]` per cell `j`, and NaN for the last cell: "does x lie in the next
-    /// cell" is then one comparison `next <= x`, false past the last cell even for x = +∞.
-    next_vertex: Vec<f64>,
     /// How the cell of a coordinate is found.
     search: Search,
-    /// Per cell j: `[d[j], 1/Δ_j, next_vertex[j], 1/Δ_{j+1}]` (0 past the last cell),
-    /// everything a vectorized lookup needs after the bucket, in one 32-byte load.
+    /// Per cell j: `[d[j], 1/Δ_j, next_j, 1/Δ_{j+1}]`, everything a lookup needs
+    /// after the cell, in one 32-byte load. `1/Δ`: the lookup multiplies instead
+    /// of dividing. `next_j` is `d[j+1]`, NaN for the last cell: "does x lie in the
+    /// next cell" is one comparison `next <= x`, false past the last cell even for
+    /// x = +∞. `1/Δ_{j+1}` is 0 past the last cell.
     rows: Vec<[f64; 4]>,
     /// The row of each bucket's first cell (empty unless bucketed): the vectorized
     /// lookup loads it with the bucket's first cell, not after it.
@@ -213,15 +211,16 @@ impl Axis {
         } else {
             Search::for_vertices(&vertices, uniform)
         };
-        let next_vertex: Vec<f64> = vertices[1..vertices.len() - 1]
-            .iter()
-            .copied()
-            .chain([f64::NAN])
-            .collect();
-        let rows = (0..vertices.len() - 1)
+        let cells = vertices.len() - 1;
+        let rows = (0..cells)
             .map(|j| {
+                let next = if j + 1 < cells {
+                    vertices[j + 1]
+                } else {
+                    f64::NAN
+                };
                 let after = inverse_widths.get(j + 1).copied().unwrap_or(0.0);
-                [vertices[j], inverse_widths[j], next_vertex[j], after]
+                [vertices[j], inverse_widths[j], next, after]
             })
             .collect::<Vec<_>>();
         let bucket_rows = match &search {
@@ -233,8 +232,6 @@ impl Axis {
         Ok(Self {
             vertices,
             boundary,
-            inverse_widths,
-            next_vertex,
             search,
             rows,
             bucket_rows,
@@ -258,7 +255,7 @@ impl Axis {
         &self.search
     }
 
-    /// `[d[j], 1/Δ_j, next_vertex[j], 1/Δ_{j+1}]` per cell j.
+    /// `[d[j], 1/Δ_j, next_j, 1/Δ_{j+1}]` per cell j (see the field).
     pub(crate) fn rows(&self) -> &[[f64; 4]] {
         &self.rows
     }
@@ -391,7 +388,7 @@ impl Axis {
             _ => (x, true),
         };
         let index = self.cell_index(x);
-        let inverse_width = self.inverse_widths[index];
+        let inverse_width = self.rows[index][1];
         // `x = d[n-1]` gives t = 1 exactly, so the last vertex is reproduced exactly
         // (w · (1/w) can round to 1 − ε).
         let t = if x == upper {
@@ -425,7 +422,7 @@ impl Axis {
                 ref first_cell,
             } => {
                 let cell = first_cell[bucket(x, d[0], scale, last)] as usize;
-                cell + usize::from(self.next_vertex[cell] <= x)
+                cell + usize::from(self.rows[cell][2] <= x)
             }
             Search::Uniform { scale } => {
                 // `as usize` saturates: negative and NaN give 0, huge gives usize::MAX.

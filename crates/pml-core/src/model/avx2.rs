@@ -554,7 +554,7 @@ unsafe fn cell_index<const SEARCH: u8>(
 }
 
 /// The rows of the lanes' cells, transposed: four vectors of
-/// `d[j]`, `1/Δ_j`, `next_vertex[j]`, `1/Δ_{j+1}`.
+/// `d[j]`, `1/Δ_j`, `next_j`, `1/Δ_{j+1}`.
 #[inline(always)]
 unsafe fn rows(table: &[[f64; 4]], cell: __m128i) -> [__m256d; 4] {
     // Byte offsets of the 32-byte rows, unsigned (no sign extension per lane):
