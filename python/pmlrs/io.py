@@ -13,40 +13,106 @@ suffix:
     version. The round trip is exact, dtypes and shapes included.
 ``.csv``
     ``#`` comment lines with the same metadata (``# result.scenario = <json>``
-    for the result's fields, ``# pmlrs_version = <json>`` etc.), then a
-    header row naming the columns (``t``, ``state.x``, ``mu.mu1``,
-    ``inputs.v_s``, ``eta.x``, ``eta_ref.x``, ``error.x``,
-    ``reference_state.<name>``), then one row per sample. Numbers are written
-    with Python's shortest round-trip ``repr``, so the round trip is exact too
-    (for float64 arrays).
+    for the result's fields, ``# pmlrs_version = <json>`` etc.), the number of
+    data rows and the SHA-256 of the table, then a header row naming the
+    columns (``t``, ``state.x``, ``mu.mu1``, ``inputs.v_s``, ``eta.x``,
+    ``eta_ref.x``, ``error.x``, ``reference_state.<name>``), then one row per
+    sample. Numbers are written with Python's shortest round-trip ``repr``, so
+    the round trip is exact too (for float16/32/64 arrays).
 
-Metadata values are encoded as JSON; tuples and NumPy arrays inside them are
-tagged so they come back as tuples and arrays. A value JSON cannot hold is
+Metadata values are encoded as ASCII JSON (every string round-trips, lone
+surrogates and line separators included); tuples and NumPy arrays inside them
+are tagged so they come back as tuples and arrays. A value JSON cannot hold is
 stored as its ``repr`` string (and then comes back as that string).
+
+Safety
+------
+Saving is atomic: the file is written to a temporary file in the same
+directory, flushed to disk and renamed over ``path``, so a failed save leaves
+any previous file untouched. Everything that could fail (types, shapes,
+encoding) is checked before a byte is written.
+
+Loading reads regular files only (never FIFOs or devices), at most
+``max_bytes`` (:data:`MAX_FILE_BYTES` by default). A ``.npz`` may expand to
+at most ``max_bytes`` and, above :data:`RATIO_FREE_BYTES`, to at most
+:data:`MAX_COMPRESSION_RATIO` times its size on disk; both are checked from
+the zip directory and the ``.npy`` headers before anything is decompressed.
+Pickled data and object arrays are never loaded. A CSV's row count and
+checksum are verified, so a truncated or edited table is refused. Every field
+is checked against :class:`pmlrs.SimResult` (types, dtypes, shapes, lengths
+consistent with ``t`` and the name lists). Any problem raises
+:class:`ResultFileError` naming the file.
+
+In the CSV, no text cell starts with ``= + - @``, a tab or a carriage return,
+so spreadsheets do not run formulas from it: metadata lines start with ``#``,
+commas inside metadata strings are written as the JSON escape ``\\u002c``
+(so a line is one cell, or cells starting with a space after JSON's own
+``", "``), and column labels start with a field name.
 """
 
 from __future__ import annotations
 
+import contextlib
+import csv
 import dataclasses
+import errno
+import hashlib
+import io
 import json
 import math
 import os
-from collections.abc import Mapping
+import re
+import secrets
+import stat
+import zipfile
+import zlib
+from collections.abc import Iterator, Mapping
 from pathlib import Path
-from typing import Any
+from tokenize import TokenError
+from typing import Any, BinaryIO
 
 import numpy as np
+from numpy.lib import format as npy_format
 
-__all__ = ["save_result", "load", "read_metadata", "FORMAT_VERSION"]
+__all__ = [
+    "save_result",
+    "load",
+    "read_metadata",
+    "ResultFileError",
+    "FORMAT_VERSION",
+    "MAX_FILE_BYTES",
+    "MAX_COMPRESSION_RATIO",
+    "RATIO_FREE_BYTES",
+    "MAX_METADATA_BYTES",
+]
 
-#: Version of the on-disk layout written by :func:`save_result`.
-FORMAT_VERSION = 1
+#: Version of the on-disk layout written by :func:`save_result`. Version 2
+#: added the CSV row count and checksum; ``.npz`` files of version 1 (same
+#: layout) still load, CSV files of version 1 (no way to detect truncation) do not.
+FORMAT_VERSION = 2
+_NPZ_VERSIONS = (1, 2)
+_CSV_VERSIONS = (2,)
+
+#: Default ``max_bytes`` of :func:`load`: the largest file read, and the most
+#: a ``.npz`` may expand to (4 GiB: a quadrotor run of 1e7 samples, ~3.6 GB).
+MAX_FILE_BYTES = 4 * 2**30
+#: The most a ``.npz`` may expand relative to its size on disk. Simulation data
+#: compresses about 1:1 (``save`` does not compress at all) and deflate at most
+#: ~1032:1, so 100 passes any real file and stops a zip bomb's amplification.
+MAX_COMPRESSION_RATIO = 100
+#: A ``.npz`` whose arrays total at most this many bytes is exempt from the ratio check.
+RATIO_FREE_BYTES = 64 * 2**20
+#: The most metadata (JSON text) read from a file: real results have a few kB.
+MAX_METADATA_BYTES = 16 * 2**20
+#: How deeply metadata values may nest (lists, dicts, tuples); real ones nest < 5.
+_MAX_NESTING = 64
 
 _METADATA_KEY = "__metadata__"
 _CSV_MAGIC = "pmlrs-result"
 _FIELD_PREFIX = "result."
+_CSV_ROWS_PER_CHUNK = 4096
 
-#: Array fields of a SimResult and the name field that labels their columns.
+#: Array fields of a SimResult and the name field that gives their width (``t`` is 1-d).
 _ARRAY_COLUMNS: dict[str, str | None] = {
     "t": None,
     "state": "state_names",
@@ -57,13 +123,42 @@ _ARRAY_COLUMNS: dict[str, str | None] = {
     "error": "output_names",
     "reference_state": "reference_state_names",
 }
+_STR_FIELDS = ("status", "message", "scenario", "variant", "plant")
+_NAME_FIELDS = (
+    "state_names",
+    "input_names",
+    "output_names",
+    "physical_input_names",
+    "reference_state_names",
+)
+
+
+class ResultFileError(ValueError):
+    """A file :func:`load` cannot read as a result: not a pmlrs result, corrupt, truncated, or over a limit.
+
+    ``path`` is the file and ``problem`` says what is wrong with it.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], problem: str) -> None:
+        super().__init__(str(path), problem)
+        self.path = str(path)
+        self.problem = problem
+
+    def __str__(self) -> str:
+        return f"{self.path!r}: {self.problem}"
+
+
+class _Bad(Exception):
+    """A problem with the file being read; :func:`_read` turns it into a :class:`ResultFileError`."""
 
 
 # ---------------------------------------------------------------------------
 # JSON encoding of metadata
 # ---------------------------------------------------------------------------
-def _encode(value: Any) -> Any:
+def _encode(value: Any, depth: int = 0) -> Any:
     """A JSON-ready form of ``value`` that :func:`_decode` inverts."""
+    if depth > _MAX_NESTING:
+        raise ValueError(f"metadata nests more than {_MAX_NESTING} levels deep")
     if value is None or isinstance(value, (bool, str)):
         return value
     if isinstance(value, (int, np.integer)) and not isinstance(value, np.bool_):
@@ -75,51 +170,101 @@ def _encode(value: Any) -> Any:
         if math.isfinite(value):
             return value
         return {"__float__": repr(value)}
-    if isinstance(value, np.ndarray):
+    if isinstance(value, np.ndarray) and value.dtype.kind in _METADATA_ARRAY_KINDS:
         return {
-            "__ndarray__": [_encode(v) for v in value.ravel().tolist()],
+            "__ndarray__": [_encode(v, depth + 1) for v in value.ravel().tolist()],
             "dtype": value.dtype.str,
             "shape": list(value.shape),
         }
     if isinstance(value, tuple):
-        return {"__tuple__": [_encode(v) for v in value]}
+        return {"__tuple__": [_encode(v, depth + 1) for v in value]}
     if isinstance(value, list):
-        return [_encode(v) for v in value]
+        return [_encode(v, depth + 1) for v in value]
     if isinstance(value, Mapping):
         if all(isinstance(k, str) for k in value):
             if any(k.startswith("__") and k.endswith("__") for k in value):
-                return {"__dict__": [[k, _encode(v)] for k, v in value.items()]}
-            return {k: _encode(v) for k, v in value.items()}
-        return {"__dict__": [[_encode(k), _encode(v)] for k, v in value.items()]}
+                return {"__dict__": [[k, _encode(v, depth + 1)] for k, v in value.items()]}
+            return {k: _encode(v, depth + 1) for k, v in value.items()}
+        return {"__dict__": [[_encode(k, depth + 1), _encode(v, depth + 1)] for k, v in value.items()]}
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         return {
             "__dataclass__": type(value).__name__,
-            "fields": {f.name: _encode(getattr(value, f.name)) for f in dataclasses.fields(value)},
+            "fields": {f.name: _encode(getattr(value, f.name), depth + 1) for f in dataclasses.fields(value)},
         }
     return {"__repr__": repr(value)}
 
 
-def _decode(value: Any) -> Any:
-    """Invert :func:`_encode`."""
+#: dtype kinds of arrays inside metadata that JSON lists restore exactly; others are stored as repr.
+_METADATA_ARRAY_KINDS = "biufU"
+#: The keys (and value types) of each tagged JSON object written by :func:`_encode`.
+_TAGS: dict[str, dict[str, type | tuple[type, ...]]] = {
+    "__float__": {"__float__": str},
+    "__ndarray__": {"__ndarray__": list, "dtype": str, "shape": list},
+    "__tuple__": {"__tuple__": list},
+    "__dict__": {"__dict__": list},
+    "__dataclass__": {"__dataclass__": str, "fields": dict},
+    "__repr__": {"__repr__": str},
+}
+
+
+def _decode(value: Any, depth: int = 0) -> Any:
+    """Invert :func:`_encode`; malformed input raises :class:`_Bad`."""
+    if depth > _MAX_NESTING:
+        raise _Bad(f"metadata nests more than {_MAX_NESTING} levels deep")
     if isinstance(value, list):
-        return [_decode(v) for v in value]
+        return [_decode(v, depth + 1) for v in value]
     if not isinstance(value, dict):
         return value
-    if "__float__" in value:
-        return float(value["__float__"])
-    if "__ndarray__" in value:
-        flat = [_decode(v) for v in value["__ndarray__"]]
-        return np.array(flat, dtype=np.dtype(value["dtype"])).reshape(value["shape"])
-    if "__tuple__" in value:
-        return tuple(_decode(v) for v in value["__tuple__"])
-    if "__dict__" in value:
-        return {_hashable(_decode(k)): _decode(v) for k, v in value["__dict__"]}
-    if "__dataclass__" in value:
+    tags = [k for k in value if k in _TAGS]
+    if not tags:
+        return {k: _decode(v, depth + 1) for k, v in value.items()}
+    tag = tags[0]
+    layout = _TAGS[tag]
+    if set(value) != set(layout) or not all(isinstance(value[k], t) for k, t in layout.items()):
+        raise _Bad(f"malformed {tag} value in the metadata: {_preview(value)}")
+    if tag == "__float__":
+        if value[tag] not in ("nan", "inf", "-inf"):
+            raise _Bad(f"malformed __float__ value in the metadata: {value[tag]!r}")
+        return float(value[tag])
+    if tag == "__ndarray__":
+        return _decode_ndarray(value, depth)
+    if tag == "__tuple__":
+        return tuple(_decode(v, depth + 1) for v in value[tag])
+    if tag == "__dict__":
+        out: dict[Any, Any] = {}
+        for pair in value[tag]:
+            if not (isinstance(pair, list) and len(pair) == 2):
+                raise _Bad(f"malformed __dict__ entry in the metadata: {_preview(pair)}")
+            key = _hashable(_decode(pair[0], depth + 1))
+            try:
+                hash(key)
+            except TypeError:
+                raise _Bad(f"unhashable dict key in the metadata: {_preview(pair[0])}") from None
+            out[key] = _decode(pair[1], depth + 1)
+        return out
+    if tag == "__dataclass__":
         # The class is not reconstructed; its fields come back as a dict.
-        return {k: _decode(v) for k, v in value["fields"].items()}
-    if "__repr__" in value:
-        return value["__repr__"]
-    return {k: _decode(v) for k, v in value.items()}
+        return {k: _decode(v, depth + 1) for k, v in value["fields"].items()}
+    return value["__repr__"]
+
+
+def _decode_ndarray(value: dict[str, Any], depth: int) -> np.ndarray:
+    try:
+        dtype = np.dtype(value["dtype"])
+    except TypeError:
+        raise _Bad(f"unknown dtype {value['dtype']!r} of an array in the metadata") from None
+    shape = value["shape"]
+    flat = [_decode(v, depth + 1) for v in value["__ndarray__"]]
+    if dtype.kind not in _METADATA_ARRAY_KINDS or not all(
+        isinstance(n, int) and not isinstance(n, bool) and n >= 0 for n in shape
+    ):
+        raise _Bad(f"array in the metadata with dtype {dtype} and shape {shape}")
+    if math.prod(shape) != len(flat) or len(flat) * dtype.itemsize > MAX_METADATA_BYTES:
+        raise _Bad(f"array in the metadata of shape {shape} holds {len(flat)} values of {dtype}")
+    try:
+        return np.array(flat, dtype=dtype).reshape(shape)
+    except (TypeError, ValueError, OverflowError) as e:
+        raise _Bad(f"array in the metadata does not fit its dtype {dtype}: {e}") from None
 
 
 def _hashable(key: Any) -> Any:
@@ -128,46 +273,127 @@ def _hashable(key: Any) -> Any:
     return key
 
 
+def _preview(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
 def _dumps(value: Any) -> str:
-    return json.dumps(_encode(value), allow_nan=False, ensure_ascii=False)
+    """ASCII JSON (non-ASCII, surrogates and line separators escaped) with no comma inside a string."""
+    text = json.dumps(_encode(value), allow_nan=False, ensure_ascii=True)
+    # Commas inside strings become \u002c; JSON's own separators stay ", ".
+    return _JSON_STRING.sub(lambda m: m.group().replace(",", "\\u002c"), text)
+
+
+_JSON_STRING = re.compile(r'"(?:[^"\\]|\\.)*"')
+
+
+def _reject_constant(name: str) -> Any:
+    raise _Bad(f"non-standard JSON constant {name} in the metadata")
+
+
+def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise _Bad(f"key {key!r} appears twice in an object of the metadata")
+        out[key] = value
+    return out
+
+
+def _loads(text: str, what: str) -> Any:
+    """Parse one metadata JSON value strictly: no NaN/Infinity, no duplicate keys, bounded nesting."""
+    try:
+        return _decode(json.loads(text, parse_constant=_reject_constant, object_pairs_hook=_unique_keys))
+    except json.JSONDecodeError as e:
+        raise _Bad(f"{what} is not valid JSON ({e})") from None
+    except RecursionError:
+        raise _Bad(f"{what} nests too deeply") from None
+    except ValueError as e:  # e.g. an integer with more digits than int() accepts
+        raise _Bad(f"{what}: {e}") from None
 
 
 # ---------------------------------------------------------------------------
-# splitting a result into arrays and metadata
+# what a SimResult may hold (checked on save and on load)
 # ---------------------------------------------------------------------------
-def _result_fields(result: Any) -> dict[str, Any]:
-    if dataclasses.is_dataclass(result) and not isinstance(result, type):
-        return {f.name: getattr(result, f.name) for f in dataclasses.fields(result)}
-    raise TypeError(f"expected a pmlrs.SimResult (a dataclass), got {type(result).__name__}")
+def _sim_result() -> type:
+    from pmlrs.simulation import SimResult
+
+    return SimResult
 
 
-def _split(result: Any) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    arrays: dict[str, np.ndarray] = {}
-    metadata: dict[str, Any] = {}
-    for name, value in _result_fields(result).items():
-        if isinstance(value, np.ndarray):
-            arrays[name] = value
-        else:
-            metadata[name] = value
-    return arrays, metadata
+def _fields_problem(fields: Mapping[str, Any]) -> str | None:
+    """What is wrong with the non-array fields of a would-be SimResult (defaults filled in), or None."""
+    known = [f.name for f in dataclasses.fields(_sim_result()) if f.name not in _ARRAY_COLUMNS]
+    unknown = [k for k in fields if k not in known]
+    if unknown:
+        return f"unknown result fields {unknown}"
+    missing = [k for k in known if k not in fields]
+    if missing:
+        return f"lacks the result fields {missing}"
+    for name in _STR_FIELDS:
+        if not isinstance(fields[name], str):
+            return f"field {name!r} must be a str, got {type(fields[name]).__name__}"
+    for name in _NAME_FIELDS:
+        names = fields[name]
+        if not (isinstance(names, tuple) and all(isinstance(n, str) for n in names)):
+            return f"field {name!r} must be a tuple of str, got {_preview(names)}"
+    metrics = fields["metrics"]
+    if not (
+        isinstance(metrics, dict)
+        and all(
+            isinstance(k, str) and isinstance(v, (int, float)) and not isinstance(v, bool)
+            for k, v in metrics.items()
+        )
+    ):
+        return f"field 'metrics' must be a dict of str to float, got {_preview(metrics)}"
+    if not isinstance(fields["parameters"], dict):
+        return f"field 'parameters' must be a dict, got {type(fields['parameters']).__name__}"
+    return None
 
 
+def _arrays_problem(arrays: Mapping[str, Any], fields: Mapping[str, Any]) -> str | None:
+    """What is wrong with the array fields, given valid non-array ``fields``, or None."""
+    missing = [name for name in _ARRAY_COLUMNS if name not in arrays]
+    if missing:
+        return f"lacks the result arrays {missing}"
+    for name in _ARRAY_COLUMNS:
+        array = arrays[name]
+        if not isinstance(array, np.ndarray):
+            return f"field {name!r} must be a NumPy array, got {type(array).__name__}"
+        if array.dtype.kind != "f" or array.dtype.itemsize > 8:
+            return f"array {name!r} must be float16, float32 or float64, got {array.dtype}"
+    if arrays["t"].ndim != 1:
+        return f"array 't' must be 1-d, got shape {arrays['t'].shape}"
+    samples = len(arrays["t"])
+    for name, names_field in _ARRAY_COLUMNS.items():
+        if names_field is None:
+            continue
+        expected = (samples, len(fields[names_field]))
+        if arrays[name].shape != expected:
+            return (
+                f"array {name!r} has shape {arrays[name].shape}, expected {expected}: "
+                f"one row per sample of 't', one column per entry of {names_field!r}"
+            )
+    return None
+
+
+def _with_defaults(values: Mapping[str, Any]) -> dict[str, Any]:
+    defaults = {
+        f.name: f.default for f in dataclasses.fields(_sim_result()) if f.default is not dataclasses.MISSING
+    }
+    return {**defaults, **values}
+
+
+# ---------------------------------------------------------------------------
+# saving
+# ---------------------------------------------------------------------------
 def _library_version() -> str:
     try:
         from pmlrs import __version__
     except ImportError:  # pragma: no cover - partial installs
         return "unknown"
     return str(__version__)
-
-
-def _header_metadata(result: Any, metadata: dict[str, Any]) -> dict[str, Any]:
-    return {
-        "format": _CSV_MAGIC,
-        "format_version": FORMAT_VERSION,
-        "pmlrs_version": _library_version(),
-        "result_type": type(result).__name__,
-        "fields": metadata,
-    }
 
 
 def _check_path(path: str | os.PathLike[str]) -> tuple[Path, str]:
@@ -178,16 +404,18 @@ def _check_path(path: str | os.PathLike[str]) -> tuple[Path, str]:
     return p, suffix
 
 
-# ---------------------------------------------------------------------------
-# saving
-# ---------------------------------------------------------------------------
 def save_result(result: Any, path: str | os.PathLike[str]) -> Path:
-    """Write a simulation result to ``path`` (``.npz`` or ``.csv``).
+    """Write a simulation result to ``path`` (``.npz`` or ``.csv``), atomically.
+
+    The file is written to a temporary file in the same directory, flushed to
+    disk and renamed over ``path``: a save that fails (full disk, Ctrl-C)
+    leaves any previous file as it was and no temporary file behind. A path
+    that is a symlink is resolved, so the file it points to is replaced.
 
     Parameters
     ----------
     result : pmlrs.SimResult
-        The result to write (any dataclass with array and metadata fields).
+        The result to write.
     path : str or os.PathLike
         Destination; the suffix picks the format. Parent directories must exist.
 
@@ -198,176 +426,406 @@ def save_result(result: Any, path: str | os.PathLike[str]) -> Path:
 
     Raises
     ------
+    TypeError
+        If ``result`` is not a :class:`pmlrs.SimResult`.
     ValueError
-        For a suffix other than ``.npz`` / ``.csv``.
+        For a suffix other than ``.npz`` / ``.csv``, or a result that
+        :func:`load` could not read back (wrong field types, array shapes
+        inconsistent with ``t`` and the name lists, metadata nested too
+        deeply); checked before anything is written.
     OSError
         When the file cannot be written.
     """
     p, suffix = _check_path(path)
-    arrays, metadata = _split(result)
-    header = _header_metadata(result, metadata)
-    if suffix == ".npz":
-        if _METADATA_KEY in arrays:
-            raise ValueError(f"a result field may not be called {_METADATA_KEY!r}")
-        payload: dict[str, np.ndarray] = dict(arrays)
-        payload[_METADATA_KEY] = np.array(_dumps(header))
-        # np.savez appends ".npz" to names without it; write through a file object.
-        with open(p, "wb") as fh:
-            np.savez(fh, **payload)
-    else:
-        _write_csv(p, arrays, metadata, header)
+    if not isinstance(result, _sim_result()):
+        raise TypeError(f"expected a pmlrs.SimResult, got {type(result).__name__}")
+    fields = {f.name: getattr(result, f.name) for f in dataclasses.fields(result)}
+    arrays = {name: fields.pop(name) for name in _ARRAY_COLUMNS}
+    problem = _fields_problem(fields) or _arrays_problem(arrays, fields)
+    if problem:
+        raise ValueError(f"cannot save {str(p)!r}: {problem}")
+    header: dict[str, Any] = {
+        "format": _CSV_MAGIC,
+        "format_version": FORMAT_VERSION,
+        "pmlrs_version": _library_version(),
+        "result_type": type(result).__name__,
+    }
+    try:
+        if suffix == ".npz":
+            metadata = _dumps({**header, "fields": fields})
+        else:
+            labels, table = _csv_table(arrays, fields)
+            digest = hashlib.sha256()
+            for chunk in _csv_body(labels, table):
+                digest.update(chunk)
+            header["dtypes"] = {name: a.dtype.str for name, a in arrays.items()}
+            header["rows"] = len(table)
+            header["sha256"] = digest.hexdigest()
+            lines = [f"# {_CSV_MAGIC} (pmlrs {header['pmlrs_version']}): one row per sample, metadata as JSON"]
+            lines += [f"# {key} = {_dumps(value)}" for key, value in header.items()]
+            lines += [f"# {_FIELD_PREFIX}{key} = {_dumps(value)}" for key, value in fields.items()]
+            preamble = "".join(line + "\n" for line in lines).encode("ascii")
+    except ValueError as e:  # metadata nested too deeply, an int too long for JSON
+        raise ValueError(f"cannot save {str(p)!r}: {e}") from None
+    with _atomic_write(p) as fh:
+        if suffix == ".npz":
+            np.savez(fh, **arrays, **{_METADATA_KEY: np.array(metadata)})
+        else:
+            fh.write(preamble)
+            for chunk in _csv_body(labels, table):
+                fh.write(chunk)
     return p
 
 
-def _column_labels(field: str, array: np.ndarray, metadata: dict[str, Any]) -> list[str]:
-    if array.ndim == 1:
+@contextlib.contextmanager
+def _atomic_write(p: Path) -> Iterator[BinaryIO]:
+    """A new file beside ``p`` that replaces ``p`` once written and synced, or is removed on any failure."""
+    target = Path(os.path.realpath(p))
+    # open(..., "x") rather than tempfile.mkstemp: the file gets the usual umask permissions, not 0600.
+    tmp = target.with_name(f".{target.name}.{secrets.token_hex(8)}.tmp")
+    fh = open(tmp, "xb")
+    try:
+        with fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    if os.name == "posix":
+        # Make the rename itself durable; some file systems refuse, which changes nothing already done.
+        with contextlib.suppress(OSError):
+            fd = os.open(target.parent, os.O_RDONLY)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+
+
+def _column_labels(field: str, names: tuple[str, ...]) -> list[str]:
+    """CSV labels of an array field: ``t``, ``state.x`` ..., or ``state[0]`` ... for unprintable or repeated names."""
+    if _ARRAY_COLUMNS[field] is None:
         return [field]
-    if array.ndim != 2:
-        raise ValueError(f"cannot write the {array.ndim}-d field {field!r} to CSV; use .npz")
-    width = array.shape[1]
-    names_field = _ARRAY_COLUMNS.get(field)
-    names = metadata.get(names_field) if names_field else None
-    if (
-        isinstance(names, (list, tuple))
-        and len(names) == width
-        and all(isinstance(n, str) and n and "," not in n and "[" not in n for n in names)
-        and len(set(names)) == width
-    ):
+    if all(n and n.isprintable() for n in names) and len(set(names)) == len(names):
         return [f"{field}.{n}" for n in names]
-    return [f"{field}[{j}]" for j in range(width)]
+    return [f"{field}[{j}]" for j in range(len(names))]
 
 
-def _write_csv(
-    p: Path, arrays: dict[str, np.ndarray], metadata: dict[str, Any], header: dict[str, Any]
-) -> None:
-    if not arrays:
-        raise ValueError("the result has no arrays to write")
-    lengths = {name: a.shape[0] if a.ndim else -1 for name, a in arrays.items()}
-    n_rows = lengths.get("t", next(iter(lengths.values())))
-    bad = [name for name, n in lengths.items() if n != n_rows]
-    if bad:
-        raise ValueError(
-            f"cannot write a CSV: fields {bad} do not have one row per sample ({n_rows} samples); use .npz"
-        )
+def _csv_layout(fields: Mapping[str, Any]) -> tuple[list[str], dict[str, int]]:
+    """The CSV's column labels and each array's number of columns, from the name fields."""
     labels: list[str] = []
-    blocks: list[np.ndarray] = []
-    dtypes: dict[str, str] = {}
-    for name, array in arrays.items():
-        labels.extend(_column_labels(name, array, metadata))
-        blocks.append(array.reshape(n_rows, -1).astype(np.float64, copy=False))
-        dtypes[name] = array.dtype.str
-        if array.dtype.kind not in "fiub":
-            raise ValueError(f"cannot write the {array.dtype} field {name!r} to CSV; use .npz")
-    header = dict(header)
-    header["dtypes"] = dtypes
-    table = np.concatenate(blocks, axis=1) if blocks else np.empty((n_rows, 0))
-    lines = [f"# {_CSV_MAGIC} (pmlrs {header['pmlrs_version']}): one row per sample, metadata as JSON"]
-    for key, value in header.items():
-        if key != "fields":
-            lines.append(f"# {key} = {_dumps(value)}")
-    for key, value in header["fields"].items():
-        lines.append(f"# {_FIELD_PREFIX}{key} = {_dumps(value)}")
-    lines.append(",".join(labels))
-    for row in table.tolist():
-        lines.append(",".join(map(repr, row)))
-    with open(p, "w", encoding="utf-8", newline="\n") as fh:
-        fh.write("\n".join(lines))
-        fh.write("\n")
+    widths: dict[str, int] = {}
+    for name, names_field in _ARRAY_COLUMNS.items():
+        names = fields[names_field] if names_field else ()
+        labels += _column_labels(name, names)
+        widths[name] = len(names) if names_field else 1
+    return labels, widths
+
+
+def _csv_table(arrays: Mapping[str, np.ndarray], fields: Mapping[str, Any]) -> tuple[list[str], np.ndarray]:
+    samples = len(arrays["t"])
+    blocks = [arrays[name].reshape(samples, -1).astype(np.float64) for name in _ARRAY_COLUMNS]
+    return _csv_layout(fields)[0], np.concatenate(blocks, axis=1)
+
+
+def _csv_body(labels: list[str], table: np.ndarray) -> Iterator[bytes]:
+    """The column header row and the data rows, in chunks, exactly as written (UTF-8, ``\\n`` line ends)."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(labels)
+    for start in range(0, max(len(table), 1), _CSV_ROWS_PER_CHUNK):
+        # csv writes floats with repr, the shortest string that reads back exactly.
+        writer.writerows(table[start : start + _CSV_ROWS_PER_CHUNK].tolist())
+        yield buffer.getvalue().encode("utf-8")
+        buffer.seek(0)
+        buffer.truncate()
 
 
 # ---------------------------------------------------------------------------
 # loading
 # ---------------------------------------------------------------------------
-def _read_npz(p: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    with np.load(p, allow_pickle=False) as data:
-        if _METADATA_KEY not in data.files:
-            raise ValueError(f"{str(p)!r} is not a pmlrs result file (no {_METADATA_KEY} entry)")
-        header = _decode(json.loads(str(data[_METADATA_KEY])))
-        arrays = {name: data[name] for name in data.files if name != _METADATA_KEY}
+_FILE_KINDS = {
+    stat.S_IFDIR: "a directory",
+    stat.S_IFIFO: "a FIFO",
+    stat.S_IFCHR: "a character device",
+    stat.S_IFBLK: "a block device",
+    stat.S_IFSOCK: "a socket",
+}
+
+
+def _not_regular(mode: int) -> str:
+    return f"is {_FILE_KINDS.get(stat.S_IFMT(mode), 'not a regular file')}, not a regular file"
+
+
+def _open_regular(p: Path, max_bytes: int) -> tuple[BinaryIO, int]:
+    """Open ``p`` (symlinks followed) for reading if it is a regular file of at most ``max_bytes``."""
+    try:
+        st = os.stat(p)
+    except FileNotFoundError:
+        dangling = " (a symlink to a missing file)" if os.path.islink(p) else ""
+        raise FileNotFoundError(f"no such result file: {str(p)!r}{dangling}") from None
+    except OSError as e:
+        if e.errno == errno.ELOOP:
+            raise _Bad("is a symlink loop") from None
+        raise
+    if not stat.S_ISREG(st.st_mode):
+        raise _Bad(_not_regular(st.st_mode))
+    # O_NONBLOCK: should the path be swapped for a FIFO after the check, opening it does not block.
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0) | getattr(os, "O_BINARY", 0)
+    fd = os.open(p, flags)
+    fh = os.fdopen(fd, "rb")
+    st = os.fstat(fd)
+    if not stat.S_ISREG(st.st_mode):
+        fh.close()
+        raise _Bad(_not_regular(st.st_mode))
+    if st.st_size > max_bytes:
+        fh.close()
+        raise _Bad(f"is {st.st_size} bytes, more than the limit of {max_bytes} (max_bytes)")
+    return fh, st.st_size
+
+
+def _check_header(header: Any, versions: tuple[int, ...], keys: tuple[str, ...]) -> None:
+    if not isinstance(header, dict) or header.get("format") != _CSV_MAGIC:
+        raise _Bad(f"not a pmlrs result file (no format {_CSV_MAGIC!r} in its metadata)")
+    version = header.get("format_version")
+    if not isinstance(version, int) or isinstance(version, bool):
+        raise _Bad(f"format_version must be an int, got {_preview(version)}")
+    if version > FORMAT_VERSION:
+        raise _Bad(
+            f"format version {version} (written by pmlrs {header.get('pmlrs_version')}) is newer "
+            f"than this pmlrs reads (up to {FORMAT_VERSION}); upgrade pmlrs"
+        )
+    if version not in versions:
+        raise _Bad(
+            f"format version {version} cannot be read from this kind of file (readable: {list(versions)}); "
+            "CSV files of version 1 record no row count or checksum, so truncation would go unnoticed"
+        )
+    if set(header) != set(keys):
+        raise _Bad(f"metadata has the keys {sorted(header)}, expected {sorted(keys)}")
+    if not isinstance(header["pmlrs_version"], str):
+        raise _Bad(f"pmlrs_version must be a str, got {_preview(header['pmlrs_version'])}")
+    if header["result_type"] != "SimResult":
+        raise _Bad(f"result_type must be 'SimResult', got {_preview(header['result_type'])}")
+    if not isinstance(header["fields"], dict):
+        raise _Bad(f"the result fields must be a dict, got {_preview(header['fields'])}")
+
+
+_NPZ_KEYS = ("format", "format_version", "pmlrs_version", "result_type", "fields")
+_CSV_KEYS = _NPZ_KEYS + ("dtypes", "rows", "sha256")
+
+
+def _read_npz(fh: BinaryIO, size: int, max_bytes: int) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """Arrays and header of a ``.npz``, every size checked from the zip directory and ``.npy`` headers first."""
+    try:
+        archive = zipfile.ZipFile(fh)
+    except (zipfile.BadZipFile, EOFError, ValueError, OSError, NotImplementedError) as e:
+        raise _Bad(f"not a valid .npz (zip) file ({e})") from None
+    with archive:
+        infos = archive.infolist()
+        members = {info.filename: info for info in infos}
+        if len(members) != len(infos):
+            raise _Bad("the zip archive holds two members of the same name")
+        if _METADATA_KEY + ".npy" not in members:
+            raise _Bad(f"not a pmlrs result file (no {_METADATA_KEY} entry)")
+        allowed = {name + ".npy" for name in (*_ARRAY_COLUMNS, _METADATA_KEY)}
+        for info in infos:
+            if info.filename not in allowed:
+                raise _Bad(f"unexpected member {info.filename!r} in the archive")
+            if info.flag_bits & 0x1:
+                raise _Bad(f"member {info.filename!r} is encrypted")
+            if info.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED):
+                raise _Bad(f"member {info.filename!r} uses zip compression method {info.compress_type}")
+        total = sum(info.file_size for info in infos)
+        if total > max_bytes:
+            raise _Bad(f"expands to {total} bytes, more than the limit of {max_bytes} (max_bytes)")
+        if total > RATIO_FREE_BYTES and total > MAX_COMPRESSION_RATIO * size:
+            raise _Bad(
+                f"expands to {total} bytes from {size} on disk, more than {MAX_COMPRESSION_RATIO} times "
+                "(a zip bomb?)"
+            )
+        arrays = {}
+        for info in infos:
+            name = info.filename[: -len(".npy")]
+            limit = 4 * MAX_METADATA_BYTES if name == _METADATA_KEY else None
+            arrays[name] = _read_member(archive, info, limit)
+    metadata = arrays.pop(_METADATA_KEY)
+    if metadata.dtype.kind != "U" or metadata.shape != ():
+        raise _Bad(f"{_METADATA_KEY} must be a string, got a {metadata.dtype} array of shape {metadata.shape}")
+    header = _loads(str(metadata[()]), "the metadata")
+    _check_header(header, _NPZ_VERSIONS, _NPZ_KEYS)
     return arrays, header
 
 
-def _read_csv(p: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+def _read_member(archive: zipfile.ZipFile, info: zipfile.ZipInfo, limit: int | None) -> np.ndarray:
+    """One ``.npy`` member, read only once its header's shape and dtype match the member's size (and ``limit``)."""
+    what = f"member {info.filename!r}"
+    try:
+        with archive.open(info) as member:
+            version = npy_format.read_magic(member)
+            if version == (1, 0):
+                shape, _, dtype = npy_format.read_array_header_1_0(member)
+            elif version == (2, 0):
+                shape, _, dtype = npy_format.read_array_header_2_0(member)
+            else:
+                raise _Bad(f"{what} has .npy format version {version}, expected 1.0 or 2.0")
+            if dtype.hasobject:
+                raise _Bad(f"{what} holds Python objects (pickled data), which are never loaded")
+            nbytes = math.prod(shape) * dtype.itemsize
+            if member.tell() + nbytes != info.file_size:
+                raise _Bad(
+                    f"{what} declares shape {shape} of {dtype} ({nbytes} bytes) "
+                    f"but holds {info.file_size - member.tell()} bytes of data"
+                )
+            if limit is not None and nbytes > limit:
+                raise _Bad(f"{what} is {nbytes} bytes, more than the limit of {limit}")
+        with archive.open(info) as member:
+            return npy_format.read_array(member, allow_pickle=False)
+    # NotImplementedError: zipfile on unknown zip versions and flags; TokenError: numpy on some bad headers.
+    except (zipfile.BadZipFile, zlib.error, EOFError, ValueError, OSError, NotImplementedError, TokenError) as e:
+        raise _Bad(f"{what} is corrupt ({e})") from None
+
+
+def _readline(fh: BinaryIO, limit: int, line_no: int) -> bytes:
+    line = fh.readline(limit + 1)
+    if len(line) > limit:
+        raise _Bad(f"line {line_no} is longer than {limit} bytes")
+    return line
+
+
+def _text(raw: bytes, line_no: int) -> str:
+    try:
+        return raw.decode("utf-8").removesuffix("\n")
+    except UnicodeDecodeError as e:
+        raise _Bad(f"line {line_no} is not UTF-8 ({e})") from None
+
+
+def _read_csv(fh: BinaryIO, size: int, max_bytes: int) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """Arrays and header of a CSV; the row count and SHA-256 recorded in the header are verified."""
     header: dict[str, Any] = {}
     fields: dict[str, Any] = {}
-    with open(p, encoding="utf-8") as fh:
-        text = fh.read().splitlines()
-    i = 0
-    while i < len(text) and text[i].startswith("#"):
-        body = text[i][1:].strip()
-        key, sep, value = body.partition(" = ")
-        if sep:
-            if key.startswith(_FIELD_PREFIX):
-                fields[key[len(_FIELD_PREFIX) :]] = _decode(json.loads(value))
-            else:
-                header[key] = _decode(json.loads(value))
-        i += 1
+    budget = MAX_METADATA_BYTES
+    line_no = 1
+    raw = _readline(fh, budget, line_no)
+    if raw.startswith(b"#"):  # the first line describes the file in words
+        while True:
+            budget -= len(raw)
+            line_no += 1
+            raw = _readline(fh, budget, line_no)
+            if not raw.startswith(b"#"):
+                break
+            key, sep, value = _text(raw, line_no)[1:].strip().partition(" = ")
+            target, key = (fields, key[len(_FIELD_PREFIX) :]) if key.startswith(_FIELD_PREFIX) else (header, key)
+            if not sep or key in target:
+                raise _Bad(f"line {line_no} is not a '# key = <json>' line of a new key")
+            target[key] = _loads(value, f"line {line_no} ({key})")
     header["fields"] = fields
     if header.get("format") != _CSV_MAGIC:
-        raise ValueError(f"{str(p)!r} is not a pmlrs result CSV (no '# format = \"{_CSV_MAGIC}\"' line)")
-    if i >= len(text):
-        raise ValueError(f"{str(p)!r}: missing the column header row")
-    labels = text[i].split(",")
-    rows = [line.split(",") for line in text[i + 1 :] if line]
-    for k, row in enumerate(rows):
-        if len(row) != len(labels):
-            raise ValueError(
-                f"{str(p)!r}: row {k + 1} has {len(row)} values, the header names {len(labels)} columns"
-            )
-    table = np.array([[float(v) for v in row] for row in rows], dtype=np.float64).reshape(
-        len(rows), len(labels)
-    )
-    columns: dict[str, list[int]] = {}
-    one_d: set[str] = set()
-    for j, label in enumerate(labels):
-        if "." in label:
-            field = label.split(".", 1)[0]
-        elif "[" in label:
-            field = label.split("[", 1)[0]
-        else:
-            field = label
-            one_d.add(field)
-        columns.setdefault(field, []).append(j)
-    dtypes = header.get("dtypes", {})
+        raise _Bad(f"not a pmlrs result CSV (no '# format = \"{_CSV_MAGIC}\"' line)")
+    _check_header(header, _CSV_VERSIONS, _CSV_KEYS)
+    dtypes, rows, checksum = header["dtypes"], header["rows"], header["sha256"]
+    if not (isinstance(dtypes, dict) and list(dtypes) == list(_ARRAY_COLUMNS)):
+        raise _Bad(f"dtypes must name the arrays {list(_ARRAY_COLUMNS)}, got {_preview(dtypes)}")
+    if not (isinstance(rows, int) and not isinstance(rows, bool) and rows >= 0):
+        raise _Bad(f"rows must be a non-negative int, got {_preview(rows)}")
+    if not (isinstance(checksum, str) and len(checksum) == 64 and set(checksum) <= set("0123456789abcdef")):
+        raise _Bad(f"sha256 must be 64 hex digits, got {_preview(checksum)}")
+    values = _with_defaults(fields)
+    problem = _fields_problem(values)
+    if problem:
+        raise _Bad(problem)
+    labels, widths = _csv_layout(values)
+    if not raw:
+        raise _Bad("the column header row is missing (truncated?)")
+    digest = hashlib.sha256(raw)
+    try:
+        found = next(csv.reader([_text(raw, line_no)]), [])
+    except csv.Error as e:
+        raise _Bad(f"line {line_no}: {e}") from None
+    if found != labels:
+        raise _Bad(f"the column header row {_preview(found)} does not match the metadata: expected {_preview(labels)}")
+    if rows * len(labels) * 2 > size or rows * len(labels) * 8 > max_bytes:
+        raise _Bad(f"the header records {rows} rows, more than the file's {size} bytes hold (truncated?)")
+    table = np.empty((rows, len(labels)))
+    row_limit = 32 * len(labels)  # a float's repr has at most 24 characters
+    for k in range(rows + 1):
+        line_no += 1
+        raw = _readline(fh, row_limit, line_no)
+        if k == rows:
+            if raw:
+                raise _Bad(f"has more than the {rows} data rows its header records")
+            break
+        if not raw:
+            raise _Bad(f"has {k} data rows, its header records {rows} (truncated?)")
+        digest.update(raw)
+        cells = _text(raw, line_no).split(",")
+        if len(cells) != len(labels):
+            raise _Bad(f"line {line_no} has {len(cells)} values, the header names {len(labels)} columns")
+        try:
+            table[k] = [float(c) for c in cells]
+        except ValueError:
+            raise _Bad(f"line {line_no} holds a value that is not a number: {_preview(raw)}") from None
+    if digest.hexdigest() != checksum:
+        raise _Bad("the table does not match the SHA-256 in its header (the file was changed or damaged)")
     arrays: dict[str, np.ndarray] = {}
-    for field, idx in columns.items():
-        block = table[:, idx]
-        array = block[:, 0].copy() if field in one_d else block.copy()
-        if field in dtypes:
-            array = array.astype(np.dtype(dtypes[field]), copy=False)
-        arrays[field] = array
-    # Array fields with zero columns (e.g. no reference-model state) have no
-    # label; restore them from the recorded dtype list with width 0.
-    for field in dtypes:
-        if field not in arrays:
-            arrays[field] = np.empty((len(rows), 0), dtype=np.dtype(dtypes[field]))
+    start = 0
+    for name, names_field in _ARRAY_COLUMNS.items():
+        block = table[:, start : start + widths[name]]
+        start += widths[name]
+        arrays[name] = (block[:, 0] if names_field is None else block).astype(_float_dtype(name, dtypes[name]))
     return arrays, header
 
 
-def _read(path: str | os.PathLike[str]) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+def _float_dtype(name: str, text: Any) -> np.dtype:
+    try:
+        dtype = np.dtype(text)
+    except TypeError:
+        dtype = None
+    if dtype is None or dtype.kind != "f" or dtype.itemsize > 8:
+        raise _Bad(f"array {name!r} must be float16, float32 or float64, got dtype {_preview(text)}")
+    return dtype
+
+
+def _read(path: str | os.PathLike[str], max_bytes: int) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The validated fields of the SimResult in ``path`` and the file's header."""
     p, suffix = _check_path(path)
-    if not p.exists():
-        raise FileNotFoundError(f"no such result file: {str(p)!r}")
-    return _read_npz(p) if suffix == ".npz" else _read_csv(p)
+    if not isinstance(max_bytes, int) or isinstance(max_bytes, bool) or max_bytes <= 0:
+        raise ValueError(f"max_bytes must be a positive int, got {max_bytes!r}")
+    try:
+        fh, size = _open_regular(p, max_bytes)
+        with fh:
+            arrays, header = (_read_npz if suffix == ".npz" else _read_csv)(fh, size, max_bytes)
+        fields = _with_defaults(header["fields"])
+        problem = _fields_problem(fields) or _arrays_problem(arrays, fields)
+        if problem:
+            raise _Bad(problem)
+    except _Bad as e:
+        raise ResultFileError(p, str(e)) from None
+    return {**fields, **arrays}, header
 
 
-def read_metadata(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """The metadata of a result file without building a result.
+def read_metadata(path: str | os.PathLike[str], *, max_bytes: int = MAX_FILE_BYTES) -> dict[str, Any]:
+    """The metadata of a result file, checked like :func:`load` does.
 
     Returns a dict with ``pmlrs_version`` (of the library that wrote it),
     ``format_version``, ``result_type`` and ``fields`` (the non-array fields:
-    scenario, variant, plant, parameters, names, metrics, status, message).
+    scenario, variant, plant, parameters, names, metrics, status, message);
+    a CSV's also has ``dtypes``, ``rows`` and ``sha256``.
     """
-    return _read(path)[1]
+    return _read(path, max_bytes)[1]
 
 
-def load(path: str | os.PathLike[str]) -> Any:
+def load(path: str | os.PathLike[str], *, max_bytes: int = MAX_FILE_BYTES) -> Any:
     """Read a result written by :func:`save_result` / ``SimResult.save``.
 
     Parameters
     ----------
     path : str or os.PathLike
-        A ``.npz`` or ``.csv`` file.
+        A ``.npz`` or ``.csv`` file (a regular file, or a symlink to one).
+    max_bytes : int
+        The largest file read, and the most a ``.npz`` may expand to
+        (default :data:`MAX_FILE_BYTES`, 4 GiB).
 
     Returns
     -------
@@ -378,23 +836,12 @@ def load(path: str | os.PathLike[str]) -> Any:
     ------
     FileNotFoundError
         If ``path`` does not exist.
+    ResultFileError
+        (a ``ValueError``) If the file is not a readable pmlrs result: not a
+        regular file, a symlink loop, over a limit, corrupt, truncated, of an
+        unknown format version, or with fields a SimResult cannot hold. The
+        message names the file and the problem.
     ValueError
-        If the file is not a pmlrs result file, or for an unknown suffix.
+        For an unknown suffix.
     """
-    from pmlrs.simulation import SimResult
-
-    arrays, header = _read(path)
-    values: dict[str, Any] = dict(header.get("fields", {}))
-    values.update(arrays)
-    names = [f.name for f in dataclasses.fields(SimResult)]
-    kwargs = {name: values[name] for name in names if name in values}
-    missing = [
-        f.name
-        for f in dataclasses.fields(SimResult)
-        if f.name not in kwargs
-        and f.default is dataclasses.MISSING
-        and f.default_factory is dataclasses.MISSING  # type: ignore[misc]
-    ]
-    if missing:
-        raise ValueError(f"{str(path)!r} lacks the result fields {missing}")
-    return SimResult(**kwargs)
+    return _sim_result()(**_read(path, max_bytes)[0])
