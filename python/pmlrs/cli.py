@@ -3,14 +3,22 @@
 ::
 
     pmlrs list                                   # the scenarios of SPEC §7
-    pmlrs run SCENARIO [--controller V] [--dt S] [--t-end S] [--out FILE.npz|.csv] [--plot FILE.png]
+    pmlrs run SCENARIO [--controller V] [--dt S] [--t-end S] [--record-every K] [--out FILE.npz|.csv]
+              [--plot FILE.png]
     pmlrs paper [--out DIR]                      # every paper experiment: figures, tables, index.html
     pmlrs study [--out DIR]                      # only the grid-resolution study
 
 Bad arguments (an unknown scenario or variant, ``dt <= 0``, an unwritable
-output) exit with status 2 and a one-line message on stderr; a failure while
-running exits with status 1. Work that takes more than a second shows a tqdm
+output, a run whose recording would be too large) exit with status 2 and a
+one-line message on stderr; a failure while running exits with status 1, and
+Ctrl-C with status 130. Work that takes more than a second shows a tqdm
 progress bar on stderr (``--quiet`` hides it).
+
+``paper`` and ``study`` write into a staging directory beside DIR and swap it
+into place at the end, so an interrupted or failed run leaves the previous DIR
+as it was. DIR is replaced whole: it must be absent, empty or a previous pmlrs
+output (its ``.pmlrs-output`` lists what pmlrs wrote); a directory holding other
+files is refused, never deleted.
 """
 
 from __future__ import annotations
@@ -18,6 +26,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import re
 import sys
 import time
 from collections.abc import Sequence
@@ -31,6 +40,7 @@ RESULT_SUFFIXES = (".npz", ".csv")
 PLOT_SUFFIXES = (".png", ".svg", ".pdf")
 QUICK_T_END = 5.0
 QUICK_VERTICES = (5, 9, 13, 25)
+MAX_RECORD_EVERY = 2**63 - 1
 
 
 class UsageError(Exception):
@@ -77,6 +87,13 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _record_every(text: str) -> int:
+    value = _positive_int(text)
+    if value > MAX_RECORD_EVERY:
+        raise argparse.ArgumentTypeError(f"must be <= {MAX_RECORD_EVERY}, got {text}")
+    return value
+
+
 def _vertex_list(text: str) -> tuple[int, ...]:
     try:
         values = tuple(int(v) for v in text.replace(" ", "").split(",") if v)
@@ -117,16 +134,33 @@ def _check_output_file(path: str, suffixes: Sequence[str], what: str) -> Path:
 
 
 def _check_output_dir(path: str) -> Path:
+    """DIR for ``paper``/``study``: replaceable whole, in a directory where its staging copy can be made."""
+    from pmlrs import paper
+
     p = Path(path)
     if p.exists() and not p.is_dir():
         raise UsageError(f"output directory {path!r} exists and is not a directory")
     try:
-        p.mkdir(parents=True, exist_ok=True)
+        paper.check_replaceable(p)
+    except FileExistsError as exc:
+        raise UsageError(str(exc)) from None
+    parent = p.resolve().parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UsageError(f"cannot create output directory {path!r}: {exc.strerror or exc}") from None
-    if not os.access(p, os.W_OK | os.X_OK):
-        raise UsageError(f"output directory {path!r} is not writable")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise UsageError(f"cannot write output directory {path!r}: {str(parent)!r} is not writable")
     return p
+
+
+def _refusal(exc: Exception) -> UsageError:
+    """A simulation refused before it ran (a bad combination of arguments), in the CLI's words."""
+    if str(exc):
+        msg = str(exc).splitlines()[0]
+    else:
+        msg = "out of memory" if isinstance(exc, MemoryError) else type(exc).__name__
+    return UsageError(re.sub(r"\brecord_every\b", "--record-every", msg))
 
 
 # ---------------------------------------------------------------------------
@@ -167,18 +201,26 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     steps = 1 + int(out is not None) + int(plot is not None)
     start = time.perf_counter()
+    # the labels wait for the next update: an early refresh would print the bar at once, and tqdm
+    # does not erase a bar it printed before its delay, so a refusal's message would be glued to it
     with _progress(steps, f"pmlrs run {args.scenario}", args.quiet) as bar:
-        bar.set_postfix_str("simulating")
-        result = pmlrs.simulate(args.scenario, controller=args.controller, dt=args.dt, t_end=args.t_end)
+        bar.set_postfix_str("simulating", refresh=False)
+        try:
+            result = pmlrs.simulate(args.scenario, controller=args.controller, dt=args.dt, t_end=args.t_end,
+                                    record_every=args.record_every)
+        except (pmlrs.PmlError, MemoryError) as exc:
+            # raised before the run starts: the arguments do not fit together, or the recording
+            # they ask for does not fit in memory
+            raise _refusal(exc) from None
         bar.update()
         if out is not None:
-            bar.set_postfix_str("saving")
+            bar.set_postfix_str("saving", refresh=False)
             from pmlrs.io import save_result
 
             save_result(result, out)
             bar.update()
         if plot is not None:
-            bar.set_postfix_str("plotting")
+            bar.set_postfix_str("plotting", refresh=False)
             from pmlrs.plots import plot_result
 
             plot_result(result, plot)
@@ -208,7 +250,7 @@ def _print_summary(result: Any, wall: float) -> None:
 
 
 def _cmd_paper(args: argparse.Namespace) -> int:
-    from pmlrs import paper
+    from pmlrs import ControlError, paper
 
     t_end = args.t_end if args.t_end is not None else (QUICK_T_END if args.quick else None)
     vertices = args.study_vertices or (QUICK_VERTICES if args.quick else paper.STUDY_VERTICES)
@@ -218,17 +260,21 @@ def _cmd_paper(args: argparse.Namespace) -> int:
             _check_scenario(name)
     out = _check_output_dir(args.out)
     formats = ("png",) if args.no_svg else ("png", "svg")
-    report = paper.reproduce(
-        out,
-        t_end=t_end,
-        scenarios=scenarios,
-        study=not args.no_study,
-        study_vertices=vertices,
-        jobs=args.jobs,
-        formats=formats,
-        save_results=args.save_results,
-        progress=not args.quiet,
-    )
+    try:
+        report = paper.reproduce(
+            out,
+            t_end=t_end,
+            scenarios=scenarios,
+            study=not args.no_study,
+            study_vertices=vertices,
+            jobs=args.jobs,
+            formats=formats,
+            save_results=args.save_results,
+            progress=not args.quiet,
+            record_every=args.record_every,
+        )
+    except ControlError as exc:  # a simulation refused its arguments (e.g. too long a --t-end)
+        raise _refusal(exc) from None
     n_fig = len(report.figures)
     bad = [r for r in report.rows if r["status"] != "ok"]
     print(f"pmlrs paper: {len(report.rows)} runs, {n_fig} figures, {len(report.files)} files in {out} "
@@ -240,13 +286,16 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
-    from pmlrs import paper
+    from pmlrs import ControlError, paper
 
     out = _check_output_dir(args.out)
     vertices = args.vertices or paper.STUDY_VERTICES
     formats = ("png",) if args.no_svg else ("png", "svg")
-    report = paper.grid_study(out, vertices=vertices, t_end=args.t_end, jobs=args.jobs, formats=formats,
-                              progress=not args.quiet)
+    try:
+        report = paper.grid_study(out, vertices=vertices, t_end=args.t_end, jobs=args.jobs, formats=formats,
+                                  progress=not args.quiet, record_every=args.record_every)
+    except ControlError as exc:
+        raise _refusal(exc) from None
     print(f"pmlrs study: {len(report.study_rows)} runs, {len(report.files)} files in {out} "
           f"({report.wall_time:.1f} s)")
     return 0
@@ -285,6 +334,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="time step in seconds (default: the scenario's)")
     p.add_argument("--t-end", type=_nonnegative_float, default=None, metavar="S",
                    help="horizon in seconds (default: the scenario's)")
+    p.add_argument("--record-every", type=_record_every, default=1, metavar="K",
+                   help="record every K-th sample (and the last) for long runs; the metrics use every sample "
+                        "(default: 1)")
     p.add_argument("--out", "-o", default=None, metavar="FILE",
                    help="save the result to FILE.npz or FILE.csv (read back with pmlrs.load)")
     p.add_argument("--plot", default=None, metavar="FILE",
@@ -311,6 +363,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-svg", action="store_true", help="write PNG figures only")
     p.add_argument("--save-results", action="store_true",
                    help="also save every run as DIR/data/<scenario>--<variant>.npz")
+    p.add_argument("--record-every", type=_record_every, default=1, metavar="K",
+                   help="record every K-th sample of each run, for long --t-end (default: 1)")
     p.add_argument("--jobs", "-j", type=_positive_int, default=None, metavar="N",
                    help="worker processes (default: the usable CPU cores)")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
@@ -326,6 +380,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="vertices per axis (default: 5,7,9,13,19,25,37,49)")
     p.add_argument("--t-end", type=_positive_float, default=None, metavar="S",
                    help="one horizon for every run instead of the scenarios' own")
+    p.add_argument("--record-every", type=_record_every, default=1, metavar="K",
+                   help="record every K-th sample of each run, for long --t-end (default: 1)")
     p.add_argument("--no-svg", action="store_true", help="write PNG figures only")
     p.add_argument("--jobs", "-j", type=_positive_int, default=None, metavar="N",
                    help="worker processes (default: the usable CPU cores)")
@@ -336,20 +392,23 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``pmlrs`` command line; returns the exit status."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
     try:
-        return int(args.func(args) or 0)
-    except UsageError as exc:
-        print(f"pmlrs {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
+        args = build_parser().parse_args(argv)
+        try:
+            return int(args.func(args) or 0)
+        except UsageError as exc:
+            print(f"pmlrs {args.command}: error: {exc}", file=sys.stderr)
+            return 2
+        except MemoryError as exc:
+            print(f"pmlrs {args.command}: error: out of memory{f': {exc}' if str(exc) else ''}", file=sys.stderr)
+            return 1
+        except (ValueError, TypeError, OSError, RuntimeError) as exc:
+            msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            print(f"pmlrs {args.command}: error: {msg}", file=sys.stderr)
+            return 1
+    except KeyboardInterrupt:  # also while parsing, or importing pmlrs for --version and the checks
         print("pmlrs: interrupted", file=sys.stderr)
         return 130
-    except (ValueError, TypeError, OSError, RuntimeError) as exc:
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        print(f"pmlrs {args.command}: error: {msg}", file=sys.stderr)
-        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

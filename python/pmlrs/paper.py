@@ -22,6 +22,13 @@ and writes into one directory:
     exact controller as the floor.
 ``index.html``
     All figures with captions and the tables, one file for a browser.
+``.pmlrs-output``
+    The list of the files above: it marks the directory as pmlrs output, which
+    the next run replaces whole (a directory holding anything else is refused).
+
+Everything is written into a staging directory beside the output directory
+and swapped into place at the end, so an interrupted run leaves the previous
+output as it was.
 
 The work is spread over a process pool (one task per scenario, one per study
 plant × variant); the simulations are fast, most of the time is matplotlib.
@@ -30,14 +37,18 @@ plant × variant); the simulations are fast, most of the time is matplotlib.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import csv
 import dataclasses
+import functools
 import html
 import math
 import multiprocessing
 import os
+import secrets
+import shutil
 import time
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -55,6 +66,8 @@ __all__ = [
     "uniform_grids",
     "table_one",
     "expected_files",
+    "check_replaceable",
+    "MARKER",
 ]
 
 #: The controller variants of SPEC §2, in the order they are reported.
@@ -207,16 +220,17 @@ def simulate_variant(
     variant: str,
     t_end: float | None = None,
     grids: Mapping[str, Any] | None = None,
+    record_every: int = 1,
 ) -> Any:
     """Run ``scenario`` under ``variant`` with the Rust closed loop (:func:`pmlrs.simulate`).
 
     ``grids`` overrides the controller's PML grids (as ``pmlrs.Controller(...,
-    grids=...)``); ``None`` keeps SPEC's.
+    grids=...)``); ``None`` keeps SPEC's. ``record_every`` is :func:`pmlrs.simulate`'s.
     """
     import pmlrs
 
     return pmlrs.simulate(scenario, controller=variant, t_end=t_end,
-                          grids=None if grids is None else dict(grids))
+                          grids=None if grids is None else dict(grids), record_every=record_every)
 
 
 def scenario_description(name: str) -> str:
@@ -427,7 +441,9 @@ def _run_tasks(
                 bar.update()
             return
         ctx = multiprocessing.get_context("spawn")
-        with cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+        # no more workers than tasks: an absurd --jobs neither overflows the pool's queue nor spawns idle processes
+        pool = cf.ProcessPoolExecutor(max_workers=max(1, min(jobs, len(tasks))), mp_context=ctx)
+        try:
             pending = {pool.submit(fn, arg): arg for fn, arg in tasks}
             while pending:
                 done, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
@@ -438,6 +454,10 @@ def _run_tasks(
                     for fn, new_arg in more:
                         pending[pool.submit(fn, new_arg)] = new_arg
                     bar.update()
+        finally:
+            # on an error or Ctrl-C, drop the queued tasks instead of running them all; wait for the
+            # running ones so that none writes into the output after it is cleaned up
+            pool.shutdown(wait=True, cancel_futures=True)
     finally:
         bar.close()
 
@@ -789,15 +809,121 @@ def _write_index(out: Path, figures: list[Figure], rows: list[dict[str, Any]], t
 # ---------------------------------------------------------------------------
 # entry points
 # ---------------------------------------------------------------------------
-def _check_out_dir(out_dir: str | os.PathLike[str]) -> Path:
-    out = Path(out_dir)
-    try:
-        (out / "figures").mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OSError(f"cannot create output directory {str(out)!r}: {exc.strerror or exc}") from exc
-    if not os.access(out, os.W_OK) or not os.access(out / "figures", os.W_OK):
-        raise PermissionError(f"output directory {str(out)!r} is not writable")
+#: The file that marks a directory as pmlrs output; it lists every file of the run, so a re-run
+#: may replace the directory whole (and refuses to when it holds anything else).
+MARKER = ".pmlrs-output"
+_MARKER_HEADER = "# pmlrs output directory: replaced whole by the next run; files written:"
+_MARKER_MAX_BYTES = 1 << 20
+
+
+def _files_under(root: Path) -> Iterator[str]:
+    """Relative POSIX paths of everything under ``root`` that is not a directory (symlinks count as files)."""
+    for dirpath, dirnames, filenames in os.walk(root):
+        here = Path(dirpath)
+        links = [d for d in dirnames if (here / d).is_symlink()]
+        dirnames[:] = [d for d in dirnames if d not in links]
+        for name in filenames + links:
+            yield (here / name).relative_to(root).as_posix()
+
+
+def _marker_listing(out: Path) -> set[str] | None:
+    """The files a previous run listed in ``out``'s marker; ``None`` if ``out`` has no valid marker."""
+    marker = out / MARKER
+    if not marker.is_file() or marker.is_symlink():
+        return None
+    with open(marker, encoding="utf-8", errors="replace") as fh:
+        lines = fh.read(_MARKER_MAX_BYTES).splitlines()
+    if not lines or lines[0] != _MARKER_HEADER:
+        return None
+    return set(lines[1:]) | {MARKER}
+
+
+def _output_path(out_dir: str | os.PathLike[str]) -> Path:
+    """``out_dir`` made absolute with symlinks resolved: a symlinked output directory keeps its link."""
+    out = Path(out_dir).resolve()
+    if out.parent == out:
+        raise FileExistsError(f"refusing to replace the root directory {str(out)!r}")
     return out
+
+
+def check_replaceable(out_dir: str | os.PathLike[str]) -> None:
+    """Raise ``FileExistsError`` unless a run may replace ``out_dir`` whole.
+
+    It may when ``out_dir`` does not exist, is empty, or is a previous pmlrs output holding only
+    the files its :data:`MARKER` lists; files pmlrs did not write are never deleted.
+    """
+    out = _output_path(out_dir)
+    if not out.exists():
+        return
+    if not out.is_dir():
+        raise FileExistsError(f"output directory {str(out_dir)!r} exists and is not a directory")
+    cwd = Path.cwd().resolve()
+    if out == cwd or out in cwd.parents:
+        raise FileExistsError(f"refusing to replace {str(out_dir)!r}: it is or contains the current directory")
+    listed = _marker_listing(out)
+    if listed is None:
+        if any(out.iterdir()):
+            raise FileExistsError(f"refusing to replace {str(out_dir)!r}: it is not empty and not a previous "
+                                  f"pmlrs output (no {MARKER}); empty it or choose another directory")
+        return
+    unknown = next((f for f in _files_under(out) if f not in listed), None)
+    if unknown is not None:
+        raise FileExistsError(f"refusing to replace {str(out_dir)!r}: it holds {unknown!r}, which pmlrs did not "
+                              "write; move it away or choose another directory")
+
+
+def _swap_into_place(staging: Path, out: Path) -> None:
+    """Rename ``staging`` to ``out``, the previous ``out`` (if any) aside first and deleted last."""
+    if not out.exists():
+        os.rename(staging, out)
+        return
+    check_replaceable(out)  # again: nothing may have been added to it during the run
+    aside = out.with_name(f"{out.name}.old-{secrets.token_hex(8)}")
+    os.rename(out, aside)
+    try:
+        os.rename(staging, out)
+    except BaseException:
+        if not out.exists():
+            os.rename(aside, out)
+        raise
+    shutil.rmtree(aside, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def _staged_output(out_dir: str | os.PathLike[str]) -> Iterator[Path]:
+    """A fresh directory beside ``out_dir`` to write into; it replaces ``out_dir`` whole on success.
+
+    An exception (``KeyboardInterrupt`` included) removes it and leaves ``out_dir`` as it was, so
+    an interrupted re-run never mixes new files with the previous run's.
+    """
+    out = _output_path(out_dir)
+    check_replaceable(out)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        # same file system as out (for the renames); os.mkdir honours the umask, unlike mkdtemp
+        staging = out.with_name(f"{out.name}.partial-{secrets.token_hex(8)}")
+        staging.mkdir()
+    except OSError as exc:
+        raise OSError(f"cannot create output directory {str(out_dir)!r}: {exc.strerror or exc}") from exc
+    try:
+        if out.is_dir():
+            shutil.copymode(out, staging)
+        (staging / "figures").mkdir()
+        yield staging
+        listing = "\n".join([_MARKER_HEADER, *sorted(_files_under(staging))]) + "\n"
+        (staging / MARKER).write_text(listing, encoding="utf-8")
+        _swap_into_place(staging, out)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+def _simulator(simulator: Simulator | None, record_every: int) -> Simulator | None:
+    """The simulator of the runs: ``record_every`` applies to the default one only."""
+    if record_every == 1:
+        return simulator
+    if simulator is not None:
+        raise ValueError("record_every applies to the default simulator; a custom simulator records as it likes")
+    return functools.partial(simulate_variant, record_every=record_every)
 
 
 def _check_t_end(t_end: float | None) -> float | None:
@@ -866,21 +992,26 @@ def grid_study(
     formats: Sequence[str] = ("png", "svg"),
     progress: bool = True,
     simulator: Simulator | None = None,
+    record_every: int = 1,
 ) -> Report:
     """Only the grid-resolution study of :func:`reproduce` (``pmlrs study``).
 
-    Writes ``study.csv``, ``study.md`` and ``figures/grid-study.*`` into ``out_dir``.
-    Parameters are those of :func:`reproduce`.
+    Writes ``study.csv``, ``study.md``, ``figures/grid-study.*`` and :data:`MARKER` into
+    ``out_dir``, which is replaced whole as in :func:`reproduce`. Parameters are those of
+    :func:`reproduce`.
     """
     start = time.perf_counter()
-    out = _check_out_dir(out_dir)
     t_end = _check_t_end(t_end)
+    simulator = _simulator(simulator, record_every)
     formats = tuple(formats)
-    rows: list[dict[str, Any]] = []
-    tasks = [(_study_task, j) for j in _study_jobs(scenarios or STUDY_SCENARIOS, vertices, t_end, simulator)]
-    _run_tasks(tasks, jobs or _default_jobs(), progress, "pmlrs study", lambda _a, r: rows.extend(r))
-    rows, files, figure = _study_figure_task(_StudyFigureJob(str(out), tuple(rows), formats, t_end))
-    return Report(out, [], rows, [figure], files, time.perf_counter() - start)
+    final = Path(out_dir)
+    with _staged_output(out_dir) as out:
+        rows: list[dict[str, Any]] = []
+        tasks = [(_study_task, j) for j in _study_jobs(scenarios or STUDY_SCENARIOS, vertices, t_end, simulator)]
+        _run_tasks(tasks, jobs or _default_jobs(), progress, "pmlrs study", lambda _a, r: rows.extend(r))
+        rows, files, figure = _study_figure_task(_StudyFigureJob(str(out), tuple(rows), formats, t_end))
+    files = [final / p.relative_to(out) for p in files] + [final / MARKER]
+    return Report(final, [], rows, [figure], files, time.perf_counter() - start)
 
 
 def reproduce(
@@ -895,13 +1026,17 @@ def reproduce(
     save_results: bool = False,
     progress: bool = True,
     simulator: Simulator | None = None,
+    record_every: int = 1,
 ) -> Report:
     """Run every paper experiment and write figures, tables and ``index.html``.
 
     Parameters
     ----------
     out_dir : str or os.PathLike
-        Output directory (created if needed); see the module docstring for its content.
+        Output directory; see the module docstring for its content. It is written as a
+        staging directory beside it and swapped into place at the end, so an error or
+        Ctrl-C leaves a previous ``out_dir`` as it was. It must be absent, empty or a
+        previous pmlrs output (see :func:`check_replaceable`).
     t_end : float, optional
         One horizon for every scenario (and the study) instead of the
         scenarios' own, e.g. a few seconds for a quick check.
@@ -928,6 +1063,10 @@ def reproduce(
         ``simulator(scenario, variant, t_end, grids) -> SimResult``, a
         module-level function (it is sent to worker processes); default
         :func:`simulate_variant` (the Rust closed loop).
+    record_every : int
+        Record every k-th sample of each run (:func:`pmlrs.simulate`), for long
+        horizons; the metrics use every sample, the figures and the tail and
+        deviation columns the recorded ones. Only with the default ``simulator``.
 
     Returns
     -------
@@ -937,6 +1076,8 @@ def reproduce(
     ------
     ValueError
         An unknown scenario or a non-positive ``t_end``.
+    FileExistsError
+        ``out_dir`` holds files pmlrs did not write (nothing is deleted).
     OSError
         ``out_dir`` cannot be created or written.
     """
@@ -944,65 +1085,66 @@ def reproduce(
 
     start = time.perf_counter()
     t_end = _check_t_end(t_end)
+    simulator = _simulator(simulator, record_every)
     names = list(scenarios) if scenarios is not None else list(_SCENARIOS)
     known = _known_scenarios()
     unknown = [n for n in names if n not in known]
     if unknown:
         raise ValueError(f"unknown scenario {unknown[0]!r}, expected one of {sorted(known)}")
-    out = _check_out_dir(out_dir)
     formats = tuple(formats)
     version = str(getattr(pmlrs, "__version__", "unknown"))
+    final = Path(out_dir)
+    with _staged_output(out_dir) as out:
+        # The study's simulations first (they are quick and its figure waits for all of them), then the
+        # quadrotor scenarios (their 3-D figures are the slowest tasks), then the tricycle's.
+        study_jobs = (_study_jobs(study_scenarios or STUDY_SCENARIOS, study_vertices, t_end, simulator)
+                      if study else [])
+        names_sorted = sorted(names, key=lambda n: (_plant_of(n) != "quadrotor", names.index(n)))
+        tasks: list[tuple[Callable[[Any], Any], Any]] = [(_study_task, j) for j in study_jobs]
+        tasks += [(_scenario_task, _ScenarioJob(n, str(out), t_end, formats, save_results, simulator))
+                  for n in names_sorted]
+        rows: list[dict[str, Any]] = []
+        study_rows: list[dict[str, Any]] = []
+        figures: list[Figure] = []
+        files: list[Path] = []
+        studies_left = [len(study_jobs)]
 
-    # The study's simulations first (they are quick and its figure waits for all of them), then the
-    # quadrotor scenarios (their 3-D figures are the slowest tasks), then the tricycle's.
-    study_jobs = (_study_jobs(study_scenarios or STUDY_SCENARIOS, study_vertices, t_end, simulator)
-                  if study else [])
-    names_sorted = sorted(names, key=lambda n: (_plant_of(n) != "quadrotor", names.index(n)))
-    tasks: list[tuple[Callable[[Any], Any], Any]] = [(_study_task, j) for j in study_jobs]
-    tasks += [
-        (_scenario_task, _ScenarioJob(n, str(out), t_end, formats, save_results, simulator)) for n in names_sorted
-    ]
-    rows: list[dict[str, Any]] = []
-    study_rows: list[dict[str, Any]] = []
-    figures: list[Figure] = []
-    files: list[Path] = []
-    studies_left = [len(study_jobs)]
+        def collect(arg: Any, value: Any) -> list[tuple[Callable[[Any], Any], Any]]:
+            if isinstance(arg, _ScenarioJob):
+                r, f = value
+                rows.extend(r)
+                figures.extend(f)
+            elif isinstance(arg, _StudyJob):
+                study_rows.extend(value)
+                studies_left[0] -= 1
+                if studies_left[0] == 0:
+                    return [(_study_figure_task, _StudyFigureJob(str(out), tuple(study_rows), formats, t_end))]
+            else:
+                sorted_rows, s_files, s_fig = value
+                study_rows[:] = sorted_rows
+                files.extend(s_files)
+                figures.append(s_fig)
+            return []
 
-    def collect(arg: Any, value: Any) -> list[tuple[Callable[[Any], Any], Any]]:
-        if isinstance(arg, _ScenarioJob):
-            r, f = value
-            rows.extend(r)
-            figures.extend(f)
-        elif isinstance(arg, _StudyJob):
-            study_rows.extend(value)
-            studies_left[0] -= 1
-            if studies_left[0] == 0:
-                return [(_study_figure_task, _StudyFigureJob(str(out), tuple(study_rows), formats, t_end))]
-        else:
-            sorted_rows, s_files, s_fig = value
-            study_rows[:] = sorted_rows
-            files.extend(s_files)
-            figures.append(s_fig)
-        return []
+        _run_tasks(tasks, jobs or _default_jobs(), progress, "pmlrs paper", collect)
 
-    _run_tasks(tasks, jobs or _default_jobs(), progress, "pmlrs paper", collect)
-
-    order = {n: i for i, n in enumerate(names)}
-    rows.sort(key=lambda r: (order[r["scenario"]], VARIANTS.index(r["variant"])))
-    _add_ratios(rows)
-    _write_csv(out / "results.csv", rows, _RESULT_COLUMNS)
-    (out / "results.md").write_text(_results_markdown(rows, t_end, version), encoding="utf-8")
-    files += [out / "results.csv", out / "results.md"]
-    t1_files, t1_summary = _write_table_one(out)
-    files += t1_files
-    for f in figures:
-        if f.section != "study":
-            files += [out / p for p in f.files]
-    if save_results:
-        files += sorted((out / "data").glob("*.npz"))
-    wall = time.perf_counter() - start
-    files.append(_write_index(out, figures, rows, t1_summary, study_rows, t_end, version, wall))
-    return Report(out, rows, study_rows, figures, files, wall)
+        order = {n: i for i, n in enumerate(names)}
+        rows.sort(key=lambda r: (order[r["scenario"]], VARIANTS.index(r["variant"])))
+        _add_ratios(rows)
+        _write_csv(out / "results.csv", rows, _RESULT_COLUMNS)
+        (out / "results.md").write_text(_results_markdown(rows, t_end, version), encoding="utf-8")
+        files += [out / "results.csv", out / "results.md"]
+        t1_files, t1_summary = _write_table_one(out)
+        files += t1_files
+        for f in figures:
+            if f.section != "study":
+                files += [out / p for p in f.files]
+        if save_results:
+            files += sorted((out / "data").glob("*.npz"))
+        wall = time.perf_counter() - start
+        files.append(_write_index(out, figures, rows, t1_summary, study_rows, t_end, version, wall))
+    files = [final / p.relative_to(out) for p in files] + [final / MARKER]
+    return Report(final, rows, study_rows, figures, files, wall)
 
 
 def _known_scenarios() -> set[str]:
@@ -1015,7 +1157,7 @@ def expected_files(scenarios: Sequence[str] | None = None, study: bool = True,
                    formats: Sequence[str] = ("png", "svg")) -> list[str]:
     """The paths (relative to the output directory) :func:`reproduce` writes."""
     names = list(scenarios) if scenarios is not None else list(_SCENARIOS)
-    files = ["index.html", "results.csv", "results.md", "table1.csv", "table1.md"]
+    files = [MARKER, "index.html", "results.csv", "results.md", "table1.csv", "table1.md"]
     for n in names:
         info = _SCENARIOS[n]
         for kind, number in info["figures"].items():

@@ -25,6 +25,7 @@ and :func:`plot_result` (an overview of one run, used by ``pmlrs run --plot``).
 from __future__ import annotations
 
 import os
+import secrets
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -600,8 +601,32 @@ def plot_result(result: Any, path: str | os.PathLike[str] | None = None) -> Figu
     what = "path and errors" if quad else "path, errors and inputs u₁, ν₁"
     fig.suptitle(_title(result, what) + (f"\nposition error ‖e‖: {summary}" if summary else ""), fontsize=10)
     if path is not None:
-        fig.savefig(Path(path), dpi=DPI)
+        path = Path(path)
+        fmt = path.suffix[1:].lower()
+        if not fmt:  # as savefig: the default format, appended to the name
+            fmt = matplotlib.rcParams["savefig.format"]
+            path = path.with_name(f"{path.name}.{fmt}")
+        _save_atomic(fig, path, fmt)
     return fig
+
+
+def _save_atomic(fig: Figure, path: Path, fmt: str, **kwargs: Any) -> None:
+    """``fig.savefig`` through a temporary file beside ``path``, renamed over it when complete.
+
+    An error or Ctrl-C part-way leaves the previous file (if any) intact and no partial one.
+    """
+    tmp = path.with_name(f".{path.name}.{secrets.token_hex(6)}.tmp")
+    # os.open, unlike mkstemp, gives the file the usual umask-based permissions
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fig.savefig(fh, dpi=DPI, format=fmt, **kwargs)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def save_figure(fig: Figure, stem: str | os.PathLike[str], formats: Sequence[str] = ("png",)) -> list[Path]:
@@ -617,7 +642,7 @@ def save_figure(fig: Figure, stem: str | os.PathLike[str], formats: Sequence[str
         kwargs: dict[str, Any] = {"pil_kwargs": {"compress_level": 4}} if fmt == "png" else {}
         # SVG text stays text (smaller and faster than glyph outlines)
         with matplotlib.rc_context({"svg.fonttype": "none"}):
-            fig.savefig(p, dpi=DPI, format=fmt, **kwargs)
+            _save_atomic(fig, p, fmt, **kwargs)
         if k == 0 and len(formats) > 1:
             fig.set_layout_engine("none")
         paths.append(p)
