@@ -10,7 +10,7 @@ from pmlrs import references
 from pmlrs._core import ControlError, Quadrotor, SingularControlError, Tricycle
 from pmlrs.controller import Controller, LieTerms
 from pmlrs.simulation import Scenario, SimResult, scenarios, simulate, simulate_batch
-from pmlrs.io import load
+from pmlrs.io import ResultFileError, load
 
 __all__ = [
     "OutOfBoundsError",
@@ -30,4 +30,5 @@ __all__ = [
     "simulate_batch",
     "references",
     "load",
+    "ResultFileError",
 ]

@@ -94,7 +94,7 @@ _NPZ_VERSIONS = (1, 2)
 _CSV_VERSIONS = (2,)
 
 #: Default ``max_bytes`` of :func:`load`: the largest file read, and the most
-#: a ``.npz`` may expand to (4 GiB: a quadrotor run of 1e7 samples, ~3.6 GB).
+#: a ``.npz`` may expand to (4 GiB: a quadrotor run of 1e7 samples is ~3 GB).
 MAX_FILE_BYTES = 4 * 2**30
 #: The most a ``.npz`` may expand relative to its size on disk. Simulation data
 #: compresses about 1:1 (``save`` does not compress at all) and deflate at most
@@ -316,7 +316,7 @@ def _loads(text: str, what: str) -> Any:
 # ---------------------------------------------------------------------------
 # what a SimResult may hold (checked on save and on load)
 # ---------------------------------------------------------------------------
-def _sim_result() -> type:
+def _sim_result() -> Any:
     from pmlrs.simulation import SimResult
 
     return SimResult
@@ -450,17 +450,18 @@ def save_result(result: Any, path: str | os.PathLike[str]) -> Path:
         "pmlrs_version": _library_version(),
         "result_type": type(result).__name__,
     }
+    if suffix == ".csv":
+        labels, table = _csv_table(arrays, fields)
+        digest = hashlib.sha256()
+        for chunk in _csv_body(labels, table):
+            digest.update(chunk)
+        header["dtypes"] = {name: a.dtype.str for name, a in arrays.items()}
+        header["rows"] = len(table)
+        header["sha256"] = digest.hexdigest()
     try:
         if suffix == ".npz":
             metadata = _dumps({**header, "fields": fields})
         else:
-            labels, table = _csv_table(arrays, fields)
-            digest = hashlib.sha256()
-            for chunk in _csv_body(labels, table):
-                digest.update(chunk)
-            header["dtypes"] = {name: a.dtype.str for name, a in arrays.items()}
-            header["rows"] = len(table)
-            header["sha256"] = digest.hexdigest()
             lines = [f"# {_CSV_MAGIC} (pmlrs {header['pmlrs_version']}): one row per sample, metadata as JSON"]
             lines += [f"# {key} = {_dumps(value)}" for key, value in header.items()]
             lines += [f"# {_FIELD_PREFIX}{key} = {_dumps(value)}" for key, value in fields.items()]
@@ -469,7 +470,8 @@ def save_result(result: Any, path: str | os.PathLike[str]) -> Path:
         raise ValueError(f"cannot save {str(p)!r}: {e}") from None
     with _atomic_write(p) as fh:
         if suffix == ".npz":
-            np.savez(fh, **arrays, **{_METADATA_KEY: np.array(metadata)})
+            payload: dict[str, Any] = {**arrays, _METADATA_KEY: np.array(metadata)}
+            np.savez(fh, **payload)
         else:
             fh.write(preamble)
             for chunk in _csv_body(labels, table):
@@ -525,9 +527,11 @@ def _csv_layout(fields: Mapping[str, Any]) -> tuple[list[str], dict[str, int]]:
 
 
 def _csv_table(arrays: Mapping[str, np.ndarray], fields: Mapping[str, Any]) -> tuple[list[str], np.ndarray]:
+    """The column labels and the float64 table of all arrays side by side."""
+    labels, widths = _csv_layout(fields)
     samples = len(arrays["t"])
-    blocks = [arrays[name].reshape(samples, -1).astype(np.float64) for name in _ARRAY_COLUMNS]
-    return _csv_layout(fields)[0], np.concatenate(blocks, axis=1)
+    blocks = [arrays[name].reshape(samples, widths[name]).astype(np.float64) for name in _ARRAY_COLUMNS]
+    return labels, np.concatenate(blocks, axis=1)
 
 
 def _csv_body(labels: list[str], table: np.ndarray) -> Iterator[bytes]:
@@ -701,26 +705,32 @@ def _text(raw: bytes, line_no: int) -> str:
         raise _Bad(f"line {line_no} is not UTF-8 ({e})") from None
 
 
-def _read_csv(fh: BinaryIO, size: int, max_bytes: int) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """Arrays and header of a CSV; the row count and SHA-256 recorded in the header are verified."""
+def _read_csv_header(fh: BinaryIO) -> tuple[dict[str, Any], bytes, int]:
+    """The ``#`` metadata lines of a CSV as a header dict, then the line after them and its number."""
     header: dict[str, Any] = {}
     fields: dict[str, Any] = {}
-    budget = MAX_METADATA_BYTES
+    used = 0
     line_no = 1
-    raw = _readline(fh, budget, line_no)
-    if raw.startswith(b"#"):  # the first line describes the file in words
-        while True:
-            budget -= len(raw)
-            line_no += 1
-            raw = _readline(fh, budget, line_no)
-            if not raw.startswith(b"#"):
-                break
+    raw = _readline(fh, MAX_METADATA_BYTES, line_no)
+    while raw.startswith(b"#"):
+        used += len(raw)
+        if used > MAX_METADATA_BYTES:
+            raise _Bad(f"its metadata lines take more than {MAX_METADATA_BYTES} bytes")
+        if line_no > 1:  # the first line describes the file in words
             key, sep, value = _text(raw, line_no)[1:].strip().partition(" = ")
             target, key = (fields, key[len(_FIELD_PREFIX) :]) if key.startswith(_FIELD_PREFIX) else (header, key)
             if not sep or key in target:
                 raise _Bad(f"line {line_no} is not a '# key = <json>' line of a new key")
             target[key] = _loads(value, f"line {line_no} ({key})")
+        line_no += 1
+        raw = _readline(fh, MAX_METADATA_BYTES, line_no)
     header["fields"] = fields
+    return header, raw, line_no
+
+
+def _read_csv(fh: BinaryIO, size: int, max_bytes: int) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """Arrays and header of a CSV; the column labels, row count and SHA-256 recorded in the header are verified."""
+    header, raw, line_no = _read_csv_header(fh)
     if header.get("format") != _CSV_MAGIC:
         raise _Bad(f"not a pmlrs result CSV (no '# format = \"{_CSV_MAGIC}\"' line)")
     _check_header(header, _CSV_VERSIONS, _CSV_KEYS)
@@ -731,22 +741,23 @@ def _read_csv(fh: BinaryIO, size: int, max_bytes: int) -> tuple[dict[str, np.nda
         raise _Bad(f"rows must be a non-negative int, got {_preview(rows)}")
     if not (isinstance(checksum, str) and len(checksum) == 64 and set(checksum) <= set("0123456789abcdef")):
         raise _Bad(f"sha256 must be 64 hex digits, got {_preview(checksum)}")
-    values = _with_defaults(fields)
-    problem = _fields_problem(values)
+    fields = _with_defaults(header["fields"])
+    problem = _fields_problem(fields)
     if problem:
         raise _Bad(problem)
-    labels, widths = _csv_layout(values)
+    labels, widths = _csv_layout(fields)
     if not raw:
         raise _Bad("the column header row is missing (truncated?)")
-    digest = hashlib.sha256(raw)
     try:
         found = next(csv.reader([_text(raw, line_no)]), [])
     except csv.Error as e:
         raise _Bad(f"line {line_no}: {e}") from None
     if found != labels:
         raise _Bad(f"the column header row {_preview(found)} does not match the metadata: expected {_preview(labels)}")
+    # Each row takes at least 2 bytes a column, so a forged row count cannot make the table outgrow the file.
     if rows * len(labels) * 2 > size or rows * len(labels) * 8 > max_bytes:
         raise _Bad(f"the header records {rows} rows, more than the file's {size} bytes hold (truncated?)")
+    digest = hashlib.sha256(raw)
     table = np.empty((rows, len(labels)))
     row_limit = 32 * len(labels)  # a float's repr has at most 24 characters
     for k in range(rows + 1):
@@ -759,6 +770,7 @@ def _read_csv(fh: BinaryIO, size: int, max_bytes: int) -> tuple[dict[str, np.nda
         if not raw:
             raise _Bad(f"has {k} data rows, its header records {rows} (truncated?)")
         digest.update(raw)
+        # The checksum pins these bytes to what csv.writer wrote: unquoted numbers, so a split suffices.
         cells = _text(raw, line_no).split(",")
         if len(cells) != len(labels):
             raise _Bad(f"line {line_no} has {len(cells)} values, the header names {len(labels)} columns")
