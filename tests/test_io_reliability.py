@@ -761,3 +761,23 @@ def test_empty_result_round_trips(small, tmp_path, suffix):
     path = tmp_path / f"e{suffix}"
     empty.save(path)
     assert_results_equal(empty, io.load(path))
+
+
+def test_save_into_a_missing_directory_names_the_path(small, tmp_path):
+    path = tmp_path / "missing" / "r.npz"
+    with pytest.raises(FileNotFoundError) as info:
+        small.save(path)
+    assert info.value.filename == str(path)
+
+
+def test_concurrent_saves_leave_one_complete_file(small, result, tmp_path):
+    """Each save writes its own temporary file, so racing saves never interleave."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    path = tmp_path / "r.csv"
+    with ThreadPoolExecutor(8) as pool:
+        list(pool.map(lambda k: (small, result)[k % 2].save(path), range(32)))
+    back = io.load(path)
+    assert back.scenario in (small.scenario, result.scenario)
+    assert_results_equal(small if back.scenario == small.scenario else result, back)
+    assert sorted(os.listdir(tmp_path)) == ["r.csv"]

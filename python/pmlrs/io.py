@@ -197,7 +197,7 @@ def _encode(value: Any, depth: int = 0) -> Any:
 #: dtype kinds of arrays inside metadata that JSON lists restore exactly; others are stored as repr.
 _METADATA_ARRAY_KINDS = "biufU"
 #: The keys (and value types) of each tagged JSON object written by :func:`_encode`.
-_TAGS: dict[str, dict[str, type | tuple[type, ...]]] = {
+_TAGS: dict[str, dict[str, type]] = {
     "__float__": {"__float__": str},
     "__ndarray__": {"__ndarray__": list, "dtype": str, "shape": list},
     "__tuple__": {"__tuple__": list},
@@ -485,7 +485,10 @@ def _atomic_write(p: Path) -> Iterator[BinaryIO]:
     target = Path(os.path.realpath(p))
     # open(..., "x") rather than tempfile.mkstemp: the file gets the usual umask permissions, not 0600.
     tmp = target.with_name(f".{target.name}.{secrets.token_hex(8)}.tmp")
-    fh = open(tmp, "xb")
+    try:
+        fh = open(tmp, "xb")
+    except OSError as e:  # name the file asked for, not the temporary one
+        raise OSError(e.errno, f"{e.strerror} (creating a temporary file beside it)", str(p)) from e
     try:
         with fh:
             yield fh

@@ -197,7 +197,10 @@ class SimResult:
         return self.status == "ok"
 
     def save(self, path: str | Path) -> Path:
-        """Write the result to ``path`` (``.npz`` or ``.csv``) with :func:`pmlrs.io.save_result`."""
+        """Write the result to ``path`` (``.npz`` or ``.csv``) with :func:`pmlrs.io.save_result`.
+
+        Atomic: a save that fails leaves any previous file at ``path`` untouched.
+        """
         from pmlrs.io import save_result
 
         return save_result(self, path)
@@ -273,12 +276,17 @@ def _times(scenario: Scenario, dt: float | None, t_end: float | None) -> tuple[f
     return dt, t_end
 
 
-def _record_every(value: object) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise TypeError(f"record_every must be an integer, got {value!r}")
-    if value < 1:
-        raise _core.ControlError(f"record_every must be at least 1, got {value!r}")
-    return int(value)
+def _states(value: ArrayLike, plant: _core.Plant) -> NDArray[np.float64]:
+    """``initial_states`` as a (B, n_states) array, its shape named when wrong."""
+    try:
+        states = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise TypeError(f"initial_states must be a (B, {plant.n_states}) array of numbers: {e}") from None
+    if states.ndim != 2 or states.shape[1] != plant.n_states:
+        raise _core.ControlError(
+            f"initial_states must have shape (B, {plant.n_states}) for the {plant.name}, got {states.shape}"
+        )
+    return states
 
 
 def simulate(
@@ -330,11 +338,10 @@ def simulate(
     """
     sc = _scenario(scenario)
     dt, t_end = _times(sc, dt, t_end)
-    record_every = _record_every(record_every)
     x0 = sc.initial_state if initial_state is None else _state(initial_state, sc.plant, "initial_state")
     ctrl = _controller(controller, sc.plant, grids, gains)
     raw = _core.simulate(sc.plant, ctrl._core, sc.reference, x0, dt, t_end, record_every)
-    return _result(raw, sc, sc.plant, ctrl, _parameters(sc.plant, ctrl, dt, t_end, record_every))
+    return _result(raw, sc, sc.plant, ctrl, _parameters(sc.plant, ctrl, dt, t_end, int(record_every)))
 
 
 def simulate_batch(
@@ -383,11 +390,12 @@ def simulate_batch(
     """
     sc = _scenario(scenario)
     dt, t_end = _times(sc, dt, t_end)
-    record_every = _record_every(record_every)
-    states = [sc.initial_state] if initial_states is None else list(np.asarray(initial_states, dtype=np.float64))
+    states = [sc.initial_state] if initial_states is None else list(_states(initial_states, sc.plant))
     plant_list = [sc.plant] if plants is None else list(plants)
     count = max(len(states), len(plant_list))
     for name, values in (("initial_states", states), ("plants", plant_list)):
+        if not values:
+            raise _core.ControlError(f"{name} must hold at least one entry, got none")
         if len(values) not in (1, count):
             raise _core.ControlError(f"{name} must have 1 or {count} entries, got {len(values)}")
     states = states * count if len(states) == 1 else states
@@ -403,6 +411,6 @@ def simulate_batch(
         jobs, dt, t_end, record_every, threads, template.variant, template._grids, template.gains
     )
     return [
-        _result(raw, sc, p, template, _parameters(p, template, dt, t_end, record_every))
+        _result(raw, sc, p, template, _parameters(p, template, dt, t_end, int(record_every)))
         for raw, p in zip(raws, plant_list)
     ]
