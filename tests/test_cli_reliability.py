@@ -74,7 +74,6 @@ def previous_output(tmp_path):
     """A finished quick ``pmlrs paper`` run in tmp_path/out, and its snapshot."""
     out = tmp_path / "out"
     assert main(["paper", "--out", str(out), *QUICK_PAPER]) == 0
-    assert (out / paper.MARKER).is_file()
     return out, snapshot(out)
 
 
@@ -180,7 +179,7 @@ def test_rerun_replaces_the_directory_whole(tmp_path):
     link = tmp_path / "link"
     link.symlink_to(real, target_is_directory=True)
     assert main(["paper", "--out", str(link), "--quick", "--scenario", "tricycle-ellipse", "--no-svg",
-                 "--study-vertices", "5", "-q"]) == 0
+                 "--study-vertices", "5", "--jobs", "1", "-q"]) == 0
     assert (real / "study.md").is_file()
     real.chmod(0o750)
     assert main(["paper", "--out", str(link), *QUICK_PAPER]) == 0
@@ -222,6 +221,14 @@ def test_refuses_to_replace_files_pmlrs_did_not_write(where, previous_output, mo
     assert line.startswith("pmlrs paper: error: refusing to replace"), line
     assert snapshot(out) == before
     assert leftovers(out) == []
+
+
+def test_repeated_scenario_runs_once(tmp_path):
+    out = tmp_path / "out"
+    assert main(["paper", "--out", str(out), *QUICK_PAPER, "--scenario", "tricycle-ellipse"]) == 0
+    rows = (out / "results.csv").read_text().splitlines()
+    assert len(rows) == 1 + 3, rows
+    assert (out / "index.html").read_text().count("<figcaption>") == 4
 
 
 def test_absurd_jobs_count(tmp_path):

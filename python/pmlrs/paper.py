@@ -860,6 +860,9 @@ def check_replaceable(out_dir: str | os.PathLike[str]) -> None:
     cwd = Path.cwd().resolve()
     if out == cwd or out in cwd.parents:
         raise FileExistsError(f"refusing to replace {str(out_dir)!r}: it is or contains the current directory")
+    if out.is_mount():  # it cannot be renamed; its staging copy would be on another file system
+        raise FileExistsError(f"refusing to replace {str(out_dir)!r}: it is a mount point; "
+                              "choose a directory inside it")
     listed = _marker_listing(out)
     if listed is None:
         if any(out.iterdir()):
@@ -1086,7 +1089,8 @@ def reproduce(
     start = time.perf_counter()
     t_end = _check_t_end(t_end)
     simulator = _simulator(simulator, record_every)
-    names = list(scenarios) if scenarios is not None else list(_SCENARIOS)
+    # a repeated name would run twice and be tabled twice
+    names = list(dict.fromkeys(scenarios)) if scenarios is not None else list(_SCENARIOS)
     known = _known_scenarios()
     unknown = [n for n in names if n not in known]
     if unknown:

@@ -616,8 +616,11 @@ def _save_atomic(fig: Figure, path: Path, fmt: str, **kwargs: Any) -> None:
     An error or Ctrl-C part-way leaves the previous file (if any) intact and no partial one.
     """
     tmp = path.with_name(f".{path.name}.{secrets.token_hex(6)}.tmp")
-    # os.open, unlike mkstemp, gives the file the usual umask-based permissions
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+    try:
+        # os.open, unlike mkstemp, gives the file the usual umask-based permissions
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+    except OSError as exc:  # name the file asked for, not the temporary one
+        raise type(exc)(exc.errno, exc.strerror, str(path)) from None
     try:
         with os.fdopen(fd, "wb") as fh:
             fig.savefig(fh, dpi=DPI, format=fmt, **kwargs)
