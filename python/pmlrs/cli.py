@@ -349,7 +349,8 @@ def build_parser() -> argparse.ArgumentParser:
                                    "the paper's figures, Table I, results.md/.csv, the grid-resolution study and "
                                    "index.html into DIR.")
     p.add_argument("--out", "-o", default="pmlrs-paper", metavar="DIR",
-                   help="output directory (default: pmlrs-paper/)")
+                   help="output directory, replaced whole at the end; it must be absent, empty or an earlier "
+                        "pmlrs output (default: pmlrs-paper/)")
     p.add_argument("--t-end", type=_positive_float, default=None, metavar="S",
                    help="one short horizon for every run instead of the scenarios' own")
     p.add_argument("--quick", action="store_true",
@@ -375,7 +376,8 @@ def build_parser() -> argparse.ArgumentParser:
                                    "both PML variants, with the exact controller as the floor: study.md, study.csv "
                                    "and figures/grid-study.png in DIR.")
     p.add_argument("--out", "-o", default="pmlrs-study", metavar="DIR",
-                   help="output directory (default: pmlrs-study/)")
+                   help="output directory, replaced whole at the end; it must be absent, empty or an earlier "
+                        "pmlrs output (default: pmlrs-study/)")
     p.add_argument("--vertices", type=_vertex_list, default=None, metavar="N,N,...",
                    help="vertices per axis (default: 5,7,9,13,19,25,37,49)")
     p.add_argument("--t-end", type=_positive_float, default=None, metavar="S",
