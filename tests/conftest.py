@@ -30,6 +30,27 @@ def random_points(rng: np.random.Generator, axes: list[np.ndarray], count: int, 
     return rng.uniform(lo - margin * span, hi + margin * span, size=(count, len(axes)))
 
 
+def match_seams(values, boundary, ndim: int | None = None) -> np.ndarray:
+    """A copy of ``values`` whose last slice along every periodic axis is its first.
+
+    SPEC §1.2 accepts a periodic axis only if the table agrees at its first and
+    last vertex (to ``PERIODIC_SEAM_TOLERANCE``); this turns an arbitrary table
+    into one that does. ``boundary`` is one policy per axis or, as for
+    ``PmlModel``, one for all ``ndim`` axes (default: every axis of ``values``,
+    right for a scalar table); non-periodic axes and an output axis are left alone.
+    """
+    table = np.array(values, dtype=np.float64, copy=True)
+    single = isinstance(boundary, str) or (isinstance(boundary, tuple) and boundary[:1] == ("periodic",))
+    if single:
+        boundary = [boundary] * (table.ndim if ndim is None else ndim)
+    for k, policy in enumerate(boundary):
+        if isinstance(policy, (tuple, list)) and len(policy) == 2 and policy[0] == "periodic":
+            last = [slice(None)] * table.ndim
+            last[k] = -1
+            table[tuple(last)] = np.take(table, 0, axis=k)
+    return table
+
+
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(20261213)

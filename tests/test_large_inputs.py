@@ -16,6 +16,7 @@ import textwrap
 
 import numpy as np
 import pytest
+from conftest import match_seams
 
 import pmlrs
 
@@ -88,8 +89,10 @@ def test_ten_million_points_fit_in_input_plus_output_plus_a_constant():
 @pytest.fixture(scope="module")
 def model() -> pmlrs.PmlModel:
     rng = np.random.default_rng(5)
-    axes = [np.array([-1.0, -0.2, 0.0, 0.5, 2.0]), np.linspace(0.0, 3.0, 4), np.array([-5.0, 5.0])]
-    return pmlrs.PmlModel(axes, rng.normal(size=(5, 4, 2, 3)), boundary=["clamp", "extrapolate", ("periodic", 10.0)])
+    # three vertices on the periodic axis: with two, equal ends would make it constant
+    axes = [np.array([-1.0, -0.2, 0.0, 0.5, 2.0]), np.linspace(0.0, 3.0, 4), np.array([-5.0, 1.0, 5.0])]
+    boundary = ["clamp", "extrapolate", ("periodic", 10.0)]
+    return pmlrs.PmlModel(axes, match_seams(rng.normal(size=(5, 4, 3, 3)), boundary), boundary=boundary)
 
 
 @pytest.fixture(scope="module")

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import match_seams
 
 import pmlrs
 
@@ -140,7 +141,7 @@ def test_extreme_inputs_never_crash(rng):
     specials = np.array([0.0, -0.0, 1e308, -1e308, 5e-324, np.inf, -np.inf, np.nan, 2.0, 1e-300])
     points = np.array(np.meshgrid(specials, specials)).reshape(2, -1).T
     for boundary in ["extrapolate", "clamp", ("periodic", 2.0)]:
-        model = pmlrs.PmlModel([[0.0, 1.0, 2.0], [-1.0, 1.0]], rng.normal(size=(3, 2)), boundary)
+        model = pmlrs.PmlModel([[0.0, 1.0, 2.0], [-1.0, 1.0]], match_seams(rng.normal(size=(3, 2)), boundary), boundary)
         for f in (model, model.gradient, model.hessian):
             out = f(points)
             finite_in = np.isfinite(points).all(axis=1) & (np.abs(points) < 1e300).all(axis=1)

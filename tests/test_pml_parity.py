@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import PI, TILT, YAW, random_axes, random_points
+from conftest import PI, TILT, YAW, match_seams, random_axes, random_points
 from scipy.interpolate import RegularGridInterpolator
 
 import pmlrs
@@ -54,8 +54,8 @@ def test_derivatives_match_the_reference(rng, ndim, boundary):
 
 def test_periodic_axes_match_the_reference(rng):
     axes = [YAW, TILT, TILT]
-    values = rng.normal(size=(13, 7, 7))
     boundary = [("periodic", 2 * PI), "extrapolate", "extrapolate"]
+    values = match_seams(rng.normal(size=(13, 7, 7)), boundary)
     points = rng.uniform([-4 * PI, -1.5, -1.5], [4 * PI, 1.5, 1.5], size=(1000, 3))
     model, reference = pmlrs.PmlModel(axes, values, boundary), ReferenceModel(axes, values, boundary)
     np.testing.assert_allclose(model(points), reference(points), rtol=1e-11, atol=1e-11)
@@ -149,7 +149,8 @@ def test_out_is_filled_in_place(rng):
 
 def test_parallel_and_serial_batches_agree(rng):
     axes = [YAW, TILT, TILT]
-    model = pmlrs.PmlModel(axes, rng.normal(size=(13, 7, 7)), [("periodic", 2 * PI), "extrapolate", "extrapolate"])
+    boundary = [("periodic", 2 * PI), "extrapolate", "extrapolate"]
+    model = pmlrs.PmlModel(axes, match_seams(rng.normal(size=(13, 7, 7)), boundary), boundary)
     points = rng.uniform(-PI, PI, size=(300_000, 3))
     np.testing.assert_array_equal(model(points, parallel=True), model(points, parallel=False))
     np.testing.assert_array_equal(model.gradient(points, parallel=True), model.gradient(points, parallel=False))
@@ -164,7 +165,7 @@ def test_empty_batches_give_empty_results():
 
 def test_nan_coordinates_give_nan_under_every_policy():
     for boundary in ["extrapolate", "clamp", "error", ("periodic", 2.0)]:
-        model = pmlrs.PmlModel([[-1.0, 0.0, 1.0]], [1.0, 2.0, 3.0], boundary)
+        model = pmlrs.PmlModel([[-1.0, 0.0, 1.0]], match_seams([1.0, 2.0, 3.0], boundary), boundary)
         assert np.isnan(model([np.nan]))
         assert np.isnan(model.gradient([np.nan])).all()
         assert np.isnan(model(np.array([[0.5], [np.nan]]))[1])
@@ -174,8 +175,8 @@ def test_properties_round_trip_and_pickle(rng):
     import pickle
 
     axes = [YAW, TILT]
-    values = rng.normal(size=(13, 7, 2))
     boundary = [("periodic", 2 * PI), "clamp"]
+    values = match_seams(rng.normal(size=(13, 7, 2)), boundary)
     model = pmlrs.PmlModel(axes, values, boundary)
     assert model.ndim == 2 and model.n_outputs == 2
     for got, expected in zip(model.axes, axes):
@@ -221,7 +222,7 @@ def test_the_vectorized_and_scalar_kernels_agree_bit_for_bit(rng, tmp_path):
 
     # A uniform, a bucketed and a searched axis (widths from 1e-7 to 1).
     axes = [np.linspace(-PI, PI, 13), TILT, np.concatenate([[0.0, 1e-7], np.linspace(0.5, 3.0, 6)])]
-    values = rng.normal(size=(13, 7, 8))
+    values = match_seams(rng.normal(size=(13, 7, 8)), [("periodic", 2 * PI), "clamp", "extrapolate"])
     x = np.column_stack([rng.uniform(-5, 5, 5003), rng.uniform(-1.5, 1.5, 5003), rng.uniform(-0.5, 3.5, 5003)])
     x[::97] = np.nan
     np.savez(tmp_path / "in.npz", a0=axes[0], a1=axes[1], a2=axes[2], values=values, x=x)

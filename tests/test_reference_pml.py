@@ -11,6 +11,7 @@ import itertools
 
 import numpy as np
 import pytest
+from conftest import match_seams
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import RegularGridInterpolator
@@ -362,7 +363,7 @@ def test_error_policy_names_axis_and_value():
 def test_nan_coordinate_gives_nan_under_every_policy(boundary):
     axes = [np.array([0.0, 1.0, 3.0]), np.array([-1.0, 0.0, 2.0])]
     values = np.arange(9.0).reshape(3, 3, 1) * np.array([1.0, -2.0])
-    model = PmlModel(axes, values, boundary=boundary)
+    model = PmlModel(axes, match_seams(values, boundary, ndim=2), boundary=boundary)
     x = np.array([[np.nan, 0.5], [0.5, np.nan], [0.5, 0.5]])
     assert np.all(np.isnan(model(x)[:2])) and np.all(np.isfinite(model(x)[2]))
     assert np.all(np.isnan(model.gradient(x)[:2])) and np.all(np.isfinite(model.gradient(x)[2]))
@@ -377,7 +378,7 @@ def test_infinite_coordinates():
     v = np.array([1.0, 3.0, 2.0])
     assert PmlModel([d], v, boundary="clamp")([np.inf]) == 2.0
     assert PmlModel([d], v, boundary="clamp").gradient([-np.inf])[0] == 0.0
-    assert np.isnan(PmlModel([d], v, boundary=("periodic", 2.0))([np.inf]))
+    assert np.isnan(PmlModel([d], match_seams(v, ("periodic", 2.0)), boundary=("periodic", 2.0))([np.inf]))
     assert np.isnan(PmlModel([d], v, boundary="extrapolate")([np.inf]))
 
 

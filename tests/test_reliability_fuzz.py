@@ -24,6 +24,7 @@ import os
 
 import numpy as np
 import pytest
+from conftest import match_seams
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
@@ -74,7 +75,8 @@ def policy_for(axis: np.ndarray, tag: int, period: float):
 
 @st.composite
 def model_case(draw):
-    """Axes (sometimes invalid), policies, a table (sometimes non-finite) and outputs."""
+    """Axes (sometimes invalid), policies, a table (sometimes non-finite, sometimes
+    with unequal periodic seams) and outputs."""
     n = draw(st.integers(1, 6))
     max_vertices = [0, 8, 6, 4, 3, 3, 3][n]
     axes = [
@@ -91,6 +93,8 @@ def model_case(draw):
     shape = tuple(len(a) for a in axes) + (() if m is None else (m,))
     elements = draw(st.sampled_from([moderate, finite_float, st.one_of(moderate, any_float)]))
     values = draw(hnp.arrays(np.float64, shape, elements=elements))
+    if draw(st.integers(0, 9)):  # mostly equal seams, so periodic models get built and queried
+        values = match_seams(values, boundary, ndim=n)
     return axes, boundary, values
 
 

@@ -42,6 +42,21 @@ fn policy(tag: u8, vertices: &[f64], period: f64) -> Boundary {
     }
 }
 
+/// Copies the first slice along every periodic axis onto the last one, so that
+/// the table meets SPEC §1.2's seam rule (otherwise `PmlError::PeriodicSeam`).
+fn match_seams(axes: &[Axis], values: &mut [f64], n_outputs: usize) {
+    let mut stride = n_outputs;
+    for a in axes.iter().rev() {
+        let n = a.len();
+        if matches!(a.boundary(), Boundary::Periodic { .. }) {
+            for i in (0..values.len()).filter(|i| (i / stride).is_multiple_of(n)) {
+                values[i + (n - 1) * stride] = values[i];
+            }
+        }
+        stride *= n;
+    }
+}
+
 fuzz_target!(|data: &[u8]| {
     let mut input = Bytes(data);
     let n = 1 + usize::from(input.byte()) % 6;
@@ -61,7 +76,10 @@ fuzz_target!(|data: &[u8]| {
         }
     }
     let size = axes.iter().map(Axis::len).product::<usize>() * m;
-    let values: Vec<f64> = (0..size).map(|_| input.number()).collect();
+    let mut values: Vec<f64> = (0..size).map(|_| input.number()).collect();
+    if input.byte() % 8 != 0 {
+        match_seams(&axes, &mut values, m); // mostly: so that periodic models get built
+    }
     let Ok(model) = PmlModel::new(axes, values, m) else { return };
     let points: Vec<f64> = (0..n * (1 + usize::from(input.byte()) % 16))
         .map(|_| input.number())

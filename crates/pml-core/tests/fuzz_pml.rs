@@ -13,7 +13,8 @@
 //! Invariants checked on every case:
 //! - nothing panics: construction, single points, cells, batches (serial and parallel);
 //! - construction succeeds exactly when the input is valid, and otherwise returns the
-//!   typed error of the first fault, in the documented order;
+//!   typed error of the first fault, in the documented order (tables are mostly made
+//!   equal at periodic seams, so that periodic models get built);
 //! - a query's only errors are `OutOfBounds` (on an `error` axis, outside its range,
 //!   for the first such axis), `WrongDimension`, `OutputLength`, and `AtPoint`
 //!   wrapping `OutOfBounds` for a batch, naming an offending point;
@@ -23,7 +24,7 @@
 //!   derivatives whenever their exact bound is representable); NaN gives NaN;
 //! - batches equal single points bit for bit, serial and parallel.
 
-use pml_core::{Axis, Boundary, PmlError, PmlModel};
+use pml_core::{Axis, Boundary, PmlError, PmlModel, PERIODIC_SEAM_TOLERANCE};
 use proptest::prelude::*;
 
 /// Cases per target: `PMLRS_FUZZ_CASES`, or 256.
@@ -201,6 +202,52 @@ fn table(size: usize) -> impl Strategy<Value = Vec<f64>> {
     ]
 }
 
+/// Copies the first slice along every periodic axis onto the last one (`shape`:
+/// each axis's length and whether it is periodic), so that the table meets SPEC
+/// §1.2's seam rule. A table of the wrong size is left alone.
+fn match_seams(shape: &[(usize, bool)], values: &mut [f64], n_outputs: usize) {
+    if values.len() != shape.iter().map(|s| s.0).product::<usize>() * n_outputs {
+        return;
+    }
+    let mut stride = n_outputs;
+    for &(n, periodic) in shape.iter().rev() {
+        if periodic {
+            for i in (0..values.len()).filter(|i| (i / stride).is_multiple_of(n)) {
+                values[i + (n - 1) * stride] = values[i];
+            }
+        }
+        stride *= n;
+    }
+}
+
+/// The `PeriodicSeam` error a finite table of these axes must give, read off the
+/// rule: periodic axes in order, each seam pair in C order of its first entry.
+fn expected_seam_error(axes: &[Axis], values: &[f64], n_outputs: usize) -> Option<PmlError> {
+    let tolerance = PERIODIC_SEAM_TOLERANCE * values.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    let lengths: Vec<usize> = axes.iter().map(Axis::len).collect();
+    for (k, a) in axes.iter().enumerate() {
+        if !matches!(a.boundary(), Boundary::Periodic { .. }) {
+            continue;
+        }
+        let stride: usize = lengths[k + 1..].iter().product::<usize>() * n_outputs;
+        let offset = (lengths[k] - 1) * stride;
+        let first_index = (0..values.len())
+            .filter(|i| (i / stride).is_multiple_of(lengths[k]))
+            .find(|&i| (values[i] - values[i + offset]).abs() > tolerance);
+        if let Some(first_index) = first_index {
+            return Some(PmlError::PeriodicSeam {
+                axis: k,
+                first_index,
+                last_index: first_index + offset,
+                first: values[first_index],
+                last: values[first_index + offset],
+                tolerance: PERIODIC_SEAM_TOLERANCE,
+            });
+        }
+    }
+    None
+}
+
 /// One coordinate of a query point, resolved against its axis by [`coordinate`].
 #[derive(Debug, Clone)]
 enum Coord {
@@ -262,13 +309,24 @@ fn case() -> impl Strategy<Value = Case> {
                 Just(m),
                 table(size),
                 prop::collection::vec(prop::collection::vec(coord(), n), 1..24),
+                prop::bool::weighted(0.9),
             )
         })
-        .prop_map(|(axes, n_outputs, values, points)| Case {
-            axes,
-            n_outputs,
-            values,
-            points,
+        .prop_map(|(axes, n_outputs, values, points, seamless)| {
+            let mut case = Case {
+                axes,
+                n_outputs,
+                values,
+                points,
+            };
+            if seamless {
+                let shape: Vec<(usize, bool)> = build_axes(&case)
+                    .iter()
+                    .map(|(v, b)| (v.len(), matches!(b, Boundary::Periodic { .. })))
+                    .collect();
+                match_seams(&shape, &mut case.values, n_outputs);
+            }
+            case
         })
 }
 
@@ -355,7 +413,8 @@ fn construct(case: &Case) -> Result<Option<PmlModel>, TestCaseError> {
         .map(|index| PmlError::NonFiniteValue {
             index,
             value: case.values[index],
-        });
+        })
+        .or_else(|| expected_seam_error(&axes, &case.values, case.n_outputs));
     match (
         PmlModel::new(axes, case.values.clone(), case.n_outputs),
         expected,
@@ -843,6 +902,7 @@ proptest! {
         values in prop::collection::vec(prop_oneof![20 => -1e3f64..1e3, 1 => wild()], 0..200),
         n_outputs in 0usize..3,
         extra in -1isize..=1,
+        seamless in prop::bool::weighted(0.9),
     ) {
         let mut built = Vec::new();
         for (k, (v, tag, period)) in axes.iter().enumerate() {
@@ -858,7 +918,11 @@ proptest! {
         let size = built.iter().map(Axis::len).product::<usize>() * n_outputs;
         let size = size.saturating_add_signed(if built.is_empty() { 0 } else { extra });
         let table: Vec<f64> = values.iter().copied().cycle().take(if values.is_empty() { 0 } else { size }).collect();
-        let table = if table.len() == size { table } else { vec![0.5; size.min(1 << 16)] };
+        let mut table = if table.len() == size { table } else { vec![0.5; size.min(1 << 16)] };
+        if seamless {
+            let shape: Vec<(usize, bool)> = built.iter().map(|a| (a.len(), matches!(a.boundary(), Boundary::Periodic { .. }))).collect();
+            match_seams(&shape, &mut table, n_outputs);
+        }
         let result = PmlModel::new(built.clone(), table.clone(), n_outputs);
         let expected = if built.is_empty() {
             Some(PmlError::NoAxes)
@@ -868,6 +932,7 @@ proptest! {
             Some(PmlError::ValuesLength { expected: built.iter().map(Axis::len).product::<usize>() * n_outputs, found: table.len() })
         } else {
             table.iter().position(|v| !v.is_finite()).map(|index| PmlError::NonFiniteValue { index, value: table[index] })
+                .or_else(|| expected_seam_error(&built, &table, n_outputs))
         };
         match (&result, &expected) {
             (Ok(model), None) => {

@@ -1,7 +1,7 @@
 //! Properties of PML models (SPEC §1): construction errors, the lookup rule,
 //! boundary policies and derivatives, on random non-uniform grids up to 7 axes.
 
-use pml_core::{grid_points, Axis, Boundary, PmlError, PmlModel};
+use pml_core::{grid_points, Axis, Boundary, PmlError, PmlModel, PERIODIC_SEAM_TOLERANCE};
 use proptest::prelude::*;
 
 /// A strictly increasing axis of 2..=6 vertices with gaps in [0.1, 2].
@@ -62,6 +62,21 @@ fn hessian(model: &PmlModel, x: &[f64]) -> Vec<f64> {
     out
 }
 
+/// Copies the first slice along every periodic axis onto the last one, so that
+/// the table meets SPEC §1.2's seam rule (otherwise `PmlError::PeriodicSeam`).
+fn match_seams(axes: &[Axis], values: &mut [f64], n_outputs: usize) {
+    let mut stride = n_outputs;
+    for a in axes.iter().rev() {
+        let n = a.len();
+        if matches!(a.boundary(), Boundary::Periodic { .. }) {
+            for i in (0..values.len()).filter(|i| (i / stride).is_multiple_of(n)) {
+                values[i + (n - 1) * stride] = values[i];
+            }
+        }
+        stride *= n;
+    }
+}
+
 fn close(a: f64, b: f64, tol: f64) -> bool {
     (a - b).abs() <= tol * (1.0 + a.abs().max(b.abs()))
 }
@@ -71,7 +86,7 @@ proptest! {
 
     #[test]
     fn vertex_values_are_reproduced_exactly(model in model(4)) {
-        let points = grid_points(model.axes());
+        let points = grid_points(model.axes()).unwrap();
         let m = model.n_outputs();
         for (x, expected) in points.chunks_exact(model.ndim()).zip(model.values().chunks_exact(m)) {
             prop_assert_eq!(value(&model, x), expected.to_vec());
@@ -209,6 +224,67 @@ proptest! {
         prop_assert!((model.value(&[x]).unwrap() - model.value(&[shifted]).unwrap()).abs() < 1e-9);
     }
 
+    /// Tables equal at every periodic seam are accepted; moving one entry of a seam
+    /// by more than the tolerance is rejected, naming that pair of entries.
+    #[test]
+    fn periodic_seams_must_match(
+        vs in prop::collection::vec(vertices(), 1..=3),
+        periodic in prop::collection::vec(any::<bool>(), 3),
+        m in 1usize..=2,
+        values in prop::collection::vec(-5.0f64..5.0, 6 * 6 * 6 * 2),
+        pick in any::<prop::sample::Index>(),
+    ) {
+        let axes: Vec<Axis> = vs
+            .iter()
+            .zip(&periodic)
+            .enumerate()
+            .map(|(k, (v, &p))| {
+                let boundary = if p { Boundary::Periodic { period: v[v.len() - 1] - v[0] } } else { Boundary::Clamp };
+                Axis::numbered(k, v.clone(), boundary).unwrap()
+            })
+            .collect();
+        let lengths: Vec<usize> = axes.iter().map(Axis::len).collect();
+        let mut strides = vec![m; axes.len()];
+        for k in (0..axes.len() - 1).rev() {
+            strides[k] = strides[k + 1] * lengths[k + 1];
+        }
+        let mut table = values[..lengths.iter().product::<usize>() * m].to_vec();
+        match_seams(&axes, &mut table, m);
+        prop_assert!(PmlModel::new(axes.clone(), table.clone(), m).is_ok());
+        // An entry on some periodic seam (first or last vertex of a periodic axis).
+        let on_seam: Vec<usize> = (0..table.len())
+            .filter(|&i| (0..axes.len()).any(|k| {
+                let j = i / strides[k] % lengths[k];
+                periodic[k] && (j == 0 || j == lengths[k] - 1)
+            }))
+            .collect();
+        if on_seam.is_empty() {
+            return Ok(());
+        }
+        let e = on_seam[pick.index(on_seam.len())];
+        table[e] += 1.0;
+        // The first periodic axis whose seam holds `e` reports it.
+        let k = (0..axes.len())
+            .find(|&k| {
+                let j = e / strides[k] % lengths[k];
+                periodic[k] && (j == 0 || j == lengths[k] - 1)
+            })
+            .unwrap();
+        let offset = (lengths[k] - 1) * strides[k];
+        let first_index = if (e / strides[k]).is_multiple_of(lengths[k]) { e } else { e - offset };
+        prop_assert_eq!(
+            PmlModel::new(axes, table.clone(), m),
+            Err(PmlError::PeriodicSeam {
+                axis: k,
+                first_index,
+                last_index: first_index + offset,
+                first: table[first_index],
+                last: table[first_index + offset],
+                tolerance: PERIODIC_SEAM_TOLERANCE,
+            })
+        );
+    }
+
     #[test]
     fn lookups_follow_the_rule_of_spec_1_2(v in vertices(), x in -8.0f64..8.0) {
         let axis = Axis::new(v.clone(), Boundary::Extrapolate).unwrap();
@@ -310,13 +386,129 @@ fn nan_coordinates_give_nan_under_every_policy() {
     ] {
         let model = PmlModel::new(
             vec![axis(&[-1.0, 0.0, 1.0], boundary)],
-            vec![1.0, 2.0, 3.0],
+            vec![1.0, 2.0, 1.0],
             1,
         )
         .unwrap();
         assert!(model.value(&[f64::NAN]).unwrap().is_nan(), "{boundary:?}");
         assert!(gradient(&model, &[f64::NAN])[0].is_nan(), "{boundary:?}");
     }
+}
+
+#[test]
+fn periodic_tables_with_unequal_seams_are_rejected() {
+    let periodic = || axis(&[0.0, 1.0, 2.0], Boundary::Periodic { period: 2.0 });
+    let err = PmlModel::new(vec![periodic()], vec![1.0, 2.0, 3.5], 1).unwrap_err();
+    assert_eq!(
+        err,
+        PmlError::PeriodicSeam {
+            axis: 0,
+            first_index: 0,
+            last_index: 2,
+            first: 1.0,
+            last: 3.5,
+            tolerance: PERIODIC_SEAM_TOLERANCE,
+        }
+    );
+    assert_eq!(
+        err.to_string(),
+        "values: periodic axis 0 needs equal values at its first and last vertex, but entry 0 \
+         is 1 and entry 2 is 3.5 (flat, C order; tolerance 1e-9 of the largest |value|)"
+    );
+    // 3 × 2 grid, axis 1 periodic, 2 outputs: the seam pairs are (0, 2), (1, 3), (4, 6), …;
+    // the first unequal one in C order is reported, axes in order.
+    let plain = || axis(&[0.0, 1.0, 2.0], Boundary::Extrapolate);
+    let two = || axis(&[-1.0, 1.0], Boundary::Periodic { period: 2.0 });
+    let mut values = vec![0.0, 1.0, 0.0, 1.0, 2.0, 3.0, 2.0, 3.0, 4.0, 5.0, 4.0, 5.0];
+    PmlModel::new(vec![plain(), two()], values.clone(), 2).unwrap();
+    values[11] = -5.0;
+    values[6] = 2.25;
+    assert!(matches!(
+        PmlModel::new(vec![plain(), two()], values.clone(), 2),
+        Err(PmlError::PeriodicSeam {
+            axis: 1,
+            first_index: 4,
+            last_index: 6,
+            ..
+        })
+    ));
+    // Both axes periodic: axis 0 (pairs (0, 8), (1, 9), …) is checked before axis 1,
+    // although axis 1's unequal pair (0, 2) comes first in C order.
+    let three = || axis(&[0.0, 1.0, 2.0], Boundary::Periodic { period: 2.0 });
+    let mut values = vec![0.0, 1.0, 0.0, 1.0, 2.0, 3.0, 2.0, 3.0, 0.0, 1.0, 0.0, 1.0];
+    PmlModel::new(vec![three(), two()], values.clone(), 2).unwrap();
+    values[2] = 5.0;
+    assert_eq!(
+        PmlModel::new(vec![three(), two()], values, 2),
+        Err(PmlError::PeriodicSeam {
+            axis: 0,
+            first_index: 2,
+            last_index: 10,
+            first: 5.0,
+            last: 0.0,
+            tolerance: PERIODIC_SEAM_TOLERANCE,
+        })
+    );
+    // from_function refuses a function that is not periodic on the periodic axis.
+    assert!(matches!(
+        PmlModel::from_function(vec![periodic()], 1, |x, out| out[0] = x[0]),
+        Err(PmlError::PeriodicSeam {
+            axis: 0,
+            first_index: 0,
+            last_index: 2,
+            ..
+        })
+    ));
+}
+
+#[test]
+fn periodic_seams_within_the_tolerance_are_accepted() {
+    use std::f64::consts::PI;
+    let yaw = || {
+        axis(
+            &(0..13)
+                .map(|i| -PI + f64::from(i) * PI / 6.0)
+                .collect::<Vec<_>>(),
+            Boundary::Periodic { period: 2.0 * PI },
+        )
+    };
+    // sin(-π) and sin(π) differ by 2.4e-16: a periodic function sampled on one period.
+    let model = PmlModel::from_function(vec![yaw()], 2, |x, out| {
+        out[0] = x[0].sin();
+        out[1] = 3.0 * x[0].cos();
+    })
+    .unwrap();
+    let (mut at_first, mut at_last) = ([0.0; 2], [0.0; 2]);
+    model.value_into(&[-PI], &mut at_first).unwrap();
+    model.value_into(&[PI], &mut at_last).unwrap();
+    assert!(at_first
+        .iter()
+        .zip(&at_last)
+        .all(|(a, b)| (a - b).abs() < 1e-15));
+    // The tolerance is relative to the largest |value| (here 4).
+    let tolerance = PERIODIC_SEAM_TOLERANCE * 4.0;
+    let table = |last: f64| vec![1.0, 4.0, -2.0, last];
+    let four = || axis(&[0.0, 1.0, 2.0, 3.0], Boundary::Periodic { period: 3.0 });
+    PmlModel::new(vec![four()], table(1.0 + 0.5 * tolerance), 1).unwrap();
+    PmlModel::new(vec![four()], table(1.0 - 0.99 * tolerance), 1).unwrap();
+    assert!(matches!(
+        PmlModel::new(vec![four()], table(1.0 + 2.0 * tolerance), 1),
+        Err(PmlError::PeriodicSeam {
+            axis: 0,
+            first_index: 0,
+            last_index: 3,
+            ..
+        })
+    ));
+    // An all-zero table has zero tolerance and equal seams.
+    PmlModel::new(vec![four()], vec![0.0; 4], 1).unwrap();
+    // Other policies accept unequal ends.
+    PmlModel::new(
+        vec![axis(&[0.0, 1.0, 2.0, 3.0], Boundary::Clamp)],
+        table(9.0),
+        1,
+    )
+    .unwrap();
 }
 
 #[test]

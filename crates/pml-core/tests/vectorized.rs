@@ -44,6 +44,21 @@ impl Lcg {
     }
 }
 
+/// Copies the first slice along every periodic axis onto the last one, so that
+/// the table meets SPEC §1.2's seam rule (otherwise `PmlError::PeriodicSeam`).
+fn match_seams(axes: &[Axis], values: &mut [f64], n_outputs: usize) {
+    let mut stride = n_outputs;
+    for a in axes.iter().rev() {
+        let n = a.len();
+        if matches!(a.boundary(), Boundary::Periodic { .. }) {
+            for i in (0..values.len()).filter(|i| (i / stride).is_multiple_of(n)) {
+                values[i + (n - 1) * stride] = values[i];
+            }
+        }
+        stride *= n;
+    }
+}
+
 fn model(ndim: usize, outputs: usize, lookups: usize, policies: usize, rng: &mut Lcg) -> PmlModel {
     let axes: Vec<Axis> = (0..ndim)
         .map(|k| {
@@ -53,7 +68,8 @@ fn model(ndim: usize, outputs: usize, lookups: usize, policies: usize, rng: &mut
         })
         .collect();
     let size = axes.iter().map(Axis::len).product::<usize>() * outputs;
-    let values = (0..size).map(|_| 4.0 * rng.next() - 2.0).collect();
+    let mut values: Vec<f64> = (0..size).map(|_| 4.0 * rng.next() - 2.0).collect();
+    match_seams(&axes, &mut values, outputs);
     PmlModel::new(axes, values, outputs).unwrap()
 }
 
@@ -175,8 +191,10 @@ fn infinite_coordinates_stay_in_the_last_cell() {
     for lookups in 0..3 {
         let d = vertices(lookups, 6);
         for policies in [0, 1, 3] {
-            let axis = Axis::new(d.clone(), policy(policies, &d)).unwrap();
-            let model = PmlModel::new(vec![axis], (0..6).map(f64::from).collect(), 1).unwrap();
+            let axes = vec![Axis::new(d.clone(), policy(policies, &d)).unwrap()];
+            let mut values: Vec<f64> = (0..6).map(f64::from).collect();
+            match_seams(&axes, &mut values, 1);
+            let model = PmlModel::new(axes, values, 1).unwrap();
             let points = [
                 f64::INFINITY,
                 f64::NEG_INFINITY,

@@ -16,12 +16,13 @@ import itertools
 import numbers
 import operator
 from collections.abc import Callable, Sequence
+from decimal import Decimal
 from typing import Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["PmlModel", "Policy", "PERIOD_RTOL"]
+__all__ = ["PmlModel", "Policy", "PERIOD_RTOL", "PERIODIC_SEAM_TOLERANCE"]
 
 #: A boundary policy (SPEC §1.2): ``"extrapolate"``, ``"clamp"``, ``"error"``
 #: or ``("periodic", P)``.
@@ -29,6 +30,10 @@ Policy = Union[str, tuple[str, float]]
 
 #: Relative tolerance of the check ``d[-1] - d[0] == P`` of a periodic axis.
 PERIOD_RTOL = 1e-12
+
+#: Tolerance, relative to the table's largest |value|, within which a periodic
+#: axis' first and last vertex values must agree (SPEC §1.2).
+PERIODIC_SEAM_TOLERANCE = 1e-9
 
 _NAMED_POLICIES = ("extrapolate", "clamp", "error")
 
@@ -174,6 +179,40 @@ def _parse_boundary(
     return tuple(_parse_policy(p, k, axes[k]) for k, p in enumerate(boundary))
 
 
+def _check_periodic_seams(table: NDArray[np.float64], boundary: tuple[Policy, ...]) -> None:
+    """Refuse a periodic axis whose first and last vertex values differ (SPEC §1.2).
+
+    The wrapped model is only one continuous function if, on every periodic
+    axis k, ``values[..., 0, ...]`` and ``values[..., n_k - 1, ...]`` (index
+    k) agree, for every output, to :data:`PERIODIC_SEAM_TOLERANCE` times the
+    largest |value| of the table. The error names the first offending pair by
+    flat C-order indices into the table, axes checked in order.
+    """
+    tolerance = PERIODIC_SEAM_TOLERANCE * float(np.max(np.abs(table)))
+    for k, policy in enumerate(boundary):
+        if not isinstance(policy, tuple):  # only ("periodic", P) has a seam
+            continue
+        first = np.take(table, 0, axis=k)
+        last = np.take(table, -1, axis=k)
+        bad = np.argwhere(np.abs(first - last) > tolerance)
+        if bad.size:
+            rest = [int(i) for i in bad[0]]  # the pair's index on the other axes (and output)
+            at_first = int(np.ravel_multi_index(rest[:k] + [0] + rest[k:], table.shape))
+            at_last = int(np.ravel_multi_index(rest[:k] + [table.shape[k] - 1] + rest[k:], table.shape))
+            raise ValueError(
+                f"values: periodic axis {k} needs equal values at its first and last vertex, "
+                f"but entry {at_first} is {_rust_float(table.flat[at_first])} and entry "
+                f"{at_last} is {_rust_float(table.flat[at_last])} (flat, C order; tolerance "
+                f"{Decimal(repr(PERIODIC_SEAM_TOLERANCE)):e} of the largest |value|)"
+            )
+
+
+def _rust_float(value: float) -> str:
+    """``value`` printed as the core's messages print it (Rust's ``{}``: the
+    shortest round-trip digits, never an exponent, no trailing ``.0``)."""
+    return format(Decimal(repr(float(value))), "f").removesuffix(".0")
+
+
 # ---------------------------------------------------------------------------
 # the model
 # ---------------------------------------------------------------------------
@@ -195,7 +234,8 @@ class PmlModel:
         are 0 strictly outside), ``"error"`` (a query outside the range raises
         :class:`ValueError`) or ``("periodic", P)`` (``x`` is wrapped to
         ``d0 + ((x - d0) mod P)``; requires ``d[-1] - d[0] == P`` to 1e-12
-        relative).
+        relative, and equal table values at the axis' first and last vertex
+        to :data:`PERIODIC_SEAM_TOLERANCE` of the largest |value|).
 
     Raises
     ------
@@ -204,7 +244,8 @@ class PmlModel:
     ValueError
         Fewer than 2 vertices, non-increasing or non-finite vertices,
         non-finite values, a table shape that does not match the axes, an
-        unknown policy, or a periodic axis that does not span its period.
+        unknown policy, a periodic axis that does not span its period, or a
+        periodic axis whose first and last vertex values differ.
 
     Notes
     -----
@@ -247,6 +288,7 @@ class PmlModel:
         table.setflags(write=False)
         self._table = table  # always (n_1, ..., n_N, m)
         self._boundary = _parse_boundary(boundary, self._axes)
+        _check_periodic_seams(table, self._boundary)
 
     # -- construction from a function (SPEC §1.5) ---------------------------
     @classmethod
