@@ -4,11 +4,15 @@ use numpy::{IntoPyArray, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntyp
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
-use pyo3::types::PyAny;
+use pyo3::types::{PyAny, PyDict, PyTuple};
 
-/// A float64 array from Python: borrowed without a copy when it is an aligned
-/// C-contiguous float64 array, otherwise converted (any numeric dtype, any layout,
-/// unaligned or odd-strided views, lists).
+use pml_core::buffer;
+
+use crate::errors::pml_error;
+
+/// A float64 array from Python as contiguous data: borrowed without a copy when it
+/// is an aligned C-contiguous float64 array, otherwise converted (any numeric dtype,
+/// any layout, unaligned or odd-strided views, lists) with fallible allocation.
 pub struct FloatArray<'py> {
     array: PyReadonlyArrayDyn<'py, f64>,
     contiguous: Option<Vec<f64>>,
@@ -27,11 +31,54 @@ impl FloatArray<'_> {
             None => self.array.as_slice().expect("checked C-contiguous"),
         }
     }
+
+    /// The entries in C order, owned (moved when already copied, else copied fallibly).
+    pub fn into_vec(self, arg: &str) -> PyResult<Vec<f64>> {
+        match self.contiguous {
+            Some(v) => Ok(v),
+            None => {
+                let data = self.as_slice();
+                buffer::collect(data.len(), data.iter().copied(), arg).map_err(pml_error)
+            }
+        }
+    }
+}
+
+/// A float64 array from Python whose entries are not read yet, so its shape can be
+/// checked before a copy (a broadcast view may stand for far more data than it holds).
+pub struct FloatView<'py> {
+    array: PyReadonlyArrayDyn<'py, f64>,
+}
+
+impl<'py> FloatView<'py> {
+    /// The array's shape.
+    pub fn shape(&self) -> &[usize] {
+        self.array.shape()
+    }
+
+    /// The entries as contiguous data, copied (fallibly) only when the layout needs it.
+    pub fn read(self, arg: &str) -> PyResult<FloatArray<'py>> {
+        let contiguous = if self.array.is_c_contiguous() {
+            None
+        } else {
+            let view = self.array.as_array();
+            Some(buffer::collect(view.len(), view.iter().copied(), arg).map_err(pml_error)?)
+        };
+        Ok(FloatArray {
+            array: self.array,
+            contiguous,
+        })
+    }
 }
 
 /// Reads argument `arg` as a float64 array; a non-numeric input is a `TypeError`
 /// naming the argument.
 pub fn float_array<'py>(arg: &str, obj: &Bound<'py, PyAny>) -> PyResult<FloatArray<'py>> {
+    float_view(arg, obj)?.read(arg)
+}
+
+/// As [`float_array`], without reading the entries yet.
+pub fn float_view<'py>(arg: &str, obj: &Bound<'py, PyAny>) -> PyResult<FloatView<'py>> {
     // An unaligned view (a `numpy.frombuffer` at an odd offset, a field of a packed
     // record array) cannot be read as a slice or an ndarray view: NumPy copies it.
     let array = match obj.cast::<PyArrayDyn<f64>>() {
@@ -41,8 +88,69 @@ pub fn float_array<'py>(arg: &str, obj: &Bound<'py, PyAny>) -> PyResult<FloatArr
     let array = array
         .try_readonly()
         .map_err(|e| PyValueError::new_err(format!("{arg}: cannot read the array ({e})")))?;
-    let contiguous = (!array.is_c_contiguous()).then(|| array.as_array().iter().copied().collect());
-    Ok(FloatArray { array, contiguous })
+    Ok(FloatView { array })
+}
+
+/// Query points `x` of a model with `ndim` axes, after scipy's rule for `xi`: a
+/// tuple of `ndim` coordinate arrays is broadcast together and stacked on a last
+/// axis (a 1-tuple stands for its item); anything else is an array of shape `(..., ndim)`.
+pub fn query_points<'py>(obj: &Bound<'py, PyAny>, ndim: usize) -> PyResult<FloatArray<'py>> {
+    let Ok(tuple) = obj.cast::<PyTuple>() else {
+        return float_array("x", obj);
+    };
+    if tuple.len() == 1 && ndim != 1 {
+        return float_array("x", &tuple.get_item(0)?);
+    }
+    if tuple.len() != ndim {
+        return Err(crate::errors::PmlError::new_err(format!(
+            "x: a tuple is read as coordinate arrays, one per axis ({ndim}), got {} items; \
+             pass points as an array of shape (..., {ndim})",
+            tuple.len()
+        )));
+    }
+    let py = obj.py();
+    let numpy = numpy_module(py)?;
+    let coordinates = tuple
+        .iter()
+        .enumerate()
+        .map(|(k, item)| Ok(float_array(&format!("x[{k}]"), &item)?.array.as_any().clone()))
+        .collect::<PyResult<Vec<_>>>()?;
+    let arrays = numpy
+        .call_method1("broadcast_arrays", PyTuple::new(py, coordinates)?)
+        .map_err(|e| {
+            if e.is_instance_of::<pyo3::exceptions::PyValueError>(py) {
+                crate::errors::PmlError::new_err(format!(
+                    "x: the coordinate arrays of the tuple do not broadcast together ({})",
+                    e.value(py)
+                ))
+            } else {
+                e
+            }
+        })?;
+    let kwargs = PyDict::new(py);
+    kwargs.set_item("axis", -1)?;
+    let stacked = numpy.call_method("stack", (arrays,), Some(&kwargs))?;
+    float_array("x", &stacked)
+}
+
+/// Refuses an `out` array whose memory overlaps `input`, the data a batch reads
+/// while it writes `out` (results would depend on the order of evaluation).
+pub fn check_no_overlap(out: &Bound<'_, PyArrayDyn<f64>>, input: &[f64], arg: &str) -> PyResult<()> {
+    let out_start = out.data() as usize;
+    let out_end = out_start + out.len() * std::mem::size_of::<f64>();
+    let in_start = input.as_ptr() as usize;
+    let in_end = in_start + std::mem::size_of_val(input);
+    if out_start < in_end && in_start < out_end {
+        return Err(crate::errors::PmlError::new_err(format!(
+            "out: overlaps {arg} in memory; pass a separate array"
+        )));
+    }
+    Ok(())
+}
+
+/// `len` zeros for a result buffer, allocated fallibly (a `MemoryError` when refused).
+pub fn zeroed<T: buffer::Zeroable>(len: usize, what: &str) -> PyResult<Vec<T>> {
+    buffer::zeroed(len, what).map_err(pml_error)
 }
 
 fn convert<'py>(arg: &str, obj: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
@@ -100,10 +208,12 @@ pub fn to_array<'py>(
     Ok(data.into_pyarray(py).reshape(shape.to_vec())?.into_any())
 }
 
-/// Checks a caller-provided `out` array and returns it writable.
+/// Checks a caller-provided `out` array (shape, layout, no overlap with `reads`,
+/// the input it is computed from) and returns it writable.
 pub fn output_array<'py>(
     out: &Bound<'py, PyAny>,
     shape: &[usize],
+    reads: &[f64],
 ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
     let wrong = || {
         let found = out
@@ -122,11 +232,11 @@ pub fn output_array<'py>(
     };
     let array = out.cast::<PyArrayDyn<f64>>().map_err(|_| wrong())?;
     // (An unaligned `out` cannot be written as a slice.)
-    if array.shape() != shape
-        || !array.is_c_contiguous()
-        || !array.is_aligned()
-        || array.try_readwrite().is_err()
-    {
+    if array.shape() != shape || !array.is_c_contiguous() || !array.is_aligned() {
+        return Err(wrong());
+    }
+    check_no_overlap(array, reads, "x")?;
+    if array.try_readwrite().is_err() {
         return Err(wrong());
     }
     Ok(array.clone())

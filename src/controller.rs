@@ -184,12 +184,14 @@ pub(crate) fn parse_grids(grids: &Bound<'_, PyAny>, mut defaults: Grids) -> PyRe
                 "grids['{name}'] must be a 1-D array of vertices, got shape {shape:?}"
             )));
         }
-        defaults
-            .set(name, array.as_slice().to_vec())
-            .map_err(control_error)?;
+        let vertices = array.into_vec(&format!("grids['{name}']"))?;
+        defaults.set(name, vertices).map_err(control_error)?;
     }
     Ok(defaults)
 }
+
+/// Most gain arrays `parse_gains` reads (a plant has far fewer outputs).
+const MAX_GAIN_ARRAYS: usize = 256;
 
 /// `gains`: a sequence of 1-D arrays.
 pub(crate) fn parse_gains(gains: &Bound<'_, PyAny>) -> PyResult<Vec<Vec<f64>>> {
@@ -201,16 +203,24 @@ pub(crate) fn parse_gains(gains: &Bound<'_, PyAny>) -> PyResult<Vec<Vec<f64>>> {
     let items = gains
         .try_iter()
         .map_err(|_| PyTypeError::new_err("gains must be a sequence of 1-D arrays"))?;
-    items
+    // One array per output: an endless iterable is cut off and refused.
+    let gains = items
+        .take(MAX_GAIN_ARRAYS + 1)
         .enumerate()
         .map(|(i, item)| {
             let array = float_array(&format!("gains[{i}]"), &item?)?;
             match array.shape() {
-                [_] => Ok(array.as_slice().to_vec()),
+                [_] => array.into_vec(&format!("gains[{i}]")),
                 shape => Err(ControlError::new_err(format!(
                     "gains[{i}] must be a 1-D array, got shape {shape:?}"
                 ))),
             }
         })
-        .collect()
+        .collect::<PyResult<Vec<_>>>()?;
+    if gains.len() > MAX_GAIN_ARRAYS {
+        return Err(ControlError::new_err(format!(
+            "gains must give one array per output, got more than {MAX_GAIN_ARRAYS}"
+        )));
+    }
+    Ok(gains)
 }

@@ -2,7 +2,7 @@
 
 use pml_core::PmlError as CoreError;
 use pyo3::create_exception;
-use pyo3::exceptions::PyValueError;
+use pyo3::exceptions::{PyMemoryError, PyValueError};
 use pyo3::PyErr;
 
 create_exception!(
@@ -18,7 +18,7 @@ create_exception!(
     "A query point outside an axis whose boundary policy is 'error'."
 );
 
-/// The Python exception for a core error.
+/// The Python exception for a core error: a refused allocation is a `MemoryError`.
 pub fn pml_error(error: CoreError) -> PyErr {
     let leaf = match &error {
         CoreError::AtPoint { source, .. } => source.as_ref(),
@@ -26,6 +26,7 @@ pub fn pml_error(error: CoreError) -> PyErr {
     };
     match leaf {
         CoreError::OutOfBounds { .. } => OutOfBoundsError::new_err(error.to_string()),
+        CoreError::OutOfMemory { .. } => PyMemoryError::new_err(error.to_string()),
         _ => PmlError::new_err(error.to_string()),
     }
 }
@@ -47,6 +48,9 @@ create_exception!(
 
 /// The Python exception for a closed-loop error; a singular control carries `t`, `det`, `state`.
 pub fn control_error(error: pml_core::ControlError) -> PyErr {
+    if is_out_of_memory(&error) {
+        return PyMemoryError::new_err(error.to_string());
+    }
     let err = match &error {
         pml_core::ControlError::Singular { .. } => SingularControlError::new_err(error.to_string()),
         _ => return ControlError::new_err(error.to_string()),
@@ -62,4 +66,17 @@ pub fn control_error(error: pml_core::ControlError) -> PyErr {
         });
     }
     err
+}
+
+/// Whether a closed-loop error is a refused allocation (raised as `MemoryError`).
+pub fn is_out_of_memory(error: &pml_core::ControlError) -> bool {
+    use pml_core::ControlError as E;
+    matches!(
+        error,
+        E::RecordingTooLarge { .. }
+            | E::Grid {
+                source: CoreError::OutOfMemory { .. },
+                ..
+            }
+    )
 }

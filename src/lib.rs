@@ -1,5 +1,6 @@
 //! Python bindings of pml-core: type and error conversion only, no math.
 
+mod args;
 mod arrays;
 mod errors;
 mod model;
@@ -37,6 +38,12 @@ mod _core {
 
     #[pymodule_init]
     fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
-        m.add("__version__", env!("CARGO_PKG_VERSION"))
+        m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+        // The documented limits (README "Guarantees"), from the core that enforces them.
+        m.add("MAX_AXES", pml_core::MAX_AXES)?;
+        m.add("MAX_TABLE_ENTRIES", pml_core::MAX_TABLE_ENTRIES)?;
+        m.add("PERIODIC_SEAM_TOLERANCE", pml_core::PERIODIC_SEAM_TOLERANCE)?;
+        m.add("MAX_RECORDED_SAMPLES", pml_core::MAX_RECORDED_SAMPLES)?;
+        m.add("MAX_THREADS", pml_core::MAX_THREADS)
     }
 }

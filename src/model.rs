@@ -3,11 +3,13 @@
 use std::sync::Arc;
 
 use numpy::{IntoPyArray, PyArrayMethods};
-use pml_core::{grid_points, Axis, Boundary, PmlError, PmlModel, MAX_AXES};
+use pml_core::{check_grid, grid_points, Axis, Boundary, PmlError, PmlModel, MAX_AXES};
 use pyo3::prelude::*;
 use pyo3::types::{PyList, PySlice, PyString, PyTuple, PyType};
 
-use crate::arrays::{float64_scalar, float_array, output_array, to_array};
+use crate::arrays::{
+    float64_scalar, float_array, float_view, output_array, query_points, to_array, zeroed,
+};
 use crate::errors::pml_error;
 
 /// Most points per GIL-free slice of a batch; signals (Ctrl-C) are checked between slices.
@@ -28,7 +30,11 @@ const DETACH_POINTS: usize = 256;
 ///     Vertex values of shape ``(n_1, ..., n_N)`` or ``(n_1, ..., n_N, m)``.
 /// boundary : str or tuple or sequence, default "extrapolate"
 ///     One policy for all axes or one per axis: ``"extrapolate"``, ``"clamp"``,
-///     ``"error"`` or ``("periodic", P)`` with P equal to the axis span.
+///     ``"error"`` or ``("periodic", P)`` with P equal to the axis span (and
+///     equal values at the axis's first and last vertex).
+///
+/// Query points ``x`` follow scipy's ``RegularGridInterpolator`` rule: an array
+/// of shape ``(..., N)``, or a tuple of N coordinate arrays broadcast together.
 #[pyclass(frozen, module = "pmlrs._core", name = "PmlModel")]
 pub struct PyPmlModel {
     /// The core model, shared with controllers built from it.
@@ -58,8 +64,10 @@ impl PyPmlModel {
     ) -> PyResult<Self> {
         let vertices = parse_axes(axes)?;
         let axes = build_axes(vertices, boundary)?;
-        let values = float_array("values", values)?;
-        Self::from_table(axes, values.shape(), values.as_slice().to_vec())
+        let values = float_view("values", values)?;
+        let scalar = table_kind(&axes, values.shape())?;
+        let values = values.read("values")?.into_vec("values")?;
+        Self::from_table(axes, values, scalar)
     }
 
     /// Builds a model by sampling ``f`` at every vertex (SPEC §1.5).
@@ -80,11 +88,11 @@ impl PyPmlModel {
         boundary: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let axes = build_axes(parse_axes(axes)?, boundary)?;
-        let points = grid_points(&axes);
+        let points = grid_points(&axes).map_err(pml_error)?;
         let count = points.len() / axes.len();
         let grid = to_array(py, points, &[count, axes.len()])?;
         let result = f.call1((grid,))?;
-        let result = float_array("f(points)", &result)?;
+        let result = float_view("f(points)", &result)?;
         let mut shape: Vec<usize> = axes.iter().map(Axis::len).collect();
         match result.shape() {
             [k] if *k == count => {}
@@ -95,7 +103,9 @@ impl PyPmlModel {
                 )))
             }
         }
-        Self::from_table(axes, &shape, result.as_slice().to_vec())
+        let scalar = table_kind(&axes, &shape)?;
+        let values = result.read("f(points)")?.into_vec("f(points)")?;
+        Self::from_table(axes, values, scalar)
     }
 
     /// Number of axes N.
@@ -148,7 +158,8 @@ impl PyPmlModel {
         PyList::new(py, policies.collect::<PyResult<Vec<_>>>()?)
     }
 
-    /// Value at ``x`` of shape ``(..., N)``: ``(...,)`` or ``(..., m)`` (SPEC §1.3).
+    /// Value at ``x`` (points ``(..., N)`` or a tuple of N coordinate arrays):
+    /// ``(...,)`` or ``(..., m)`` (SPEC §1.3).
     #[pyo3(signature = (x, *, out = None, parallel = true))]
     fn __call__<'py>(
         &self,
@@ -242,15 +253,26 @@ impl PyPmlModel {
         py: Python<'py>,
         x: &Bound<'py, PyAny>,
     ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
-        let x = float_array("x", x)?;
+        let x = query_points(x, self.inner.ndim())?;
         let (leading, _) = self.leading_shape(x.shape())?;
-        let mut index = vec![0usize; x.as_slice().len()];
-        let mut t = vec![0.0; x.as_slice().len()];
-        self.inner
-            .cells_into(x.as_slice(), &mut index, &mut t)
-            .map_err(pml_error)?;
+        let points = x.as_slice();
+        let mut index: Vec<usize> = zeroed(points.len(), "cell indices")?;
+        let mut t: Vec<f64> = zeroed(points.len(), "local coordinates")?;
+        let n = self.inner.ndim();
+        let slice = SLICE_POINTS * n;
+        for (k, ((pts, ix), tx)) in points
+            .chunks(slice)
+            .zip(index.chunks_mut(slice))
+            .zip(t.chunks_mut(slice))
+            .enumerate()
+        {
+            py.detach(|| self.inner.cells_into(pts, ix, tx))
+                .map_err(|e| pml_error(shift_point(e, k * SLICE_POINTS)))?;
+            py.check_signals()?;
+        }
         let mut shape = leading;
-        shape.push(self.inner.ndim());
+        shape.push(n);
+        // Cell indices are below 2^31 (MAX_TABLE_ENTRIES), so the cast is exact.
         let index: Vec<i64> = index.into_iter().map(|i| i as i64).collect();
         Ok((
             index.into_pyarray(py).reshape(shape.clone())?.into_any(),
@@ -296,17 +318,11 @@ impl PyPmlModel {
         }
     }
 
-    fn from_table(axes: Vec<Axis>, shape: &[usize], values: Vec<f64>) -> PyResult<Self> {
-        let grid: Vec<usize> = axes.iter().map(Axis::len).collect();
-        let scalar = shape == grid.as_slice();
-        let with_outputs = shape.len() == grid.len() + 1 && shape[..grid.len()] == grid[..];
-        if !(scalar || with_outputs) {
-            return Err(crate::errors::PmlError::new_err(format!(
-                "values: expected shape {grid:?} or {grid:?} + (m,) to match the axes, got {shape:?}"
-            )));
-        }
-        let n_outputs = if scalar { 1 } else { shape[grid.len()] };
-        let model = PmlModel::new(axes, values, n_outputs).map_err(pml_error)?;
+    /// A model of `values`, a table whose shape [`table_kind`] has checked.
+    fn from_table(axes: Vec<Axis>, values: Vec<f64>, scalar: bool) -> PyResult<Self> {
+        let vertices: usize = axes.iter().map(Axis::len).product();
+        let n_outputs = values.len() / vertices.max(1);
+        let model = PmlModel::new(axes, values, n_outputs.max(1)).map_err(pml_error)?;
         Ok(Self::from_core(model, scalar))
     }
 
@@ -344,7 +360,7 @@ impl PyPmlModel {
         parallel: bool,
         quantity: Quantity,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let x = float_array("x", x)?;
+        let x = query_points(x, self.inner.ndim())?;
         let (leading, count) = self.leading_shape(x.shape())?;
         let (n, m) = (self.inner.ndim(), self.inner.n_outputs());
         let mut per_point: Vec<usize> = if self.scalar { vec![] } else { vec![m] };
@@ -369,7 +385,7 @@ impl PyPmlModel {
         };
         match out {
             Some(out) => {
-                let array = output_array(out, &shape)?;
+                let array = output_array(out, &shape, x.as_slice())?;
                 {
                     let mut writable = array
                         .try_readwrite()
@@ -381,7 +397,8 @@ impl PyPmlModel {
                 Ok(array.into_any())
             }
             None => {
-                let mut data = vec![0.0; count * width];
+                let len = count.checked_mul(width).unwrap_or(usize::MAX);
+                let mut data = zeroed(len, "the result")?;
                 run(&mut data)?;
                 if shape.is_empty() {
                     float64_scalar(py, data[0])
@@ -457,6 +474,22 @@ fn shift_point(error: PmlError, offset: usize) -> PmlError {
     }
 }
 
+/// Whether a table of `shape` on `axes` is scalar (`(n_1, …, n_N)`) or has outputs
+/// (`(n_1, …, n_N, m)`); its size is checked by the core before anything is copied.
+fn table_kind(axes: &[Axis], shape: &[usize]) -> PyResult<bool> {
+    let grid: Vec<usize> = axes.iter().map(Axis::len).collect();
+    let scalar = shape == grid.as_slice();
+    let with_outputs = shape.len() == grid.len() + 1 && shape[..grid.len()] == grid[..];
+    if !(scalar || with_outputs) {
+        return Err(crate::errors::PmlError::new_err(format!(
+            "values: expected shape {grid:?} or {grid:?} + (m,) to match the axes, got {shape:?}"
+        )));
+    }
+    let n_outputs = if scalar { 1 } else { shape[grid.len()] };
+    check_grid(&grid, n_outputs).map_err(pml_error)?;
+    Ok(scalar)
+}
+
 /// A single point given as a float64 1-D array, tuple or list of length `n`, read
 /// without building an array (the cheap single-point call).
 fn single_point(x: &Bound<'_, PyAny>, n: usize) -> Option<[f64; MAX_AXES]> {
@@ -504,7 +537,13 @@ fn parse_axes(axes: &Bound<'_, PyAny>) -> PyResult<Vec<Vec<f64>>> {
                     .unwrap_or_default()
             ))
         })?
+        .take(MAX_AXES + 1)
         .collect::<PyResult<_>>()?;
+    if items.len() > MAX_AXES {
+        return Err(crate::errors::PmlError::new_err(format!(
+            "axes: more than {MAX_AXES} axes, the supported maximum"
+        )));
+    }
     items
         .iter()
         .enumerate()
@@ -516,7 +555,7 @@ fn parse_axes(axes: &Bound<'_, PyAny>) -> PyResult<Vec<Vec<f64>>> {
                     array.shape()
                 )));
             }
-            Ok(array.as_slice().to_vec())
+            array.into_vec(&format!("axes[{k}]"))
         })
         .collect()
 }
@@ -526,6 +565,8 @@ fn build_axes(vertices: Vec<Vec<f64>>, boundary: Option<&Bound<'_, PyAny>>) -> P
     if vertices.is_empty() {
         return Err(pml_error(PmlError::NoAxes));
     }
+    let lengths: Vec<usize> = vertices.iter().map(Vec::len).collect();
+    check_grid(&lengths, 1).map_err(pml_error)?;
     let policies = parse_boundary(boundary, vertices.len())?;
     vertices
         .into_iter()

@@ -4,6 +4,7 @@ use std::f64::consts::{FRAC_PI_2, FRAC_PI_3};
 use std::sync::Arc;
 
 use pml_core::{
+    buffer,
     python_float, reference_derivatives, reference_rhs, ChaoticQuadrotor, ChaoticTricycle, Lorenz,
     PathReference, Reference, Scenario, PAPER_WAYPOINTS,
 };
@@ -12,7 +13,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyList, PyTuple};
 
 use crate::arrays::{float_array, to_array};
-use crate::errors::{control_error, ControlError};
+use crate::errors::{control_error, pml_error, ControlError};
 
 /// How a reference object is rebuilt when unpickled.
 enum Origin {
@@ -69,7 +70,7 @@ impl PyReference {
     /// Per output, the derivatives `η_r^(k)`, `k = 0..=r_i`, at `t` and `state` (default the initial state).
     fn per_output(&self, t: f64, state: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<Vec<f64>>> {
         let state = state
-            .map(|s| float_array("state", s).map(|a| a.as_slice().to_vec()))
+            .map(|s| float_array("state", s)?.into_vec("state"))
             .transpose()?;
         let flat = reference_derivatives(self.inner.as_ref(), t, state.as_deref())
             .map_err(control_error)?;
@@ -171,7 +172,7 @@ impl PyReference {
         state: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let state = state
-            .map(|s| float_array("state", s).map(|a| a.as_slice().to_vec()))
+            .map(|s| float_array("state", s)?.into_vec("state"))
             .transpose()?;
         let dr = reference_rhs(self.inner.as_ref(), t, state.as_deref()).map_err(control_error)?;
         to_array(py, dr, &[self.inner.n_states()])
@@ -286,11 +287,10 @@ impl PyQuarterEllipseChain {
             Some(obj) => {
                 let array = float_array("waypoints", obj)?;
                 match array.shape() {
-                    [_, 2] => array
-                        .as_slice()
-                        .chunks_exact(2)
-                        .map(|p| [p[0], p[1]])
-                        .collect(),
+                    [count, 2] => {
+                        let pairs = array.as_slice().chunks_exact(2).map(|p| [p[0], p[1]]);
+                        buffer::collect(*count, pairs, "waypoints").map_err(pml_error)?
+                    }
                     shape => {
                         let shown: Vec<String> = shape.iter().map(usize::to_string).collect();
                         let shown = if shown.len() == 1 {

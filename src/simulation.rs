@@ -5,16 +5,17 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use pml_core::{
-    simulate_batch_until, AnyPlant, BatchController, BatchJob, ControlError, ControllerVariant,
+    batch_threads, simulate_batch_until, AnyPlant, BatchController, BatchJob, ControlError, ControllerVariant,
     Gains, Grids, Scenario, SimOptions, SimResult, Simulator, SCENARIO_NAMES,
 };
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
 
+use crate::args;
 use crate::arrays::{float_array, to_array};
 use crate::controller::{parse_gains, parse_grids, PyController};
-use crate::errors::control_error;
+use crate::errors::{control_error, is_out_of_memory};
 use crate::plant::{extract_plant, plant_object};
 use crate::reference::{extract_reference, PyReference};
 
@@ -29,7 +30,7 @@ const SIGNAL_POLL: Duration = Duration::from_millis(5);
 /// ``eta``, ``eta_ref``, ``error``, ``reference_state``), ``metrics``, ``status``
 /// and ``message``; ``pmlrs.simulate`` turns it into a ``SimResult``.
 #[pyfunction]
-#[pyo3(signature = (plant, controller, reference, initial_state, dt, t_end, record_every = 1))]
+#[pyo3(signature = (plant, controller, reference, initial_state, dt, t_end, record_every))]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate<'py>(
     py: Python<'py>,
@@ -39,13 +40,11 @@ pub fn simulate<'py>(
     initial_state: &Bound<'py, PyAny>,
     dt: f64,
     t_end: f64,
-    record_every: usize,
+    record_every: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let plant = extract_plant("plant", plant)?;
     let reference = extract_reference("reference", reference)?;
-    let initial_state = float_array("initial_state", initial_state)?
-        .as_slice()
-        .to_vec();
+    let initial_state = float_array("initial_state", initial_state)?.into_vec("initial_state")?;
     let options = options(dt, t_end, record_every)?;
     let controller = controller.inner.clone();
     let mut simulator = Simulator::new(
@@ -68,20 +67,21 @@ pub fn simulate<'py>(
 /// a job whose controller is ``None`` gets one built from its own plant with
 /// ``variant``, ``grids`` and ``gains``. Returns one result dict per job, in order.
 #[pyfunction]
-#[pyo3(signature = (jobs, dt, t_end, record_every = 1, threads = None, variant = "pml", grids = None, gains = None))]
+#[pyo3(signature = (jobs, dt, t_end, record_every, threads = None, variant = "pml", grids = None, gains = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate_batch<'py>(
     py: Python<'py>,
     jobs: &Bound<'py, PyAny>,
     dt: f64,
     t_end: f64,
-    record_every: usize,
-    threads: Option<usize>,
+    record_every: &Bound<'py, PyAny>,
+    threads: Option<&Bound<'py, PyAny>>,
     variant: &str,
     grids: Option<&Bound<'py, PyAny>>,
     gains: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyList>> {
     let options = options(dt, t_end, record_every)?;
+    let threads = threads.map(|t| args::count("threads", t)).transpose()?;
     let variant: ControllerVariant = variant.parse().map_err(control_error)?;
     let gains = gains.map(parse_gains).transpose()?;
     let mut batch = Vec::new();
@@ -115,9 +115,8 @@ pub fn simulate_batch<'py>(
             BatchController::Shared(controller.get().inner.clone())
         };
         let reference = extract_reference(&format!("jobs[{index}].reference"), &reference)?;
-        let initial_state = float_array(&format!("jobs[{index}].initial_state"), &initial_state)?
-            .as_slice()
-            .to_vec();
+        let arg = format!("jobs[{index}].initial_state");
+        let initial_state = float_array(&arg, &initial_state)?.into_vec(&arg)?;
         plant
             .check_state("initial_state", &initial_state)
             .map_err(|e| in_job(index, e))?;
@@ -129,14 +128,9 @@ pub fn simulate_batch<'py>(
             options,
         });
     }
-    let pool = match threads {
-        Some(0) => {
-            return Err(control_error(ControlError::Threads {
-                threads: 0,
-                detail: "need at least 1".into(),
-            }))
-        }
-        Some(n) => Some(
+    let pool = batch_threads(threads, batch.len())
+        .map_err(control_error)?
+        .map(|n| {
             rayon::ThreadPoolBuilder::new()
                 .num_threads(n)
                 .build()
@@ -145,10 +139,9 @@ pub fn simulate_batch<'py>(
                         threads: n,
                         detail: e.to_string(),
                     })
-                })?,
-        ),
-        None => None,
-    };
+                })
+        })
+        .transpose()?;
     let results = run_interruptibly(py, &batch, pool.as_ref())?;
     let dicts = batch
         .iter()
@@ -217,13 +210,18 @@ pub fn scenario_names() -> Vec<&'static str> {
     SCENARIO_NAMES.to_vec()
 }
 
-fn options(dt: f64, t_end: f64, record_every: usize) -> PyResult<SimOptions> {
+fn options(dt: f64, t_end: f64, record_every: &Bound<'_, PyAny>) -> PyResult<SimOptions> {
+    let record_every = args::count("record_every", record_every)?;
     SimOptions::recording(dt, t_end, record_every).map_err(control_error)
 }
 
-/// A job's error, prefixed with its index.
+/// A job's error, prefixed with its index (of the class [`control_error`] gives it).
 fn in_job(index: usize, error: ControlError) -> PyErr {
-    crate::errors::ControlError::new_err(format!("jobs[{index}]: {error}"))
+    let message = format!("jobs[{index}]: {error}");
+    if is_out_of_memory(&error) {
+        return pyo3::exceptions::PyMemoryError::new_err(message);
+    }
+    crate::errors::ControlError::new_err(message)
 }
 
 /// The arrays, metrics and status of `result` as a dict.

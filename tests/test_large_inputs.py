@@ -208,9 +208,29 @@ def test_out_overlapping_the_input_is_rejected():
     m1 = pmlrs.PmlModel([np.linspace(0.0, 1.0, 5)], np.arange(5.0) ** 2)
     x = np.random.default_rng(9).uniform(0.0, 1.0, size=(1000, 1))
     before = x.copy()
-    with pytest.raises(pmlrs.PmlError, match="out: expected a writable"):
+    with pytest.raises(pmlrs.PmlError, match="out: overlaps x in memory"):
         m1(x, out=x.reshape(1000))
     np.testing.assert_array_equal(x, before)
+
+
+@pytest.mark.parametrize("shift", [-1500, -1, 1, 999, 1999])
+def test_out_overlapping_the_input_through_another_buffer_object_is_rejected(shift):
+    # Issue 9 item 11: views made through `frombuffer` share memory with `x` but
+    # not its base object; only a comparison of memory bounds sees the overlap.
+    m2 = pmlrs.PmlModel([np.linspace(0.0, 1.0, 5)] * 2, np.arange(25.0).reshape(5, 5))
+    memory = np.zeros(6000)
+    x = memory[2000:4000].reshape(1000, 2)
+    x[:] = np.random.default_rng(3).uniform(0.0, 1.0, size=(1000, 2))
+    start = 2000 + shift
+    out = np.frombuffer(memory.data, dtype=np.float64)[start:start + 2000].reshape(1000, 2)
+    assert out.base is not x.base and np.shares_memory(out, x)
+    before = memory.copy()
+    with pytest.raises(pmlrs.PmlError, match="out: overlaps x in memory"):
+        m2.gradient(x, out=out)
+    np.testing.assert_array_equal(memory, before)
+    beside = np.frombuffer(memory.data, dtype=np.float64)[4000:6000].reshape(1000, 2)
+    m2.gradient(x, out=beside)
+    np.testing.assert_array_equal(beside, m2.gradient(x.copy()))
 
 
 def test_a_long_run_recording_every_kth_sample():

@@ -212,7 +212,7 @@ def test_batch_errors_name_the_run():
         pmlrs.simulate_batch("tricycle-ellipse", initial_states=states)
     with pytest.raises(pmlrs.ControlError, match=r"plants\[0\] must be a tricycle"):
         pmlrs.simulate_batch("tricycle-ellipse", plants=[pmlrs.Quadrotor()])
-    with pytest.raises(pmlrs.ControlError, match="threads: cannot start 0 worker threads"):
+    with pytest.raises(pmlrs.ControlError, match="threads must be at least 1, got 0"):
         pmlrs.simulate_batch("tricycle-ellipse", threads=0)
 
 

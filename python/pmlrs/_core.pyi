@@ -9,13 +9,23 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __version__: str
+MAX_AXES: int
+MAX_TABLE_ENTRIES: int
+PERIODIC_SEAM_TOLERANCE: float
+MAX_RECORDED_SAMPLES: int
+MAX_THREADS: int
 __all__ = [
     "ChaoticQuadrotor",
     "ChaoticTricycle",
     "ControlError",
     "Controller",
+    "MAX_AXES",
+    "MAX_RECORDED_SAMPLES",
+    "MAX_TABLE_ENTRIES",
+    "MAX_THREADS",
     "Ellipse",
     "OutOfBoundsError",
+    "PERIODIC_SEAM_TOLERANCE",
     "Plant",
     "PmlError",
     "PmlModel",
@@ -268,13 +278,13 @@ def simulate(
     initial_state: ArrayLike,
     dt: float,
     t_end: float,
-    record_every: int = 1,
+    record_every: int,
 ) -> dict[str, Any]: ...
 def simulate_batch(
     jobs: Sequence[tuple[Plant, Controller | None, Reference, ArrayLike]],
     dt: float,
     t_end: float,
-    record_every: int = 1,
+    record_every: int,
     threads: int | None = None,
     variant: str = "pml",
     grids: dict[str, ArrayLike] | None = None,

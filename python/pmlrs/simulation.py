@@ -282,6 +282,8 @@ def _states(value: ArrayLike, plant: _core.Plant) -> NDArray[np.float64]:
         states = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as e:
         raise TypeError(f"initial_states must be a (B, {plant.n_states}) array of numbers: {e}") from None
+    if states.size == 0:
+        return states.reshape(0, plant.n_states)
     if states.ndim != 2 or states.shape[1] != plant.n_states:
         raise _core.ControlError(
             f"initial_states must have shape (B, {plant.n_states}) for the {plant.name}, got {states.shape}"

@@ -51,6 +51,17 @@ pub enum ControlError {
         crate::MAX_RECORDED_SAMPLES
     )]
     TooManySamples { samples: usize, record_every: usize },
+    /// A recording the allocator refused (README "Guarantees": a `MemoryError`).
+    #[error(
+        "cannot allocate the recording of {rows} samples ({}) with record_every = {record_every}; \
+         raise record_every or shorten t_end",
+        crate::buffer::describe_bytes(*.bytes)
+    )]
+    RecordingTooLarge {
+        rows: usize,
+        bytes: u128,
+        record_every: usize,
+    },
     /// Recording every 0th sample.
     #[error("record_every must be at least 1, got 0")]
     InvalidRecordEvery,
@@ -105,7 +116,7 @@ pub enum ControlError {
         python_list(.state)
     )]
     Singular { t: f64, det: f64, state: Vec<f64> },
-    /// A worker pool for batch simulation could not be started.
+    /// A worker-thread count outside `1..=MAX_THREADS`, or a pool that could not be started.
     #[error("threads: cannot start {threads} worker threads ({detail})")]
     Threads { threads: usize, detail: String },
     /// The run was cancelled (a batch interrupted by Ctrl-C).

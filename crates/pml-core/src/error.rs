@@ -66,6 +66,36 @@ pub enum PmlError {
     /// An output buffer of the wrong length.
     #[error("out: expected {expected} entries, got {found}")]
     OutputLength { expected: usize, found: usize },
+    /// A grid with more vertex values than [`MAX_TABLE_ENTRIES`](crate::MAX_TABLE_ENTRIES)
+    /// (checked before any table or vertex list is built).
+    #[error(
+        "axes: a grid of shape {shape:?} with {n_outputs} output(s) has {} vertex values, more than the limit of {max}",
+        entries.map_or_else(|| "more than 2^64".to_string(), |e| e.to_string())
+    )]
+    TableTooLarge {
+        shape: Vec<usize>,
+        n_outputs: usize,
+        entries: Option<usize>,
+        max: usize,
+    },
+    /// A buffer sized by the input that the allocator refused.
+    #[error("{what}: cannot allocate {}", crate::buffer::describe_bytes(*.bytes))]
+    OutOfMemory { what: String, bytes: u128 },
+    /// A periodic axis whose first and last vertex values differ (SPEC §1.2: the
+    /// wrapped model is only continuous when they agree).
+    #[error(
+        "values: periodic axis {axis} needs equal values at its first and last vertex, \
+         but entry {first_index} is {first} and entry {last_index} is {last} (flat, C order; \
+         tolerance {tolerance:e} of the largest |value|)"
+    )]
+    PeriodicSeam {
+        axis: usize,
+        first_index: usize,
+        last_index: usize,
+        first: f64,
+        last: f64,
+        tolerance: f64,
+    },
     /// An error at one point of a batch.
     #[error("point {index}: {source}")]
     AtPoint { index: usize, source: Box<PmlError> },

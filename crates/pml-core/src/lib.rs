@@ -24,6 +24,7 @@
 #![deny(missing_docs)]
 
 mod axis;
+pub mod buffer;
 mod error;
 mod model;
 
@@ -39,7 +40,9 @@ mod simulation;
 
 pub use axis::{Axis, Boundary, Location};
 pub use error::PmlError;
-pub use model::{grid_points, PmlModel, MAX_AXES};
+pub use model::{
+    check_grid, grid_points, PmlModel, MAX_AXES, MAX_TABLE_ENTRIES, PERIODIC_SEAM_TOLERANCE,
+};
 
 pub use control_error::{python_float, python_list, ControlError};
 pub use controller::{
@@ -58,6 +61,7 @@ pub use reference::{
 };
 pub use scenario::{Scenario, SCENARIO_NAMES};
 pub use simulation::{
-    simulate, simulate_batch, simulate_batch_until, BatchController, BatchJob, ErrorMetrics,
-    Metrics, SimOptions, SimResult, Simulator, Status, DIVERGENCE_BOUND, MAX_RECORDED_SAMPLES,
+    batch_threads, simulate, simulate_batch, simulate_batch_until, BatchController, BatchJob,
+    ErrorMetrics, Metrics, SimOptions, SimResult, Simulator, Status, DIVERGENCE_BOUND,
+    MAX_RECORDED_SAMPLES, MAX_THREADS,
 };

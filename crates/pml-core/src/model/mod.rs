@@ -3,13 +3,21 @@
 
 use rayon::prelude::*;
 
-use crate::{Axis, Location, PmlError};
+use crate::{buffer, Axis, Boundary, Location, PmlError};
 
 #[cfg(target_arch = "x86_64")]
 mod avx2;
 
 /// Largest number of axes a model may have (an evaluation visits 2^N corners).
 pub const MAX_AXES: usize = 16;
+
+/// Most vertex values (vertices × outputs) one table may hold: 2^31, 16 GiB of
+/// f64. Grids are checked against it before any table or vertex list is built.
+pub const MAX_TABLE_ENTRIES: usize = 1 << 31;
+
+/// Relative tolerance, of the table's largest |value|, within which a periodic
+/// axis's first and last vertex values must agree (SPEC §1.2).
+pub const PERIODIC_SEAM_TOLERANCE: f64 = 1e-9;
 
 /// Points located together, axis by axis, in a batch.
 const BLOCK: usize = 64;
@@ -37,22 +45,8 @@ pub struct PmlModel {
 impl PmlModel {
     /// Builds a model from its axes and C-ordered value table (SPEC §1.1).
     pub fn new(axes: Vec<Axis>, values: Vec<f64>, n_outputs: usize) -> Result<Self, PmlError> {
-        if axes.is_empty() {
-            return Err(PmlError::NoAxes);
-        }
-        if axes.len() > MAX_AXES {
-            return Err(PmlError::TooManyAxes {
-                ndim: axes.len(),
-                max: MAX_AXES,
-            });
-        }
-        if n_outputs == 0 {
-            return Err(PmlError::NoOutputs);
-        }
-        let expected = axes
-            .iter()
-            .try_fold(n_outputs, |acc, a| acc.checked_mul(a.len()))
-            .unwrap_or(usize::MAX);
+        let lengths: Vec<usize> = axes.iter().map(Axis::len).collect();
+        let expected = check_grid(&lengths, n_outputs)?;
         if values.len() != expected {
             return Err(PmlError::ValuesLength {
                 expected,
@@ -75,13 +69,47 @@ impl PmlModel {
                     .sum()
             })
             .collect();
-        Ok(Self {
+        let model = Self {
             axes,
             values,
             n_outputs,
             corner_offsets,
             strides,
-        })
+        };
+        model.check_periodic_seams()?;
+        Ok(model)
+    }
+
+    /// On every periodic axis, the values at its first and last vertex agree to
+    /// [`PERIODIC_SEAM_TOLERANCE`], so the wrapped model is the same function on
+    /// both sides of the seam (SPEC §1.2) in every implementation.
+    fn check_periodic_seams(&self) -> Result<(), PmlError> {
+        let scale = self.values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let tolerance = PERIODIC_SEAM_TOLERANCE * scale;
+        for (axis, a) in self.axes.iter().enumerate() {
+            if !matches!(a.boundary(), Boundary::Periodic { .. }) {
+                continue;
+            }
+            let stride = self.strides[axis];
+            let span = stride * a.len();
+            let last = stride * (a.len() - 1);
+            for block in (0..self.values.len()).step_by(span) {
+                for first_index in block..block + stride {
+                    let (first, other) = (self.values[first_index], self.values[first_index + last]);
+                    if (first - other).abs() > tolerance {
+                        return Err(PmlError::PeriodicSeam {
+                            axis,
+                            first_index,
+                            last_index: first_index + last,
+                            first,
+                            last: other,
+                            tolerance: PERIODIC_SEAM_TOLERANCE,
+                        });
+                    }
+                }
+            }
+        }
+        Ok(())
     }
 
     /// Samples `f` at every vertex (C order) — "the overall PML model is obtained
@@ -90,9 +118,11 @@ impl PmlModel {
     where
         F: FnMut(&[f64], &mut [f64]),
     {
-        let vertices = grid_points(&axes);
+        let lengths: Vec<usize> = axes.iter().map(Axis::len).collect();
+        check_grid(&lengths, n_outputs)?;
+        let vertices = grid_points(&axes)?;
         let ndim = axes.len().max(1);
-        let mut values = vec![0.0; vertices.len() / ndim * n_outputs];
+        let mut values = buffer::zeroed(vertices.len() / ndim * n_outputs, "values")?;
         if n_outputs > 0 {
             for (point, out) in vertices
                 .chunks_exact(ndim)
@@ -548,11 +578,46 @@ fn at_point(index: usize, error: PmlError) -> PmlError {
     }
 }
 
-/// Every vertex of the grid, C order (last axis fastest), as a (K × N) row-major array.
-pub fn grid_points(axes: &[Axis]) -> Vec<f64> {
+/// Checks a grid of axis `lengths` with `n_outputs` outputs per vertex against
+/// [`MAX_AXES`] and [`MAX_TABLE_ENTRIES`] (overflow-safe); returns the entry count.
+pub fn check_grid(lengths: &[usize], n_outputs: usize) -> Result<usize, PmlError> {
+    if lengths.is_empty() {
+        return Err(PmlError::NoAxes);
+    }
+    if lengths.len() > MAX_AXES {
+        return Err(PmlError::TooManyAxes {
+            ndim: lengths.len(),
+            max: MAX_AXES,
+        });
+    }
+    if n_outputs == 0 {
+        return Err(PmlError::NoOutputs);
+    }
+    let entries = lengths
+        .iter()
+        .try_fold(n_outputs, |acc, &n| acc.checked_mul(n));
+    match entries {
+        Some(e) if e <= MAX_TABLE_ENTRIES => Ok(e),
+        _ => Err(PmlError::TableTooLarge {
+            shape: lengths.to_vec(),
+            n_outputs,
+            entries,
+            max: MAX_TABLE_ENTRIES,
+        }),
+    }
+}
+
+/// Every vertex of the grid, C order (last axis fastest), as a (K × N) row-major
+/// array; the grid is checked by [`check_grid`] and the array allocated fallibly.
+pub fn grid_points(axes: &[Axis]) -> Result<Vec<f64>, PmlError> {
     let n = axes.len();
-    let count: usize = axes.iter().map(Axis::len).product();
-    let mut points = Vec::with_capacity(count * n);
+    let lengths: Vec<usize> = axes.iter().map(Axis::len).collect();
+    let count = check_grid(&lengths, 1)?;
+    let size = count.checked_mul(n).ok_or(PmlError::OutOfMemory {
+        what: "vertices".into(),
+        bytes: buffer::bytes_of::<f64>(count) * n as u128,
+    })?;
+    let mut points = buffer::collect(size, std::iter::empty(), "vertices")?;
     let mut index = vec![0usize; n];
     for _ in 0..count {
         points.extend(index.iter().zip(axes).map(|(&i, a)| a.vertices()[i]));
@@ -564,5 +629,5 @@ pub fn grid_points(axes: &[Axis]) -> Vec<f64> {
             index[k] = 0;
         }
     }
-    points
+    Ok(points)
 }

@@ -45,6 +45,15 @@ impl PathReference {
         }
         let rate = positive("rate", rate)?;
         let duration = FRAC_PI_2 / rate;
+        // Every segment's start time must be finite (the errors of the segments
+        // themselves would name their internal fields, not `rate`).
+        if !(duration * (waypoints.len() - 1) as f64).is_finite() {
+            return Err(ControlError::InvalidParameter {
+                name: "rate".into(),
+                value: rate,
+                requirement: "large enough that the chain takes a finite time, (n - 1)·π/(2·rate)",
+            });
+        }
         let mut segments = Vec::with_capacity(waypoints.len() - 1);
         let mut starts_vertical = true;
         for i in 0..waypoints.len() - 1 {

@@ -78,6 +78,23 @@ impl BatchJob {
     }
 }
 
+/// Most worker threads a batch may ask for: more cannot help on any machine and
+/// only cost their start-up (each is an OS thread with its own stack).
+pub const MAX_THREADS: usize = 1024;
+
+/// The worker threads to start for `jobs` jobs when `requested` were asked for:
+/// never more than there are jobs; `None` keeps the default pool (all cores).
+pub fn batch_threads(requested: Option<usize>, jobs: usize) -> Result<Option<usize>, ControlError> {
+    match requested {
+        None => Ok(None),
+        Some(n) if n == 0 || n > MAX_THREADS => Err(ControlError::Threads {
+            threads: n,
+            detail: format!("need 1 to {MAX_THREADS}"),
+        }),
+        Some(n) => Ok(Some(n.min(jobs.max(1)))),
+    }
+}
+
 /// Samples a batch job runs between looks at its cancel flag (~a millisecond).
 pub const CANCEL_CHECK_SAMPLES: usize = 1_000;
 

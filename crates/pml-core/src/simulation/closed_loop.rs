@@ -6,7 +6,7 @@ use super::metrics::MetricsAccumulator;
 use super::{SimOptions, SimResult, Status, DIVERGENCE_BOUND};
 use crate::integrator::{OdeSystem, Rk4};
 use crate::lie::LieModel;
-use crate::{python_list, ControlError, Plant, Reference, TrackingController};
+use crate::{buffer, python_list, ControlError, Plant, Reference, TrackingController};
 
 /// A stage whose control is singular: its time, `det A` and plant state.
 pub(crate) struct StageSingular<const N: usize> {
@@ -76,15 +76,26 @@ struct Recorder {
 }
 
 impl Recorder {
-    fn new(widths: [usize; COLUMNS], expected_rows: usize) -> Self {
-        let rows = expected_rows.min(1 << 20);
-        Self {
+    /// Room for `rows` samples, reserved up front so recording never reallocates;
+    /// a recording the allocator refuses is an error naming its size.
+    fn new(widths: [usize; COLUMNS], rows: usize, record_every: usize) -> Result<Self, ControlError> {
+        let refused = || ControlError::RecordingTooLarge {
+            rows,
+            bytes: widths.iter().map(|&w| buffer::bytes_of::<f64>(rows) * w as u128).sum(),
+            record_every,
+        };
+        let mut columns: [Vec<f64>; COLUMNS] = Default::default();
+        for (column, &w) in columns.iter_mut().zip(&widths) {
+            let len = w.checked_mul(rows).ok_or_else(refused)?;
+            column.try_reserve_exact(len).map_err(|_| refused())?;
+        }
+        Ok(Self {
             widths,
-            columns: widths.map(|w| Vec::with_capacity(w * rows)),
+            columns,
             row: vec![0.0; widths.iter().sum()],
             pending: false,
             rows: 0,
-        }
+        })
     }
 
     /// Stages one sample; `parts` follow `widths`.
@@ -133,12 +144,13 @@ impl<'a, const N: usize, const P: usize, Pl: Plant<N, P>, M: LieModel<N, P>> Run
         reference: &'a dyn Reference,
         initial_state: &[f64],
         options: SimOptions,
-    ) -> Self {
+    ) -> Result<Self, ControlError> {
         let mut y = initial_state.to_vec();
         y.extend(reference.initial_state());
         let n_ref = reference.n_states();
-        let expected_rows = options.sample_count() / options.record_every() + 2;
-        Self {
+        let widths = [1, N, P, P, P, P, P, n_ref];
+        let recorder = Recorder::new(widths, options.recorded_count(), options.record_every())?;
+        Ok(Self {
             system: ClosedLoop {
                 plant,
                 controller,
@@ -150,10 +162,10 @@ impl<'a, const N: usize, const P: usize, Pl: Plant<N, P>, M: LieModel<N, P>> Run
             y,
             options,
             next: 0,
-            recorder: Recorder::new([1, N, P, P, P, P, P, n_ref], expected_rows),
+            recorder,
             metrics: MetricsAccumulator::new(Pl::POSITION_OUTPUTS, P > Pl::POSITION_OUTPUTS),
             outcome: None,
-        }
+        })
     }
 
     /// Runs at most `max_samples` samples; true once the run has ended.

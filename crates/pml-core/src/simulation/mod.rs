@@ -11,7 +11,9 @@ mod closed_loop;
 mod metrics;
 mod options;
 
-pub use batch::{simulate_batch, simulate_batch_until, BatchController, BatchJob};
+pub use batch::{
+    batch_threads, simulate_batch, simulate_batch_until, BatchController, BatchJob, MAX_THREADS,
+};
 pub use metrics::{ErrorMetrics, Metrics};
 pub use options::{SimOptions, MAX_RECORDED_SAMPLES};
 
@@ -118,10 +120,10 @@ impl<'a> Simulator<'a> {
         plant.check_state("initial_state", initial_state)?;
         let run = match (plant, controller) {
             (AnyPlant::Tricycle(p), AnyController::Tricycle(c)) => AnyRun::Tricycle(Box::new(
-                tricycle_run(p, c, reference, initial_state, options),
+                tricycle_run(p, c, reference, initial_state, options)?,
             )),
             (AnyPlant::Quadrotor(p), AnyController::Quadrotor(c)) => AnyRun::Quadrotor(Box::new(
-                quadrotor_run(p, c, reference, initial_state, options),
+                quadrotor_run(p, c, reference, initial_state, options)?,
             )),
             _ => {
                 let found = controller.plant().kind().name();
@@ -158,7 +160,7 @@ fn tricycle_run<'a>(
     reference: &'a dyn Reference,
     initial_state: &[f64],
     options: SimOptions,
-) -> TricycleRun<'a> {
+) -> Result<TricycleRun<'a>, ControlError> {
     Run::new(plant, controller, reference, initial_state, options)
 }
 
@@ -168,7 +170,7 @@ fn quadrotor_run<'a>(
     reference: &'a dyn Reference,
     initial_state: &[f64],
     options: SimOptions,
-) -> QuadrotorRun<'a> {
+) -> Result<QuadrotorRun<'a>, ControlError> {
     Run::new(plant, controller, reference, initial_state, options)
 }
 

@@ -72,8 +72,7 @@ impl SimOptions {
 
     /// Refuses to record more than [`MAX_RECORDED_SAMPLES`] samples.
     fn checked(self) -> Result<Self, ControlError> {
-        let recorded = self.sample_count().div_ceil(self.record_every) + 1;
-        if recorded > MAX_RECORDED_SAMPLES {
+        if self.recorded_count() > MAX_RECORDED_SAMPLES {
             return Err(ControlError::TooManySamples {
                 samples: self.sample_count(),
                 record_every: self.record_every,
@@ -95,6 +94,12 @@ impl SimOptions {
     /// The recording stride.
     pub fn record_every(&self) -> usize {
         self.record_every
+    }
+
+    /// Samples a run to `t_end` records: every `record_every`-th one and the last.
+    pub fn recorded_count(&self) -> usize {
+        let last = self.sample_count() - 1;
+        last / self.record_every + 1 + usize::from(!last.is_multiple_of(self.record_every))
     }
 
     /// Number of samples, `t = 0` and `t_end` included.

@@ -1,0 +1,67 @@
+"""Errors name the argument and its value (issue 9 item 18)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import pmlrs
+
+RUN = dict(scenario="tricycle-ellipse", controller="exact", t_end=0.1)
+
+
+@pytest.mark.parametrize(
+    ("threads", "error", "message"),
+    [
+        (-1, pmlrs.ControlError, "threads must be at least 1, got -1"),
+        (0, pmlrs.ControlError, "threads must be at least 1, got 0"),
+        (2.5, TypeError, "threads must be an integer, got 2.5"),
+        (True, TypeError, "threads must be an integer, got True"),
+        ("2", TypeError, "threads must be an integer, got '2'"),
+        (2**70, pmlrs.ControlError, "threads must be at most 18446744073709551615, got 1180591620717411303424"),
+    ],
+)
+def test_bad_thread_counts_name_threads(threads, error, message):
+    with pytest.raises(error) as info:
+        pmlrs.simulate_batch(**RUN, threads=threads)
+    assert str(info.value) == message
+
+
+def test_numpy_integers_are_thread_counts():
+    (run,) = pmlrs.simulate_batch(**RUN, threads=np.int64(2))
+    assert run.status == "ok"
+
+
+@pytest.mark.parametrize("call", [pmlrs.simulate, pmlrs.simulate_batch])
+@pytest.mark.parametrize(
+    ("record_every", "error", "message"),
+    [
+        (2**70, pmlrs.ControlError, "record_every must be at most 18446744073709551615, got 1180591620717411303424"),
+        (0, pmlrs.ControlError, "record_every must be at least 1, got 0"),
+        (-3, pmlrs.ControlError, "record_every must be at least 1, got -3"),
+        (1.0, TypeError, "record_every must be an integer, got 1.0"),
+        (False, TypeError, "record_every must be an integer, got False"),
+    ],
+)
+def test_bad_record_strides_name_record_every(call, record_every, error, message):
+    with pytest.raises(error) as info:
+        call(**RUN, record_every=record_every)
+    assert str(info.value) == message
+
+
+@pytest.mark.parametrize("name", ["initial_states", "plants"])
+def test_an_empty_batch_says_so(name):
+    with pytest.raises(pmlrs.ControlError, match=rf"^{name} must hold at least one entry, got none$"):
+        pmlrs.simulate_batch(**RUN, **{name: []})
+
+
+def test_a_single_state_given_as_a_batch_names_the_expected_shape():
+    with pytest.raises(pmlrs.ControlError, match=r"initial_states must have shape \(B, 6\) for the tricycle, got \(6,\)"):
+        pmlrs.simulate_batch(**RUN, initial_states=[0, 0, 1.5708, 0, 2.0, 0])
+
+
+@pytest.mark.parametrize("rate", [1e-310, 5e-324])
+def test_a_chain_rate_too_small_for_a_finite_duration_names_rate(rate):
+    # It used to report "start must be finite, got nan", an internal field.
+    with pytest.raises(pmlrs.ControlError, match=r"^rate must be large enough that the chain takes a finite time"):
+        pmlrs.references.QuarterEllipseChain(rate=rate)

@@ -1,0 +1,257 @@
+"""Memory exhaustion and hangs (issue 9 items 1–6): each case runs in a child
+process with a capped address space and a timeout, so a regression shows as a
+failed test, never as a crashed or stuck suite or machine."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import pmlrs
+
+#: Address-space cap of the children: the interpreter, NumPy and pmlrs take
+#: ~0.5 GB of it; every case below asks for several GB more.
+CAP_BYTES = 2 << 30
+TIMEOUT = 120
+
+
+def run_capped(body: str, cap: int = CAP_BYTES, timeout: float = TIMEOUT) -> str:
+    """Runs ``body`` in a child under ``RLIMIT_AS = cap``; returns its stdout.
+
+    The child prints ``RAISED <type>: <message>`` for the exception ``body``
+    raises, and must exit normally: a SIGABRT or SIGKILL fails the test."""
+    body = textwrap.indent(textwrap.dedent(body).strip(), "    ")
+    script = "\n".join([
+        "import resource, sys",
+        f"resource.setrlimit(resource.RLIMIT_AS, ({cap}, {cap}))",
+        "import numpy as np, pmlrs",
+        "try:",
+        body,
+        "except BaseException as e:",
+        "    print(f'RAISED {type(e).__name__}: {e}')",
+        "else:",
+        "    print('RETURNED')",
+    ])
+    proc = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=timeout,
+        env={**os.environ, "RAYON_NUM_THREADS": "2"},
+    )
+    assert proc.returncode == 0, f"child died with {proc.returncode}: {proc.stderr[-2000:]}"
+    return proc.stdout.strip()
+
+
+def raised(out: str, kind: str) -> str:
+    """The message of the ``kind`` exception the child reported."""
+    assert out.startswith(f"RAISED {kind}: "), out
+    return out.split(": ", 1)[1]
+
+
+# ---------------------------------------------------------------------------
+# 1. output buffers that cannot be allocated
+# ---------------------------------------------------------------------------
+@pytest.mark.parametrize("call", ["m.gradient(x)", "m(x)", "m.hessian(x)", "m.value_and_gradient(x)", "m.cell(x)"])
+def test_an_output_that_cannot_be_allocated_is_a_memory_error(call):
+    # 1e8 points: the input (1.6 GB) fits under the cap only as a zero-stride view,
+    # and the copy and the results do not.
+    out = run_capped(f"""
+        m = pmlrs.PmlModel([[0, 1], [0, 2]], np.arange(4.0).reshape(2, 2))
+        x = np.broadcast_to(np.array([0.5, 0.5]), (10**8, 2))
+        {call}
+    """)
+    assert "cannot allocate" in raised(out, "MemoryError")
+
+
+def test_a_model_with_a_million_outputs_raises_memory_error_for_its_gradient():
+    out = run_capped("""
+        m = pmlrs.PmlModel([[0, 1], [0, 1]], np.zeros((2, 2, 10**6)))
+        m.gradient(np.full((200, 2), 0.5))
+    """)
+    assert "the result: cannot allocate" in raised(out, "MemoryError")
+
+
+def test_a_contiguous_input_is_read_in_place_so_only_the_output_must_fit():
+    out = run_capped("""
+        m = pmlrs.PmlModel([[0, 1], [0, 2]], np.arange(4.0).reshape(2, 2))
+        x = np.full((3 * 10**7, 2), 0.5)          # 480 MB
+        print(float(m(x, parallel=False)[-1]))    # + 240 MB of values
+    """)
+    assert out.splitlines() == ["1.25", "RETURNED"]
+
+
+# ---------------------------------------------------------------------------
+# 2. inputs that must be copied first
+# ---------------------------------------------------------------------------
+def test_a_zero_stride_query_too_large_to_copy_is_a_memory_error():
+    out = run_capped("""
+        m = pmlrs.PmlModel([[0, 1], [0, 2]], np.arange(4.0).reshape(2, 2))
+        m(np.broadcast_to(np.array([0.1, 0.2]), (10**9, 2)))
+    """)
+    assert raised(out, "MemoryError").startswith("x: cannot allocate 14.9 GiB")
+
+
+def test_a_huge_broadcast_value_table_is_refused_before_it_is_copied():
+    out = run_capped("""
+        pmlrs.PmlModel([[0, 1], [0, 1]], np.broadcast_to(1.0, (2, 2, 10**9)))
+    """)
+    msg = raised(out, "PmlError")
+    assert "shape [2, 2] with 1000000000 output(s)" in msg and "limit of 2147483648" in msg
+
+
+def test_an_endless_iterable_of_axes_is_refused():
+    out = run_capped("""
+        import itertools
+        pmlrs.PmlModel(itertools.repeat([0.0, 1.0]), 0.0)
+    """, timeout=30)
+    assert raised(out, "PmlError") == "axes: more than 16 axes, the supported maximum"
+
+
+def test_an_endless_iterable_of_gains_is_refused():
+    out = run_capped("""
+        import itertools
+        pmlrs.Controller(pmlrs.Tricycle(), "exact", gains=itertools.repeat([1.0, 2.0]))
+    """, timeout=30)
+    assert raised(out, "TypeError").startswith("gains must be a sequence or mapping of 1-D arrays")
+    out = run_capped("""
+        import itertools
+        from pmlrs import _core
+        _core.simulate_batch([], 0.1, 1.0, 1, gains=itertools.repeat([1.0, 2.0]))
+    """, timeout=30)
+    assert raised(out, "ControlError") == "gains must give one array per output, got more than 256"
+
+
+# ---------------------------------------------------------------------------
+# 3. grids checked before they are built
+# ---------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("axes", "expected"),
+    [
+        ("[[0.0, 1.0]] * 17", "axes: more than 16 axes, the supported maximum"),
+        ("[[0.0, 1.0]] * 30", "axes: more than 16 axes, the supported maximum"),
+        ("[np.arange(1000.0)] * 6", "axes: a grid of shape [1000, 1000, 1000, 1000, 1000, 1000] with 1 output(s)"),
+        ("[np.arange(1000.0)] * 5", "axes: a grid of shape [1000, 1000, 1000, 1000, 1000] with 1 output(s)"),
+    ],
+)
+def test_from_function_checks_the_grid_before_building_its_vertices(axes, expected):
+    out = run_capped(f"""
+        pmlrs.PmlModel.from_function(lambda p: p[:, 0], {axes})
+    """, timeout=30)
+    assert raised(out, "PmlError").startswith(expected)
+
+
+def test_a_controller_on_a_huge_grid_is_refused_naming_the_grid():
+    out = run_capped("""
+        g = np.linspace(-1.0, 1.0, 3000)
+        pmlrs.Controller(pmlrs.Quadrotor(), "pml", grids={"psi": np.linspace(-np.pi, np.pi, 3000), "theta": g, "phi": g})
+    """, timeout=30)
+    msg = raised(out, "ControlError")
+    assert msg.startswith("grids['") and "shape [3000, 3000, 3000]" in msg
+
+
+def test_the_table_limit_is_exported_and_exact():
+    from pmlrs._core import MAX_TABLE_ENTRIES
+
+    assert MAX_TABLE_ENTRIES == 2**31
+    with pytest.raises(pmlrs.PmlError, match="more than the limit of 2147483648"):
+        pmlrs.PmlModel([[0.0, 1.0]] * 3, np.broadcast_to(0.0, (2, 2, 2, 2**28 + 1)))
+
+
+# ---------------------------------------------------------------------------
+# 4. recordings that outgrow memory
+# ---------------------------------------------------------------------------
+def test_a_recording_that_cannot_be_allocated_is_a_memory_error_naming_record_every():
+    # 2e7 quadrotor samples of 35 columns: 5.6 GB, within the 1e8-sample limit.
+    out = run_capped("""
+        pmlrs.simulate("quadrotor-spiral-descent", "exact", t_end=200000.0)
+    """)
+    msg = raised(out, "MemoryError")
+    assert "cannot allocate the recording of 20000001 samples (5.2 GiB" in msg
+    assert "record_every = 1; raise record_every or shorten t_end" in msg
+
+
+def test_a_batch_whose_recordings_cannot_be_allocated_is_a_memory_error():
+    out = run_capped("""
+        pmlrs.simulate_batch("tricycle-ellipse", "exact", t_end=100000.0,
+                             initial_states=[[0, 0, 1.5708, 0, 2.0, 0]] * 2)
+    """)
+    assert "record_every = 1; raise record_every" in raised(out, "MemoryError")
+
+
+def test_the_same_run_with_record_every_fits():
+    out = run_capped("""
+        r = pmlrs.simulate("tricycle-ellipse", "exact", t_end=2000.0, record_every=1000)
+        print(r.status, r.t.shape[0])
+    """)
+    assert out.splitlines() == ["ok 201", "RETURNED"]
+
+
+# ---------------------------------------------------------------------------
+# 5. thread counts
+# ---------------------------------------------------------------------------
+@pytest.mark.parametrize("threads", [2**40, 1025])
+def test_an_absurd_thread_count_is_refused_at_once(threads):
+    start = time.perf_counter()
+    with pytest.raises(pmlrs.ControlError, match=rf"threads: cannot start {threads} worker threads \(need 1 to 1024\)"):
+        pmlrs.simulate_batch("tricycle-ellipse", "exact", t_end=0.1, threads=threads)
+    assert time.perf_counter() - start < 5
+
+
+def test_more_threads_than_runs_start_only_one_per_run():
+    start = time.perf_counter()
+    runs = pmlrs.simulate_batch("tricycle-ellipse", "exact", t_end=0.5, threads=1000,
+                                initial_states=[[0, y, 1.5708, 0, 2.0, 0] for y in range(4)])
+    assert time.perf_counter() - start < 5
+    assert [r.status for r in runs] == ["ok"] * 4
+
+
+# ---------------------------------------------------------------------------
+# 6. cell() releases the GIL and sees Ctrl-C
+# ---------------------------------------------------------------------------
+def test_cell_releases_the_gil_for_large_batches():
+    m = pmlrs.PmlModel([np.linspace(0, 1, 50)] * 3, np.zeros((50, 50, 50)))
+    x = np.random.default_rng(0).random((4 * 10**6, 3))
+    ticks = []
+    stop = threading.Event()
+
+    def count():
+        while not stop.is_set():
+            ticks.append(time.perf_counter())
+            time.sleep(0.001)
+
+    counter = threading.Thread(target=count)
+    counter.start()
+    try:
+        start = time.perf_counter()
+        m.cell(x)
+        end = time.perf_counter()
+    finally:
+        stop.set()
+        counter.join()
+    during = [t for t in ticks if start < t < end]
+    # With the GIL held the counter could not tick at all while cell() runs.
+    assert len(during) >= 0.3 * (end - start) / 0.002, (len(during), end - start)
+
+
+def test_ctrl_c_interrupts_a_long_cell_call():
+    m = pmlrs.PmlModel([np.linspace(0, 1, 50)] * 3, np.zeros((50, 50, 50)))
+    x = np.broadcast_to(np.array([0.3, 0.4, 0.5]), (3 * 10**7, 3))
+    x = np.ascontiguousarray(x)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    timer = threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGINT))
+    try:
+        start = time.perf_counter()
+        timer.start()
+        with pytest.raises(KeyboardInterrupt):
+            m.cell(x)
+        elapsed = time.perf_counter() - start
+    finally:
+        timer.cancel()
+        signal.signal(signal.SIGINT, previous)
+    assert elapsed < 0.2 + 0.5, elapsed
