@@ -180,31 +180,16 @@ def seam_cases():
 
 
 def assert_agree_at_the_seam(core, reference, x) -> None:
-    """Values agree everywhere. The cell, and with it the cell-wise derivatives, may
-    differ only on a periodic axis at a vertex (the seam or an inner one), between
-    the two cells (or cell ends) that meet there: the core wraps only coordinates outside
-    ``[d[0], d[-1])`` and sends a remainder that rounds to P to ``d[0]``, the
-    reference evaluates ``d[0] + ((x - d[0]) mod P)`` for every coordinate, so the
-    two round differently within an ulp or so of a vertex."""
+    """Core and reference pick the same cell everywhere, seam and vertices included
+    (both wrap only coordinates outside ``[d[0], d[-1])``, docs/conventions.md), so
+    values and cell-wise derivatives agree to round-off."""
     np.testing.assert_allclose(core(x), reference(x), rtol=0, atol=TOL)
     index, t = core.cell(x)
     ref_index, ref_t = reference.cell(x)
-    differs = (index != ref_index) | (np.abs(t - ref_t) > 0.5)  # (a one-cell axis: t = 0 or 1)
-    for k in np.flatnonzero(differs.any(axis=0)):
-        policy, d = core.boundary[k], core.axes[k]
-        assert isinstance(policy, tuple), f"axis {k} ({policy}) chose another cell"
-        rows = differs[:, k]
-        wrapped = d[0] + np.mod(x[rows, k] - d[0], policy[1])
-        gap = np.abs(wrapped[:, None] - d[None, :]).min(axis=1)
-        assert np.all(gap <= 1e-12 * policy[1]), x[rows]
-        pair = np.sort(np.stack([index[rows, k], ref_index[rows, k]]), axis=0)
-        adjacent = (pair[1] - pair[0] == 1) | ((pair[0] == 0) & (pair[1] == d.size - 2))
-        assert np.all(adjacent), (x[rows], pair)
-    same = ~differs.any(axis=1)
-    assert same.mean() > 0.7
-    np.testing.assert_allclose(t[same], ref_t[same], rtol=0, atol=TOL)
-    np.testing.assert_allclose(core.gradient(x[same]), reference.gradient(x[same]), rtol=1e-12, atol=1e-10)
-    np.testing.assert_allclose(core.hessian(x[same]), reference.hessian(x[same]), rtol=1e-12, atol=1e-8)
+    np.testing.assert_array_equal(index, ref_index)
+    np.testing.assert_allclose(t, ref_t, rtol=0, atol=TOL)
+    np.testing.assert_allclose(core.gradient(x), reference.gradient(x), rtol=1e-12, atol=1e-10)
+    np.testing.assert_allclose(core.hessian(x), reference.hessian(x), rtol=1e-12, atol=1e-8)
 
 
 @pytest.mark.parametrize("name, axes, boundary, n_outputs", list(seam_cases()), ids=[c[0] for c in seam_cases()])

@@ -498,8 +498,14 @@ class PmlModel:
             lo, hi = d[0], d[-1]
             outside = np.zeros(xk.shape, dtype=bool)
             if isinstance(policy, tuple):  # ("periodic", P)
+                # Points in [lo, hi) are already wrapped (wrapping them again could
+                # round them into the neighbouring cell); a remainder that rounds
+                # up to P is lo again (docs/conventions.md).
+                period = policy[1]
                 with np.errstate(invalid="ignore"):  # inf wraps to NaN
-                    xk = lo + np.mod(xk - lo, policy[1])
+                    wrapped = lo + np.mod(xk - lo, period)
+                    wrapped = np.where(wrapped >= lo + period, lo, wrapped)
+                    xk = np.where((xk >= lo) & (xk < hi), xk, wrapped)
             elif policy == "clamp":
                 outside = (xk < lo) | (xk > hi)
                 xk = np.clip(xk, lo, hi)
