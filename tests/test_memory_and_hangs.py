@@ -156,9 +156,7 @@ def test_a_controller_on_a_huge_grid_is_refused_naming_the_grid():
 
 
 def test_the_table_limit_is_exported_and_exact():
-    from pmlrs._core import MAX_TABLE_ENTRIES
-
-    assert MAX_TABLE_ENTRIES == 2**31
+    assert pmlrs.MAX_TABLE_ENTRIES == 2**31 and pmlrs.MAX_AXES == 16
     with pytest.raises(pmlrs.PmlError, match="more than the limit of 2147483648"):
         pmlrs.PmlModel([[0.0, 1.0]] * 3, np.broadcast_to(0.0, (2, 2, 2, 2**28 + 1)))
 

@@ -6,6 +6,7 @@ NumPy implementation of the same mathematics that the tests hold the core to.
 """
 
 from pmlrs._core import OutOfBoundsError, PmlError, PmlModel, __version__
+from pmlrs._core import MAX_AXES, MAX_RECORDED_SAMPLES, MAX_TABLE_ENTRIES, MAX_THREADS, PERIODIC_SEAM_TOLERANCE
 from pmlrs import references
 from pmlrs._core import ControlError, Quadrotor, SingularControlError, Tricycle
 from pmlrs.controller import Controller, LieTerms
@@ -13,6 +14,11 @@ from pmlrs.simulation import Scenario, SimResult, scenarios, simulate, simulate_
 from pmlrs.io import ResultFileError, load
 
 __all__ = [
+    "MAX_AXES",
+    "MAX_RECORDED_SAMPLES",
+    "MAX_TABLE_ENTRIES",
+    "MAX_THREADS",
+    "PERIODIC_SEAM_TOLERANCE",
     "OutOfBoundsError",
     "PmlError",
     "PmlModel",
