@@ -10,14 +10,19 @@ use crate::errors::ControlError;
 pub fn count(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<usize> {
     let shown = || obj.repr().map(|r| r.to_string()).unwrap_or_default();
     if obj.is_instance_of::<PyBool>() {
-        return Err(PyTypeError::new_err(format!("{name} must be an integer, got {}", shown())));
+        return Err(PyTypeError::new_err(format!(
+            "{name} must be an integer, got {}",
+            shown()
+        )));
     }
     // `__index__` accepts Python and NumPy integers, and refuses floats.
     let value = obj
         .call_method0("__index__")
         .map_err(|_| PyTypeError::new_err(format!("{name} must be an integer, got {}", shown())))?;
     match value.extract::<i128>() {
-        Ok(v) if v < 1 => Err(ControlError::new_err(format!("{name} must be at least 1, got {v}"))),
+        Ok(v) if v < 1 => Err(ControlError::new_err(format!(
+            "{name} must be at least 1, got {v}"
+        ))),
         Ok(v) if v <= usize::MAX as i128 => Ok(v as usize),
         _ => Err(ControlError::new_err(format!(
             "{name} must be at most {}, got {}",

@@ -77,6 +77,19 @@ pub fn float_array<'py>(arg: &str, obj: &Bound<'py, PyAny>) -> PyResult<FloatArr
     float_view(arg, obj)?.read(arg)
 }
 
+/// Reads argument `arg` as a 1-D float64 array (a state, an input): other shapes
+/// are a `ControlError` rather than being flattened.
+pub fn vector_array<'py>(arg: &str, obj: &Bound<'py, PyAny>) -> PyResult<FloatArray<'py>> {
+    let array = float_array(arg, obj)?;
+    if array.shape().len() != 1 {
+        return Err(crate::errors::ControlError::new_err(format!(
+            "{arg} must be a 1-D array, got shape {:?}",
+            array.shape()
+        )));
+    }
+    Ok(array)
+}
+
 /// As [`float_array`], without reading the entries yet.
 pub fn float_view<'py>(arg: &str, obj: &Bound<'py, PyAny>) -> PyResult<FloatView<'py>> {
     // An unaligned view (a `numpy.frombuffer` at an odd offset, a field of a packed
@@ -113,7 +126,12 @@ pub fn query_points<'py>(obj: &Bound<'py, PyAny>, ndim: usize) -> PyResult<Float
     let coordinates = tuple
         .iter()
         .enumerate()
-        .map(|(k, item)| Ok(float_array(&format!("x[{k}]"), &item)?.array.as_any().clone()))
+        .map(|(k, item)| {
+            Ok(float_array(&format!("x[{k}]"), &item)?
+                .array
+                .as_any()
+                .clone())
+        })
         .collect::<PyResult<Vec<_>>>()?;
     let arrays = numpy
         .call_method1("broadcast_arrays", PyTuple::new(py, coordinates)?)
@@ -135,7 +153,11 @@ pub fn query_points<'py>(obj: &Bound<'py, PyAny>, ndim: usize) -> PyResult<Float
 
 /// Refuses an `out` array whose memory overlaps `input`, the data a batch reads
 /// while it writes `out` (results would depend on the order of evaluation).
-pub fn check_no_overlap(out: &Bound<'_, PyArrayDyn<f64>>, input: &[f64], arg: &str) -> PyResult<()> {
+pub fn check_no_overlap(
+    out: &Bound<'_, PyArrayDyn<f64>>,
+    input: &[f64],
+    arg: &str,
+) -> PyResult<()> {
     let out_start = out.data() as usize;
     let out_end = out_start + out.len() * std::mem::size_of::<f64>();
     let in_start = input.as_ptr() as usize;
@@ -161,8 +183,8 @@ fn convert<'py>(arg: &str, obj: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArr
             .repr()
             .map(|r| r.to_string())
             .unwrap_or_else(|_| "<unprintable>".into());
-        let shown = if shown.len() > 80 {
-            format!("{}...", &shown[..77])
+        let shown = if shown.chars().count() > 80 {
+            format!("{}...", shown.chars().take(77).collect::<String>())
         } else {
             shown
         };
@@ -232,12 +254,18 @@ pub fn output_array<'py>(
     };
     let array = out.cast::<PyArrayDyn<f64>>().map_err(|_| wrong())?;
     // (An unaligned `out` cannot be written as a slice.)
-    if array.shape() != shape || !array.is_c_contiguous() || !array.is_aligned() {
+    let writeable = out
+        .getattr("flags")?
+        .getattr("writeable")?
+        .extract::<bool>()?;
+    if array.shape() != shape || !array.is_c_contiguous() || !array.is_aligned() || !writeable {
         return Err(wrong());
     }
     check_no_overlap(array, reads, "x")?;
     if array.try_readwrite().is_err() {
-        return Err(wrong());
+        return Err(crate::errors::PmlError::new_err(
+            "out: shares memory with x or with an array another call is using; pass a separate array",
+        ));
     }
     Ok(array.clone())
 }

@@ -8,7 +8,7 @@ use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyString, PyTuple};
 
-use crate::arrays::{float_array, to_array};
+use crate::arrays::{float_array, to_array, vector_array};
 use crate::errors::{control_error, ControlError};
 use crate::plant::extract_plant;
 
@@ -110,7 +110,7 @@ impl PyController {
     ) -> PyResult<Bound<'py, PyTuple>> {
         let terms = self
             .inner
-            .lie_terms(float_array("state", state)?.as_slice())
+            .lie_terms(vector_array("state", state)?.as_slice())
             .map_err(control_error)?;
         let n = terms.drift.len();
         let derivatives: PyResult<Vec<_>> = terms
@@ -144,7 +144,7 @@ impl PyController {
         reference: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let (state, reference) = (
-            float_array("state", state)?,
+            vector_array("state", state)?,
             float_array("reference", reference)?,
         );
         let mu = self

@@ -55,7 +55,7 @@ pub fn control_error(error: pml_core::ControlError) -> PyErr {
         pml_core::ControlError::Singular { .. } => SingularControlError::new_err(error.to_string()),
         _ => return ControlError::new_err(error.to_string()),
     };
-    if let pml_core::ControlError::Singular { t, det, state } = error {
+    if let pml_core::ControlError::Singular { t, det, state, .. } = error {
         pyo3::Python::attach(|py| {
             use pyo3::types::PyAnyMethods;
             let value = err.value(py);

@@ -4,6 +4,7 @@ mod args;
 mod arrays;
 mod errors;
 mod model;
+mod pool;
 
 mod controller;
 mod plant;

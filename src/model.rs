@@ -5,12 +5,13 @@ use std::sync::Arc;
 use numpy::{IntoPyArray, PyArrayMethods};
 use pml_core::{check_grid, grid_points, Axis, Boundary, PmlError, PmlModel, MAX_AXES};
 use pyo3::prelude::*;
-use pyo3::types::{PyList, PySlice, PyString, PyTuple, PyType};
+use pyo3::types::{PyBytes, PyList, PySlice, PyString, PyTuple, PyType};
 
 use crate::arrays::{
     float64_scalar, float_array, float_view, output_array, query_points, to_array, zeroed,
 };
 use crate::errors::pml_error;
+use crate::pool::pool;
 
 /// Most points per GIL-free slice of a batch; signals (Ctrl-C) are checked between slices.
 const SLICE_POINTS: usize = 1 << 17;
@@ -397,7 +398,7 @@ impl PyPmlModel {
                 Ok(array.into_any())
             }
             None => {
-                let len = count.checked_mul(width).unwrap_or(usize::MAX);
+                let len = count.saturating_mul(width);
                 let mut data = zeroed(len, "the result")?;
                 run(&mut data)?;
                 if shape.is_empty() {
@@ -443,11 +444,8 @@ impl PyPmlModel {
         if count < DETACH_POINTS && count.saturating_mul(per_point) <= SLICE_REDUCTIONS / 16 {
             return eval(points, out).map_err(pml_error);
         }
-        let threads = if parallel {
-            rayon::current_num_threads()
-        } else {
-            1
-        };
+        let pool = if parallel { Some(pool(py)?) } else { None };
+        let threads = pool.map_or(1, |p| p.current_num_threads());
         let slice_points =
             (SLICE_REDUCTIONS.saturating_mul(threads) / per_point).clamp(1, SLICE_POINTS);
         for (slice, (pts, o)) in points
@@ -455,8 +453,11 @@ impl PyPmlModel {
             .zip(out.chunks_mut(slice_points * width))
             .enumerate()
         {
-            py.detach(|| eval(pts, o))
-                .map_err(|e| pml_error(shift_point(e, slice * slice_points)))?;
+            py.detach(|| match pool {
+                Some(p) => p.install(|| eval(pts, o)),
+                None => eval(pts, o),
+            })
+            .map_err(|e| pml_error(shift_point(e, slice * slice_points)))?;
             py.check_signals()?;
         }
         Ok(())
@@ -584,10 +585,27 @@ fn parse_boundary(boundary: Option<&Bound<'_, PyAny>>, ndim: usize) -> PyResult<
     if let Some(policy) = parse_policy(boundary)? {
         return Ok(vec![policy; ndim]);
     }
+    if boundary.is_instance_of::<PyBytes>() {
+        return Err(unknown_policy("boundary", boundary));
+    }
+    if let Ok(found) = boundary.len() {
+        if found != ndim {
+            return Err(pml_error(PmlError::BoundaryCount {
+                expected: ndim,
+                found,
+            }));
+        }
+    }
+    // One policy per axis: an endless iterable is cut off after one too many.
     let items: Vec<Bound<'_, PyAny>> = match boundary.try_iter() {
-        Ok(iter) => iter.collect::<PyResult<_>>()?,
+        Ok(iter) => iter.take(ndim + 1).collect::<PyResult<_>>()?,
         Err(_) => return Err(unknown_policy("boundary", boundary)),
     };
+    if items.len() > ndim {
+        return Err(crate::errors::PmlError::new_err(format!(
+            "boundary: expected one policy per axis ({ndim}), got more"
+        )));
+    }
     if items.len() != ndim {
         return Err(pml_error(PmlError::BoundaryCount {
             expected: ndim,

@@ -6,7 +6,7 @@ use pml_core::{AnyPlant, Quadrotor, Tricycle};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple, PyType};
 
-use crate::arrays::{float_array, to_array};
+use crate::arrays::{to_array, vector_array};
 use crate::errors::control_error;
 
 /// A plant: the exact extended system (plant plus dynamic compensator).
@@ -242,7 +242,7 @@ impl PyPlant {
         state: &Bound<'py, PyAny>,
         mu: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let (state, mu) = (float_array("state", state)?, float_array("mu", mu)?);
+        let (state, mu) = (vector_array("state", state)?, vector_array("mu", mu)?);
         let mut out = vec![0.0; self.inner.n_states()];
         self.inner
             .rhs(state.as_slice(), mu.as_slice(), &mut out)
@@ -258,7 +258,7 @@ impl PyPlant {
     ) -> PyResult<Bound<'py, PyAny>> {
         let eta = self
             .inner
-            .output(float_array("state", state)?.as_slice())
+            .output(vector_array("state", state)?.as_slice())
             .map_err(control_error)?;
         to_array(py, eta, &[self.inner.n_inputs()])
     }
@@ -270,7 +270,7 @@ impl PyPlant {
         state: &Bound<'py, PyAny>,
         mu: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let (state, mu) = (float_array("state", state)?, float_array("mu", mu)?);
+        let (state, mu) = (vector_array("state", state)?, vector_array("mu", mu)?);
         let inputs = self
             .inner
             .physical_inputs(state.as_slice(), mu.as_slice())

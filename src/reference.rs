@@ -4,15 +4,14 @@ use std::f64::consts::{FRAC_PI_2, FRAC_PI_3};
 use std::sync::Arc;
 
 use pml_core::{
-    buffer,
-    python_float, reference_derivatives, reference_rhs, ChaoticQuadrotor, ChaoticTricycle, Lorenz,
-    PathReference, Reference, Scenario, PAPER_WAYPOINTS,
+    buffer, python_float, reference_derivatives, reference_rhs, ChaoticQuadrotor, ChaoticTricycle,
+    Lorenz, PathReference, Reference, Scenario, PAPER_WAYPOINTS,
 };
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyList, PyTuple};
 
-use crate::arrays::{float_array, to_array};
+use crate::arrays::{float_array, to_array, vector_array};
 use crate::errors::{control_error, pml_error, ControlError};
 
 /// How a reference object is rebuilt when unpickled.
@@ -70,7 +69,7 @@ impl PyReference {
     /// Per output, the derivatives `η_r^(k)`, `k = 0..=r_i`, at `t` and `state` (default the initial state).
     fn per_output(&self, t: f64, state: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<Vec<f64>>> {
         let state = state
-            .map(|s| float_array("state", s)?.into_vec("state"))
+            .map(|s| vector_array("state", s)?.into_vec("state"))
             .transpose()?;
         let flat = reference_derivatives(self.inner.as_ref(), t, state.as_deref())
             .map_err(control_error)?;
@@ -172,7 +171,7 @@ impl PyReference {
         state: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let state = state
-            .map(|s| float_array("state", s)?.into_vec("state"))
+            .map(|s| vector_array("state", s)?.into_vec("state"))
             .transpose()?;
         let dr = reference_rhs(self.inner.as_ref(), t, state.as_deref()).map_err(control_error)?;
         to_array(py, dr, &[self.inner.n_states()])

@@ -5,15 +5,15 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use pml_core::{
-    batch_threads, simulate_batch_until, AnyPlant, BatchController, BatchJob, ControlError, ControllerVariant,
-    Gains, Grids, Scenario, SimOptions, SimResult, Simulator, SCENARIO_NAMES,
+    batch_threads, simulate_batch_until, AnyPlant, BatchController, BatchJob, ControlError,
+    ControllerVariant, Gains, Grids, Scenario, SimOptions, SimResult, Simulator, SCENARIO_NAMES,
 };
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
 
 use crate::args;
-use crate::arrays::{float_array, to_array};
+use crate::arrays::{to_array, vector_array};
 use crate::controller::{parse_gains, parse_grids, PyController};
 use crate::errors::{control_error, is_out_of_memory};
 use crate::plant::{extract_plant, plant_object};
@@ -44,7 +44,7 @@ pub fn simulate<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let plant = extract_plant("plant", plant)?;
     let reference = extract_reference("reference", reference)?;
-    let initial_state = float_array("initial_state", initial_state)?.into_vec("initial_state")?;
+    let initial_state = vector_array("initial_state", initial_state)?.into_vec("initial_state")?;
     let options = options(dt, t_end, record_every)?;
     let controller = controller.inner.clone();
     let mut simulator = Simulator::new(
@@ -116,7 +116,7 @@ pub fn simulate_batch<'py>(
         };
         let reference = extract_reference(&format!("jobs[{index}].reference"), &reference)?;
         let arg = format!("jobs[{index}].initial_state");
-        let initial_state = float_array(&arg, &initial_state)?.into_vec(&arg)?;
+        let initial_state = vector_array(&arg, &initial_state)?.into_vec(&arg)?;
         plant
             .check_state("initial_state", &initial_state)
             .map_err(|e| in_job(index, e))?;
@@ -142,7 +142,11 @@ pub fn simulate_batch<'py>(
                 })
         })
         .transpose()?;
-    let results = run_interruptibly(py, &batch, pool.as_ref())?;
+    let pool = match &pool {
+        Some(own) => own,
+        None => crate::pool::pool(py)?,
+    };
+    let results = run_interruptibly(py, &batch, pool)?;
     let dicts = batch
         .iter()
         .zip(results)
@@ -155,20 +159,17 @@ pub fn simulate_batch<'py>(
     PyList::new(py, dicts)
 }
 
-/// Runs the batch on a worker thread (and `pool`) while this thread, GIL released,
+/// Runs the batch on a worker thread (in `pool`) while this thread, GIL released,
 /// looks for Ctrl-C every [`SIGNAL_POLL`]; an interrupt cancels the running jobs
 /// (they stop within about a thousand samples) and is raised.
 fn run_interruptibly(
     py: Python<'_>,
     batch: &[BatchJob],
-    pool: Option<&rayon::ThreadPool>,
+    pool: &rayon::ThreadPool,
 ) -> PyResult<Vec<Result<SimResult, ControlError>>> {
     let cancel = AtomicBool::new(false);
     std::thread::scope(|scope| {
-        let worker = scope.spawn(|| match pool {
-            Some(pool) => pool.install(|| simulate_batch_until(batch, &cancel)),
-            None => simulate_batch_until(batch, &cancel),
-        });
+        let worker = scope.spawn(|| pool.install(|| simulate_batch_until(batch, &cancel)));
         while !worker.is_finished() {
             py.detach(|| std::thread::sleep(SIGNAL_POLL));
             if let Err(interrupt) = py.check_signals() {

@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 import pmlrs
+import pmlrs.reference
 from pmlrs.references import Ellipse, Spiral
 
 #: "Within a fraction of a second": from the signal to the KeyboardInterrupt.
@@ -145,7 +146,8 @@ def test_non_finite_references_stop_as_singular_not_nan():
     sc = pmlrs.Scenario(pmlrs.Tricycle(), Ellipse((1e308, 1e308), omega=1e100), [5.0, 0.0, np.pi / 2, 0.0, 2.5, 0.0], 0.01, 1.0)
     res = pmlrs.simulate(sc, "pml")
     assert res.status == "singular"
-    assert res.message.startswith("singular decoupling matrix at t=0.0")
+    # The matrix is fine (det A ≈ 6.5): the message names the reference term instead.
+    assert res.message.startswith("non-finite reference term v (reference derivatives or gains) at t=0.0: det A = 6.54")
     assert "state = [5.0, 0.0, 1.5707963267948966, 0.0, 2.5, 0.0]" in res.message
     assert len(res.t) == 0 and res.state.shape == (0, 6)
 
@@ -176,3 +178,34 @@ def test_a_batch_returns_every_run_with_its_own_status_and_samples():
     for r, serial in zip(batch, singles):
         assert r.status == serial.status and r.message == serial.message
         np.testing.assert_array_equal(r.state, serial.state)
+
+
+STATE = np.array([0.0, 0.0, 1.5708, 0.0, 2.0, 0.0])
+#: Per output (x, y): (η_r, η̇_r, η̈_r, η_r^(3)) of a finite reference.
+FINITE_REFERENCE = [[0.0, 1.0, 2.0, 3.0], [0.0, 1.0, 2.0, 3.0]]
+
+
+@pytest.mark.parametrize(
+    ("state", "reference", "gains", "cause"),
+    [
+        (STATE, [[0.0, 1.0, 2.0, np.inf], [0.0, 1.0, 2.0, 3.0]], None,
+         "non-finite reference term v (reference derivatives or gains)"),
+        (STATE, FINITE_REFERENCE, [[1e308, 1e308, 1e308], None],
+         "non-finite reference term v (reference derivatives or gains)"),
+        (np.array([0.0, 0.0, 1.5708, 0.0, 1e200, 0.0]), FINITE_REFERENCE, None, "non-finite decoupling matrix"),
+        (np.array([0.0, 0.0, 1.5708, 0.0, 0.0, 0.0]), FINITE_REFERENCE, None, "singular decoupling matrix"),
+    ],
+    ids=["infinite reference", "overflowing gains", "overflowing A", "zero speed"],
+)
+def test_a_control_that_cannot_be_computed_names_its_cause_like_the_reference(state, reference, gains, cause):
+    ctrl = pmlrs.Controller(pmlrs.Tricycle(), "exact", gains=gains)
+    with pytest.raises(pmlrs.SingularControlError) as info:
+        ctrl.control(0.5, state, reference)
+    assert str(info.value).startswith(f"{cause} at t=0.5: det A = ")
+    with np.errstate(all="ignore"), pytest.raises(pmlrs.reference.SingularControlError) as ref_info:
+        terms = pmlrs.reference.lie_terms("tricycle", "exact", state)
+        pmlrs.reference.tracking_control(terms, reference, ctrl.gains, 0.5, state)
+    ref = ref_info.value
+    assert (ref.cause, ref.t) == (cause, info.value.t)
+    np.testing.assert_array_equal(ref.state, info.value.state)
+    np.testing.assert_allclose(ref.det, info.value.det, rtol=1e-12)  # LAPACK's det vs the core's elimination

@@ -13,7 +13,6 @@ import errno
 import json
 import os
 import pickle
-import subprocess
 import sys
 import textwrap
 import zipfile
@@ -27,6 +26,7 @@ from numpy.lib import format as npy_format
 import pmlrs
 from pmlrs import io
 
+from capped import run_capped
 from test_io import assert_results_equal
 
 SUFFIXES = (".npz", ".csv")
@@ -51,39 +51,12 @@ def small():
 CHILD_HEADROOM = 256 * 2**20
 
 
-def run_capped(code: str, timeout: float = 60.0) -> str:
-    """Run ``code`` in a child Python with a timeout and an address-space cap; the ``RESULT`` line it prints.
-
-    The child reports ``RESULT <exception type> <message>`` (or ``RESULT ok``);
-    a hang or crash fails the test instead of the suite.
-    """
-    prologue = textwrap.dedent(
-        f"""
-        import resource, sys
-        import pmlrs
-        from pmlrs import io
-        vm = int(open("/proc/self/status").read().split("VmSize:")[1].split()[0]) * 1024
-        resource.setrlimit(resource.RLIMIT_AS, (vm + {CHILD_HEADROOM}, vm + {CHILD_HEADROOM}))
-        def report(call):
-            try:
-                call()
-            except BaseException as e:
-                print("RESULT", type(e).__name__, e, flush=True)
-            else:
-                print("RESULT ok", flush=True)
-        """
-    )
-    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", RAYON_NUM_THREADS="1")
-    try:
-        proc = subprocess.run(
-            [sys.executable, "-c", prologue + textwrap.dedent(code)],
-            capture_output=True, text=True, timeout=timeout, env=env,
-        )
-    except subprocess.TimeoutExpired:
-        pytest.fail(f"the child did not finish within {timeout} s (a hang)")
-    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT")]
-    assert lines, f"the child printed no result (exit {proc.returncode}): {proc.stderr[-2000:]}"
-    return lines[-1]
+def run_child(code: str, timeout: float = 60.0) -> str:
+    """``code`` in a capped, timed child (``capped.run_capped``) with ``pmlrs.io``
+    imported as ``io``; the last ``RESULT`` line it printed."""
+    code = "from pmlrs import io\n" + textwrap.dedent(code)
+    env = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "RAYON_NUM_THREADS": "1"}
+    return run_capped(code, headroom=CHILD_HEADROOM, timeout=timeout, env=env)
 
 
 def write_npz(path, header, arrays, *, metadata=None):
@@ -197,7 +170,7 @@ def test_fifo_is_refused_without_blocking(tmp_path):
     """Old: open() blocks forever waiting for a writer."""
     fifo = tmp_path / "r.npz"
     os.mkfifo(fifo)
-    line = run_capped(f"report(lambda: io.load({str(fifo)!r}))", timeout=30)
+    line = run_child(f"report(lambda: io.load({str(fifo)!r}))", timeout=30)
     assert line.startswith("RESULT ResultFileError") and "FIFO" in line and str(fifo) in line
 
 
@@ -209,7 +182,7 @@ def test_symlink_to_dev_zero_is_refused_without_reading(tmp_path, suffix):
     """Old: the CSV reader read /dev/zero until memory ran out."""
     link = tmp_path / f"r{suffix}"
     link.symlink_to("/dev/zero")
-    line = run_capped(f"report(lambda: io.load({str(link)!r}))", timeout=30)
+    line = run_child(f"report(lambda: io.load({str(link)!r}))", timeout=30)
     assert line.startswith("RESULT ResultFileError") and "character device" in line
 
 
@@ -525,7 +498,7 @@ def test_zip_bomb_is_refused_before_decompressing(small, tmp_path):
             for _ in range(declared // len(chunk)):
                 member.write(chunk)
     assert path.stat().st_size < 2 * 2**20
-    line = run_capped(f"report(lambda: io.load({str(path)!r}))")
+    line = run_child(f"report(lambda: io.load({str(path)!r}))")
     assert line.startswith("RESULT ResultFileError") and "zip bomb" in line
 
 
@@ -542,7 +515,7 @@ def test_lying_npy_header_is_refused_before_allocating(small, tmp_path):
             zf.writestr(name, data)
         with zf.open("t.npy", "w") as member:
             npy_format.write_array_header_1_0(member, {"descr": "<f8", "fortran_order": False, "shape": (2**40,)})
-    line = run_capped(f"report(lambda: io.load({str(path)!r}))")
+    line = run_child(f"report(lambda: io.load({str(path)!r}))")
     assert line.startswith("RESULT ResultFileError") and "declares shape (1099511627776,)" in line
 
 

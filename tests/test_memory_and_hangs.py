@@ -6,9 +6,6 @@ from __future__ import annotations
 
 import os
 import signal
-import subprocess
-import sys
-import textwrap
 import threading
 import time
 
@@ -16,42 +13,18 @@ import numpy as np
 import pytest
 
 import pmlrs
+from capped import raised, run_capped
 
-#: Address-space cap of the children: the interpreter, NumPy and pmlrs take
-#: ~0.5 GB of it; every case below asks for several GB more.
-CAP_BYTES = 2 << 30
+#: Address space the children may take beyond importing pmlrs (~0.5 GB): every
+#: case below asks for more, except those that must fit.
+HEADROOM = 3 << 29
 TIMEOUT = 120
+ENV = {"RAYON_NUM_THREADS": "2"}
 
 
-def run_capped(body: str, cap: int = CAP_BYTES, timeout: float = TIMEOUT) -> str:
-    """Runs ``body`` in a child under ``RLIMIT_AS = cap``; returns its stdout.
-
-    The child prints ``RAISED <type>: <message>`` for the exception ``body``
-    raises, and must exit normally: a SIGABRT or SIGKILL fails the test."""
-    body = textwrap.indent(textwrap.dedent(body).strip(), "    ")
-    script = "\n".join([
-        "import resource, sys",
-        f"resource.setrlimit(resource.RLIMIT_AS, ({cap}, {cap}))",
-        "import numpy as np, pmlrs",
-        "try:",
-        body,
-        "except BaseException as e:",
-        "    print(f'RAISED {type(e).__name__}: {e}')",
-        "else:",
-        "    print('RETURNED')",
-    ])
-    proc = subprocess.run(
-        [sys.executable, "-c", script], capture_output=True, text=True, timeout=timeout,
-        env={**os.environ, "RAYON_NUM_THREADS": "2"},
-    )
-    assert proc.returncode == 0, f"child died with {proc.returncode}: {proc.stderr[-2000:]}"
-    return proc.stdout.strip()
-
-
-def raised(out: str, kind: str) -> str:
-    """The message of the ``kind`` exception the child reported."""
-    assert out.startswith(f"RAISED {kind}: "), out
-    return out.split(": ", 1)[1]
+def run(body: str, timeout: float = TIMEOUT) -> str:
+    """``body`` in a capped, timed child (``capped.run_capped``); its ``RESULT`` line."""
+    return run_capped(body, headroom=HEADROOM, timeout=timeout, env=ENV)
 
 
 # ---------------------------------------------------------------------------
@@ -61,7 +34,7 @@ def raised(out: str, kind: str) -> str:
 def test_an_output_that_cannot_be_allocated_is_a_memory_error(call):
     # 1e8 points: the input (1.6 GB) fits under the cap only as a zero-stride view,
     # and the copy and the results do not.
-    out = run_capped(f"""
+    out = run(f"""
         m = pmlrs.PmlModel([[0, 1], [0, 2]], np.arange(4.0).reshape(2, 2))
         x = np.broadcast_to(np.array([0.5, 0.5]), (10**8, 2))
         {call}
@@ -70,7 +43,7 @@ def test_an_output_that_cannot_be_allocated_is_a_memory_error(call):
 
 
 def test_a_model_with_a_million_outputs_raises_memory_error_for_its_gradient():
-    out = run_capped("""
+    out = run("""
         m = pmlrs.PmlModel([[0, 1], [0, 1]], np.zeros((2, 2, 10**6)))
         m.gradient(np.full((200, 2), 0.5))
     """)
@@ -78,19 +51,19 @@ def test_a_model_with_a_million_outputs_raises_memory_error_for_its_gradient():
 
 
 def test_a_contiguous_input_is_read_in_place_so_only_the_output_must_fit():
-    out = run_capped("""
+    out = run("""
         m = pmlrs.PmlModel([[0, 1], [0, 2]], np.arange(4.0).reshape(2, 2))
         x = np.full((3 * 10**7, 2), 0.5)          # 480 MB
-        print(float(m(x, parallel=False)[-1]))    # + 240 MB of values
+        assert float(m(x, parallel=False)[-1]) == 1.25    # + 240 MB of values
     """)
-    assert out.splitlines() == ["1.25", "RETURNED"]
+    assert out == "RESULT ok"
 
 
 # ---------------------------------------------------------------------------
 # 2. inputs that must be copied first
 # ---------------------------------------------------------------------------
 def test_a_zero_stride_query_too_large_to_copy_is_a_memory_error():
-    out = run_capped("""
+    out = run("""
         m = pmlrs.PmlModel([[0, 1], [0, 2]], np.arange(4.0).reshape(2, 2))
         m(np.broadcast_to(np.array([0.1, 0.2]), (10**9, 2)))
     """)
@@ -98,7 +71,7 @@ def test_a_zero_stride_query_too_large_to_copy_is_a_memory_error():
 
 
 def test_a_huge_broadcast_value_table_is_refused_before_it_is_copied():
-    out = run_capped("""
+    out = run("""
         pmlrs.PmlModel([[0, 1], [0, 1]], np.broadcast_to(1.0, (2, 2, 10**9)))
     """)
     msg = raised(out, "PmlError")
@@ -106,7 +79,7 @@ def test_a_huge_broadcast_value_table_is_refused_before_it_is_copied():
 
 
 def test_an_endless_iterable_of_axes_is_refused():
-    out = run_capped("""
+    out = run("""
         import itertools
         pmlrs.PmlModel(itertools.repeat([0.0, 1.0]), 0.0)
     """, timeout=30)
@@ -114,12 +87,12 @@ def test_an_endless_iterable_of_axes_is_refused():
 
 
 def test_an_endless_iterable_of_gains_is_refused():
-    out = run_capped("""
+    out = run("""
         import itertools
         pmlrs.Controller(pmlrs.Tricycle(), "exact", gains=itertools.repeat([1.0, 2.0]))
     """, timeout=30)
     assert raised(out, "TypeError").startswith("gains must be a sequence or mapping of 1-D arrays")
-    out = run_capped("""
+    out = run("""
         import itertools
         from pmlrs import _core
         _core.simulate_batch([], 0.1, 1.0, 1, gains=itertools.repeat([1.0, 2.0]))
@@ -140,14 +113,14 @@ def test_an_endless_iterable_of_gains_is_refused():
     ],
 )
 def test_from_function_checks_the_grid_before_building_its_vertices(axes, expected):
-    out = run_capped(f"""
+    out = run(f"""
         pmlrs.PmlModel.from_function(lambda p: p[:, 0], {axes})
     """, timeout=30)
     assert raised(out, "PmlError").startswith(expected)
 
 
 def test_a_controller_on_a_huge_grid_is_refused_naming_the_grid():
-    out = run_capped("""
+    out = run("""
         g = np.linspace(-1.0, 1.0, 3000)
         pmlrs.Controller(pmlrs.Quadrotor(), "pml", grids={"psi": np.linspace(-np.pi, np.pi, 3000), "theta": g, "phi": g})
     """, timeout=30)
@@ -166,7 +139,7 @@ def test_the_table_limit_is_exported_and_exact():
 # ---------------------------------------------------------------------------
 def test_a_recording_that_cannot_be_allocated_is_a_memory_error_naming_record_every():
     # 2e7 quadrotor samples of 35 columns: 5.6 GB, within the 1e8-sample limit.
-    out = run_capped("""
+    out = run("""
         pmlrs.simulate("quadrotor-spiral-descent", "exact", t_end=200000.0)
     """)
     msg = raised(out, "MemoryError")
@@ -175,7 +148,7 @@ def test_a_recording_that_cannot_be_allocated_is_a_memory_error_naming_record_ev
 
 
 def test_a_batch_whose_recordings_cannot_be_allocated_is_a_memory_error():
-    out = run_capped("""
+    out = run("""
         pmlrs.simulate_batch("tricycle-ellipse", "exact", t_end=100000.0,
                              initial_states=[[0, 0, 1.5708, 0, 2.0, 0]] * 2)
     """)
@@ -183,11 +156,11 @@ def test_a_batch_whose_recordings_cannot_be_allocated_is_a_memory_error():
 
 
 def test_the_same_run_with_record_every_fits():
-    out = run_capped("""
+    out = run("""
         r = pmlrs.simulate("tricycle-ellipse", "exact", t_end=2000.0, record_every=1000)
-        print(r.status, r.t.shape[0])
+        assert (r.status, r.t.shape[0]) == ("ok", 201)
     """)
-    assert out.splitlines() == ["ok 201", "RETURNED"]
+    assert out == "RESULT ok"
 
 
 # ---------------------------------------------------------------------------

@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pmlrs import _core
+from pmlrs._validate import real_array
 from pmlrs.gains import default_gains
 
 __all__ = ["Controller", "LieTerms", "VARIANTS"]
@@ -64,13 +65,13 @@ def _resolve_gains(gains: Gains, plant: _core.Plant) -> list[NDArray[np.float64]
                 raise _core.ControlError(
                     f"gains: unknown output {key!r}; expected an index < {len(names)} or one of {names}"
                 )
-            resolved[int(index)] = np.asarray(value, dtype=np.float64)
+            resolved[int(index)] = real_array(value, f"gains[{key!r}]")
         return resolved
     if isinstance(gains, (str, bytes)) or not isinstance(gains, (Sequence, np.ndarray)):
         raise TypeError(f"gains must be a sequence or mapping of 1-D arrays, got {type(gains).__name__}")
     if len(gains) != len(names):
         raise _core.ControlError(f"gains must give one array per output ({len(names)}), got {len(gains)}")
-    return [resolved[i] if g is None else np.asarray(g, dtype=np.float64) for i, g in enumerate(gains)]
+    return [resolved[i] if g is None else real_array(g, f"gains[{i}]") for i, g in enumerate(gains)]
 
 
 class Controller:
@@ -217,7 +218,7 @@ class Controller:
             raise _core.ControlError(
                 f"reference must give one array per output ({len(degrees)}) of eta_r^(k), k = 0..r_i"
             )
-        arrays = [np.asarray(d, dtype=np.float64) for d in reference]
+        arrays = [real_array(d, f"reference[{i}]") for i, d in enumerate(reference)]
         for i, (d, r) in enumerate(zip(arrays, degrees)):
             if d.shape != (r + 1,):
                 raise _core.ControlError(f"reference[{i}] must have shape ({r + 1},), got {d.shape}")

@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pmlrs import _core
+from pmlrs._validate import real_array
 from pmlrs.controller import Controller, Gains
 
 __all__ = ["Scenario", "SimResult", "scenarios", "simulate", "simulate_batch"]
@@ -125,7 +126,7 @@ class Scenario:
 
 
 def _state(value: ArrayLike, plant: _core.Plant, arg: str) -> NDArray[np.float64]:
-    state = np.array(value, dtype=np.float64)
+    state = real_array(value, arg)
     if state.shape != (plant.n_states,):
         raise _core.ControlError(f"{arg} of the {plant.name} must have shape ({plant.n_states},), got {state.shape}")
     bad = np.flatnonzero(~np.isfinite(state))
@@ -278,10 +279,7 @@ def _times(scenario: Scenario, dt: float | None, t_end: float | None) -> tuple[f
 
 def _states(value: ArrayLike, plant: _core.Plant) -> NDArray[np.float64]:
     """``initial_states`` as a (B, n_states) array, its shape named when wrong."""
-    try:
-        states = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as e:
-        raise TypeError(f"initial_states must be a (B, {plant.n_states}) array of numbers: {e}") from None
+    states = real_array(value, "initial_states")
     if states.size == 0:
         return states.reshape(0, plant.n_states)
     if states.ndim != 2 or states.shape[1] != plant.n_states:

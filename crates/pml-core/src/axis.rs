@@ -1,7 +1,7 @@
 //! One grid axis: strictly increasing vertices, a boundary policy, and the cell
 //! lookup of SPEC §1.2.
 
-use crate::PmlError;
+use crate::{buffer, PmlError};
 
 /// What a query outside `[d[0], d[n-1]]` does on one axis (SPEC §1.2).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -193,7 +193,13 @@ impl Axis {
                 return Err(PmlError::PeriodMismatch { axis, period, span });
             }
         }
-        let inverse_widths: Vec<f64> = vertices.windows(2).map(|w| 1.0 / (w[1] - w[0])).collect();
+        let cells = vertices.len() - 1;
+        let what = format!("axes[{axis}]");
+        let inverse_widths = buffer::collect(
+            cells,
+            vertices.windows(2).map(|w| 1.0 / (w[1] - w[0])),
+            &what,
+        )?;
         let extreme_widths = inverse_widths.iter().any(|&r| !(r.is_finite() && r > 0.0));
         let mean = span / (vertices.len() - 1) as f64;
         // (An infinite span makes every width "uniform" against an infinite mean.)
@@ -211,18 +217,16 @@ impl Axis {
         } else {
             Search::for_vertices(&vertices, uniform)
         };
-        let cells = vertices.len() - 1;
-        let rows = (0..cells)
-            .map(|j| {
-                let next = if j + 1 < cells {
-                    vertices[j + 1]
-                } else {
-                    f64::NAN
-                };
-                let after = inverse_widths.get(j + 1).copied().unwrap_or(0.0);
-                [vertices[j], inverse_widths[j], next, after]
-            })
-            .collect::<Vec<_>>();
+        let rows = (0..cells).map(|j| {
+            let next = if j + 1 < cells {
+                vertices[j + 1]
+            } else {
+                f64::NAN
+            };
+            let after = inverse_widths.get(j + 1).copied().unwrap_or(0.0);
+            [vertices[j], inverse_widths[j], next, after]
+        });
+        let rows = buffer::collect(cells, rows, &what)?;
         let bucket_rows = match &search {
             Search::Buckets { first_cell, .. } => {
                 first_cell.iter().map(|&c| rows[c as usize]).collect()

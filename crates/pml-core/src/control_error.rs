@@ -108,14 +108,21 @@ pub enum ControlError {
         expected: &'static str,
         found: &'static str,
     },
-    /// A direct control evaluation met a singular decoupling matrix (SPEC §5).
+    /// A direct control evaluation met a singular decoupling matrix or a
+    /// non-finite A, b, v or μ (SPEC §5); the message starts with the cause.
     #[error(
-        "singular decoupling matrix at t={}: det A = {}, state = {}",
+        "{} at t={}: det A = {}, state = {}",
+        cause.describe(),
         python_float(*.t),
         python_float(*.det),
         python_list(.state)
     )]
-    Singular { t: f64, det: f64, state: Vec<f64> },
+    Singular {
+        t: f64,
+        det: f64,
+        cause: crate::SingularCause,
+        state: Vec<f64>,
+    },
     /// A worker-thread count outside `1..=MAX_THREADS`, or a pool that could not be started.
     #[error("threads: cannot start {threads} worker threads ({detail})")]
     Threads { threads: usize, detail: String },

@@ -125,11 +125,43 @@ impl Gains {
     }
 }
 
-/// A singular decoupling matrix, or a non-finite A, b or μ (SPEC §5).
+/// A singular decoupling matrix, or a non-finite A, b, v or μ (SPEC §5).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Singularity {
     /// `det A` (NaN when A is not finite).
     pub det: f64,
+    /// Which check failed.
+    pub cause: SingularCause,
+}
+
+/// Why no control could be computed, in the order the checks are made.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SingularCause {
+    /// A has a NaN or infinite entry.
+    NonFiniteMatrix,
+    /// `|det A| < DET_TOLERANCE`.
+    Matrix,
+    /// The drift b has a NaN or infinite entry.
+    NonFiniteDrift,
+    /// `v = η_r^(r) − F e` is not finite (the reference derivatives, or gains that overflow).
+    NonFiniteReference,
+    /// `μ = A⁻¹(v − b)` overflowed.
+    NonFiniteControl,
+}
+
+impl SingularCause {
+    /// The start of the error message (docs/conventions.md).
+    pub fn describe(self) -> &'static str {
+        match self {
+            Self::NonFiniteMatrix => "non-finite decoupling matrix",
+            Self::Matrix => "singular decoupling matrix",
+            Self::NonFiniteDrift => "non-finite drift b",
+            Self::NonFiniteReference => {
+                "non-finite reference term v (reference derivatives or gains)"
+            }
+            Self::NonFiniteControl => "non-finite control mu",
+        }
+    }
 }
 
 /// The tracking law of SPEC §5 over the Lie terms of model `M`.
@@ -186,27 +218,37 @@ impl<const N: usize, const P: usize, M: LieModel<N, P>> TrackingController<N, P,
             own += r;
             theirs += r + 1;
         }
-        solve(&terms.decoupling, &(v - terms.drift))
+        solve(&terms.decoupling, &terms.drift, &v)
     }
 }
 
-/// `μ = A⁻¹ rhs`, refusing a singular or non-finite A, b (in `rhs`) or μ.
+/// `μ = A⁻¹(v − b)`, refusing (in this order) a non-finite A, a singular A, a
+/// non-finite b or v, and a non-finite μ.
 fn solve<const P: usize>(
     a: &SMatrix<f64, P, P>,
-    rhs: &SVector<f64, P>,
+    b: &SVector<f64, P>,
+    v: &SVector<f64, P>,
 ) -> Result<SVector<f64, P>, Singularity> {
-    if !a.iter().all(|x| x.is_finite()) {
-        return Err(Singularity { det: f64::NAN });
+    let finite = |m: &[f64]| m.iter().all(|x| x.is_finite());
+    if !finite(a.as_slice()) {
+        return Err(Singularity {
+            det: f64::NAN,
+            cause: SingularCause::NonFiniteMatrix,
+        });
     }
-    let (det, mu) = eliminate(*a, *rhs);
-    if !rhs.iter().all(|x| x.is_finite())
-        || det.is_nan()
-        || det.abs() < DET_TOLERANCE
-        || !mu.iter().all(|x| x.is_finite())
-    {
-        return Err(Singularity { det });
-    }
-    Ok(mu)
+    let (det, mu) = eliminate(*a, v - b);
+    let cause = if det.is_nan() || det.abs() < DET_TOLERANCE {
+        SingularCause::Matrix
+    } else if !finite(b.as_slice()) {
+        SingularCause::NonFiniteDrift
+    } else if !finite(v.as_slice()) {
+        SingularCause::NonFiniteReference
+    } else if !finite(mu.as_slice()) {
+        SingularCause::NonFiniteControl
+    } else {
+        return Ok(mu);
+    };
+    Err(Singularity { det, cause })
 }
 
 /// Gaussian elimination with partial pivoting (LAPACK's `getrf`/`getrs`, as
@@ -382,6 +424,7 @@ impl AnyController {
         let singular = |s: Singularity| ControlError::Singular {
             t,
             det: s.det,
+            cause: s.cause,
             state: state.to_vec(),
         };
         Ok(match self {
@@ -471,19 +514,39 @@ mod tests {
     #[test]
     fn singular_and_non_finite_matrices_are_refused() {
         let zero = SMatrix::<f64, 2, 2>::zeros();
+        let cause = |a: &SMatrix<f64, 2, 2>, b: [f64; 2], v: [f64; 2]| {
+            solve(a, &SVector::from(b), &SVector::from(v)).map_err(|s| s.cause)
+        };
         assert_eq!(
-            solve(&zero, &SVector::zeros()),
-            Err(Singularity { det: 0.0 })
+            solve(&zero, &SVector::zeros(), &SVector::zeros()),
+            Err(Singularity {
+                det: 0.0,
+                cause: SingularCause::Matrix
+            })
         );
         let mut a = SMatrix::<f64, 2, 2>::identity();
-        assert!(solve(&a, &SVector::from([1.0, f64::INFINITY])).is_err());
+        let inf = f64::INFINITY;
+        assert_eq!(
+            cause(&a, [1.0, inf], [0.0; 2]),
+            Err(SingularCause::NonFiniteDrift)
+        );
+        assert_eq!(
+            cause(&a, [0.0; 2], [f64::NAN, 0.0]),
+            Err(SingularCause::NonFiniteReference)
+        );
+        assert_eq!(
+            cause(&a, [-1e308; 2], [1e308; 2]),
+            Err(SingularCause::NonFiniteControl)
+        );
+        assert_eq!(
+            cause(&a, [1.0, 2.0], [0.0; 2]),
+            Ok(SVector::from([-1.0, -2.0]))
+        );
         a[(0, 1)] = f64::NAN;
-        assert!(solve(&a, &SVector::zeros()).unwrap_err().det.is_nan());
-        assert!(solve(
-            &SMatrix::<f64, 2, 2>::identity(),
-            &SVector::from([1.0, 2.0])
-        )
-        .is_ok());
+        assert_eq!(
+            cause(&a, [0.0; 2], [0.0; 2]),
+            Err(SingularCause::NonFiniteMatrix)
+        );
     }
 
     #[test]

@@ -46,8 +46,8 @@ pub use model::{
 
 pub use control_error::{python_float, python_list, ControlError};
 pub use controller::{
-    AnyController, ControllerVariant, Gains, OutputLieTerms, QuadrotorController, Singularity,
-    TrackingController, TricycleController, DET_TOLERANCE,
+    AnyController, ControllerVariant, Gains, OutputLieTerms, QuadrotorController, SingularCause,
+    Singularity, TrackingController, TricycleController, DET_TOLERANCE,
 };
 pub use integrator::{rk4_step, OdeSystem, Rk4};
 pub use lie::{ControlModel, LieModel, LieTerms};

@@ -343,9 +343,16 @@ fn check_result(
             );
         }
         Status::Singular => prop_assert!(
-            result
-                .message
-                .starts_with("singular decoupling matrix at t="),
+            [
+                "non-finite decoupling matrix",
+                "singular decoupling matrix",
+                "non-finite drift b",
+                "non-finite reference term v",
+                "non-finite control mu",
+            ]
+            .iter()
+            .any(|cause| result.message.starts_with(cause))
+                && result.message.contains(" at t="),
             "{}",
             result.message
         ),

@@ -93,12 +93,13 @@ class SingularControlError(np.linalg.LinAlgError):
         ``det A`` (NaN when A is not finite).
     """
 
-    def __init__(self, t: float, state: ArrayLike, det: float) -> None:
+    def __init__(self, t: float, state: ArrayLike, det: float, cause: str = "singular decoupling matrix") -> None:
         self.t = float(t)
         self.state = np.array(state, dtype=np.float64)
         self.det = float(det)
+        self.cause = cause
         super().__init__(
-            f"singular decoupling matrix at t={self.t!r}: det A = {self.det!r}, "
+            f"{cause} at t={self.t!r}: det A = {self.det!r}, "
             f"state = {_format_state(self.state)}"
         )
 
@@ -281,15 +282,20 @@ def tracking_control(
         v[i] = ref[r] - np.dot(F, error)
     A, b = terms.A, terms.b
     state = np.full(0, np.nan) if state is None else state
-    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(b))):
-        det = np.linalg.det(A) if np.all(np.isfinite(A)) else float("nan")
-        raise SingularControlError(t, state, det)
+    # The checks in order; the first that fails names the cause (docs/conventions.md).
+    if not np.all(np.isfinite(A)):
+        raise SingularControlError(t, state, float("nan"), "non-finite decoupling matrix")
     det = np.linalg.det(A)
     if not abs(det) >= DET_TOLERANCE:
         raise SingularControlError(t, state, det)
-    mu = np.linalg.solve(A, v - b)
+    if not np.all(np.isfinite(b)):
+        raise SingularControlError(t, state, det, "non-finite drift b")
+    if not np.all(np.isfinite(v)):
+        raise SingularControlError(t, state, det, "non-finite reference term v (reference derivatives or gains)")
+    with np.errstate(over="ignore", invalid="ignore"):
+        mu = np.linalg.solve(A, v - b)
     if not np.all(np.isfinite(mu)):
-        raise SingularControlError(t, state, det)
+        raise SingularControlError(t, state, det, "non-finite control mu")
     return mu
 
 

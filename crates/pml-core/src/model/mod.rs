@@ -95,7 +95,8 @@ impl PmlModel {
             let last = stride * (a.len() - 1);
             for block in (0..self.values.len()).step_by(span) {
                 for first_index in block..block + stride {
-                    let (first, other) = (self.values[first_index], self.values[first_index + last]);
+                    let (first, other) =
+                        (self.values[first_index], self.values[first_index + last]);
                     if (first - other).abs() > tolerance {
                         return Err(PmlError::PeriodicSeam {
                             axis,

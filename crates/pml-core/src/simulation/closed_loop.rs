@@ -6,12 +6,12 @@ use super::metrics::MetricsAccumulator;
 use super::{SimOptions, SimResult, Status, DIVERGENCE_BOUND};
 use crate::integrator::{OdeSystem, Rk4};
 use crate::lie::LieModel;
-use crate::{buffer, python_list, ControlError, Plant, Reference, TrackingController};
+use crate::{buffer, python_list, ControlError, Plant, Reference, Singularity, TrackingController};
 
-/// A stage whose control is singular: its time, `det A` and plant state.
+/// A stage whose control is singular: its time, why, and plant state.
 pub(crate) struct StageSingular<const N: usize> {
     t: f64,
-    det: f64,
+    singularity: Singularity,
     state: SVector<f64, N>,
 }
 
@@ -19,7 +19,8 @@ impl<const N: usize> StageSingular<N> {
     fn message(&self) -> String {
         ControlError::Singular {
             t: self.t,
-            det: self.det,
+            det: self.singularity.det,
+            cause: self.singularity.cause,
             state: self.state.as_slice().to_vec(),
         }
         .to_string()
@@ -50,9 +51,9 @@ impl<const N: usize, const P: usize, Pl: Plant<N, P>, M: LieModel<N, P>> OdeSyst
         self.mu = self
             .controller
             .control(&state, &self.eta_ref)
-            .map_err(|s| StageSingular {
+            .map_err(|singularity| StageSingular {
                 t,
-                det: s.det,
+                singularity,
                 state,
             })?;
         let (dx, dr) = dy.split_at_mut(N);
@@ -78,10 +79,17 @@ struct Recorder {
 impl Recorder {
     /// Room for `rows` samples, reserved up front so recording never reallocates;
     /// a recording the allocator refuses is an error naming its size.
-    fn new(widths: [usize; COLUMNS], rows: usize, record_every: usize) -> Result<Self, ControlError> {
+    fn new(
+        widths: [usize; COLUMNS],
+        rows: usize,
+        record_every: usize,
+    ) -> Result<Self, ControlError> {
         let refused = || ControlError::RecordingTooLarge {
             rows,
-            bytes: widths.iter().map(|&w| buffer::bytes_of::<f64>(rows) * w as u128).sum(),
+            bytes: widths
+                .iter()
+                .map(|&w| buffer::bytes_of::<f64>(rows) * w as u128)
+                .sum(),
             record_every,
         };
         let mut columns: [Vec<f64>; COLUMNS] = Default::default();
