@@ -117,3 +117,26 @@ def test_states_of_the_wrong_shape_are_not_flattened(call):
     state = np.array([0.0, 0.0, 1.5708, 0.0, 2.0, 0.0])
     with pytest.raises(pmlrs.ControlError, match=r"(state|mu) must be a 1-D array, got shape"):
         call(ctrl, plant, state)
+
+
+@pytest.mark.parametrize(
+    ("call", "message"),
+    [
+        (lambda R: R.Ellipse().derivatives(float("nan")), "t must be finite, got nan"),
+        (lambda R: R.Spiral().value(float("inf")), "t must be finite, got inf"),
+        (lambda R: R.ChaoticTricycle().derivatives(0.0, [0, 0, 0, float("nan"), 1, 1]),
+         r"reference_state must be finite, but entry 3 \(.*\) is nan"),
+        (lambda R: R.ChaoticTricycle().rhs(0.0, [0, 0, 0, float("nan"), 1, 1]),
+         r"reference_state must be finite, but entry 3 \(.*\) is nan"),
+    ],
+    ids=["nan time", "infinite time", "nan state", "nan state rhs"],
+)
+def test_references_refuse_non_finite_times_and_states_instead_of_returning_nan(call, message):
+    with pytest.raises(pmlrs.ControlError, match=message):
+        call(pmlrs.references)
+
+
+def test_a_control_at_a_nan_time_names_t():
+    ctrl = pmlrs.Controller(pmlrs.Tricycle(), "exact")
+    with pytest.raises(pmlrs.ControlError, match="t must be finite, got nan"):
+        ctrl.control(float("nan"), [0.0, 0.0, 1.5708, 0.0, 2.0, 0.0], pmlrs.references.Ellipse())

@@ -21,6 +21,7 @@ pub use chain::PAPER_WAYPOINTS;
 pub use chaotic::{ChaoticQuadrotor, ChaoticTricycle, Lorenz};
 pub use path::{HarmonicSegment, PathReference};
 
+use crate::control_error::check_vector;
 use crate::{ControlError, PlantKind};
 
 /// A reference for one plant's outputs.
@@ -60,7 +61,7 @@ pub fn reference_derivatives(
     t: f64,
     state: Option<&[f64]>,
 ) -> Result<Vec<f64>, ControlError> {
-    let state = checked_state(reference, state)?;
+    let state = checked_state(reference, t, state)?;
     let mut out = vec![0.0; reference.plant().n_reference_derivatives()];
     reference.derivatives(t, &state, &mut out);
     Ok(out)
@@ -72,24 +73,32 @@ pub fn reference_rhs(
     t: f64,
     state: Option<&[f64]>,
 ) -> Result<Vec<f64>, ControlError> {
-    let state = checked_state(reference, state)?;
+    let state = checked_state(reference, t, state)?;
     let mut out = vec![0.0; reference.n_states()];
     reference.rhs(t, &state, &mut out);
     Ok(out)
 }
 
+/// The reference state to evaluate at (`None`: the initial state), checked with
+/// `t`: a NaN or infinite time or state entry is an error, not a NaN result.
 fn checked_state(
     reference: &dyn Reference,
+    t: f64,
     state: Option<&[f64]>,
 ) -> Result<Vec<f64>, ControlError> {
+    if !t.is_finite() {
+        return Err(ControlError::InvalidParameter {
+            name: "t".into(),
+            value: t,
+            requirement: "finite",
+        });
+    }
     match state {
         None => Ok(reference.initial_state()),
-        Some(s) if s.len() == reference.n_states() => Ok(s.to_vec()),
-        Some(s) => Err(ControlError::WrongLength {
-            arg: "reference_state".into(),
-            expected: reference.n_states(),
-            found: s.len(),
-        }),
+        Some(s) => {
+            check_vector("reference_state", s, reference.state_names())?;
+            Ok(s.to_vec())
+        }
     }
 }
 
