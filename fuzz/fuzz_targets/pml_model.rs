@@ -8,6 +8,11 @@
 use libfuzzer_sys::fuzz_target;
 use pml_core::{Axis, Boundary, PmlError, PmlModel};
 
+#[path = "../../crates/pml-core/tests/common/mod.rs"]
+mod common;
+
+use common::match_seams;
+
 /// Reads the input front to back; past its end, zeros.
 struct Bytes<'a>(&'a [u8]);
 
@@ -39,21 +44,6 @@ fn policy(tag: u8, vertices: &[f64], period: f64) -> Boundary {
         2 => Boundary::Error,
         3 => Boundary::Periodic { period: span },
         _ => Boundary::Periodic { period },
-    }
-}
-
-/// Copies the first slice along every periodic axis onto the last one, so that
-/// the table meets SPEC §1.2's seam rule (otherwise `PmlError::PeriodicSeam`).
-fn match_seams(axes: &[Axis], values: &mut [f64], n_outputs: usize) {
-    let mut stride = n_outputs;
-    for a in axes.iter().rev() {
-        let n = a.len();
-        if matches!(a.boundary(), Boundary::Periodic { .. }) {
-            for i in (0..values.len()).filter(|i| (i / stride).is_multiple_of(n)) {
-                values[i + (n - 1) * stride] = values[i];
-            }
-        }
-        stride *= n;
     }
 }
 

@@ -4,6 +4,10 @@
 use pml_core::{grid_points, Axis, Boundary, PmlError, PmlModel, PERIODIC_SEAM_TOLERANCE};
 use proptest::prelude::*;
 
+mod common;
+
+use common::match_seams;
+
 /// A strictly increasing axis of 2..=6 vertices with gaps in [0.1, 2].
 fn vertices() -> impl Strategy<Value = Vec<f64>> {
     (-3.0f64..3.0, prop::collection::vec(0.1f64..2.0, 1..6)).prop_map(|(start, gaps)| {
@@ -60,21 +64,6 @@ fn hessian(model: &PmlModel, x: &[f64]) -> Vec<f64> {
     let mut out = vec![0.0; model.n_outputs() * n * n];
     model.hessian_into(x, &mut out).unwrap();
     out
-}
-
-/// Copies the first slice along every periodic axis onto the last one, so that
-/// the table meets SPEC §1.2's seam rule (otherwise `PmlError::PeriodicSeam`).
-fn match_seams(axes: &[Axis], values: &mut [f64], n_outputs: usize) {
-    let mut stride = n_outputs;
-    for a in axes.iter().rev() {
-        let n = a.len();
-        if matches!(a.boundary(), Boundary::Periodic { .. }) {
-            for i in (0..values.len()).filter(|i| (i / stride).is_multiple_of(n)) {
-                values[i + (n - 1) * stride] = values[i];
-            }
-        }
-        stride *= n;
-    }
 }
 
 fn close(a: f64, b: f64, tol: f64) -> bool {

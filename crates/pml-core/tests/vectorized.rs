@@ -4,6 +4,10 @@
 
 use pml_core::{Axis, Boundary, PmlError, PmlModel};
 
+mod common;
+
+use common::match_seams;
+
 /// Vertices for each lookup an axis can use: uniform (computed cell), non-uniform
 /// (bucketed), and widths too varied for buckets (binary search).
 fn vertices(kind: usize, len: usize) -> Vec<f64> {
@@ -41,21 +45,6 @@ impl Lcg {
 
     fn below(&mut self, n: usize) -> usize {
         (self.next() * n as f64) as usize % n
-    }
-}
-
-/// Copies the first slice along every periodic axis onto the last one, so that
-/// the table meets SPEC §1.2's seam rule (otherwise `PmlError::PeriodicSeam`).
-fn match_seams(axes: &[Axis], values: &mut [f64], n_outputs: usize) {
-    let mut stride = n_outputs;
-    for a in axes.iter().rev() {
-        let n = a.len();
-        if matches!(a.boundary(), Boundary::Periodic { .. }) {
-            for i in (0..values.len()).filter(|i| (i / stride).is_multiple_of(n)) {
-                values[i + (n - 1) * stride] = values[i];
-            }
-        }
-        stride *= n;
     }
 }
 
