@@ -146,16 +146,7 @@ impl PyPmlModel {
             .inner
             .axes()
             .iter()
-            .map(|a| -> PyResult<Bound<'py, PyAny>> {
-                Ok(match a.boundary() {
-                    Boundary::Extrapolate => PyString::new(py, "extrapolate").into_any(),
-                    Boundary::Clamp => PyString::new(py, "clamp").into_any(),
-                    Boundary::Error => PyString::new(py, "error").into_any(),
-                    Boundary::Periodic { period } => {
-                        ("periodic", period).into_pyobject(py)?.into_any()
-                    }
-                })
-            });
+            .map(|a| policy_object(py, a.boundary()));
         PyList::new(py, policies.collect::<PyResult<Vec<_>>>()?)
     }
 
@@ -462,6 +453,16 @@ impl PyPmlModel {
         }
         Ok(())
     }
+}
+
+/// A boundary policy as the constructor spells it: a name or ``("periodic", P)``.
+pub(crate) fn policy_object(py: Python<'_>, boundary: Boundary) -> PyResult<Bound<'_, PyAny>> {
+    Ok(match boundary {
+        Boundary::Extrapolate => PyString::new(py, "extrapolate").into_any(),
+        Boundary::Clamp => PyString::new(py, "clamp").into_any(),
+        Boundary::Error => PyString::new(py, "error").into_any(),
+        Boundary::Periodic { period } => ("periodic", period).into_pyobject(py)?.into_any(),
+    })
 }
 
 /// Renumbers a batch error's point by the slice's offset.

@@ -8,6 +8,7 @@ use pyo3::types::{PyDict, PyTuple, PyType};
 
 use crate::arrays::{to_array, vector_array};
 use crate::errors::control_error;
+use crate::model::policy_object;
 
 /// A plant: the exact extended system (plant plus dynamic compensator).
 ///
@@ -222,6 +223,36 @@ impl PyPlant {
         let dict = PyDict::new(py);
         for (name, value) in self.inner.parameters() {
             dict.set_item(name, value)?;
+        }
+        Ok(dict)
+    }
+
+    /// Indices of the outputs whose error norm the position metrics use.
+    #[getter]
+    fn position_outputs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        PyTuple::new(py, self.inner.description().position_outputs)
+    }
+
+    /// Further outputs with metrics of their own, ``{name: output index}``
+    /// (the quadrotor's ``{"yaw": 3}``: ``final_yaw_error``, ...).
+    #[getter]
+    fn metric_outputs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let dict = PyDict::new(py);
+        for m in self.inner.description().metric_outputs {
+            dict.set_item(m.name, m.output)?;
+        }
+        Ok(dict)
+    }
+
+    /// The PML coordinates ``{state name: (boundary, default vertices)}``, in
+    /// PML-axis order; ``boundary`` is spelled as for ``PmlModel``.
+    #[getter]
+    fn pml_coordinates<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let dict = PyDict::new(py);
+        for c in self.inner.description().coordinates {
+            let n = c.default_vertices.len();
+            let vertices = to_array(py, c.default_vertices, &[n])?;
+            dict.set_item(c.name, (policy_object(py, c.boundary)?, vertices))?;
         }
         Ok(dict)
     }

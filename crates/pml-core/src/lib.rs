@@ -51,7 +51,9 @@ pub use controller::{
 };
 pub use integrator::{rk4_step, OdeSystem, Rk4};
 pub use lie::{ControlModel, LieModel, LieTerms};
-pub use plant::{AnyPlant, Plant, PlantKind, Quadrotor, Tricycle};
+pub use plant::{
+    AnyPlant, MetricOutput, Plant, PlantDescription, PlantKind, PmlCoordinate, Quadrotor, Tricycle,
+};
 pub use primitives::{
     Grids, QuadrotorPrimitives, QuadrotorTerms, TricyclePrimitives, TricycleTerms,
 };

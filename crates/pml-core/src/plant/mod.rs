@@ -6,6 +6,7 @@
 //! simulation are generic over; [`AnyPlant`] is the run-time choice between
 //! the two plants, with slice-based methods that validate their arguments.
 
+mod description;
 mod quadrotor;
 mod tricycle;
 
@@ -13,6 +14,8 @@ use std::fmt::Debug;
 
 use nalgebra::SVector;
 
+pub(crate) use description::{angle_grid, coordinate, linspace};
+pub use description::{MetricOutput, PlantDescription, PmlCoordinate};
 pub(crate) use quadrotor::quadrotor_state;
 pub use quadrotor::Quadrotor;
 pub use tricycle::Tricycle;
@@ -97,6 +100,39 @@ pub trait Plant<const N: usize, const P: usize>: Clone + Debug + Send + Sync {
 
     /// The parameters as `(name, value)` pairs, in constructor order.
     fn parameters(&self) -> Vec<(&'static str, f64)>;
+
+    /// Outputs after the positions with metrics of their own: `(output, name)`.
+    const METRIC_OUTPUTS: &'static [(usize, &'static str)];
+
+    /// The PML coordinates with their policies and SPEC's default grids.
+    fn pml_coordinates() -> Vec<PmlCoordinate>;
+
+    /// The plant's self-description.
+    fn description(&self) -> PlantDescription {
+        let names = |n: &[&str]| n.iter().map(|s| s.to_string()).collect();
+        PlantDescription {
+            name: Self::KIND.name().to_string(),
+            state_names: names(&Self::STATE_NAMES),
+            input_names: names(&Self::INPUT_NAMES),
+            output_names: names(&Self::OUTPUT_NAMES),
+            physical_input_names: names(&Self::PHYSICAL_INPUT_NAMES),
+            parameter_names: self
+                .parameters()
+                .iter()
+                .map(|(n, _)| n.to_string())
+                .collect(),
+            relative_degrees: Self::RELATIVE_DEGREES.to_vec(),
+            position_outputs: (0..Self::POSITION_OUTPUTS).collect(),
+            metric_outputs: Self::METRIC_OUTPUTS
+                .iter()
+                .map(|&(output, name)| MetricOutput {
+                    output,
+                    name: name.to_string(),
+                })
+                .collect(),
+            coordinates: Self::pml_coordinates(),
+        }
+    }
 }
 
 /// A tricycle or a quadrotor, chosen at run time.
@@ -185,6 +221,11 @@ impl AnyPlant {
     /// The parameters as `(name, value)` pairs.
     pub fn parameters(&self) -> Vec<(&'static str, f64)> {
         with_plant!(self, p => p.parameters())
+    }
+
+    /// The plant's self-description.
+    pub fn description(&self) -> PlantDescription {
+        with_plant!(self, p => p.description())
     }
 
     /// Checks that `state` (argument `arg`) has the plant's length and finite entries.

@@ -2,7 +2,7 @@
 
 use nalgebra::{Matrix3, SVector, Vector3, Vector4};
 
-use super::{Plant, PlantKind};
+use super::{angle_grid, coordinate, Plant, PlantKind, PmlCoordinate};
 use crate::control_error::positive;
 use crate::ControlError;
 
@@ -147,6 +147,19 @@ impl Plant<14, 4> for Quadrotor {
     const PHYSICAL_INPUT_NAMES: [&'static str; 4] = ["u1", "u2", "u3", "u4"];
     const RELATIVE_DEGREES: [usize; 4] = [4, 4, 4, 2];
     const POSITION_OUTPUTS: usize = 3;
+    const METRIC_OUTPUTS: &'static [(usize, &'static str)] = &[(3, "yaw")];
+
+    /// ψ (periodic, 13 vertices), θ and φ (7 vertices dense near hover; paper §V-A).
+    fn pml_coordinates() -> Vec<PmlCoordinate> {
+        let delta = std::f64::consts::PI / 200.0;
+        let edge = 5.0 * std::f64::consts::PI / 12.0;
+        let tilt = vec![-edge, -delta, -delta / 2.0, 0.0, delta / 2.0, delta, edge];
+        vec![
+            coordinate(&Self::STATE_NAMES, 3, true, angle_grid()),
+            coordinate(&Self::STATE_NAMES, 4, false, tilt.clone()),
+            coordinate(&Self::STATE_NAMES, 5, false, tilt),
+        ]
+    }
 
     fn rhs(&self, state: &SVector<f64, 14>, mu: &Vector4<f64>) -> SVector<f64, 14> {
         let (alpha, v, omega, zeta, xi) = quadrotor_state(state);

@@ -4,7 +4,7 @@ use std::f64::consts::{FRAC_PI_2, FRAC_PI_3};
 
 use nalgebra::{SVector, Vector2, Vector6};
 
-use super::{Plant, PlantKind};
+use super::{angle_grid, coordinate, linspace, Plant, PlantKind, PmlCoordinate};
 use crate::control_error::positive;
 use crate::ControlError;
 
@@ -81,6 +81,15 @@ impl Plant<6, 2> for Tricycle {
     const PHYSICAL_INPUT_NAMES: [&'static str; 2] = ["v_s", "u2"];
     const RELATIVE_DEGREES: [usize; 2] = [3, 3];
     const POSITION_OUTPUTS: usize = 2;
+    const METRIC_OUTPUTS: &'static [(usize, &'static str)] = &[];
+
+    /// θ (periodic) and w, 13 vertices each (paper §IV-A).
+    fn pml_coordinates() -> Vec<PmlCoordinate> {
+        vec![
+            coordinate(&Self::STATE_NAMES, 2, true, angle_grid()),
+            coordinate(&Self::STATE_NAMES, 3, false, linspace(-3.0, 3.0, 13)),
+        ]
+    }
 
     fn rhs(&self, state: &Vector6<f64>, mu: &Vector2<f64>) -> Vector6<f64> {
         let (theta, w, u, nu) = (state[2], state[3], state[4], state[5]);

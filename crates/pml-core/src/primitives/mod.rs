@@ -17,7 +17,7 @@
 mod quadrotor;
 mod tricycle;
 
-use std::f64::consts::{PI, TAU};
+use std::f64::consts::TAU;
 
 pub use quadrotor::{
     QuadrotorExact, QuadrotorGrids, QuadrotorPml, QuadrotorPmlCellwise, QuadrotorPrimitives,
@@ -97,19 +97,6 @@ impl Grids {
     }
 }
 
-/// `n` evenly spaced vertices from `lo` to `hi`, computed as `numpy.linspace` does.
-pub(crate) fn linspace(lo: f64, hi: f64, n: usize) -> Vec<f64> {
-    let step = (hi - lo) / (n - 1) as f64;
-    let mut v: Vec<f64> = (0..n).map(|i| lo + i as f64 * step).collect();
-    v[n - 1] = hi;
-    v
-}
-
-/// SPEC's 13 vertices `-π, -5π/6, …, π` of a winding angle.
-pub(crate) fn angle_grid() -> Vec<f64> {
-    linspace(-PI, PI, 13)
-}
-
 /// A PML axis for coordinate `name`: periodic with P = 2π for a winding angle, else extrapolating.
 pub(crate) fn axis(
     name: &'static str,
@@ -173,15 +160,6 @@ pub(crate) fn lookup(model: &PmlModel, x: &[f64], what: Lookup, out: &mut [f64])
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn angle_grid_matches_spec() {
-        let g = angle_grid();
-        assert_eq!(g.len(), 13);
-        assert_eq!(g[0], -PI);
-        assert_eq!(g[12], PI);
-        assert!((g[1] + 5.0 * PI / 6.0).abs() < 1e-15);
-    }
 
     #[test]
     fn grid_overrides_are_named() {

@@ -11,8 +11,8 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::{angle_grid, axis, lookup, sampled, Lookup};
-use crate::{ControlError, ControllerVariant, PmlModel, Quadrotor};
+use super::{axis, lookup, sampled, Lookup};
+use crate::{ControlError, ControllerVariant, Plant, PmlModel, Quadrotor};
 
 /// The quadrotor's primitives at `α = (ψ, θ, φ)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -49,14 +49,19 @@ pub struct QuadrotorGrids {
 }
 
 impl Default for QuadrotorGrids {
+    /// The defaults of the plant's description.
     fn default() -> Self {
-        let delta = std::f64::consts::PI / 200.0;
-        let edge = 5.0 * std::f64::consts::PI / 12.0;
-        let tilt = vec![-edge, -delta, -delta / 2.0, 0.0, delta / 2.0, delta, edge];
+        let mut grids = Quadrotor::pml_coordinates()
+            .into_iter()
+            .map(|c| c.default_vertices);
+        let (psi, theta) = (
+            grids.next().unwrap_or_default(),
+            grids.next().unwrap_or_default(),
+        );
         Self {
-            psi: angle_grid(),
-            theta: tilt.clone(),
-            phi: tilt,
+            psi,
+            theta,
+            phi: grids.next().unwrap_or_default(),
         }
     }
 }

@@ -1,7 +1,7 @@
 //! The tricycle's primitives `C, S, K` and their derivatives (SPEC §3, paper §IV).
 
-use super::{angle_grid, axis, linspace, lookup, sampled, Lookup};
-use crate::{ControlError, ControllerVariant, PmlModel, Tricycle};
+use super::{axis, lookup, sampled, Lookup};
+use crate::{ControlError, ControllerVariant, Plant, PmlModel, Tricycle};
 
 /// The tricycle's primitives at `(θ, w)`: `C, S` stand for cos θ, sin θ and
 /// `C1, C2, S1, S2` for their first two θ-derivatives, `K, K1` for `K(w)` and `K'(w)`.
@@ -34,10 +34,15 @@ pub struct TricycleGrids {
 }
 
 impl Default for TricycleGrids {
+    /// The defaults of the plant's description.
     fn default() -> Self {
+        let mut grids = Tricycle::pml_coordinates()
+            .into_iter()
+            .map(|c| c.default_vertices);
+        let theta = grids.next().unwrap_or_default();
         Self {
-            theta: angle_grid(),
-            w: linspace(-3.0, 3.0, 13),
+            theta,
+            w: grids.next().unwrap_or_default(),
         }
     }
 }
