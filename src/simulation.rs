@@ -256,8 +256,8 @@ fn result_dict<'py>(
         metrics.set_item(format!("rms_{suffix}"), m.rms_error)
     };
     put("error", result.metrics.position)?;
-    if let Some(yaw) = result.metrics.yaw {
-        put("yaw_error", yaw)?;
+    for (name, extra) in &result.metrics.extra {
+        put(&format!("{name}_error"), *extra)?;
     }
     dict.set_item("metrics", metrics)?;
     dict.set_item("status", result.status.name())?;

@@ -310,7 +310,7 @@ fn sampling_includes_the_last_short_step_and_metrics_are_plain_means() {
         result.metrics.position.max_error,
         eps.iter().copied().fold(0.0, f64::max)
     );
-    assert!(result.metrics.yaw.is_none());
+    assert!(result.metrics.extra("yaw").is_none());
 }
 
 #[test]
@@ -344,7 +344,7 @@ fn recording_every_kth_sample_keeps_the_last() {
         &some.reference_state[3 * 8..],
         &all.reference_state[3 * 50..]
     );
-    assert!(some.metrics.yaw.is_some());
+    assert!(some.metrics.extra("yaw").is_some());
 }
 
 #[test]

@@ -366,7 +366,7 @@ fn check_result(
         }
     }
     prop_assert_eq!(
-        result.metrics.yaw.is_some(),
+        result.metrics.extra("yaw").is_some(),
         plant.kind() == PlantKind::Quadrotor
     );
     Ok(())

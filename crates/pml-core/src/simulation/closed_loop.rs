@@ -171,7 +171,7 @@ impl<'a, const N: usize, const P: usize, Pl: Plant<N, P>, M: LieModel<N, P>> Run
             options,
             next: 0,
             recorder,
-            metrics: MetricsAccumulator::new(Pl::POSITION_OUTPUTS, P > Pl::POSITION_OUTPUTS),
+            metrics: MetricsAccumulator::new(Pl::POSITION_OUTPUTS, Pl::METRIC_OUTPUTS),
             outcome: None,
         })
     }

@@ -11,13 +11,21 @@ pub struct ErrorMetrics {
     pub rms_error: f64,
 }
 
-/// The metrics of one run: the position channels' error norm, and `|e_ψ|` for the quadrotor.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The metrics of one run: the position outputs' error norm, and `|e_i|` of each
+/// metric output of the plant's description (the quadrotor's yaw).
+#[derive(Debug, Clone, PartialEq)]
 pub struct Metrics {
     /// Over `ε_k = ‖e_pos,k‖₂`.
     pub position: ErrorMetrics,
-    /// Over `|e_ψ,k|` (quadrotor only).
-    pub yaw: Option<ErrorMetrics>,
+    /// Per metric output, its name and the metrics over `|e_i,k|`.
+    pub extra: Vec<(String, ErrorMetrics)>,
+}
+
+impl Metrics {
+    /// The metrics of the metric output `name` (`"yaw"`), if the plant has it.
+    pub fn extra(&self, name: &str) -> Option<ErrorMetrics> {
+        self.extra.iter().find(|(n, _)| n == name).map(|(_, m)| *m)
+    }
 }
 
 /// Running sums for one [`ErrorMetrics`]; NaN everywhere without samples.
@@ -57,23 +65,25 @@ impl Accumulator {
     }
 }
 
-/// The position and yaw accumulators of one run.
-#[derive(Debug, Clone, Copy)]
+/// The accumulators of one run: the position norm and each metric output.
+#[derive(Debug, Clone)]
 pub(crate) struct MetricsAccumulator {
     positions: usize,
-    has_yaw: bool,
     position: Accumulator,
-    yaw: Accumulator,
+    extra: Vec<(usize, &'static str, Accumulator)>,
 }
 
 impl MetricsAccumulator {
-    /// Metrics over the first `positions` error entries; the next one is yaw if `has_yaw`.
-    pub(crate) fn new(positions: usize, has_yaw: bool) -> Self {
+    /// Metrics over the norm of the first `positions` error entries, and over
+    /// `|e_i|` of each `(i, name)` in `extra`.
+    pub(crate) fn new(positions: usize, extra: &[(usize, &'static str)]) -> Self {
         Self {
             positions,
-            has_yaw,
             position: Accumulator::default(),
-            yaw: Accumulator::default(),
+            extra: extra
+                .iter()
+                .map(|&(i, name)| (i, name, Accumulator::default()))
+                .collect(),
         }
     }
 
@@ -85,15 +95,19 @@ impl MetricsAccumulator {
             .sum::<f64>()
             .sqrt();
         self.position.push(norm);
-        if self.has_yaw {
-            self.yaw.push(error[self.positions].abs());
+        for (i, _, accumulator) in &mut self.extra {
+            accumulator.push(error[*i].abs());
         }
     }
 
     pub(crate) fn metrics(&self) -> Metrics {
         Metrics {
             position: self.position.metrics(),
-            yaw: self.has_yaw.then(|| self.yaw.metrics()),
+            extra: self
+                .extra
+                .iter()
+                .map(|(_, n, a)| (n.to_string(), a.metrics()))
+                .collect(),
         }
     }
 }
@@ -104,7 +118,7 @@ mod tests {
 
     #[test]
     fn plain_mean_rms_over_all_samples() {
-        let mut m = MetricsAccumulator::new(3, true);
+        let mut m = MetricsAccumulator::new(3, &[(3, "yaw")]);
         m.push(&[3.0, 4.0, 0.0, -1.0]);
         m.push(&[0.0, 0.0, 1.0, 0.5]);
         m.push(&[0.0, 2.0, 0.0, 0.0]);
@@ -112,14 +126,14 @@ mod tests {
         assert_eq!(metrics.position.final_error, 2.0);
         assert_eq!(metrics.position.max_error, 5.0);
         assert!((metrics.position.rms_error - (30.0f64 / 3.0).sqrt()).abs() < 1e-15);
-        let yaw = metrics.yaw.unwrap();
+        let yaw = metrics.extra("yaw").unwrap();
         assert_eq!((yaw.final_error, yaw.max_error), (0.0, 1.0));
         assert!((yaw.rms_error - (1.25f64 / 3.0).sqrt()).abs() < 1e-15);
     }
 
     #[test]
     fn no_samples_give_nan() {
-        let metrics = MetricsAccumulator::new(2, false).metrics();
-        assert!(metrics.position.rms_error.is_nan() && metrics.yaw.is_none());
+        let metrics = MetricsAccumulator::new(2, &[]).metrics();
+        assert!(metrics.position.rms_error.is_nan() && metrics.extra.is_empty());
     }
 }
