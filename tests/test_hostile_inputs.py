@@ -140,3 +140,22 @@ def test_a_control_at_a_nan_time_names_t():
     ctrl = pmlrs.Controller(pmlrs.Tricycle(), "exact")
     with pytest.raises(pmlrs.ControlError, match="t must be finite, got nan"):
         ctrl.control(float("nan"), [0.0, 0.0, 1.5708, 0.0, 2.0, 0.0], pmlrs.references.Ellipse())
+
+
+def test_grids_for_the_exact_controller_are_an_error_not_ignored():
+    with pytest.raises(pmlrs.ControlError, match="grids: the exact controller has no PML models"):
+        pmlrs.Controller(pmlrs.Tricycle(), "exact", grids={"w": [-1.0, 1.0]})
+    with pytest.raises(pmlrs.ControlError, match="grids: the exact controller has no PML models"):
+        pmlrs.simulate("tricycle-ellipse", "exact", t_end=0.1, grids={"w": [-1.0, 1.0]})
+    assert pmlrs.Controller(pmlrs.Tricycle(), "exact").grids is None
+
+
+def test_a_quadrotor_whose_hover_thrust_overflows_is_refused():
+    with pytest.raises(pmlrs.ControlError, match="g must be small enough that the hover thrust m·g is finite"):
+        pmlrs.Quadrotor(m=1e308, g=1e308)
+
+
+def test_a_scenario_name_must_be_a_string_at_construction():
+    sc = pmlrs.Scenario.named("tricycle-ellipse")
+    with pytest.raises(TypeError, match="name must be a str, got 123"):
+        pmlrs.Scenario(sc.plant, sc.reference, sc.initial_state, sc.dt, sc.t_end, name=123)

@@ -94,6 +94,8 @@ class Scenario:
     def __post_init__(self) -> None:
         if not isinstance(self.plant, _core.Plant):
             raise TypeError(f"plant must be a pmlrs.Tricycle or pmlrs.Quadrotor, got {type(self.plant).__name__}")
+        if not isinstance(self.name, str):
+            raise TypeError(f"name must be a str, got {self.name!r}")
         if not isinstance(self.reference, _core.Reference):
             raise TypeError(f"reference must be a pmlrs.references.Reference, got {type(self.reference).__name__}")
         if self.reference.plant != self.plant.name:

@@ -89,6 +89,9 @@ pub enum ControlError {
         plant: &'static str,
         expected: String,
     },
+    /// PML grids given for the exact controller, which would silently ignore them.
+    #[error("grids: the exact controller has no PML models; pass grids with variant 'pml' or 'pml-cellwise'")]
+    GridsForExact,
     /// A grid override that is not a valid PML axis.
     #[error("grids['{name}']: {source}")]
     Grid {

@@ -318,13 +318,17 @@ pub enum AnyController {
 }
 
 impl AnyController {
-    /// The controller of `variant` for `plant`; `grids` and `gains` default to SPEC's.
+    /// The controller of `variant` for `plant`; `grids` and `gains` default to
+    /// SPEC's. Grids for the exact variant, which has no PML, are an error.
     pub fn new(
         plant: &AnyPlant,
         variant: ControllerVariant,
         grids: Option<&Grids>,
         gains: Option<&Gains>,
     ) -> Result<Self, ControlError> {
+        if variant == ControllerVariant::Exact && grids.is_some() {
+            return Err(ControlError::GridsForExact);
+        }
         let kind = plant.kind();
         let default_grids = Grids::default_of(kind);
         let grids = grids.unwrap_or(&default_grids);

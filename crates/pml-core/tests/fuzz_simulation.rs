@@ -177,7 +177,7 @@ fn build_controller(
     AnyController::new(
         plant,
         ControllerVariant::ALL[variant % 3],
-        Some(&grids),
+        grid.as_ref().map(|_| &grids),
         gains.as_ref(),
     )
 }
@@ -454,7 +454,7 @@ proptest! {
                 // makes K(w) infinite): then the PML table is non-finite.
                 let overflow = matches!(&e, ControlError::Grid { source: PmlError::NonFiniteValue { .. }, .. });
                 prop_assert!(grid.is_some() || gains.is_some() || overflow, "{}", e);
-                prop_assert!(matches!(e, ControlError::Grid { .. } | ControlError::Gains { .. } | ControlError::GainsCount { .. }), "{:?}", e);
+                prop_assert!(matches!(e, ControlError::Grid { .. } | ControlError::GridsForExact | ControlError::Gains { .. } | ControlError::GainsCount { .. }), "{:?}", e);
                 return Ok(());
             }
         };

@@ -41,14 +41,23 @@ impl Default for Quadrotor {
 impl Quadrotor {
     /// A quadrotor; every parameter must be finite and positive.
     pub fn new(m: f64, ix: f64, iy: f64, iz: f64, d: f64, g: f64) -> Result<Self, ControlError> {
-        Ok(Self {
+        let plant = Self {
             m: positive("m", m)?,
             ix: positive("Ix", ix)?,
             iy: positive("Iy", iy)?,
             iz: positive("Iz", iz)?,
             d: positive("d", d)?,
             g: positive("g", g)?,
-        })
+        };
+        // The hover thrust ζ = m·g is a state; it must not overflow.
+        if !(m * g).is_finite() {
+            return Err(ControlError::InvalidParameter {
+                name: "g".into(),
+                value: g,
+                requirement: "small enough that the hover thrust m·g is finite",
+            });
+        }
+        Ok(plant)
     }
 
     /// Mass `m` \[kg\].
