@@ -127,7 +127,7 @@ pub fn query_points<'py>(obj: &Bound<'py, PyAny>, ndim: usize) -> PyResult<Float
         .iter()
         .enumerate()
         .map(|(k, item)| {
-            Ok(float_array(&format!("x[{k}]"), &item)?
+            Ok(float_view(&format!("x[{k}]"), &item)?
                 .array
                 .as_any()
                 .clone())

@@ -66,9 +66,9 @@ impl PyPmlModel {
         let vertices = parse_axes(axes)?;
         let axes = build_axes(vertices, boundary)?;
         let values = float_view("values", values)?;
-        let scalar = table_kind(&axes, values.shape())?;
+        let (scalar, n_outputs) = table_kind(&axes, values.shape())?;
         let values = values.read("values")?.into_vec("values")?;
-        Self::from_table(axes, values, scalar)
+        Self::from_table(axes, values, n_outputs, scalar)
     }
 
     /// Builds a model by sampling ``f`` at every vertex (SPEC §1.5).
@@ -104,9 +104,9 @@ impl PyPmlModel {
                 )))
             }
         }
-        let scalar = table_kind(&axes, &shape)?;
+        let (scalar, n_outputs) = table_kind(&axes, &shape)?;
         let values = result.read("f(points)")?.into_vec("f(points)")?;
-        Self::from_table(axes, values, scalar)
+        Self::from_table(axes, values, n_outputs, scalar)
     }
 
     /// Number of axes N.
@@ -311,10 +311,13 @@ impl PyPmlModel {
     }
 
     /// A model of `values`, a table whose shape [`table_kind`] has checked.
-    fn from_table(axes: Vec<Axis>, values: Vec<f64>, scalar: bool) -> PyResult<Self> {
-        let vertices: usize = axes.iter().map(Axis::len).product();
-        let n_outputs = values.len() / vertices.max(1);
-        let model = PmlModel::new(axes, values, n_outputs.max(1)).map_err(pml_error)?;
+    fn from_table(
+        axes: Vec<Axis>,
+        values: Vec<f64>,
+        n_outputs: usize,
+        scalar: bool,
+    ) -> PyResult<Self> {
+        let model = PmlModel::new(axes, values, n_outputs).map_err(pml_error)?;
         Ok(Self::from_core(model, scalar))
     }
 
@@ -477,8 +480,8 @@ fn shift_point(error: PmlError, offset: usize) -> PmlError {
 }
 
 /// Whether a table of `shape` on `axes` is scalar (`(n_1, …, n_N)`) or has outputs
-/// (`(n_1, …, n_N, m)`); its size is checked by the core before anything is copied.
-fn table_kind(axes: &[Axis], shape: &[usize]) -> PyResult<bool> {
+/// (`(n_1, …, n_N, m)`), and its m; the size is checked by the core before anything is copied.
+fn table_kind(axes: &[Axis], shape: &[usize]) -> PyResult<(bool, usize)> {
     let grid: Vec<usize> = axes.iter().map(Axis::len).collect();
     let scalar = shape == grid.as_slice();
     let with_outputs = shape.len() == grid.len() + 1 && shape[..grid.len()] == grid[..];
@@ -489,7 +492,7 @@ fn table_kind(axes: &[Axis], shape: &[usize]) -> PyResult<bool> {
     }
     let n_outputs = if scalar { 1 } else { shape[grid.len()] };
     check_grid(&grid, n_outputs).map_err(pml_error)?;
-    Ok(scalar)
+    Ok((scalar, n_outputs))
 }
 
 /// A single point given as a float64 1-D array, tuple or list of length `n`, read
