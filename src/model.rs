@@ -284,20 +284,19 @@ impl PyPmlModel {
         )
     }
 
-    fn __repr__(&self) -> String {
-        let shape = self.table_shape();
-        let policies: Vec<String> = self
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        let policies = self
             .inner
             .axes()
             .iter()
-            .map(|a| format!("{:?}", a.boundary()))
-            .collect();
-        format!(
+            .map(|a| Ok(policy_object(py, a.boundary())?.repr()?.to_string()))
+            .collect::<PyResult<Vec<_>>>()?;
+        Ok(format!(
             "PmlModel(ndim={}, shape={:?}, boundary=[{}])",
             self.inner.ndim(),
-            shape,
+            self.table_shape(),
             policies.join(", ")
-        )
+        ))
     }
 }
 

@@ -64,7 +64,7 @@ pub struct PyQuadrotor;
 #[pymethods]
 impl PyTricycle {
     #[new]
-    #[pyo3(signature = (L = 1.0, M = FRAC_PI_3))]
+    #[pyo3(signature = (L = 1.0, M = FRAC_PI_3), text_signature = "(L=1.0, M=1.0471975511965976)")]
     #[allow(non_snake_case)]
     fn new(L: f64, M: f64) -> PyResult<PyClassInitializer<Self>> {
         let plant = Tricycle::new(L, M).map_err(control_error)?;

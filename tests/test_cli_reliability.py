@@ -287,3 +287,11 @@ def test_figure_write_that_fails_keeps_the_previous_file(how, fault, tmp_path, m
             plots.save_figure(plots.plot_result(result), tmp_path / "fig", ("png",))
     assert path.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["fig.png"]
+
+
+def test_a_run_that_stops_early_exits_1_after_its_summary():
+    # dt = 2 s is far too coarse for the tricycle: the run diverges at t = 4 s.
+    proc = pmlrs_cli("run", "tricycle-ellipse", "--dt", "2", "--t-end", "60", "-q")
+    assert proc.returncode == 1, proc.stderr
+    assert "status diverged" in proc.stdout and "state diverged at t=4.0" in proc.stdout
+    assert pmlrs_cli("run", "tricycle-ellipse", "--t-end", "1", "-q").returncode == 0

@@ -159,3 +159,12 @@ def test_a_scenario_name_must_be_a_string_at_construction():
     sc = pmlrs.Scenario.named("tricycle-ellipse")
     with pytest.raises(TypeError, match="name must be a str, got 123"):
         pmlrs.Scenario(sc.plant, sc.reference, sc.initial_state, sc.dt, sc.t_end, name=123)
+
+
+def test_reprs_and_signatures_speak_python():
+    import inspect
+
+    m = pmlrs.PmlModel([np.linspace(-np.pi, np.pi, 5), [0.0, 1.0]], np.zeros((5, 2)),
+                       boundary=[("periodic", 2 * np.pi), "clamp"])
+    assert repr(m) == "PmlModel(ndim=2, shape=[5, 2], boundary=[('periodic', 6.283185307179586), 'clamp'])"
+    assert str(inspect.signature(pmlrs.Tricycle)) == "(L=1.0, M=1.0471975511965976)"

@@ -231,7 +231,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f"  wrote {out}")
     if plot is not None:
         print(f"  wrote {plot}")
-    return 0
+    # A run that stopped early (singular, diverged) is a failure for scripts and CI.
+    return 0 if result.status == "ok" else 1
 
 
 def _print_summary(result: Any, wall: float) -> None:
