@@ -28,6 +28,9 @@ import numpy as np
 import pmlrs
 from pmlrs import references as R
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from states import random_states  # noqa: E402  (the parity tests' states)
+
 VARIANTS = ("exact", "pml", "pml-cellwise")
 LIE_STATES = 256
 SHORT_T_END = 3.0
@@ -82,22 +85,6 @@ def outcome(call: Callable[[], Any]) -> Any:
 def seeded(label: str) -> np.random.Generator:
     """An RNG seeded by ``label``, so adding a case does not shift the others' draws."""
     return np.random.default_rng(int.from_bytes(hashlib.sha256(label.encode()).digest()[:8], "little"))
-
-
-def random_states(plant: str, rng: np.random.Generator, count: int) -> np.ndarray:
-    """States over and beyond the PML grids, away from the singular set (as tests/test_parity_lie.py)."""
-    if plant == "tricycle":
-        X = rng.uniform(-1, 1, size=(count, 6)) * [20, 20, 12, 4, 3, 2]
-        X[:, 4] = np.where(np.abs(X[:, 4]) < 0.2, 0.7, X[:, 4])  # u != 0
-        X[:3, 2] = np.linspace(-np.pi, np.pi, 13)[[0, 6, 12]]  # θ on vertices
-        X[3:6, 3] = [-3.0, 0.5, 3.0]  # w on vertices
-        return X
-    X = rng.uniform(-1, 1, size=(count, 14))
-    X[:, 3] *= 10  # ψ wraps
-    X[:, 4:6] *= 1.45  # θ, φ beyond 5π/12 (extrapolation)
-    X[:, 12] = rng.uniform(2, 12, count)  # ζ > 0
-    X[:3, 4:6] = np.pi / 200 * np.array([[1, -0.5], [0, 0.5], [-1, 0]])  # on the fine vertices
-    return X
 
 
 def plants() -> dict[str, Any]:
