@@ -120,7 +120,8 @@ fn valid_parameters(recipe: &PlantRecipe) -> bool {
     let positive = |v: f64| v.is_finite() && v > 0.0;
     match *recipe {
         PlantRecipe::Tricycle(l, m) => positive(l) && positive(m) && m < FRAC_PI_2,
-        PlantRecipe::Quadrotor(p) => p.iter().all(|&v| positive(v)),
+        // (m, Ix, Iy, Iz, d, g); the hover thrust m·g must be finite too
+        PlantRecipe::Quadrotor(p) => p.iter().all(|&v| positive(v)) && (p[0] * p[5]).is_finite(),
     }
 }
 
