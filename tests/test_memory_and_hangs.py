@@ -168,18 +168,24 @@ def test_the_same_run_with_record_every_fits():
 # ---------------------------------------------------------------------------
 @pytest.mark.parametrize("threads", [2**40, 1025])
 def test_an_absurd_thread_count_is_refused_at_once(threads):
-    start = time.perf_counter()
-    with pytest.raises(pmlrs.ControlError, match=rf"threads: cannot start {threads} worker threads \(need 1 to 1024\)"):
-        pmlrs.simulate_batch("tricycle-ellipse", "exact", t_end=0.1, threads=threads)
-    assert time.perf_counter() - start < 5
+    # In a timed child: 2**40 threads used to hang for good, ignoring Ctrl-C.
+    out = run(f"""
+        pmlrs.simulate_batch("tricycle-ellipse", "exact", t_end=0.1, threads={threads})
+    """, timeout=30)
+    assert raised(out, "ControlError") == f"threads: cannot start {threads} worker threads (need 1 to 1024)"
 
 
 def test_more_threads_than_runs_start_only_one_per_run():
-    start = time.perf_counter()
-    runs = pmlrs.simulate_batch("tricycle-ellipse", "exact", t_end=0.5, threads=1000,
-                                initial_states=[[0, y, 1.5708, 0, 2.0, 0] for y in range(4)])
-    assert time.perf_counter() - start < 5
-    assert [r.status for r in runs] == ["ok"] * 4
+    # 10000 threads for 4 runs used to take ~10 minutes; one thread per run takes a moment.
+    out = run("""
+        import time
+        start = time.perf_counter()
+        runs = pmlrs.simulate_batch("tricycle-ellipse", "exact", t_end=0.5, threads=1000,
+                                    initial_states=[[0, y, 1.5708, 0, 2.0, 0] for y in range(4)])
+        assert [r.status for r in runs] == ["ok"] * 4
+        assert time.perf_counter() - start < 5
+    """, timeout=60)
+    assert out == "RESULT ok"
 
 
 # ---------------------------------------------------------------------------
