@@ -94,10 +94,10 @@ pub enum ControlError {
     GridsForExact,
     /// A grid override that is not a valid PML axis.
     #[error("grids['{name}']: {source}")]
-    Grid {
-        name: &'static str,
-        source: PmlError,
-    },
+    Grid { name: String, source: PmlError },
+    /// A primitive table that breaks SPEC §8.3's rules (a plant's, not the user's, mistake).
+    #[error("primitive table: {detail}")]
+    PrimitiveTable { detail: String },
     /// Gains of the wrong shape or not finite (SPEC §5).
     #[error("gains[{output}] {detail}")]
     Gains { output: usize, detail: String },

@@ -16,7 +16,7 @@ use std::str::FromStr;
 use nalgebra::{SMatrix, SVector};
 
 use crate::lie::{ControlModel, LieModel, LieTerms};
-use crate::primitives::{Grids, QuadrotorSource, TricycleSource};
+use crate::primitives::{Grids, TableSource};
 use crate::{AnyPlant, ControlError, Plant, PlantKind, Quadrotor, Tricycle};
 
 /// `|det A|` below this is singular (SPEC §5).
@@ -292,10 +292,12 @@ fn eliminate<const P: usize>(
     (det, b)
 }
 
-/// The tricycle's tracking controller over a run-time primitive source.
-pub type TricycleController = TrackingController<6, 2, ControlModel<Tricycle, TricycleSource>>;
-/// The quadrotor's tracking controller over a run-time primitive source.
-pub type QuadrotorController = TrackingController<14, 4, ControlModel<Quadrotor, QuadrotorSource>>;
+/// The tricycle's tracking controller over its primitive table, any variant.
+pub type TricycleController =
+    TrackingController<6, 2, ControlModel<Tricycle, TableSource<Tricycle>>>;
+/// The quadrotor's tracking controller over its primitive table, any variant.
+pub type QuadrotorController =
+    TrackingController<14, 4, ControlModel<Quadrotor, TableSource<Quadrotor>>>;
 
 /// Lie terms as plain arrays (for callers that do not know the plant at compile time).
 #[derive(Debug, Clone, PartialEq)]
@@ -335,17 +337,17 @@ impl AnyController {
         let default_gains = Gains::lqr(kind);
         let gains = gains.unwrap_or(&default_gains);
         Ok(match (plant, grids) {
-            (AnyPlant::Tricycle(p), Grids::Tricycle(g)) => {
+            (AnyPlant::Tricycle(p), Grids::Tricycle(_)) => {
                 let model = ControlModel {
                     plant: *p,
-                    primitives: TricycleSource::new(variant, p, g)?,
+                    primitives: TableSource::new(variant, *p, &grids.vertices())?,
                 };
                 Self::Tricycle(Box::new(TrackingController::new(model, gains)?))
             }
-            (AnyPlant::Quadrotor(p), Grids::Quadrotor(g)) => {
+            (AnyPlant::Quadrotor(p), Grids::Quadrotor(_)) => {
                 let model = ControlModel {
                     plant: *p,
-                    primitives: QuadrotorSource::new(variant, p, g)?,
+                    primitives: TableSource::new(variant, *p, &grids.vertices())?,
                 };
                 Self::Quadrotor(Box::new(TrackingController::new(model, gains)?))
             }
@@ -378,8 +380,16 @@ impl AnyController {
     /// The PML grids, `None` for the exact variant.
     pub fn grids(&self) -> Option<Grids> {
         match self {
-            Self::Tricycle(c) => c.model().primitives.grids().cloned().map(Grids::Tricycle),
-            Self::Quadrotor(c) => c.model().primitives.grids().cloned().map(Grids::Quadrotor),
+            Self::Tricycle(c) => c
+                .model()
+                .primitives
+                .axes()
+                .map(|a| Grids::from_axes(PlantKind::Tricycle, a)),
+            Self::Quadrotor(c) => c
+                .model()
+                .primitives
+                .axes()
+                .map(|a| Grids::from_axes(PlantKind::Quadrotor, a)),
         }
     }
 

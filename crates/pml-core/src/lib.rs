@@ -12,8 +12,9 @@
 //! The closed loop (SPEC §2–§7):
 //!
 //! - [`Tricycle`], [`Quadrotor`] ([`Plant`], [`AnyPlant`]): the exact extended plants (SPEC §3, §4).
-//! - [`primitives`]: the primitive functions of each plant from three sources —
-//!   exact, PML with derivative PMLs, PML with cell-wise derivatives (SPEC §2).
+//! - [`primitives`]: each plant's table of primitive functions and partials, and the
+//!   one [`TableSource`] deriving exact, PML with derivative PMLs, PML with
+//!   cell-wise derivatives from it (SPEC §2).
 //! - [`lie`]: the Lie terms η^(k), b, A of each plant, written once, generic over the primitives.
 //! - [`TrackingController`], [`AnyController`], [`ControllerVariant`], [`Gains`]: the tracking law (SPEC §5).
 //! - [`Reference`] and its implementations: trajectories and chaotic reference models (SPEC §7).
@@ -55,7 +56,7 @@ pub use plant::{
     AnyPlant, MetricOutput, Plant, PlantDescription, PlantKind, PmlCoordinate, Quadrotor, Tricycle,
 };
 pub use primitives::{
-    Grids, QuadrotorPrimitives, QuadrotorTerms, TricyclePrimitives, TricycleTerms,
+    Grids, PrimitiveSource, PrimitiveTable, QuadrotorTerms, TableSource, TricycleTerms,
 };
 pub use reference::{
     reference_derivatives, reference_rhs, ChaoticQuadrotor, ChaoticTricycle, HarmonicSegment,

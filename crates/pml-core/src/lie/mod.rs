@@ -2,9 +2,9 @@
 //! the drift `b(X)` and the decoupling matrix `A(X)` of `η^(r) = b + A μ`.
 //!
 //! They are written once per plant (modules `tricycle` and `quadrotor`) in terms of
-//! the plant's primitives and are generic over the primitive source, so the
-//! controller variants differ only in the primitives they are handed (SPEC §2,
-//! the paper's point).
+//! the channels of the plant's primitive table and are generic over the
+//! [`PrimitiveSource`](crate::PrimitiveSource), so the controller variants differ
+//! only in the primitives they are handed (SPEC §2, the paper's point).
 
 mod quadrotor;
 mod tricycle;

@@ -4,7 +4,7 @@ use nalgebra::{Matrix4, RowVector3, SVector, Vector3, Vector4};
 
 use super::{ControlModel, LieModel, LieTerms};
 use crate::plant::quadrotor_state;
-use crate::{Quadrotor, QuadrotorPrimitives};
+use crate::{PrimitiveSource, Quadrotor, QuadrotorTerms};
 
 /// ```text
 /// α̇ = W ω,   Ẇ = W_θ θ̇ + W_φ φ̇,   Ġ = J α̇
@@ -12,7 +12,7 @@ use crate::{Quadrotor, QuadrotorPrimitives};
 /// b_p = 2 ξ Ġ + ζ ( J (Ẇ ω + W ω̇0) + [α̇ᵀ H_i α̇]_i ),   A_p = [ G | ζ J W D ]
 /// ψ^(1) = W_1 ω,   b_ψ = Ẇ_1 ω + W_1 ω̇0,   A_ψ = [ 0 | W_1 D ]
 /// ```
-impl<S: QuadrotorPrimitives> LieModel<14, 4> for ControlModel<Quadrotor, S> {
+impl<S: PrimitiveSource> LieModel<14, 4> for ControlModel<Quadrotor, S> {
     type Plant = Quadrotor;
 
     fn plant(&self) -> &Quadrotor {
@@ -22,7 +22,9 @@ impl<S: QuadrotorPrimitives> LieModel<14, 4> for ControlModel<Quadrotor, S> {
     fn lie_terms(&self, state: &SVector<f64, 14>) -> LieTerms<14, 4> {
         let plant = &self.plant;
         let (alpha, v, omega, zeta, xi) = quadrotor_state(state);
-        let p = self.primitives.at(&alpha);
+        let mut channels = [0.0; QuadrotorTerms::CHANNELS];
+        self.primitives.at(alpha.as_slice(), &mut channels);
+        let p = QuadrotorTerms::from_channels(&channels);
         let omega0_dot = plant.gyroscopic(&omega);
         let d = plant.torque_gains();
 

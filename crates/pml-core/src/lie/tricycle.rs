@@ -3,7 +3,7 @@
 use nalgebra::{Matrix2, Vector2, Vector6};
 
 use super::{ControlModel, LieModel, LieTerms};
-use crate::{Tricycle, TricyclePrimitives};
+use crate::{PrimitiveSource, Tricycle, TricycleTerms};
 
 /// ```text
 /// η̇   = (C u, S u)
@@ -11,7 +11,7 @@ use crate::{Tricycle, TricyclePrimitives};
 /// b   = (C2 K² u³ + 3 C1 K u ν,  S2 K² u³ + 3 S1 K u ν)
 /// A   = [[C, C1 K1 u²], [S, S1 K1 u²]]        det A = u² K1 (C S1 - S C1)
 /// ```
-impl<S: TricyclePrimitives> LieModel<6, 2> for ControlModel<Tricycle, S> {
+impl<S: PrimitiveSource> LieModel<6, 2> for ControlModel<Tricycle, S> {
     type Plant = Tricycle;
 
     fn plant(&self) -> &Tricycle {
@@ -20,7 +20,9 @@ impl<S: TricyclePrimitives> LieModel<6, 2> for ControlModel<Tricycle, S> {
 
     fn lie_terms(&self, state: &Vector6<f64>) -> LieTerms<6, 2> {
         let (x, y, theta, w, u, nu) = (state[0], state[1], state[2], state[3], state[4], state[5]);
-        let p = self.primitives.at(theta, w);
+        let mut channels = [0.0; TricycleTerms::CHANNELS];
+        self.primitives.at(&[theta, w], &mut channels);
+        let p = TricycleTerms::from_channels(&channels);
         let (u2, u3) = (u * u, u * u * u);
         LieTerms {
             derivatives: Vector6::new(

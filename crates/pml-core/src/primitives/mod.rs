@@ -7,28 +7,21 @@
 //! | [`Pml`](crate::ControllerVariant::Pml) | PML model | derivative PML models (SPEC §1.5) |
 //! | [`PmlCellwise`](crate::ControllerVariant::PmlCellwise) | PML model | cell-wise derivatives of it (SPEC §1.4) |
 //!
-//! Each plant has a trait ([`TricyclePrimitives`], [`QuadrotorPrimitives`])
-//! returning its named primitives at a point, three implementations, and an
-//! enum ([`TricycleSource`], [`QuadrotorSource`]) choosing one at run time.
-//! PML grids default to SPEC §3/§4 and can be overridden ([`Grids`]); angles
-//! that wind (θ of the tricycle, ψ of the quadrotor) are periodic with
-//! P = 2π, every other axis extrapolates.
+//! Each plant states its primitives once, as a [`PrimitiveTable`] of named
+//! functions and their partials; one generic [`TableSource`] derives the three
+//! variants from any table. PML grids default to SPEC §3/§4 and can be
+//! overridden ([`Grids`]); angles that wind (θ of the tricycle, ψ of the
+//! quadrotor) are periodic with P = 2π, every other axis extrapolates.
 
 mod quadrotor;
+mod table;
 mod tricycle;
 
-use std::f64::consts::TAU;
+pub use quadrotor::{QuadrotorGrids, QuadrotorTerms};
+pub use table::{Channel, Group, Partial, PrimitiveSource, PrimitiveTable, TableSource};
+pub use tricycle::{TricycleGrids, TricycleTerms};
 
-pub use quadrotor::{
-    QuadrotorExact, QuadrotorGrids, QuadrotorPml, QuadrotorPmlCellwise, QuadrotorPrimitives,
-    QuadrotorSource, QuadrotorTerms,
-};
-pub use tricycle::{
-    TricycleExact, TricycleGrids, TricyclePml, TricyclePmlCellwise, TricyclePrimitives,
-    TricycleSource, TricycleTerms,
-};
-
-use crate::{Axis, Boundary, ControlError, PlantKind, PmlModel};
+use crate::{Axis, ControlError, PlantKind, PmlModel};
 
 /// The PML vertex grids of one plant's controller.
 #[derive(Debug, Clone, PartialEq)]
@@ -76,6 +69,30 @@ impl Grids {
         }
     }
 
+    /// The vertices of every coordinate, in [`names`](Self::names) order.
+    pub fn vertices(&self) -> Vec<&[f64]> {
+        match self {
+            Self::Tricycle(g) => vec![&g.theta, &g.w],
+            Self::Quadrotor(g) => vec![&g.psi, &g.theta, &g.phi],
+        }
+    }
+
+    /// The grids of `kind` on `axes`, one per coordinate in [`names`](Self::names) order.
+    pub(crate) fn from_axes(kind: PlantKind, axes: &[Axis]) -> Self {
+        let v = |i: usize| axes.get(i).map_or_else(Vec::new, |a| a.vertices().to_vec());
+        match kind {
+            PlantKind::Tricycle => Self::Tricycle(TricycleGrids {
+                theta: v(0),
+                w: v(1),
+            }),
+            PlantKind::Quadrotor => Self::Quadrotor(QuadrotorGrids {
+                psi: v(0),
+                theta: v(1),
+                phi: v(2),
+            }),
+        }
+    }
+
     /// Replaces the vertices of coordinate `name` (checked when the controller is built).
     pub fn set(&mut self, name: &str, vertices: Vec<f64>) -> Result<(), ControlError> {
         let slot = match (&mut *self, name) {
@@ -95,38 +112,6 @@ impl Grids {
         *slot = vertices;
         Ok(())
     }
-}
-
-/// A PML axis for coordinate `name`: periodic with P = 2π for a winding angle, else extrapolating.
-pub(crate) fn axis(
-    name: &'static str,
-    vertices: &[f64],
-    periodic: bool,
-) -> Result<Axis, ControlError> {
-    let boundary = if periodic {
-        Boundary::Periodic { period: TAU }
-    } else {
-        Boundary::Extrapolate
-    };
-    Axis::new(vertices.to_vec(), boundary).map_err(|source| ControlError::Grid { name, source })
-}
-
-/// Samples `f` (`n_outputs` values per vertex) on `axes` (SPEC §1.5); errors name `coordinates`.
-pub(crate) fn sampled<F>(
-    coordinates: &'static str,
-    axes: Vec<Axis>,
-    n_outputs: usize,
-    f: F,
-) -> Result<PmlModel, ControlError>
-where
-    F: FnMut(&[f64], &mut [f64]),
-{
-    // The analytic primitives are finite on the default grids; a user grid that
-    // reaches a pole (|θ| = π/2 for the quadrotor) gives a non-finite table.
-    PmlModel::from_function(axes, n_outputs, f).map_err(|source| ControlError::Grid {
-        name: coordinates,
-        source,
-    })
 }
 
 /// What one PML lookup returns.

@@ -21,7 +21,7 @@ use closed_loop::Run;
 
 use crate::controller::{QuadrotorController, TricycleController};
 use crate::lie::ControlModel;
-use crate::primitives::{QuadrotorSource, TricycleSource};
+use crate::primitives::TableSource;
 use crate::{AnyController, AnyPlant, ControlError, PlantKind, Quadrotor, Reference, Tricycle};
 
 /// `max|X| > 1e6` is divergence (SPEC §5).
@@ -85,8 +85,8 @@ pub struct Simulator<'a> {
     run: AnyRun<'a>,
 }
 
-type TricycleRun<'a> = Run<'a, 6, 2, Tricycle, ControlModel<Tricycle, TricycleSource>>;
-type QuadrotorRun<'a> = Run<'a, 14, 4, Quadrotor, ControlModel<Quadrotor, QuadrotorSource>>;
+type TricycleRun<'a> = Run<'a, 6, 2, Tricycle, ControlModel<Tricycle, TableSource<Tricycle>>>;
+type QuadrotorRun<'a> = Run<'a, 14, 4, Quadrotor, ControlModel<Quadrotor, TableSource<Quadrotor>>>;
 
 enum AnyRun<'a> {
     Tricycle(Box<TricycleRun<'a>>),

@@ -1,0 +1,831 @@
+//! Primitive tables (SPEC §2, §8.3): a plant's named functions, grouped by the
+//! PML coordinates they depend on, with the channels (value, first and second
+//! partials) its Lie terms read. [`TableSource`] derives all three variants of
+//! any table once, so no plant writes a source of its own.
+
+use std::borrow::Cow;
+use std::fmt::Debug;
+
+use super::{lookup, Lookup};
+use crate::{Axis, ControlError, ControllerVariant, PmlCoordinate, PmlModel, MAX_AXES};
+
+/// Which derivative of its function a channel holds; axes are indices into the group's coordinates.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Partial {
+    /// The function itself.
+    Value,
+    /// `∂f/∂z_a`.
+    First(u8),
+    /// `∂²f/∂z_j∂z_k`, `j <= k`.
+    Second(u8, u8),
+}
+
+/// One channel: a named function or one of its partials.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Channel {
+    /// The function's name, e.g. `"cos"`.
+    pub function: Cow<'static, str>,
+    /// Which partial of it.
+    pub partial: Partial,
+}
+
+impl Channel {
+    /// The value of `function`.
+    pub const fn value(function: &'static str) -> Self {
+        Self {
+            function: Cow::Borrowed(function),
+            partial: Partial::Value,
+        }
+    }
+
+    /// The partial of `function` along group axis `a`.
+    pub const fn first(function: &'static str, a: u8) -> Self {
+        Self {
+            function: Cow::Borrowed(function),
+            partial: Partial::First(a),
+        }
+    }
+
+    /// The second partial of `function` along group axes `j <= k`.
+    pub const fn second(function: &'static str, j: u8, k: u8) -> Self {
+        Self {
+            function: Cow::Borrowed(function),
+            partial: Partial::Second(j, k),
+        }
+    }
+}
+
+/// Channels over the same coordinates, filled together so they share their trigonometry.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Group {
+    /// Indices into [`PrimitiveTable::coordinates`], in PML-axis order.
+    pub coordinates: Cow<'static, [usize]>,
+    /// The channels, in the order [`PrimitiveTable::fill`] writes them.
+    pub channels: Cow<'static, [Channel]>,
+}
+
+/// A plant's primitives as data (SPEC §8.3): coordinates, groups of channels and their analytic fill.
+pub trait PrimitiveTable: Debug + Send + Sync {
+    /// The PML coordinates, in the order of a source's point `z` and of the grids.
+    fn coordinates(&self) -> &[PmlCoordinate];
+
+    /// The groups; their channels are laid out one group after the other.
+    fn groups(&self) -> &[Group];
+
+    /// The analytic channels of `group` at `z` (its coordinates' values) into `out`.
+    fn fill(&self, group: usize, z: &[f64], out: &mut [f64]);
+
+    /// Every group's analytic channels at `z` (every coordinate) into `out`, group
+    /// by group; a table whose groups share work (trigonometry) fills them at once.
+    #[inline]
+    fn fill_all(&self, z: &[f64], out: &mut [f64]) {
+        let mut offset = 0;
+        for (g, group) in self.groups().iter().enumerate() {
+            let len = group.channels.len();
+            let point = gather(z, &group.coordinates);
+            self.fill(
+                g,
+                &point[..group.coordinates.len()],
+                &mut out[offset..offset + len],
+            );
+            offset += len;
+        }
+    }
+}
+
+/// A source of a plant's primitives (SPEC §2): every channel of its table at a point.
+pub trait PrimitiveSource: Send + Sync {
+    /// The channels at `z` (every PML coordinate) into `out` (every channel).
+    fn at(&self, z: &[f64], out: &mut [f64]);
+}
+
+/// Numbers a cell-wise lookup may write for one group: value, gradient, Hessian and one 0.
+const SCRATCH: usize = 64;
+
+/// How one group is evaluated.
+#[derive(Debug, Clone)]
+struct GroupPlan {
+    /// Indices of the group's coordinates in `z`.
+    axes: Box<[usize]>,
+    /// `z[start..end]` when the coordinates are consecutive (no gather needed).
+    span: Option<(usize, usize)>,
+    /// The group's first channel in the source's output.
+    offset: usize,
+    /// The group's number of channels.
+    len: usize,
+    /// Cell-wise: the group has a mixed second partial, so the Hessian is looked up.
+    hessian: bool,
+    /// Cell-wise: the scratch index holding 0.0, after the value, gradient and Hessian.
+    zero: usize,
+    /// Cell-wise: the leading channels are value and gradient in the lookup's own
+    /// layout, so the lookup writes them into the output with no scratch.
+    direct: bool,
+    /// Cell-wise: each channel's index in `[value | gradient | Hessian | 0.0]`.
+    gather: Box<[u16]>,
+}
+
+impl GroupPlan {
+    /// `f` at the group's point: a slice of `z`, or its coordinates gathered.
+    #[inline(always)]
+    fn with_point<R>(&self, z: &[f64], f: impl FnOnce(&[f64]) -> R) -> R {
+        match self.span {
+            Some((start, end)) => f(&z[start..end]),
+            None => f(&gather(z, &self.axes)[..self.axes.len()]),
+        }
+    }
+}
+
+/// `z[axes[i]]` for every i, in a stack buffer.
+#[inline(always)]
+fn gather(z: &[f64], axes: &[usize]) -> [f64; MAX_AXES] {
+    let mut point = [0.0; MAX_AXES];
+    for (p, &a) in point.iter_mut().zip(axes) {
+        *p = z[a];
+    }
+    point
+}
+
+/// The PML models of a PML variant, one per group.
+#[derive(Debug, Clone)]
+enum Mode {
+    Exact,
+    Pml(Box<[PmlModel]>),
+    Cellwise(Box<[PmlModel]>),
+}
+
+/// The primitives of `table` for one variant (SPEC §2): `exact` fills the
+/// analytic channels; `pml` looks up PML models of every channel (derivative
+/// PMLs, SPEC §1.5); `pml-cellwise` looks up PML models of the value channels
+/// and takes their cell-wise partials (SPEC §1.4), so repeated-axis second
+/// partials are 0.
+#[derive(Debug, Clone)]
+pub struct TableSource<T> {
+    table: T,
+    plans: Box<[GroupPlan]>,
+    mode: Mode,
+    /// One axis per coordinate (empty for `exact`).
+    axes: Box<[Axis]>,
+}
+
+impl<T: PrimitiveTable> TableSource<T> {
+    /// The source of `variant`; `vertices` (one list per coordinate) are used by the PML variants.
+    ///
+    /// As SPEC §1 requires, every axis is checked (errors name the coordinate)
+    /// before any group is sampled (errors name the group's first coordinate).
+    pub fn new(
+        variant: ControllerVariant,
+        table: T,
+        vertices: &[&[f64]],
+    ) -> Result<Self, ControlError> {
+        let plans = plan(&table, variant == ControllerVariant::PmlCellwise)?;
+        if variant == ControllerVariant::Exact {
+            return Ok(Self {
+                table,
+                plans,
+                mode: Mode::Exact,
+                axes: Box::new([]),
+            });
+        }
+        let coordinates = table.coordinates();
+        let axes = coordinates
+            .iter()
+            .enumerate()
+            .map(|(i, c)| {
+                let v = vertices.get(i).copied().unwrap_or_default();
+                Axis::new(v.to_vec(), c.boundary).map_err(|source| ControlError::Grid {
+                    name: c.name.clone(),
+                    source,
+                })
+            })
+            .collect::<Result<Box<[Axis]>, _>>()?;
+        let cellwise = variant == ControllerVariant::PmlCellwise;
+        let models = table
+            .groups()
+            .iter()
+            .enumerate()
+            .map(|(g, group)| {
+                let group_axes = group.coordinates.iter().map(|&c| axes[c].clone()).collect();
+                let sampled = if cellwise {
+                    let values: Vec<usize> = (0..group.channels.len())
+                        .filter(|&j| group.channels[j].partial == Partial::Value)
+                        .collect();
+                    let mut all = vec![0.0; group.channels.len()];
+                    PmlModel::from_function(group_axes, values.len(), |x, out| {
+                        table.fill(g, x, &mut all);
+                        for (o, &j) in out.iter_mut().zip(&values) {
+                            *o = all[j];
+                        }
+                    })
+                } else {
+                    PmlModel::from_function(group_axes, group.channels.len(), |x, out| {
+                        table.fill(g, x, out)
+                    })
+                };
+                // The analytic primitives are finite on the default grids; a user grid that
+                // reaches a pole (|θ| = π/2 for the quadrotor) gives a non-finite table.
+                sampled.map_err(|source| ControlError::Grid {
+                    name: coordinates[group.coordinates[0]].name.clone(),
+                    source,
+                })
+            })
+            .collect::<Result<Box<[PmlModel]>, _>>()?;
+        Ok(Self {
+            table,
+            plans,
+            mode: if cellwise {
+                Mode::Cellwise(models)
+            } else {
+                Mode::Pml(models)
+            },
+            axes,
+        })
+    }
+
+    /// The variant.
+    pub fn variant(&self) -> ControllerVariant {
+        match self.mode {
+            Mode::Exact => ControllerVariant::Exact,
+            Mode::Pml(_) => ControllerVariant::Pml,
+            Mode::Cellwise(_) => ControllerVariant::PmlCellwise,
+        }
+    }
+
+    /// The axis of every coordinate, `None` for the exact variant.
+    pub fn axes(&self) -> Option<&[Axis]> {
+        (!matches!(self.mode, Mode::Exact)).then_some(&self.axes)
+    }
+
+    /// The table.
+    pub fn table(&self) -> &T {
+        &self.table
+    }
+
+    /// Number of channels [`PrimitiveSource::at`] writes.
+    pub fn channels(&self) -> usize {
+        self.plans.last().map_or(0, |p| p.offset + p.len)
+    }
+}
+
+impl<T: PrimitiveTable> PrimitiveSource for TableSource<T> {
+    #[inline]
+    fn at(&self, z: &[f64], out: &mut [f64]) {
+        match &self.mode {
+            Mode::Exact => self.table.fill_all(z, out),
+            Mode::Pml(models) => {
+                for (plan, model) in self.plans.iter().zip(models.iter()) {
+                    let out = &mut out[plan.offset..plan.offset + plan.len];
+                    plan.with_point(z, |x| lookup(model, x, Lookup::Value, out));
+                }
+            }
+            Mode::Cellwise(models) => {
+                for (plan, model) in self.plans.iter().zip(models.iter()) {
+                    let out = &mut out[plan.offset..plan.offset + plan.len];
+                    // the smallest scratch that holds the group's lookups
+                    plan.with_point(z, |x| match (plan.direct, plan.zero) {
+                        (true, _) => cellwise_direct(plan, model, x, out),
+                        (false, 0..8) => cellwise::<8>(plan, model, x, out),
+                        (false, 8..32) => cellwise::<32>(plan, model, x, out),
+                        (false, _) => cellwise::<SCRATCH>(plan, model, x, out),
+                    });
+                }
+            }
+        }
+    }
+}
+
+/// One group's cell-wise channels: value and gradient (and the Hessian if
+/// needed) into a zeroed scratch of `S` numbers, then gathered into `out`.
+#[inline(always)]
+fn cellwise<const S: usize>(plan: &GroupPlan, model: &PmlModel, x: &[f64], out: &mut [f64]) {
+    let (m, n) = (model.n_outputs(), x.len());
+    let mut scratch = [0.0; S];
+    let (vg, rest) = scratch.split_at_mut(m * (1 + n));
+    lookup(model, x, Lookup::ValueGradient, vg);
+    if plan.hessian {
+        lookup(model, x, Lookup::Hessian, &mut rest[..m * n * n]);
+    }
+    for (o, &j) in out.iter_mut().zip(plan.gather.iter()) {
+        *o = scratch[usize::from(j)];
+    }
+}
+
+/// [`cellwise`] for a group whose first `m (1 + n)` channels are the lookup's
+/// value and gradient: they are written in place, and only the channels after
+/// them (second partials: Hessian entries or 0) go through the scratch.
+#[inline(always)]
+fn cellwise_direct(plan: &GroupPlan, model: &PmlModel, x: &[f64], out: &mut [f64]) {
+    let (m, n) = (model.n_outputs(), x.len());
+    let (vg, rest) = out.split_at_mut(m * (1 + n));
+    lookup(model, x, Lookup::ValueGradient, vg);
+    if rest.is_empty() {
+        return;
+    }
+    let later = &plan.gather[m * (1 + n)..];
+    if !plan.hessian {
+        // every later channel is a repeated-axis second partial
+        rest.fill(0.0);
+        return;
+    }
+    // the Hessian and one 0 at index `m n n`, as in `cellwise`'s scratch minus its first m (1 + n)
+    let mut scratch = [0.0; SCRATCH];
+    lookup(model, x, Lookup::Hessian, &mut scratch[..m * n * n]);
+    for (o, &j) in rest.iter_mut().zip(later) {
+        *o = scratch[usize::from(j) - m * (1 + n)];
+    }
+}
+
+/// A malformed table (SPEC §8.3's rules), as a [`ControlError::PrimitiveTable`].
+fn malformed(group: usize, detail: String) -> ControlError {
+    ControlError::PrimitiveTable {
+        detail: format!("group {group}: {detail}"),
+    }
+}
+
+/// Checks `table` and lays out its groups; `cellwise` also builds the gathers.
+fn plan(table: &impl PrimitiveTable, cellwise: bool) -> Result<Box<[GroupPlan]>, ControlError> {
+    let n_coordinates = table.coordinates().len();
+    let mut offset = 0;
+    table
+        .groups()
+        .iter()
+        .enumerate()
+        .map(|(g, group)| {
+            let axes: Box<[usize]> = group.coordinates.iter().copied().collect();
+            let n = axes.len();
+            if n == 0 || n > MAX_AXES {
+                return Err(malformed(
+                    g,
+                    format!("has {n} coordinates; expected 1 to {MAX_AXES}"),
+                ));
+            }
+            if let Some(&c) = axes.iter().find(|&&c| c >= n_coordinates) {
+                return Err(malformed(
+                    g,
+                    format!("coordinate {c} is not one of the table's {n_coordinates}"),
+                ));
+            }
+            if (1..n).any(|i| axes[..i].contains(&axes[i])) {
+                return Err(malformed(g, "repeats a coordinate".into()));
+            }
+            if group.channels.is_empty() {
+                return Err(malformed(g, "has no channels".into()));
+            }
+            let values: Vec<&str> = group
+                .channels
+                .iter()
+                .filter(|c| c.partial == Partial::Value)
+                .map(|c| c.function.as_ref())
+                .collect();
+            let m = values.len();
+            let hessian = group
+                .channels
+                .iter()
+                .any(|c| matches!(c.partial, Partial::Second(j, k) if j != k));
+            let zero = m * (1 + n) + if hessian { m * n * n } else { 0 };
+            if cellwise && zero >= SCRATCH {
+                return Err(malformed(
+                    g,
+                    format!("needs {} cell-wise numbers; at most {SCRATCH}", zero + 1),
+                ));
+            }
+            let gather = group
+                .channels
+                .iter()
+                .map(|c| {
+                    let Some(v) = values.iter().position(|&f| f == c.function) else {
+                        return Err(malformed(
+                            g,
+                            format!("'{}' has no value channel", c.function),
+                        ));
+                    };
+                    let index = match c.partial {
+                        Partial::Value => v,
+                        Partial::First(a) if usize::from(a) < n => m + v * n + usize::from(a),
+                        Partial::Second(j, k) if j <= k && usize::from(k) < n => {
+                            if j == k {
+                                zero
+                            } else {
+                                m * (1 + n) + (v * n + usize::from(j)) * n + usize::from(k)
+                            }
+                        }
+                        partial => {
+                            return Err(malformed(
+                                g,
+                                format!(
+                                    "'{}': {partial:?} is not a partial over {n} axes with j <= k",
+                                    c.function
+                                ),
+                            ))
+                        }
+                    };
+                    Ok(index)
+                })
+                .collect::<Result<Vec<usize>, _>>()?;
+            let direct = cellwise
+                && gather.len() >= m * (1 + n)
+                && gather[..m * (1 + n)]
+                    .iter()
+                    .enumerate()
+                    .all(|(i, &j)| i == j)
+                && gather[m * (1 + n)..].iter().all(|&j| j >= m * (1 + n));
+            let span = (1..n)
+                .all(|i| axes[i] == axes[0] + i)
+                .then(|| (axes[0], axes[0] + n));
+            let plan = GroupPlan {
+                axes,
+                span,
+                offset,
+                len: group.channels.len(),
+                hessian,
+                zero,
+                direct,
+                // every index is at most `zero`, below SCRATCH when cell-wise
+                gather: if cellwise {
+                    gather.into_iter().map(|i| i as u16).collect()
+                } else {
+                    Box::new([])
+                },
+            };
+            offset += plan.len;
+            Ok(plan)
+        })
+        .collect()
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    //! The generic checks every built-in table passes (SPEC §1.4, §1.5, §2).
+
+    use super::*;
+    use crate::Boundary;
+
+    /// Every channel of `table` for `variant` at `z`.
+    fn channels<T: PrimitiveTable + Clone>(
+        table: &T,
+        variant: ControllerVariant,
+        z: &[f64],
+    ) -> Vec<f64> {
+        let source = default_source(table, variant);
+        let mut out = vec![f64::NAN; source.channels()];
+        source.at(z, &mut out);
+        out
+    }
+
+    fn default_vertices<T: PrimitiveTable>(table: &T) -> Vec<Vec<f64>> {
+        table
+            .coordinates()
+            .iter()
+            .map(|c| c.default_vertices.clone())
+            .collect()
+    }
+
+    fn default_source<T: PrimitiveTable + Clone>(
+        table: &T,
+        variant: ControllerVariant,
+    ) -> TableSource<T> {
+        let vertices = default_vertices(table);
+        let refs: Vec<&[f64]> = vertices.iter().map(Vec::as_slice).collect();
+        TableSource::new(variant, table.clone(), &refs).unwrap()
+    }
+
+    /// Points inside the default grids, off the vertices.
+    fn interior_points<T: PrimitiveTable>(table: &T) -> Vec<Vec<f64>> {
+        [0.13, 0.37, 0.71]
+            .iter()
+            .map(|&f| {
+                table
+                    .coordinates()
+                    .iter()
+                    .enumerate()
+                    .map(|(i, c)| {
+                        let v = &c.default_vertices;
+                        let (lo, hi) = (v[0], v[v.len() - 1]);
+                        lo + (f + 0.07 * i as f64) % 1.0 * (hi - lo)
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// Index of `function`'s channel `partial` in the source's output.
+    fn index_of<T: PrimitiveTable>(
+        table: &T,
+        group: usize,
+        function: &str,
+        partial: Partial,
+    ) -> Option<usize> {
+        let offset: usize = table.groups()[..group]
+            .iter()
+            .map(|g| g.channels.len())
+            .sum();
+        table.groups()[group]
+            .channels
+            .iter()
+            .position(|c| c.function == function && c.partial == partial)
+            .map(|j| offset + j)
+    }
+
+    /// Every (group, channel index in the output, channel).
+    fn all_channels<T: PrimitiveTable>(table: &T) -> Vec<(usize, usize, Channel)> {
+        let mut k = 0;
+        let mut all = Vec::new();
+        for (g, group) in table.groups().iter().enumerate() {
+            for c in group.channels.iter() {
+                all.push((g, k, c.clone()));
+                k += 1;
+            }
+        }
+        all
+    }
+
+    /// 1. The table is well formed with `expected` channels; `fill_all` is the group fills.
+    pub(crate) fn well_formed<T: PrimitiveTable>(table: &T, expected: usize) {
+        let plans = plan(table, true).unwrap();
+        assert_eq!(plans.last().map(|p| p.offset + p.len), Some(expected));
+        for z in interior_points(table) {
+            let mut all = vec![f64::NAN; expected];
+            table.fill_all(&z, &mut all);
+            for (g, (group, plan)) in table.groups().iter().zip(plans.iter()).enumerate() {
+                let point: Vec<f64> = group.coordinates.iter().map(|&c| z[c]).collect();
+                let mut one = vec![f64::NAN; plan.len];
+                table.fill(g, &point, &mut one);
+                assert_eq!(one, all[plan.offset..plan.offset + plan.len], "group {g}");
+            }
+        }
+        for (g, _, c) in all_channels(table) {
+            if let Partial::Second(j, _) = c.partial {
+                // the test below differentiates the first partial
+                assert!(
+                    index_of(table, g, &c.function, Partial::First(j)).is_some(),
+                    "{c:?}"
+                );
+            }
+        }
+    }
+
+    /// 2. Each partial channel is the central difference of its lower channel.
+    pub(crate) fn partials_are_derivatives<T: PrimitiveTable + Clone>(table: &T) {
+        let h = 1e-6;
+        for z in interior_points(table) {
+            let here = channels(table, ControllerVariant::Exact, &z);
+            for (g, k, c) in all_channels(table) {
+                let (lower, along) = match c.partial {
+                    Partial::Value => continue,
+                    Partial::First(a) => (Partial::Value, a),
+                    Partial::Second(j, k) => (Partial::First(j), k),
+                };
+                let lower = index_of(table, g, &c.function, lower).unwrap();
+                let axis = table.groups()[g].coordinates[usize::from(along)];
+                let (mut up, mut down) = (z.clone(), z.clone());
+                up[axis] += h;
+                down[axis] -= h;
+                let slope = (channels(table, ControllerVariant::Exact, &up)[lower]
+                    - channels(table, ControllerVariant::Exact, &down)[lower])
+                    / (2.0 * h);
+                assert!(
+                    (slope - here[k]).abs() < 1e-7 * here[k].abs().max(1.0),
+                    "{c:?} at {z:?}: {} vs {slope}",
+                    here[k]
+                );
+            }
+        }
+    }
+
+    /// Every vertex of the default grids.
+    fn vertices<T: PrimitiveTable>(table: &T) -> Vec<Vec<f64>> {
+        let mut points = vec![vec![]];
+        for v in default_vertices(table) {
+            points = points
+                .into_iter()
+                .flat_map(|p| {
+                    v.iter().map(move |&x| {
+                        let mut q = p.clone();
+                        q.push(x);
+                        q
+                    })
+                })
+                .collect();
+        }
+        points
+    }
+
+    /// 3. The PML variants reproduce the exact channels at vertices (`pml`: all, cell-wise: values).
+    pub(crate) fn pml_reproduces_vertices<T: PrimitiveTable + Clone>(table: &T) {
+        let all = all_channels(table);
+        for z in vertices(table) {
+            let exact = channels(table, ControllerVariant::Exact, &z);
+            let pml = channels(table, ControllerVariant::Pml, &z);
+            let cellwise = channels(table, ControllerVariant::PmlCellwise, &z);
+            for (_, k, c) in &all {
+                let tolerance = 1e-13 * exact[*k].abs().max(1.0);
+                assert!(
+                    (pml[*k] - exact[*k]).abs() < tolerance,
+                    "pml {c:?} at {z:?}"
+                );
+                if c.partial == Partial::Value {
+                    assert!(
+                        (cellwise[*k] - exact[*k]).abs() < tolerance,
+                        "cellwise {c:?} at {z:?}"
+                    );
+                }
+            }
+        }
+    }
+
+    /// 4. Channels over a periodic coordinate are periodic, in every variant.
+    pub(crate) fn periodic_channels_are_periodic<T: PrimitiveTable + Clone>(table: &T) {
+        for (axis, c) in table.coordinates().iter().enumerate() {
+            let Boundary::Periodic { period } = c.boundary else {
+                continue;
+            };
+            for variant in ControllerVariant::ALL {
+                for z in interior_points(table) {
+                    let mut wound = z.clone();
+                    wound[axis] += 2.0 * period;
+                    let (a, b) = (
+                        channels(table, variant, &z),
+                        channels(table, variant, &wound),
+                    );
+                    for (x, y) in a.iter().zip(&b) {
+                        assert!(
+                            (x - y).abs() < 1e-12 * x.abs().max(1.0),
+                            "{variant} {}",
+                            c.name
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    /// 5. Cell-wise (SPEC §1.4): firsts are secants, mixed seconds cross differences, repeated-axis seconds 0.
+    pub(crate) fn cellwise_partials_are_secants<T: PrimitiveTable + Clone>(table: &T) {
+        let grids = default_vertices(table);
+        // one vertex per coordinate, away from the ends
+        let base: Vec<usize> = grids.iter().map(|v| v.len() / 2 - 1).collect();
+        let vertex = |shift: &[(usize, usize)]| -> Vec<f64> {
+            let mut z: Vec<f64> = grids.iter().zip(&base).map(|(v, &i)| v[i]).collect();
+            for &(axis, up) in shift {
+                z[axis] = grids[axis][base[axis] + up];
+            }
+            z
+        };
+        let width = |axis: usize| grids[axis][base[axis] + 1] - grids[axis][base[axis]];
+        let exact = |z: &[f64]| channels(table, ControllerVariant::Exact, z);
+        for (g, k, c) in all_channels(table) {
+            let coordinates = &table.groups()[g].coordinates;
+            let value = index_of(table, g, &c.function, Partial::Value).unwrap();
+            let (expected, at) = match c.partial {
+                Partial::Value => continue,
+                Partial::First(a) => {
+                    let a = coordinates[usize::from(a)];
+                    let secant = (exact(&vertex(&[(a, 1)]))[value]
+                        - exact(&vertex(&[(a, 0)]))[value])
+                        / width(a);
+                    let mut z = vertex(&[]);
+                    z[a] += 0.4 * width(a);
+                    (secant, z)
+                }
+                Partial::Second(j, k) if j == k => {
+                    let mut z = vertex(&[]);
+                    z[coordinates[usize::from(j)]] += 0.4 * width(coordinates[usize::from(j)]);
+                    (0.0, z)
+                }
+                Partial::Second(j, k) => {
+                    let (j, k) = (coordinates[usize::from(j)], coordinates[usize::from(k)]);
+                    let f = |a, b| exact(&vertex(&[(j, a), (k, b)]))[value];
+                    let cross = (f(1, 1) - f(1, 0) - f(0, 1) + f(0, 0)) / (width(j) * width(k));
+                    let mut z = vertex(&[]);
+                    z[j] += 0.4 * width(j);
+                    z[k] += 0.7 * width(k);
+                    (cross, z)
+                }
+            };
+            let found = channels(table, ControllerVariant::PmlCellwise, &at)[k];
+            if expected == 0.0 {
+                assert_eq!(found, 0.0, "{c:?}");
+            } else {
+                assert!(
+                    (found - expected).abs() < 1e-9 * expected.abs().max(1.0),
+                    "{c:?}: {found} vs {expected}"
+                );
+            }
+        }
+    }
+
+    /// Runs every generic check on `table`, which has `expected` channels.
+    pub(crate) fn check_table<T: PrimitiveTable + Clone>(table: &T, expected: usize) {
+        well_formed(table, expected);
+        partials_are_derivatives(table);
+        pml_reproduces_vertices(table);
+        periodic_channels_are_periodic(table);
+        cellwise_partials_are_secants(table);
+    }
+
+    #[derive(Debug, Clone)]
+    struct Malformed(Vec<Group>, Vec<PmlCoordinate>);
+
+    impl PrimitiveTable for Malformed {
+        fn coordinates(&self) -> &[PmlCoordinate] {
+            &self.1
+        }
+        fn groups(&self) -> &[Group] {
+            &self.0
+        }
+        fn fill(&self, _: usize, _: &[f64], out: &mut [f64]) {
+            out.fill(1.0);
+        }
+    }
+
+    #[test]
+    fn malformed_tables_are_refused() {
+        let coordinate = PmlCoordinate {
+            name: "z".into(),
+            state: 0,
+            boundary: Boundary::Extrapolate,
+            default_vertices: vec![0.0, 1.0],
+        };
+        let table = |coordinates: Vec<usize>, channels: Vec<Channel>| {
+            Malformed(
+                vec![Group {
+                    coordinates: coordinates.into(),
+                    channels: channels.into(),
+                }],
+                vec![coordinate.clone()],
+            )
+        };
+        let err = |t: Malformed| {
+            TableSource::new(ControllerVariant::PmlCellwise, t, &[&[0.0, 1.0]])
+                .unwrap_err()
+                .to_string()
+        };
+        assert_eq!(
+            err(table(vec![1], vec![Channel::value("f")])),
+            "primitive table: group 0: coordinate 1 is not one of the table's 1"
+        );
+        assert_eq!(
+            err(table(vec![0], vec![Channel::first("f", 0)])),
+            "primitive table: group 0: 'f' has no value channel"
+        );
+        assert_eq!(
+            err(table(
+                vec![0],
+                vec![Channel::value("f"), Channel::second("f", 0, 1)]
+            )),
+            "primitive table: group 0: 'f': Second(0, 1) is not a partial over 1 axes with j <= k"
+        );
+        let wide: Vec<Channel> = ["a", "b", "c", "d", "e", "f", "g", "h", "i", "j"]
+            .map(Channel::value)
+            .into_iter()
+            .chain([Channel::second("a", 0, 1)])
+            .collect();
+        let wide = Malformed(
+            vec![Group {
+                coordinates: vec![0, 1].into(),
+                channels: wide.into(),
+            }],
+            vec![coordinate.clone(), coordinate],
+        );
+        assert_eq!(
+            err(wide),
+            "primitive table: group 0: needs 71 cell-wise numbers; at most 64"
+        );
+    }
+
+    #[test]
+    fn a_gathered_group_reads_its_coordinates() {
+        // a group over (z1, z0): not a slice of z
+        let coordinate = |name: &str| PmlCoordinate {
+            name: name.into(),
+            state: 0,
+            boundary: Boundary::Extrapolate,
+            default_vertices: vec![0.0, 1.0, 2.0],
+        };
+        #[derive(Debug, Clone)]
+        struct Swapped(Vec<Group>, Vec<PmlCoordinate>);
+        impl PrimitiveTable for Swapped {
+            fn coordinates(&self) -> &[PmlCoordinate] {
+                &self.1
+            }
+            fn groups(&self) -> &[Group] {
+                &self.0
+            }
+            fn fill(&self, _: usize, z: &[f64], out: &mut [f64]) {
+                out.copy_from_slice(&[z[0] * z[1] * z[1], z[1] * z[1], 2.0 * z[0] * z[1]]);
+            }
+        }
+        let table = Swapped(
+            vec![Group {
+                coordinates: vec![1, 0].into(),
+                channels: vec![
+                    Channel::value("f"),
+                    Channel::first("f", 0),
+                    Channel::first("f", 1),
+                ]
+                .into(),
+            }],
+            vec![coordinate("z0"), coordinate("z1")],
+        );
+        check_table(&table, 3);
+    }
+}
