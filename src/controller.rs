@@ -45,7 +45,7 @@ impl PyController {
         let core_plant = extract_plant("plant", plant)?;
         let variant: ControllerVariant = variant.parse().map_err(control_error)?;
         let grids = grids
-            .map(|g| parse_grids(g, Grids::default_of(core_plant.kind())))
+            .map(|g| parse_grids(g, Grids::default_of(core_plant.description())))
             .transpose()?;
         let gains = gains
             .map(|g| {
@@ -91,7 +91,7 @@ impl PyController {
             return Ok(None);
         };
         let dict = PyDict::new(py);
-        for &name in grids.names() {
+        for name in grids.names() {
             let vertices = grids.get(name).unwrap_or_default().to_vec();
             let n = vertices.len();
             dict.set_item(name, to_array(py, vertices, &[n])?)?;

@@ -26,7 +26,7 @@ mod _core {
     #[pymodule_export]
     use crate::errors::{ControlError, SingularControlError};
     #[pymodule_export]
-    use crate::plant::{PyPlant, PyQuadrotor, PyTricycle};
+    use crate::plant::{builtin_plant_names, py_builtin_plant, PyPlant, PyQuadrotor, PyTricycle};
     #[pymodule_export]
     use crate::reference::{
         _scenario_reference, PyChaoticQuadrotor, PyChaoticTricycle, PyEllipse,

@@ -2,7 +2,7 @@
 
 use std::f64::consts::FRAC_PI_3;
 
-use pml_core::{AnyPlant, Quadrotor, Tricycle};
+use pml_core::{builtin_plant, AnyPlant, Quadrotor, Tricycle, BUILTIN_PLANTS};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple, PyType};
 
@@ -12,7 +12,8 @@ use crate::model::policy_object;
 
 /// A plant: the exact extended system (plant plus dynamic compensator).
 ///
-/// The base class of :class:`Tricycle` and :class:`Quadrotor`; not built directly.
+/// The base class of :class:`Tricycle` and :class:`Quadrotor`; other built-in
+/// plants are instances of it (:func:`builtin_plant`).
 #[pyclass(frozen, subclass, module = "pmlrs._core", name = "Plant")]
 pub struct PyPlant {
     /// The core plant.
@@ -69,7 +70,7 @@ impl PyTricycle {
     fn new(L: f64, M: f64) -> PyResult<PyClassInitializer<Self>> {
         let plant = Tricycle::new(L, M).map_err(control_error)?;
         Ok(PyClassInitializer::from(PyPlant {
-            inner: AnyPlant::Tricycle(plant),
+            inner: plant.into(),
         })
         .add_subclass(Self))
     }
@@ -102,7 +103,7 @@ impl PyQuadrotor {
     ) -> PyResult<PyClassInitializer<Self>> {
         let plant = Quadrotor::new(m, Ix, Iy, Iz, d, g).map_err(control_error)?;
         Ok(PyClassInitializer::from(PyPlant {
-            inner: AnyPlant::Quadrotor(plant),
+            inner: plant.into(),
         })
         .add_subclass(Self))
     }
@@ -145,11 +146,9 @@ impl PyQuadrotor {
 
     /// Hover at the origin: every state 0 but the thrust ``zeta = m g`` (SPEC §7).
     fn hover_state<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyAny>> {
-        match slf.as_super().get().inner {
-            AnyPlant::Quadrotor(q) => {
-                to_array(slf.py(), q.hover_state().as_slice().to_vec(), &[14])
-            }
-            AnyPlant::Tricycle(_) => Err(pyo3::exceptions::PyTypeError::new_err(
+        match slf.as_super().get().inner.downcast_ref::<Quadrotor>() {
+            Some(q) => to_array(slf.py(), q.hover_state().as_slice().to_vec(), &[14]),
+            None => Err(pyo3::exceptions::PyTypeError::new_err(
                 "hover_state: not a quadrotor",
             )),
         }
@@ -163,10 +162,10 @@ fn parameter(plant: &Bound<'_, PyPlant>, index: usize) -> f64 {
 
 #[pymethods]
 impl PyPlant {
-    /// ``"tricycle"`` or ``"quadrotor"``.
+    /// The plant's name, e.g. ``"tricycle"``.
     #[getter]
-    fn name(&self) -> &'static str {
-        self.inner.kind().name()
+    fn name(&self) -> &str {
+        self.inner.name()
     }
 
     /// Names of the state entries.
@@ -230,7 +229,7 @@ impl PyPlant {
     /// Indices of the outputs whose error norm the position metrics use.
     #[getter]
     fn position_outputs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
-        PyTuple::new(py, self.inner.description().position_outputs)
+        PyTuple::new(py, &self.inner.description().position_outputs)
     }
 
     /// Further outputs with metrics of their own, ``{name: output index}``
@@ -238,8 +237,8 @@ impl PyPlant {
     #[getter]
     fn metric_outputs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let dict = PyDict::new(py);
-        for m in self.inner.description().metric_outputs {
-            dict.set_item(m.name, m.output)?;
+        for m in &self.inner.description().metric_outputs {
+            dict.set_item(&m.name, m.output)?;
         }
         Ok(dict)
     }
@@ -249,10 +248,10 @@ impl PyPlant {
     #[getter]
     fn pml_coordinates<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let dict = PyDict::new(py);
-        for c in self.inner.description().coordinates {
+        for c in &self.inner.description().coordinates {
             let n = c.default_vertices.len();
-            let vertices = to_array(py, c.default_vertices, &[n])?;
-            dict.set_item(c.name, (policy_object(py, c.boundary)?, vertices))?;
+            let vertices = to_array(py, c.default_vertices.clone(), &[n])?;
+            dict.set_item(&c.name, (policy_object(py, c.boundary)?, vertices))?;
         }
         Ok(dict)
     }
@@ -318,60 +317,87 @@ impl PyPlant {
     fn __hash__(&self) -> u64 {
         use std::hash::{Hash, Hasher};
         let mut hasher = std::collections::hash_map::DefaultHasher::new();
-        self.inner.kind().hash(&mut hasher);
+        self.inner.name().hash(&mut hasher);
         for (_, value) in self.inner.parameters() {
             value.to_bits().hash(&mut hasher);
         }
         hasher.finish()
     }
 
+    /// A subclass rebuilds from its parameters; a base ``Plant`` from the registry.
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
         let py = slf.py();
-        let values: Vec<f64> = slf
-            .get()
-            .inner
-            .parameters()
-            .into_iter()
-            .map(|(_, v)| v)
-            .collect();
+        let inner = &slf.get().inner;
+        let values: Vec<f64> = inner.parameters().into_iter().map(|(_, v)| v).collect();
         let class: Bound<'py, PyType> = slf.get_type();
+        if class.is(py.get_type::<PyPlant>()) {
+            let build = wrap_pyfunction!(py_builtin_plant, py)?;
+            let args = (inner.name(), PyTuple::new(py, values)?);
+            return PyTuple::new(py, [build.into_any(), args.into_pyobject(py)?.into_any()]);
+        }
         PyTuple::new(py, [class.into_any(), PyTuple::new(py, values)?.into_any()])
     }
 
-    fn __repr__(&self) -> String {
-        let args: Vec<String> = self
+    fn __repr__(slf: &Bound<'_, Self>) -> PyResult<String> {
+        let args: Vec<String> = slf
+            .get()
             .inner
             .parameters()
             .iter()
             .map(|(n, v)| format!("{n}={}", pml_core::python_float(*v)))
             .collect();
-        let class = match self.inner {
-            AnyPlant::Tricycle(_) => "Tricycle",
-            AnyPlant::Quadrotor(_) => "Quadrotor",
-        };
-        format!("{class}({})", args.join(", "))
+        Ok(format!("{}({})", slf.get_type().name()?, args.join(", ")))
     }
 }
 
 /// Reads argument `arg` as a plant.
 pub fn extract_plant(arg: &str, obj: &Bound<'_, PyAny>) -> PyResult<AnyPlant> {
-    obj.cast::<PyPlant>().map(|p| p.get().inner).map_err(|_| {
-        let found = obj
-            .get_type()
-            .name()
-            .map(|n| n.to_string())
-            .unwrap_or_default();
-        pyo3::exceptions::PyTypeError::new_err(format!(
-            "{arg} must be a pmlrs.Tricycle or pmlrs.Quadrotor, got {found}"
-        ))
+    obj.cast::<PyPlant>()
+        .map(|p| p.get().inner.clone())
+        .map_err(|_| {
+            let found = obj
+                .get_type()
+                .name()
+                .map(|n| n.to_string())
+                .unwrap_or_default();
+            pyo3::exceptions::PyTypeError::new_err(format!(
+                "{arg} must be a pmlrs.Tricycle or pmlrs.Quadrotor, got {found}"
+            ))
+        })
+}
+
+/// A new Python plant object of the right class: a subclass for the plants
+/// that have one (named parameter getters), the base ``Plant`` otherwise.
+pub fn plant_object(py: Python<'_>, plant: AnyPlant) -> PyResult<Bound<'_, PyAny>> {
+    let (tricycle, quadrotor) = (
+        plant.downcast_ref::<Tricycle>().is_some(),
+        plant.downcast_ref::<Quadrotor>().is_some(),
+    );
+    let init = PyClassInitializer::from(PyPlant { inner: plant });
+    Ok(if tricycle {
+        Bound::new(py, init.add_subclass(PyTricycle))?.into_any()
+    } else if quadrotor {
+        Bound::new(py, init.add_subclass(PyQuadrotor))?.into_any()
+    } else {
+        Bound::new(py, init)?.into_any()
     })
 }
 
-/// A new Python plant object of the right class.
-pub fn plant_object(py: Python<'_>, plant: AnyPlant) -> PyResult<Bound<'_, PyAny>> {
-    let init = PyClassInitializer::from(PyPlant { inner: plant });
-    Ok(match plant {
-        AnyPlant::Tricycle(_) => Bound::new(py, init.add_subclass(PyTricycle))?.into_any(),
-        AnyPlant::Quadrotor(_) => Bound::new(py, init.add_subclass(PyQuadrotor))?.into_any(),
-    })
+/// The built-in plant ``name`` with ``parameters`` in constructor order (None:
+/// SPEC's defaults), e.g. ``builtin_plant("quadrotor", (0.7, 1.242, ...))``.
+#[pyfunction(name = "builtin_plant")]
+#[pyo3(signature = (name, parameters = None))]
+pub fn py_builtin_plant<'py>(
+    py: Python<'py>,
+    name: &str,
+    parameters: Option<Vec<f64>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let plant = builtin_plant(name, parameters.as_deref()).map_err(control_error)?;
+    plant_object(py, plant)
+}
+
+/// The names of the built-in plants, in registry order.
+#[pyfunction]
+pub fn builtin_plant_names<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+    PyTuple::new(py, BUILTIN_PLANTS.iter().map(|e| e.name))
 }

@@ -55,10 +55,7 @@ impl PyReference {
 
     /// The reference of scenario `name`.
     pub fn of_scenario(name: &str, inner: Arc<dyn Reference>) -> Self {
-        let repr = format!(
-            "Reference(scenario={name:?}, plant={:?})",
-            inner.plant().name()
-        );
+        let repr = format!("Reference(scenario={name:?}, plant={:?})", inner.plant());
         Self {
             inner,
             repr,
@@ -76,8 +73,7 @@ impl PyReference {
         let mut rest = flat.as_slice();
         Ok(self
             .inner
-            .plant()
-            .relative_degrees()
+            .orders()
             .iter()
             .map(|&r| {
                 let (head, tail) = rest.split_at(r + 1);
@@ -90,16 +86,16 @@ impl PyReference {
 
 #[pymethods]
 impl PyReference {
-    /// The plant whose outputs it supplies: ``"tricycle"`` or ``"quadrotor"``.
+    /// The name of the plant whose outputs it supplies, e.g. ``"tricycle"``.
     #[getter]
-    fn plant(&self) -> &'static str {
-        self.inner.plant().name()
+    fn plant(&self) -> &str {
+        self.inner.plant()
     }
 
     /// The highest derivative supplied per output (the plant's relative degrees).
     #[getter]
     fn relative_degrees<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
-        PyTuple::new(py, self.inner.plant().relative_degrees())
+        PyTuple::new(py, self.inner.orders())
     }
 
     /// Size of the reference model's state (0 for a plain trajectory).

@@ -6,7 +6,7 @@ use std::time::Duration;
 
 use pml_core::{
     batch_threads, simulate_batch_until, AnyPlant, BatchController, BatchJob, ControlError,
-    ControllerVariant, Gains, Grids, Scenario, SimOptions, SimResult, Simulator, SCENARIO_NAMES,
+    ControllerVariant, Gains, Grids, Scenario, SimOptions, SimResult, Simulator,
 };
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
@@ -94,7 +94,7 @@ pub fn simulate_batch<'py>(
         let plant = extract_plant(&format!("jobs[{index}].plant"), &plant)?;
         let controller = if controller.is_none() {
             let grids = grids
-                .map(|g| parse_grids(g, Grids::default_of(plant.kind())))
+                .map(|g| parse_grids(g, Grids::default_of(plant.description())))
                 .transpose()?;
             let gains = gains
                 .clone()
@@ -208,7 +208,7 @@ pub fn scenario<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyTuple
 /// The scenario names of SPEC §7, in order.
 #[pyfunction]
 pub fn scenario_names() -> Vec<&'static str> {
-    SCENARIO_NAMES.to_vec()
+    pml_core::scenario_names()
 }
 
 fn options(dt: f64, t_end: f64, record_every: &Bound<'_, PyAny>) -> PyResult<SimOptions> {

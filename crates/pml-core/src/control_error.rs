@@ -86,9 +86,12 @@ pub enum ControlError {
     #[error("grids: unknown coordinate '{name}' for the {plant}; expected one of {expected}")]
     UnknownGrid {
         name: String,
-        plant: &'static str,
+        plant: String,
         expected: String,
     },
+    /// A plant name that is not in the registry.
+    #[error("unknown plant '{name}'; expected one of {expected}")]
+    UnknownPlant { name: String, expected: String },
     /// PML grids given for the exact controller, which would silently ignore them.
     #[error("grids: the exact controller has no PML models; pass grids with variant 'pml' or 'pml-cellwise'")]
     GridsForExact,
@@ -108,8 +111,8 @@ pub enum ControlError {
     #[error("{what} is for the {found}, but the plant is the {expected}")]
     PlantMismatch {
         what: &'static str,
-        expected: &'static str,
-        found: &'static str,
+        expected: String,
+        found: String,
     },
     /// A direct control evaluation met a singular decoupling matrix or a
     /// non-finite A, b, v or μ (SPEC §5); the message starts with the cause.
@@ -163,8 +166,8 @@ pub fn python_float(value: f64) -> String {
 }
 
 /// `['a', 'b', ...]` as Python prints a list of strings.
-pub(crate) fn python_names(names: &[&str]) -> String {
-    let quoted: Vec<String> = names.iter().map(|n| format!("'{n}'")).collect();
+pub(crate) fn python_names(names: &[impl AsRef<str>]) -> String {
+    let quoted: Vec<String> = names.iter().map(|n| format!("'{}'", n.as_ref())).collect();
     format!("[{}]", quoted.join(", "))
 }
 
@@ -220,7 +223,11 @@ pub(crate) fn positive(name: &str, value: f64) -> Result<f64, ControlError> {
 }
 
 /// Checks an array's length and that every entry is finite; `names` label the entries.
-pub(crate) fn check_vector(arg: &str, values: &[f64], names: &[&str]) -> Result<(), ControlError> {
+pub(crate) fn check_vector(
+    arg: &str,
+    values: &[f64],
+    names: &[impl AsRef<str>],
+) -> Result<(), ControlError> {
     if values.len() != names.len() {
         return Err(ControlError::WrongLength {
             arg: arg.into(),
@@ -232,7 +239,7 @@ pub(crate) fn check_vector(arg: &str, values: &[f64], names: &[&str]) -> Result<
         Some(index) => Err(ControlError::NonFinite {
             arg: arg.into(),
             index,
-            name: names[index].into(),
+            name: names[index].as_ref().into(),
             value: values[index],
         }),
         None => Ok(()),

@@ -7,17 +7,21 @@
 //! v_i = η_{r,i}^(r_i) − Σ_{k<r_i} F_{i,k} e_i^(k),      μ = A(X)⁻¹ (v − b(X))
 //! ```
 //!
-//! [`TrackingController`] is that law over any [`LieModel`]; [`AnyController`]
-//! chooses the plant and the variant ([`ControllerVariant`]) at run time.
+//! [`TrackingController`] is that law over any [`LieModel`]; [`DynController`]
+//! is the same law behind the run-time interface, and [`AnyController`] the
+//! checked handle that chooses the plant and the variant
+//! ([`ControllerVariant`]) at run time.
 
-use std::fmt;
+use std::fmt::{self, Debug};
 use std::str::FromStr;
+use std::sync::Arc;
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::lie::{ControlModel, LieModel, LieTerms};
-use crate::primitives::{Grids, TableSource};
-use crate::{AnyPlant, ControlError, Plant, PlantKind, Quadrotor, Tricycle};
+use crate::lie::{LieModel, LieTerms};
+use crate::primitives::Grids;
+use crate::simulation::{DynRun, Run};
+use crate::{AnyPlant, ControlError, Plant, Reference, SimOptions};
 
 /// `|det A|` below this is singular (SPEC §5).
 pub const DET_TOLERANCE: f64 = 1e-9;
@@ -102,21 +106,32 @@ impl Gains {
     }
 
     /// The LQR gains (Q = I, R = 1) of every output's integrator chain, in closed
-    /// form (SPEC §5): r = 2: `(1, √3)`; r = 3: `(1, 1+√2, 1+√2)`;
+    /// form (SPEC §5): r = 1: `1`; r = 2: `(1, √3)`; r = 3: `(1, 1+√2, 1+√2)`;
     /// r = 4: `(1, √(5+2√5), 2+√5, √(5+2√5))`. The Python layer hands in scipy's
-    /// numerically solved gains instead; these are the Rust default.
-    pub fn lqr(kind: PlantKind) -> Self {
-        let chain = |r: usize| match r {
-            2 => vec![1.0, 3f64.sqrt()],
-            3 => vec![1.0, 1.0 + 2f64.sqrt(), 1.0 + 2f64.sqrt()],
-            _ => {
+    /// numerically solved gains (any r) instead; these are the Rust default.
+    pub fn lqr(relative_degrees: &[usize]) -> Result<Self, ControlError> {
+        let chain = |output: usize, r: usize| match r {
+            1 => Ok(vec![1.0]),
+            2 => Ok(vec![1.0, 3f64.sqrt()]),
+            3 => Ok(vec![1.0, 1.0 + 2f64.sqrt(), 1.0 + 2f64.sqrt()]),
+            4 => {
                 let outer = (5.0 + 2.0 * 5f64.sqrt()).sqrt();
-                vec![1.0, outer, 2.0 + 5f64.sqrt(), outer]
+                Ok(vec![1.0, outer, 2.0 + 5f64.sqrt(), outer])
             }
+            _ => Err(ControlError::Gains {
+                output,
+                detail: format!(
+                    "has no closed-form LQR default for relative degree {r}; pass the gains"
+                ),
+            }),
         };
-        Self {
-            per_output: kind.relative_degrees().iter().map(|&r| chain(r)).collect(),
-        }
+        Ok(Self {
+            per_output: relative_degrees
+                .iter()
+                .enumerate()
+                .map(|(i, &r)| chain(i, r))
+                .collect::<Result<_, _>>()?,
+        })
     }
 
     /// `F_i` of every output.
@@ -292,13 +307,6 @@ fn eliminate<const P: usize>(
     (det, b)
 }
 
-/// The tricycle's tracking controller over its primitive table, any variant.
-pub type TricycleController =
-    TrackingController<6, 2, ControlModel<Tricycle, TableSource<Tricycle>>>;
-/// The quadrotor's tracking controller over its primitive table, any variant.
-pub type QuadrotorController =
-    TrackingController<14, 4, ControlModel<Quadrotor, TableSource<Quadrotor>>>;
-
 /// Lie terms as plain arrays (for callers that do not know the plant at compile time).
 #[derive(Debug, Clone, PartialEq)]
 pub struct OutputLieTerms {
@@ -310,13 +318,124 @@ pub struct OutputLieTerms {
     pub decoupling: Vec<f64>,
 }
 
-/// A tracking controller of either plant and any variant, chosen at run time.
+/// A tracking controller behind the run-time interface (object-safe).
+///
+/// [`AnyController`] checks every argument before it calls these.
+pub trait DynController: Debug + Send + Sync {
+    /// The variant.
+    fn variant(&self) -> ControllerVariant;
+
+    /// The PML grids, `None` for the exact variant.
+    fn grids(&self) -> Option<&Grids>;
+
+    /// The gains, per output.
+    fn gains(&self) -> Gains;
+
+    /// The Lie terms at `state`.
+    fn lie_terms(&self, state: &[f64]) -> OutputLieTerms;
+
+    /// μ at `state` for the stacked reference derivatives `reference`, into `mu`.
+    fn control(&self, state: &[f64], reference: &[f64], mu: &mut [f64]) -> Result<(), Singularity>;
+
+    /// A closed-loop run of `plant` under this controller (SPEC §6); `plant`
+    /// and `reference` are checked against the controller's plant by the caller.
+    fn start<'a>(
+        &'a self,
+        plant: &'a AnyPlant,
+        reference: &'a dyn Reference,
+        initial_state: &[f64],
+        options: SimOptions,
+    ) -> Result<Box<dyn DynRun + 'a>, ControlError>;
+}
+
+/// The tracking law of a built-in plant's model, for the run-time interface.
+#[derive(Debug)]
+pub(crate) struct Built<const N: usize, const P: usize, M> {
+    law: TrackingController<N, P, M>,
+    variant: ControllerVariant,
+    grids: Option<Grids>,
+}
+
+impl<const N: usize, const P: usize, M: LieModel<N, P>> Built<N, P, M> {
+    /// The law over `model` with `gains`; `grids` are kept for the PML variants.
+    pub(crate) fn new(
+        model: M,
+        gains: &Gains,
+        variant: ControllerVariant,
+        grids: &Grids,
+    ) -> Result<Self, ControlError> {
+        Ok(Self {
+            law: TrackingController::new(model, gains)?,
+            variant,
+            grids: (variant != ControllerVariant::Exact).then(|| grids.clone()),
+        })
+    }
+}
+
+impl<const N: usize, const P: usize, M: LieModel<N, P> + Debug + 'static> DynController
+    for Built<N, P, M>
+{
+    fn variant(&self) -> ControllerVariant {
+        self.variant
+    }
+
+    fn grids(&self) -> Option<&Grids> {
+        self.grids.as_ref()
+    }
+
+    fn gains(&self) -> Gains {
+        self.law.gains()
+    }
+
+    fn lie_terms(&self, state: &[f64]) -> OutputLieTerms {
+        let terms = self.law.lie_terms(&SVector::from_column_slice(state));
+        OutputLieTerms {
+            derivatives: per_output(terms.derivatives.as_slice(), &M::Plant::RELATIVE_DEGREES),
+            drift: terms.drift.as_slice().to_vec(),
+            decoupling: terms.decoupling.transpose().as_slice().to_vec(),
+        }
+    }
+
+    fn control(&self, state: &[f64], reference: &[f64], mu: &mut [f64]) -> Result<(), Singularity> {
+        let control = self
+            .law
+            .control(&SVector::from_column_slice(state), reference)?;
+        mu.copy_from_slice(control.as_slice());
+        Ok(())
+    }
+
+    fn start<'a>(
+        &'a self,
+        plant: &'a AnyPlant,
+        reference: &'a dyn Reference,
+        initial_state: &[f64],
+        options: SimOptions,
+    ) -> Result<Box<dyn DynRun + 'a>, ControlError> {
+        let Some(simulated) = plant.downcast_ref::<M::Plant>() else {
+            return Err(ControlError::PlantMismatch {
+                what: "controller",
+                expected: plant.name().into(),
+                found: M::Plant::NAME.into(),
+            });
+        };
+        let run = Run::new(
+            simulated,
+            &self.law,
+            reference,
+            initial_state,
+            options,
+            plant.description(),
+        )?;
+        Ok(Box::new(run))
+    }
+}
+
+/// A tracking controller of any plant and variant: the plant it models
+/// (whose parameters may differ from the simulated plant's) and its law.
 #[derive(Debug, Clone)]
-pub enum AnyController {
-    /// The tricycle's (boxed, like the quadrotor's: the models are a few hundred bytes).
-    Tricycle(Box<TricycleController>),
-    /// The quadrotor's.
-    Quadrotor(Box<QuadrotorController>),
+pub struct AnyController {
+    plant: AnyPlant,
+    inner: Arc<dyn DynController>,
 }
 
 impl AnyController {
@@ -331,88 +450,65 @@ impl AnyController {
         if variant == ControllerVariant::Exact && grids.is_some() {
             return Err(ControlError::GridsForExact);
         }
-        let kind = plant.kind();
-        let default_grids = Grids::default_of(kind);
-        let grids = grids.unwrap_or(&default_grids);
-        let default_gains = Gains::lqr(kind);
-        let gains = gains.unwrap_or(&default_gains);
-        Ok(match (plant, grids) {
-            (AnyPlant::Tricycle(p), Grids::Tricycle(_)) => {
-                let model = ControlModel {
-                    plant: *p,
-                    primitives: TableSource::new(variant, *p, &grids.vertices())?,
-                };
-                Self::Tricycle(Box::new(TrackingController::new(model, gains)?))
-            }
-            (AnyPlant::Quadrotor(p), Grids::Quadrotor(_)) => {
-                let model = ControlModel {
-                    plant: *p,
-                    primitives: TableSource::new(variant, *p, &grids.vertices())?,
-                };
-                Self::Quadrotor(Box::new(TrackingController::new(model, gains)?))
-            }
-            _ => {
+        let description = plant.description();
+        let default_grids;
+        let grids = match grids {
+            Some(g) if g.plant() != description.name => {
                 return Err(ControlError::PlantMismatch {
                     what: "grids",
-                    expected: kind.name(),
-                    found: grids.kind().name(),
+                    expected: description.name.clone(),
+                    found: g.plant().into(),
                 })
             }
+            Some(g) => g,
+            None => {
+                default_grids = Grids::default_of(description);
+                &default_grids
+            }
+        };
+        let default_gains;
+        let gains = match gains {
+            Some(g) => g,
+            None => {
+                default_gains = Gains::lqr(&description.relative_degrees)?;
+                &default_gains
+            }
+        };
+        Ok(Self {
+            plant: plant.clone(),
+            inner: plant.dynamic().controller(variant, grids, gains)?,
         })
     }
 
     /// The plant the controller models.
-    pub fn plant(&self) -> AnyPlant {
-        match self {
-            Self::Tricycle(c) => AnyPlant::Tricycle(c.model().plant),
-            Self::Quadrotor(c) => AnyPlant::Quadrotor(c.model().plant),
-        }
+    pub fn plant(&self) -> &AnyPlant {
+        &self.plant
     }
 
     /// The variant.
     pub fn variant(&self) -> ControllerVariant {
-        match self {
-            Self::Tricycle(c) => c.model().primitives.variant(),
-            Self::Quadrotor(c) => c.model().primitives.variant(),
-        }
+        self.inner.variant()
     }
 
     /// The PML grids, `None` for the exact variant.
-    pub fn grids(&self) -> Option<Grids> {
-        match self {
-            Self::Tricycle(c) => c
-                .model()
-                .primitives
-                .axes()
-                .map(|a| Grids::from_axes(PlantKind::Tricycle, a)),
-            Self::Quadrotor(c) => c
-                .model()
-                .primitives
-                .axes()
-                .map(|a| Grids::from_axes(PlantKind::Quadrotor, a)),
-        }
+    pub fn grids(&self) -> Option<&Grids> {
+        self.inner.grids()
     }
 
     /// The gains, per output.
     pub fn gains(&self) -> Gains {
-        match self {
-            Self::Tricycle(c) => c.gains(),
-            Self::Quadrotor(c) => c.gains(),
-        }
+        self.inner.gains()
+    }
+
+    /// The run-time law (for the closed loop).
+    pub(crate) fn dynamic(&self) -> &dyn DynController {
+        self.inner.as_ref()
     }
 
     /// The Lie terms at `state` (checked: the plant's length, finite entries).
     pub fn lie_terms(&self, state: &[f64]) -> Result<OutputLieTerms, ControlError> {
-        let plant = self.plant();
-        plant.check_state("state", state)?;
-        Ok(match self {
-            Self::Tricycle(c) => {
-                output_terms::<6, 2, Tricycle>(&c.lie_terms(&SVector::from_column_slice(state)))
-            }
-            Self::Quadrotor(c) => {
-                output_terms::<14, 4, Quadrotor>(&c.lie_terms(&SVector::from_column_slice(state)))
-            }
-        })
+        self.plant.check_state("state", state)?;
+        Ok(self.inner.lie_terms(state))
     }
 
     /// μ at time `t` (for the error message) and `state`, for the reference
@@ -425,9 +521,8 @@ impl AnyController {
         state: &[f64],
         reference: &[f64],
     ) -> Result<Vec<f64>, ControlError> {
-        let plant = self.plant();
-        plant.check_state("state", state)?;
-        let expected = plant.kind().n_reference_derivatives();
+        self.plant.check_state("state", state)?;
+        let expected = self.plant.description().n_reference_derivatives();
         if reference.len() != expected {
             return Err(ControlError::WrongLength {
                 arg: "reference".into(),
@@ -435,24 +530,16 @@ impl AnyController {
                 found: reference.len(),
             });
         }
-        let singular = |s: Singularity| ControlError::Singular {
-            t,
-            det: s.det,
-            cause: s.cause,
-            state: state.to_vec(),
-        };
-        Ok(match self {
-            Self::Tricycle(c) => c
-                .control(&SVector::from_column_slice(state), reference)
-                .map_err(singular)?
-                .as_slice()
-                .to_vec(),
-            Self::Quadrotor(c) => c
-                .control(&SVector::from_column_slice(state), reference)
-                .map_err(singular)?
-                .as_slice()
-                .to_vec(),
-        })
+        let mut mu = vec![0.0; self.plant.n_inputs()];
+        self.inner
+            .control(state, reference, &mut mu)
+            .map_err(|s| ControlError::Singular {
+                t,
+                det: s.det,
+                cause: s.cause,
+                state: state.to_vec(),
+            })?;
+        Ok(mu)
     }
 }
 
@@ -467,17 +554,6 @@ fn per_output(stacked: &[f64], relative_degrees: &[usize]) -> Vec<Vec<f64>> {
             head.to_vec()
         })
         .collect()
-}
-
-/// Splits statically sized Lie terms into per-output arrays.
-fn output_terms<const N: usize, const P: usize, Pl: Plant<N, P>>(
-    terms: &LieTerms<N, P>,
-) -> OutputLieTerms {
-    OutputLieTerms {
-        derivatives: per_output(terms.derivatives.as_slice(), &Pl::RELATIVE_DEGREES),
-        drift: terms.drift.as_slice().to_vec(),
-        decoupling: terms.decoupling.transpose().as_slice().to_vec(),
-    }
 }
 
 #[cfg(test)]
@@ -516,13 +592,18 @@ mod tests {
 
     #[test]
     fn lqr_gains_match_the_paper() {
-        let g = Gains::lqr(PlantKind::Quadrotor);
+        let g = Gains::lqr(&crate::Quadrotor::RELATIVE_DEGREES).unwrap();
         let expected = [1.0, 3.0777, 4.2361, 3.0777];
         assert!(g.per_output()[0]
             .iter()
             .zip(expected)
             .all(|(a, b)| (a - b).abs() < 5e-5));
         assert_eq!(g.per_output()[3].len(), 2);
+        assert_eq!(Gains::lqr(&[1]).unwrap().per_output(), &[vec![1.0]]);
+        assert_eq!(
+            Gains::lqr(&[2, 5]).unwrap_err().to_string(),
+            "gains[1] has no closed-form LQR default for relative degree 5; pass the gains"
+        );
     }
 
     #[test]

@@ -47,13 +47,14 @@ pub use model::{
 
 pub use control_error::{python_float, python_list, ControlError};
 pub use controller::{
-    AnyController, ControllerVariant, Gains, OutputLieTerms, QuadrotorController, SingularCause,
-    Singularity, TrackingController, TricycleController, DET_TOLERANCE,
+    AnyController, ControllerVariant, DynController, Gains, OutputLieTerms, SingularCause,
+    Singularity, TrackingController, DET_TOLERANCE,
 };
 pub use integrator::{rk4_step, OdeSystem, Rk4};
 pub use lie::{ControlModel, LieModel, LieTerms};
 pub use plant::{
-    AnyPlant, MetricOutput, Plant, PlantDescription, PlantKind, PmlCoordinate, Quadrotor, Tricycle,
+    builtin_plant, AnyPlant, BuiltinEntry, DynPlant, MetricOutput, Plant, PlantDescription,
+    PmlCoordinate, Quadrotor, Tricycle, BUILTIN_PLANTS,
 };
 pub use primitives::{
     Grids, PrimitiveSource, PrimitiveTable, QuadrotorTerms, TableSource, TricycleTerms,
@@ -62,9 +63,9 @@ pub use reference::{
     reference_derivatives, reference_rhs, ChaoticQuadrotor, ChaoticTricycle, HarmonicSegment,
     Lorenz, PathReference, Reference, PAPER_WAYPOINTS,
 };
-pub use scenario::{Scenario, SCENARIO_NAMES};
+pub use scenario::{scenario_names, Scenario};
 pub use simulation::{
     batch_threads, simulate, simulate_batch, simulate_batch_until, BatchController, BatchJob,
-    ErrorMetrics, Metrics, SimOptions, SimResult, Simulator, Status, DIVERGENCE_BOUND,
+    DynRun, ErrorMetrics, Metrics, SimOptions, SimResult, Simulator, Status, DIVERGENCE_BOUND,
     MAX_RECORDED_SAMPLES, MAX_THREADS,
 };

@@ -9,16 +9,113 @@ use crate::{
     ControllerVariant, PathReference, Quadrotor, Reference, SimOptions, SimResult, Tricycle,
 };
 
-/// The scenario names, in SPEC §7's order.
-pub const SCENARIO_NAMES: [&str; 7] = [
-    "tricycle-ellipse",
-    "tricycle-waypoints",
-    "quadrotor-spiral-descent",
-    "quadrotor-spiral-ascent",
-    "quadrotor-waypoints",
-    "tricycle-chaotic",
-    "quadrotor-chaotic",
+/// What a scenario row builds: plant, reference, initial state and horizon.
+type Parts = (AnyPlant, Arc<dyn Reference>, Vec<f64>, f64);
+
+/// One scenario of the table: its name and how to build it.
+struct ScenarioRow {
+    name: &'static str,
+    build: fn() -> Result<Parts, ControlError>,
+}
+
+/// The quadrotor at hover, and its hover state.
+fn hovering() -> (AnyPlant, Vec<f64>) {
+    let quadrotor = Quadrotor::default();
+    let hover = quadrotor.hover_state().as_slice().to_vec();
+    (quadrotor.into(), hover)
+}
+
+/// The scenarios of SPEC §7, in its order; the one list of them.
+static SCENARIOS: &[ScenarioRow] = &[
+    // Fig. 4-6: x_r = 10 cos 0.1t, y_r = 25 sin 0.1t
+    ScenarioRow {
+        name: "tricycle-ellipse",
+        build: || {
+            Ok((
+                Tricycle::default().into(),
+                Arc::new(PathReference::ellipse([10.0, 25.0], 0.1, [0.0, 0.0])?),
+                vec![5.0, 0.0, FRAC_PI_2, 0.0, 2.5, 0.0],
+                63.0,
+            ))
+        },
+    },
+    // Fig. 7-9: quarter ellipses through the paper's passing points
+    ScenarioRow {
+        name: "tricycle-waypoints",
+        build: || {
+            Ok((
+                Tricycle::default().into(),
+                Arc::new(PathReference::quarter_ellipse_chain(&PAPER_WAYPOINTS, 0.1)?),
+                vec![0.0, 0.0, FRAC_PI_2, 0.0, 2.0, 0.0],
+                20.0 * PI,
+            ))
+        },
+    },
+    // Fig. 10, eq. 28: z_r = -1 - t/10 (z down: this climbs)
+    ScenarioRow {
+        name: "quadrotor-spiral-descent",
+        build: || {
+            let (plant, hover) = hovering();
+            Ok((
+                plant,
+                Arc::new(PathReference::paper_spiral(-0.1)?),
+                hover,
+                40.0,
+            ))
+        },
+    },
+    // Fig. 11 (choice): z_r = -1 + t/10
+    ScenarioRow {
+        name: "quadrotor-spiral-ascent",
+        build: || {
+            let (plant, hover) = hovering();
+            Ok((
+                plant,
+                Arc::new(PathReference::paper_spiral(0.1)?),
+                hover,
+                40.0,
+            ))
+        },
+    },
+    // Fig. 12, eq. 30-32
+    ScenarioRow {
+        name: "quadrotor-waypoints",
+        build: || {
+            let (plant, hover) = hovering();
+            Ok((
+                plant,
+                Arc::new(PathReference::quadrotor_waypoints()),
+                hover,
+                15.0 * PI,
+            ))
+        },
+    },
+    // a unicycle steered by a time-scaled Lorenz system
+    ScenarioRow {
+        name: "tricycle-chaotic",
+        build: || {
+            Ok((
+                Tricycle::default().into(),
+                Arc::new(ChaoticTricycle::default()),
+                vec![-1.0, 0.0, FRAC_PI_2, 0.0, 1.0, 0.0],
+                60.0,
+            ))
+        },
+    },
+    // p_r = (0, 0, -1) + 0.05 (λ - λ(0)), τ = 0.05
+    ScenarioRow {
+        name: "quadrotor-chaotic",
+        build: || {
+            let (plant, hover) = hovering();
+            Ok((plant, Arc::new(ChaoticQuadrotor::default()), hover, 40.0))
+        },
+    },
 ];
+
+/// The scenario names, in SPEC §7's order.
+pub fn scenario_names() -> Vec<&'static str> {
+    SCENARIOS.iter().map(|row| row.name).collect()
+}
 
 /// A plant, a reference, an initial plant state and the time grid.
 #[derive(Debug, Clone)]
@@ -40,72 +137,13 @@ pub struct Scenario {
 impl Scenario {
     /// The scenario of SPEC §7 called `name`.
     pub fn named(name: &str) -> Result<Self, ControlError> {
-        let tricycle = AnyPlant::Tricycle(Tricycle::default());
-        let quadrotor = Quadrotor::default();
-        let hover = quadrotor.hover_state().as_slice().to_vec();
-        let quadrotor = AnyPlant::Quadrotor(quadrotor);
-        let (plant, reference, initial_state, t_end): (
-            AnyPlant,
-            Arc<dyn Reference>,
-            Vec<f64>,
-            f64,
-        ) = match name {
-            // Fig. 4-6: x_r = 10 cos 0.1t, y_r = 25 sin 0.1t
-            "tricycle-ellipse" => (
-                tricycle,
-                Arc::new(PathReference::ellipse([10.0, 25.0], 0.1, [0.0, 0.0])?),
-                vec![5.0, 0.0, FRAC_PI_2, 0.0, 2.5, 0.0],
-                63.0,
-            ),
-            // Fig. 7-9: quarter ellipses through the paper's passing points
-            "tricycle-waypoints" => (
-                tricycle,
-                Arc::new(PathReference::quarter_ellipse_chain(&PAPER_WAYPOINTS, 0.1)?),
-                vec![0.0, 0.0, FRAC_PI_2, 0.0, 2.0, 0.0],
-                20.0 * PI,
-            ),
-            // Fig. 10, eq. 28: z_r = -1 - t/10 (z down: this climbs)
-            "quadrotor-spiral-descent" => (
-                quadrotor,
-                Arc::new(PathReference::paper_spiral(-0.1)?),
-                hover,
-                40.0,
-            ),
-            // Fig. 11 (choice): z_r = -1 + t/10
-            "quadrotor-spiral-ascent" => (
-                quadrotor,
-                Arc::new(PathReference::paper_spiral(0.1)?),
-                hover,
-                40.0,
-            ),
-            // Fig. 12, eq. 30-32
-            "quadrotor-waypoints" => (
-                quadrotor,
-                Arc::new(PathReference::quadrotor_waypoints()),
-                hover,
-                15.0 * PI,
-            ),
-            // a unicycle steered by a time-scaled Lorenz system
-            "tricycle-chaotic" => (
-                tricycle,
-                Arc::new(ChaoticTricycle::default()),
-                vec![-1.0, 0.0, FRAC_PI_2, 0.0, 1.0, 0.0],
-                60.0,
-            ),
-            // p_r = (0, 0, -1) + 0.05 (λ - λ(0)), τ = 0.05
-            "quadrotor-chaotic" => (
-                quadrotor,
-                Arc::new(ChaoticQuadrotor::default()),
-                hover,
-                40.0,
-            ),
-            _ => {
-                return Err(ControlError::UnknownScenario {
-                    name: name.into(),
-                    expected: crate::control_error::python_names(&SCENARIO_NAMES),
-                })
-            }
+        let Some(row) = SCENARIOS.iter().find(|row| row.name == name) else {
+            return Err(ControlError::UnknownScenario {
+                name: name.into(),
+                expected: crate::control_error::python_names(&scenario_names()),
+            });
         };
+        let (plant, reference, initial_state, t_end) = (row.build)()?;
         Ok(Self {
             name: name.into(),
             plant,
@@ -140,9 +178,9 @@ mod tests {
 
     #[test]
     fn every_name_builds() {
-        for name in SCENARIO_NAMES {
+        for name in scenario_names() {
             let s = Scenario::named(name).unwrap();
-            assert_eq!(s.plant.kind(), s.reference.plant(), "{name}");
+            assert_eq!(s.plant.name(), s.reference.plant(), "{name}");
             assert_eq!(s.initial_state.len(), s.plant.n_states());
         }
         let err = Scenario::named("ellipse").unwrap_err();

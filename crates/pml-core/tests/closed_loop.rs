@@ -5,9 +5,9 @@ use std::f64::consts::PI;
 use std::sync::Arc;
 
 use pml_core::{
-    simulate, simulate_batch, AnyController, AnyPlant, BatchController, BatchJob,
-    ControllerVariant, HarmonicSegment, PathReference, PlantKind, Quadrotor, Reference, Scenario,
-    SimOptions, Status, Tricycle, SCENARIO_NAMES,
+    scenario_names, simulate, simulate_batch, AnyController, AnyPlant, BatchController, BatchJob,
+    ControllerVariant, HarmonicSegment, PathReference, Quadrotor, Reference, Scenario, SimOptions,
+    Status, Tricycle,
 };
 use proptest::prelude::*;
 
@@ -25,9 +25,9 @@ impl Stream {
 }
 
 /// A random state away from the singularities: |u| > 0.5, |θ|, |φ| < 1, ζ > 2.
-fn random_state(kind: PlantKind, s: &mut Stream) -> Vec<f64> {
-    match kind {
-        PlantKind::Tricycle => vec![
+fn random_state(plant: &AnyPlant, s: &mut Stream) -> Vec<f64> {
+    match plant.name() {
+        "tricycle" => vec![
             5.0 * s.next(),
             5.0 * s.next(),
             4.0 * s.next(),
@@ -35,7 +35,7 @@ fn random_state(kind: PlantKind, s: &mut Stream) -> Vec<f64> {
             1.0 + s.next().abs(),
             s.next(),
         ],
-        PlantKind::Quadrotor => {
+        _ => {
             let mut x: Vec<f64> = (0..14).map(|_| s.next()).collect();
             x[3] *= 3.0;
             x[12] = 5.0 + 2.0 * s.next();
@@ -51,16 +51,18 @@ fn random_state(kind: PlantKind, s: &mut Stream) -> Vec<f64> {
 #[test]
 fn exact_lie_terms_are_the_derivatives_along_the_vector_field() {
     let mut s = Stream(7);
-    for kind in [PlantKind::Tricycle, PlantKind::Quadrotor] {
-        let plant = AnyPlant::default_of(kind);
+    for plant in [
+        AnyPlant::from(Tricycle::default()),
+        AnyPlant::from(Quadrotor::default()),
+    ] {
         let controller = AnyController::new(&plant, ControllerVariant::Exact, None, None).unwrap();
         for _ in 0..20 {
-            let x = random_state(kind, &mut s);
+            let x = random_state(&plant, &mut s);
             let mu: Vec<f64> = (0..plant.n_inputs()).map(|_| s.next()).collect();
             check_lie_derivatives(&plant, &controller, &x, &mu);
         }
     }
-    for name in SCENARIO_NAMES {
+    for name in scenario_names() {
         let trajectory = run(name, ControllerVariant::Pml, None, 20.0, 0.01);
         let plant = Scenario::named(name).unwrap().plant;
         let controller = AnyController::new(&plant, ControllerVariant::Exact, None, None).unwrap();
@@ -102,8 +104,8 @@ fn check_lie_derivatives(plant: &AnyPlant, controller: &AnyController, x: &[f64]
             };
             assert!(
                 (fd - expected).abs() < 1e-6 * (1.0 + expected.abs()),
-                "{:?} output {i} k {k}: {fd} vs {expected}",
-                plant.kind()
+                "{} output {i} k {k}: {fd} vs {expected}",
+                plant.name()
             );
         }
     }
@@ -112,13 +114,11 @@ fn check_lie_derivatives(plant: &AnyPlant, controller: &AnyController, x: &[f64]
 /// The exact quadrotor's `A_p` has an identically zero yaw-torque column (SPEC §4).
 #[test]
 fn exact_yaw_torque_does_not_tilt_the_thrust() {
-    let plant = AnyPlant::default_of(PlantKind::Quadrotor);
+    let plant = AnyPlant::from(Quadrotor::default());
     let controller = AnyController::new(&plant, ControllerVariant::Exact, None, None).unwrap();
     let mut s = Stream(3);
     for _ in 0..10 {
-        let terms = controller
-            .lie_terms(&random_state(PlantKind::Quadrotor, &mut s))
-            .unwrap();
+        let terms = controller.lie_terms(&random_state(&plant, &mut s)).unwrap();
         for i in 0..3 {
             assert!(terms.decoupling[i * 4 + 3].abs() < 1e-15);
         }
@@ -196,8 +196,13 @@ fn divergence_keeps_the_samples_so_far() {
         [0.0; 3],
     )
     .unwrap();
-    let reference = PathReference::new(PlantKind::Tricycle, vec![line], 0.0).unwrap();
-    let plant = AnyPlant::default_of(PlantKind::Tricycle);
+    let reference = PathReference::new(
+        AnyPlant::from(Tricycle::default()).description(),
+        vec![line],
+        0.0,
+    )
+    .unwrap();
+    let plant = AnyPlant::from(Tricycle::default());
     let controller = AnyController::new(&plant, ControllerVariant::Exact, None, None).unwrap();
     let x0 = [start, 0.0, 0.0, 0.0, 2.5, 0.0];
     let result = simulate(
@@ -349,7 +354,7 @@ fn recording_every_kth_sample_keeps_the_last() {
 
 #[test]
 fn every_scenario_and_variant_starts_well() {
-    for name in SCENARIO_NAMES {
+    for name in scenario_names() {
         for variant in ControllerVariant::ALL {
             let result = run(name, variant, None, 2.0, 0.01);
             assert_eq!(
@@ -374,9 +379,12 @@ fn batch_equals_serial_runs_and_may_build_controllers_per_job() {
             let mut x0 = scenario.initial_state.clone();
             x0[0] += 0.1 * i as f64;
             let (plant, controller) = if i % 2 == 0 {
-                (scenario.plant, BatchController::Shared(shared.clone()))
+                (
+                    scenario.plant.clone(),
+                    BatchController::Shared(shared.clone()),
+                )
             } else {
-                let plant = AnyPlant::Tricycle(Tricycle::new(1.0 + 0.1 * i as f64, 1.0).unwrap());
+                let plant = AnyPlant::from(Tricycle::new(1.0 + 0.1 * i as f64, 1.0).unwrap());
                 (
                     plant,
                     BatchController::Build {
@@ -402,8 +410,8 @@ fn batch_equals_serial_runs_and_may_build_controllers_per_job() {
 
 #[test]
 fn mismatched_parts_are_errors() {
-    let tricycle = AnyPlant::default_of(PlantKind::Tricycle);
-    let quadrotor = AnyPlant::default_of(PlantKind::Quadrotor);
+    let tricycle = AnyPlant::from(Tricycle::default());
+    let quadrotor = AnyPlant::from(Quadrotor::default());
     let controller = AnyController::new(&quadrotor, ControllerVariant::Pml, None, None).unwrap();
     let ellipse = PathReference::ellipse([10.0, 25.0], 0.1, [0.0; 2]).unwrap();
     let options = SimOptions::new(0.01, 1.0).unwrap();
@@ -455,15 +463,15 @@ proptest! {
     ) {
         let variant = ControllerVariant::ALL[variant];
         let plant = if quadrotor {
-            Quadrotor::new(params[0], params[1], params[2], params[3], params[4], params[5]).map(AnyPlant::Quadrotor)
+            Quadrotor::new(params[0], params[1], params[2], params[3], params[4], params[5]).map(AnyPlant::from)
         } else {
-            Tricycle::new(params[0], params[1]).map(AnyPlant::Tricycle)
+            Tricycle::new(params[0], params[1]).map(AnyPlant::from)
         };
-        let plant = plant.unwrap_or_else(|_| AnyPlant::default_of(if quadrotor { PlantKind::Quadrotor } else { PlantKind::Tricycle }));
+        let plant = plant.unwrap_or_else(|_| if quadrotor { Quadrotor::default().into() } else { Tricycle::default().into() });
         let controller = AnyController::new(&plant, variant, None, None).unwrap();
         let x = &state[..plant.n_states()];
         let _ = controller.lie_terms(x);
-        let reference: Vec<f64> = state.iter().cycle().take(plant.kind().n_reference_derivatives()).copied().collect();
+        let reference: Vec<f64> = state.iter().cycle().take(plant.description().n_reference_derivatives()).copied().collect();
         let _ = controller.control(0.0, x, &reference);
         let scenario_reference: Arc<dyn Reference> = if quadrotor {
             Arc::new(PathReference::paper_spiral(-0.1).unwrap())

@@ -26,10 +26,10 @@ use std::f64::consts::{FRAC_PI_2, PI};
 use std::sync::Arc;
 
 use pml_core::{
-    simulate, simulate_batch, AnyController, AnyPlant, BatchController, BatchJob, ChaoticQuadrotor,
-    ChaoticTricycle, ControlError, ControllerVariant, Gains, Grids, Lorenz, PathReference,
-    PlantKind, PmlError, Quadrotor, Reference, Scenario, SimOptions, SimResult, Simulator, Status,
-    Tricycle, DIVERGENCE_BOUND, SCENARIO_NAMES,
+    scenario_names, simulate, simulate_batch, AnyController, AnyPlant, BatchController, BatchJob,
+    ChaoticQuadrotor, ChaoticTricycle, ControlError, ControllerVariant, Gains, Grids, Lorenz,
+    PathReference, PmlError, Quadrotor, Reference, Scenario, SimOptions, SimResult, Simulator,
+    Status, Tricycle, DIVERGENCE_BOUND,
 };
 use proptest::prelude::*;
 
@@ -109,9 +109,9 @@ fn plant_recipe() -> impl Strategy<Value = PlantRecipe> {
 /// The plant, or the typed error its parameters must give.
 fn build_plant(recipe: &PlantRecipe) -> Result<AnyPlant, ControlError> {
     match *recipe {
-        PlantRecipe::Tricycle(l, m) => Tricycle::new(l, m).map(AnyPlant::Tricycle),
+        PlantRecipe::Tricycle(l, m) => Tricycle::new(l, m).map(AnyPlant::from),
         PlantRecipe::Quadrotor([m, ix, iy, iz, d, g]) => {
-            Quadrotor::new(m, ix, iy, iz, d, g).map(AnyPlant::Quadrotor)
+            Quadrotor::new(m, ix, iy, iz, d, g).map(AnyPlant::from)
         }
     }
 }
@@ -165,11 +165,10 @@ fn build_controller(
     grid: &Option<GridRecipe>,
     gains: &Option<Vec<Vec<f64>>>,
 ) -> Result<AnyController, ControlError> {
-    let kind = plant.kind();
-    let mut grids = Grids::default_of(kind);
+    let mut grids = Grids::default_of(plant.description());
     if let Some(g) = grid {
-        let name = grids.names()[g.coordinate % grids.names().len()];
-        grids.set(name, g.vertices.clone())?;
+        let name = grids.names()[g.coordinate % grids.names().len()].clone();
+        grids.set(&name, g.vertices.clone())?;
     }
     let gains = match gains {
         Some(per_output) => Some(Gains::new(per_output.clone(), plant.relative_degrees())?),
@@ -197,7 +196,7 @@ enum ReferenceRecipe {
 fn reference_recipe() -> impl Strategy<Value = ReferenceRecipe> {
     let small = || prop_oneof![6 => -30.0f64..30.0, 1 => wild()];
     prop_oneof![
-        3 => (0usize..SCENARIO_NAMES.len()).prop_map(ReferenceRecipe::Scenario),
+        3 => (0usize..scenario_names().len()).prop_map(ReferenceRecipe::Scenario),
         1 => prop::array::uniform5(small()).prop_map(ReferenceRecipe::Ellipse),
         1 => prop::array::uniform5(small()).prop_map(ReferenceRecipe::Spiral),
         1 => (prop::collection::vec(prop::array::uniform2(small()), 0..6), prop_oneof![3 => 0.01f64..1.0, 1 => wild()])
@@ -212,7 +211,7 @@ fn reference_recipe() -> impl Strategy<Value = ReferenceRecipe> {
 
 fn build_reference(recipe: &ReferenceRecipe) -> Result<Arc<dyn Reference>, ControlError> {
     Ok(match recipe {
-        ReferenceRecipe::Scenario(i) => Scenario::named(SCENARIO_NAMES[*i])?.reference,
+        ReferenceRecipe::Scenario(i) => Scenario::named(scenario_names()[*i])?.reference,
         ReferenceRecipe::Ellipse([a, b, w, cx, cy]) => {
             Arc::new(PathReference::ellipse([*a, *b], *w, [*cx, *cy])?)
         }
@@ -251,9 +250,9 @@ fn state_recipe() -> impl Strategy<Value = StateRecipe> {
 }
 
 fn initial_state(plant: &AnyPlant, recipe: &StateRecipe) -> Vec<f64> {
-    let nominal: Vec<f64> = match plant {
-        AnyPlant::Tricycle(_) => vec![0.0, 0.0, FRAC_PI_2, 0.0, 2.0, 0.0],
-        AnyPlant::Quadrotor(q) => q.hover_state().as_slice().to_vec(),
+    let nominal: Vec<f64> = match plant.downcast_ref::<Quadrotor>() {
+        None => vec![0.0, 0.0, FRAC_PI_2, 0.0, 2.0, 0.0],
+        Some(q) => q.hover_state().as_slice().to_vec(),
     };
     match recipe {
         StateRecipe::Perturbed(d) => nominal.iter().zip(d).map(|(x, d)| x + d).collect(),
@@ -368,7 +367,7 @@ fn check_result(
     }
     prop_assert_eq!(
         result.metrics.extra("yaw").is_some(),
-        plant.kind() == PlantKind::Quadrotor
+        plant.name() == "quadrotor"
     );
     Ok(())
 }
@@ -465,7 +464,7 @@ proptest! {
             Ok(terms) => prop_assert!(finite_state, "{:?}", terms),
             Err(e) => prop_assert!(!finite_state && matches!(e, ControlError::NonFinite { .. }), "{:?}", e),
         }
-        let r = &reference[..plant.kind().n_reference_derivatives()];
+        let r = &reference[..plant.description().n_reference_derivatives()];
         match controller.control(t, x, r) {
             Ok(mu) => {
                 prop_assert!(finite_state);
@@ -502,10 +501,10 @@ proptest! {
         // Invalid parts are mostly replaced by valid ones, so that most cases run.
         let plant = match build_plant(&plant) {
             Ok(p) => p,
-            Err(_) if fallback => AnyPlant::default_of(match plant {
-                PlantRecipe::Tricycle(..) => PlantKind::Tricycle,
-                PlantRecipe::Quadrotor(..) => PlantKind::Quadrotor,
-            }),
+            Err(_) if fallback => match plant {
+                PlantRecipe::Tricycle(..) => Tricycle::default().into(),
+                PlantRecipe::Quadrotor(..) => Quadrotor::default().into(),
+            },
             Err(_) => return Ok(()),
         };
         let controller = match build_controller(&plant, variant, &grid, &gains) {
@@ -517,10 +516,10 @@ proptest! {
             Err(_) => return Ok(()),
         };
         let reference = match build_reference(&reference) {
-            Ok(r) if r.plant() == plant.kind() || !fallback => r,
-            Ok(_) => Scenario::named(match plant.kind() {
-                PlantKind::Tricycle => ["tricycle-ellipse", "tricycle-waypoints", "tricycle-chaotic"][variant % 3],
-                PlantKind::Quadrotor => ["quadrotor-spiral-descent", "quadrotor-waypoints", "quadrotor-chaotic"][variant % 3],
+            Ok(r) if r.plant() == plant.name() || !fallback => r,
+            Ok(_) => Scenario::named(match plant.name() {
+                "tricycle" => ["tricycle-ellipse", "tricycle-waypoints", "tricycle-chaotic"][variant % 3],
+                _ => ["quadrotor-spiral-descent", "quadrotor-waypoints", "quadrotor-chaotic"][variant % 3],
             }).unwrap().reference,
             Err(e) => {
                 prop_assert!(is_argument_error(&e), "{:?}", e);
@@ -531,7 +530,7 @@ proptest! {
         let Some(options) = options.or_else(|| fallback.then(|| SimOptions::new(0.05, 1.0).unwrap())) else { return Ok(()) };
         let x0 = initial_state(&plant, &state);
         let result = simulate(&plant, &controller, reference.as_ref(), &x0, options);
-        let expected_error = reference.plant() != plant.kind() || !x0.iter().all(|v| v.is_finite());
+        let expected_error = reference.plant() != plant.name() || !x0.iter().all(|v| v.is_finite());
         let result = match result {
             Ok(r) => {
                 prop_assert!(!expected_error, "accepted a mismatched reference or non-finite state");
@@ -583,14 +582,14 @@ proptest! {
         // A batch of this job and a per-job-built variant equals the runs one by one.
         let jobs = vec![
             BatchJob {
-                plant,
+                plant: plant.clone(),
                 controller: BatchController::Shared(Arc::new(controller.clone())),
                 reference: reference.clone(),
                 initial_state: x0.clone(),
                 options,
             },
             BatchJob {
-                plant,
+                plant: plant.clone(),
                 controller: BatchController::Build { variant: ControllerVariant::ALL[(variant + 1) % 3], grids: None, gains: None },
                 reference: reference.clone(),
                 initial_state: x0.clone(),

@@ -2,7 +2,7 @@
 
 use nalgebra::{Matrix3, SVector, Vector3, Vector4};
 
-use super::{angle_grid, coordinate, Plant, PlantKind, PmlCoordinate};
+use super::{angle_grid, coordinate, Plant, PmlCoordinate};
 use crate::control_error::positive;
 use crate::ControlError;
 
@@ -147,7 +147,7 @@ pub(crate) fn quadrotor_state(
 }
 
 impl Plant<14, 4> for Quadrotor {
-    const KIND: PlantKind = PlantKind::Quadrotor;
+    const NAME: &'static str = "quadrotor";
     const STATE_NAMES: [&'static str; 14] = [
         "x", "y", "z", "psi", "theta", "phi", "v1", "v2", "v3", "p", "q", "r", "zeta", "xi",
     ];
@@ -155,7 +155,7 @@ impl Plant<14, 4> for Quadrotor {
     const OUTPUT_NAMES: [&'static str; 4] = ["x", "y", "z", "psi"];
     const PHYSICAL_INPUT_NAMES: [&'static str; 4] = ["u1", "u2", "u3", "u4"];
     const RELATIVE_DEGREES: [usize; 4] = [4, 4, 4, 2];
-    const POSITION_OUTPUTS: usize = 3;
+    const POSITION_OUTPUTS: &'static [usize] = &[0, 1, 2];
     const METRIC_OUTPUTS: &'static [(usize, &'static str)] = &[(3, "yaw")];
 
     /// ψ (periodic, 13 vertices), θ and φ (7 vertices dense near hover; paper §V-A).
@@ -195,15 +195,17 @@ impl Plant<14, 4> for Quadrotor {
         Vector4::new(state[12], mu[1], mu[2], mu[3])
     }
 
-    fn parameters(&self) -> Vec<(&'static str, f64)> {
-        vec![
-            ("m", self.m),
-            ("Ix", self.ix),
-            ("Iy", self.iy),
-            ("Iz", self.iz),
-            ("d", self.d),
-            ("g", self.g),
-        ]
+    const PARAMETER_NAMES: &'static [&'static str] = &["m", "Ix", "Iy", "Iz", "d", "g"];
+
+    fn parameter_values(&self) -> Vec<f64> {
+        vec![self.m, self.ix, self.iy, self.iz, self.d, self.g]
+    }
+
+    fn from_parameters(values: &[f64]) -> Result<Self, ControlError> {
+        match *values {
+            [m, ix, iy, iz, d, g] => Self::new(m, ix, iy, iz, d, g),
+            _ => Err(super::wrong_parameters(Self::PARAMETER_NAMES, values)),
+        }
     }
 }
 

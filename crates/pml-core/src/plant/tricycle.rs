@@ -4,7 +4,7 @@ use std::f64::consts::{FRAC_PI_2, FRAC_PI_3};
 
 use nalgebra::{SVector, Vector2, Vector6};
 
-use super::{angle_grid, coordinate, linspace, Plant, PlantKind, PmlCoordinate};
+use super::{angle_grid, coordinate, linspace, Plant, PmlCoordinate};
 use crate::control_error::positive;
 use crate::ControlError;
 
@@ -74,13 +74,13 @@ impl Tricycle {
 }
 
 impl Plant<6, 2> for Tricycle {
-    const KIND: PlantKind = PlantKind::Tricycle;
+    const NAME: &'static str = "tricycle";
     const STATE_NAMES: [&'static str; 6] = ["x", "y", "theta", "w", "u", "nu"];
     const INPUT_NAMES: [&'static str; 2] = ["mu1", "mu2"];
     const OUTPUT_NAMES: [&'static str; 2] = ["x", "y"];
     const PHYSICAL_INPUT_NAMES: [&'static str; 2] = ["v_s", "u2"];
     const RELATIVE_DEGREES: [usize; 2] = [3, 3];
-    const POSITION_OUTPUTS: usize = 2;
+    const POSITION_OUTPUTS: &'static [usize] = &[0, 1];
     const METRIC_OUTPUTS: &'static [(usize, &'static str)] = &[];
 
     /// θ (periodic) and w, 13 vertices each (paper §IV-A).
@@ -116,8 +116,17 @@ impl Plant<6, 2> for Tricycle {
         )
     }
 
-    fn parameters(&self) -> Vec<(&'static str, f64)> {
-        vec![("L", self.l), ("M", self.m)]
+    const PARAMETER_NAMES: &'static [&'static str] = &["L", "M"];
+
+    fn parameter_values(&self) -> Vec<f64> {
+        vec![self.l, self.m]
+    }
+
+    fn from_parameters(values: &[f64]) -> Result<Self, ControlError> {
+        match *values {
+            [l, m] => Self::new(l, m),
+            _ => Err(super::wrong_parameters(Self::PARAMETER_NAMES, values)),
+        }
     }
 }
 

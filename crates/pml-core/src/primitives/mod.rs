@@ -17,100 +17,73 @@ mod quadrotor;
 mod table;
 mod tricycle;
 
-pub use quadrotor::{QuadrotorGrids, QuadrotorTerms};
+pub use quadrotor::QuadrotorTerms;
 pub use table::{Channel, Group, Partial, PrimitiveSource, PrimitiveTable, TableSource};
-pub use tricycle::{TricycleGrids, TricycleTerms};
+pub use tricycle::TricycleTerms;
 
-use crate::{Axis, ControlError, PlantKind, PmlModel};
+use crate::{ControlError, PlantDescription, PmlModel};
 
-/// The PML vertex grids of one plant's controller.
+/// The PML vertex grids of one plant's controller: one list per PML
+/// coordinate, in the plant's coordinate order (SPEC §3, §4 defaults).
 #[derive(Debug, Clone, PartialEq)]
-pub enum Grids {
-    /// θ and w (SPEC §3).
-    Tricycle(TricycleGrids),
-    /// ψ, θ and φ (SPEC §4).
-    Quadrotor(QuadrotorGrids),
+pub struct Grids {
+    plant: String,
+    names: Vec<String>,
+    vertices: Vec<Vec<f64>>,
 }
 
 impl Grids {
-    /// SPEC's grids for `kind`.
-    pub fn default_of(kind: PlantKind) -> Self {
-        match kind {
-            PlantKind::Tricycle => Self::Tricycle(TricycleGrids::default()),
-            PlantKind::Quadrotor => Self::Quadrotor(QuadrotorGrids::default()),
+    /// The default grids of the plant `description` describes.
+    pub fn default_of(description: &PlantDescription) -> Self {
+        Self {
+            plant: description.name.clone(),
+            names: description
+                .coordinates
+                .iter()
+                .map(|c| c.name.clone())
+                .collect(),
+            vertices: description
+                .coordinates
+                .iter()
+                .map(|c| c.default_vertices.clone())
+                .collect(),
         }
     }
 
     /// The plant these grids are for.
-    pub fn kind(&self) -> PlantKind {
-        match self {
-            Self::Tricycle(_) => PlantKind::Tricycle,
-            Self::Quadrotor(_) => PlantKind::Quadrotor,
-        }
+    pub fn plant(&self) -> &str {
+        &self.plant
     }
 
     /// The coordinate names, in PML-axis order.
-    pub fn names(&self) -> &'static [&'static str] {
-        match self {
-            Self::Tricycle(_) => &["theta", "w"],
-            Self::Quadrotor(_) => &["psi", "theta", "phi"],
-        }
+    pub fn names(&self) -> &[String] {
+        &self.names
     }
 
     /// The vertices of coordinate `name`.
     pub fn get(&self, name: &str) -> Option<&[f64]> {
-        match (self, name) {
-            (Self::Tricycle(g), "theta") => Some(&g.theta),
-            (Self::Tricycle(g), "w") => Some(&g.w),
-            (Self::Quadrotor(g), "psi") => Some(&g.psi),
-            (Self::Quadrotor(g), "theta") => Some(&g.theta),
-            (Self::Quadrotor(g), "phi") => Some(&g.phi),
-            _ => None,
-        }
+        let i = self.names.iter().position(|n| n == name)?;
+        Some(&self.vertices[i])
     }
 
     /// The vertices of every coordinate, in [`names`](Self::names) order.
     pub fn vertices(&self) -> Vec<&[f64]> {
-        match self {
-            Self::Tricycle(g) => vec![&g.theta, &g.w],
-            Self::Quadrotor(g) => vec![&g.psi, &g.theta, &g.phi],
-        }
-    }
-
-    /// The grids of `kind` on `axes`, one per coordinate in [`names`](Self::names) order.
-    pub(crate) fn from_axes(kind: PlantKind, axes: &[Axis]) -> Self {
-        let v = |i: usize| axes.get(i).map_or_else(Vec::new, |a| a.vertices().to_vec());
-        match kind {
-            PlantKind::Tricycle => Self::Tricycle(TricycleGrids {
-                theta: v(0),
-                w: v(1),
-            }),
-            PlantKind::Quadrotor => Self::Quadrotor(QuadrotorGrids {
-                psi: v(0),
-                theta: v(1),
-                phi: v(2),
-            }),
-        }
+        self.vertices.iter().map(Vec::as_slice).collect()
     }
 
     /// Replaces the vertices of coordinate `name` (checked when the controller is built).
     pub fn set(&mut self, name: &str, vertices: Vec<f64>) -> Result<(), ControlError> {
-        let slot = match (&mut *self, name) {
-            (Self::Tricycle(g), "theta") => &mut g.theta,
-            (Self::Tricycle(g), "w") => &mut g.w,
-            (Self::Quadrotor(g), "psi") => &mut g.psi,
-            (Self::Quadrotor(g), "theta") => &mut g.theta,
-            (Self::Quadrotor(g), "phi") => &mut g.phi,
-            _ => {
-                return Err(ControlError::UnknownGrid {
-                    name: name.into(),
-                    plant: self.kind().name(),
-                    expected: crate::control_error::python_names(self.names()),
-                })
+        match self.names.iter().position(|n| n == name) {
+            Some(i) => {
+                self.vertices[i] = vertices;
+                Ok(())
             }
-        };
-        *slot = vertices;
-        Ok(())
+            None => Err(ControlError::UnknownGrid {
+                name: name.into(),
+                plant: self.plant.clone(),
+                expected: crate::control_error::python_names(&self.names),
+            }),
+        }
     }
 }
 
@@ -145,10 +118,11 @@ pub(crate) fn lookup(model: &PmlModel, x: &[f64], what: Lookup, out: &mut [f64])
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::Plant;
 
     #[test]
     fn grid_overrides_are_named() {
-        let mut grids = Grids::default_of(PlantKind::Tricycle);
+        let mut grids = Grids::default_of(&crate::Tricycle::default().description());
         grids.set("w", vec![-1.0, 1.0]).unwrap();
         assert_eq!(grids.get("w"), Some(&[-1.0, 1.0][..]));
         let err = grids.set("psi", vec![]).unwrap_err();

@@ -32,35 +32,6 @@ pub struct QuadrotorTerms {
     pub w_phi: Matrix3<f64>,
 }
 
-/// The PML vertices of the quadrotor's controller (paper §V-A).
-#[derive(Debug, Clone, PartialEq)]
-pub struct QuadrotorGrids {
-    /// Yaw ψ, periodic with P = 2π: default 13 vertices `-π, -5π/6, …, π`.
-    pub psi: Vec<f64>,
-    /// Pitch θ, extrapolated: default `{-5π/12, -δ, -δ/2, 0, δ/2, δ, 5π/12}`, δ = π/200.
-    pub theta: Vec<f64>,
-    /// Roll φ, extrapolated: default as θ.
-    pub phi: Vec<f64>,
-}
-
-impl Default for QuadrotorGrids {
-    /// The defaults of the plant's description.
-    fn default() -> Self {
-        let mut grids = Quadrotor::pml_coordinates()
-            .into_iter()
-            .map(|c| c.default_vertices);
-        let (psi, theta) = (
-            grids.next().unwrap_or_default(),
-            grids.next().unwrap_or_default(),
-        );
-        Self {
-            psi,
-            theta,
-            phi: grids.next().unwrap_or_default(),
-        }
-    }
-}
-
 /// Entries of the attitude table: `G1, G2`, then `∂G1/∂(ψ, θ, φ)`, `∂G2/∂(ψ, θ, φ)`,
 /// then the second partials `(ψψ, ψθ, ψφ, θθ, θφ, φφ)` of G1 and of G2.
 const ATTITUDE: usize = 20;
@@ -289,15 +260,16 @@ mod tests {
     #[test]
     fn table_i_of_the_paper() {
         // a = sin φ sec θ at (θ, φ) = (-5π/12, 5π/12): the paper's f41 corner value 3.7321.
-        let grids = QuadrotorGrids::default();
+        let grids = crate::Grids::default_of(&Quadrotor::default().description());
         let pml = TableSource::new(
             ControllerVariant::Pml,
             Quadrotor::default(),
-            &[&grids.psi, &grids.theta, &grids.phi],
+            &grids.vertices(),
         )
         .unwrap();
+        let (theta, phi) = (grids.get("theta").unwrap(), grids.get("phi").unwrap());
         let mut p = [0.0; QuadrotorTerms::CHANNELS];
-        pml.at(&[0.0, grids.theta[0], grids.phi[6]], &mut p);
+        pml.at(&[0.0, theta[0], phi[6]], &mut p);
         let terms = QuadrotorTerms::from_channels(&p);
         assert!(
             (terms.w[(0, 1)] - 3.7321).abs() < 5e-5,

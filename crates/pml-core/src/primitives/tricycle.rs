@@ -42,29 +42,6 @@ impl TricycleTerms {
     }
 }
 
-/// The PML vertices of the tricycle's controller (paper §IV-A).
-#[derive(Debug, Clone, PartialEq)]
-pub struct TricycleGrids {
-    /// Heading θ, periodic with P = 2π: default 13 vertices `-π, -5π/6, …, π`.
-    pub theta: Vec<f64>,
-    /// Steering auxiliary w, extrapolated: default 13 vertices `-3.0, -2.5, …, 3.0`.
-    pub w: Vec<f64>,
-}
-
-impl Default for TricycleGrids {
-    /// The defaults of the plant's description.
-    fn default() -> Self {
-        let mut grids = Tricycle::pml_coordinates()
-            .into_iter()
-            .map(|c| c.default_vertices);
-        let theta = grids.next().unwrap_or_default();
-        Self {
-            theta,
-            w: grids.next().unwrap_or_default(),
-        }
-    }
-}
-
 /// θ and w (the plant's description).
 static COORDINATES: LazyLock<Vec<PmlCoordinate>> = LazyLock::new(Tricycle::pml_coordinates);
 
@@ -126,11 +103,11 @@ mod tests {
 
     #[test]
     fn cellwise_slopes_are_secants() {
-        let grids = TricycleGrids::default();
+        let grids = crate::Grids::default_of(&Tricycle::default().description());
         let s = TableSource::new(
             ControllerVariant::PmlCellwise,
             Tricycle::default(),
-            &[&grids.theta, &grids.w],
+            &grids.vertices(),
         )
         .unwrap();
         let mut p = [0.0; TricycleTerms::CHANNELS];
@@ -143,11 +120,11 @@ mod tests {
 
     #[test]
     fn a_grid_override_is_checked() {
-        let grids = TricycleGrids::default();
+        let grids = crate::Grids::default_of(&Tricycle::default().description());
         let err = TableSource::new(
             ControllerVariant::Pml,
             Tricycle::default(),
-            &[&[0.0, 1.0, 2.0], &grids.w],
+            &[&[0.0, 1.0, 2.0], grids.get("w").unwrap()],
         )
         .unwrap_err();
         assert!(

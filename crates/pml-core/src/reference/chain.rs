@@ -4,7 +4,7 @@ use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
 use super::{HarmonicSegment, PathReference};
 use crate::control_error::{point, positive};
-use crate::{ControlError, PlantKind};
+use crate::{ControlError, Plant, Tricycle};
 
 /// The paper's passing points (§VI-A-2), the `tricycle-waypoints` scenario.
 pub const PAPER_WAYPOINTS: [[f64; 2]; 5] = [
@@ -101,7 +101,7 @@ impl PathReference {
             )?);
             starts_vertical = !starts_vertical;
         }
-        Self::new(PlantKind::Tricycle, segments, 0.0)
+        Self::new(&Tricycle::default().description(), segments, 0.0)
     }
 }
 

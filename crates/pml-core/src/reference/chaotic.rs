@@ -7,7 +7,7 @@ use nalgebra::{Matrix3, Vector3};
 
 use super::{finite_all, Reference};
 use crate::control_error::finite;
-use crate::{ControlError, PlantKind};
+use crate::{ControlError, Plant, Quadrotor, Tricycle};
 
 /// The Lorenz system `f(λ) = (σ(λ2 − λ1), λ1(ρ − λ3) − λ2, λ1 λ2 − β λ3)`.
 ///
@@ -142,8 +142,12 @@ impl ChaoticTricycle {
 }
 
 impl Reference for ChaoticTricycle {
-    fn plant(&self) -> PlantKind {
-        PlantKind::Tricycle
+    fn plant(&self) -> &str {
+        Tricycle::NAME
+    }
+
+    fn orders(&self) -> &[usize] {
+        &Tricycle::RELATIVE_DEGREES
     }
 
     fn state_names(&self) -> &'static [&'static str] {
@@ -249,8 +253,12 @@ impl ChaoticQuadrotor {
 }
 
 impl Reference for ChaoticQuadrotor {
-    fn plant(&self) -> PlantKind {
-        PlantKind::Quadrotor
+    fn plant(&self) -> &str {
+        Quadrotor::NAME
+    }
+
+    fn orders(&self) -> &[usize] {
+        &Quadrotor::RELATIVE_DEGREES
     }
 
     fn state_names(&self) -> &'static [&'static str] {
@@ -286,7 +294,7 @@ mod tests {
 
     /// Integrates `reference` with tiny Euler steps and checks the derivatives by differences.
     fn check_model(reference: &dyn Reference, t: f64) {
-        let n = reference.plant().n_reference_derivatives();
+        let n = reference.n_derivatives();
         let r0 = reference.initial_state();
         let mut r = r0.clone();
         let mut dr = vec![0.0; r.len()];
@@ -318,7 +326,7 @@ mod tests {
         let mut here = vec![0.0; n];
         reference.derivatives(t, &r, &mut here);
         let mut offset = 0;
-        for &order in reference.plant().relative_degrees() {
+        for &order in reference.orders() {
             for k in 0..order {
                 let fd = (up[offset + k] - down[offset + k]) / (2.0 * h);
                 let scale = 1.0 + here[offset + k + 1].abs();

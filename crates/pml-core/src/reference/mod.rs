@@ -22,16 +22,24 @@ pub use chaotic::{ChaoticQuadrotor, ChaoticTricycle, Lorenz};
 pub use path::{HarmonicSegment, PathReference};
 
 use crate::control_error::check_vector;
-use crate::{ControlError, PlantKind};
+use crate::ControlError;
 
 /// A reference for one plant's outputs.
 ///
 /// `derivatives` fills `out` output after output: `(η_{r,i}, η_{r,i}^(1), …,
 /// η_{r,i}^(r_i))` for every output i, `Σ (r_i + 1)` entries
-/// ([`PlantKind::n_reference_derivatives`]).
+/// ([`n_derivatives`](Self::n_derivatives)).
 pub trait Reference: Debug + Send + Sync {
-    /// The plant whose outputs this reference supplies.
-    fn plant(&self) -> PlantKind;
+    /// The name of the plant whose outputs this reference supplies.
+    fn plant(&self) -> &str;
+
+    /// The highest derivative supplied per output (the plant's relative degrees).
+    fn orders(&self) -> &[usize];
+
+    /// Length of the derivative vector: `Σ (r_i + 1)`.
+    fn n_derivatives(&self) -> usize {
+        self.orders().iter().map(|r| r + 1).sum()
+    }
 
     /// Names of the reference model's state entries (none for a plain trajectory).
     fn state_names(&self) -> &'static [&'static str] {
@@ -62,7 +70,7 @@ pub fn reference_derivatives(
     state: Option<&[f64]>,
 ) -> Result<Vec<f64>, ControlError> {
     let state = checked_state(reference, t, state)?;
-    let mut out = vec![0.0; reference.plant().n_reference_derivatives()];
+    let mut out = vec![0.0; reference.n_derivatives()];
     reference.derivatives(t, &state, &mut out);
     Ok(out)
 }

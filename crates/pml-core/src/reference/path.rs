@@ -4,7 +4,7 @@ use std::f64::consts::{FRAC_PI_3, PI};
 
 use super::{finite_all, Reference};
 use crate::control_error::finite;
-use crate::{ControlError, PlantKind};
+use crate::{ControlError, Plant, PlantDescription, Quadrotor, Tricycle};
 
 /// A path `p(t) = c0 + c1 β + a cos β + b sin β` with `β = beta0 + rate (t − start)`,
 /// per coordinate (2 for the tricycle, 3 for the quadrotor; unused entries are 0).
@@ -69,25 +69,39 @@ impl HarmonicSegment {
     }
 }
 
-/// A piecewise harmonic path, plus a constant yaw ψ_r for the quadrotor.
+/// A piecewise harmonic path for a plant's position outputs, plus a constant
+/// value ψ_r (the quadrotor's yaw) for every other output.
 ///
 /// Segment i is active on `[T_i, T_{i+1})`; the first is used before `T_0` and
 /// the last past the last joint (so `t = t_end` uses the last one). The
 /// derivatives jump at the joints (SPEC §6, docs/conventions.md).
 #[derive(Debug, Clone, PartialEq)]
 pub struct PathReference {
-    plant: PlantKind,
+    plant: String,
+    orders: Vec<usize>,
+    /// Per output, the path coordinate it follows (`None`: the constant `yaw`).
+    coordinates: Vec<Option<usize>>,
     segments: Vec<HarmonicSegment>,
     yaw: f64,
 }
 
 impl PathReference {
-    /// A path for `plant` from `segments` with strictly increasing starts; `yaw` is ψ_r (quadrotor only).
+    /// A path for the plant `plant` describes from `segments` with strictly
+    /// increasing starts: its position outputs follow the path's coordinates
+    /// (at most 3), every other output is the constant `yaw`.
     pub fn new(
-        plant: PlantKind,
+        plant: &PlantDescription,
         segments: Vec<HarmonicSegment>,
         yaw: f64,
     ) -> Result<Self, ControlError> {
+        let positions = &plant.position_outputs;
+        if positions.len() > 3 {
+            return Err(ControlError::WrongLength {
+                arg: "position outputs of a path".into(),
+                expected: 3,
+                found: positions.len(),
+            });
+        }
         if segments.is_empty() {
             return Err(ControlError::WrongLength {
                 arg: "segments".into(),
@@ -102,11 +116,20 @@ impl PathReference {
                 requirement: "after the previous segment's start",
             });
         }
-        Ok(Self {
-            plant,
+        Ok(Self::unchecked(plant, segments, finite("yaw", yaw)?))
+    }
+
+    /// [`new`](Self::new) for arguments known to be valid.
+    fn unchecked(plant: &PlantDescription, segments: Vec<HarmonicSegment>, yaw: f64) -> Self {
+        Self {
+            plant: plant.name.clone(),
+            orders: plant.relative_degrees.clone(),
+            coordinates: (0..plant.relative_degrees.len())
+                .map(|i| plant.position_outputs.iter().position(|&p| p == i))
+                .collect(),
             segments,
-            yaw: finite("yaw", yaw)?,
-        })
+            yaw,
+        }
     }
 
     /// `x_r = cx + A cos ωt, y_r = cy + B sin ωt` for the tricycle (SPEC §7;
@@ -127,7 +150,7 @@ impl PathReference {
             [a, 0.0, 0.0],
             [0.0, b, 0.0],
         )?;
-        Self::new(PlantKind::Tricycle, vec![segment], 0.0)
+        Self::new(&Tricycle::default().description(), vec![segment], 0.0)
     }
 
     /// The quadrotor spiral of paper eq. 28: `x_r = R cos ωt, y_r = R sin ωt,
@@ -160,7 +183,7 @@ impl PathReference {
             [r, 0.0, 0.0],
             [0.0, r, 0.0],
         )?;
-        Self::new(PlantKind::Quadrotor, vec![segment], yaw)
+        Self::new(&Quadrotor::default().description(), vec![segment], yaw)
     }
 
     /// SPEC §7's defaults of [`spiral`](Self::spiral) with the given vertical rate.
@@ -204,11 +227,7 @@ impl PathReference {
                 b: [4.0, 0.0, 0.0],
             },
         ];
-        Self {
-            plant: PlantKind::Quadrotor,
-            segments,
-            yaw: 0.0,
-        }
+        Self::unchecked(&Quadrotor::default().description(), segments, 0.0)
     }
 
     /// The segments.
@@ -231,23 +250,26 @@ impl PathReference {
 }
 
 impl Reference for PathReference {
-    fn plant(&self) -> PlantKind {
-        self.plant
+    fn plant(&self) -> &str {
+        &self.plant
+    }
+
+    fn orders(&self) -> &[usize] {
+        &self.orders
     }
 
     fn derivatives(&self, t: f64, _state: &[f64], out: &mut [f64]) {
         let segment = &self.segments[self.active_segment(t)];
-        let degrees = self.plant.relative_degrees();
-        let positions = self.plant.position_outputs();
         let mut offset = 0;
-        for (i, &r) in degrees.iter().enumerate() {
+        for (&r, coordinate) in self.orders.iter().zip(&self.coordinates) {
             let slot = &mut out[offset..offset + r + 1];
-            if i < positions {
-                segment.coordinate(t, i, slot);
-            } else {
-                // the quadrotor's constant yaw
-                slot.fill(0.0);
-                slot[0] = self.yaw;
+            match *coordinate {
+                Some(c) => segment.coordinate(t, c, slot),
+                None => {
+                    // a constant output (the quadrotor's yaw)
+                    slot.fill(0.0);
+                    slot[0] = self.yaw;
+                }
             }
             offset += r + 1;
         }
@@ -260,7 +282,7 @@ mod tests {
 
     /// Central differences of the k-th derivative reproduce the (k+1)-th.
     fn check_derivatives(reference: &PathReference, times: &[f64]) {
-        let n = reference.plant().n_reference_derivatives();
+        let n = reference.n_derivatives();
         let (mut up, mut down, mut here) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
         let h = 1e-5;
         for &t in times {
@@ -268,7 +290,7 @@ mod tests {
             reference.derivatives(t - h, &[], &mut down);
             reference.derivatives(t, &[], &mut here);
             let mut offset = 0;
-            for &r in reference.plant().relative_degrees() {
+            for &r in reference.orders() {
                 for k in 0..r {
                     let fd = (up[offset + k] - down[offset + k]) / (2.0 * h);
                     assert!(

@@ -3,10 +3,13 @@
 use nalgebra::SVector;
 
 use super::metrics::MetricsAccumulator;
-use super::{SimOptions, SimResult, Status, DIVERGENCE_BOUND};
+use super::{DynRun, SimOptions, SimResult, Status, DIVERGENCE_BOUND};
 use crate::integrator::{OdeSystem, Rk4};
 use crate::lie::LieModel;
-use crate::{buffer, python_list, ControlError, Plant, Reference, Singularity, TrackingController};
+use crate::{
+    buffer, python_list, ControlError, Plant, PlantDescription, Reference, Singularity,
+    TrackingController,
+};
 
 /// A stage whose control is singular: its time, why, and plant state.
 pub(crate) struct StageSingular<const N: usize> {
@@ -142,16 +145,21 @@ pub(crate) struct Run<'a, const N: usize, const P: usize, Pl, M> {
     recorder: Recorder,
     metrics: MetricsAccumulator,
     outcome: Option<(Status, String)>,
+    /// The simulated plant's name, for the result.
+    name: String,
 }
 
 impl<'a, const N: usize, const P: usize, Pl: Plant<N, P>, M: LieModel<N, P>> Run<'a, N, P, Pl, M> {
-    /// A run from `initial_state` (checked by the caller) and the reference's own initial state.
+    /// A run from `initial_state` (checked by the caller) and the reference's
+    /// own initial state; `description` (the simulated plant's) names the
+    /// result and chooses the metric outputs.
     pub(crate) fn new(
         plant: &'a Pl,
         controller: &'a TrackingController<N, P, M>,
         reference: &'a dyn Reference,
         initial_state: &[f64],
         options: SimOptions,
+        description: &PlantDescription,
     ) -> Result<Self, ControlError> {
         let mut y = initial_state.to_vec();
         y.extend(reference.initial_state());
@@ -171,7 +179,11 @@ impl<'a, const N: usize, const P: usize, Pl: Plant<N, P>, M: LieModel<N, P>> Run
             options,
             next: 0,
             recorder,
-            metrics: MetricsAccumulator::new(Pl::POSITION_OUTPUTS, Pl::METRIC_OUTPUTS),
+            metrics: MetricsAccumulator::new(
+                &description.position_outputs,
+                &description.metric_outputs,
+            ),
+            name: description.name.clone(),
             outcome: None,
         })
     }
@@ -266,7 +278,7 @@ impl<'a, const N: usize, const P: usize, Pl: Plant<N, P>, M: LieModel<N, P>> Run
         let (status, message) = self.outcome.take().unwrap_or((Status::Ok, String::new()));
         let [t, state, mu, inputs, eta, eta_ref, error, reference_state] = self.recorder.columns;
         SimResult {
-            plant: Pl::KIND,
+            plant: self.name,
             n_samples: self.recorder.rows,
             t,
             state,
@@ -280,5 +292,17 @@ impl<'a, const N: usize, const P: usize, Pl: Plant<N, P>, M: LieModel<N, P>> Run
             status,
             message,
         }
+    }
+}
+
+impl<const N: usize, const P: usize, Pl: Plant<N, P>, M: LieModel<N, P>> DynRun
+    for Run<'_, N, P, Pl, M>
+{
+    fn advance(&mut self, max_samples: usize) -> bool {
+        Run::advance(self, max_samples)
+    }
+
+    fn finish(self: Box<Self>) -> SimResult {
+        Run::finish(*self)
     }
 }

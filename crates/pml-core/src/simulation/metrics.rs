@@ -1,5 +1,7 @@
 //! Tracking metrics (SPEC §6, docs/conventions.md).
 
+use crate::MetricOutput;
+
 /// `final`, `max` and `rms` of an error magnitude over the samples.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ErrorMetrics {
@@ -68,30 +70,31 @@ impl Accumulator {
 /// The accumulators of one run: the position norm and each metric output.
 #[derive(Debug, Clone)]
 pub(crate) struct MetricsAccumulator {
-    positions: usize,
+    positions: Vec<usize>,
     position: Accumulator,
-    extra: Vec<(usize, &'static str, Accumulator)>,
+    extra: Vec<(usize, String, Accumulator)>,
 }
 
 impl MetricsAccumulator {
-    /// Metrics over the norm of the first `positions` error entries, and over
-    /// `|e_i|` of each `(i, name)` in `extra`.
-    pub(crate) fn new(positions: usize, extra: &[(usize, &'static str)]) -> Self {
+    /// Metrics over the norm of the error entries `positions`, and over
+    /// `|e_i|` of each metric output in `extra`.
+    pub(crate) fn new(positions: &[usize], extra: &[MetricOutput]) -> Self {
         Self {
-            positions,
+            positions: positions.to_vec(),
             position: Accumulator::default(),
             extra: extra
                 .iter()
-                .map(|&(i, name)| (i, name, Accumulator::default()))
+                .map(|m| (m.output, m.name.clone(), Accumulator::default()))
                 .collect(),
         }
     }
 
     /// Adds one sample's error `e = η − η_r`.
     pub(crate) fn push(&mut self, error: &[f64]) {
-        let norm = error[..self.positions]
+        let norm = self
+            .positions
             .iter()
-            .map(|e| e * e)
+            .map(|&i| error[i] * error[i])
             .sum::<f64>()
             .sqrt();
         self.position.push(norm);
@@ -106,7 +109,7 @@ impl MetricsAccumulator {
             extra: self
                 .extra
                 .iter()
-                .map(|(_, n, a)| (n.to_string(), a.metrics()))
+                .map(|(_, n, a)| (n.clone(), a.metrics()))
                 .collect(),
         }
     }
@@ -118,7 +121,11 @@ mod tests {
 
     #[test]
     fn plain_mean_rms_over_all_samples() {
-        let mut m = MetricsAccumulator::new(3, &[(3, "yaw")]);
+        let yaw = MetricOutput {
+            output: 3,
+            name: "yaw".into(),
+        };
+        let mut m = MetricsAccumulator::new(&[0, 1, 2], &[yaw]);
         m.push(&[3.0, 4.0, 0.0, -1.0]);
         m.push(&[0.0, 0.0, 1.0, 0.5]);
         m.push(&[0.0, 2.0, 0.0, 0.0]);
@@ -133,7 +140,7 @@ mod tests {
 
     #[test]
     fn no_samples_give_nan() {
-        let metrics = MetricsAccumulator::new(2, &[]).metrics();
+        let metrics = MetricsAccumulator::new(&[0, 1], &[]).metrics();
         assert!(metrics.position.rms_error.is_nan() && metrics.extra.is_empty());
     }
 }

@@ -17,12 +17,9 @@ pub use batch::{
 pub use metrics::{ErrorMetrics, Metrics};
 pub use options::{SimOptions, MAX_RECORDED_SAMPLES};
 
-use closed_loop::Run;
+pub(crate) use closed_loop::Run;
 
-use crate::controller::{QuadrotorController, TricycleController};
-use crate::lie::ControlModel;
-use crate::primitives::TableSource;
-use crate::{AnyController, AnyPlant, ControlError, PlantKind, Quadrotor, Reference, Tricycle};
+use crate::{AnyController, AnyPlant, ControlError, Reference};
 
 /// `max|X| > 1e6` is divergence (SPEC §5).
 pub const DIVERGENCE_BOUND: f64 = 1e6;
@@ -52,8 +49,8 @@ impl Status {
 /// The recorded samples of one run; arrays are row-major, one row per sample.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimResult {
-    /// The simulated plant.
-    pub plant: PlantKind,
+    /// The simulated plant's name.
+    pub plant: String,
     /// Number of recorded samples K.
     pub n_samples: usize,
     /// Sample times (K).
@@ -80,17 +77,18 @@ pub struct SimResult {
     pub message: String,
 }
 
-/// One simulation that can be advanced in slices.
-pub struct Simulator<'a> {
-    run: AnyRun<'a>,
+/// One run behind the run-time interface: advanced in slices, then finished.
+pub trait DynRun: Send {
+    /// Runs at most `max_samples` more samples; true once the run has ended.
+    fn advance(&mut self, max_samples: usize) -> bool;
+
+    /// The result, running to the end first if needed.
+    fn finish(self: Box<Self>) -> SimResult;
 }
 
-type TricycleRun<'a> = Run<'a, 6, 2, Tricycle, ControlModel<Tricycle, TableSource<Tricycle>>>;
-type QuadrotorRun<'a> = Run<'a, 14, 4, Quadrotor, ControlModel<Quadrotor, TableSource<Quadrotor>>>;
-
-enum AnyRun<'a> {
-    Tricycle(Box<TricycleRun<'a>>),
-    Quadrotor(Box<QuadrotorRun<'a>>),
+/// One simulation that can be advanced in slices.
+pub struct Simulator<'a> {
+    run: Box<dyn DynRun + 'a>,
 }
 
 impl<'a> Simulator<'a> {
@@ -104,74 +102,35 @@ impl<'a> Simulator<'a> {
         initial_state: &[f64],
         options: SimOptions,
     ) -> Result<Self, ControlError> {
-        let kind = plant.kind();
+        let name = plant.name();
         for (what, found) in [
-            ("controller", controller.plant().kind()),
+            ("controller", controller.plant().name()),
             ("reference", reference.plant()),
         ] {
-            if found != kind {
+            if found != name {
                 return Err(ControlError::PlantMismatch {
                     what,
-                    expected: kind.name(),
-                    found: found.name(),
+                    expected: name.into(),
+                    found: found.into(),
                 });
             }
         }
         plant.check_state("initial_state", initial_state)?;
-        let run = match (plant, controller) {
-            (AnyPlant::Tricycle(p), AnyController::Tricycle(c)) => AnyRun::Tricycle(Box::new(
-                tricycle_run(p, c, reference, initial_state, options)?,
-            )),
-            (AnyPlant::Quadrotor(p), AnyController::Quadrotor(c)) => AnyRun::Quadrotor(Box::new(
-                quadrotor_run(p, c, reference, initial_state, options)?,
-            )),
-            _ => {
-                let found = controller.plant().kind().name();
-                return Err(ControlError::PlantMismatch {
-                    what: "controller",
-                    expected: kind.name(),
-                    found,
-                });
-            }
-        };
+        let run = controller
+            .dynamic()
+            .start(plant, reference, initial_state, options)?;
         Ok(Self { run })
     }
 
     /// Runs at most `max_samples` more samples; true once the run has ended.
     pub fn advance(&mut self, max_samples: usize) -> bool {
-        match &mut self.run {
-            AnyRun::Tricycle(r) => r.advance(max_samples),
-            AnyRun::Quadrotor(r) => r.advance(max_samples),
-        }
+        self.run.advance(max_samples)
     }
 
     /// The result, running to the end first if needed.
     pub fn finish(self) -> SimResult {
-        match self.run {
-            AnyRun::Tricycle(r) => r.finish(),
-            AnyRun::Quadrotor(r) => r.finish(),
-        }
+        self.run.finish()
     }
-}
-
-fn tricycle_run<'a>(
-    plant: &'a Tricycle,
-    controller: &'a TricycleController,
-    reference: &'a dyn Reference,
-    initial_state: &[f64],
-    options: SimOptions,
-) -> Result<TricycleRun<'a>, ControlError> {
-    Run::new(plant, controller, reference, initial_state, options)
-}
-
-fn quadrotor_run<'a>(
-    plant: &'a Quadrotor,
-    controller: &'a QuadrotorController,
-    reference: &'a dyn Reference,
-    initial_state: &[f64],
-    options: SimOptions,
-) -> Result<QuadrotorRun<'a>, ControlError> {
-    Run::new(plant, controller, reference, initial_state, options)
 }
 
 /// Simulates `plant` under `controller` tracking `reference` from `initial_state` (SPEC §6).
