@@ -4,9 +4,12 @@ Every module follows SPEC.md and docs/conventions.md literally and is
 written for reading; the Rust core is held against it to round-off.
 
 - :mod:`.pml`: PML models (SPEC §1)
-- :mod:`.plants`: the exact extended plants (SPEC §3, §4)
-- :mod:`.primitives`: the primitives of each variant (SPEC §2–§4)
-- :mod:`.lie`: Lie terms and the tracking law (SPEC §3–§5)
+- :mod:`.spec`: :class:`PlantSpec`, what the reference knows of a plant
+- :mod:`.tricycle`, :mod:`.quadrotor`: the plants of SPEC §3 and §4
+  (equations, primitives, Lie terms, spec)
+- :mod:`.plants`: the registry :data:`PLANT_SPECS`
+- :mod:`.primitives`: the primitives of each variant (SPEC §2)
+- :mod:`.lie`: the tracking law and the controller (SPEC §5)
 - :mod:`.references`: reference trajectories and models (SPEC §7)
 - :mod:`.simulation`: RK4 closed loop, recording, metrics (SPEC §6)
 - :mod:`.scenarios`: the scenarios of SPEC §7
@@ -15,56 +18,40 @@ written for reading; the Rust core is held against it to round-off.
 from .lie import (
     DET_TOLERANCE,
     Controller,
-    LieTerms,
     SingularControlError,
     check_gains,
     control,
     lie_terms,
-    quadrotor_lie_terms,
     tracking_control,
-    tricycle_lie_terms,
 )
-from .plants import (
-    PLANTS,
-    QUADROTOR_INPUT_NAMES,
-    QUADROTOR_OUTPUT_NAMES,
-    QUADROTOR_RELATIVE_DEGREES,
-    QUADROTOR_STATE_NAMES,
-    TRICYCLE_INPUT_NAMES,
-    TRICYCLE_OUTPUT_NAMES,
-    TRICYCLE_RELATIVE_DEGREES,
-    TRICYCLE_STATE_NAMES,
-    QuadrotorParams,
-    TricycleParams,
-    hover_state,
-    quadrotor_outputs,
-    quadrotor_physical_inputs,
-    quadrotor_rhs,
-    resolve_plant,
-    tricycle_outputs,
-    tricycle_physical_inputs,
-    tricycle_rhs,
-)
+from .plants import PLANT_SPECS, PLANTS, plant_spec, resolve_plant
 from .pml import PmlModel
 from .primitives import (
-    QUADROTOR_PERIODS,
-    TRICYCLE_PERIODS,
     VARIANTS,
     ExactSource,
     PmlSource,
     PrimitiveValues,
+    SmoothFunction,
+    make_source,
+)
+from .quadrotor import (
+    QUADROTOR,
+    QUADROTOR_INPUT_NAMES,
+    QUADROTOR_OUTPUT_NAMES,
+    QUADROTOR_PERIODS,
+    QUADROTOR_RELATIVE_DEGREES,
+    QUADROTOR_STATE_NAMES,
+    QuadrotorParams,
     QuadrotorPrimitives,
     QuadrotorPrimitiveSource,
-    SmoothFunction,
-    TricyclePrimitives,
-    TricyclePrimitiveSource,
-    make_source,
+    hover_state,
     quadrotor_default_grids,
     quadrotor_functions,
+    quadrotor_lie_terms,
+    quadrotor_outputs,
+    quadrotor_physical_inputs,
     quadrotor_primitives,
-    tricycle_default_grids,
-    tricycle_functions,
-    tricycle_primitives,
+    quadrotor_rhs,
 )
 from .references import (
     PAPER_WAYPOINTS,
@@ -89,11 +76,35 @@ from .simulation import (
     sample_times,
     simulate,
 )
+from .spec import LieTerms, PlantSpec
+from .tricycle import (
+    TRICYCLE,
+    TRICYCLE_INPUT_NAMES,
+    TRICYCLE_OUTPUT_NAMES,
+    TRICYCLE_PERIODS,
+    TRICYCLE_RELATIVE_DEGREES,
+    TRICYCLE_STATE_NAMES,
+    TricycleParams,
+    TricyclePrimitives,
+    TricyclePrimitiveSource,
+    tricycle_default_grids,
+    tricycle_functions,
+    tricycle_lie_terms,
+    tricycle_outputs,
+    tricycle_physical_inputs,
+    tricycle_primitives,
+    tricycle_rhs,
+)
 
 __all__ = [
     # pml
     "PmlModel",
     # plants
+    "PlantSpec",
+    "PLANT_SPECS",
+    "plant_spec",
+    "TRICYCLE",
+    "QUADROTOR",
     "PLANTS",
     "TricycleParams",
     "QuadrotorParams",

@@ -2,42 +2,30 @@
 
 The Lie terms of a plant are the output derivatives ``η_i^(k)(X)`` for
 ``k < r_i``, the drift ``b(X)`` and the decoupling matrix ``A(X)`` of
-``η^(r) = b + A μ``. They are written once per plant, in terms of the
-primitives (:mod:`pmlrs.reference.primitives`): :func:`tricycle_lie_terms`
-and :func:`quadrotor_lie_terms` are generic over the primitive source, so the
-variants differ only in the primitives they are handed (SPEC §2).
+``η^(r) = b + A μ``. Each plant writes them once, in terms of its primitives
+(``PlantSpec.lie_terms``, e.g.
+:func:`~pmlrs.reference.tricycle.tricycle_lie_terms`), so the variants
+differ only in the primitives they are handed (SPEC §2). The tracking law and
+:class:`Controller` are the same for every plant.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..gains import default_gains
-from .plants import (
-    QUADROTOR_RELATIVE_DEGREES,
-    TRICYCLE_RELATIVE_DEGREES,
-    QuadrotorParams,
-    TricycleParams,
-    resolve_plant,
-)
-from .primitives import (
-    QuadrotorPrimitives,
-    QuadrotorPrimitiveSource,
-    TricyclePrimitives,
-    TricyclePrimitiveSource,
-)
+from .plants import PLANT_SPECS, resolve_plant
+from .primitives import make_source, merge_grids
 from .references import Reference
+from .spec import LieTerms, PlantParams
 
 __all__ = [
     "DET_TOLERANCE",
     "LieTerms",
     "SingularControlError",
-    "tricycle_lie_terms",
-    "quadrotor_lie_terms",
     "tracking_control",
     "check_gains",
     "Controller",
@@ -47,30 +35,6 @@ __all__ = [
 
 #: ``|det A|`` below this is singular (SPEC §5).
 DET_TOLERANCE = 1e-9
-
-
-@dataclass(frozen=True)
-class LieTerms:
-    """The Lie terms of one state (SPEC §5).
-
-    Attributes
-    ----------
-    derivatives : list of ndarray
-        One 1-D array per output i: ``(η_i, η_i^(1), ..., η_i^(r_i - 1))``.
-    b : ndarray, shape (n_outputs,)
-        Drift of ``η^(r) = b + A μ``.
-    A : ndarray, shape (n_outputs, n_inputs)
-        Decoupling matrix.
-    """
-
-    derivatives: list[NDArray[np.float64]]
-    b: NDArray[np.float64]
-    A: NDArray[np.float64]
-
-    @property
-    def relative_degrees(self) -> tuple[int, ...]:
-        """``r_i = len(derivatives[i])``."""
-        return tuple(len(d) for d in self.derivatives)
 
 
 def _format_state(state: ArrayLike) -> str:
@@ -102,105 +66,6 @@ class SingularControlError(np.linalg.LinAlgError):
             f"{cause} at t={self.t!r}: det A = {self.det!r}, "
             f"state = {_format_state(self.state)}"
         )
-
-
-# ---------------------------------------------------------------------------
-# Lie terms, one function per plant
-# ---------------------------------------------------------------------------
-def tricycle_lie_terms(state: ArrayLike, prims: TricyclePrimitives) -> LieTerms:
-    """Tricycle Lie terms from its primitives at (θ, w), SPEC §3.
-
-    ::
-
-        η̇   = (C u, S u)
-        η̈   = (C ν + C1 K u²,  S ν + S1 K u²)
-        b   = (C2 K² u³ + 3 C1 K u ν,  S2 K² u³ + 3 S1 K u ν)
-        A   = [[C, C1 K1 u²], [S, S1 K1 u²]]
-
-    Parameters
-    ----------
-    state : array_like, shape (6,)
-        ``(x, y, θ, w, u, ν)``.
-    prims : TricyclePrimitives
-        The primitives at ``(θ, w)`` of the state, from any variant.
-
-    Returns
-    -------
-    LieTerms
-    """
-    x, y, _theta, _w, u, nu = np.asarray(state, dtype=np.float64)
-    C, C1, C2 = prims.C, prims.C1, prims.C2
-    S, S1, S2 = prims.S, prims.S1, prims.S2
-    K, K1 = prims.K, prims.K1
-    derivatives = [
-        np.array([x, C * u, C * nu + C1 * K * u**2], dtype=np.float64),
-        np.array([y, S * u, S * nu + S1 * K * u**2], dtype=np.float64),
-    ]
-    b = np.array(
-        [
-            C2 * K**2 * u**3 + 3 * C1 * K * u * nu,
-            S2 * K**2 * u**3 + 3 * S1 * K * u * nu,
-        ],
-        dtype=np.float64,
-    )
-    A = np.array([[C, C1 * K1 * u**2], [S, S1 * K1 * u**2]], dtype=np.float64)
-    return LieTerms(derivatives, b, A)
-
-
-def quadrotor_lie_terms(
-    state: ArrayLike, prims: QuadrotorPrimitives, params: QuadrotorParams = QuadrotorParams()
-) -> LieTerms:
-    """Quadrotor Lie terms from its primitives at α = (ψ, θ, φ), SPEC §4.
-
-    ::
-
-        α̇ = W ω,   Ẇ = W_θ θ̇ + W_φ φ̇,   Ġ = J α̇
-        p^(1) = v,  p^(2) = g e3 + ζ G,  p^(3) = ξ G + ζ Ġ
-        b_p = 2 ξ Ġ + ζ ( J (Ẇ ω + W ω̇0) + [α̇ᵀ H_i α̇]_i ),  A_p = [G | ζ J W D]
-        ψ^(1) = W_1 ω,  b_ψ = Ẇ_1 ω + W_1 ω̇0,  A_ψ = [0 | W_1 D]
-
-    Parameters
-    ----------
-    state : array_like, shape (14,)
-        ``(x, y, z, ψ, θ, φ, v1, v2, v3, p, q, r, ζ, ξ)``.
-    prims : QuadrotorPrimitives
-        The primitives at ``α`` of the state, from any variant.
-    params : QuadrotorParams
-
-    Returns
-    -------
-    LieTerms
-    """
-    X = np.asarray(state, dtype=np.float64)
-    P = params
-    position, psi = X[0:3], X[3]
-    v = X[6:9]
-    omega = X[9:12]
-    p, q, r = omega
-    zeta, xi = X[12], X[13]
-    G, J, H, W = prims.G, prims.J, prims.H, prims.W
-    omega0_dot = np.array(
-        [(P.Iy - P.Iz) / P.Ix * q * r, (P.Iz - P.Ix) / P.Iy * r * p, (P.Ix - P.Iy) / P.Iz * p * q]
-    )
-    D = np.diag([P.d / P.Ix, P.d / P.Iy, 1.0 / P.Iz])
-    e3 = np.array([0.0, 0.0, 1.0])
-
-    alpha_dot = W @ omega
-    W_dot = prims.W_theta * alpha_dot[1] + prims.W_phi * alpha_dot[2]
-    G_dot = J @ alpha_dot
-    p2 = P.g * e3 + zeta * G
-    p3 = xi * G + zeta * G_dot
-    curvature = np.array([alpha_dot @ H[i] @ alpha_dot for i in range(3)])
-    b_p = 2 * xi * G_dot + zeta * (J @ (W_dot @ omega + W @ omega0_dot) + curvature)
-    A_p = np.column_stack([G, zeta * (J @ W @ D)])
-    b_psi = W_dot[0] @ omega + W[0] @ omega0_dot
-    A_psi = np.concatenate([[0.0], W[0] @ D])
-
-    derivatives = [np.array([position[i], v[i], p2[i], p3[i]]) for i in range(3)]
-    derivatives.append(np.array([psi, alpha_dot[0]]))
-    b = np.append(b_p, b_psi)
-    A = np.vstack([A_p, A_psi])
-    return LieTerms(derivatives, b, A)
 
 
 # ---------------------------------------------------------------------------
@@ -302,35 +167,52 @@ def tracking_control(
 class Controller:
     """A tracking controller of one plant and variant (SPEC §2, §5).
 
+    Everything plant-specific comes from the plant's ``PlantSpec``: the
+    relative degrees, the primitive functions and their default grids, the
+    state entries the primitives are read at, and the Lie terms.
+
     Parameters
     ----------
-    plant : {"tricycle", "quadrotor"} or TricycleParams or QuadrotorParams
+    plant : str or parameter object
+        A name in ``PLANT_SPECS`` (``"tricycle"``, ``"quadrotor"``) or the
+        plant's parameters.
     variant : {"exact", "pml", "pml-cellwise"}
-    params : TricycleParams or QuadrotorParams, optional
+    params : parameter object, optional
         Plant parameters when ``plant`` is a name.
     grids : mapping, optional
-        Vertex overrides for the PML variants (see the primitive sources).
+        Vertex overrides for the PML variants, by coordinate name (periodic
+        coordinates must span their period).
     gains : sequence of array_like, optional
         Per output ``F_i`` (length ``r_i``); default LQR (Q = I, R = 1).
+
+    Attributes
+    ----------
+    plant : str
+    params : parameter object
+    spec : PlantSpec
+    grids : dict of str to array_like
+        The PML vertices: the spec's defaults with ``grids`` in place.
+    primitives : ExactSource or PmlSource
+        The primitive source of ``variant``.
     """
 
     def __init__(
         self,
-        plant: str | TricycleParams | QuadrotorParams,
+        plant: str | PlantParams,
         variant: str = "pml",
-        params: TricycleParams | QuadrotorParams | None = None,
+        params: PlantParams | None = None,
         grids: Mapping[str, ArrayLike] | None = None,
         gains: Sequence[ArrayLike] | None = None,
     ) -> None:
         self.plant, self.params = resolve_plant(plant, params)
+        self.spec = PLANT_SPECS[self.plant]
         self.variant = variant
-        if self.plant == "tricycle":
-            self.relative_degrees = TRICYCLE_RELATIVE_DEGREES
-            self.primitives = TricyclePrimitiveSource(variant, self.params, grids)
-        else:
-            self.relative_degrees = QUADROTOR_RELATIVE_DEGREES
-            self.primitives = QuadrotorPrimitiveSource(variant, self.params, grids)
-        self.n_states = 6 if self.plant == "tricycle" else 14
+        self.relative_degrees = self.spec.relative_degrees
+        self.grids = merge_grids(self.spec.default_grids(), grids)
+        self.primitives = make_source(
+            variant, self.spec.functions(self.params), self.grids, self.spec.periods
+        )
+        self.n_states = self.spec.n_states
         self.gains = check_gains(gains, self.relative_degrees)
 
     def _state(self, state: ArrayLike) -> NDArray[np.float64]:
@@ -344,9 +226,11 @@ class Controller:
     def lie_terms(self, state: ArrayLike) -> LieTerms:
         """The Lie terms at ``state`` with this controller's primitives."""
         X = self._state(state)
-        if self.plant == "tricycle":
-            return tricycle_lie_terms(X, self.primitives(X[2], X[3]))
-        return quadrotor_lie_terms(X, self.primitives(X[3], X[4], X[5]), self.params)
+        coords = {
+            name: np.asarray(X[i], dtype=np.float64)
+            for name, i in self.spec.coordinate_states.items()
+        }
+        return self.spec.lie_terms(X, self.primitives(coords), self.params)
 
     def control(
         self,
@@ -376,10 +260,10 @@ class Controller:
 
 
 def lie_terms(
-    plant: str | TricycleParams | QuadrotorParams,
+    plant: str | PlantParams,
     variant: str,
     state: ArrayLike,
-    params: TricycleParams | QuadrotorParams | None = None,
+    params: PlantParams | None = None,
     grids: Mapping[str, ArrayLike] | None = None,
 ) -> LieTerms:
     """The Lie terms of ``plant`` at ``state`` with the primitives of ``variant``.
@@ -388,10 +272,11 @@ def lie_terms(
 
     Parameters
     ----------
-    plant : {"tricycle", "quadrotor"} or TricycleParams or QuadrotorParams
+    plant : str or parameter object
+        A name in ``PLANT_SPECS`` or the plant's parameters.
     variant : {"exact", "pml", "pml-cellwise"}
-    state : array_like, shape (6,) or (14,)
-    params : TricycleParams or QuadrotorParams, optional
+    state : array_like, shape (n_states,)
+    params : parameter object, optional
     grids : mapping, optional
         PML vertex overrides.
 
@@ -403,13 +288,13 @@ def lie_terms(
 
 
 def control(
-    plant: str | TricycleParams | QuadrotorParams,
+    plant: str | PlantParams,
     variant: str,
     t: float,
     state: ArrayLike,
     reference: Reference,
     r_state: ArrayLike | None = None,
-    params: TricycleParams | QuadrotorParams | None = None,
+    params: PlantParams | None = None,
     grids: Mapping[str, ArrayLike] | None = None,
     gains: Sequence[ArrayLike] | None = None,
 ) -> NDArray[np.float64]:
@@ -420,14 +305,15 @@ def control(
 
     Parameters
     ----------
-    plant : {"tricycle", "quadrotor"} or TricycleParams or QuadrotorParams
+    plant : str or parameter object
+        A name in ``PLANT_SPECS`` or the plant's parameters.
     variant : {"exact", "pml", "pml-cellwise"}
     t : float
-    state : array_like, shape (6,) or (14,)
+    state : array_like, shape (n_states,)
     reference : Reference
     r_state : array_like, optional
         The reference model's state, if it has one.
-    params : TricycleParams or QuadrotorParams, optional
+    params : parameter object, optional
     grids : mapping, optional
     gains : sequence of array_like, optional
 

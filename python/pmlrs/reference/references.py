@@ -1,15 +1,15 @@
 """Reference trajectories with analytic derivatives (SPEC §7, docs/conventions.md).
 
 Every reference supplies, per output i, ``(η_r,i, η_r,i^(1), ..., η_r,i^(r_i))``
-up to the plant's relative degree: 3 for the tricycle's (x, y), 4 for the
-quadrotor's (x, y, z) and 2 for its yaw. A reference may carry a state of its
-own (a *reference model* ``ṙ = f_r(r), η_r = h_r(r)``, integrated with the
-plant); then its derivatives are the Lie derivatives of ``h_r`` along
-``f_r``.
+up to the plant's relative degree (its ``PlantSpec.relative_degrees``): 3 for
+the tricycle's (x, y), 4 for the quadrotor's (x, y, z) and 2 for its yaw. A
+reference may carry a state of its own (a *reference model*
+``ṙ = f_r(r), η_r = h_r(r)``, integrated with the plant); then its
+derivatives are the Lie derivatives of ``h_r`` along ``f_r``.
 
 The common interface::
 
-    ref.plant             # "tricycle" | "quadrotor"
+    ref.plant             # a name in PLANT_SPECS, e.g. "tricycle"
     ref.orders            # relative degree of every output, e.g. (3, 3)
     ref.n_states          # 0 unless it is a reference model
     ref.initial_state     # (n_states,)
@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .plants import QUADROTOR_RELATIVE_DEGREES, TRICYCLE_RELATIVE_DEGREES
+from .plants import PLANT_SPECS, plant_spec
 
 __all__ = [
     "Reference",
@@ -60,7 +60,7 @@ class Reference:
     @property
     def orders(self) -> tuple[int, ...]:
         """Relative degree of every output (the highest derivative supplied)."""
-        return TRICYCLE_RELATIVE_DEGREES if self.plant == "tricycle" else QUADROTOR_RELATIVE_DEGREES
+        return plant_spec(self.plant).relative_degrees
 
     @property
     def n_outputs(self) -> int:
@@ -141,32 +141,37 @@ class HarmonicSegment:
 
 
 class PathReference(Reference):
-    """A piecewise harmonic path (plus a constant yaw for the quadrotor).
+    """A piecewise harmonic path of the plant's positions; its other outputs constant.
 
-    Segment i is active on ``[T_i, T_{i+1})`` with ``T_i = segments[i].start``;
-    the first segment is used before ``T_0`` and the last one past the last
-    joint (so ``t = t_end`` uses the last one). The derivatives jump at the
-    joints (SPEC §6).
+    The path's coordinates are the plant's ``PlantSpec.position_outputs``, in
+    that order (2-D for the tricycle, 3-D for the quadrotor); every other
+    output (the quadrotor's yaw) is held at ``yaw``. Segment i is active on
+    ``[T_i, T_{i+1})`` with ``T_i = segments[i].start``; the first segment is
+    used before ``T_0`` and the last one past the last joint (so
+    ``t = t_end`` uses the last one). The derivatives jump at the joints
+    (SPEC §6).
 
     Parameters
     ----------
-    plant : {"tricycle", "quadrotor"}
-        2-D paths for the tricycle, 3-D for the quadrotor.
+    plant : str
+        A name in ``PLANT_SPECS``.
     segments : sequence of HarmonicSegment
         Ordered by ``start``.
     yaw : float, default 0.0
-        The quadrotor's constant yaw reference ψ_r.
+        The constant reference of the outputs that are not positions (the
+        quadrotor's ψ_r).
     """
 
     def __init__(self, plant: str, segments: Sequence[HarmonicSegment], yaw: float = 0.0) -> None:
-        if plant not in ("tricycle", "quadrotor"):
-            raise ValueError(f"plant must be 'tricycle' or 'quadrotor', got {plant!r}")
+        names = tuple(PLANT_SPECS)
+        if plant not in names:
+            raise ValueError(f"plant must be {' or '.join(map(repr, names))}, got {plant!r}")
         if len(segments) == 0:
             raise ValueError("segments must not be empty")
         starts = [s.start for s in segments]
         if any(b <= a for a, b in zip(starts, starts[1:])):
             raise ValueError(f"segment starts must be increasing, got {starts}")
-        n_positions = 2 if plant == "tricycle" else 3
+        n_positions = len(PLANT_SPECS[plant].position_outputs)
         for i, s in enumerate(segments):
             shapes = {np.shape(v) for v in (s.c0, s.c1, s.a, s.b)}
             if shapes != {(n_positions,)}:
@@ -193,12 +198,19 @@ class PathReference(Reference):
         return i
 
     def derivatives(self, t: float, r_state: ArrayLike | None = None) -> list[NDArray[np.float64]]:
-        """Per output, the derivatives of the active segment (SPEC §7)."""
-        order = self.orders[0]  # every position has the same relative degree
+        """Per output, the derivatives of the active segment or of the constant (SPEC §7)."""
+        orders = self.orders
+        positions = PLANT_SPECS[self.plant].position_outputs
+        order = max(orders[j] for j in positions)
         path = self.segments[self.active_segment(t)].derivatives(t, order)  # (order + 1, d)
-        out = [path[:, i].copy() for i in range(self.n_positions)]
-        if self.plant == "quadrotor":
-            out.append(np.array([self.yaw, 0.0, 0.0]))  # constant yaw, r = 2
+        out = []
+        for j, r in enumerate(orders):
+            if j in positions:
+                out.append(path[: r + 1, positions.index(j)].copy())
+            else:
+                constant = np.zeros(r + 1)
+                constant[0] = self.yaw
+                out.append(constant)
         return out
 
 

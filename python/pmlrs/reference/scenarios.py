@@ -12,7 +12,8 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .plants import QuadrotorParams, TricycleParams, hover_state
+from .plants import plant_spec
+from .quadrotor import QuadrotorParams, hover_state
 from .references import (
     QuadrotorChaoticReference,
     Reference,
@@ -23,6 +24,8 @@ from .references import (
     spiral_reference,
 )
 from .simulation import SimulationResult, simulate
+from .spec import PlantParams
+from .tricycle import TricycleParams
 
 __all__ = ["Scenario", "SCENARIOS", "scenario_names", "run_scenario"]
 
@@ -30,7 +33,7 @@ __all__ = ["Scenario", "SCENARIOS", "scenario_names", "run_scenario"]
 class Scenario(NamedTuple):
     """A plant, a reference, an initial plant state and the time grid."""
 
-    params: TricycleParams | QuadrotorParams
+    params: PlantParams
     reference: Reference
     initial_state: NDArray[np.float64]
     dt: float
@@ -38,8 +41,8 @@ class Scenario(NamedTuple):
 
     @property
     def plant(self) -> str:
-        """``"tricycle"`` or ``"quadrotor"``."""
-        return "tricycle" if isinstance(self.params, TricycleParams) else "quadrotor"
+        """The name of the plant its parameters belong to, e.g. ``"tricycle"``."""
+        return plant_spec(self.params).name
 
 
 def _build() -> dict[str, Scenario]:

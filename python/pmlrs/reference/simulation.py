@@ -18,17 +18,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .lie import Controller, SingularControlError
-from .plants import (
-    QuadrotorParams,
-    TricycleParams,
-    quadrotor_outputs,
-    quadrotor_physical_inputs,
-    quadrotor_rhs,
-    tricycle_outputs,
-    tricycle_physical_inputs,
-    tricycle_rhs,
-)
+from .plants import plant_spec
 from .references import Reference
+from .spec import PlantParams
 
 __all__ = [
     "DIVERGENCE_BOUND",
@@ -62,8 +54,8 @@ class SimulationResult:
         The reference model's state (0 columns for a plain trajectory).
     metrics : dict of str to float
         ``final_error``, ``max_error``, ``rms_error`` over the position error
-        norm, plus ``final_yaw_error``, ``max_yaw_error``, ``rms_yaw_error``
-        for the quadrotor.
+        norm, plus ``final_{m}_error``, ``max_{m}_error``, ``rms_{m}_error``
+        for every metric output ``m`` of the plant (the quadrotor's ``yaw``).
     status : {"ok", "singular", "diverged"}
     message : str
         Empty for ``ok``; says where and why otherwise.
@@ -159,13 +151,19 @@ def sample_times(dt: float, t_end: float) -> NDArray[np.float64]:
 def compute_metrics(error: ArrayLike, plant: str) -> dict[str, float]:
     """Tracking metrics over the recorded samples (SPEC §6).
 
-    With ``ε_k = ‖e_pos,k‖₂`` (positions: both tricycle outputs, the
-    quadrotor's first three): ``final_error = ε_last``, ``max_error = max ε``,
-    ``rms_error = sqrt(mean ε²)`` (a plain mean over the samples). The
-    quadrotor adds the same three over ``|e_ψ|``. NaN without samples.
+    With ``ε_k = ‖e_pos,k‖₂`` over the plant's ``position_outputs`` (both
+    tricycle outputs, the quadrotor's first three): ``final_error = ε_last``,
+    ``max_error = max ε``, ``rms_error = sqrt(mean ε²)`` (a plain mean over
+    the samples). Each of its ``metric_outputs`` ``m`` adds the same three
+    over ``|e_m|`` (the quadrotor's ``yaw``). NaN without samples.
+
+    Raises
+    ------
+    ValueError
+        ``plant`` is not a name in ``PLANT_SPECS``.
     """
     e = np.asarray(error, dtype=np.float64)
-    n_pos = 2 if plant == "tricycle" else 3
+    spec = plant_spec(plant)
 
     def three(values: NDArray[np.float64], suffix: str) -> dict[str, float]:
         if values.size == 0:
@@ -176,9 +174,9 @@ def compute_metrics(error: ArrayLike, plant: str) -> dict[str, float]:
             f"rms_{suffix}": float(np.sqrt(np.mean(values**2))),
         }
 
-    metrics = three(np.linalg.norm(e[:, :n_pos], axis=1), "error")
-    if plant == "quadrotor":
-        metrics.update(three(np.abs(e[:, 3]), "yaw_error"))
+    metrics = three(np.linalg.norm(e[:, list(spec.position_outputs)], axis=1), "error")
+    for name, j in spec.metric_outputs.items():
+        metrics.update(three(np.abs(e[:, j]), f"{name}_error"))
     return metrics
 
 
@@ -187,7 +185,7 @@ def _format_state(state: ArrayLike) -> str:
 
 
 def simulate(
-    plant: str | TricycleParams | QuadrotorParams,
+    plant: str | PlantParams,
     variant: str,
     reference: Reference,
     initial_state: ArrayLike,
@@ -195,7 +193,7 @@ def simulate(
     t_end: float,
     gains: Sequence[ArrayLike] | None = None,
     grids: Mapping[str, ArrayLike] | None = None,
-    params: TricycleParams | QuadrotorParams | None = None,
+    params: PlantParams | None = None,
 ) -> SimulationResult:
     """Simulate the exact plant under the tracking controller of ``variant`` (SPEC §6).
 
@@ -214,7 +212,9 @@ def simulate(
 
     Parameters
     ----------
-    plant : {"tricycle", "quadrotor"} or TricycleParams or QuadrotorParams
+    plant : str or parameter object
+        A name in ``PLANT_SPECS`` or the plant's parameters; its
+        ``PlantSpec`` supplies the equations, outputs and physical inputs.
     variant : {"exact", "pml", "pml-cellwise"}
     reference : Reference
         A reference of the same plant (any object with ``plant``,
@@ -227,7 +227,7 @@ def simulate(
         Per-output gains, default LQR (SPEC §5).
     grids : mapping, optional
         PML vertex overrides.
-    params : TricycleParams or QuadrotorParams, optional
+    params : parameter object, optional
         Plant parameters when ``plant`` is a name.
 
     Returns
@@ -244,7 +244,7 @@ def simulate(
     dt, t_end = float(dt), float(t_end)
     n_regular = math.floor(t_end / dt + 1e-9)  # steps of length dt
     controller = Controller(plant, variant, params, grids, gains)
-    name, params = controller.plant, controller.params
+    name, params, spec = controller.plant, controller.params, controller.spec
     interface = ("plant", "initial_state", "derivatives", "rhs")
     missing = [a for a in interface if not hasattr(reference, a)]
     if missing:  # any object with the interface of Reference will do
@@ -263,9 +263,7 @@ def simulate(
     r0 = np.array(reference.initial_state, dtype=np.float64)
     n_r = r0.size
 
-    rhs = tricycle_rhs if name == "tricycle" else quadrotor_rhs
-    physical = tricycle_physical_inputs if name == "tricycle" else quadrotor_physical_inputs
-    outputs = tricycle_outputs if name == "tricycle" else quadrotor_outputs
+    rhs, physical, outputs = spec.rhs, spec.physical_inputs, spec.outputs
 
     def split(X: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
         return X[:n_x], (X[n_x:] if n_r else None)
@@ -322,8 +320,7 @@ def simulate(
             break
         X = X_next
 
-    n_out = len(controller.relative_degrees)
-    n_u = 2 if name == "tricycle" else 4
+    n_out, n_u, n_phys = spec.n_outputs, spec.n_inputs, len(spec.physical_input_names)
 
     def stacked(key: str, width: int) -> NDArray[np.float64]:
         return np.array(rec[key], dtype=np.float64).reshape(len(rec[key]), width)
@@ -334,7 +331,7 @@ def simulate(
         t=np.array(rec["t"], dtype=np.float64),
         state=stacked("state", n_x),
         mu=stacked("mu", n_u),
-        inputs=stacked("inputs", n_u),
+        inputs=stacked("inputs", n_phys),
         eta=eta,
         eta_ref=eta_ref,
         error=error,
