@@ -26,14 +26,17 @@ mod _core {
     #[pymodule_export]
     use crate::errors::{ControlError, SingularControlError};
     #[pymodule_export]
-    use crate::plant::{builtin_plant_names, py_builtin_plant, PyPlant, PyQuadrotor, PyTricycle};
+    use crate::plant::{
+        builtin_plant_names, program_plant, program_source, py_builtin_plant, PyPlant, PyQuadrotor,
+        PyTricycle,
+    };
     #[pymodule_export]
     use crate::reference::{
         _scenario_reference, PyChaoticQuadrotor, PyChaoticTricycle, PyEllipse,
         PyQuadrotorWaypoints, PyQuarterEllipseChain, PyReference, PySpiral,
     };
     #[pymodule_export]
-    use crate::simulation::{scenario, scenario_names, simulate, simulate_batch};
+    use crate::simulation::{check_reference, scenario, scenario_names, simulate, simulate_batch};
 
     use pyo3::prelude::*;
 
@@ -45,6 +48,7 @@ mod _core {
         m.add("MAX_TABLE_ENTRIES", pml_core::MAX_TABLE_ENTRIES)?;
         m.add("PERIODIC_SEAM_TOLERANCE", pml_core::PERIODIC_SEAM_TOLERANCE)?;
         m.add("MAX_RECORDED_SAMPLES", pml_core::MAX_RECORDED_SAMPLES)?;
-        m.add("MAX_THREADS", pml_core::MAX_THREADS)
+        m.add("MAX_THREADS", pml_core::MAX_THREADS)?;
+        m.add("MAX_PROGRAM_BYTES", pml_core::MAX_PROGRAM_BYTES)
     }
 }

@@ -2,7 +2,7 @@
 
 use std::f64::consts::FRAC_PI_3;
 
-use pml_core::{builtin_plant, AnyPlant, Quadrotor, Tricycle, BUILTIN_PLANTS};
+use pml_core::{builtin_plant, AnyPlant, ProgramPlant, Quadrotor, Tricycle, BUILTIN_PLANTS};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple, PyType};
 
@@ -330,6 +330,11 @@ impl PyPlant {
         let inner = &slf.get().inner;
         let values: Vec<f64> = inner.parameters().into_iter().map(|(_, v)| v).collect();
         let class: Bound<'py, PyType> = slf.get_type();
+        if let Some(program) = inner.downcast_ref::<ProgramPlant>() {
+            let build = wrap_pyfunction!(program_plant, py)?;
+            let args = (program.source(),).into_pyobject(py)?;
+            return PyTuple::new(py, [build.into_any(), args.into_any()]);
+        }
         if class.is(py.get_type::<PyPlant>()) {
             let build = wrap_pyfunction!(py_builtin_plant, py)?;
             let args = (inner.name(), PyTuple::new(py, values)?);
@@ -400,4 +405,35 @@ pub fn py_builtin_plant<'py>(
 #[pyfunction]
 pub fn builtin_plant_names<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
     PyTuple::new(py, BUILTIN_PLANTS.iter().map(|e| e.name))
+}
+
+/// The plant of a compiled symbolic model (SPEC §8.4): ``source`` is the
+/// ``pmlrs-program`` JSON text that :meth:`pmlrs.SymbolicPlant.program` emits,
+/// validated in full; ``parameters`` (constructor order) replace its values.
+#[pyfunction]
+#[pyo3(signature = (source, parameters = None))]
+pub fn program_plant<'py>(
+    py: Python<'py>,
+    source: &str,
+    parameters: Option<Vec<f64>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let plant = py
+        .detach(|| {
+            let plant = ProgramPlant::from_json(source)?;
+            match parameters {
+                Some(values) => plant.with_parameters(&values),
+                None => Ok(plant),
+            }
+        })
+        .map_err(control_error)?;
+    plant_object(py, AnyPlant::new(plant))
+}
+
+/// The program text of a program plant, ``None`` for a built-in one.
+#[pyfunction]
+pub fn program_source(plant: &Bound<'_, PyAny>) -> PyResult<Option<String>> {
+    let plant = extract_plant("plant", plant)?;
+    Ok(plant
+        .downcast_ref::<ProgramPlant>()
+        .map(|p| p.source().to_string()))
 }

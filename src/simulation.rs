@@ -205,6 +205,15 @@ pub fn scenario<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyTuple
     PyTuple::new(py, items)
 }
 
+/// Checks that ``reference`` can drive ``plant``: one derivative chain per
+/// output, each up to at least its relative degree (SPEC §8.5).
+#[pyfunction]
+pub fn check_reference(reference: &Bound<'_, PyAny>, plant: &Bound<'_, PyAny>) -> PyResult<()> {
+    let reference = extract_reference("reference", reference)?;
+    let plant = extract_plant("plant", plant)?;
+    pml_core::check_reference(reference.as_ref(), &plant).map_err(control_error)
+}
+
 /// The scenario names of SPEC §7, in order.
 #[pyfunction]
 pub fn scenario_names() -> Vec<&'static str> {

@@ -73,7 +73,7 @@ def test_wrong_types():
         pmlrs.simulate("tricycle-ellipse", dt="0.01")
     with pytest.raises(TypeError, match="scenario must be a scenario name or a pmlrs.Scenario"):
         pmlrs.simulate(42)
-    with pytest.raises(TypeError, match="plant must be a pmlrs.Tricycle or pmlrs.Quadrotor"):
+    with pytest.raises(TypeError, match=r"plant must be a pmlrs plant \(pmlrs.Tricycle, pmlrs.Quadrotor or a pmlrs.SymbolicPlant\), got str"):
         pmlrs.Controller("tricycle")
     with pytest.raises(TypeError, match="reference must be a pmlrs.references.Reference"):
         pmlrs.Scenario(pmlrs.Tricycle(), "ellipse", np.zeros(6), 0.01, 1.0)
@@ -195,7 +195,11 @@ def test_bad_grids_and_gains():
 
 
 def test_mismatched_plant_reference_and_controller():
-    with pytest.raises(pmlrs.ControlError, match="reference is for the quadrotor, but the plant is the tricycle"):
+    with pytest.raises(
+        pmlrs.ControlError,
+        match=r"reference is for the quadrotor \(4 outputs, orders \[4, 4, 4, 2\]\), "
+        r"but the plant is the tricycle \(2 outputs, relative degrees \[3, 3\]\)",
+    ):
         pmlrs.Scenario(pmlrs.Tricycle(), Spiral(), np.zeros(6), 0.01, 1.0)
     with pytest.raises(pmlrs.ControlError, match="controller is for the quadrotor, but the plant is the tricycle"):
         pmlrs.simulate("tricycle-ellipse", pmlrs.Controller(pmlrs.Quadrotor()))

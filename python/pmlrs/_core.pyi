@@ -14,6 +14,7 @@ MAX_TABLE_ENTRIES: int
 PERIODIC_SEAM_TOLERANCE: float
 MAX_RECORDED_SAMPLES: int
 MAX_THREADS: int
+MAX_PROGRAM_BYTES: int
 __all__ = [
     "ChaoticQuadrotor",
     "ChaoticTricycle",
@@ -23,6 +24,7 @@ __all__ = [
     "MAX_RECORDED_SAMPLES",
     "MAX_TABLE_ENTRIES",
     "MAX_THREADS",
+    "MAX_PROGRAM_BYTES",
     "Ellipse",
     "OutOfBoundsError",
     "PERIODIC_SEAM_TOLERANCE",
@@ -39,7 +41,10 @@ __all__ = [
     "__version__",
     "_scenario_reference",
     "builtin_plant",
+    "check_reference",
     "builtin_plant_names",
+    "program_plant",
+    "program_source",
     "scenario",
     "scenario_names",
     "simulate",
@@ -300,6 +305,9 @@ def simulate_batch(
 ) -> list[dict[str, Any]]: ...
 def scenario(name: str) -> tuple[Plant, Reference, NDArray[np.float64], float, float]: ...
 def scenario_names() -> list[str]: ...
+def check_reference(reference: Reference, plant: Plant) -> None: ...
 def builtin_plant(name: str, parameters: Sequence[float] | None = None) -> Plant: ...
 def builtin_plant_names() -> tuple[str, ...]: ...
+def program_plant(source: str, parameters: Sequence[float] | None = None) -> Plant: ...
+def program_source(plant: Plant) -> str | None: ...
 def _scenario_reference(name: str) -> Reference: ...

@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from pmlrs import _core
 
 
 def real_array(value: ArrayLike, arg: str) -> NDArray[np.float64]:
@@ -16,3 +20,20 @@ def real_array(value: ArrayLike, arg: str) -> NDArray[np.float64]:
     if array.dtype.kind not in "biuf":
         raise TypeError(f"{arg} must be an array of real numbers, got dtype {array.dtype}")
     return array.astype(np.float64)
+
+
+def as_plant(value: Any, arg: str) -> _core.Plant:
+    """``value`` as a compiled plant: a ``pmlrs.Plant`` as it is, anything else
+    that compiles to one (``__pmlrs_plant__``, e.g. a ``pmlrs.SymbolicPlant``)
+    compiled; a ``TypeError`` naming ``arg`` otherwise."""
+    if isinstance(value, _core.Plant):
+        return value
+    compile_plant = getattr(type(value), "__pmlrs_plant__", None)
+    if compile_plant is not None:
+        plant = compile_plant(value)
+        if isinstance(plant, _core.Plant):
+            return plant
+    raise TypeError(
+        f"{arg} must be a pmlrs plant (pmlrs.Tricycle, pmlrs.Quadrotor or a pmlrs.SymbolicPlant), "
+        f"got {type(value).__name__}"
+    )

@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pmlrs import _core
-from pmlrs._validate import real_array
+from pmlrs._validate import as_plant, real_array
 from pmlrs.gains import default_gains
 
 __all__ = ["Controller", "LieTerms", "VARIANTS"]
@@ -79,16 +79,18 @@ class Controller:
 
     Parameters
     ----------
-    plant : Tricycle or Quadrotor
-        The plant the controller models (its parameters enter the primitives).
+    plant : Tricycle, Quadrotor or SymbolicPlant
+        The plant the controller models (its parameters enter the primitives);
+        a :class:`pmlrs.SymbolicPlant` is compiled (SPEC §8.4).
     variant : {"exact", "pml", "pml-cellwise"}, default "pml"
         What supplies the primitive functions and their derivatives (SPEC §2):
         the analytic ones, PML models with derivative PML models, or PML models
         with their cell-wise derivatives.
     grids : mapping of str to array_like, optional
-        Vertex overrides of the PML grids by coordinate: tricycle ``"theta"``
-        (periodic, must span 2 pi) and ``"w"``; quadrotor ``"psi"`` (periodic,
-        must span 2 pi), ``"theta"``, ``"phi"``. SPEC's grids by default.
+        Vertex overrides of the PML grids by coordinate (``plant.pml_coordinates``
+        names them): tricycle ``"theta"`` (periodic, must span 2 pi) and ``"w"``;
+        quadrotor ``"psi"`` (periodic, must span 2 pi), ``"theta"``, ``"phi"``.
+        The plant's default grids otherwise.
     gains : sequence or mapping, optional
         ``F_i`` of length ``r_i`` per output (``F_i[k]`` multiplies ``e_i^(k)``):
         a sequence with one entry per output (``None`` keeps an output's
@@ -119,8 +121,7 @@ class Controller:
         grids: Mapping[str, ArrayLike] | None = None,
         gains: Gains = None,
     ) -> None:
-        if not isinstance(plant, _core.Plant):
-            raise TypeError(f"plant must be a pmlrs.Tricycle or pmlrs.Quadrotor, got {type(plant).__name__}")
+        plant = as_plant(plant, "plant")
         if not isinstance(variant, str):
             raise TypeError(f"variant must be a string, got {variant!r}")
         self._grids = None if grids is None else dict(grids)
@@ -203,9 +204,9 @@ class Controller:
             Arrays of the wrong length or a non-finite state.
         """
         if isinstance(reference, _core.Reference):
-            if reference.plant != self.plant.name:
-                raise _core.ControlError(f"reference is for the {reference.plant}, but the plant is the {self.plant.name}")
-            derivatives = reference.derivatives(float(t), reference_state)
+            _core.check_reference(reference, self.plant)
+            supplied = reference.derivatives(float(t), reference_state)
+            derivatives = [d[: r + 1] for d, r in zip(supplied, self.relative_degrees)]
         elif reference_state is not None:
             raise TypeError("reference_state needs a reference object, not derivative arrays")
         else:

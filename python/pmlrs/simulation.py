@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pmlrs import _core
-from pmlrs._validate import real_array
+from pmlrs._validate import as_plant, real_array
 from pmlrs.controller import Controller, Gains
 
 __all__ = ["Scenario", "SimResult", "scenarios", "simulate", "simulate_batch"]
@@ -60,11 +60,13 @@ class Scenario:
 
     Parameters
     ----------
-    plant : Tricycle or Quadrotor
+    plant : Tricycle, Quadrotor or SymbolicPlant
         The simulated plant (and, unless a controller is given, the model of
-        the controller built for it).
+        the controller built for it); a :class:`pmlrs.SymbolicPlant` is
+        compiled, and ``plant`` is then its compiled ``pmlrs.Plant``.
     reference : pmlrs.references.Reference
-        A reference for that plant.
+        A reference for that plant: one derivative chain per output, each of
+        at least the output's relative degree (SPEC §8.5).
     initial_state : array_like, shape (n_states,)
         The plant's initial state; a reference model starts from its own
         ``reference.initial_state``.
@@ -78,7 +80,7 @@ class Scenario:
     Raises
     ------
     ControlError
-        A reference of the other plant, an initial state of the wrong length
+        A reference that does not fit the plant, an initial state of the wrong length
         or not finite, or a bad ``dt`` / ``t_end``.
     TypeError
         A plant or reference of the wrong type.
@@ -92,16 +94,12 @@ class Scenario:
     name: str = "custom"
 
     def __post_init__(self) -> None:
-        if not isinstance(self.plant, _core.Plant):
-            raise TypeError(f"plant must be a pmlrs.Tricycle or pmlrs.Quadrotor, got {type(self.plant).__name__}")
+        object.__setattr__(self, "plant", as_plant(self.plant, "plant"))
         if not isinstance(self.name, str):
             raise TypeError(f"name must be a str, got {self.name!r}")
         if not isinstance(self.reference, _core.Reference):
             raise TypeError(f"reference must be a pmlrs.references.Reference, got {type(self.reference).__name__}")
-        if self.reference.plant != self.plant.name:
-            raise _core.ControlError(
-                f"reference is for the {self.reference.plant}, but the plant is the {self.plant.name}"
-            )
+        _core.check_reference(self.reference, self.plant)
         state = _state(self.initial_state, self.plant, "initial_state")
         object.__setattr__(self, "initial_state", state)
         dt, t_end = _real("dt", self.dt), _real("t_end", self.t_end)
@@ -231,10 +229,6 @@ def _controller(
     if isinstance(controller, Controller):
         if grids is not None or gains is not None:
             raise TypeError("grids and gains configure a controller built by name; pass them to pmlrs.Controller instead")
-        if controller.plant.name != plant.name:
-            raise _core.ControlError(
-                f"controller is for the {controller.plant.name}, but the plant is the {plant.name}"
-            )
         return controller
     if isinstance(controller, str):
         return Controller(plant, controller, grids=grids, gains=gains)
@@ -402,8 +396,9 @@ def simulate_batch(
             raise _core.ControlError(f"{name} must have 1 or {count} entries, got {len(values)}")
     states = states * count if len(states) == 1 else states
     plant_list = plant_list * count if len(plant_list) == 1 else plant_list
+    plant_list = [as_plant(p, f"plants[{i}]") for i, p in enumerate(plant_list)]
     for i, plant in enumerate(plant_list):
-        if not isinstance(plant, _core.Plant) or plant.name != sc.plant.name:
+        if plant.name != sc.plant.name:
             raise _core.ControlError(f"plants[{i}] must be a {sc.plant.name}, got {plant!r}")
     per_plant = isinstance(controller, str) and plants is not None
     shared = None if per_plant else _controller(controller, sc.plant, grids, gains)

@@ -89,6 +89,9 @@ pub enum ControlError {
         plant: String,
         expected: String,
     },
+    /// A plant program (SPEC §8.4) that is malformed: what is wrong, and where.
+    #[error("program: {detail}")]
+    Program { detail: String },
     /// A plant name that is not in the registry.
     #[error("unknown plant '{name}'; expected one of {expected}")]
     UnknownPlant { name: String, expected: String },
@@ -107,6 +110,15 @@ pub enum ControlError {
     /// Gains for the wrong number of outputs.
     #[error("gains must give one array per output ({expected}), got {found}")]
     GainsCount { expected: usize, found: usize },
+    /// A reference whose outputs or orders do not fit the plant (SPEC §8.5):
+    /// it must supply every output up to at least its relative degree.
+    #[error("reference is for the {reference} ({} outputs, orders {orders:?}), but the plant is the {plant} ({} outputs, relative degrees {degrees:?})", orders.len(), degrees.len())]
+    ReferenceShape {
+        reference: String,
+        orders: Vec<usize>,
+        plant: String,
+        degrees: Vec<usize>,
+    },
     /// Two parts of a simulation (plant, controller, reference, grids) that belong to different plants.
     #[error("{what} is for the {found}, but the plant is the {expected}")]
     PlantMismatch {

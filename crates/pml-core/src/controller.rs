@@ -16,11 +16,12 @@ use std::fmt::{self, Debug};
 use std::str::FromStr;
 use std::sync::Arc;
 
-use nalgebra::{SMatrix, SVector};
+use nalgebra::allocator::Allocator;
+use nalgebra::{DefaultAllocator, Dim, OMatrix, OVector, SVector};
 
 use crate::lie::{LieModel, LieTerms};
 use crate::primitives::Grids;
-use crate::simulation::{DynRun, Run};
+use crate::simulation::{DynRun, Run, Static};
 use crate::{AnyPlant, ControlError, Plant, Reference, SimOptions};
 
 /// `|det A|` below this is singular (SPEC §5).
@@ -134,6 +135,11 @@ impl Gains {
         })
     }
 
+    /// Gains already checked against the relative degrees.
+    pub(crate) fn from_checked(per_output: Vec<Vec<f64>>) -> Self {
+        Self { per_output }
+    }
+
     /// `F_i` of every output.
     pub fn per_output(&self) -> &[Vec<f64>] {
         &self.per_output
@@ -239,11 +245,17 @@ impl<const N: usize, const P: usize, M: LieModel<N, P>> TrackingController<N, P,
 
 /// `μ = A⁻¹(v − b)`, refusing (in this order) a non-finite A, a singular A, a
 /// non-finite b or v, and a non-finite μ.
-fn solve<const P: usize>(
-    a: &SMatrix<f64, P, P>,
-    b: &SVector<f64, P>,
-    v: &SVector<f64, P>,
-) -> Result<SVector<f64, P>, Singularity> {
+///
+/// Generic over the dimension, so fixed-size (built-in) and run-time-sized
+/// (program) controllers share it.
+pub(crate) fn solve<D: Dim>(
+    a: &OMatrix<f64, D, D>,
+    b: &OVector<f64, D>,
+    v: &OVector<f64, D>,
+) -> Result<OVector<f64, D>, Singularity>
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
     let finite = |m: &[f64]| m.iter().all(|x| x.is_finite());
     if !finite(a.as_slice()) {
         return Err(Singularity {
@@ -251,7 +263,7 @@ fn solve<const P: usize>(
             cause: SingularCause::NonFiniteMatrix,
         });
     }
-    let (det, mu) = eliminate(*a, v - b);
+    let (det, mu) = eliminate(a.clone(), v - b);
     let cause = if det.is_nan() || det.abs() < DET_TOLERANCE {
         SingularCause::Matrix
     } else if !finite(b.as_slice()) {
@@ -269,13 +281,14 @@ fn solve<const P: usize>(
 /// Gaussian elimination with partial pivoting (LAPACK's `getrf`/`getrs`, as
 /// NumPy's `det` and `solve` use): `(det A, A⁻¹ b)`. An exactly zero pivot
 /// gives `det = 0` and a NaN solution, which [`solve`] refuses.
-fn eliminate<const P: usize>(
-    mut a: SMatrix<f64, P, P>,
-    mut b: SVector<f64, P>,
-) -> (f64, SVector<f64, P>) {
+fn eliminate<D: Dim>(mut a: OMatrix<f64, D, D>, mut b: OVector<f64, D>) -> (f64, OVector<f64, D>)
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    let n = a.nrows();
     let mut det = 1.0;
-    for col in 0..P {
-        let pivot = (col..P).fold(col, |best, row| {
+    for col in 0..n {
+        let pivot = (col..n).fold(col, |best, row| {
             if a[(row, col)].abs() > a[(best, col)].abs() {
                 row
             } else {
@@ -289,19 +302,20 @@ fn eliminate<const P: usize>(
         }
         let p = a[(col, col)];
         if p == 0.0 {
-            return (0.0, SVector::repeat(f64::NAN));
+            b.fill(f64::NAN);
+            return (0.0, b);
         }
         det *= p;
-        for row in col + 1..P {
+        for row in col + 1..n {
             let factor = a[(row, col)] / p;
-            for k in col..P {
+            for k in col..n {
                 a[(row, k)] -= factor * a[(col, k)];
             }
             b[row] -= factor * b[col];
         }
     }
-    for row in (0..P).rev() {
-        let tail: f64 = (row + 1..P).map(|k| a[(row, k)] * b[k]).sum();
+    for row in (0..n).rev() {
+        let tail: f64 = (row + 1..n).map(|k| a[(row, k)] * b[k]).sum();
         b[row] = (b[row] - tail) / a[(row, row)];
     }
     (det, b)
@@ -418,9 +432,12 @@ impl<const N: usize, const P: usize, M: LieModel<N, P> + Debug + 'static> DynCon
                 found: M::Plant::NAME.into(),
             });
         };
+        let parts = Static {
+            plant: simulated,
+            controller: &self.law,
+        };
         let run = Run::new(
-            simulated,
-            &self.law,
+            parts,
             reference,
             initial_state,
             options,
@@ -559,6 +576,7 @@ fn per_output(stacked: &[f64], relative_degrees: &[usize]) -> Vec<Vec<f64>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::SMatrix;
 
     #[test]
     fn variants_parse_by_name() {

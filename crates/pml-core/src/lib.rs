@@ -35,6 +35,7 @@ mod integrator;
 pub mod lie;
 mod plant;
 pub mod primitives;
+mod program;
 mod reference;
 mod scenario;
 mod simulation;
@@ -59,13 +60,14 @@ pub use plant::{
 pub use primitives::{
     Grids, PrimitiveSource, PrimitiveTable, QuadrotorTerms, TableSource, TricycleTerms,
 };
+pub use program::{ProgramPlant, MAX_PROGRAM_BYTES, MAX_TAPE_OPS};
 pub use reference::{
     reference_derivatives, reference_rhs, ChaoticQuadrotor, ChaoticTricycle, HarmonicSegment,
     Lorenz, PathReference, Reference, PAPER_WAYPOINTS,
 };
 pub use scenario::{scenario_names, Scenario};
 pub use simulation::{
-    batch_threads, simulate, simulate_batch, simulate_batch_until, BatchController, BatchJob,
-    DynRun, ErrorMetrics, Metrics, SimOptions, SimResult, Simulator, Status, DIVERGENCE_BOUND,
-    MAX_RECORDED_SAMPLES, MAX_THREADS,
+    batch_threads, check_reference, simulate, simulate_batch, simulate_batch_until,
+    BatchController, BatchJob, DynRun, ErrorMetrics, Metrics, SimOptions, SimResult, Simulator,
+    Status, DIVERGENCE_BOUND, MAX_RECORDED_SAMPLES, MAX_THREADS,
 };

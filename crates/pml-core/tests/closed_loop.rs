@@ -423,7 +423,8 @@ fn mismatched_parts_are_errors() {
     let err = simulate(&quadrotor, &controller, &ellipse, &[0.0; 14], options).unwrap_err();
     assert_eq!(
         err.to_string(),
-        "reference is for the tricycle, but the plant is the quadrotor"
+        "reference is for the tricycle (2 outputs, orders [3, 3]), but the plant is the quadrotor \
+         (4 outputs, relative degrees [4, 4, 4, 2])"
     );
     let err = simulate(
         &quadrotor,

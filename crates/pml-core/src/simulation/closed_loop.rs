@@ -1,4 +1,8 @@
 //! The closed loop of SPEC §6 for one plant, step by step as docs/conventions.md.
+//!
+//! [`Run`] is written once over [`LoopParts`]: the simulated plant's dynamics
+//! and the controller's law on slices. A built-in plant's parts ([`Static`])
+//! are monomorphised over its sizes; a run-time plant supplies its own.
 
 use nalgebra::SVector;
 
@@ -11,20 +15,104 @@ use crate::{
     TrackingController,
 };
 
-/// A stage whose control is singular: its time, why, and plant state.
-pub(crate) struct StageSingular<const N: usize> {
-    t: f64,
-    singularity: Singularity,
-    state: SVector<f64, N>,
+/// What a closed-loop run needs of the plant and the controller, on slices of
+/// the described lengths (checked before the run starts).
+pub(crate) trait LoopParts: Send {
+    /// Number of plant states n.
+    fn n_states(&self) -> usize;
+
+    /// The relative degree of every output (the number of inputs is its length).
+    fn relative_degrees(&self) -> &[usize];
+
+    /// μ at `state` for the stacked reference derivatives `eta_ref` (SPEC §5), into `mu`.
+    fn control(
+        &mut self,
+        state: &[f64],
+        eta_ref: &[f64],
+        mu: &mut [f64],
+    ) -> Result<(), Singularity>;
+
+    /// The simulated plant's `Ẋ = f(X, μ)` into `dstate`.
+    fn rhs(&mut self, state: &[f64], mu: &[f64], dstate: &mut [f64]);
+
+    /// The simulated plant's output `η(X)` into `eta`.
+    fn output(&mut self, state: &[f64], eta: &mut [f64]);
+
+    /// The simulated plant's physical inputs into `out`.
+    fn physical_inputs(&mut self, state: &[f64], mu: &[f64], out: &mut [f64]);
 }
 
-impl<const N: usize> StageSingular<N> {
-    fn message(&self) -> String {
+/// A built-in plant `Pl` under a tracking law over model `M`, sizes known at compile time.
+pub(crate) struct Static<'a, const N: usize, const P: usize, Pl, M> {
+    pub(crate) plant: &'a Pl,
+    pub(crate) controller: &'a TrackingController<N, P, M>,
+}
+
+impl<const N: usize, const P: usize, Pl: Plant<N, P>, M: LieModel<N, P>> LoopParts
+    for Static<'_, N, P, Pl, M>
+{
+    fn n_states(&self) -> usize {
+        N
+    }
+
+    fn relative_degrees(&self) -> &[usize] {
+        &M::Plant::RELATIVE_DEGREES
+    }
+
+    #[inline]
+    fn control(
+        &mut self,
+        state: &[f64],
+        eta_ref: &[f64],
+        mu: &mut [f64],
+    ) -> Result<(), Singularity> {
+        let control = self
+            .controller
+            .control(&SVector::from_column_slice(state), eta_ref)?;
+        mu.copy_from_slice(control.as_slice());
+        Ok(())
+    }
+
+    #[inline]
+    fn rhs(&mut self, state: &[f64], mu: &[f64], dstate: &mut [f64]) {
+        let dx = self.plant.rhs(
+            &SVector::from_column_slice(state),
+            &SVector::from_column_slice(mu),
+        );
+        dstate.copy_from_slice(dx.as_slice());
+    }
+
+    fn output(&mut self, state: &[f64], eta: &mut [f64]) {
+        eta.copy_from_slice(
+            self.plant
+                .output(&SVector::from_column_slice(state))
+                .as_slice(),
+        );
+    }
+
+    fn physical_inputs(&mut self, state: &[f64], mu: &[f64], out: &mut [f64]) {
+        let inputs = self.plant.physical_inputs(
+            &SVector::from_column_slice(state),
+            &SVector::from_column_slice(mu),
+        );
+        out.copy_from_slice(inputs.as_slice());
+    }
+}
+
+/// A stage whose control is singular: its time, why, and plant state.
+pub(crate) struct StageSingular {
+    t: f64,
+    singularity: Singularity,
+    state: Vec<f64>,
+}
+
+impl StageSingular {
+    fn message(self) -> String {
         ControlError::Singular {
             t: self.t,
             det: self.singularity.det,
             cause: self.singularity.cause,
-            state: self.state.as_slice().to_vec(),
+            state: self.state,
         }
         .to_string()
     }
@@ -32,37 +120,55 @@ impl<const N: usize> StageSingular<N> {
 
 /// The closed-loop vector field: plant state followed by the reference model's.
 /// μ is evaluated afresh from every stage's time and state.
-struct ClosedLoop<'a, const N: usize, const P: usize, Pl, M> {
-    plant: &'a Pl,
-    controller: &'a TrackingController<N, P, M>,
+struct ClosedLoop<'a, L> {
+    parts: L,
     reference: &'a dyn Reference,
-    /// The reference derivatives of the last evaluation.
-    eta_ref: Vec<f64>,
+    /// The reference derivatives of the last evaluation, as the reference supplies them.
+    supplied: Vec<f64>,
+    /// The same, `r_i + 1` per output, when the reference supplies more than the
+    /// plant needs (`None`: it supplies exactly that).
+    repacked: Option<Vec<f64>>,
     /// The control of the last evaluation.
-    mu: SVector<f64, P>,
+    mu: Vec<f64>,
 }
 
-impl<const N: usize, const P: usize, Pl: Plant<N, P>, M: LieModel<N, P>> OdeSystem
-    for ClosedLoop<'_, N, P, Pl, M>
-{
-    type Error = StageSingular<N>;
+impl<L: LoopParts> OdeSystem for ClosedLoop<'_, L> {
+    type Error = StageSingular;
 
-    fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), StageSingular<N>> {
-        let state = SVector::<f64, N>::from_column_slice(&y[..N]);
-        let r = &y[N..];
-        self.reference.derivatives(t, r, &mut self.eta_ref);
-        self.mu = self
-            .controller
-            .control(&state, &self.eta_ref)
+    fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), StageSingular> {
+        let n = self.parts.n_states();
+        let (state, r) = y.split_at(n);
+        self.reference.derivatives(t, r, &mut self.supplied);
+        if let Some(repacked) = &mut self.repacked {
+            repack(
+                &self.supplied,
+                self.reference.orders(),
+                self.parts.relative_degrees(),
+                repacked,
+            );
+        }
+        let eta_ref = self.repacked.as_deref().unwrap_or(&self.supplied);
+        self.parts
+            .control(state, eta_ref, &mut self.mu)
             .map_err(|singularity| StageSingular {
                 t,
                 singularity,
-                state,
+                state: state.to_vec(),
             })?;
-        let (dx, dr) = dy.split_at_mut(N);
-        dx.copy_from_slice(self.plant.rhs(&state, &self.mu).as_slice());
+        let (dx, dr) = dy.split_at_mut(n);
+        self.parts.rhs(state, &self.mu, dx);
         self.reference.rhs(t, r, dr);
         Ok(())
+    }
+}
+
+/// `supplied` (orders `o_i + 1` per output) cut to `r_i + 1` per output into `out`.
+fn repack(supplied: &[f64], orders: &[usize], degrees: &[usize], out: &mut [f64]) {
+    let (mut from, mut to) = (0, 0);
+    for (&o, &r) in orders.iter().zip(degrees) {
+        out[to..to + r + 1].copy_from_slice(&supplied[from..from + r + 1]);
+        from += o + 1;
+        to += r + 1;
     }
 }
 
@@ -134,11 +240,10 @@ impl Recorder {
     }
 }
 
-/// One simulation of plant `Pl` under a tracking controller over model `M`.
-pub(crate) struct Run<'a, const N: usize, const P: usize, Pl, M> {
-    system: ClosedLoop<'a, N, P, Pl, M>,
+/// One simulation of a plant under a tracking law ([`LoopParts`]).
+pub(crate) struct Run<'a, L> {
+    system: ClosedLoop<'a, L>,
     rk4: Rk4,
-    /// Closed-loop state: plant then reference model.
     y: Vec<f64>,
     options: SimOptions,
     next: usize,
@@ -147,32 +252,40 @@ pub(crate) struct Run<'a, const N: usize, const P: usize, Pl, M> {
     outcome: Option<(Status, String)>,
     /// The simulated plant's name, for the result.
     name: String,
+    /// Per-sample scratch: η, η_r, e and the physical inputs.
+    eta: Vec<f64>,
+    eta_ref: Vec<f64>,
+    error: Vec<f64>,
+    inputs: Vec<f64>,
 }
 
-impl<'a, const N: usize, const P: usize, Pl: Plant<N, P>, M: LieModel<N, P>> Run<'a, N, P, Pl, M> {
+impl<'a, L: LoopParts> Run<'a, L> {
     /// A run from `initial_state` (checked by the caller) and the reference's
     /// own initial state; `description` (the simulated plant's) names the
-    /// result and chooses the metric outputs.
+    /// result and chooses the metric outputs. The reference must supply at
+    /// least each output's relative degree (checked by the caller).
     pub(crate) fn new(
-        plant: &'a Pl,
-        controller: &'a TrackingController<N, P, M>,
+        parts: L,
         reference: &'a dyn Reference,
         initial_state: &[f64],
         options: SimOptions,
         description: &PlantDescription,
     ) -> Result<Self, ControlError> {
+        let (n, p) = (parts.n_states(), parts.relative_degrees().len());
         let mut y = initial_state.to_vec();
         y.extend(reference.initial_state());
         let n_ref = reference.n_states();
-        let widths = [1, N, P, P, P, P, P, n_ref];
+        let widths = [1, n, p, p, p, p, p, n_ref];
         let recorder = Recorder::new(widths, options.recorded_count(), options.record_every())?;
+        let needed: usize = parts.relative_degrees().iter().map(|r| r + 1).sum();
+        let supplied = reference.n_derivatives();
         Ok(Self {
             system: ClosedLoop {
-                plant,
-                controller,
+                repacked: (supplied != needed).then(|| vec![0.0; needed]),
+                supplied: vec![0.0; supplied],
+                mu: vec![0.0; p],
+                parts,
                 reference,
-                eta_ref: vec![0.0; N + P],
-                mu: SVector::zeros(),
             },
             rk4: Rk4::new(y.len()),
             y,
@@ -183,8 +296,12 @@ impl<'a, const N: usize, const P: usize, Pl: Plant<N, P>, M: LieModel<N, P>> Run
                 &description.position_outputs,
                 &description.metric_outputs,
             ),
-            name: description.name.clone(),
             outcome: None,
+            name: description.name.clone(),
+            eta: vec![0.0; p],
+            eta_ref: vec![0.0; p],
+            error: vec![0.0; p],
+            inputs: vec![0.0; p],
         })
     }
 
@@ -232,7 +349,7 @@ impl<'a, const N: usize, const P: usize, Pl: Plant<N, P>, M: LieModel<N, P>> Run
             let message = format!(
                 "state diverged at t={}: state = {}",
                 crate::python_float(t_next),
-                python_list(&self.y[..N])
+                python_list(&self.y[..self.system.parts.n_states()])
             );
             return self.stop(Status::Diverged, message);
         }
@@ -240,27 +357,30 @@ impl<'a, const N: usize, const P: usize, Pl: Plant<N, P>, M: LieModel<N, P>> Run
     }
 
     fn record(&mut self, t: f64, keep: bool) {
-        let state = SVector::<f64, N>::from_column_slice(&self.y[..N]);
-        let mu = self.system.mu;
-        let inputs = self.system.plant.physical_inputs(&state, &mu);
-        let eta = self.system.plant.output(&state);
-        let mut eta_ref = SVector::<f64, P>::zeros();
+        let n = self.system.parts.n_states();
+        let (state, reference_state) = self.y.split_at(n);
+        let system = &mut self.system;
+        system
+            .parts
+            .physical_inputs(state, &system.mu, &mut self.inputs);
+        system.parts.output(state, &mut self.eta);
+        let eta_ref = system.repacked.as_deref().unwrap_or(&system.supplied);
         let mut offset = 0;
-        for (i, &r) in Pl::RELATIVE_DEGREES.iter().enumerate() {
-            eta_ref[i] = self.system.eta_ref[offset];
+        for (i, &r) in system.parts.relative_degrees().iter().enumerate() {
+            self.eta_ref[i] = eta_ref[offset];
+            self.error[i] = self.eta[i] - self.eta_ref[i];
             offset += r + 1;
         }
-        let error = eta - eta_ref;
-        self.metrics.push(error.as_slice());
+        self.metrics.push(&self.error);
         self.recorder.stage([
             &[t],
-            state.as_slice(),
-            mu.as_slice(),
-            inputs.as_slice(),
-            eta.as_slice(),
-            eta_ref.as_slice(),
-            error.as_slice(),
-            &self.y[N..],
+            state,
+            &self.system.mu,
+            &self.inputs,
+            &self.eta,
+            &self.eta_ref,
+            &self.error,
+            reference_state,
         ]);
         if keep {
             self.recorder.commit();
@@ -295,9 +415,7 @@ impl<'a, const N: usize, const P: usize, Pl: Plant<N, P>, M: LieModel<N, P>> Run
     }
 }
 
-impl<const N: usize, const P: usize, Pl: Plant<N, P>, M: LieModel<N, P>> DynRun
-    for Run<'_, N, P, Pl, M>
-{
+impl<L: LoopParts> DynRun for Run<'_, L> {
     fn advance(&mut self, max_samples: usize) -> bool {
         Run::advance(self, max_samples)
     }

@@ -17,7 +17,7 @@ pub use batch::{
 pub use metrics::{ErrorMetrics, Metrics};
 pub use options::{SimOptions, MAX_RECORDED_SAMPLES};
 
-pub(crate) use closed_loop::Run;
+pub(crate) use closed_loop::{LoopParts, Run, Static};
 
 use crate::{AnyController, AnyPlant, ControlError, Reference};
 
@@ -103,18 +103,14 @@ impl<'a> Simulator<'a> {
         options: SimOptions,
     ) -> Result<Self, ControlError> {
         let name = plant.name();
-        for (what, found) in [
-            ("controller", controller.plant().name()),
-            ("reference", reference.plant()),
-        ] {
-            if found != name {
-                return Err(ControlError::PlantMismatch {
-                    what,
-                    expected: name.into(),
-                    found: found.into(),
-                });
-            }
+        if controller.plant().name() != name {
+            return Err(ControlError::PlantMismatch {
+                what: "controller",
+                expected: name.into(),
+                found: controller.plant().name().into(),
+            });
         }
+        check_reference(reference, plant)?;
         plant.check_state("initial_state", initial_state)?;
         let run = controller
             .dynamic()
@@ -131,6 +127,21 @@ impl<'a> Simulator<'a> {
     pub fn finish(self) -> SimResult {
         self.run.finish()
     }
+}
+
+/// Checks that `reference` can drive `plant`: one derivative chain per output,
+/// each up to at least the output's relative degree (SPEC §8.5).
+pub fn check_reference(reference: &dyn Reference, plant: &AnyPlant) -> Result<(), ControlError> {
+    let (orders, degrees) = (reference.orders(), plant.relative_degrees());
+    if orders.len() == degrees.len() && orders.iter().zip(degrees).all(|(o, r)| o >= r) {
+        return Ok(());
+    }
+    Err(ControlError::ReferenceShape {
+        reference: reference.plant().into(),
+        orders: orders.to_vec(),
+        plant: plant.name().into(),
+        degrees: degrees.to_vec(),
+    })
 }
 
 /// Simulates `plant` under `controller` tracking `reference` from `initial_state` (SPEC §6).

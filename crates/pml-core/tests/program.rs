@@ -1,0 +1,139 @@
+//! Program plants (SPEC §8.4): a pendulum written as a program, against its
+//! closed forms; every malformed part of a program is an error naming it.
+
+use pml_core::{
+    simulate, AnyController, AnyPlant, ControllerVariant, HarmonicSegment, PathReference,
+    ProgramPlant, SimOptions, Status,
+};
+use serde_json::{json, Value};
+
+/// θ̇ = ω, ω̇ = −(g/l) sin θ + μ, output θ (r = 2); atom a0 = sin θ over θ.
+fn pendulum() -> Value {
+    json!({
+        "format": "pmlrs-program", "version": 1, "name": "pendulum",
+        "state_names": ["theta", "omega"], "input_names": ["mu"], "output_names": ["theta"],
+        "physical_input_names": ["torque"], "parameter_names": ["g_over_l"], "parameters": [9.81],
+        "relative_degrees": [2], "position_outputs": [0], "metric_outputs": [],
+        "coordinates": [{"name": "theta", "state": 0,
+                         "vertices": (0..=12).map(|i| -std::f64::consts::PI + i as f64 * std::f64::consts::PI / 6.0).collect::<Vec<_>>(),
+                         "boundary": ["periodic", std::f64::consts::TAU]}],
+        "atoms": [{"name": "a0", "expression": "sin(theta)", "coordinates": [0], "channels": [[]]}],
+        "tapes": {
+            // [ω, −g/l sin θ + μ]
+            "rhs": {"ops": [["x", 1], ["x", 0], ["sin", 1], ["p", 0], ["mul", 3, 2], ["neg", 4], ["u", 0], ["add", 5, 6]],
+                    "outputs": [0, 7]},
+            "output": {"ops": [["x", 0]], "outputs": [0]},
+            "physical_inputs": {"ops": [["u", 0]], "outputs": [0]},
+            "channels": {"ops": [["x", 0], ["sin", 0]], "outputs": [1]},
+            // η = (θ, ω), b = −g/l a0, A = 1
+            "lie": {"ops": [["x", 0], ["x", 1], ["c", 0], ["p", 0], ["mul", 3, 2], ["neg", 4], ["const", 1.0]],
+                    "outputs": [0, 1, 5, 6]}
+        }
+    })
+}
+
+fn plant() -> AnyPlant {
+    AnyPlant::new(ProgramPlant::from_json(&pendulum().to_string()).unwrap())
+}
+
+#[test]
+fn the_program_describes_and_evaluates_the_pendulum() {
+    let plant = plant();
+    assert_eq!(plant.name(), "pendulum");
+    assert_eq!(plant.state_names(), ["theta", "omega"]);
+    assert_eq!(plant.parameters(), vec![("g_over_l", 9.81)]);
+    let mut dx = [0.0; 2];
+    plant.rhs(&[0.3, -1.0], &[0.5], &mut dx).unwrap();
+    assert_eq!(dx, [-1.0, -(9.81 * 0.3f64.sin()) + 0.5]);
+    let exact = AnyController::new(&plant, ControllerVariant::Exact, None, None).unwrap();
+    let terms = exact.lie_terms(&[0.3, -1.0]).unwrap();
+    assert_eq!(terms.derivatives, vec![vec![0.3, -1.0]]);
+    assert_eq!(terms.drift, vec![-(9.81 * 0.3f64.sin())]);
+    assert_eq!(terms.decoupling, vec![1.0]);
+    // cell-wise: a0 is the PML model of sin on the 13 vertices; at a vertex it is exact
+    let pml = AnyController::new(&plant, ControllerVariant::PmlCellwise, None, None).unwrap();
+    let at_vertex = pml.lie_terms(&[std::f64::consts::FRAC_PI_6, 0.0]).unwrap();
+    assert!((at_vertex.drift[0] + 9.81 * 0.5).abs() < 1e-12);
+    let between = pml.lie_terms(&[0.25, 0.0]).unwrap();
+    let secant = 0.5 * 0.25 / std::f64::consts::FRAC_PI_6;
+    assert!(
+        (between.drift[0] + 9.81 * secant).abs() < 1e-12,
+        "{:?}",
+        between.drift
+    );
+}
+
+#[test]
+fn the_exact_loop_tracks_with_the_lqr_error_dynamics() {
+    // reference θ_r = 0.2 sin t; e(0) = (0.1, 0): e'' + √3 e' + e = 0
+    let plant = plant();
+    let controller = AnyController::new(&plant, ControllerVariant::Exact, None, None).unwrap();
+    let segment =
+        HarmonicSegment::new(0.0, 0.0, 1.0, [0.0; 3], [0.0; 3], [0.0; 3], [0.2, 0.0, 0.0]).unwrap();
+    let reference = PathReference::new(plant.description(), vec![segment], 0.0).unwrap();
+    let options = SimOptions::new(0.01, 10.0).unwrap();
+    let result = simulate(&plant, &controller, &reference, &[0.1, 0.2], options).unwrap();
+    assert_eq!(result.status, Status::Ok, "{}", result.message);
+    let (s3, t) = (3f64.sqrt(), 10.0f64);
+    // e = e^{-√3 t/2} (A cos(t/2) + B sin(t/2)), e(0) = 0.1, e'(0) = 0
+    let (a, b) = (0.1, 0.1 * s3);
+    let expected = (-s3 * t / 2.0).exp() * (a * (t / 2.0).cos() + b * (t / 2.0).sin());
+    let last = *result.error.last().unwrap();
+    assert!((last - expected).abs() < 1e-8, "{last} vs {expected}");
+}
+
+#[test]
+fn malformed_programs_are_errors_naming_the_part() {
+    let cases: [(&str, Value, &str); 8] = [
+        (
+            "/format",
+            json!("other"),
+            "program: 'format' must be \"pmlrs-program\"",
+        ),
+        (
+            "/version",
+            json!(2),
+            "program: version 2 is not supported (this pmlrs reads version 1)",
+        ),
+        (
+            "/relative_degrees",
+            json!([1]),
+            "program: relative degrees [1] must sum to the 2 states (full-state linearization)",
+        ),
+        (
+            "/parameters",
+            json!([f64::NAN]),
+            "program: parameters[0] must be a finite number, got null",
+        ),
+        (
+            "/coordinates/0/state",
+            json!(5),
+            "program: coordinates[0].state 5 is not a state",
+        ),
+        (
+            "/coordinates/0/vertices",
+            json!([1.0, 0.0]),
+            "grids['theta']: ",
+        ),
+        (
+            "/atoms/0/channels",
+            json!([[0]]),
+            "program: atoms[0].channels must start with the value []",
+        ),
+        (
+            "/tapes/lie/ops/2",
+            json!(["c", 1]),
+            "program: tapes.lie.ops[2]: channel index 1 is not below 1",
+        ),
+    ];
+    for (pointer, replacement, message) in cases {
+        let mut program = pendulum();
+        *program.pointer_mut(pointer).unwrap() = replacement;
+        let err = ProgramPlant::from_json(&program.to_string()).unwrap_err();
+        assert!(err.to_string().starts_with(message), "{pointer}: {err}");
+    }
+    assert!(ProgramPlant::from_json("{")
+        .unwrap_err()
+        .to_string()
+        .starts_with("program: not valid JSON"));
+}
