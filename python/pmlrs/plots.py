@@ -10,12 +10,21 @@ axes carry units; the scenario name is in the title. The PML-variant colours
 are fixed: exact (conventional) controller blue, ``pml`` orange,
 ``pml-cellwise`` green.
 
+Every plant fact a figure needs (which outputs are positions, whether the
+path is planar or 3-D, which outputs carry extra metrics such as the yaw,
+which states are drawn as inputs) comes from the plant's description through
+:func:`pmlrs._plants.info`, and labels and units from its tables keyed by
+output and state name; no figure tests a plant's name.
+
 Paper figures (numbered as in the seed paper):
 
-- :func:`plot_tricycle_path` — Fig. 4 / Fig. 7, reference and tricycle path;
-- :func:`plot_tricycle_inputs` — Fig. 5 / Fig. 8, control inputs u1 and ν1;
-- :func:`plot_position_errors` — Fig. 6 / Fig. 9, position errors;
-- :func:`plot_quadrotor_path` — Fig. 10 / 11 / 12, 3-D path and reference.
+- :func:`plot_tricycle_path` — Fig. 4 / Fig. 7, reference and path in the
+  plane (two position outputs);
+- :func:`plot_tricycle_inputs` — Fig. 5 / Fig. 8, the input states u1 and ν1;
+- :func:`plot_position_errors` — Fig. 6 / Fig. 9, the output errors;
+- :func:`plot_quadrotor_path` — Fig. 10 / 11 / 12, reference and path in 3-D
+  (three position outputs);
+- :func:`plot_path` — whichever of the two path figures fits the plant.
 
 Beyond the paper: :func:`plot_comparison` (exact / pml / pml-cellwise on one
 page), :func:`plot_grid_study` (tracking error against PML grid resolution)
@@ -38,6 +47,9 @@ import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
+from pmlrs import _plants  # noqa: E402
+from pmlrs._plants import PlantInfo  # noqa: E402
+
 __all__ = [
     "VARIANT_COLORS",
     "VARIANT_LABELS",
@@ -46,6 +58,7 @@ __all__ = [
     "plot_tricycle_inputs",
     "plot_position_errors",
     "plot_quadrotor_path",
+    "plot_path",
     "plot_comparison",
     "plot_grid_study",
     "plot_result",
@@ -65,9 +78,8 @@ VARIANT_LABELS = {
 }
 _REF_STYLE = {"color": "k", "linestyle": ":", "linewidth": 1.6}
 _MAX_POINTS = 3000
-
-_POSITION_UNITS = {"x": "m", "y": "m", "z": "m", "psi": "rad"}
-_SYMBOL = {"x": "x", "y": "y", "z": "z", "psi": "ψ"}
+#: Width and height in inches of a path figure, planar (False) or 3-D (True).
+_PATH_SIZE = {False: (5.6, 5.2), True: (6.0, 5.4)}
 
 
 # ---------------------------------------------------------------------------
@@ -81,31 +93,31 @@ def _stride(n: int, max_points: int = _MAX_POINTS) -> np.ndarray:
     return np.unique(idx)
 
 
-def _plant(result: Any) -> str:
-    plant = getattr(result, "plant", None)
-    if plant in ("tricycle", "quadrotor"):
-        return str(plant)
-    n = np.shape(result.state)[-1]
-    return "tricycle" if n == 6 else "quadrotor"
-
-
-def _names(result: Any, field: str, default: Sequence[str]) -> list[str]:
-    names = getattr(result, field, None)
-    return list(names) if names is not None else list(default)
-
-
 def _state(result: Any, name: str) -> np.ndarray:
-    names = _names(result, "state_names", ())
-    return np.asarray(result.state)[:, names.index(name)]
+    return np.asarray(result.state)[:, list(result.state_names).index(name)]
 
 
-def _n_pos(result: Any) -> int:
-    return 2 if _plant(result) == "tricycle" else 3
+def _symbol(name: str) -> str:
+    return _plants.SYMBOL.get(name, name)
+
+
+def _axis_label(name: str) -> str:
+    """``x [m]``: an output's symbol and unit, and a note if its axis points down."""
+    note = " (points down)" if name in _plants.DOWNWARD else ""
+    return f"{_symbol(name)} [{_plants.UNITS.get(name, '')}]{note}"
+
+
+def _path_outputs(plant: PlantInfo) -> tuple[int, ...]:
+    """The position outputs a path is drawn over: two (planar) or three (3-D)."""
+    if len(plant.position_outputs) not in (2, 3):
+        raise ValueError(f"a path needs 2 or 3 position outputs, the {plant.name} has "
+                         f"{len(plant.position_outputs)}")
+    return plant.position_outputs
 
 
 def error_norm(result: Any) -> np.ndarray:
     """‖e_pos‖ at every sample (position channels only)."""
-    err = np.asarray(result.error)[:, : _n_pos(result)]
+    err = np.asarray(result.error)[:, list(_plants.info(result).position_outputs)]
     return np.sqrt(np.sum(err * err, axis=1))
 
 
@@ -130,27 +142,34 @@ def _title(result: Any, what: str) -> str:
     return f"{_scenario(result)}: {what} [{_variant(result)}]{_status_note(result)}"
 
 
-def figure_size(kind: str, plant: str = "tricycle", n_outputs: int | None = None,
+def figure_size(kind: str, plant: str | PlantInfo | None = None, n_outputs: int | None = None,
                 n_plants: int = 2) -> tuple[float, float]:
     """Width and height in inches of a figure of ``kind``.
 
     Kinds: ``path``, ``inputs``, ``errors``, ``compare``, ``study``,
-    ``result``. Saved PNGs are ``round(size * DPI)`` pixels.
+    ``result``. ``path``, ``compare`` and (without ``n_outputs``) ``errors``
+    depend on the plant: a built-in plant's name or a PlantInfo. Saved PNGs
+    are ``round(size * DPI)`` pixels.
     """
-    if kind == "path":
-        return (5.6, 5.2) if plant == "tricycle" else (6.0, 5.4)
     if kind == "inputs":
         return (6.4, 4.6)
-    if kind == "errors":
-        n = n_outputs if n_outputs is not None else (2 if plant == "tricycle" else 4)
-        return (6.4, 1.0 + 1.45 * n)
-    if kind == "compare":
-        return (11.0, 5.4) if plant == "tricycle" else (11.0, 6.4)
     if kind == "study":
         return (5.0 * n_plants + 0.6, 9.6)
     if kind == "result":
         return (11.0, 6.0)
-    raise ValueError(f"unknown figure kind {kind!r}")
+    if kind == "errors" and n_outputs is not None:
+        return (6.4, 1.0 + 1.45 * n_outputs)
+    if kind not in ("path", "errors", "compare"):
+        raise ValueError(f"unknown figure kind {kind!r}")
+    if plant is None:
+        raise ValueError(f"the size of a {kind!r} figure depends on the plant; pass one")
+    p = _plants.info(plant)
+    if kind == "path":
+        return _PATH_SIZE[p.three_d]
+    if kind == "errors":
+        return (6.4, 1.0 + 1.45 * len(p.output_names))
+    # one panel more per extra metric (the quadrotor's yaw)
+    return (11.0, 5.4 + 1.0 * len(p.metric_outputs))
 
 
 def _new_figure(width: float, height: float) -> Figure:
@@ -158,66 +177,80 @@ def _new_figure(width: float, height: float) -> Figure:
     return fig
 
 
-def _mark_stop(ax: Axes, result: Any, xs: np.ndarray, ys: np.ndarray, zs: np.ndarray | None = None) -> None:
-    if getattr(result, "status", "ok") == "ok" or xs.size == 0:
+def _mark_stop(ax: Axes, result: Any, *coords: np.ndarray) -> None:
+    """A red cross at the last sample of a run that stopped early (``coords``: its path, 2-D or 3-D)."""
+    if getattr(result, "status", "ok") == "ok" or coords[0].size == 0:
         return
     kw = {"marker": "x", "color": "r", "markersize": 9, "linestyle": "none", "label": getattr(result, "status", "")}
-    if zs is None:
-        ax.plot(xs[-1:], ys[-1:], **kw)
-    else:
-        ax.plot(xs[-1:], ys[-1:], zs[-1:], **kw)
+    ax.plot(*(c[-1:] for c in coords), **kw)
 
 
 # ---------------------------------------------------------------------------
 # paper figures
 # ---------------------------------------------------------------------------
 def plot_tricycle_path(result: Any, ax: Axes | None = None, title: str | None = None) -> Figure:
-    """Fig. 4 / Fig. 7: the reference (dotted) and the tricycle's path (solid) in the plane."""
-    fig = _new_figure(*figure_size("path", "tricycle")) if ax is None else ax.figure
+    """Fig. 4 / Fig. 7: the reference (dotted) and the path (solid) in the plane of the first two
+    position outputs (the tricycle's ``x, y`` in the paper)."""
+    plant = _plants.info(result)
+    i, j = _path_outputs(plant)[:2]
+    fig = _new_figure(*_PATH_SIZE[False]) if ax is None else ax.figure
     ax = fig.add_subplot() if ax is None else ax
     idx = _stride(len(result.t))
     eta, ref = np.asarray(result.eta)[idx], np.asarray(result.eta_ref)[idx]
-    ax.plot(eta[:, 0], eta[:, 1], color=VARIANT_COLORS.get(_variant(result), "C0"), linewidth=1.6,
-            label="tricycle")
+    ax.plot(eta[:, i], eta[:, j], color=VARIANT_COLORS.get(_variant(result), "C0"), linewidth=1.6,
+            label=plant.name)
     # the reference is drawn over the response so it stays visible once tracking converges
-    ax.plot(ref[:, 0], ref[:, 1], label="reference", zorder=3, **_REF_STYLE)
+    ax.plot(ref[:, i], ref[:, j], label="reference", zorder=3, **_REF_STYLE)
     if eta.shape[0]:
-        ax.plot(eta[0, 0], eta[0, 1], "o", color=VARIANT_COLORS.get(_variant(result), "C0"), markersize=4,
+        ax.plot(eta[0, i], eta[0, j], "o", color=VARIANT_COLORS.get(_variant(result), "C0"), markersize=4,
                 label="start")
-    _mark_stop(ax, result, eta[:, 0], eta[:, 1])
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.grid(True, alpha=0.3)
+    _mark_stop(ax, result, eta[:, i], eta[:, j])
+    _label_plane(ax, plant)
     ax.legend(loc="best", fontsize=8)
-    ax.set_title(title if title is not None else _title(result, "reference and tricycle path"), fontsize=10)
+    ax.set_title(title if title is not None else _title(result, f"reference and {plant.name} path"), fontsize=10)
     return fig
 
 
+def _label_plane(ax: Axes, plant: PlantInfo) -> None:
+    """Axis labels, equal aspect and grid of a planar path."""
+    i, j = plant.position_outputs[:2]
+    ax.set_xlabel(_axis_label(plant.output_names[i]))
+    ax.set_ylabel(_axis_label(plant.output_names[j]))
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, alpha=0.3)
+
+
 def plot_tricycle_inputs(result: Any, title: str | None = None) -> Figure:
-    """Fig. 5 / Fig. 8: the control inputs u1 (state ``u``) and ν1 (state ``nu``) against time."""
-    fig = _new_figure(*figure_size("inputs", "tricycle"))
-    axes = fig.subplots(2, 1, sharex=True)
+    """Fig. 5 / Fig. 8: the input states against time (the tricycle's u1 = state ``u`` and ν1 = ``nu``).
+
+    The states drawn are those of :data:`pmlrs._plants.INPUT_STATES` the plant has.
+    """
+    panels = _plants.info(result).input_panels
+    if not panels:
+        raise ValueError(f"the {_plants.info(result).name} has no input states to draw "
+                         f"(states named {', '.join(_plants.INPUT_STATES)})")
+    fig = _new_figure(*figure_size("inputs"))
+    axes = np.atleast_1d(fig.subplots(len(panels), 1, sharex=True))
     idx = _stride(len(result.t))
     t = np.asarray(result.t)[idx]
     color = VARIANT_COLORS.get(_variant(result), "C0")
-    for ax, name, label in (
-        (axes[0], "u", "u₁ [m/s]"),
-        (axes[1], "nu", "ν₁ [m/s²]"),
-    ):
+    for ax, (name, sym, unit) in zip(axes, panels):
         ax.plot(t, _state(result, name)[idx], color=color, linewidth=1.2)
-        ax.set_ylabel(label)
+        ax.set_ylabel(f"{sym} [{unit}]")
         ax.grid(True, alpha=0.3)
-    axes[1].set_xlabel("t [s]")
-    fig.suptitle(title if title is not None else _title(result, "control inputs u₁ and ν₁"), fontsize=10)
+    axes[-1].set_xlabel("t [s]")
+    what = "control inputs " + " and ".join(sym for _name, sym, _unit in panels)
+    fig.suptitle(title if title is not None else _title(result, what), fontsize=10)
     return fig
 
 
 def plot_position_errors(result: Any, title: str | None = None) -> Figure:
-    """Fig. 6 / Fig. 9: the position errors e = η − η_r against time (and the yaw error for a quadrotor)."""
-    names = _names(result, "output_names", ("x", "y", "z", "psi"))
+    """Fig. 6 / Fig. 9: the errors e = η − η_r of every output against time (positions, then metric
+    outputs such as the quadrotor's yaw)."""
+    plant = _plants.info(result)
+    names = plant.output_names
     n = len(names)
-    fig = _new_figure(*figure_size("errors", _plant(result), n_outputs=n))
+    fig = _new_figure(*figure_size("errors", plant, n_outputs=n))
     axes = np.atleast_1d(fig.subplots(n, 1, sharex=True))
     idx = _stride(len(result.t))
     t = np.asarray(result.t)[idx]
@@ -226,46 +259,57 @@ def plot_position_errors(result: Any, title: str | None = None) -> Figure:
     for j, (ax, name) in enumerate(zip(axes, names)):
         ax.plot(t, err[:, j], color=color, linewidth=1.2)
         ax.axhline(0.0, color="k", linewidth=0.6, alpha=0.5)
-        sym = _SYMBOL.get(name, name)
-        ax.set_ylabel(f"{sym} − {sym}ᵣ [{_POSITION_UNITS.get(name, '')}]")
+        sym = _symbol(name)
+        ax.set_ylabel(f"{sym} − {sym}ᵣ [{_plants.UNITS.get(name, '')}]")
         ax.grid(True, alpha=0.3)
     axes[-1].set_xlabel("t [s]")
-    what = "position errors" if _plant(result) == "tricycle" else "position and yaw errors"
+    what = "position" + "".join(f" and {m}" for m in plant.metric_outputs) + " errors"
     fig.suptitle(title if title is not None else _title(result, what), fontsize=10)
     return fig
 
 
 def _draw_3d(ax: Any, result: Any, color: str, label: str, ref: bool) -> None:
+    pos = list(_path_outputs(_plants.info(result)))
     idx = _stride(len(result.t))
     eta, eta_ref = np.asarray(result.eta)[idx], np.asarray(result.eta_ref)[idx]
-    ax.plot(eta[:, 0], eta[:, 1], eta[:, 2], color=color, linewidth=1.6, label=label)
+    ax.plot(*(eta[:, k] for k in pos), color=color, linewidth=1.6, label=label)
     if ref:
         # drawn last so it stays visible on top of a converged response
-        ax.plot(eta_ref[:, 0], eta_ref[:, 1], eta_ref[:, 2], label="reference", **_REF_STYLE)
-    _mark_stop(ax, result, eta[:, 0], eta[:, 1], eta[:, 2])
+        ax.plot(*(eta_ref[:, k] for k in pos), label="reference", **_REF_STYLE)
+    _mark_stop(ax, result, *(eta[:, k] for k in pos))
 
 
-def _label_3d(ax: Any) -> None:
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_zlabel("z [m] (points down)", labelpad=2)
+def _label_3d(ax: Any, plant: PlantInfo) -> None:
+    x, y, z = (plant.output_names[k] for k in plant.position_outputs)
+    ax.set_xlabel(_axis_label(x))
+    ax.set_ylabel(_axis_label(y))
+    ax.set_zlabel(_axis_label(z), labelpad=2)
     ax.tick_params(labelsize=7)
     ax.set_box_aspect(None, zoom=0.86)
 
 
 def plot_quadrotor_path(result: Any, title: str | None = None) -> Figure:
-    """Fig. 10 / 11 / 12: the quadrotor's position (solid) and the reference (dotted) in 3-D.
+    """Fig. 10 / 11 / 12: the position (solid) and the reference (dotted) in 3-D (the quadrotor's).
 
-    ``z`` is plotted as simulated (the model's z axis points down), as in the
-    paper's figures.
+    An axis that points down (the quadrotor's ``z``) is plotted as simulated
+    and labelled so, as in the paper's figures.
     """
-    fig = _new_figure(*figure_size("path", "quadrotor"))
+    plant = _plants.info(result)
+    fig = _new_figure(*_PATH_SIZE[True])
     ax = fig.add_subplot(projection="3d")
-    _draw_3d(ax, result, VARIANT_COLORS.get(_variant(result), "C0"), "quadrotor", ref=True)
-    _label_3d(ax)
+    _draw_3d(ax, result, VARIANT_COLORS.get(_variant(result), "C0"), plant.name, ref=True)
+    _label_3d(ax, plant)
     ax.legend(loc="upper left", fontsize=8)
-    ax.set_title(title if title is not None else _title(result, "reference and quadrotor path"), fontsize=10)
+    ax.set_title(title if title is not None else _title(result, f"reference and {plant.name} path"), fontsize=10)
     return fig
+
+
+def plot_path(result: Any, title: str | None = None) -> Figure:
+    """The reference and path figure that fits the plant: 3-D for three position outputs
+    (:func:`plot_quadrotor_path`), else the plane (:func:`plot_tricycle_path`)."""
+    if _plants.info(result).three_d:
+        return plot_quadrotor_path(result, title=title)
+    return plot_tricycle_path(result, title=title)
 
 
 # ---------------------------------------------------------------------------
@@ -289,8 +333,8 @@ def _positive(values: np.ndarray) -> np.ndarray:
 def _deviation(result: Any, baseline: Any) -> tuple[np.ndarray, np.ndarray]:
     """Time and ‖η − η_baseline‖ (positions) over the common samples."""
     k = min(len(result.t), len(baseline.t))
-    npos = _n_pos(result)
-    d = np.asarray(result.eta)[:k, :npos] - np.asarray(baseline.eta)[:k, :npos]
+    pos = list(_plants.info(result).position_outputs)
+    d = np.asarray(result.eta)[:k, pos] - np.asarray(baseline.eta)[:k, pos]
     return np.asarray(result.t)[:k], np.sqrt(np.sum(d * d, axis=1))
 
 
@@ -301,21 +345,22 @@ def plot_comparison(results: Mapping[str, Any] | Sequence[Any], title: str | Non
     legend of the variants' colours for every panel. Right, top:
     the position-error norm ‖η − η_r‖ of every variant (log scale); right,
     bottom: how far each PML run's path is from the exact controller's,
-    ‖η − η_exact‖ (log scale), and for a quadrotor the yaw error |ψ − ψ_r|
-    in the middle.
+    ‖η − η_exact‖ (log scale), and in between one panel per metric output
+    of the plant (the quadrotor's yaw error |ψ − ψ_r|).
     """
     items = _ordered(results)
     if not items:
         raise ValueError("plot_comparison needs at least one result")
     first = items[0][1]
-    plant = _plant(first)
-    quad = plant == "quadrotor"
+    plant = _plants.info(first)
+    pos = list(_path_outputs(plant))
+    metrics = list(plant.metric_outputs.items())
     baseline = dict(items).get("exact")
-    n_right = 2 + int(quad)
+    n_right = 2 + len(metrics)
     fig = _new_figure(*figure_size("compare", plant))
     grid = fig.add_gridspec(n_right, 2, width_ratios=[1.0, 1.15])
     fig.get_layout_engine().set(wspace=0.06)
-    if quad:
+    if plant.three_d:
         ax_path = fig.add_subplot(grid[:, 0], projection="3d")
     else:
         ax_path = fig.add_subplot(grid[:, 0])
@@ -331,24 +376,17 @@ def plot_comparison(results: Mapping[str, Any] | Sequence[Any], title: str | Non
         j = _stride(len(res.t))
         eta = np.asarray(res.eta)[j]
         lw = widths.get(variant, 1.2)
-        if quad:
-            ax_path.plot(eta[:, 0], eta[:, 1], eta[:, 2], color=color, linewidth=lw, label=label)
-            _mark_stop(ax_path, res, eta[:, 0], eta[:, 1], eta[:, 2])
-        else:
-            ax_path.plot(eta[:, 0], eta[:, 1], color=color, linewidth=lw, label=label)
-            _mark_stop(ax_path, res, eta[:, 0], eta[:, 1])
+        ax_path.plot(*(eta[:, k] for k in pos), color=color, linewidth=lw, label=label)
+        _mark_stop(ax_path, res, *(eta[:, k] for k in pos))
     longest = max((res for _v, res in items), key=lambda r: len(r.t))
     ref = np.asarray(longest.eta_ref)[_stride(len(longest.t))]
-    if quad:
-        ax_path.plot(ref[:, 0], ref[:, 1], ref[:, 2], label="reference", **_REF_STYLE)
-        _label_3d(ax_path)
+    if plant.three_d:
+        ax_path.plot(*(ref[:, k] for k in pos), label="reference", **_REF_STYLE)
+        _label_3d(ax_path, plant)
     else:
-        ax_path.plot(ref[:, 0], ref[:, 1], label="reference", zorder=3, **_REF_STYLE)
-        ax_path.set_xlabel("x [m]")
-        ax_path.set_ylabel("y [m]")
-        ax_path.set_aspect("equal", adjustable="datalim")
-        ax_path.grid(True, alpha=0.3)
-    ax_path.legend(loc="upper left" if quad else "best", fontsize=7)
+        ax_path.plot(*(ref[:, k] for k in pos), label="reference", zorder=3, **_REF_STYLE)
+        _label_plane(ax_path, plant)
+    ax_path.legend(loc="upper left" if plant.three_d else "best", fontsize=7)
     ax_path.set_title("paths (reference dotted)", fontsize=9)
 
     # error norms
@@ -359,20 +397,22 @@ def plot_comparison(results: Mapping[str, Any] | Sequence[Any], title: str | Non
                     color=VARIANT_COLORS.get(variant, "C3"), linewidth=widths.get(variant, 1.2) * 0.7,
                     label=variant)
     _decade_ticks(ax)
-    ax.set_ylabel("‖e_pos‖ [m]")
+    unit = plant.position_unit
+    ax.set_ylabel(f"‖e_pos‖ [{unit}]")
     ax.set_title("position-error norm ‖η − ηᵣ‖", fontsize=9)
     ax.grid(True, which="both", alpha=0.3)
 
-    if quad:
-        ax = right[1]
+    for ax, (metric, output) in zip(right[1:], metrics):
         for variant, res in items:
             j = _stride(len(res.t))
-            yaw = np.abs(np.asarray(res.error)[j, 3])
-            ax.semilogy(np.asarray(res.t)[j], _positive(yaw), color=VARIANT_COLORS.get(variant, "C3"),
+            err = np.abs(np.asarray(res.error)[j, output])
+            ax.semilogy(np.asarray(res.t)[j], _positive(err), color=VARIANT_COLORS.get(variant, "C3"),
                         linewidth=widths.get(variant, 1.2) * 0.7, label=variant)
         _decade_ticks(ax)
-        ax.set_ylabel("|e_ψ| [rad]")
-        ax.set_title("yaw error |ψ − ψᵣ|", fontsize=9)
+        name = plant.output_names[output]
+        sym = _symbol(name)
+        ax.set_ylabel(f"|e_{sym}| [{_plants.UNITS.get(name, '')}]")
+        ax.set_title(f"{metric} error |{sym} − {sym}ᵣ|", fontsize=9)
         ax.grid(True, which="both", alpha=0.3)
 
     ax = right[-1]
@@ -388,7 +428,7 @@ def plot_comparison(results: Mapping[str, Any] | Sequence[Any], title: str | Non
     else:
         ax.text(0.5, 0.5, "no exact run to compare with", transform=ax.transAxes, ha="center")
     _decade_ticks(ax)
-    ax.set_ylabel("‖Δη_pos‖ [m]")
+    ax.set_ylabel(f"‖Δη_pos‖ [{unit}]")
     ax.set_xlabel("t [s]")
     ax.grid(True, which="both", alpha=0.3)
 
@@ -444,7 +484,8 @@ def _plain_log_ticks(ax: Axes) -> None:
 
 
 def plot_grid_study(rows: Sequence[Mapping[str, Any]], title: str | None = None) -> Figure:
-    """Log-log tracking error against PML vertices per axis, one column per plant.
+    """Log-log tracking error against PML vertices per axis, one column per plant
+    (built-in plants first, in the scenario table's order).
 
     ``rows`` are dicts with keys ``plant``, ``scenario``, ``variant``
     (``exact`` rows are the floor, drawn as dashed horizontal lines),
@@ -462,7 +503,7 @@ def plot_grid_study(rows: Sequence[Mapping[str, Any]], title: str | None = None)
     """
     from matplotlib.ticker import NullLocator
 
-    plants = [p for p in ("tricycle", "quadrotor") if any(r["plant"] == p for r in rows)]
+    plants = _plants.ordered(r["plant"] for r in rows)
     if not plants:
         raise ValueError("plot_grid_study needs rows for at least one plant")
     # (row key, y label, exact floor drawn, log y): the RMS error, dominated by the initial
@@ -544,7 +585,8 @@ def plot_grid_study(rows: Sequence[Mapping[str, Any]], title: str | None = None)
 # one-result overview and saving
 # ---------------------------------------------------------------------------
 def plot_result(result: Any, path: str | os.PathLike[str] | None = None) -> Figure:
-    """An overview of one run: the path with its reference, the errors and (tricycle) u₁, ν₁.
+    """An overview of one run: the path with its reference, the errors and any input states (the
+    tricycle's u₁, ν₁).
 
     Parameters
     ----------
@@ -558,17 +600,18 @@ def plot_result(result: Any, path: str | os.PathLike[str] | None = None) -> Figu
     -------
     matplotlib.figure.Figure
     """
-    quad = _plant(result) == "quadrotor"
-    names = _names(result, "output_names", ("x", "y", "z", "psi"))
-    fig = _new_figure(*figure_size("result", _plant(result)))
-    n_right = len(names) + (0 if quad else 2)
+    plant = _plants.info(result)
+    names = plant.output_names
+    panels = plant.input_panels
+    fig = _new_figure(*figure_size("result"))
+    n_right = len(names) + len(panels)
     grid = fig.add_gridspec(n_right, 2, width_ratios=[1.0, 1.1])
     fig.get_layout_engine().set(wspace=0.06)
     color = VARIANT_COLORS.get(_variant(result), "C0")
-    if quad:
+    if plant.three_d:
         ax_path = fig.add_subplot(grid[:, 0], projection="3d")
-        _draw_3d(ax_path, result, color, "quadrotor", ref=True)
-        _label_3d(ax_path)
+        _draw_3d(ax_path, result, color, plant.name, ref=True)
+        _label_3d(ax_path, plant)
         ax_path.legend(loc="upper left", fontsize=7)
         ax_path.set_title("path (reference dotted)", fontsize=9)
     else:
@@ -584,21 +627,20 @@ def plot_result(result: Any, path: str | os.PathLike[str] | None = None) -> Figu
         ax = axes[j]
         ax.plot(t, err[:, j], color=color, linewidth=1.1)
         ax.axhline(0.0, color="k", linewidth=0.6, alpha=0.5)
-        sym = _SYMBOL.get(name, name)
-        ax.set_ylabel(f"e_{sym} [{_POSITION_UNITS.get(name, '')}]", fontsize=8)
+        ax.set_ylabel(f"e_{_symbol(name)} [{_plants.UNITS.get(name, '')}]", fontsize=8)
         ax.grid(True, alpha=0.3)
-    if not quad:
-        for ax, name, label in ((axes[-2], "u", "u₁ [m/s]"), (axes[-1], "nu", "ν₁ [m/s²]")):
-            ax.plot(t, _state(result, name)[idx], color=color, linewidth=1.1)
-            ax.set_ylabel(label, fontsize=8)
-            ax.grid(True, alpha=0.3)
+    for ax, (name, sym, unit) in zip(axes[len(names):], panels):
+        ax.plot(t, _state(result, name)[idx], color=color, linewidth=1.1)
+        ax.set_ylabel(f"{sym} [{unit}]", fontsize=8)
+        ax.grid(True, alpha=0.3)
     for ax in axes[:-1]:
         ax.tick_params(labelbottom=False)
     axes[-1].set_xlabel("t [s]")
     metrics = getattr(result, "metrics", {}) or {}
     labels = {"final_error": "final", "max_error": "max", "rms_error": "RMS"}
-    summary = ", ".join(f"{labels[k]} {metrics[k]:.3g} m" for k in labels if k in metrics)
-    what = "path and errors" if quad else "path, errors and inputs u₁, ν₁"
+    summary = ", ".join(f"{labels[k]} {metrics[k]:.3g} {plant.position_unit}" for k in labels if k in metrics)
+    inputs = ", ".join(sym for _name, sym, _unit in panels)
+    what = f"path, errors and inputs {inputs}" if panels else "path and errors"
     fig.suptitle(_title(result, what) + (f"\nposition error ‖e‖: {summary}" if summary else ""), fontsize=10)
     if path is not None:
         path = Path(path)

@@ -1,0 +1,161 @@
+"""What the Python layer knows about a plant, read from the plant's own description.
+
+The figures, the paper reproduction and the command line never test a plant's
+name or state width: they ask :func:`info` for a :class:`PlantInfo` (built from
+a compiled plant's getters, SPEC §3–§6) and draw or write from its facts, and
+take display text (symbols, units) from the tables below, keyed by output or
+state name. A new plant that provides a description gets figures and reports
+with no change here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import types
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+from pmlrs import _core
+
+__all__ = [
+    "SYMBOL",
+    "UNITS",
+    "DOWNWARD",
+    "INPUT_STATES",
+    "Coordinate",
+    "PlantInfo",
+    "info",
+    "builtin_plants",
+    "ordered",
+]
+
+#: How an output, state or PML coordinate is written in labels and prose.
+SYMBOL = {"x": "x", "y": "y", "z": "z", "psi": "ψ", "theta": "θ", "phi": "φ", "w": "w"}
+
+#: The unit of an output (errors share their output's unit).
+UNITS = {"x": "m", "y": "m", "z": "m", "psi": "rad"}
+
+#: Outputs whose axis points down (a north-east-down frame): drawn as simulated, so a climb goes down.
+DOWNWARD = frozenset({"z"})
+
+#: States that are inputs of a dynamic compensator (the tricycle's speed u₁ = u and ν₁ = u̇₁, the
+#: paper's Fig. 5 / 8), drawn as input panels: state name -> (symbol, unit).
+INPUT_STATES = {"u": ("u₁", "m/s"), "nu": ("ν₁", "m/s²")}
+
+
+@dataclasses.dataclass(frozen=True)
+class Coordinate:
+    """One PML coordinate of a plant: its name, boundary policy and default vertices (SPEC §4)."""
+
+    name: str
+    #: ``"extrapolate"`` (or another policy name), or ``("periodic", period)``.
+    boundary: str | tuple[str, float]
+    vertices: tuple[float, ...]
+
+    @property
+    def periodic(self) -> bool:
+        """Whether the coordinate wraps (an angle)."""
+        return isinstance(self.boundary, tuple) and self.boundary[0] == "periodic"
+
+    @property
+    def range(self) -> tuple[float, float]:
+        """The first and last default vertex: the interval a uniform grid of this coordinate spans."""
+        return self.vertices[0], self.vertices[-1]
+
+    @property
+    def uniform(self) -> bool:
+        """Whether the default vertices are evenly spaced."""
+        steps = [b - a for a, b in zip(self.vertices, self.vertices[1:])]
+        return all(math.isclose(s, steps[0], rel_tol=1e-9) for s in steps)
+
+
+@dataclasses.dataclass(frozen=True)
+class PlantInfo:
+    """The facts of a plant's description that figures and reports use (SPEC §3, §6).
+
+    Built from a compiled plant by :meth:`of`; every index is into ``output_names``.
+    """
+
+    name: str
+    state_names: tuple[str, ...]
+    input_names: tuple[str, ...]
+    output_names: tuple[str, ...]
+    physical_input_names: tuple[str, ...]
+    #: The outputs the position error ‖e_pos‖ is taken over (SPEC §6).
+    position_outputs: tuple[int, ...]
+    #: Further outputs with their own error metrics (``{name}_error``), by metric name: quadrotor ``{"yaw": 3}``.
+    metric_outputs: Mapping[str, int] = dataclasses.field(hash=False)
+    coordinates: tuple[Coordinate, ...]
+
+    @classmethod
+    def of(cls, plant: _core.Plant) -> PlantInfo:
+        """The description of the compiled ``plant``."""
+        return cls(
+            name=str(plant.name),
+            state_names=tuple(plant.state_names),
+            input_names=tuple(plant.input_names),
+            output_names=tuple(plant.output_names),
+            physical_input_names=tuple(plant.physical_input_names),
+            position_outputs=tuple(int(i) for i in plant.position_outputs),
+            metric_outputs=types.MappingProxyType({str(k): int(v) for k, v in plant.metric_outputs.items()}),
+            coordinates=tuple(
+                Coordinate(str(name), boundary, tuple(float(v) for v in vertices))
+                for name, (boundary, vertices) in plant.pml_coordinates.items()
+            ),
+        )
+
+    @property
+    def three_d(self) -> bool:
+        """Whether the path is drawn in 3-D (three position outputs) rather than in the plane."""
+        return len(self.position_outputs) == 3
+
+    @property
+    def position_unit(self) -> str:
+        """The unit of the position outputs (and of ‖e_pos‖); empty if they differ."""
+        units = {UNITS.get(self.output_names[i], "") for i in self.position_outputs}
+        return units.pop() if len(units) == 1 else ""
+
+    @property
+    def input_panels(self) -> tuple[tuple[str, str, str], ...]:
+        """``(state, symbol, unit)`` of each state drawn as an input panel (:data:`INPUT_STATES`)."""
+        return tuple((s, *INPUT_STATES[s]) for s in self.state_names if s in INPUT_STATES)
+
+
+@functools.cache
+def builtin_plants() -> dict[str, PlantInfo]:
+    """The built-in plants by name, in the order the scenario table (SPEC §7) first uses them."""
+    from pmlrs.simulation import Scenario, scenarios
+
+    found: dict[str, PlantInfo] = {}
+    for name in scenarios():
+        plant = Scenario.named(name).plant
+        if plant.name not in found:
+            found[plant.name] = PlantInfo.of(plant)
+    return found
+
+
+def info(x: Any) -> PlantInfo:
+    """The :class:`PlantInfo` of ``x``: a PlantInfo, a compiled plant, a built-in plant's name, or a
+    result (anything with a ``plant`` attribute holding one of those)."""
+    if isinstance(x, PlantInfo):
+        return x
+    if isinstance(x, _core.Plant):
+        return PlantInfo.of(x)
+    if isinstance(x, str):
+        known = builtin_plants()
+        if x not in known:
+            raise ValueError(f"unknown plant {x!r}, expected one of {', '.join(map(repr, known))}")
+        return known[x]
+    plant = getattr(x, "plant", None)
+    if plant is None:
+        raise TypeError(f"expected a plant, a plant name or a result with a plant, got {type(x).__name__}")
+    return info(plant)
+
+
+def ordered(names: Iterable[str]) -> list[str]:
+    """The distinct plant ``names``: built-in plants in :func:`builtin_plants` order, then the others in
+    the order given. Figures and tables list plants in this order."""
+    given = list(dict.fromkeys(names))
+    return [n for n in builtin_plants() if n in given] + [n for n in given if n not in builtin_plants()]
