@@ -47,7 +47,7 @@ INPUT_STATES = {"u": ("u₁", "m/s"), "nu": ("ν₁", "m/s²")}
 
 @dataclasses.dataclass(frozen=True)
 class Coordinate:
-    """One PML coordinate of a plant: its name, boundary policy and default vertices (SPEC §4)."""
+    """One PML coordinate of a plant: its name, boundary policy and default vertices (SPEC §3, §4)."""
 
     name: str
     #: ``"extrapolate"`` (or another policy name), or ``("periodic", period)``.

@@ -148,7 +148,7 @@ def figure_size(kind: str, plant: str | PlantInfo | None = None, n_outputs: int 
 
     Kinds: ``path``, ``inputs``, ``errors``, ``compare``, ``study``,
     ``result``. ``path``, ``compare`` and (without ``n_outputs``) ``errors``
-    depend on the plant: a built-in plant's name or a PlantInfo. Saved PNGs
+    depend on the plant: a plant, a built-in plant's name or a PlantInfo. Saved PNGs
     are ``round(size * DPI)`` pixels.
     """
     if kind == "inputs":
@@ -225,9 +225,10 @@ def plot_tricycle_inputs(result: Any, title: str | None = None) -> Figure:
 
     The states drawn are those of :data:`pmlrs._plants.INPUT_STATES` the plant has.
     """
-    panels = _plants.info(result).input_panels
+    plant = _plants.info(result)
+    panels = plant.input_panels
     if not panels:
-        raise ValueError(f"the {_plants.info(result).name} has no input states to draw "
+        raise ValueError(f"the {plant.name} has no input states to draw "
                          f"(states named {', '.join(_plants.INPUT_STATES)})")
     fig = _new_figure(*figure_size("inputs"))
     axes = np.atleast_1d(fig.subplots(len(panels), 1, sharex=True))
