@@ -151,7 +151,7 @@ def test_failed_rerun_leaves_previous_output_untouched(fault, previous_output, m
     def broken(*args, **kwargs):
         raise fault("disk full" if fault is OSError else None)
 
-    monkeypatch.setattr(paper, "_write_index", broken)
+    monkeypatch.setattr(paper.entry, "_write_index", broken)  # where reproduce looks it up
     code = main(["paper", "--out", str(out), *QUICK_PAPER, "--t-end", "2"])
     assert code == (130 if fault is KeyboardInterrupt else 1)
     one_error_line(capsys.readouterr().err)
