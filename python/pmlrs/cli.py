@@ -236,16 +236,23 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _print_summary(result: Any, wall: float) -> None:
+    """The run's status and its error metrics (SPEC §6): the position error's, then each extra metric's
+    (the quadrotor's yaw), with the units of the plant's outputs."""
+    from pmlrs import _plants
+
     t = result.t
     span = f"t = {t[0]:g} .. {t[-1]:g} s" if len(t) else "no samples"
     print(f"{result.scenario} [{result.variant}]: status {result.status}, {len(t)} samples, {span} ({wall:.2f} s)")
     m = result.metrics or {}
-    if all(k in m for k in ("final_error", "max_error", "rms_error")):
-        print(f"  position error: final {m['final_error']:.4g} m, max {m['max_error']:.4g} m, "
-              f"RMS {m['rms_error']:.4g} m")
-    if all(k in m for k in ("final_yaw_error", "max_yaw_error", "rms_yaw_error")):
-        print(f"  yaw error:      final {m['final_yaw_error']:.4g} rad, max {m['max_yaw_error']:.4g} rad, "
-              f"RMS {m['rms_yaw_error']:.4g} rad")
+    plant = _plants.info(result)
+    errors = [("position", "", plant.position_unit)]
+    errors += [(name, f"{name}_", _plants.UNITS.get(plant.output_names[k], ""))
+               for name, k in plant.metric_outputs.items()]
+    for what, key, unit in errors:
+        final, peak, rms = (f"{s}_{key}error" for s in ("final", "max", "rms"))
+        if all(k in m for k in (final, peak, rms)):
+            print(f"  {what + ' error:':<16}final {m[final]:.4g} {unit}, max {m[peak]:.4g} {unit}, "
+                  f"RMS {m[rms]:.4g} {unit}")
     if result.status != "ok" and result.message:
         print(f"  {result.message}")
 
