@@ -18,6 +18,7 @@ from collections.abc import Iterable, Mapping
 from typing import Any
 
 from pmlrs import _core
+from pmlrs.simulation import Scenario, scenarios
 
 __all__ = [
     "SYMBOL",
@@ -124,16 +125,14 @@ class PlantInfo:
 
 
 @functools.cache
-def builtin_plants() -> dict[str, PlantInfo]:
+def builtin_plants() -> Mapping[str, PlantInfo]:
     """The built-in plants by name, in the order the scenario table (SPEC §7) first uses them."""
-    from pmlrs.simulation import Scenario, scenarios
-
     found: dict[str, PlantInfo] = {}
     for name in scenarios():
         plant = Scenario.named(name).plant
         if plant.name not in found:
             found[plant.name] = PlantInfo.of(plant)
-    return found
+    return types.MappingProxyType(found)
 
 
 def info(x: Any) -> PlantInfo:

@@ -11,6 +11,7 @@ import functools
 from typing import Any
 
 from pmlrs import _plants
+from pmlrs.simulation import Scenario
 
 #: The controller variants of SPEC §2, in the order they are reported.
 VARIANTS = ("exact", "pml", "pml-cellwise")
@@ -76,6 +77,4 @@ def scenario_description(name: str) -> str:
 @functools.cache
 def plant_of(scenario: str) -> _plants.PlantInfo:
     """The plant of the built-in scenario ``scenario`` (SPEC §7)."""
-    import pmlrs
-
-    return _plants.info(pmlrs.Scenario.named(scenario).plant)
+    return _plants.info(Scenario.named(scenario).plant)
