@@ -13,6 +13,33 @@ from pmlrs.controller import Controller, LieTerms
 from pmlrs.simulation import Scenario, SimResult, scenarios, simulate, simulate_batch
 from pmlrs.io import ResultFileError, load
 
+# Plants from symbolic models (SPEC §8) need SymPy, which takes about half a
+# second to import: they are imported on first use, so `import pmlrs` stays fast.
+_LAZY = {
+    "SymbolicPlant": "pmlrs.symbolic",
+    "Grid": "pmlrs.symbolic",
+    "SymbolicPlantError": "pmlrs.symbolic",
+    "SymbolicPlantTypeError": "pmlrs.symbolic",
+    "ProgramError": "pmlrs.symbolic",
+    "plants": None,  # the module pmlrs.plants
+    "symbolic": None,  # the module pmlrs.symbolic
+}
+
+
+def __getattr__(name: str):
+    if name not in _LAZY:
+        raise AttributeError(f"module 'pmlrs' has no attribute {name!r}")
+    import importlib
+
+    module = importlib.import_module(_LAZY[name] or f"pmlrs.{name}")
+    value = module if _LAZY[name] is None else getattr(module, name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 __all__ = [
     "MAX_AXES",
     "MAX_RECORDED_SAMPLES",
@@ -37,4 +64,10 @@ __all__ = [
     "references",
     "load",
     "ResultFileError",
+    "SymbolicPlant",
+    "Grid",
+    "SymbolicPlantError",
+    "SymbolicPlantTypeError",
+    "ProgramError",
+    "plants",
 ]

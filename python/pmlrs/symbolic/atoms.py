@@ -25,6 +25,8 @@ from dataclasses import dataclass
 import sympy as sp
 from sympy.core.function import AppliedUndef
 
+from .dag import rebuild
+
 __all__ = ["Atom", "AtomFinder", "ChannelTable", "channel_label"]
 
 
@@ -134,6 +136,7 @@ class ChannelTable:
         self._finder = finder
         self._function_atom = {f.func: i for i, f in enumerate(finder.functions)}
         self.symbols: dict[tuple[int, tuple[int, ...]], sp.Dummy] = {}
+        self._memo: dict[sp.Basic, sp.Basic] = {}
 
     def _symbol(self, atom: int, partial: tuple[int, ...]) -> sp.Dummy:
         key = channel_label(atom, partial)
@@ -144,23 +147,24 @@ class ChannelTable:
             self.symbols[key] = symbol
         return symbol
 
+    def _replace(self, node: sp.Basic) -> sp.Basic | None:
+        if isinstance(node, sp.Derivative) and isinstance(node.expr, AppliedUndef):
+            atom = self._function_atom.get(node.expr.func)
+            if atom is None:
+                return None
+            args = node.expr.args
+            partial: list[int] = []
+            for variable, count in node.variable_count:
+                partial += [args.index(variable)] * int(count)
+            return self._symbol(atom, tuple(partial))
+        if isinstance(node, AppliedUndef):
+            atom = self._function_atom.get(node.func)
+            return None if atom is None else self._symbol(atom, ())
+        return None
+
     def substitute(self, e: sp.Expr) -> sp.Expr:
         """``e`` with atom functions and their derivatives replaced by channel symbols."""
-        mapping: dict[sp.Basic, sp.Basic] = {}
-        for d in e.atoms(sp.Derivative):
-            atom = self._function_atom.get(d.expr.func) if isinstance(d.expr, AppliedUndef) else None
-            if atom is None:
-                continue
-            args = d.expr.args
-            partial: list[int] = []
-            for variable, count in d.variable_count:
-                partial += [args.index(variable)] * int(count)
-            mapping[d] = self._symbol(atom, tuple(partial))
-        for f in e.atoms(AppliedUndef):
-            atom = self._function_atom.get(f.func)
-            if atom is not None:
-                mapping[f] = self._symbol(atom, ())
-        return e.xreplace(mapping) if mapping else e
+        return rebuild(e, self._replace, self._memo)
 
     def ordered(self) -> list[tuple[int, tuple[int, ...]]]:
         """Every channel in global order: by atom, the value first, then by

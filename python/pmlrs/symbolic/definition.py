@@ -70,6 +70,10 @@ class Definition:
         )
 
 
+def _article(noun: str) -> str:
+    return f"{'an' if noun[0] in 'aeiou' else 'a'} {noun}"
+
+
 def _short(value: object, limit: int = 60) -> str:
     text = repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."
@@ -224,7 +228,9 @@ def validate(
     for kind, symbols in (("state", states), ("input", inputs), ("parameter", [s for s, _ in params])):
         for s in symbols:
             if s.name in owner:
-                raise DuplicateSymbolError(f"the symbol {s.name} is declared twice: as a {owner[s.name]} and as a {kind}")
+                raise DuplicateSymbolError(
+                    f"the symbol {s.name} is declared twice: as {_article(owner[s.name])} and as {_article(kind)}"
+                )
             owner[s.name] = kind
 
     # the dynamic extension (SPEC §8.1)
@@ -251,7 +257,7 @@ def validate(
             if new in owner or new in created:
                 raise DuplicateSymbolError(
                     f"the extension of {u.name} creates the {'input' if i == ext[u] else 'state'} {new}, "
-                    f"but {new} is already a {owner.get(new, 'created symbol')}"
+                    f"but {new} is already {_article(owner.get(new, 'created symbol'))}"
                 )
             created[new] = u.name
 
@@ -310,7 +316,7 @@ def validate(
         if key not in states:
             kind = declared.get(key) or ("extension state" if getattr(key, "name", None) in created else None)
             raise CoordinateError(
-                f"pml: {key} is not a physical state" + (f" (it is {'an' if kind[0] in 'aeiou' else 'a'} {kind})" if kind else "")
+                f"pml: {key} is not a physical state" + (f" (it is {_article(kind)})" if kind else "")
                 + f"; PML coordinates must be among the states {tuple(s.name for s in states)}"
             )
         grids[key] = as_grid(value, f"pml[{key}]")

@@ -25,6 +25,7 @@ import numpy as np
 import sympy as sp
 
 from .. import _core
+from . import dag
 from .atoms import AtomFinder, ChannelTable
 from .errors import (
     AtomTableError,
@@ -50,8 +51,9 @@ SAMPLE_SEED = 20240810
 #: A decoupling matrix whose row-scaled singular values have a ratio below this
 #: at every sample point is singular on the grid box (SPEC §8.2.4).
 SINGULAR_RATIO = 1e-10
-#: Largest derived expression (distinct subexpressions) pmlrs compiles.
-MAX_EXPRESSION_NODES = 200_000
+#: Largest derived expression (distinct subexpressions) pmlrs compiles; the
+#: quadrotor's largest Lie derivative has about 120.
+MAX_EXPRESSION_NODES = 20_000
 
 
 @dataclass(frozen=True)
@@ -97,23 +99,8 @@ class Derivation:
     notes: list[str] = field(default_factory=list)
 
 
-def _size(e: sp.Basic) -> int:
-    """Number of distinct subexpressions of ``e`` (its DAG size)."""
-    seen: set[sp.Basic] = set()
-    stack = [e]
-    while stack:
-        node = stack.pop()
-        if node in seen:
-            continue
-        seen.add(node)
-        if len(seen) > MAX_EXPRESSION_NODES:
-            break
-        stack.extend(node.args)
-    return len(seen)
-
-
 def _check_size(e: sp.Expr, what: str) -> sp.Expr:
-    if _size(e) > MAX_EXPRESSION_NODES:
+    if dag.size(e, MAX_EXPRESSION_NODES + 1) > MAX_EXPRESSION_NODES:
         raise ExpressionTooLargeError(
             f"{what} has more than {MAX_EXPRESSION_NODES} distinct subexpressions; pmlrs does not "
             "compile it (write the plant with fewer nested nonlinear terms, or choose other outputs)"
@@ -154,12 +141,11 @@ class _Sampler:
 
     def evaluate(self, exprs: Sequence[sp.Expr], what: str) -> tuple[np.ndarray, np.ndarray]:
         """Values and rounding magnitudes of ``exprs`` at the points, shape (32, len)."""
-        free = set().union(*[e.free_symbols for e in exprs]) if exprs else set()
-        channels = sorted((s for s in free if s in self._channel_expressions), key=str)
+        channels = list(self._channel_expressions)
         loads = dict(self.loads)
         loads.update({s: ("c", k) for k, s in enumerate(channels)})
         try:
-            tape = compile_tape(exprs, loads)
+            tape = compile_tape(exprs, loads, shared=False)
         except UnsupportedExpression as e:
             raise UnsupportedFunctionError(f"{what} uses {e.what}, which pmlrs cannot compile: {e.expr}") from None
         c = np.stack([self._channel(s) for s in channels], axis=-1) if channels else np.zeros((SAMPLE_POINTS, 0))
@@ -225,10 +211,6 @@ def split_affine(system: System, sampler: _Sampler) -> tuple[tuple[sp.Expr, ...]
     return tuple(drift), tuple(columns)
 
 
-def _lie(phi: sp.Expr, vector: Sequence[sp.Expr], states: Sequence[sp.Symbol]) -> sp.Expr:
-    """``L_v φ = Σ_i ∂φ/∂X_i v_i``."""
-    used = phi.free_symbols
-    return sp.Add(*[sp.diff(phi, s) * v for s, v in zip(states, vector) if v != 0 and s in used])
 
 
 def _partial(finder: AtomFinder, atom: int, partial: tuple[int, ...]) -> sp.Expr:
@@ -266,15 +248,23 @@ def derive(system: System) -> Derivation:
     dynamics_a = [finder.rewrite(F) for F in system.dynamics]
     outputs_a = [finder.rewrite(h) for h in system.outputs]
     zero = {mu: sp.S.Zero for mu in system.inputs}
-    f_a = [F.xreplace(zero) for F in dynamics_a]
-    g_a = [[sp.diff(F, mu).xreplace(zero) for F in dynamics_a] for mu in system.inputs]  # m columns
+    f_a = {s: F.xreplace(zero) for s, F in zip(states, dynamics_a)}
+    f_a = {s: F for s, F in f_a.items() if F != 0}
+    g_a = []  # m columns, as {state: component}
+    for mu in system.inputs:
+        column = {s: sp.diff(F, mu).xreplace(zero) for s, F in zip(states, dynamics_a)}
+        g_a.append({s: c for s, c in column.items() if c != 0})
     channels = ChannelTable(finder)
+    free_memo: dict = {}
+
+    def lie(phi: sp.Expr, vector: dict, what: str) -> sp.Expr:
+        return _check_size(dag.lie_derivative(phi, vector, free_memo), what)
 
     def channelize(e: sp.Expr, what: str) -> sp.Expr:
         c = channels.substitute(e)
-        if c.has(sp.Derivative) or c.has(sp.Subs):
-            bad = next(iter(c.atoms(sp.Derivative) or c.atoms(sp.Subs)))
-            raise NonDifferentiableError(f"SymPy cannot differentiate {bad.expr if hasattr(bad, 'expr') else bad} in {what}")
+        bad = dag.contains(c, lambda node: isinstance(node, (sp.Derivative, sp.Subs)))
+        if bad is not None:
+            raise NonDifferentiableError(f"SymPy cannot differentiate {bad.args[0]} in {what}")
         for (atom, partial), symbol in channels.symbols.items():
             if not sampler.has_channel(symbol):
                 sampler.register_channel(symbol, _partial(finder, atom, partial))
@@ -291,17 +281,16 @@ def derive(system: System) -> Derivation:
         chain = [h]
         for k in range(limit):
             what = f"L_g L_f^{k} h of {label}"
-            row = [channelize(_check_size(_lie(chain[-1], g, states), what), what) for g in g_a]
+            row = [channelize(lie(chain[-1], g, what), what) for g in g_a]
             if not sampler.all_zero(row, what):
                 degrees.append(k + 1)
                 what = f"the drift b (L_f^{k + 1} h) of {label}"
-                b.append(channelize(_check_size(_lie(chain[-1], f_a, states), what), what))
+                b.append(channelize(lie(chain[-1], f_a, what), what))
                 A.append(tuple(row))
                 eta.append(tuple(channelize(e, f"L_f^{i} h of {label}") for i, e in enumerate(chain)))
                 break
             if k + 1 < limit:
-                what = f"L_f^{k + 1} h of {label}"
-                chain.append(_check_size(_lie(chain[-1], f_a, states), what))
+                chain.append(lie(chain[-1], f_a, f"L_f^{k + 1} h of {label}"))
         else:
             raise RelativeDegreeError(
                 f"{label} has no relative degree <= {limit}: L_g L_f^k h is identically zero for "
@@ -419,7 +408,7 @@ def check_atom_tables(system: System, derivation: Derivation, grids: Sequence[Gr
         bad = np.argwhere(~np.isfinite(table))
         if bad.size:
             *vertex, channel = (int(i) for i in bad[0])
-            where = ", ".join(f"{system.states[system.coordinates[a]]} = {grids[a].vertices[v]!r}" for a, v in zip(axes, vertex))
+            where = ", ".join(f"{system.states[system.coordinates[a]]} = {float(grids[a].vertices[v])!r}" for a, v in zip(axes, vertex))
             partial = partials[channel]
             what = "its value" if not partial else "its partial along " + ", ".join(
                 str(system.states[system.coordinates[axes[q]]]) for q in partial

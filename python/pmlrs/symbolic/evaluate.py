@@ -33,9 +33,12 @@ from ..reference.primitives import VARIANTS
 from .derive import atom_vertex_points, check_atom_tables
 from .grid import Grid, as_grid
 from .plant import SymbolicPlant
+from .program import check_program
+from .tape import evaluate_tape
 
 __all__ = [
     "ReferenceController",
+    "ProgramController",
     "lie_terms",
     "control",
     "simulate",
@@ -185,6 +188,88 @@ class ReferenceController:
     def rhs(self, state: ArrayLike, mu: ArrayLike) -> NDArray[np.float64]:
         """The exact extended plant ``dX/dt`` (lambdified)."""
         return np.array([float(v) for v in self._rhs(*np.asarray(state, float), *np.asarray(mu, float), *self._p)])
+
+
+class ProgramController:
+    """The Lie terms of a plant from its compiled program alone (SPEC §8.4).
+
+    What the Rust core does with a program, in NumPy: the atoms' PML tables are
+    the ``channels`` tape evaluated at every vertex of the atom's grid (with
+    the program's parameters; the other states 0), and the ``lie`` tape is fed
+    the channel values of the variant.
+
+    Parameters
+    ----------
+    program : dict
+        A program (validated with :func:`~pmlrs.symbolic.program.check_program`).
+    variant : {"exact", "pml", "pml-cellwise"}, default "pml"
+    gains : sequence of array_like, optional
+        Per output ``F_i``; default LQR (Q = I, R = 1).
+    """
+
+    def __init__(self, program: Mapping, variant: str = "pml", gains: Sequence[ArrayLike] | None = None) -> None:
+        check_program(program)
+        if variant not in VARIANTS:
+            raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
+        self.program = program
+        self.variant = variant
+        self.relative_degrees = tuple(program["relative_degrees"])
+        self.gains = check_gains(gains, self.relative_degrees)
+        self._n = len(program["state_names"])
+        self._m = len(program["input_names"])
+        self._p = np.asarray(program["parameters"], dtype=np.float64)
+        tapes = program["tapes"]
+        self._atoms = []  # (states, channels, first global channel, model)
+        start = 0
+        for atom in program["atoms"]:
+            coords = [program["coordinates"][c] for c in atom["coordinates"]]
+            states = [c["state"] for c in coords]
+            vertices = [np.asarray(c["vertices"], dtype=np.float64) for c in coords]
+            boundary = [c["boundary"] if c["boundary"] == "extrapolate" else tuple(c["boundary"]) for c in coords]
+            count = len(atom["channels"])
+            model = None
+            if variant != "exact":
+                mesh = np.meshgrid(*vertices, indexing="ij")
+                x = np.zeros((mesh[0].size, self._n))
+                for state, g in zip(states, mesh):
+                    x[:, state] = g.ravel()
+                values = evaluate_tape(tapes["channels"], x=x, p=self._p)[:, start : start + count]
+                if variant == "pml-cellwise":
+                    values = values[:, :1]
+                model = PmlModel(vertices, values.reshape(tuple(v.size for v in vertices) + (values.shape[1],)), boundary)
+            self._atoms.append((states, atom["channels"], start, model))
+            start += count
+
+    def channels(self, state: ArrayLike) -> NDArray[np.float64]:
+        """The value of every channel at ``state`` with this variant's primitives."""
+        X = np.asarray(state, dtype=np.float64)
+        if self.variant == "exact":
+            return evaluate_tape(self.program["tapes"]["channels"], x=X, p=self._p)
+        values: list[float] = []
+        for states, channels, _, model in self._atoms:
+            z = X[states]
+            if self.variant == "pml":
+                values.extend(np.atleast_1d(model(z)).tolist())
+            else:
+                values.extend(float(cellwise_partial(model, z, channel)[0]) for channel in channels)
+        return np.array(values)
+
+    def lie_terms(self, state: ArrayLike) -> LieTerms:
+        """``η_j^(k)``, ``b`` and ``A`` at ``state``, from the ``lie`` tape."""
+        X = np.asarray(state, dtype=np.float64)
+        if X.shape != (self._n,):
+            raise ValueError(f"state must have shape ({self._n},), got {X.shape}")
+        flat = evaluate_tape(self.program["tapes"]["lie"], x=X, p=self._p, c=self.channels(X))
+        p = len(self.relative_degrees)
+        derivatives, k = [], 0
+        for r in self.relative_degrees:
+            derivatives.append(flat[k : k + r].copy())
+            k += r
+        return LieTerms(derivatives, flat[k : k + p].copy(), flat[k + p :].reshape(p, self._m).copy())
+
+    def control(self, t: float, state: ArrayLike, reference_derivatives: Sequence[ArrayLike]) -> NDArray[np.float64]:
+        """μ of the tracking law (SPEC §5)."""
+        return tracking_control(self.lie_terms(state), reference_derivatives, self.gains, t, state)
 
 
 def lie_terms(

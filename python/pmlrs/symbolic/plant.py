@@ -318,8 +318,8 @@ class SymbolicPlant:
                     gij = self._user(gij)
                     terms.append(f"{mu[j]}" if gij == 1 else f"({gij})*{mu[j]}")
             symbol = d.symbol_names[i]
-            label = name if name == symbol else f"{name} [{symbol}]"
-            lines.append(f"  d{label}/dt = {' + '.join(terms) if terms else '0'}")
+            note = "" if name == symbol else f"    [{name} is the symbol {symbol}]"
+            lines.append(f"  d{name}/dt = {' + '.join(terms) if terms else '0'}{note}")
         if d.extension:
             lines.append("dynamic extension: " + ", ".join(f"{u.name}: {k} integrator{'s' if k > 1 else ''}" for u, k in d.extension))
         if d.parameters:
@@ -346,7 +346,7 @@ class SymbolicPlant:
         for atom in atoms:
             lines.append(f"  {atom}")
             for partial in atom.partials:
-                lines.append(f"    c{k}: " + (f"d^{len(partial)} {atom.name}/" + " ".join(f"d{z}" for z in partial) if partial else f"{atom.name}"))
+                lines.append(f"    c{k}: {_partial_label(atom.name, partial)}")
                 k += 1
         lines.append("physical inputs: " + ", ".join(f"{label} = {e}" for label, e in d.physical_inputs))
         return "\n".join(lines)
@@ -374,6 +374,24 @@ class SymbolicPlant:
             "program": self.program_bytes(),
         }
         return (_restore, (state,))
+
+
+_SUPERSCRIPTS = str.maketrans("0123456789", "⁰¹²³⁴⁵⁶⁷⁸⁹")
+
+
+def _partial_label(atom: str, partial: tuple[str, ...]) -> str:
+    """``a0``, ``∂a0/∂theta``, ``∂²a0/∂theta²``, ``∂²a6/∂psi∂theta``, ..."""
+    if not partial:
+        return atom
+    order = "" if len(partial) == 1 else str(len(partial)).translate(_SUPERSCRIPTS)
+    groups: list[list] = []
+    for z in partial:
+        if groups and groups[-1][0] == z:
+            groups[-1][1] += 1
+        else:
+            groups.append([z, 1])
+    below = "".join(f"∂{z}" + ("" if k == 1 else str(k).translate(_SUPERSCRIPTS)) for z, k in groups)
+    return f"∂{order}{atom}/{below}"
 
 
 def _restore(state: dict) -> SymbolicPlant:
