@@ -113,6 +113,8 @@ class _Builder:
         return register
 
     def _number(self, e: sp.Basic) -> int:
+        if e.is_finite is False or e is sp.nan:
+            raise UnsupportedExpression(f"the non-finite constant {e}", e)
         if e.is_extended_real is False or e.has(sp.I):
             raise UnsupportedExpression("a complex constant", e)
         value = float(e)
