@@ -330,15 +330,21 @@ impl PyPlant {
         let inner = &slf.get().inner;
         let values: Vec<f64> = inner.parameters().into_iter().map(|(_, v)| v).collect();
         let class: Bound<'py, PyType> = slf.get_type();
+        // the module's own functions, so pickle finds them by name
+        let core = py.import("pmlrs._core")?;
         if let Some(program) = inner.downcast_ref::<ProgramPlant>() {
-            let build = wrap_pyfunction!(program_plant, py)?;
             let args = (program.source(),).into_pyobject(py)?;
-            return PyTuple::new(py, [build.into_any(), args.into_any()]);
+            return PyTuple::new(py, [core.getattr("program_plant")?, args.into_any()]);
         }
         if class.is(py.get_type::<PyPlant>()) {
-            let build = wrap_pyfunction!(py_builtin_plant, py)?;
             let args = (inner.name(), PyTuple::new(py, values)?);
-            return PyTuple::new(py, [build.into_any(), args.into_pyobject(py)?.into_any()]);
+            return PyTuple::new(
+                py,
+                [
+                    core.getattr("builtin_plant")?,
+                    args.into_pyobject(py)?.into_any(),
+                ],
+            );
         }
         PyTuple::new(py, [class.into_any(), PyTuple::new(py, values)?.into_any()])
     }

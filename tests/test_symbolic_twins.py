@@ -15,7 +15,7 @@ import sympy as sp
 
 import pmlrs
 from pmlrs.reference import lie as reference_lie
-from pmlrs.reference.plants import (
+from pmlrs.reference import (
     quadrotor_physical_inputs,
     quadrotor_rhs,
     tricycle_physical_inputs,

@@ -123,6 +123,7 @@ class SymbolicPlant:
         self._derivation = derivation
         self._program = program
         self._to_user = user_symbols(definition)
+        self._compiled: Any = None
 
     # -- names and sizes ----------------------------------------------------
     @property
@@ -302,6 +303,16 @@ class SymbolicPlant:
         if self._program is None:
             self._program = build_program(self._definition, self._derivation)
         return program_bytes(self._program)
+
+    def __pmlrs_plant__(self) -> Any:
+        """The compiled plant the Rust core simulates and controls (SPEC §8.4),
+        validated there and built once; ``pmlrs.Controller``, ``Scenario`` and
+        ``simulate`` call this."""
+        if self._compiled is None:
+            from pmlrs import _core
+
+            self._compiled = _core.program_plant(self.program_bytes().decode("utf-8"))
+        return self._compiled
 
     # -- description ----------------------------------------------------------
     def describe(self) -> str:

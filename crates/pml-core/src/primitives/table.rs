@@ -282,7 +282,8 @@ impl<T: PrimitiveTable> PrimitiveSource for TableSource<T> {
                     let out = &mut out[plan.offset..plan.offset + plan.len];
                     // the smallest scratch that holds the group's lookups
                     plan.with_point(z, |x| match (plan.direct, plan.zero) {
-                        (true, _) => cellwise_direct(plan, model, x, out),
+                        (true, 0..32) => cellwise_direct::<32>(plan, model, x, out),
+                        (true, _) => cellwise_direct::<SCRATCH>(plan, model, x, out),
                         (false, 0..8) => cellwise::<8>(plan, model, x, out),
                         (false, 8..32) => cellwise::<32>(plan, model, x, out),
                         (false, _) => cellwise::<SCRATCH>(plan, model, x, out),
@@ -313,7 +314,7 @@ fn cellwise<const S: usize>(plan: &GroupPlan, model: &PmlModel, x: &[f64], out: 
 /// value and gradient: they are written in place, and only the channels after
 /// them (second partials: Hessian entries or 0) go through the scratch.
 #[inline(always)]
-fn cellwise_direct(plan: &GroupPlan, model: &PmlModel, x: &[f64], out: &mut [f64]) {
+fn cellwise_direct<const S: usize>(plan: &GroupPlan, model: &PmlModel, x: &[f64], out: &mut [f64]) {
     let (m, n) = (model.n_outputs(), x.len());
     let (vg, rest) = out.split_at_mut(m * (1 + n));
     lookup(model, x, Lookup::ValueGradient, vg);
@@ -326,8 +327,9 @@ fn cellwise_direct(plan: &GroupPlan, model: &PmlModel, x: &[f64], out: &mut [f64
         rest.fill(0.0);
         return;
     }
-    // the Hessian and one 0 at index `m n n`, as in `cellwise`'s scratch minus its first m (1 + n)
-    let mut scratch = [0.0; SCRATCH];
+    // the Hessian and one 0 at index `m n n`, as in `cellwise`'s scratch minus its first
+    // m (1 + n); `zero` = m (1 + n) + m n n < S picks the smallest scratch
+    let mut scratch = [0.0; S];
     lookup(model, x, Lookup::Hessian, &mut scratch[..m * n * n]);
     for (o, &j) in rest.iter_mut().zip(later) {
         *o = scratch[usize::from(j) - m * (1 + n)];

@@ -38,7 +38,8 @@ pub(crate) struct AtomTable {
 
 impl AtomTable {
     /// Parses `atoms` over `coordinates`; every channel is a partial of order
-    /// at most 2 along the atom's own axes, and the value comes first.
+    /// at most 2 along the atom's own axes, and the value comes first. Atoms
+    /// over the same coordinates share one group (one PML model, one lookup).
     pub(crate) fn parse(
         value: &Value,
         coordinates: &[PmlCoordinate],
@@ -46,66 +47,52 @@ impl AtomTable {
         let list = value
             .as_array()
             .ok_or_else(|| bad("'atoms' must be a list".into()))?;
-        let mut groups = Vec::with_capacity(list.len().min(1024));
-        let mut order = Vec::new();
-        let mut offset = 0;
+        // per atom: its name, coordinates and channels in program order
+        let mut atoms: Vec<(String, Vec<usize>, Vec<Partial>)> = Vec::new();
         for (i, item) in list.iter().enumerate() {
-            let what = format!("atoms[{i}]");
-            let object = item
-                .as_object()
-                .ok_or_else(|| bad(format!("{what} must be an object")))?;
-            let name = field(object, "name")?
-                .as_str()
-                .ok_or_else(|| bad(format!("{what}.name must be a string")))?
-                .to_string();
-            let axes = field(object, "coordinates")?
-                .as_array()
-                .ok_or_else(|| bad(format!("{what}.coordinates must be a list")))?
-                .iter()
-                .map(|v| count(v, &format!("{what}.coordinates[]")))
-                .collect::<Result<Vec<usize>, _>>()?;
-            if axes.is_empty()
-                || axes.len() > MAX_AXES
-                || axes.iter().any(|&c| c >= coordinates.len())
-                || axes.windows(2).any(|w| w[0] >= w[1])
-            {
-                return Err(bad(format!(
-                    "{what}.coordinates must be 1 to {MAX_AXES} distinct coordinate indices \
-                     (0 to {}) in increasing order, got {axes:?}",
-                    coordinates.len() as i64 - 1
-                )));
+            let parsed = atom(item, i, coordinates.len())?;
+            if atoms.iter().any(|a| a.0 == parsed.0) {
+                return Err(bad(format!("atoms[{i}]: the name '{}' is taken", parsed.0)));
             }
-            let raw = field(object, "channels")?
-                .as_array()
-                .ok_or_else(|| bad(format!("{what}.channels must be a list")))?;
-            let partials = raw
-                .iter()
-                .enumerate()
-                .map(|(j, c)| {
-                    partial(c, axes.len()).map_err(|d| bad(format!("{what}.channels[{j}]: {d}")))
-                })
-                .collect::<Result<Vec<Partial>, _>>()?;
-            if partials.first() != Some(&Partial::Value) {
-                return Err(bad(format!("{what}.channels must start with the value []")));
+            atoms.push(parsed);
+        }
+        // groups by coordinate set, in order of first appearance
+        let mut keys: Vec<&[usize]> = Vec::new();
+        for (_, axes, _) in &atoms {
+            if !keys.contains(&axes.as_slice()) {
+                keys.push(axes);
             }
-            let mut sorted: Vec<Partial> = partials.clone();
-            sorted.sort_by_key(rank);
-            if sorted.windows(2).any(|w| w[0] == w[1]) {
-                return Err(bad(format!("{what}.channels repeats a partial")));
+        }
+        let mut groups = Vec::with_capacity(keys.len());
+        let mut position = vec![Vec::new(); atoms.len()];
+        let mut offset = 0;
+        for key in keys {
+            // (rank, atom, partial) of every channel of the group's atoms
+            let mut channels: Vec<(Rank, usize, Partial)> = Vec::new();
+            for (a, (_, axes, partials)) in atoms.iter().enumerate() {
+                if axes.as_slice() == key {
+                    let v = channels.iter().filter(|c| c.2 == Partial::Value).count();
+                    channels.extend(partials.iter().map(|&p| (rank(p, v), a, p)));
+                }
             }
-            for p in &partials {
-                let position = sorted.iter().position(|s| s == p).unwrap_or_default();
-                order.push(offset + position);
+            channels.sort_by_key(|c| c.0);
+            for (a, (_, _, partials)) in atoms.iter().enumerate() {
+                for p in partials {
+                    if let Some(j) = channels.iter().position(|c| c.1 == a && c.2 == *p) {
+                        if atoms[a].1.as_slice() == key {
+                            position[a].push(offset + j);
+                        }
+                    }
+                }
             }
-            offset += sorted.len();
-            let function: Cow<'static, str> = Cow::Owned(name);
+            offset += channels.len();
             groups.push(Group {
-                coordinates: Cow::Owned(axes),
+                coordinates: Cow::Owned(key.to_vec()),
                 channels: Cow::Owned(
-                    sorted
+                    channels
                         .into_iter()
-                        .map(|partial| Channel {
-                            function: function.clone(),
+                        .map(|(_, a, partial)| Channel {
+                            function: Cow::Owned(atoms[a].0.clone()),
                             partial,
                         })
                         .collect(),
@@ -115,7 +102,7 @@ impl AtomTable {
         Ok(Self {
             coordinates: coordinates.to_vec(),
             groups,
-            order: ChannelOrder(order),
+            order: ChannelOrder(position.into_iter().flatten().collect()),
         })
     }
 
@@ -130,12 +117,64 @@ impl AtomTable {
     }
 }
 
-/// The table position of a partial: value, then first partials, then second, by axes.
-fn rank(p: &Partial) -> (u8, u8, u8) {
-    match *p {
-        Partial::Value => (0, 0, 0),
-        Partial::First(a) => (1, a, 0),
-        Partial::Second(j, k) => (2, j, k),
+/// Atom `i`: its name, coordinates (checked against `n_coordinates`) and channels.
+fn atom(
+    item: &Value,
+    i: usize,
+    n_coordinates: usize,
+) -> Result<(String, Vec<usize>, Vec<Partial>), ControlError> {
+    let what = format!("atoms[{i}]");
+    let object = item
+        .as_object()
+        .ok_or_else(|| bad(format!("{what} must be an object")))?;
+    let name = field(object, "name")?
+        .as_str()
+        .ok_or_else(|| bad(format!("{what}.name must be a string")))?
+        .to_string();
+    let axes = field(object, "coordinates")?
+        .as_array()
+        .ok_or_else(|| bad(format!("{what}.coordinates must be a list")))?
+        .iter()
+        .map(|v| count(v, &format!("{what}.coordinates[]")))
+        .collect::<Result<Vec<usize>, _>>()?;
+    if axes.is_empty()
+        || axes.len() > MAX_AXES
+        || axes.iter().any(|&c| c >= n_coordinates)
+        || axes.windows(2).any(|w| w[0] >= w[1])
+    {
+        return Err(bad(format!(
+            "{what}.coordinates must be 1 to {MAX_AXES} distinct coordinate indices \
+             (0 to {}) in increasing order, got {axes:?}",
+            n_coordinates as i64 - 1
+        )));
+    }
+    let partials = field(object, "channels")?
+        .as_array()
+        .ok_or_else(|| bad(format!("{what}.channels must be a list")))?
+        .iter()
+        .enumerate()
+        .map(|(j, c)| partial(c, axes.len()).map_err(|d| bad(format!("{what}.channels[{j}]: {d}"))))
+        .collect::<Result<Vec<Partial>, _>>()?;
+    if partials.first() != Some(&Partial::Value) {
+        return Err(bad(format!("{what}.channels must start with the value []")));
+    }
+    if (1..partials.len()).any(|j| partials[..j].contains(&partials[j])) {
+        return Err(bad(format!("{what}.channels repeats a partial")));
+    }
+    Ok((name, axes, partials))
+}
+
+/// A channel's sort key in its group: order, atom, axes.
+type Rank = (u8, usize, u8, u8);
+
+/// The table position of a partial of the group's `v`-th atom: values first,
+/// then first partials atom by atom (the cell-wise lookup's own layout), then
+/// second partials.
+fn rank(p: Partial, v: usize) -> Rank {
+    match p {
+        Partial::Value => (0, v, 0, 0),
+        Partial::First(a) => (1, v, a, 0),
+        Partial::Second(j, k) => (2, v, j, k),
     }
 }
 

@@ -7,101 +7,10 @@ use serde_json::Value;
 
 use crate::ControlError;
 
-/// A one-argument function.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Unary {
-    Neg,
-    Sin,
-    Cos,
-    Tan,
-    Tanh,
-    Sinh,
-    Cosh,
-    Exp,
-    Log,
-    Sqrt,
-    Abs,
-    Asin,
-    Acos,
-    Atan,
-}
-
-impl Unary {
-    const ALL: [(&'static str, Self); 14] = [
-        ("neg", Self::Neg),
-        ("sin", Self::Sin),
-        ("cos", Self::Cos),
-        ("tan", Self::Tan),
-        ("tanh", Self::Tanh),
-        ("sinh", Self::Sinh),
-        ("cosh", Self::Cosh),
-        ("exp", Self::Exp),
-        ("log", Self::Log),
-        ("sqrt", Self::Sqrt),
-        ("abs", Self::Abs),
-        ("asin", Self::Asin),
-        ("acos", Self::Acos),
-        ("atan", Self::Atan),
-    ];
-
-    #[inline(always)]
-    fn apply(self, a: f64) -> f64 {
-        match self {
-            Self::Neg => -a,
-            Self::Sin => a.sin(),
-            Self::Cos => a.cos(),
-            Self::Tan => a.tan(),
-            Self::Tanh => a.tanh(),
-            Self::Sinh => a.sinh(),
-            Self::Cosh => a.cosh(),
-            Self::Exp => a.exp(),
-            Self::Log => a.ln(),
-            Self::Sqrt => a.sqrt(),
-            Self::Abs => a.abs(),
-            Self::Asin => a.asin(),
-            Self::Acos => a.acos(),
-            Self::Atan => a.atan(),
-        }
-    }
-}
-
-/// A two-argument function.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Binary {
-    Add,
-    Sub,
-    Mul,
-    Div,
-    Pow,
-    Atan2,
-}
-
-impl Binary {
-    const ALL: [(&'static str, Self); 6] = [
-        ("add", Self::Add),
-        ("sub", Self::Sub),
-        ("mul", Self::Mul),
-        ("div", Self::Div),
-        ("pow", Self::Pow),
-        ("atan2", Self::Atan2),
-    ];
-
-    #[inline(always)]
-    fn apply(self, a: f64, b: f64) -> f64 {
-        match self {
-            Self::Add => a + b,
-            Self::Sub => a - b,
-            Self::Mul => a * b,
-            Self::Div => a / b,
-            Self::Pow => a.powf(b),
-            Self::Atan2 => a.atan2(b),
-        }
-    }
-}
-
-/// One operation; register arguments are indices of earlier ops.
+/// One op of a tape as written: a load, a constant, or an instruction whose
+/// operands are (still) indices of earlier ops.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) enum Op {
+enum Op {
     /// State entry i.
     State(u32),
     /// Input entry i (μ).
@@ -112,16 +21,44 @@ pub(crate) enum Op {
     Channel(u32),
     /// A finite constant.
     Const(f64),
-    /// `f(a)`.
-    Unary(Unary, u32),
-    /// `f(a, b)`.
-    Binary(Binary, u32, u32),
-    /// `a^n`, integer n.
-    PowI(u32, i32),
+    /// A computation.
+    Compute(Instr),
 }
 
+/// How an op's name builds its instruction.
+type Unary = fn(u32) -> Instr;
+type Binary = fn(u32, u32) -> Instr;
+
+/// The one-argument ops by name.
+const UNARY: [(&str, Unary); 14] = [
+    ("neg", Instr::Neg),
+    ("sin", Instr::Sin),
+    ("cos", Instr::Cos),
+    ("tan", Instr::Tan),
+    ("tanh", Instr::Tanh),
+    ("sinh", Instr::Sinh),
+    ("cosh", Instr::Cosh),
+    ("exp", Instr::Exp),
+    ("log", Instr::Log),
+    ("sqrt", Instr::Sqrt),
+    ("abs", Instr::Abs),
+    ("asin", Instr::Asin),
+    ("acos", Instr::Acos),
+    ("atan", Instr::Atan),
+];
+
+/// The two-argument ops by name.
+const BINARY: [(&str, Binary); 6] = [
+    ("add", Instr::Add),
+    ("sub", Instr::Sub),
+    ("mul", Instr::Mul),
+    ("div", Instr::Div),
+    ("pow", Instr::Pow),
+    ("atan2", Instr::Atan2),
+];
+
 /// How many of each load a tape may use.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub(crate) struct Loads {
     pub(crate) states: usize,
     pub(crate) inputs: usize,
@@ -132,11 +69,113 @@ pub(crate) struct Loads {
 /// The most ops one tape may hold.
 pub const MAX_TAPE_OPS: usize = 1 << 20;
 
-/// A validated tape.
+/// One instruction of a compiled tape: operands index the register file
+/// `[x | u | p | c | constants | results]`, the result goes to the next slot.
+/// Loads and constants are slots, not instructions, and a product used once
+/// by a sum is fused into it (same two roundings, one dispatch).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Instr {
+    Add(u32, u32),
+    Sub(u32, u32),
+    Mul(u32, u32),
+    Div(u32, u32),
+    Pow(u32, u32),
+    Atan2(u32, u32),
+    PowI(u32, i32),
+    /// `a·b + c`.
+    MulAdd(u32, u32, u32),
+    /// `a·b − c`.
+    MulSub(u32, u32, u32),
+    /// `c − a·b`.
+    SubMul(u32, u32, u32),
+    /// `a·b + c·d`.
+    Dot(u32, u32, u32, u32),
+    /// `a·b − c·d`.
+    Cross(u32, u32, u32, u32),
+    /// `sin a` into this slot and `cos a` into the next (one `sin_cos` call).
+    SinCos(u32),
+    /// The slot [`SinCos`](Self::SinCos) wrote; nothing to do.
+    Filled,
+    Neg(u32),
+    Sin(u32),
+    Cos(u32),
+    Tan(u32),
+    Tanh(u32),
+    Sinh(u32),
+    Cosh(u32),
+    Exp(u32),
+    Log(u32),
+    Sqrt(u32),
+    Abs(u32),
+    Asin(u32),
+    Acos(u32),
+    Atan(u32),
+}
+
+impl Instr {
+    /// Applies `f` to every operand.
+    fn map_operands(&mut self, mut f: impl FnMut(u32) -> u32) {
+        match self {
+            Self::Add(a, b)
+            | Self::Sub(a, b)
+            | Self::Mul(a, b)
+            | Self::Div(a, b)
+            | Self::Pow(a, b)
+            | Self::Atan2(a, b) => (*a, *b) = (f(*a), f(*b)),
+            Self::MulAdd(a, b, c) | Self::MulSub(a, b, c) | Self::SubMul(a, b, c) => {
+                (*a, *b, *c) = (f(*a), f(*b), f(*c))
+            }
+            Self::Dot(a, b, c, d) | Self::Cross(a, b, c, d) => {
+                (*a, *b, *c, *d) = (f(*a), f(*b), f(*c), f(*d))
+            }
+            Self::Filled => {}
+            Self::PowI(a, _)
+            | Self::SinCos(a)
+            | Self::Neg(a)
+            | Self::Sin(a)
+            | Self::Cos(a)
+            | Self::Tan(a)
+            | Self::Tanh(a)
+            | Self::Sinh(a)
+            | Self::Cosh(a)
+            | Self::Exp(a)
+            | Self::Log(a)
+            | Self::Sqrt(a)
+            | Self::Abs(a)
+            | Self::Asin(a)
+            | Self::Acos(a)
+            | Self::Atan(a) => *a = f(*a),
+        }
+    }
+
+    /// The operands, in order.
+    fn operands(&self) -> Vec<u32> {
+        let mut operands = Vec::with_capacity(4);
+        let mut copy = *self;
+        copy.map_operands(|a| {
+            operands.push(a);
+            a
+        });
+        operands
+    }
+}
+
+/// A validated, compiled tape.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Tape {
-    ops: Box<[Op]>,
+    instrs: Box<[Instr]>,
+    /// The constants, copied in after the loads.
+    constants: Box<[f64]>,
+    /// The result slots.
     outputs: Box<[u32]>,
+    loads: Loads,
+}
+
+impl Loads {
+    /// Slots taken by the loads.
+    fn slots(&self) -> usize {
+        self.states + self.inputs + self.params + self.channels
+    }
 }
 
 /// A malformed program, naming where.
@@ -193,20 +232,30 @@ impl Tape {
                 register(r, ops.len()).map_err(|d| bad(format!("tapes.{name}.outputs[{j}]: {d}")))
             })
             .collect::<Result<Box<[u32]>, _>>()?;
-        Ok(Self { ops, outputs })
+        Ok(compile(&ops, &outputs, loads))
     }
 
-    /// Number of registers [`eval`](Self::eval) needs.
+    /// Number of registers [`eval`](Self::eval) needs: loads, constants, results.
     pub(crate) fn registers(&self) -> usize {
-        self.ops.len()
+        self.loads.slots() + self.constants.len() + self.instrs.len()
     }
 
     /// Replaces every channel load `k` with `map[k]` (same count, reordered channels).
     pub(crate) fn remap_channels(&mut self, map: &[usize]) {
-        for op in self.ops.iter_mut() {
-            if let Op::Channel(k) = op {
-                *k = map[*k as usize] as u32;
+        let base = (self.loads.states + self.loads.inputs + self.loads.params) as u32;
+        let end = base + self.loads.channels as u32;
+        let remap = |slot: u32| {
+            if (base..end).contains(&slot) {
+                base + map[(slot - base) as usize] as u32
+            } else {
+                slot
             }
+        };
+        for instr in self.instrs.iter_mut() {
+            instr.map_operands(remap);
+        }
+        for slot in self.outputs.iter_mut() {
+            *slot = remap(*slot);
         }
     }
 
@@ -219,28 +268,211 @@ impl Tape {
         self.outputs = outputs;
     }
 
-    /// Runs the tape on the loads, results into `out`; `registers` has at least
-    /// [`registers`](Self::registers) entries, the loads their validated lengths.
+    /// Runs the tape on the loads, results into `out`.
+    ///
+    /// `registers` needs [`registers`](Self::registers) entries and the loads
+    /// their [`Loads`] lengths; both are checked once here, so the per-op
+    /// accesses, validated when the tape was parsed, need no checks.
     #[inline]
     pub(crate) fn eval(&self, loads: [&[f64]; 4], registers: &mut [f64], out: &mut [f64]) {
-        let [x, u, p, c] = loads;
-        let registers = &mut registers[..self.ops.len()];
-        for i in 0..self.ops.len() {
-            let value = match self.ops[i] {
-                Op::State(k) => x[k as usize],
-                Op::Input(k) => u[k as usize],
-                Op::Param(k) => p[k as usize],
-                Op::Channel(k) => c[k as usize],
-                Op::Const(v) => v,
-                Op::Unary(f, a) => f.apply(registers[a as usize]),
-                Op::Binary(f, a, b) => f.apply(registers[a as usize], registers[b as usize]),
-                Op::PowI(a, n) => registers[a as usize].powi(n),
-            };
-            registers[i] = value;
+        let limits = self.loads;
+        let lengths = [limits.states, limits.inputs, limits.params, limits.channels];
+        if registers.len() < self.registers() || loads.iter().zip(lengths).any(|(l, n)| l.len() < n)
+        {
+            out.fill(f64::NAN);
+            return;
         }
-        for (o, &r) in out.iter_mut().zip(self.outputs.iter()) {
-            *o = registers[r as usize];
+        let mut slot = 0;
+        for (load, n) in loads.iter().zip(lengths) {
+            registers[slot..slot + n].copy_from_slice(&load[..n]);
+            slot += n;
         }
+        registers[slot..slot + self.constants.len()].copy_from_slice(&self.constants);
+        let first = slot + self.constants.len();
+        let r = registers.as_mut_ptr();
+        // SAFETY: `compile` made every operand of instruction j a slot below
+        // `first + j` (a load, a constant or an earlier result), and the length
+        // of `registers` was checked above.
+        unsafe {
+            let g = |a: u32| *r.add(a as usize);
+            for (j, instr) in self.instrs.iter().enumerate() {
+                let value = match *instr {
+                    Instr::Add(a, b) => g(a) + g(b),
+                    Instr::Sub(a, b) => g(a) - g(b),
+                    Instr::Mul(a, b) => g(a) * g(b),
+                    Instr::Div(a, b) => g(a) / g(b),
+                    Instr::Pow(a, b) => g(a).powf(g(b)),
+                    Instr::Atan2(a, b) => g(a).atan2(g(b)),
+                    Instr::PowI(a, n) => g(a).powi(n),
+                    Instr::MulAdd(a, b, c) => g(a) * g(b) + g(c),
+                    Instr::MulSub(a, b, c) => g(a) * g(b) - g(c),
+                    Instr::SubMul(a, b, c) => g(c) - g(a) * g(b),
+                    Instr::Dot(a, b, c, d) => g(a) * g(b) + g(c) * g(d),
+                    Instr::Cross(a, b, c, d) => g(a) * g(b) - g(c) * g(d),
+                    Instr::SinCos(a) => {
+                        let (sin, cos) = g(a).sin_cos();
+                        *r.add(first + j + 1) = cos;
+                        sin
+                    }
+                    Instr::Filled => continue,
+                    Instr::Neg(a) => -g(a),
+                    Instr::Sin(a) => g(a).sin(),
+                    Instr::Cos(a) => g(a).cos(),
+                    Instr::Tan(a) => g(a).tan(),
+                    Instr::Tanh(a) => g(a).tanh(),
+                    Instr::Sinh(a) => g(a).sinh(),
+                    Instr::Cosh(a) => g(a).cosh(),
+                    Instr::Exp(a) => g(a).exp(),
+                    Instr::Log(a) => g(a).ln(),
+                    Instr::Sqrt(a) => g(a).sqrt(),
+                    Instr::Abs(a) => g(a).abs(),
+                    Instr::Asin(a) => g(a).asin(),
+                    Instr::Acos(a) => g(a).acos(),
+                    Instr::Atan(a) => g(a).atan(),
+                };
+                *r.add(first + j) = value;
+            }
+        }
+        for (o, &k) in out.iter_mut().zip(self.outputs.iter()) {
+            *o = registers[k as usize];
+        }
+    }
+}
+
+/// Compiles validated `ops` (registers = op indices) into instructions over
+/// the register file, fusing each product that only one sum or difference uses.
+fn compile(ops: &[Op], outputs: &[u32], loads: Loads) -> Tape {
+    let mut uses = vec![0usize; ops.len()];
+    for op in ops {
+        for a in arguments(op) {
+            uses[a as usize] += 1;
+        }
+    }
+    for &o in outputs {
+        uses[o as usize] += 1;
+    }
+    let base = [
+        0,
+        loads.states,
+        loads.states + loads.inputs,
+        loads.states + loads.inputs + loads.params,
+    ];
+    let n_constants = ops.iter().filter(|op| matches!(op, Op::Const(_))).count();
+    let first = loads.slots() + n_constants;
+    let mut constants = Vec::with_capacity(n_constants);
+    let mut instrs: Vec<Instr> = Vec::with_capacity(ops.len());
+    // where each op's value lives; products waiting to be fused keep their operands
+    let mut slot = vec![0u32; ops.len()];
+    let mut pending: Vec<Option<(u32, u32)>> = vec![None; ops.len()];
+    // arguments with both a sine and a cosine: the op index of each
+    let mut trig: std::collections::HashMap<u32, [Option<usize>; 2]> = Default::default();
+    for (i, op) in ops.iter().enumerate() {
+        match *op {
+            Op::Compute(Instr::Sin(a)) => trig.entry(a).or_default()[0].get_or_insert(i),
+            Op::Compute(Instr::Cos(a)) => trig.entry(a).or_default()[1].get_or_insert(i),
+            _ => continue,
+        };
+    }
+    trig.retain(|_, [sin, cos]| sin.is_some() && cos.is_some());
+    for (i, op) in ops.iter().enumerate() {
+        let s = |a: u32| slot[a as usize];
+        let fusable = |a: u32| pending[a as usize];
+        let instr = match *op {
+            Op::State(k) => {
+                slot[i] = (base[0] + k as usize) as u32;
+                continue;
+            }
+            Op::Input(k) => {
+                slot[i] = (base[1] + k as usize) as u32;
+                continue;
+            }
+            Op::Param(k) => {
+                slot[i] = (base[2] + k as usize) as u32;
+                continue;
+            }
+            Op::Channel(k) => {
+                slot[i] = (base[3] + k as usize) as u32;
+                continue;
+            }
+            Op::Const(v) => {
+                slot[i] = (loads.slots() + constants.len()) as u32;
+                constants.push(v);
+                continue;
+            }
+            Op::Compute(Instr::Mul(a, b))
+                if uses[i] == 1
+                    && fusable(a).is_none()
+                    && fusable(b).is_none()
+                    && !outputs.contains(&(i as u32)) =>
+            {
+                pending[i] = Some((s(a), s(b)));
+                continue;
+            }
+            Op::Compute(Instr::Add(a, b)) => match (fusable(a), fusable(b)) {
+                (Some((p, q)), Some((u, v))) => Instr::Dot(p, q, u, v),
+                (Some((p, q)), None) => Instr::MulAdd(p, q, s(b)),
+                (None, Some((u, v))) => Instr::MulAdd(u, v, s(a)),
+                (None, None) => Instr::Add(s(a), s(b)),
+            },
+            Op::Compute(Instr::Sub(a, b)) => match (fusable(a), fusable(b)) {
+                (Some((p, q)), Some((u, v))) => Instr::Cross(p, q, u, v),
+                (Some((p, q)), None) => Instr::MulSub(p, q, s(b)),
+                (None, Some((u, v))) => Instr::SubMul(u, v, s(a)),
+                (None, None) => Instr::Sub(s(a), s(b)),
+            },
+            Op::Compute(Instr::Sin(a) | Instr::Cos(a)) if trig.contains_key(&a) => {
+                let [sin, cos] = trig[&a];
+                let (sin, cos) = (sin.unwrap_or(i), cos.unwrap_or(i));
+                if i == sin.min(cos) {
+                    // the pair's first op: both values now, in two slots
+                    emit_pending(a, &mut pending, &mut slot, &mut instrs, first);
+                    let here = (first + instrs.len()) as u32;
+                    instrs.push(Instr::SinCos(slot[a as usize]));
+                    instrs.push(Instr::Filled);
+                    slot[sin] = here;
+                    slot[cos] = here + 1;
+                }
+                continue;
+            }
+            Op::Compute(mut instr) => {
+                // a pending product used by anything else is computed first
+                for a in instr.operands() {
+                    emit_pending(a, &mut pending, &mut slot, &mut instrs, first);
+                }
+                instr.map_operands(|a| slot[a as usize]);
+                instr
+            }
+        };
+        slot[i] = (first + instrs.len()) as u32;
+        instrs.push(instr);
+    }
+    Tape {
+        instrs: instrs.into(),
+        constants: constants.into(),
+        outputs: outputs.iter().map(|&o| slot[o as usize]).collect(),
+        loads,
+    }
+}
+
+/// Computes the product op `a` is waiting to fuse, if any (its value is needed as such).
+fn emit_pending(
+    a: u32,
+    pending: &mut [Option<(u32, u32)>],
+    slot: &mut [u32],
+    instrs: &mut Vec<Instr>,
+    first: usize,
+) {
+    if let Some((p, q)) = pending[a as usize].take() {
+        slot[a as usize] = (first + instrs.len()) as u32;
+        instrs.push(Instr::Mul(p, q));
+    }
+}
+
+/// The register arguments of an op.
+fn arguments(op: &Op) -> Vec<u32> {
+    match op {
+        Op::Compute(instr) => instr.operands(),
+        _ => Vec::new(),
     }
 }
 
@@ -307,15 +539,15 @@ fn parse_op(value: &Value, i: usize, loads: Loads) -> Result<Op, String> {
                 .as_i64()
                 .and_then(|n| i32::try_from(n).ok())
                 .ok_or_else(|| format!("exponent {} is not a 32-bit integer", args[1]))?;
-            Op::PowI(register(&args[0], i)?, n)
+            Op::Compute(Instr::PowI(register(&args[0], i)?, n))
         }
         _ => {
-            if let Some(&(_, f)) = Unary::ALL.iter().find(|(n, _)| *n == name) {
+            if let Some(&(_, make)) = UNARY.iter().find(|(n, _)| *n == name) {
                 arity(1)?;
-                Op::Unary(f, register(&args[0], i)?)
-            } else if let Some(&(_, f)) = Binary::ALL.iter().find(|(n, _)| *n == name) {
+                Op::Compute(make(register(&args[0], i)?))
+            } else if let Some(&(_, make)) = BINARY.iter().find(|(n, _)| *n == name) {
                 arity(2)?;
-                Op::Binary(f, register(&args[0], i)?, register(&args[1], i)?)
+                Op::Compute(make(register(&args[0], i)?, register(&args[1], i)?))
             } else {
                 return Err(format!("unknown op '{name}'"));
             }
@@ -348,6 +580,27 @@ mod tests {
         let mut out = [0.0; 3];
         tape.eval([&[2.0, 0.5], &[4.0], &[1.0], &[7.0]], &mut regs, &mut out);
         assert_eq!(out, [2.0 * 0.5f64.sin() + 1.0, 1.0 / 16.0, 7.0]);
+    }
+
+    #[test]
+    fn fused_instructions_round_as_the_ops_do() {
+        // x0·x1 + x2 (fused), sin x0 · cos x0 − that (one sin_cos, fused), x0² + x1² (a dot)
+        let tape = json!({"ops": [["x", 0], ["x", 1], ["mul", 0, 1], ["x", 2], ["add", 2, 3],
+            ["sin", 0], ["cos", 0], ["mul", 5, 6], ["sub", 7, 4], ["mul", 0, 0], ["mul", 1, 1],
+            ["add", 9, 10], ["neg", 2]], "outputs": [4, 8, 11, 12]});
+        let loads = Loads {
+            states: 3,
+            ..Loads::default()
+        };
+        let tape = Tape::parse("t", &tape, 4, loads).unwrap();
+        let (a, b, c) = (0.3f64, -1.7f64, 2.9f64);
+        let mut regs = vec![0.0; tape.registers()];
+        let mut out = [0.0; 4];
+        tape.eval([&[a, b, c], &[], &[], &[]], &mut regs, &mut out);
+        let sum = a * b + c;
+        assert_eq!(out, [sum, a.sin() * a.cos() - sum, a * a + b * b, -(a * b)]);
+        // loads and constants take no instructions; each fused pair is one
+        assert_eq!(tape.instrs.len(), 7, "{:?}", tape.instrs);
     }
 
     #[test]

@@ -48,6 +48,25 @@ pub(crate) struct Static<'a, const N: usize, const P: usize, Pl, M> {
     pub(crate) controller: &'a TrackingController<N, P, M>,
 }
 
+/// `values` as a fixed-size array reference (lengths are checked before a run
+/// starts, so this always succeeds; fixed sizes let the copies inline).
+#[inline(always)]
+fn fixed<const K: usize>(values: &[f64]) -> SVector<f64, K> {
+    match <&[f64; K]>::try_from(values) {
+        Ok(array) => SVector::from(*array),
+        Err(_) => SVector::from_column_slice(values),
+    }
+}
+
+/// Writes `value` into `out` (of length K, as [`fixed`]).
+#[inline(always)]
+fn store<const K: usize>(value: SVector<f64, K>, out: &mut [f64]) {
+    match <&mut [f64; K]>::try_from(&mut *out) {
+        Ok(array) => *array = value.into(),
+        Err(_) => out.copy_from_slice(value.as_slice()),
+    }
+}
+
 impl<const N: usize, const P: usize, Pl: Plant<N, P>, M: LieModel<N, P>> LoopParts
     for Static<'_, N, P, Pl, M>
 {
@@ -66,36 +85,21 @@ impl<const N: usize, const P: usize, Pl: Plant<N, P>, M: LieModel<N, P>> LoopPar
         eta_ref: &[f64],
         mu: &mut [f64],
     ) -> Result<(), Singularity> {
-        let control = self
-            .controller
-            .control(&SVector::from_column_slice(state), eta_ref)?;
-        mu.copy_from_slice(control.as_slice());
+        store(self.controller.control(&fixed(state), eta_ref)?, mu);
         Ok(())
     }
 
     #[inline]
     fn rhs(&mut self, state: &[f64], mu: &[f64], dstate: &mut [f64]) {
-        let dx = self.plant.rhs(
-            &SVector::from_column_slice(state),
-            &SVector::from_column_slice(mu),
-        );
-        dstate.copy_from_slice(dx.as_slice());
+        store(self.plant.rhs(&fixed(state), &fixed(mu)), dstate);
     }
 
     fn output(&mut self, state: &[f64], eta: &mut [f64]) {
-        eta.copy_from_slice(
-            self.plant
-                .output(&SVector::from_column_slice(state))
-                .as_slice(),
-        );
+        store(self.plant.output(&fixed(state)), eta);
     }
 
     fn physical_inputs(&mut self, state: &[f64], mu: &[f64], out: &mut [f64]) {
-        let inputs = self.plant.physical_inputs(
-            &SVector::from_column_slice(state),
-            &SVector::from_column_slice(mu),
-        );
-        out.copy_from_slice(inputs.as_slice());
+        store(self.plant.physical_inputs(&fixed(state), &fixed(mu)), out);
     }
 }
 

@@ -1,0 +1,133 @@
+"""Symbolic plants in the Rust core (SPEC §8.4, §8.6): the compiled twins of the
+built-in plants give their Lie terms and trajectories; a symbolic plant's exact
+controller has the LQR error dynamics; references of another plant drive any
+plant whose outputs fit (§8.5); everything pickles and batches."""
+
+from __future__ import annotations
+
+import pickle
+
+import numpy as np
+import pytest
+import sympy as sp
+from scipy.linalg import expm
+from states import random_states
+
+import pmlrs
+from pmlrs import _core, plants
+
+VARIANTS = ("exact", "pml", "pml-cellwise")
+TWINS = {"tricycle": (plants.tricycle, pmlrs.Tricycle), "quadrotor": (plants.quadrotor, pmlrs.Quadrotor)}
+
+
+@pytest.fixture(scope="module")
+def twins():
+    return {name: symbolic() for name, (symbolic, _) in TWINS.items()}
+
+
+def relative(a, b):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return float(np.max(np.abs(a - b) / np.maximum(1.0, np.abs(b)))) if a.size else 0.0
+
+
+@pytest.mark.parametrize("name", TWINS)
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_compiled_twins_give_the_built_in_lie_terms(twins, name, variant):
+    symbolic, builtin = pmlrs.Controller(twins[name], variant), pmlrs.Controller(TWINS[name][1](), variant)
+    assert symbolic.plant.state_names == builtin.plant.state_names
+    for x in random_states(name, np.random.default_rng(7), 64):
+        a, b = symbolic.lie_terms(x), builtin.lie_terms(x)
+        for mine, theirs in zip(a.derivatives, b.derivatives):
+            assert relative(mine, theirs) < 1e-10
+        assert relative(a.b, b.b) < 1e-10 and relative(a.A, b.A) < 1e-10
+
+
+@pytest.mark.parametrize("scenario", _core.scenario_names())
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_compiled_twins_follow_the_built_in_trajectories(twins, scenario, variant):
+    sc = pmlrs.Scenario.named(scenario)
+    twin = pmlrs.Scenario(twins[sc.plant.name], sc.reference, sc.initial_state, sc.dt, sc.t_end, scenario)
+    mine, theirs = pmlrs.simulate(twin, controller=variant), pmlrs.simulate(sc, controller=variant)
+    assert (mine.status, theirs.status) == ("ok", "ok"), (mine.message, theirs.message)
+    scale = np.maximum(1.0, np.abs(theirs.state))
+    assert np.max(np.abs(mine.state - theirs.state) / scale) < 1e-9
+    assert mine.metrics.keys() == theirs.metrics.keys()
+
+
+def unicycle(**kwargs):
+    x, y, th, v, om = sp.symbols("x y theta v omega")
+    return pmlrs.SymbolicPlant(
+        states=[x, y, th], inputs=[v, om], dynamics=[v * sp.cos(th), v * sp.sin(th), om],
+        outputs=[x, y], extension={v: 1},
+        pml={th: pmlrs.Grid(np.linspace(-np.pi, np.pi, 13), boundary=("periodic", 2 * np.pi))},
+        name="unicycle", **kwargs,
+    )
+
+
+def chain_matrix(gains):
+    """The closed error chain e^(r) = -Σ F_k e^(k) as a first-order system."""
+    r = len(gains)
+    m = np.diag(np.ones(r - 1), 1)
+    m[-1, :] = -np.asarray(gains)
+    return m
+
+
+@pytest.mark.parametrize(
+    ("make", "x0"),
+    [(unicycle, [5.0, 0.0, np.pi / 2, 2.0]), (plants.tricycle, [5.0, 0.0, np.pi / 2, 0.0, 2.5, 0.0])],
+    ids=["unicycle", "tricycle"],
+)
+def test_the_exact_controller_has_the_lqr_error_dynamics(make, x0):
+    plant, ref = make(), pmlrs.references.Ellipse()
+    ctrl = pmlrs.Controller(plant, "exact")
+    res = pmlrs.simulate(pmlrs.Scenario(plant, ref, x0, 0.005, 8.0), ctrl)
+    assert res.status == "ok", res.message
+    for output, gains in enumerate(ctrl.gains):
+        r = len(gains)
+        e0 = ctrl.lie_terms(x0).derivatives[output] - ref.derivatives(0.0)[output][:r]
+        chain = chain_matrix(gains)
+        for k in (200, 800, 1600):
+            expected = (expm(chain * res.t[k]) @ e0)[0]
+            assert abs(res.error[k, output] - expected) < 1e-8 * max(1.0, np.abs(e0).max()), (k, output)
+
+
+def test_a_reference_of_another_plant_drives_a_plant_whose_outputs_fit():
+    res = pmlrs.simulate(pmlrs.Scenario(unicycle(), pmlrs.references.Ellipse(), [5, 0, np.pi / 2, 2.0], 0.01, 60.0), "pml")
+    assert res.status == "ok" and res.metrics["final_error"] < 0.5
+    with pytest.raises(pmlrs.ControlError, match=r"reference is for the quadrotor \(4 outputs, orders \[4, 4, 4, 2\]\), "
+                       r"but the plant is the unicycle \(2 outputs, relative degrees \[2, 2\]\)"):
+        pmlrs.Scenario(unicycle(), pmlrs.references.Spiral(), [0, 0, 0, 1.0], 0.01, 1.0)
+
+
+def test_compiled_plants_controllers_and_results_pickle():
+    plant = unicycle()
+    ctrl = pmlrs.Controller(plant, "pml-cellwise")
+    again = pickle.loads(pickle.dumps(ctrl))
+    x = [1.0, 2.0, 0.3, 1.5]
+    assert relative(again.lie_terms(x).A, ctrl.lie_terms(x).A) == 0.0
+    assert pickle.loads(pickle.dumps(ctrl.plant)) == ctrl.plant
+    scn = pmlrs.Scenario(plant, pmlrs.references.Ellipse(), [5, 0, np.pi / 2, 2.0], 0.01, 2.0)
+    res = pmlrs.simulate(pickle.loads(pickle.dumps(scn)), ctrl)
+    assert np.array_equal(pickle.loads(pickle.dumps(res)).state, res.state)
+
+
+def test_batches_of_a_compiled_plant_equal_single_runs():
+    scn = pmlrs.Scenario(unicycle(), pmlrs.references.Ellipse(), [5, 0, np.pi / 2, 2.0], 0.01, 5.0)
+    states = [[5 + d, 0, np.pi / 2, 2.0] for d in (-0.5, 0.0, 0.5)]
+    batch = pmlrs.simulate_batch(scn, controller="pml", initial_states=states, threads=2)
+    for x0, res in zip(states, batch):
+        single = pmlrs.simulate(pmlrs.Scenario(scn.plant, scn.reference, x0, 0.01, 5.0), "pml")
+        assert np.array_equal(res.state, single.state)
+
+
+@pytest.mark.parametrize(
+    ("source", "message"),
+    [
+        ("{", "program: not valid JSON"),
+        ("[]", "program: must be a JSON object"),
+        ('{"format": "pmlrs-program", "version": 3}', r"program: version 3 is not supported"),
+    ],
+)
+def test_malformed_programs_are_control_errors(source, message):
+    with pytest.raises(pmlrs.ControlError, match=message):
+        _core.program_plant(source)
