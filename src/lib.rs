@@ -32,7 +32,7 @@ mod _core {
     };
     #[pymodule_export]
     use crate::reference::{
-        _scenario_reference, PyChaoticQuadrotor, PyChaoticTricycle, PyEllipse,
+        _scenario_reference, program_reference, PyChaoticQuadrotor, PyChaoticTricycle, PyEllipse,
         PyQuadrotorWaypoints, PyQuarterEllipseChain, PyReference, PySpiral,
     };
     #[pymodule_export]

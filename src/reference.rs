@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use pml_core::{
     buffer, python_float, reference_derivatives, reference_rhs, ChaoticQuadrotor, ChaoticTricycle,
-    Lorenz, PathReference, Reference, Scenario, PAPER_WAYPOINTS,
+    Lorenz, PathReference, ProgramReference, Reference, Scenario, PAPER_WAYPOINTS,
 };
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
@@ -20,6 +20,8 @@ enum Origin {
     Arguments(Py<PyTuple>),
     /// The reference of a named scenario.
     Scenario(String),
+    /// A `pmlrs-reference` program (its text).
+    Program(String),
 }
 
 /// A reference: per output i, ``eta_r,i`` and its time derivatives up to the
@@ -183,6 +185,13 @@ impl PyReference {
             Origin::Scenario(name) => {
                 let rebuild = py.import("pmlrs._core")?.getattr("_scenario_reference")?;
                 PyTuple::new(py, [rebuild, PyTuple::new(py, [name.as_str()])?.into_any()])
+            }
+            Origin::Program(source) => {
+                let rebuild = py.import("pmlrs._core")?.getattr("program_reference")?;
+                PyTuple::new(
+                    py,
+                    [rebuild, PyTuple::new(py, [source.as_str()])?.into_any()],
+                )
             }
         }
     }
@@ -512,6 +521,23 @@ impl PyChaoticQuadrotor {
                 .add_subclass(Self),
         )
     }
+}
+
+/// The reference of a ``pmlrs-reference`` program (SPEC §8.5), validated in
+/// full; :func:`pmlrs.references.Symbolic` compiles one from SymPy.
+#[pyfunction]
+pub fn program_reference(source: &str) -> PyResult<PyReference> {
+    let inner = ProgramReference::from_json(source).map_err(control_error)?;
+    let repr = format!(
+        "Reference(program={:?}, orders={:?})",
+        inner.plant(),
+        inner.orders()
+    );
+    Ok(PyReference {
+        inner: Arc::new(inner),
+        repr,
+        origin: Origin::Program(source.into()),
+    })
 }
 
 /// The reference of scenario `name` (used to unpickle scenario references).

@@ -131,3 +131,49 @@ def test_batches_of_a_compiled_plant_equal_single_runs():
 def test_malformed_programs_are_control_errors(source, message):
     with pytest.raises(pmlrs.ControlError, match=message):
         _core.program_plant(source)
+
+
+def test_symbolic_references_give_their_derivatives_and_drive_a_plant():
+    t = sp.Symbol("t")
+    ref = pmlrs.references.Symbolic(t, [3 * sp.cos(t / 4), 2 * sp.sin(t / 2) + t / 10], orders=[3, 3])
+    assert ref.relative_degrees == (3, 3)
+    d = ref.derivatives(1.3)
+    assert np.allclose(d[0], [3 * np.cos(1.3 / 4), -0.75 * np.sin(1.3 / 4), -3 / 16 * np.cos(1.3 / 4), 3 / 64 * np.sin(1.3 / 4)], rtol=1e-14)
+    assert np.allclose(d[1][:2], [2 * np.sin(0.65) + 0.13, np.cos(0.65) + 0.1], rtol=1e-14)
+    assert pickle.loads(pickle.dumps(ref)).derivatives(1.3)[1].tolist() == d[1].tolist()
+    res = pmlrs.simulate(pmlrs.Scenario(unicycle(), ref, [3.0, 0.0, 1.0, 0.2], 0.01, 20.0), "exact")
+    assert res.status == "ok" and res.metrics["final_error"] < 1e-6
+    # the built-in tricycle too, on a circle it can steer (radius 8 m at 1 m/s)
+    circle = pmlrs.references.Symbolic(t, [8 * sp.cos(t / 8), 8 * sp.sin(t / 8)], orders=3)
+    tricycle = pmlrs.simulate(pmlrs.Scenario(pmlrs.Tricycle(), circle, [8.5, 0.0, np.pi / 2, 0.0, 1.0, 0.0], 0.01, 30.0), "exact")
+    assert tricycle.status == "ok" and tricycle.metrics["final_error"] < 1e-6, tricycle.metrics
+
+
+def test_a_symbolic_ellipse_is_the_built_in_ellipse():
+    t = sp.Symbol("t")
+    ellipse = pmlrs.references.Symbolic(t, [10 * sp.cos(t / 10), 25 * sp.sin(t / 10)], orders=3)
+    sc = pmlrs.Scenario.named("tricycle-ellipse")
+    mine = pmlrs.simulate(pmlrs.Scenario(sc.plant, ellipse, sc.initial_state, sc.dt, sc.t_end), "pml")
+    assert np.max(np.abs(mine.state - pmlrs.simulate(sc, "pml").state)) < 1e-9
+
+
+@pytest.mark.parametrize(
+    ("args", "error", "message"),
+    [
+        (("t", [1]), TypeError, "t must be a SymPy symbol"),
+        ((sp.Symbol("t"), []), TypeError, "exprs must be a non-empty sequence"),
+        ((sp.Symbol("t"), [sp.Symbol("t") * sp.Symbol("k")]), ValueError, r"exprs\[0\] = k\*t depends on k"),
+        ((sp.Symbol("t"), [1, 2], [1]), ValueError, r"orders must give one order per output \(2\), got 1"),
+        ((sp.Symbol("t"), [sp.erf(sp.Symbol("t"))]), ValueError, "cannot compile"),
+    ],
+)
+def test_bad_symbolic_references_name_the_problem(args, error, message):
+    with pytest.raises(error, match=message):
+        pmlrs.references.Symbolic(*args)
+
+
+def test_a_reference_of_too_low_an_order_is_refused():
+    t = sp.Symbol("t")
+    low = pmlrs.references.Symbolic(t, [sp.cos(t), sp.sin(t)], orders=1)
+    with pytest.raises(pmlrs.ControlError, match=r"reference is for the symbolic \(2 outputs, orders \[1, 1\]\)"):
+        pmlrs.Scenario(unicycle(), low, [1, 0, 0, 1.0], 0.01, 1.0)

@@ -22,7 +22,11 @@ class                             plant      what
 :class:`QuadrotorWaypoints`       quadrotor  the three-segment path of paper eq. 30-32
 :class:`ChaoticTricycle`          tricycle   a unicycle steered by a Lorenz system
 :class:`ChaoticQuadrotor`         quadrotor  a scaled, time-scaled Lorenz state
+:func:`Symbolic`                  any        SymPy expressions of t, one per output (SPEC §8.5)
 ================================  =========  ==============================================
+
+A reference drives any plant whose outputs fit: one derivative chain per
+output, each up to at least the output's relative degree (SPEC §8.5).
 
 Defaults reproduce the scenarios of SPEC §7. All are implemented in the Rust
 core; :mod:`pmlrs.reference.references` is the NumPy reference of the same.
@@ -46,4 +50,30 @@ __all__ = [
     "QuadrotorWaypoints",
     "ChaoticTricycle",
     "ChaoticQuadrotor",
+    "Symbolic",
 ]
+
+
+def Symbolic(t, exprs, orders=None, name="symbolic") -> Reference:  # noqa: N802 (a reference "class", API.md)
+    """A reference from SymPy expressions of the symbol ``t``, one per output (SPEC §8.5).
+
+    Parameters
+    ----------
+    t : sympy.Symbol
+        The time symbol; the expressions may depend on nothing else.
+    exprs : sequence of sympy.Expr
+        ``eta_r,j(t)`` per output.
+    orders : int or sequence of int, optional
+        The highest derivative supplied per output (at least the plant's
+        relative degree); 4 for every output by default.
+    name : str, default "symbolic"
+        Shown in messages (``reference.plant``).
+
+    Returns
+    -------
+    Reference
+        Evaluated in the Rust core; drives any plant whose outputs fit.
+    """
+    from pmlrs.symbolic.reference import symbolic_reference
+
+    return symbolic_reference(t, exprs, orders, name)

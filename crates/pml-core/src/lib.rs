@@ -60,7 +60,7 @@ pub use plant::{
 pub use primitives::{
     Grids, PrimitiveSource, PrimitiveTable, QuadrotorTerms, TableSource, TricycleTerms,
 };
-pub use program::{ProgramPlant, MAX_PROGRAM_BYTES, MAX_TAPE_OPS};
+pub use program::{ProgramPlant, ProgramReference, MAX_PROGRAM_BYTES, MAX_TAPE_OPS};
 pub use reference::{
     reference_derivatives, reference_rhs, ChaoticQuadrotor, ChaoticTricycle, HarmonicSegment,
     Lorenz, PathReference, Reference, PAPER_WAYPOINTS,

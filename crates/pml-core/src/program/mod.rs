@@ -6,6 +6,7 @@
 //! so the three variants come from the same [`TableSource`] as the built-ins'.
 
 mod controller;
+mod reference;
 mod table;
 mod tape;
 
@@ -15,6 +16,7 @@ use std::sync::Arc;
 
 use serde_json::{Map, Value};
 
+pub use reference::ProgramReference;
 pub use tape::MAX_TAPE_OPS;
 
 use self::controller::ProgramController;

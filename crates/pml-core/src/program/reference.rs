@@ -1,0 +1,99 @@
+//! References from symbolic expressions (SPEC §8.5): one tape from the time t
+//! to every output's derivatives `η_{r,j}^(k)`, `k = 0..=o_j`, compiled in
+//! Python, validated here like a plant program.
+
+use serde_json::Value;
+
+use super::tape::{Loads, Tape};
+use super::{bad, count, field, MAX_PROGRAM_BYTES};
+use crate::{ControlError, Reference};
+
+/// Registers a reference evaluates on the stack; larger tapes use the heap.
+const STACK_REGISTERS: usize = 512;
+
+/// A reference trajectory given by a `pmlrs-reference` program.
+#[derive(Debug, Clone)]
+pub struct ProgramReference {
+    source: String,
+    name: String,
+    orders: Vec<usize>,
+    tape: Tape,
+}
+
+impl ProgramReference {
+    /// Parses and validates `source`: `{"format": "pmlrs-reference", "version": 1,
+    /// "name", "orders", "tape"}`, the tape from `["x", 0]` (= t) to the
+    /// stacked derivatives.
+    pub fn from_json(source: &str) -> Result<Self, ControlError> {
+        if source.len() > MAX_PROGRAM_BYTES {
+            return Err(bad(format!(
+                "{} bytes; at most {MAX_PROGRAM_BYTES}",
+                source.len()
+            )));
+        }
+        let value: Value =
+            serde_json::from_str(source).map_err(|e| bad(format!("not valid JSON: {e}")))?;
+        let object = value
+            .as_object()
+            .ok_or_else(|| bad("must be a JSON object".into()))?;
+        if field(object, "format")? != "pmlrs-reference" {
+            return Err(bad("'format' must be \"pmlrs-reference\"".into()));
+        }
+        if field(object, "version")? != 1 {
+            return Err(bad("only version 1 of pmlrs-reference is supported".into()));
+        }
+        let name = field(object, "name")?
+            .as_str()
+            .ok_or_else(|| bad("'name' must be a string".into()))?
+            .to_string();
+        let orders = field(object, "orders")?
+            .as_array()
+            .ok_or_else(|| bad("'orders' must be a list".into()))?
+            .iter()
+            .enumerate()
+            .map(|(i, v)| count(v, &format!("orders[{i}]")))
+            .collect::<Result<Vec<usize>, _>>()?;
+        if orders.is_empty() {
+            return Err(bad("a reference needs at least one output".into()));
+        }
+        let outputs = orders.iter().try_fold(0usize, |n, o| n.checked_add(o + 1));
+        let outputs = outputs.ok_or_else(|| bad("orders overflow".into()))?;
+        let loads = Loads {
+            states: 1,
+            ..Loads::default()
+        };
+        let tape = Tape::parse("tape", field(object, "tape")?, outputs, loads)?;
+        Ok(Self {
+            source: source.into(),
+            name,
+            orders,
+            tape,
+        })
+    }
+
+    /// The program text it was built from (for pickling).
+    pub fn source(&self) -> &str {
+        &self.source
+    }
+}
+
+impl Reference for ProgramReference {
+    fn plant(&self) -> &str {
+        &self.name
+    }
+
+    fn orders(&self) -> &[usize] {
+        &self.orders
+    }
+
+    fn derivatives(&self, t: f64, _state: &[f64], out: &mut [f64]) {
+        let n = self.tape.registers();
+        let loads = [&[t][..], &[], &[], &[]];
+        if n <= STACK_REGISTERS {
+            let mut registers = [0.0; STACK_REGISTERS];
+            self.tape.eval(loads, &mut registers[..n], out);
+        } else {
+            self.tape.eval(loads, &mut vec![0.0; n], out);
+        }
+    }
+}
