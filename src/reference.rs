@@ -94,6 +94,12 @@ impl PyReference {
         self.inner.plant()
     }
 
+    /// How long the trajectory is meant to run [s], if it says (``Symbolic(..., duration=)``).
+    #[getter]
+    fn duration(&self) -> Option<f64> {
+        self.inner.duration()
+    }
+
     /// The highest derivative supplied per output (the plant's relative degrees).
     #[getter]
     fn relative_degrees<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {

@@ -135,8 +135,8 @@ def test_malformed_programs_are_control_errors(source, message):
 
 def test_symbolic_references_give_their_derivatives_and_drive_a_plant():
     t = sp.Symbol("t")
-    ref = pmlrs.references.Symbolic(t, [3 * sp.cos(t / 4), 2 * sp.sin(t / 2) + t / 10], orders=[3, 3])
-    assert ref.relative_degrees == (3, 3)
+    ref = pmlrs.references.Symbolic(t, [3 * sp.cos(t / 4), 2 * sp.sin(t / 2) + t / 10], orders=[3, 3], duration=20)
+    assert ref.relative_degrees == (3, 3) and ref.duration == 20.0 and pmlrs.references.Ellipse().duration is None
     d = ref.derivatives(1.3)
     assert np.allclose(d[0], [3 * np.cos(1.3 / 4), -0.75 * np.sin(1.3 / 4), -3 / 16 * np.cos(1.3 / 4), 3 / 64 * np.sin(1.3 / 4)], rtol=1e-14)
     assert np.allclose(d[1][:2], [2 * np.sin(0.65) + 0.13, np.cos(0.65) + 0.1], rtol=1e-14)
@@ -165,6 +165,7 @@ def test_a_symbolic_ellipse_is_the_built_in_ellipse():
         ((sp.Symbol("t"), [sp.Symbol("t") * sp.Symbol("k")]), ValueError, r"exprs\[0\] = k\*t depends on k"),
         ((sp.Symbol("t"), [1, 2], [1]), ValueError, r"orders must give one order per output \(2\), got 1"),
         ((sp.Symbol("t"), [sp.erf(sp.Symbol("t"))]), ValueError, "cannot compile"),
+        ((sp.Symbol("t"), [1], None, "r", -1.0), ValueError, "duration must be finite and positive, got -1.0"),
     ],
 )
 def test_bad_symbolic_references_name_the_problem(args, error, message):

@@ -54,7 +54,7 @@ __all__ = [
 ]
 
 
-def Symbolic(t, exprs, orders=None, name="symbolic") -> Reference:  # noqa: N802 (a reference "class", API.md)
+def Symbolic(t, exprs, orders=None, name="symbolic", duration=None) -> Reference:  # noqa: N802 (a reference "class", API.md)
     """A reference from SymPy expressions of the symbol ``t``, one per output (SPEC §8.5).
 
     Parameters
@@ -68,6 +68,8 @@ def Symbolic(t, exprs, orders=None, name="symbolic") -> Reference:  # noqa: N802
         relative degree); 4 for every output by default.
     name : str, default "symbolic"
         Shown in messages (``reference.plant``).
+    duration : float, optional
+        How long the trajectory is meant to run [s] (``reference.duration``).
 
     Returns
     -------
@@ -76,4 +78,4 @@ def Symbolic(t, exprs, orders=None, name="symbolic") -> Reference:  # noqa: N802
     """
     from pmlrs.symbolic.reference import symbolic_reference
 
-    return symbolic_reference(t, exprs, orders, name)
+    return symbolic_reference(t, exprs, orders, name, duration)

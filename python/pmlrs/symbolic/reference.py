@@ -9,6 +9,7 @@ at every RK4 stage with no Python in the loop.
 from __future__ import annotations
 
 import json
+import math
 import numbers
 from collections.abc import Sequence
 from typing import Any
@@ -39,7 +40,7 @@ def _orders(orders: int | Sequence[int] | None, count: int) -> list[int]:
 
 
 def symbolic_reference(t: Any, exprs: Sequence[Any], orders: int | Sequence[int] | None = None,
-                       name: str = "symbolic") -> Any:
+                       name: str = "symbolic", duration: float | None = None) -> Any:
     """The reference ``η_r,j(t) = exprs[j]`` with derivatives up to ``orders[j]``.
 
     Raises
@@ -67,10 +68,17 @@ def symbolic_reference(t: Any, exprs: Sequence[Any], orders: int | Sequence[int]
         if other:
             raise SymbolicPlantError(f"exprs[{j}] = {e} depends on {', '.join(other)}; a reference depends on {t} only")
     order = _orders(orders, len(parsed))
+    if duration is not None:
+        if isinstance(duration, bool) or not isinstance(duration, numbers.Real):
+            raise SymbolicPlantTypeError(f"duration must be a real number or None, got {duration!r}")
+        if not (math.isfinite(duration) and duration > 0):
+            raise SymbolicPlantError(f"duration must be finite and positive, got {duration!r}")
+        duration = float(duration)
     derivatives = [sp.diff(e, t, k) for e, o in zip(parsed, order) for k in range(o + 1)]
     try:
         tape = compile_tape(derivatives, {t: ("x", 0)})
     except UnsupportedExpression as e:
         raise UnsupportedFunctionError(f"the reference uses {e.what}, which pmlrs cannot compile ({e.expr})") from None
-    program = {"format": "pmlrs-reference", "version": 1, "name": name, "orders": order, "tape": tape}
+    program = {"format": "pmlrs-reference", "version": 1, "name": name, "orders": order,
+               "duration": duration, "tape": tape}
     return _core.program_reference(json.dumps(program, separators=(",", ":")))

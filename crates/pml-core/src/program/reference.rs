@@ -17,13 +17,14 @@ pub struct ProgramReference {
     source: String,
     name: String,
     orders: Vec<usize>,
+    duration: Option<f64>,
     tape: Tape,
 }
 
 impl ProgramReference {
     /// Parses and validates `source`: `{"format": "pmlrs-reference", "version": 1,
-    /// "name", "orders", "tape"}`, the tape from `["x", 0]` (= t) to the
-    /// stacked derivatives.
+    /// "name", "orders", "duration" (null or > 0), "tape"}`, the tape from
+    /// `["x", 0]` (= t) to the stacked derivatives.
     pub fn from_json(source: &str) -> Result<Self, ControlError> {
         if source.len() > MAX_PROGRAM_BYTES {
             return Err(bad(format!(
@@ -62,11 +63,23 @@ impl ProgramReference {
             states: 1,
             ..Loads::default()
         };
+        let duration = match field(object, "duration")? {
+            Value::Null => None,
+            v => match v.as_f64() {
+                Some(d) if d.is_finite() && d > 0.0 => Some(d),
+                _ => {
+                    return Err(bad(format!(
+                        "'duration' must be null or a finite number > 0, got {v}"
+                    )))
+                }
+            },
+        };
         let tape = Tape::parse("tape", field(object, "tape")?, outputs, loads)?;
         Ok(Self {
             source: source.into(),
             name,
             orders,
+            duration,
             tape,
         })
     }
@@ -84,6 +97,10 @@ impl Reference for ProgramReference {
 
     fn orders(&self) -> &[usize] {
         &self.orders
+    }
+
+    fn duration(&self) -> Option<f64> {
+        self.duration
     }
 
     fn derivatives(&self, t: f64, _state: &[f64], out: &mut [f64]) {

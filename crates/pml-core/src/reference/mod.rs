@@ -36,6 +36,11 @@ pub trait Reference: Debug + Send + Sync {
     /// The highest derivative supplied per output (the plant's relative degrees).
     fn orders(&self) -> &[usize];
 
+    /// How long the trajectory is meant to run, if it says (SPEC §8.5).
+    fn duration(&self) -> Option<f64> {
+        None
+    }
+
     /// Length of the derivative vector: `Σ (r_i + 1)`.
     fn n_derivatives(&self) -> usize {
         self.orders().iter().map(|r| r + 1).sum()
