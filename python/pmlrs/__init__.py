@@ -6,7 +6,14 @@ NumPy implementation of the same mathematics that the tests hold the core to.
 """
 
 from pmlrs._core import OutOfBoundsError, PmlError, PmlModel, __version__
-from pmlrs._core import MAX_AXES, MAX_RECORDED_SAMPLES, MAX_TABLE_ENTRIES, MAX_THREADS, PERIODIC_SEAM_TOLERANCE
+from pmlrs._core import (
+    MAX_AXES,
+    MAX_PROGRAM_BYTES,
+    MAX_RECORDED_SAMPLES,
+    MAX_TABLE_ENTRIES,
+    MAX_THREADS,
+    PERIODIC_SEAM_TOLERANCE,
+)
 from pmlrs import references
 from pmlrs._core import ControlError, Quadrotor, SingularControlError, Tricycle
 from pmlrs.controller import Controller, LieTerms
@@ -45,6 +52,7 @@ __all__ = [
     "MAX_RECORDED_SAMPLES",
     "MAX_TABLE_ENTRIES",
     "MAX_THREADS",
+    "MAX_PROGRAM_BYTES",
     "PERIODIC_SEAM_TOLERANCE",
     "OutOfBoundsError",
     "PmlError",

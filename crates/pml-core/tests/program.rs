@@ -137,3 +137,65 @@ fn malformed_programs_are_errors_naming_the_part() {
         .to_string()
         .starts_with("program: not valid JSON"));
 }
+
+/// Every leaf of `value` with its JSON pointer.
+fn leaves(value: &Value, path: String, out: &mut Vec<String>) {
+    match value {
+        Value::Object(map) => map
+            .iter()
+            .for_each(|(k, v)| leaves(v, format!("{path}/{k}"), out)),
+        Value::Array(items) => items
+            .iter()
+            .enumerate()
+            .for_each(|(i, v)| leaves(v, format!("{path}/{i}"), out)),
+        _ => out.push(path),
+    }
+}
+
+fn any_leaf() -> impl proptest::strategy::Strategy<Value = Value> {
+    use proptest::prelude::*;
+    prop_oneof![
+        Just(json!(null)),
+        Just(json!(-1)),
+        Just(json!(0)),
+        Just(json!(1)),
+        Just(json!(7)),
+        Just(json!(4294967296u64)),
+        Just(json!(1e308)),
+        Just(json!(-0.5)),
+        Just(json!("x")),
+        Just(json!("mul")),
+        Just(json!([])),
+        Just(json!({})),
+    ]
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig { cases: 512, ..Default::default() })]
+
+    /// A program with any of its leaves replaced is refused with a message or
+    /// accepted and then evaluates without panicking (hostile input, SPEC §8.4).
+    #[test]
+    fn mutated_programs_never_panic(picks in proptest::collection::vec((0usize..1000, any_leaf()), 1..4)) {
+        let mut program = pendulum();
+        let mut paths = Vec::new();
+        leaves(&program, String::new(), &mut paths);
+        for (i, leaf) in picks {
+            *program.pointer_mut(&paths[i % paths.len()]).unwrap() = leaf;
+        }
+        match ProgramPlant::from_json(&program.to_string()) {
+            Err(e) => proptest::prop_assert!(!e.to_string().is_empty()),
+            Ok(plant) => {
+                let plant = AnyPlant::new(plant);
+                let n = plant.n_states();
+                let mut dx = vec![0.0; n];
+                let _ = plant.rhs(&vec![0.3; n], &vec![0.1; plant.n_inputs()], &mut dx);
+                for variant in ControllerVariant::ALL {
+                    if let Ok(c) = AnyController::new(&plant, variant, None, None) {
+                        let _ = c.lie_terms(&vec![0.2; n]);
+                    }
+                }
+            }
+        }
+    }
+}
