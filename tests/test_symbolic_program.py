@@ -368,3 +368,28 @@ def test_atoms_are_frozen(tricycle):
     atom = tricycle.atoms[0]
     with pytest.raises(AttributeError):
         atom.name = "b0"
+
+
+def test_plant_without_pml_coordinates():
+    x, v, u = sp.symbols("x v u")
+    plant = pmlrs.SymbolicPlant([x, v], [u], [v, sp.sin(x) * v + u], [x], name="pendulum-like")
+    assert plant.atoms == () and plant.n_channels == 0 and plant.pml_coordinates == {}
+    program = plant.program()
+    check_program(program)
+    assert program["atoms"] == [] and program["coordinates"] == [] and program["tapes"]["channels"]["outputs"] == []
+    assert "PML coordinates: none" in plant.describe() and "atoms: none" in plant.describe()
+    from pmlrs.symbolic.evaluate import ProgramController, ReferenceController
+
+    X = np.array([0.3, -0.7])
+    for variant in ("exact", "pml", "pml-cellwise"):
+        ours = ReferenceController(plant, variant).lie_terms(X)
+        np.testing.assert_allclose(ours.A, [[1.0]])
+        np.testing.assert_allclose(ours.b, [np.sin(0.3) * -0.7], rtol=1e-15)
+        np.testing.assert_allclose(ProgramController(program, variant).lie_terms(X).b, ours.b, rtol=1e-15)
+
+
+def test_pml_coordinate_used_only_polynomially_has_no_atoms():
+    x, v, u = sp.symbols("x v u")
+    plant = pmlrs.SymbolicPlant([x, v], [u], [v, x**2 * v + u], [x], pml={x: np.linspace(-1, 1, 5)})
+    assert plant.atoms == () and list(plant.pml_coordinates) == ["x"]
+    check_program(plant.program())
