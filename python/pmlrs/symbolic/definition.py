@@ -241,9 +241,9 @@ def validate(
     ext: dict[sp.Symbol, int] = {}
     for key, k in extension.items():
         if key not in inputs:
-            kind = owner.get(getattr(key, "name", None), "")
+            kind = owner.get(str(getattr(key, "name", "")), "")
             raise UndeclaredSymbolError(
-                f"extension: {key} is not an input" + (f" (it is a {kind})" if kind else "") + f"; the inputs are {inputs}"
+                f"extension: {key} is not an input" + (f" (it is {_article(kind)})" if kind else "") + f"; the inputs are {inputs}"
             )
         if isinstance(k, bool) or not isinstance(k, (int, np.integer)):
             raise SymbolicPlantTypeError(f"extension[{key}] must be a number of integrators (int >= 1), got {_short(k)}")
@@ -280,7 +280,8 @@ def validate(
     declared = {s: "state" for s in states} | {u: "input" for u in inputs} | {s: "parameter" for s, _ in params}
     by_name = {s.name: s for s in declared}
 
-    def check_symbols(e: sp.Expr, what: str, allowed: set, extra_names: Mapping[str, str] = {}) -> None:
+    def check_symbols(e: sp.Expr, what: str, allowed: set, extra_names: Mapping[str, str] | None = None) -> None:
+        extra_names = extra_names or {}
         for s in sorted(e.free_symbols, key=str):
             if s in allowed or s.name in extra_names:
                 continue
@@ -314,7 +315,7 @@ def validate(
     grids: dict[sp.Symbol, Grid] = {}
     for key, value in pml.items():
         if key not in states:
-            kind = declared.get(key) or ("extension state" if getattr(key, "name", None) in created else None)
+            kind = declared.get(key) or ("extension state" if getattr(key, "name", None) in created else "")
             raise CoordinateError(
                 f"pml: {key} is not a physical state" + (f" (it is {_article(kind)})" if kind else "")
                 + f"; PML coordinates must be among the states {tuple(s.name for s in states)}"
@@ -345,57 +346,58 @@ def validate(
     n, m = len(X), len(U)
     symbol_names = tuple(s.name for s in X)
     input_symbol_names = tuple(s.name for s in U)
-    state_names = symbol_names if state_names is None else _name_list(state_names, n, "state_names")
-    input_names = input_symbol_names if input_names is None else _name_list(input_names, m, "input_names")
+    states_shown = symbol_names if state_names is None else _name_list(state_names, n, "state_names")
+    inputs_shown = input_symbol_names if input_names is None else _name_list(input_names, m, "input_names")
     H = [e.xreplace(to_internal) for e in outputs]
 
     # names of the outputs, position and metric outputs (SPEC §6, §8.1)
     if output_names is None:
         default = []
         for j, h in enumerate(H):
-            default.append(state_names[X.index(h)] if h in X else f"y{j}")
-        output_names = tuple(default) if len(set(default)) == len(default) else tuple(f"y{j}" for j in range(len(H)))
+            default.append(states_shown[X.index(h)] if h in X else f"y{j}")
+        outputs_shown = tuple(default) if len(set(default)) == len(default) else tuple(f"y{j}" for j in range(len(H)))
     else:
-        output_names = _name_list(output_names, len(H), "output_names")
+        outputs_shown = _name_list(output_names, len(H), "output_names")
     if position_outputs is None:
         position = tuple(range(len(H)))
     else:
         keys = _sequence(position_outputs, "position_outputs")
-        position = tuple(sorted({_output_index(k, output_names, "position_outputs") for k in keys}))
+        position = tuple(sorted({_output_index(k, outputs_shown, "position_outputs") for k in keys}))
         if not position:
             raise SymbolicPlantError("position_outputs must name at least one output")
     if metric_outputs is None:
-        metrics = tuple((output_names[j], j) for j in range(len(H)) if j not in position)
+        metrics = tuple((outputs_shown[j], j) for j in range(len(H)) if j not in position)
     else:
         if not isinstance(metric_outputs, Mapping):
             raise SymbolicPlantTypeError(f"metric_outputs must be a mapping {{metric name: output}}, got {type(metric_outputs).__name__}")
-        metrics_list = []
+        metrics_list: list[tuple[str, int]] = []
         for key, out in metric_outputs.items():
             if not isinstance(key, str) or not key:
                 raise SymbolicPlantTypeError(f"metric_outputs: a metric name must be a non-empty string, got {_short(key)}")
-            j = _output_index(out, output_names, f"metric_outputs[{key!r}]")
+            j = _output_index(out, outputs_shown, f"metric_outputs[{key!r}]")
             if j in position:
                 raise SymbolicPlantError(
-                    f"metric_outputs[{key!r}]: output {output_names[j]} is a position output; a metric output "
+                    f"metric_outputs[{key!r}]: output {outputs_shown[j]} is a position output; a metric output "
                     "is one that the position metrics leave out"
                 )
             if j in [o for _, o in metrics_list]:
-                raise SymbolicPlantError(f"metric_outputs: output {output_names[j]} is named twice")
+                raise SymbolicPlantError(f"metric_outputs: output {outputs_shown[j]} is named twice")
             metrics_list.append((key, j))
         metrics = tuple(metrics_list)
 
     # physical inputs: expressions of the extended state and inputs (SPEC §8.1)
     extra = dict(created)
+    physical: tuple[tuple[str, sp.Expr], ...]
     if physical_inputs is None:
         physical = tuple((u.name, u) for u in inputs)
     elif isinstance(physical_inputs, Mapping):
-        physical = []
+        entries = []
         for key, e in physical_inputs.items():
             label = key.name if isinstance(key, sp.Symbol) else key
             if not isinstance(label, str) or not label:
                 raise SymbolicPlantTypeError(f"physical_inputs: a name must be a string or Symbol, got {_short(key)}")
-            physical.append((label, _expression(e, f"physical_inputs[{label!r}]")))
-        physical = tuple(physical)
+            entries.append((label, _expression(e, f"physical_inputs[{label!r}]")))
+        physical = tuple(entries)
     else:
         items = _sequence(physical_inputs, "physical_inputs")
         if len(items) != len(inputs):
@@ -426,7 +428,7 @@ def validate(
         coordinates=coordinates,
         grids=tuple(g for _, g in pml_items),
         equation_labels=tuple(extended_labels),
-        output_labels=tuple(f"output {j} ({output_names[j]})" for j in range(len(H))),
+        output_labels=tuple(f"output {j} ({outputs_shown[j]})" for j in range(len(H))),
     )
     return Definition(
         name=name,
@@ -438,9 +440,9 @@ def validate(
         parameters=tuple(params),
         pml=pml_items,
         physical_inputs=physical,
-        state_names=state_names,
-        input_names=input_names,
-        output_names=output_names,
+        state_names=states_shown,
+        input_names=inputs_shown,
+        output_names=outputs_shown,
         position_outputs=position,
         metric_outputs=metrics,
         system=system,

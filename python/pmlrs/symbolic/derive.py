@@ -19,7 +19,7 @@ Work is bounded: no ``simplify``; every derived expression is size-checked.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import sympy as sp
@@ -96,7 +96,6 @@ class Derivation:
     eta: tuple[tuple[sp.Expr, ...], ...]  # per output, k = 0..r-1, in channel symbols
     b: tuple[sp.Expr, ...]
     A: tuple[tuple[sp.Expr, ...], ...]
-    notes: list[str] = field(default_factory=list)
 
 
 def _check_size(e: sp.Expr, what: str) -> sp.Expr:
@@ -172,10 +171,6 @@ class _Sampler:
     def is_zero(self, e: sp.Expr, what: str) -> bool:
         """The "≡ 0" test of SPEC §8.2.2."""
         return self.all_zero([e], what)
-
-
-def _input_names(system: System) -> list[str]:
-    return [s.name for s in system.inputs]
 
 
 def split_affine(system: System, sampler: _Sampler) -> tuple[tuple[sp.Expr, ...], tuple[tuple[sp.Expr, ...], ...]]:
@@ -401,7 +396,6 @@ def check_atom_tables(system: System, derivation: Derivation, grids: Sequence[Gr
     periodic axis, agrees at the seam (SPEC §1.2), as the core requires."""
     grids = system.grids if grids is None else grids
     tables = atom_tables(system, derivation, grids)
-    start = 0
     for atom, (axes, table) in enumerate(zip(derivation.atom_axes, tables)):
         partials = [q for a, q in derivation.channels if a == atom]
         label = f"atom a{atom} = {derivation.atom_expressions[atom]}"
@@ -422,4 +416,3 @@ def check_atom_tables(system: System, derivation: Derivation, grids: Sequence[Gr
             _core.PmlModel([grids[a].vertices for a in axes], table, boundary)
         except _core.PmlError as e:
             raise AtomTableError(f"{label} cannot be a PML model on its grid: {e}") from None
-        start += len(partials)

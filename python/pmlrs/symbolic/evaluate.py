@@ -154,7 +154,7 @@ class ReferenceController:
         X = np.asarray(state, dtype=np.float64)
         if self.variant == "exact":
             return np.array([float(v) for v in self._channel_exprs(*X, *self._p)])
-        values = []
+        values: list[float] = []
         for (states, axes, partials, _), model in zip(self._atoms, self._models):
             z = X[states]
             if self.variant == "pml":
@@ -247,6 +247,7 @@ class ProgramController:
             return evaluate_tape(self.program["tapes"]["channels"], x=X, p=self._p)
         values: list[float] = []
         for states, channels, _, model in self._atoms:
+            assert model is not None  # built for the PML variants
             z = X[states]
             if self.variant == "pml":
                 values.extend(np.atleast_1d(model(z)).tolist())

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numbers
 import re
-from typing import Union
+from typing import Any, Literal, Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -25,7 +25,7 @@ __all__ = ["Grid", "Boundary", "as_grid"]
 #: ``("periodic", P)`` (SPEC §1.2). ``"clamp"`` and ``"error"`` are PML-model
 #: policies that a controller's coordinate does not use: a tracking controller
 #: must give a control for every state it meets.
-Boundary = Union[str, tuple[str, float]]
+Boundary = Union[Literal["extrapolate"], tuple[Literal["periodic"], float]]
 
 # The core prefixes its messages with the argument at fault ("axes[0]: ...");
 # for a single grid the label of the grid says it better.
@@ -85,7 +85,7 @@ class Grid:
 
     __slots__ = ("_vertices", "_boundary")
 
-    def __init__(self, vertices: ArrayLike, boundary: Boundary = "extrapolate", *, _label: str = "Grid") -> None:
+    def __init__(self, vertices: ArrayLike, boundary: Any = "extrapolate", *, _label: str = "Grid") -> None:
         label = _label
         try:
             array = np.asarray(vertices)
@@ -147,7 +147,7 @@ class Grid:
         return (Grid, (self._vertices.copy(), self._boundary))
 
 
-def as_grid(value: object, label: str, boundary: Boundary = "extrapolate") -> Grid:
+def as_grid(value: Any, label: str, boundary: Any = "extrapolate") -> Grid:
     """``value`` as a :class:`Grid`: a Grid as is, plain vertices with ``boundary``.
 
     ``label`` names the grid in error messages (e.g. ``"pml[theta]"``).

@@ -16,6 +16,7 @@ import numpy as np
 import sympy as sp
 from numpy.typing import ArrayLike, NDArray
 
+from .._validate import real_array
 from ..gains import default_gains
 from .atoms import Atom
 from .definition import Definition, user_symbols, validate
@@ -260,8 +261,6 @@ class SymbolicPlant:
 
     # -- numeric evaluation through the program ------------------------------
     def _vector(self, value: ArrayLike, size: int, what: str) -> NDArray[np.float64]:
-        from .._validate import real_array
-
         array = real_array(value, what)
         if array.ndim == 0 or array.shape[-1] != size:
             raise ValueError(f"{what} must have shape (..., {size}), got {array.shape}")

@@ -41,7 +41,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Mapping
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeGuard
 
 import sympy as sp
 
@@ -101,7 +101,6 @@ def build_program(definition: Definition, derivation: Derivation) -> dict[str, A
     loads = system.loads
     channel_loads = dict(loads)
     channel_loads.update({s: ("c", k) for k, s in enumerate(derivation.channel_symbols)})
-    p = len(system.outputs)
     out_names = definition.output_names
 
     lie_exprs: list[sp.Expr] = []
@@ -162,7 +161,6 @@ def build_program(definition: Definition, derivation: Derivation) -> dict[str, A
         "atoms": atoms,
         "tapes": tapes,
     }
-    assert p == len(derivation.b)
     check_program(program)
     return program
 
@@ -186,11 +184,11 @@ def _fail(path: str, message: str) -> ProgramError:
     return ProgramError(f"{path}: {message}")
 
 
-def _is_int(value: object) -> bool:
+def _is_int(value: object) -> TypeGuard[int]:
     return isinstance(value, int) and not isinstance(value, bool)
 
 
-def _is_float(value: object) -> bool:
+def _is_float(value: object) -> TypeGuard[float]:
     return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 

@@ -347,11 +347,16 @@ def tape_magnitude(
     sources = {"x": _vector(x, "x"), "u": _vector(u, "u"), "p": _vector(p, "p"), "c": _vector(c, "c")}
     val: list[Any] = []
     mag: list[Any] = []
+    v: Any
+    m: Any
     with np.errstate(all="ignore"):
         for op in tape["ops"]:
             name = op[0]
             if name in sources:
-                v = sources[name][..., op[1]]
+                source = sources[name]
+                if source is None:
+                    raise ValueError(f"the tape loads {name}[{op[1]}], but no {name} was given")
+                v = source[..., op[1]]
                 m = np.abs(v)
             elif name == "const":
                 v = np.float64(op[1])
