@@ -15,13 +15,15 @@ import sympy as sp
 
 import pmlrs
 from pmlrs.reference import lie as reference_lie
+from pmlrs.reference import references as reference_references
+from pmlrs.reference.simulation import simulate as reference_simulate
 from pmlrs.reference.plants import (
     quadrotor_physical_inputs,
     quadrotor_rhs,
     tricycle_physical_inputs,
     tricycle_rhs,
 )
-from pmlrs.symbolic.evaluate import ProgramController, ReferenceController, lie_terms
+from pmlrs.symbolic.evaluate import ProgramController, ReferenceController, lie_terms, simulate
 from states import random_states
 
 VARIANTS = ("exact", "pml", "pml-cellwise")
@@ -247,3 +249,19 @@ def test_describe_names_the_system_degrees_atoms_and_channels(name, request):
         assert "metric 'yaw'" in text and "u1: 2 integrators" in text
     else:
         assert "∂²a0/∂theta²" in text and "∂a2/∂w" in text
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+@pytest.mark.parametrize("name", ["tricycle", "quadrotor"])
+def test_closed_loop_trajectories_equal_the_reference_simulation(name, variant, request):
+    """The twin under its NumPy controller follows the reference's closed loop (SPEC §8.6: 1e-9)."""
+    plant = twin(name, request)
+    if name == "tricycle":
+        reference, x0, t_end = reference_references.ellipse_reference(), [5.0, 0.0, np.pi / 2, 0.0, 2.5, 0.0], 2.0
+    else:
+        reference, x0, t_end = reference_references.spiral_reference(), pmlrs.Quadrotor().hover_state(), 1.0
+    ours = simulate(plant, variant, reference, x0, 0.01, t_end)
+    theirs = reference_simulate(name, variant, reference, x0, 0.01, t_end)
+    assert theirs.status == "ok" and len(theirs.t) == len(ours.t)
+    np.testing.assert_allclose(ours.states, theirs.state, rtol=1e-9, atol=1e-9 * np.max(np.abs(theirs.state)))
+    np.testing.assert_allclose(ours.controls, theirs.mu, rtol=1e-9, atol=1e-9 * np.max(np.abs(theirs.mu)))

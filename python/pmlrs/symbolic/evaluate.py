@@ -22,6 +22,7 @@ from __future__ import annotations
 import itertools
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import sympy as sp
@@ -312,7 +313,7 @@ class Trajectory:
 def simulate(
     plant: SymbolicPlant,
     variant: str,
-    reference_fn: Callable[[float], Sequence[ArrayLike]],
+    reference_fn: Callable[[float], Sequence[ArrayLike]] | Any,
     x0: ArrayLike,
     dt: float,
     t_end: float,
@@ -321,10 +322,13 @@ def simulate(
 ) -> Trajectory:
     """Classic RK4 on the closed loop (SPEC §6), μ evaluated afresh at each stage.
 
-    ``reference_fn(t)`` gives, per output i, ``(η_r,i, ..., η_r,i^(r_i))`` (as a
-    built-in reference's ``derivatives(t)``). Samples at ``t_k = k dt`` for
-    ``k dt <= t_end``.
+    ``reference_fn(t)`` gives, per output i, ``(η_r,i, ..., η_r,i^(r_i))``; a
+    reference object without a state of its own (``pmlrs.references.Ellipse()``,
+    ``pmlrs.reference.references.ellipse_reference()``, ...) is accepted too and
+    its ``derivatives(t)`` used. Samples at ``t_k = k dt`` for ``k dt <= t_end``.
     """
+    if not callable(reference_fn) and hasattr(reference_fn, "derivatives"):
+        reference_fn = reference_fn.derivatives
     ctrl = ReferenceController(plant, variant, grids, gains)
     count = int(np.floor(t_end / dt + 1e-9))
     X = np.array(x0, dtype=np.float64)
