@@ -393,3 +393,21 @@ def test_pml_coordinate_used_only_polynomially_has_no_atoms():
     plant = pmlrs.SymbolicPlant([x, v], [u], [v, x**2 * v + u], [x], pml={x: np.linspace(-1, 1, 5)})
     assert plant.atoms == () and list(plant.pml_coordinates) == ["x"]
     check_program(plant.program())
+
+
+def test_programs_do_not_depend_on_the_hash_seed(quadrotor):
+    """Same definition, same program bytes in every process (string hashing is randomized)."""
+    import hashlib
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = "import hashlib, pmlrs; print(hashlib.sha256(pmlrs.plants.quadrotor().program_bytes()).hexdigest())"
+    package = str(Path(pmlrs.__file__).parents[1])
+    digests = set()
+    for seed in ("1", "2"):
+        env = dict(os.environ, PYTHONHASHSEED=seed, PYTHONPATH=package)
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120, check=True)
+        digests.add(out.stdout.strip())
+    assert digests == {hashlib.sha256(quadrotor.program_bytes()).hexdigest()}

@@ -42,14 +42,14 @@ from .tape import UnsupportedExpression, compile_tape, tape_magnitude
 
 __all__ = ["System", "Derivation", "derive", "ZERO_TOLERANCE", "SAMPLE_POINTS", "SAMPLE_SEED", "MAX_EXPRESSION_NODES"]
 
-#: Relative tolerance of the numeric "≢ 0" test (SPEC §8.2.2).
+#: Relative tolerance of the numeric "≢ 0" test (SPEC §8.2 item 2).
 ZERO_TOLERANCE = 1e-12
-#: Number of random points of the numeric tests (SPEC §8.2.2).
+#: Number of random points of the numeric tests (SPEC §8.2 item 2).
 SAMPLE_POINTS = 32
 #: Seed of those points: derivation is deterministic.
 SAMPLE_SEED = 20240810
 #: A decoupling matrix whose row-scaled singular values have a ratio below this
-#: at every sample point is singular on the grid box (SPEC §8.2.4).
+#: at every sample point is singular on the grid box (SPEC §8.2 item 4).
 SINGULAR_RATIO = 1e-10
 #: Largest derived expression (distinct subexpressions) pmlrs compiles; the
 #: quadrotor's largest Lie derivative has about 120.
@@ -151,7 +151,7 @@ class _Sampler:
         return tape_magnitude(tape, x=self.x, u=self.u, p=self.p, c=c)
 
     def all_zero(self, exprs: Sequence[sp.Expr], what: str) -> bool:
-        """The "≡ 0" test of SPEC §8.2.2, for every expression of ``exprs``."""
+        """The "≡ 0" test of SPEC §8.2 item 2, for every expression of ``exprs``."""
         exprs = [e for e in exprs if e != 0]
         if not exprs:
             return True
@@ -169,12 +169,12 @@ class _Sampler:
         return True
 
     def is_zero(self, e: sp.Expr, what: str) -> bool:
-        """The "≡ 0" test of SPEC §8.2.2."""
+        """The "≡ 0" test of SPEC §8.2 item 2."""
         return self.all_zero([e], what)
 
 
 def split_affine(system: System, sampler: _Sampler) -> tuple[tuple[sp.Expr, ...], tuple[tuple[sp.Expr, ...], ...]]:
-    """``f`` and ``g`` of ``Ẋ = f(X) + g(X) μ`` (SPEC §8.2.1)."""
+    """``f`` and ``g`` of ``Ẋ = f(X) + g(X) μ`` (SPEC §8.2 item 1)."""
     zero = {mu: sp.S.Zero for mu in system.inputs}
     inputs = set(system.inputs)
     drift, columns = [], []
@@ -265,7 +265,7 @@ def derive(system: System) -> Derivation:
                 sampler.register_channel(symbol, _partial(finder, atom, partial))
         return c
 
-    # relative degrees and Lie terms (SPEC §8.2.2-3)
+    # relative degrees and Lie terms (SPEC §8.2 item 2-3)
     limit = n - p + 1  # every r_j >= 1 and Σ r_j = n
     degrees: list[int] = []
     eta: list[tuple[sp.Expr, ...]] = []
@@ -305,7 +305,7 @@ def derive(system: System) -> Derivation:
             + ("" if sum(degrees) < n else " elsewhere, or choose other outputs")
         )
 
-    # A nonsingular somewhere on the grid box (SPEC §8.2.4)
+    # A nonsingular somewhere on the grid box (SPEC §8.2 item 4)
     values, _ = sampler.evaluate([e for row in A for e in row], "the decoupling matrix A")
     matrices = values.reshape(SAMPLE_POINTS, p, m)
     if not _nonsingular_somewhere(matrices):

@@ -52,7 +52,7 @@ class OutputInputError(SymbolicPlantError):
 
 
 class NonAffineInputError(SymbolicPlantError):
-    """After the dynamic extension an input enters a state equation non-affinely (SPEC §8.2.1)."""
+    """After the dynamic extension an input enters a state equation non-affinely (SPEC §8.2 item 1)."""
 
 
 class CoordinateError(SymbolicPlantError):
@@ -64,11 +64,11 @@ class GridError(SymbolicPlantError):
 
 
 class RelativeDegreeError(SymbolicPlantError):
-    """The relative degrees do not give full-state linearization (SPEC §8.2.2, §8.2.4)."""
+    """The relative degrees do not give full-state linearization (SPEC §8.2 item 2, §8.2 item 4)."""
 
 
 class DecouplingError(SymbolicPlantError):
-    """The decoupling matrix A is singular on the whole grid box (SPEC §8.2.4)."""
+    """The decoupling matrix A is singular on the whole grid box (SPEC §8.2 item 4)."""
 
 
 class NonDifferentiableError(SymbolicPlantError):

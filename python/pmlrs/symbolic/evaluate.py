@@ -166,7 +166,7 @@ class ReferenceController:
         return np.array(values)
 
     def lie_terms(self, state: ArrayLike) -> LieTerms:
-        """The Lie terms ``η_j^(k)``, ``b``, ``A`` at ``state`` (SPEC §5, §8.2.3)."""
+        """The Lie terms ``η_j^(k)``, ``b``, ``A`` at ``state`` (SPEC §5, §8.2 item 3)."""
         X = np.asarray(state, dtype=np.float64)
         if X.shape != (self.plant.n_states,):
             raise ValueError(f"state must have shape ({self.plant.n_states},), got {X.shape}")

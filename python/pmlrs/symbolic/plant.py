@@ -168,7 +168,7 @@ class SymbolicPlant:
 
     @property
     def relative_degrees(self) -> tuple[int, ...]:
-        """``r_j`` of every output (SPEC §8.2.2); they sum to ``n_states``."""
+        """``r_j`` of every output (SPEC §8.2 item 2); they sum to ``n_states``."""
         return self._derivation.relative_degrees
 
     @property
@@ -202,7 +202,7 @@ class SymbolicPlant:
 
     @property
     def gains(self) -> list[NDArray[np.float64]]:
-        """The default LQR gains (Q = I, R = 1) of every output's chain (SPEC §5, §8.2.5)."""
+        """The default LQR gains (Q = I, R = 1) of every output's chain (SPEC §5, §8.2 item 5)."""
         return default_gains(list(self.relative_degrees))
 
     # -- the equations ------------------------------------------------------
@@ -227,12 +227,12 @@ class SymbolicPlant:
 
     @property
     def drift(self) -> tuple[sp.Expr, ...]:
-        """``f(X)`` of the extended affine system (SPEC §8.2.1)."""
+        """``f(X)`` of the extended affine system (SPEC §8.2 item 1)."""
         return tuple(self._user(e) for e in self._derivation.drift)
 
     @property
     def input_matrix(self) -> sp.Matrix:
-        """``g(X)``, n_states × n_inputs (SPEC §8.2.1)."""
+        """``g(X)``, n_states × n_inputs (SPEC §8.2 item 1)."""
         return sp.Matrix([[self._user(e) for e in row] for row in self._derivation.input_matrix])
 
     @property
