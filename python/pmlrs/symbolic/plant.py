@@ -309,12 +309,15 @@ class SymbolicPlant:
         lines = [f"SymbolicPlant {d.name!r}: {self.n_states} states, {self.n_inputs} inputs, {self.n_outputs} outputs"]
         lines.append("extended system dX/dt = f(X) + g(X) mu:")
         mu = self.input_names
+        # expressions are printed with the display names of the states and inputs
+        shown = {x: sp.Symbol(name) for x, name in zip(s.states, self.state_names)}
+        shown.update({u: sp.Symbol(name) for u, name in zip(s.inputs, mu)})
         for i, name in enumerate(self.state_names):
-            f = self._user(self._derivation.drift[i])
+            f = self._derivation.drift[i].xreplace(shown)
             terms = [str(f)] if f != 0 else []
             for j, gij in enumerate(self._derivation.input_matrix[i]):
                 if gij != 0:
-                    gij = self._user(gij)
+                    gij = gij.xreplace(shown)
                     terms.append(f"{mu[j]}" if gij == 1 else f"({gij})*{mu[j]}")
             symbol = d.symbol_names[i]
             note = "" if name == symbol else f"    [{name} is the symbol {symbol}]"
@@ -329,7 +332,7 @@ class SymbolicPlant:
             if j in self.position_outputs:
                 tags.append("position")
             tags += [f"metric {m!r}" for m, o in d.metric_outputs if o == j]
-            lines.append(f"  {name} = {self._user(s.outputs[j])}  (r = {self.relative_degrees[j]}; {', '.join(tags)})")
+            lines.append(f"  {name} = {s.outputs[j].xreplace(shown)}  (r = {self.relative_degrees[j]}; {', '.join(tags)})")
         lines.append("gains (LQR, Q = I, R = 1): " + "; ".join(
             f"{name}: ({', '.join(f'{v:.6g}' for v in F)})" for name, F in zip(self.output_names, self.gains)
         ))
@@ -347,7 +350,9 @@ class SymbolicPlant:
             for partial in atom.partials:
                 lines.append(f"    c{k}: {_partial_label(atom.name, partial)}")
                 k += 1
-        lines.append("physical inputs: " + ", ".join(f"{label} = {e}" for label, e in d.physical_inputs))
+        lines.append("physical inputs: " + ", ".join(
+            f"{label} = {e.xreplace(shown)}" for label, e in zip(self.physical_input_names, d.physical_input_expressions)
+        ))
         return "\n".join(lines)
 
     def __repr__(self) -> str:
