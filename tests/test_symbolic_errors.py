@@ -299,3 +299,20 @@ def test_exponentially_growing_lie_derivatives_stop_at_the_size_limit(monkeypatc
     with pytest.raises(ExpressionTooLargeError, match=rf"L_f\^\d+ h of output 0 \(z0\) has more than {MAX_EXPRESSION_NODES}"):
         pmlrs.SymbolicPlant(states=list(zs), inputs=[u1], dynamics=dynamics, outputs=[zs[0]])
     assert time.perf_counter() - start < 20
+
+
+def test_a_cancellation_sympy_keeps_is_zero_by_the_numeric_test():
+    """sin² + cos² - 1 is ~1e-16 in floating point: zero to 1e-12 of its rounding magnitude,
+    so the input does not reach x1 directly and r = 2 (SPEC §8.2 item 2)."""
+    x1, x2, u = sp.symbols("x1 x2 u")
+    zero = sp.sin(x1) ** 2 + sp.cos(x1) ** 2 - 1
+    assert zero != 0
+    plant = pmlrs.SymbolicPlant([x1, x2], [u], [x2 + zero * u, u], [x1])
+    assert plant.relative_degrees == (2,)
+
+
+def test_a_small_term_is_not_zero():
+    """The numeric test is relative to the expression's own magnitude: 1e-14 u is not 0."""
+    x1, x2, u = sp.symbols("x1 x2 u")
+    with pytest.raises(RelativeDegreeError, match=r"r = \(1\) .* sum to 1"):
+        pmlrs.SymbolicPlant([x1, x2], [u], [x2 + sp.Float(1e-14) * u, u], [x1])

@@ -411,3 +411,56 @@ def test_programs_do_not_depend_on_the_hash_seed(quadrotor):
         out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120, check=True)
         digests.add(out.stdout.strip())
     assert digests == {hashlib.sha256(quadrotor.program_bytes()).hexdigest()}
+
+
+# rounding magnitudes (the "≢ 0" test of SPEC §8.2 item 2)
+#: ops computing c = ((x + 0.3) - x) - 0.3 at x ~ 1e8: exactly 0, ~1e-8 in floating point
+CANCELLATION = [["x", 0], ["const", 0.3], ["add", 0, 1], ["sub", 2, 0], ["sub", 3, 1]]
+WRAPPERS = {
+    "mul": [["x", 1], ["mul", 4, 5]],
+    "div": [["x", 1], ["div", 4, 5]],
+    "div by": [["x", 1], ["const", 1.0], ["add", 6, 4], ["div", 5, 7], ["sub", 8, 5]],  # y/(1+c) - y
+    "powi": [["const", 2.0], ["add", 4, 5], ["powi", 6, 3], ["const", 8.0], ["sub", 7, 8]],  # (2+c)^3 - 8
+    "sin": [["sin", 4]],
+    "exp": [["exp", 4], ["const", 1.0], ["sub", 5, 6]],
+    "sqrt": [["const", 4.0], ["add", 4, 5], ["sqrt", 6], ["const", 2.0], ["sub", 7, 8]],
+    "atan2": [["x", 1], ["atan2", 4, 5]],
+    "pow": [["const", 2.0], ["add", 4, 5], ["x", 1], ["pow", 6, 7], ["const", 2.0], ["pow", 9, 7], ["sub", 8, 10]],
+}
+
+
+@pytest.mark.parametrize("wrapper", sorted(WRAPPERS))
+def test_rounding_magnitude_bounds_a_cancellation(wrapper):
+    from pmlrs.symbolic.tape import tape_magnitude
+
+    ops = CANCELLATION + WRAPPERS[wrapper]
+    tape = {"ops": ops, "outputs": [len(ops) - 1]}
+    x = np.column_stack([1e8 + np.linspace(0.1, 0.9, 9), np.linspace(0.5, 2.0, 9)])
+    value, magnitude = tape_magnitude(tape, x=x)
+    assert np.any(value != 0), "the cancellation must leave rounding error"
+    assert np.all(np.abs(value) <= 1e-12 * magnitude)
+    np.testing.assert_array_equal(value, evaluate_tape(tape, x=x))
+
+
+def test_rounding_magnitude_of_a_nonzero_value_is_its_size():
+    from pmlrs.symbolic.tape import tape_magnitude
+
+    tape = compile_tape([sp.sin(a) * b + sp.exp(a) / (1 + b**2)], LOADS)
+    value, magnitude = tape_magnitude(tape, x=[[0.7, 1.3], [-2.0, 0.4]])
+    assert np.all(np.abs(value) >= 0.1 * magnitude)
+
+
+def test_import_pmlrs_does_not_import_sympy():
+    """SymPy (about 0.5 s) is imported on first use of the symbolic names only."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    package = str(Path(pmlrs.__file__).parents[1])
+    code = (
+        "import sys, pmlrs; assert 'sympy' not in sys.modules; "
+        "assert {'SymbolicPlant', 'Grid', 'plants'} <= set(pmlrs.__all__) & set(dir(pmlrs)); "
+        "pmlrs.Grid; assert 'sympy' in sys.modules; assert pmlrs.plants.tricycle().relative_degrees == (3, 3)"
+    )
+    subprocess.run([sys.executable, "-c", code], env=dict(os.environ, PYTHONPATH=package), timeout=120, check=True)

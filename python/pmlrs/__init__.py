@@ -3,6 +3,8 @@
 The compiled core (``pmlrs._core``, Rust) evaluates PML models, their cell-wise
 derivatives and the closed-loop simulations; :mod:`pmlrs.reference` is a plain
 NumPy implementation of the same mathematics that the tests hold the core to.
+:class:`SymbolicPlant` (:mod:`pmlrs.symbolic`, SPEC §8) turns a plant written in
+SymPy into the same controllers; :mod:`pmlrs.plants` has the built-ins written so.
 """
 
 from pmlrs._core import OutOfBoundsError, PmlError, PmlModel, __version__
