@@ -316,3 +316,11 @@ def test_a_small_term_is_not_zero():
     x1, x2, u = sp.symbols("x1 x2 u")
     with pytest.raises(RelativeDegreeError, match=r"r = \(1\) .* sum to 1"):
         pmlrs.SymbolicPlant([x1, x2], [u], [x2 + sp.Float(1e-14) * u, u], [x1])
+
+
+def test_atom_table_larger_than_the_core_accepts(monkeypatch):
+    from pmlrs import _core
+
+    monkeypatch.setattr(_core, "MAX_TABLE_ENTRIES", 20)
+    with pytest.raises(AtomTableError, match=r"atom a0 = cos\(theta\): its table of 13 vertices and 2 channels exceeds the core's 20"):
+        unicycle()

@@ -18,6 +18,7 @@ Work is bounded: no ``simplify``; every derived expression is size-checked.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -38,7 +39,7 @@ from .errors import (
     UnsupportedFunctionError,
 )
 from .grid import Grid
-from .tape import UnsupportedExpression, compile_tape, tape_magnitude
+from .tape import UnsupportedExpression, compile_tape, evaluate_tape, tape_magnitude
 
 __all__ = ["System", "Derivation", "derive", "ZERO_TOLERANCE", "SAMPLE_POINTS", "SAMPLE_SEED", "MAX_EXPRESSION_NODES"]
 
@@ -375,6 +376,12 @@ def atom_tables(
     start = 0
     for atom, axes in enumerate(derivation.atom_axes):
         count = sum(1 for a, _ in derivation.channels if a == atom)
+        shape = tuple(len(grids[a]) for a in axes)
+        if math.prod(shape) * count > _core.MAX_TABLE_ENTRIES:
+            raise AtomTableError(
+                f"atom a{atom} = {derivation.atom_expressions[atom]}: its table of {'x'.join(map(str, shape))} "
+                f"vertices and {count} channels exceeds the core's {_core.MAX_TABLE_ENTRIES} entries; use coarser grids"
+            )
         exprs = derivation.channel_expressions[start : start + count]
         start += count
         points = atom_vertex_points(system, axes, grids)
@@ -385,8 +392,7 @@ def atom_tables(
                 f"the channels of atom a{atom} = {derivation.atom_expressions[atom]} use {e.what}, "
                 f"which pmlrs cannot compile: {e.expr}"
             ) from None
-        values = tape_magnitude(tape, x=points, p=np.asarray(system.parameter_values))[0]
-        shape = tuple(len(grids[a]) for a in axes)
+        values = evaluate_tape(tape, x=points, p=np.asarray(system.parameter_values))
         tables.append(values.reshape(shape + (count,)))
     return tables
 
