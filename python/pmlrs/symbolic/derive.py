@@ -18,8 +18,9 @@ Work is bounded: no ``simplify``; every derived expression is size-checked.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import sympy as sp
@@ -38,18 +39,18 @@ from .errors import (
     UnsupportedFunctionError,
 )
 from .grid import Grid
-from .tape import UnsupportedExpression, compile_tape, tape_magnitude
+from .tape import UnsupportedExpression, compile_tape, evaluate_tape, tape_magnitude
 
 __all__ = ["System", "Derivation", "derive", "ZERO_TOLERANCE", "SAMPLE_POINTS", "SAMPLE_SEED", "MAX_EXPRESSION_NODES"]
 
-#: Relative tolerance of the numeric "≢ 0" test (SPEC §8.2.2).
+#: Relative tolerance of the numeric "≢ 0" test (SPEC §8.2 item 2).
 ZERO_TOLERANCE = 1e-12
-#: Number of random points of the numeric tests (SPEC §8.2.2).
+#: Number of random points of the numeric tests (SPEC §8.2 item 2).
 SAMPLE_POINTS = 32
 #: Seed of those points: derivation is deterministic.
 SAMPLE_SEED = 20240810
 #: A decoupling matrix whose row-scaled singular values have a ratio below this
-#: at every sample point is singular on the grid box (SPEC §8.2.4).
+#: at every sample point is singular on the grid box (SPEC §8.2 item 4).
 SINGULAR_RATIO = 1e-10
 #: Largest derived expression (distinct subexpressions) pmlrs compiles; the
 #: quadrotor's largest Lie derivative has about 120.
@@ -96,7 +97,6 @@ class Derivation:
     eta: tuple[tuple[sp.Expr, ...], ...]  # per output, k = 0..r-1, in channel symbols
     b: tuple[sp.Expr, ...]
     A: tuple[tuple[sp.Expr, ...], ...]
-    notes: list[str] = field(default_factory=list)
 
 
 def _check_size(e: sp.Expr, what: str) -> sp.Expr:
@@ -152,7 +152,7 @@ class _Sampler:
         return tape_magnitude(tape, x=self.x, u=self.u, p=self.p, c=c)
 
     def all_zero(self, exprs: Sequence[sp.Expr], what: str) -> bool:
-        """The "≡ 0" test of SPEC §8.2.2, for every expression of ``exprs``."""
+        """The "≡ 0" test of SPEC §8.2 item 2, for every expression of ``exprs``."""
         exprs = [e for e in exprs if e != 0]
         if not exprs:
             return True
@@ -170,16 +170,12 @@ class _Sampler:
         return True
 
     def is_zero(self, e: sp.Expr, what: str) -> bool:
-        """The "≡ 0" test of SPEC §8.2.2."""
+        """The "≡ 0" test of SPEC §8.2 item 2."""
         return self.all_zero([e], what)
 
 
-def _input_names(system: System) -> list[str]:
-    return [s.name for s in system.inputs]
-
-
 def split_affine(system: System, sampler: _Sampler) -> tuple[tuple[sp.Expr, ...], tuple[tuple[sp.Expr, ...], ...]]:
-    """``f`` and ``g`` of ``Ẋ = f(X) + g(X) μ`` (SPEC §8.2.1)."""
+    """``f`` and ``g`` of ``Ẋ = f(X) + g(X) μ`` (SPEC §8.2 item 1)."""
     zero = {mu: sp.S.Zero for mu in system.inputs}
     inputs = set(system.inputs)
     drift, columns = [], []
@@ -270,7 +266,7 @@ def derive(system: System) -> Derivation:
                 sampler.register_channel(symbol, _partial(finder, atom, partial))
         return c
 
-    # relative degrees and Lie terms (SPEC §8.2.2-3)
+    # relative degrees and Lie terms (SPEC §8.2 item 2-3)
     limit = n - p + 1  # every r_j >= 1 and Σ r_j = n
     degrees: list[int] = []
     eta: list[tuple[sp.Expr, ...]] = []
@@ -310,7 +306,7 @@ def derive(system: System) -> Derivation:
             + ("" if sum(degrees) < n else " elsewhere, or choose other outputs")
         )
 
-    # A nonsingular somewhere on the grid box (SPEC §8.2.4)
+    # A nonsingular somewhere on the grid box (SPEC §8.2 item 4)
     values, _ = sampler.evaluate([e for row in A for e in row], "the decoupling matrix A")
     matrices = values.reshape(SAMPLE_POINTS, p, m)
     if not _nonsingular_somewhere(matrices):
@@ -380,6 +376,12 @@ def atom_tables(
     start = 0
     for atom, axes in enumerate(derivation.atom_axes):
         count = sum(1 for a, _ in derivation.channels if a == atom)
+        shape = tuple(len(grids[a]) for a in axes)
+        if math.prod(shape) * count > _core.MAX_TABLE_ENTRIES:
+            raise AtomTableError(
+                f"atom a{atom} = {derivation.atom_expressions[atom]}: its table of {'x'.join(map(str, shape))} "
+                f"vertices and {count} channels exceeds the core's {_core.MAX_TABLE_ENTRIES} entries; use coarser grids"
+            )
         exprs = derivation.channel_expressions[start : start + count]
         start += count
         points = atom_vertex_points(system, axes, grids)
@@ -390,8 +392,7 @@ def atom_tables(
                 f"the channels of atom a{atom} = {derivation.atom_expressions[atom]} use {e.what}, "
                 f"which pmlrs cannot compile: {e.expr}"
             ) from None
-        values = tape_magnitude(tape, x=points, p=np.asarray(system.parameter_values))[0]
-        shape = tuple(len(grids[a]) for a in axes)
+        values = evaluate_tape(tape, x=points, p=np.asarray(system.parameter_values))
         tables.append(values.reshape(shape + (count,)))
     return tables
 
@@ -401,7 +402,6 @@ def check_atom_tables(system: System, derivation: Derivation, grids: Sequence[Gr
     periodic axis, agrees at the seam (SPEC §1.2), as the core requires."""
     grids = system.grids if grids is None else grids
     tables = atom_tables(system, derivation, grids)
-    start = 0
     for atom, (axes, table) in enumerate(zip(derivation.atom_axes, tables)):
         partials = [q for a, q in derivation.channels if a == atom]
         label = f"atom a{atom} = {derivation.atom_expressions[atom]}"
@@ -422,4 +422,3 @@ def check_atom_tables(system: System, derivation: Derivation, grids: Sequence[Gr
             _core.PmlModel([grids[a].vertices for a in axes], table, boundary)
         except _core.PmlError as e:
             raise AtomTableError(f"{label} cannot be a PML model on its grid: {e}") from None
-        start += len(partials)

@@ -22,6 +22,7 @@ from __future__ import annotations
 import itertools
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import sympy as sp
@@ -154,7 +155,7 @@ class ReferenceController:
         X = np.asarray(state, dtype=np.float64)
         if self.variant == "exact":
             return np.array([float(v) for v in self._channel_exprs(*X, *self._p)])
-        values = []
+        values: list[float] = []
         for (states, axes, partials, _), model in zip(self._atoms, self._models):
             z = X[states]
             if self.variant == "pml":
@@ -165,7 +166,7 @@ class ReferenceController:
         return np.array(values)
 
     def lie_terms(self, state: ArrayLike) -> LieTerms:
-        """The Lie terms ``η_j^(k)``, ``b``, ``A`` at ``state`` (SPEC §5, §8.2.3)."""
+        """The Lie terms ``η_j^(k)``, ``b``, ``A`` at ``state`` (SPEC §5, §8.2 item 3)."""
         X = np.asarray(state, dtype=np.float64)
         if X.shape != (self.plant.n_states,):
             raise ValueError(f"state must have shape ({self.plant.n_states},), got {X.shape}")
@@ -247,6 +248,7 @@ class ProgramController:
             return evaluate_tape(self.program["tapes"]["channels"], x=X, p=self._p)
         values: list[float] = []
         for states, channels, _, model in self._atoms:
+            assert model is not None  # built for the PML variants
             z = X[states]
             if self.variant == "pml":
                 values.extend(np.atleast_1d(model(z)).tolist())
@@ -311,7 +313,7 @@ class Trajectory:
 def simulate(
     plant: SymbolicPlant,
     variant: str,
-    reference_fn: Callable[[float], Sequence[ArrayLike]],
+    reference_fn: Callable[[float], Sequence[ArrayLike]] | Any,
     x0: ArrayLike,
     dt: float,
     t_end: float,
@@ -320,10 +322,13 @@ def simulate(
 ) -> Trajectory:
     """Classic RK4 on the closed loop (SPEC §6), μ evaluated afresh at each stage.
 
-    ``reference_fn(t)`` gives, per output i, ``(η_r,i, ..., η_r,i^(r_i))`` (as a
-    built-in reference's ``derivatives(t)``). Samples at ``t_k = k dt`` for
-    ``k dt <= t_end``.
+    ``reference_fn(t)`` gives, per output i, ``(η_r,i, ..., η_r,i^(r_i))``; a
+    reference object without a state of its own (``pmlrs.references.Ellipse()``,
+    ``pmlrs.reference.references.ellipse_reference()``, ...) is accepted too and
+    its ``derivatives(t)`` used. Samples at ``t_k = k dt`` for ``k dt <= t_end``.
     """
+    if not callable(reference_fn) and hasattr(reference_fn, "derivatives"):
+        reference_fn = reference_fn.derivatives
     ctrl = ReferenceController(plant, variant, grids, gains)
     count = int(np.floor(t_end / dt + 1e-9))
     X = np.array(x0, dtype=np.float64)

@@ -16,6 +16,7 @@ import numpy as np
 import sympy as sp
 from numpy.typing import ArrayLike, NDArray
 
+from .._validate import real_array
 from ..gains import default_gains
 from .atoms import Atom
 from .definition import Definition, user_symbols, validate
@@ -168,7 +169,7 @@ class SymbolicPlant:
 
     @property
     def relative_degrees(self) -> tuple[int, ...]:
-        """``r_j`` of every output (SPEC §8.2.2); they sum to ``n_states``."""
+        """``r_j`` of every output (SPEC §8.2 item 2); they sum to ``n_states``."""
         return self._derivation.relative_degrees
 
     @property
@@ -202,7 +203,7 @@ class SymbolicPlant:
 
     @property
     def gains(self) -> list[NDArray[np.float64]]:
-        """The default LQR gains (Q = I, R = 1) of every output's chain (SPEC §5, §8.2.5)."""
+        """The default LQR gains (Q = I, R = 1) of every output's chain (SPEC §5, §8.2 item 5)."""
         return default_gains(list(self.relative_degrees))
 
     # -- the equations ------------------------------------------------------
@@ -227,12 +228,12 @@ class SymbolicPlant:
 
     @property
     def drift(self) -> tuple[sp.Expr, ...]:
-        """``f(X)`` of the extended affine system (SPEC §8.2.1)."""
+        """``f(X)`` of the extended affine system (SPEC §8.2 item 1)."""
         return tuple(self._user(e) for e in self._derivation.drift)
 
     @property
     def input_matrix(self) -> sp.Matrix:
-        """``g(X)``, n_states × n_inputs (SPEC §8.2.1)."""
+        """``g(X)``, n_states × n_inputs (SPEC §8.2 item 1)."""
         return sp.Matrix([[self._user(e) for e in row] for row in self._derivation.input_matrix])
 
     @property
@@ -261,8 +262,6 @@ class SymbolicPlant:
 
     # -- numeric evaluation through the program ------------------------------
     def _vector(self, value: ArrayLike, size: int, what: str) -> NDArray[np.float64]:
-        from .._validate import real_array
-
         array = real_array(value, what)
         if array.ndim == 0 or array.shape[-1] != size:
             raise ValueError(f"{what} must have shape (..., {size}), got {array.shape}")
@@ -321,12 +320,15 @@ class SymbolicPlant:
         lines = [f"SymbolicPlant {d.name!r}: {self.n_states} states, {self.n_inputs} inputs, {self.n_outputs} outputs"]
         lines.append("extended system dX/dt = f(X) + g(X) mu:")
         mu = self.input_names
+        # expressions are printed with the display names of the states and inputs
+        shown = {x: sp.Symbol(name) for x, name in zip(s.states, self.state_names)}
+        shown.update({u: sp.Symbol(name) for u, name in zip(s.inputs, mu)})
         for i, name in enumerate(self.state_names):
-            f = self._user(self._derivation.drift[i])
+            f = self._derivation.drift[i].xreplace(shown)
             terms = [str(f)] if f != 0 else []
             for j, gij in enumerate(self._derivation.input_matrix[i]):
                 if gij != 0:
-                    gij = self._user(gij)
+                    gij = gij.xreplace(shown)
                     terms.append(f"{mu[j]}" if gij == 1 else f"({gij})*{mu[j]}")
             symbol = d.symbol_names[i]
             note = "" if name == symbol else f"    [{name} is the symbol {symbol}]"
@@ -341,7 +343,7 @@ class SymbolicPlant:
             if j in self.position_outputs:
                 tags.append("position")
             tags += [f"metric {m!r}" for m, o in d.metric_outputs if o == j]
-            lines.append(f"  {name} = {self._user(s.outputs[j])}  (r = {self.relative_degrees[j]}; {', '.join(tags)})")
+            lines.append(f"  {name} = {s.outputs[j].xreplace(shown)}  (r = {self.relative_degrees[j]}; {', '.join(tags)})")
         lines.append("gains (LQR, Q = I, R = 1): " + "; ".join(
             f"{name}: ({', '.join(f'{v:.6g}' for v in F)})" for name, F in zip(self.output_names, self.gains)
         ))
@@ -359,7 +361,9 @@ class SymbolicPlant:
             for partial in atom.partials:
                 lines.append(f"    c{k}: {_partial_label(atom.name, partial)}")
                 k += 1
-        lines.append("physical inputs: " + ", ".join(f"{label} = {e}" for label, e in d.physical_inputs))
+        lines.append("physical inputs: " + ", ".join(
+            f"{label} = {e.xreplace(shown)}" for label, e in zip(self.physical_input_names, d.physical_input_expressions)
+        ))
         return "\n".join(lines)
 
     def __repr__(self) -> str:
