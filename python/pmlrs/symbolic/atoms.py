@@ -138,7 +138,8 @@ class ChannelTable:
         self.symbols: dict[tuple[int, tuple[int, ...]], sp.Dummy] = {}
         self._memo: dict[sp.Basic, sp.Basic] = {}
 
-    def _symbol(self, atom: int, partial: tuple[int, ...]) -> sp.Dummy:
+    def symbol(self, atom: int, partial: tuple[int, ...]) -> sp.Dummy:
+        """The channel symbol of atom ``atom``'s partial along local axes ``partial``."""
         key = channel_label(atom, partial)
         symbol = self.symbols.get(key)
         if symbol is None:
@@ -156,10 +157,10 @@ class ChannelTable:
             partial: list[int] = []
             for variable, count in node.variable_count:
                 partial += [args.index(variable)] * int(count)
-            return self._symbol(atom, tuple(partial))
+            return self.symbol(atom, tuple(partial))
         if isinstance(node, AppliedUndef):
             atom = self._function_atom.get(node.func)
-            return None if atom is None else self._symbol(atom, ())
+            return None if atom is None else self.symbol(atom, ())
         return None
 
     def substitute(self, e: sp.Expr) -> sp.Expr:

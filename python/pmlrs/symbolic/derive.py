@@ -317,11 +317,7 @@ def derive(system: System) -> Derivation:
         )
 
     order = channels.ordered()
-    symbols = []
-    for atom, partial in order:  # every atom has its value channel
-        if (atom, partial) not in channels.symbols:
-            channels._symbol(atom, partial)
-        symbols.append(channels.symbols[(atom, partial)])
+    symbols = [channels.symbol(atom, partial) for atom, partial in order]  # every atom has its value channel
     expressions = [_partial(finder, atom, partial) for atom, partial in order]
     derivation = Derivation(
         drift=drift,
