@@ -18,7 +18,7 @@ from collections.abc import Iterable, Mapping
 from typing import Any
 
 from pmlrs import _core
-from pmlrs.simulation import Scenario, scenarios
+from pmlrs.simulation import Scenario
 
 __all__ = [
     "SYMBOL",
@@ -29,6 +29,7 @@ __all__ = [
     "PlantInfo",
     "info",
     "builtin_plants",
+    "scenario_plants",
     "ordered",
 ]
 
@@ -38,8 +39,9 @@ SYMBOL = {"x": "x", "y": "y", "z": "z", "psi": "ψ", "theta": "θ", "phi": "φ",
 #: The unit of an output (errors share their output's unit).
 UNITS = {"x": "m", "y": "m", "z": "m", "psi": "rad"}
 
-#: Outputs whose axis points down (a north-east-down frame): drawn as simulated, so a climb goes down.
-DOWNWARD = frozenset({"z"})
+#: Outputs whose axis points down (a north-east-down frame), by plant: drawn as simulated, so a climb
+#: goes down. The quadrotor's z (SPEC §4); other plants' axes (the PVTOL's z, up) point as drawn.
+DOWNWARD: Mapping[str, frozenset[str]] = types.MappingProxyType({"quadrotor": frozenset({"z"})})
 
 #: States that are inputs of a dynamic compensator (the tricycle's speed u₁ = u and ν₁ = u̇₁, the
 #: paper's Fig. 5 / 8), drawn as input panels: state name -> (symbol, unit).
@@ -89,6 +91,8 @@ class PlantInfo:
     #: Further outputs with their own error metrics (``{name}_error``), by metric name: quadrotor ``{"yaw": 3}``.
     metric_outputs: Mapping[str, int] = dataclasses.field(hash=False)
     coordinates: tuple[Coordinate, ...]
+    #: The outputs whose axis points down (:data:`DOWNWARD`).
+    downward: frozenset[str] = frozenset()
 
     @classmethod
     def of(cls, plant: _core.Plant) -> PlantInfo:
@@ -105,6 +109,7 @@ class PlantInfo:
                 Coordinate(str(name), boundary, tuple(float(v) for v in vertices))
                 for name, (boundary, vertices) in plant.pml_coordinates.items()
             ),
+            downward=frozenset(DOWNWARD.get(str(plant.name), frozenset()) & set(plant.output_names)),
         )
 
     @property
@@ -128,22 +133,35 @@ class PlantInfo:
 def builtin_plants() -> Mapping[str, PlantInfo]:
     """The built-in plants by name, in the order the scenario table (SPEC §7) first uses them."""
     found: dict[str, PlantInfo] = {}
-    for name in scenarios():
+    for name in _core.scenario_names():
         plant = Scenario.named(name).plant
         if plant.name not in found:
             found[plant.name] = PlantInfo.of(plant)
     return types.MappingProxyType(found)
 
 
+@functools.cache
+def scenario_plants() -> Mapping[str, PlantInfo]:
+    """The symbolic plants of the scenarios of :mod:`pmlrs.registry` by name, in scenario order
+    (building them imports SymPy)."""
+    from pmlrs import registry
+
+    return types.MappingProxyType({name: PlantInfo.of(p) for name, p in registry.plants().items()})
+
+
 def info(x: Any) -> PlantInfo:
-    """The :class:`PlantInfo` of ``x``: a PlantInfo, a compiled plant, a built-in plant's name, or a
-    result (anything with a ``plant`` attribute holding one of those)."""
+    """The :class:`PlantInfo` of ``x``: a PlantInfo, a compiled plant, the name of a built-in plant or
+    of a plant of a :mod:`pmlrs.registry` scenario, or a result (anything with a ``plant`` attribute holding one of those)."""
     if isinstance(x, PlantInfo):
         return x
     if isinstance(x, _core.Plant):
         return PlantInfo.of(x)
     if isinstance(x, str):
         known = builtin_plants()
+        if x in known:
+            return known[x]
+        # a plant of a scenario on a symbolic plant (pmlrs.registry): only then build those
+        known = {**known, **scenario_plants()}
         if x not in known:
             raise ValueError(f"unknown plant {x!r}, expected one of {', '.join(map(repr, known))}")
         return known[x]

@@ -18,7 +18,7 @@ from pmlrs import _core
 from pmlrs.symbolic.grid import Grid, as_grid
 from pmlrs.symbolic.plant import SymbolicPlant
 
-__all__ = ["tricycle", "quadrotor"]
+__all__ = ["tricycle", "quadrotor", "unicycle", "pvtol"]
 
 
 def _grids(builtin: _core.Plant, symbols: Mapping[str, sp.Symbol], grids: Mapping[str, Grid | ArrayLike] | None) -> dict:
@@ -146,3 +146,112 @@ def quadrotor(
         input_names=["mu1", "mu2", "mu3", "mu4"],
         metric_outputs={"yaw": "psi"},
     )
+
+
+def unicycle(grids: Mapping[str, Grid | ArrayLike] | None = None) -> SymbolicPlant:
+    """A unicycle, written as in SPEC §8.1: not a built-in plant (scenario ``unicycle-ellipse``).
+
+    ``ẋ = v cos θ, ẏ = v sin θ, θ̇ = ω`` with the speed ``v`` extended by one
+    integrator (SPEC §8.1's ``extension``), so that both inputs appear in the
+    second derivatives of ``(x, y)``; the decoupling matrix
+    ``[[cos θ, −v sin θ], [sin θ, v cos θ]]`` is singular only at ``v = 0``.
+
+    Parameters
+    ----------
+    grids : mapping, optional
+        ``{"theta": ...}``: a :class:`~pmlrs.Grid` or vertices (periodic on
+        ``[−π, π]``); default 13 uniform vertices, as the tricycle's θ.
+
+    Returns
+    -------
+    SymbolicPlant
+        States ``(x, y, theta, v)``, inputs ``(v_d1, omega)``, outputs
+        ``(x, y)`` of relative degree (2, 2); atoms cos θ, sin θ.
+    """
+    x, y, th, v, om = sp.symbols("x y theta v omega")
+    default = {"theta": Grid(np.linspace(-np.pi, np.pi, 13), ("periodic", 2 * np.pi))}
+    return SymbolicPlant(
+        states=[x, y, th],
+        inputs=[v, om],
+        dynamics=[v * sp.cos(th), v * sp.sin(th), om],
+        outputs=[x, y],
+        extension={v: 1},
+        pml=_own_grids("unicycle", default, {"theta": th}, grids),
+        physical_inputs={"v": v, "omega": om},
+        name="unicycle",
+    )
+
+
+#: The PVTOL's default tilt grid: the quadrotor's θ/φ vertices (SPEC §4), dense near hover.
+PVTOL_TILT = (-5 * np.pi / 12, -np.pi / 100, -np.pi / 200, 0.0, np.pi / 200, np.pi / 100, 5 * np.pi / 12)
+
+
+def pvtol(
+    m: float = 1.0,
+    J: float = 0.1,
+    g: float = 9.81,
+    grids: Mapping[str, Grid | ArrayLike] | None = None,
+) -> SymbolicPlant:
+    """A planar VTOL aircraft, written as in SPEC §8.1: not a built-in plant (scenario ``pvtol-circle``).
+
+    Position ``(x, z)`` with **z pointing up** (gravity is ``−g`` along z, unlike
+    the quadrotor's north-east-down frame), pitch θ, thrust ``T`` along the body
+    axis and torque ``τ``::
+
+        ẋ = vx, ż = vz, θ̇ = ω,
+        v̇x = −(T/m) sin θ, v̇z = (T/m) cos θ − g, ω̇ = τ/J.
+
+    The thrust is extended by two integrators (as the quadrotor's, SPEC §4), so
+    both inputs appear in the fourth derivatives of ``(x, z)``; the decoupling
+    matrix has determinant ``T / (m² J)``, regular while the thrust is positive.
+
+    Parameters
+    ----------
+    m : float, default 1.0
+        Mass [kg].
+    J : float, default 0.1
+        Moment of inertia about the pitch axis [kg m²].
+    g : float, default 9.81
+        Gravity [m/s²].
+    grids : mapping, optional
+        ``{"theta": ...}``: a :class:`~pmlrs.Grid` or vertices (extrapolated);
+        default :data:`PVTOL_TILT`, the quadrotor's tilt grid.
+
+    Returns
+    -------
+    SymbolicPlant
+        States ``(x, z, theta, vx, vz, omega, T, T_d1)``, inputs ``(T_d2, tau)``,
+        outputs ``(x, z)`` of relative degree (4, 4); atoms sin θ, cos θ.
+    """
+    for label, value in (("m", m), ("J", J), ("g", g)):
+        if not (isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value) and value > 0):
+            raise ValueError(f"{label} must be a finite positive number, got {value!r}")
+    x, z, th, vx, vz, om, T, tau = sp.symbols("x z theta vx vz omega T tau")
+    m_, J_, g_ = sp.symbols("m J g")
+    default = {"theta": Grid(PVTOL_TILT, "extrapolate")}
+    return SymbolicPlant(
+        states=[x, z, th, vx, vz, om],
+        inputs=[T, tau],
+        dynamics=[vx, vz, om, -T / m_ * sp.sin(th), T / m_ * sp.cos(th) - g_, tau / J_],
+        outputs=[x, z],
+        extension={T: 2},
+        parameters={m_: float(m), J_: float(J), g_: float(g)},
+        pml=_own_grids("pvtol", default, {"theta": th}, grids),
+        physical_inputs={"T": T, "tau": tau},
+        name="pvtol",
+    )
+
+
+def _own_grids(plant: str, defaults: Mapping[str, Grid], symbols: Mapping[str, sp.Symbol],
+               grids: Mapping[str, Grid | ArrayLike] | None) -> dict:
+    """``defaults`` with ``grids`` overriding some coordinates (plain vertices keep the default policy)."""
+    if grids is not None:
+        if not isinstance(grids, Mapping):
+            raise TypeError(f"grids must be a mapping {{coordinate name: Grid or vertices}}, got {type(grids).__name__}")
+        unknown = [k for k in grids if k not in defaults]
+        if unknown:
+            raise ValueError(f"grids: unknown coordinate {unknown[0]!r}; the {plant}'s PML coordinates are {tuple(defaults)}")
+    return {
+        symbols[name]: grid if grids is None or name not in grids else as_grid(grids[name], f"grids[{name!r}]", grid.boundary)
+        for name, grid in defaults.items()
+    }

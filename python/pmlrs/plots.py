@@ -101,9 +101,9 @@ def _symbol(name: str) -> str:
     return _plants.SYMBOL.get(name, name)
 
 
-def _axis_label(name: str) -> str:
+def _axis_label(name: str, plant: PlantInfo) -> str:
     """``x [m]``: an output's symbol and unit, and a note if its axis points down."""
-    note = " (points down)" if name in _plants.DOWNWARD else ""
+    note = " (points down)" if name in plant.downward else ""
     return f"{_symbol(name)} [{_plants.UNITS.get(name, '')}]{note}"
 
 
@@ -214,8 +214,8 @@ def plot_tricycle_path(result: Any, ax: Axes | None = None, title: str | None = 
 def _label_plane(ax: Axes, plant: PlantInfo) -> None:
     """Axis labels, equal aspect and grid of a planar path."""
     i, j = plant.position_outputs[:2]
-    ax.set_xlabel(_axis_label(plant.output_names[i]))
-    ax.set_ylabel(_axis_label(plant.output_names[j]))
+    ax.set_xlabel(_axis_label(plant.output_names[i], plant))
+    ax.set_ylabel(_axis_label(plant.output_names[j], plant))
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, alpha=0.3)
 
@@ -282,9 +282,9 @@ def _draw_3d(ax: Any, result: Any, color: str, label: str, ref: bool) -> None:
 
 def _label_3d(ax: Any, plant: PlantInfo) -> None:
     x, y, z = (plant.output_names[k] for k in plant.position_outputs)
-    ax.set_xlabel(_axis_label(x))
-    ax.set_ylabel(_axis_label(y))
-    ax.set_zlabel(_axis_label(z), labelpad=2)
+    ax.set_xlabel(_axis_label(x, plant))
+    ax.set_ylabel(_axis_label(y, plant))
+    ax.set_zlabel(_axis_label(z, plant), labelpad=2)
     ax.tick_params(labelsize=7)
     ax.set_box_aspect(None, zoom=0.86)
 

@@ -34,16 +34,19 @@ __all__ = ["Scenario", "SimResult", "scenarios", "simulate", "simulate_batch"]
 
 
 def scenarios() -> list[str]:
-    """The names of the scenarios of SPEC §7, in order.
+    """The names of the scenarios: SPEC §7's (the core's), then those on symbolic plants
+    (:mod:`pmlrs.registry`, SPEC §8), in order.
 
     Returns
     -------
     list of str
         ``tricycle-ellipse``, ``tricycle-waypoints``, ``quadrotor-spiral-descent``,
         ``quadrotor-spiral-ascent``, ``quadrotor-waypoints``, ``tricycle-chaotic``,
-        ``quadrotor-chaotic``.
+        ``quadrotor-chaotic``, then ``unicycle-ellipse``, ``pvtol-circle``.
     """
-    return list(_core.scenario_names())
+    from pmlrs import registry
+
+    return list(_core.scenario_names()) + registry.names()
 
 
 def _real(name: str, value: object) -> float:
@@ -112,7 +115,7 @@ class Scenario:
 
     @classmethod
     def named(cls, name: str) -> Scenario:
-        """The scenario ``name`` of SPEC §7 (see :func:`scenarios`).
+        """The scenario ``name`` of SPEC §7 or of :mod:`pmlrs.registry` (see :func:`scenarios`).
 
         Raises
         ------
@@ -121,7 +124,14 @@ class Scenario:
         """
         if not isinstance(name, str):
             raise TypeError(f"scenario name must be a string, got {name!r}")
-        plant, reference, initial_state, dt, t_end = _core.scenario(name)
+        from pmlrs import registry
+
+        if name in registry.SCENARIOS:
+            plant, reference, initial_state, dt, t_end = registry.build(name)
+        elif name in _core.scenario_names():
+            plant, reference, initial_state, dt, t_end = _core.scenario(name)
+        else:
+            raise _core.ControlError(f"unknown scenario {name!r}; expected one of {scenarios()}")
         return cls(plant, reference, initial_state, dt, t_end, name)
 
 

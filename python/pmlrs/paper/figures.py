@@ -54,7 +54,7 @@ def _path_words(plant: _plants.PlantInfo) -> str:
     """What a path caption adds for a 3-D path: that it is 3-D, and how a downward axis is drawn."""
     if not plant.three_d:
         return ""
-    down = [plant.output_names[k] for k in plant.position_outputs if plant.output_names[k] in _plants.DOWNWARD]
+    down = [plant.output_names[k] for k in plant.position_outputs if plant.output_names[k] in plant.downward]
     return " in 3-D" + "".join(f" ({_plants.SYMBOL.get(name, name)} as simulated, pointing down: a climb is "
                                "drawn going down, as in the paper's figures)" for name in down)
 

@@ -50,7 +50,8 @@ def _results_markdown(rows: list[dict[str, Any]], t_end: float | None, version: 
     lines = [
         "# pmlrs: reproduction of the paper's experiments",
         "",
-        f"pmlrs {version}; every scenario of SPEC §7 with the three controller variants; "
+        f"pmlrs {version}; every scenario of SPEC §7 and on symbolic plants (SPEC §8) "
+        "with the three controller variants; "
         f"horizon: {_horizon_note(t_end)}. Errors are over the position channels, "
         "‖e_pos‖ = ‖η_pos − η_r,pos‖ at the samples (SPEC §6); " + _metrics_note(metrics)
         + "`max, 2nd half` is the largest ‖e_pos‖ over the second half of the run "
@@ -107,6 +108,9 @@ _SECTIONS = (
      "Drawn from the pml runs, the paper's controller. Reference dotted, response solid."),
     ("chaotic", "Chaotic reference models",
      "SPEC §7: the reference is itself a dynamical system with chaotic behaviour, integrated with the plant."),
+    ("symbolic", "Scenarios on symbolic plants (SPEC §8, not in the paper)",
+     "Plants written in SymPy (pmlrs.plants.unicycle, pmlrs.plants.pvtol) and compiled into the core; drawn from "
+     "the pml runs. Reference dotted, response solid."),
     ("compare", "exact vs pml vs pml-cellwise, per scenario",
      "Left: paths; right: the position-error norm of each variant (log scale), and the distance of each "
      "PML run's path from the exact controller's."),

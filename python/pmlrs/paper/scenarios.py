@@ -1,7 +1,8 @@
 """What the reproduction runs: the variants, the scenarios' figures and captions, the study's scenarios.
 
 Data only, keyed by variant and scenario name (SPEC §2, §7): which paper figures
-each scenario contributes and its reference in words. Every plant fact is read
+each scenario contributes and its reference in words; the scenarios on symbolic
+plants (SPEC §8) bring theirs from :mod:`pmlrs.registry`. Every plant fact is read
 from the scenario's plant (:func:`plant_of`), never from its name.
 """
 
@@ -10,7 +11,7 @@ from __future__ import annotations
 import functools
 from typing import Any
 
-from pmlrs import _plants
+from pmlrs import _plants, registry
 from pmlrs.simulation import Scenario
 
 #: The controller variants of SPEC §2, in the order they are reported.
@@ -67,6 +68,11 @@ _SCENARIOS: dict[str, dict[str, Any]] = {
         "section": "chaotic",
     },
 }
+# ... then the scenarios on symbolic plants (SPEC §8), from their one table (pmlrs.registry)
+_SCENARIOS.update({
+    name: {"figures": dict(entry.figures), "reference": entry.reference, "section": entry.section}
+    for name, entry in registry.SCENARIOS.items()
+})
 
 
 def scenario_description(name: str) -> str:
@@ -76,5 +82,5 @@ def scenario_description(name: str) -> str:
 
 @functools.cache
 def plant_of(scenario: str) -> _plants.PlantInfo:
-    """The plant of the built-in scenario ``scenario`` (SPEC §7)."""
+    """The plant of the scenario ``scenario`` (SPEC §7, or :mod:`pmlrs.registry`)."""
     return _plants.info(Scenario.named(scenario).plant)
