@@ -23,6 +23,9 @@ SCENARIOS = (
     "quadrotor-waypoints",
     "tricycle-chaotic",
     "quadrotor-chaotic",
+    # on symbolic plants (pmlrs.registry), listed after the core's
+    "unicycle-ellipse",
+    "pvtol-circle",
 )
 VARIANTS = ("exact", "pml", "pml-cellwise")
 

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import pmlrs
+from pmlrs import _core
 from pmlrs import reference as ref
 from pmlrs.references import ChaoticTricycle, Ellipse, QuarterEllipseChain, Spiral
 
@@ -36,7 +37,7 @@ def assert_same_run(rust: pmlrs.SimResult, numpy: ref.SimulationResult) -> float
 
 
 @pytest.mark.parametrize("variant", VARIANTS)
-@pytest.mark.parametrize("name", pmlrs.scenarios())
+@pytest.mark.parametrize("name", _core.scenario_names())  # SPEC §7's, with NumPy twins
 def test_every_scenario_and_variant_matches_the_reference(name, variant):
     rust = pmlrs.simulate(name, controller=variant, t_end=0.5)
     numpy = ref.run_scenario(name, variant, t_end=0.5)
@@ -114,7 +115,7 @@ def test_divergence_matches_the_reference():
     np.testing.assert_allclose(rust.state, numpy.state, rtol=1e-9, atol=1e-9 * np.max(np.abs(numpy.state)))
 
 
-@pytest.mark.parametrize("name", pmlrs.scenarios())
+@pytest.mark.parametrize("name", _core.scenario_names())  # SPEC §7's, with NumPy twins
 def test_reference_derivatives_match(name):
     rust = pmlrs.Scenario.named(name).reference
     numpy = ref.SCENARIOS[name].reference

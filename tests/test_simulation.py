@@ -16,6 +16,7 @@ import pytest
 import scipy.linalg
 
 import pmlrs
+from pmlrs import _core
 from pmlrs import reference as ref
 from pmlrs.io import load
 from pmlrs.references import ChaoticQuadrotor, Ellipse, QuadrotorWaypoints, QuarterEllipseChain, Spiral
@@ -30,7 +31,7 @@ def position_metrics(error: np.ndarray, n_pos: int, suffix: str = "error") -> di
 
 
 @pytest.mark.parametrize("variant", VARIANTS)
-@pytest.mark.parametrize("name", pmlrs.scenarios())
+@pytest.mark.parametrize("name", _core.scenario_names())  # SPEC §7's, with NumPy twins
 def test_every_scenario_runs_to_its_horizon(name, variant):
     scenario = pmlrs.Scenario.named(name)
     res = pmlrs.simulate(name, controller=variant)
