@@ -2,7 +2,7 @@
 
 ::
 
-    pmlrs list                                   # the scenarios of SPEC §7
+    pmlrs list                                   # the scenarios of SPEC §7, then on symbolic plants (§8)
     pmlrs run SCENARIO [--controller V] [--dt S] [--t-end S] [--record-every K] [--out FILE.npz|.csv]
               [--plot FILE.png]
     pmlrs paper [--out DIR]                      # every paper experiment: figures, tables, index.html
@@ -327,7 +327,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
 
-    p = sub.add_parser("list", help="list the scenarios (SPEC §7)", description="List the scenarios of SPEC §7 "
+    p = sub.add_parser("list", help="list the scenarios (SPEC §7, §8)",
+                       description="List the scenarios of SPEC §7, then those on symbolic plants (SPEC §8), "
                        "with their plant, time step and horizon.")
     p.add_argument("--names-only", action="store_true", help="print only the names, one per line")
     p.set_defaults(func=_cmd_list)
