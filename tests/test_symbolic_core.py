@@ -178,3 +178,12 @@ def test_a_reference_of_too_low_an_order_is_refused():
     low = pmlrs.references.Symbolic(t, [sp.cos(t), sp.sin(t)], orders=1)
     with pytest.raises(pmlrs.ControlError, match=r"reference is for the symbolic \(2 outputs, orders \[1, 1\]\)"):
         pmlrs.Scenario(unicycle(), low, [1, 0, 0, 1.0], 0.01, 1.0)
+
+
+def test_a_singular_decoupling_matrix_ends_a_run_as_for_the_built_ins():
+    # the unicycle's det A = v: at rest the outputs cannot be steered
+    res = pmlrs.simulate(pmlrs.Scenario(unicycle(), pmlrs.references.Ellipse(), [5, 0, np.pi / 2, 0.0], 0.01, 1.0), "pml")
+    assert res.status == "singular" and res.t.size == 0
+    assert res.message.startswith("singular decoupling matrix at t=0.0: det A = 0.0")
+    with pytest.raises(pmlrs.SingularControlError):
+        pmlrs.Controller(unicycle(), "exact").control(0.0, [5, 0, np.pi / 2, 0.0], pmlrs.references.Ellipse())
