@@ -74,17 +74,10 @@ pub struct ProgramPlant {
 impl ProgramPlant {
     /// Parses and validates `source` (a `pmlrs-program` JSON text).
     pub fn from_json(source: &str) -> Result<Self, ControlError> {
-        if source.len() > MAX_PROGRAM_BYTES {
-            return Err(bad(format!(
-                "{} bytes; at most {MAX_PROGRAM_BYTES}",
-                source.len()
-            )));
-        }
-        let value: Value =
-            serde_json::from_str(source).map_err(|e| bad(format!("not valid JSON: {e}")))?;
+        let object = document(source, "pmlrs-program")?;
         Ok(Self {
             source: source.into(),
-            compiled: Arc::new(compile(&value)?),
+            compiled: Arc::new(compile(&object)?),
         })
     }
 
@@ -98,11 +91,7 @@ impl ProgramPlant {
     pub fn with_parameters(&self, values: &[f64]) -> Result<Self, ControlError> {
         let names = &self.compiled.description.parameter_names;
         check_vector("parameters", values, names)?;
-        let value: Value =
-            serde_json::from_str(&self.source).map_err(|e| bad(format!("not valid JSON: {e}")))?;
-        let Value::Object(mut object) = value else {
-            return Err(bad("must be a JSON object".into()));
-        };
+        let mut object = document(&self.source, "pmlrs-program")?;
         object.insert("parameters".into(), serde_json::json!(values));
         let source = Value::Object(object).to_string();
         Self::from_json(&source)
@@ -259,20 +248,34 @@ fn boundary(value: &Value, what: &str) -> Result<Boundary, ControlError> {
     }
 }
 
-/// Validates the whole program (every index, length and grid) and builds it.
-fn compile(value: &Value) -> Result<Compiled, ControlError> {
-    let object = value
-        .as_object()
-        .ok_or_else(|| bad("must be a JSON object".into()))?;
-    if field(object, "format")? != "pmlrs-program" {
-        return Err(bad("'format' must be \"pmlrs-program\"".into()));
-    }
-    if field(object, "version")? != 1 {
+/// The JSON object of a program text of `format` version 1, size-checked
+/// before it is parsed.
+fn document(source: &str, format: &str) -> Result<Map<String, Value>, ControlError> {
+    if source.len() > MAX_PROGRAM_BYTES {
         return Err(bad(format!(
-            "version {} is not supported (this pmlrs reads version 1)",
-            field(object, "version")?
+            "{} bytes; at most {MAX_PROGRAM_BYTES}",
+            source.len()
         )));
     }
+    let value: Value =
+        serde_json::from_str(source).map_err(|e| bad(format!("not valid JSON: {e}")))?;
+    let Value::Object(object) = value else {
+        return Err(bad("must be a JSON object".into()));
+    };
+    if field(&object, "format")? != format {
+        return Err(bad(format!("'format' must be \"{format}\"")));
+    }
+    if field(&object, "version")? != 1 {
+        return Err(bad(format!(
+            "version {} is not supported (this pmlrs reads version 1)",
+            field(&object, "version")?
+        )));
+    }
+    Ok(object)
+}
+
+/// Validates the whole program (every index, length and grid) and builds it.
+fn compile(object: &Map<String, Value>) -> Result<Compiled, ControlError> {
     let name = field(object, "name")?
         .as_str()
         .ok_or_else(|| bad("'name' must be a string".into()))?

@@ -5,7 +5,7 @@
 use serde_json::Value;
 
 use super::tape::{Loads, Tape};
-use super::{bad, count, field, MAX_PROGRAM_BYTES};
+use super::{bad, count, document, field};
 use crate::{ControlError, Reference};
 
 /// Registers a reference evaluates on the stack; larger tapes use the heap.
@@ -26,23 +26,7 @@ impl ProgramReference {
     /// "name", "orders", "duration" (null or > 0), "tape"}`, the tape from
     /// `["x", 0]` (= t) to the stacked derivatives.
     pub fn from_json(source: &str) -> Result<Self, ControlError> {
-        if source.len() > MAX_PROGRAM_BYTES {
-            return Err(bad(format!(
-                "{} bytes; at most {MAX_PROGRAM_BYTES}",
-                source.len()
-            )));
-        }
-        let value: Value =
-            serde_json::from_str(source).map_err(|e| bad(format!("not valid JSON: {e}")))?;
-        let object = value
-            .as_object()
-            .ok_or_else(|| bad("must be a JSON object".into()))?;
-        if field(object, "format")? != "pmlrs-reference" {
-            return Err(bad("'format' must be \"pmlrs-reference\"".into()));
-        }
-        if field(object, "version")? != 1 {
-            return Err(bad("only version 1 of pmlrs-reference is supported".into()));
-        }
+        let object = &document(source, "pmlrs-reference")?;
         let name = field(object, "name")?
             .as_str()
             .ok_or_else(|| bad("'name' must be a string".into()))?
