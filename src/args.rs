@@ -6,6 +6,14 @@ use pyo3::types::PyBool;
 
 use crate::errors::ControlError;
 
+/// The name of `obj`'s type, for messages ("got list").
+pub fn type_name(obj: &Bound<'_, PyAny>) -> String {
+    obj.get_type()
+        .name()
+        .map(|n| n.to_string())
+        .unwrap_or_default()
+}
+
 /// A count argument `name`: an integer (not a bool) of at least 1.
 pub fn count(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<usize> {
     let shown = || obj.repr().map(|r| r.to_string()).unwrap_or_default();

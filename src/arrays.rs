@@ -242,12 +242,7 @@ pub fn output_array<'py>(
             .getattr("shape")
             .and_then(|s| s.str())
             .map(|s| s.to_string())
-            .unwrap_or_else(|_| {
-                out.get_type()
-                    .name()
-                    .map(|n| n.to_string())
-                    .unwrap_or_default()
-            });
+            .unwrap_or_else(|_| crate::args::type_name(out));
         crate::errors::PmlError::new_err(format!(
             "out: expected a writable C-contiguous float64 array of shape {shape:?}, got {found}"
         ))

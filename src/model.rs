@@ -535,10 +535,7 @@ fn parse_axes(axes: &Bound<'_, PyAny>) -> PyResult<Vec<Vec<f64>>> {
         .map_err(|_| {
             pyo3::exceptions::PyTypeError::new_err(format!(
                 "axes: expected a sequence of 1-D arrays, got {}",
-                axes.get_type()
-                    .name()
-                    .map(|n| n.to_string())
-                    .unwrap_or_default()
+                crate::args::type_name(axes)
             ))
         })?
         .take(MAX_AXES + 1)

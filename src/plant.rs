@@ -366,13 +366,9 @@ pub fn extract_plant(arg: &str, obj: &Bound<'_, PyAny>) -> PyResult<AnyPlant> {
     obj.cast::<PyPlant>()
         .map(|p| p.get().inner.clone())
         .map_err(|_| {
-            let found = obj
-                .get_type()
-                .name()
-                .map(|n| n.to_string())
-                .unwrap_or_default();
             pyo3::exceptions::PyTypeError::new_err(format!(
-                "{arg} must be a pmlrs.Tricycle or pmlrs.Quadrotor, got {found}"
+                "{arg} must be a pmlrs.Tricycle or pmlrs.Quadrotor, got {}",
+                crate::args::type_name(obj)
             ))
         })
 }

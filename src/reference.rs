@@ -558,13 +558,9 @@ pub fn extract_reference(arg: &str, obj: &Bound<'_, PyAny>) -> PyResult<Arc<dyn 
     obj.cast::<PyReference>()
         .map(|r| r.get().inner.clone())
         .map_err(|_| {
-            let found = obj
-                .get_type()
-                .name()
-                .map(|n| n.to_string())
-                .unwrap_or_default();
             PyTypeError::new_err(format!(
-                "{arg} must be a pmlrs.references.Reference, got {found}"
+                "{arg} must be a pmlrs.references.Reference, got {}",
+                crate::args::type_name(obj)
             ))
         })
 }

@@ -5,11 +5,12 @@ Every case starts from a good unicycle definition and breaks one thing.
 
 from __future__ import annotations
 
-import time
+import re
 
 import numpy as np
 import pytest
 import sympy as sp
+from capped import run_capped
 
 import pmlrs
 from pmlrs.symbolic import (
@@ -275,30 +276,54 @@ def test_atom_that_is_not_periodic_on_a_periodic_grid():
 
 
 def test_unreachable_output_of_a_chain_fails_after_n_minus_p_plus_1_derivatives():
-    """A 9-state chain whose second output no input reaches: the search stops at n - p + 1 = 8."""
-    zs = sp.symbols("z0:9")
-    u1, u2 = sp.symbols("u1 u2")
-    dynamics = [zs[i + 1] * sp.cos(zs[i]) for i in range(7)] + [u1, sp.sin(zs[0])]
-    start = time.perf_counter()
-    with pytest.raises(RelativeDegreeError, match=r"output 1 \(z8\) has no relative degree <= 8"):
-        pmlrs.SymbolicPlant(states=list(zs), inputs=[u1, u2], dynamics=dynamics, outputs=[zs[0], zs[8]])
-    assert time.perf_counter() - start < 10
+    """A 9-state chain whose second output no input reaches: the search stops at n - p + 1 = 8
+    (in a capped, timed child: a search that did not stop would hang)."""
+    result = run_capped(
+        """
+        import time
+        import sympy as sp
+        zs = sp.symbols("z0:9")
+        u1, u2 = sp.symbols("u1 u2")
+        dynamics = [zs[i + 1] * sp.cos(zs[i]) for i in range(7)] + [u1, sp.sin(zs[0])]
+        def build():
+            start = time.perf_counter()
+            try:
+                pmlrs.SymbolicPlant(states=list(zs), inputs=[u1, u2], dynamics=dynamics, outputs=[zs[0], zs[8]])
+            finally:
+                assert time.perf_counter() - start < 10, "took 10 s or more"
+        report(build)
+        """,
+        headroom=2 << 30,
+    )
+    assert result.startswith("RESULT RelativeDegreeError "), result
+    assert re.search(r"output 1 \(z8\) has no relative degree <= 8", result), result
 
 
-def test_exponentially_growing_lie_derivatives_stop_at_the_size_limit(monkeypatch):
+def test_exponentially_growing_lie_derivatives_stop_at_the_size_limit():
     """L_f^k of a chain of products grows ~2.4x per step: refused at MAX_EXPRESSION_NODES
-    (lowered here from 20000, which this plant reaches in about 25 s, to 2000)."""
-    from pmlrs.symbolic import derive
-
-    MAX_EXPRESSION_NODES = 2000
-    monkeypatch.setattr(derive, "MAX_EXPRESSION_NODES", MAX_EXPRESSION_NODES)
-    zs = sp.symbols("z0:16")
-    u1 = sp.Symbol("u1")
-    dynamics = [zs[i + 1] * sp.cos(zs[i]) for i in range(15)] + [u1]
-    start = time.perf_counter()
-    with pytest.raises(ExpressionTooLargeError, match=rf"L_f\^\d+ h of output 0 \(z0\) has more than {MAX_EXPRESSION_NODES}"):
-        pmlrs.SymbolicPlant(states=list(zs), inputs=[u1], dynamics=dynamics, outputs=[zs[0]])
-    assert time.perf_counter() - start < 20
+    (lowered here from 20000, which this plant reaches in about 25 s, to 2000), in a
+    capped, timed child."""
+    result = run_capped(
+        """
+        import time
+        import sympy as sp
+        from pmlrs.symbolic import derive
+        derive.MAX_EXPRESSION_NODES = 2000
+        zs = sp.symbols("z0:16")
+        u1 = sp.Symbol("u1")
+        dynamics = [zs[i + 1] * sp.cos(zs[i]) for i in range(15)] + [u1]
+        def build():
+            start = time.perf_counter()
+            try:
+                pmlrs.SymbolicPlant(states=list(zs), inputs=[u1], dynamics=dynamics, outputs=[zs[0]])
+            finally:
+                assert time.perf_counter() - start < 20, "took 20 s or more"
+        report(build)
+        """,
+        headroom=2 << 30,
+    )
+    assert result.startswith("RESULT ExpressionTooLargeError "), result
+    assert re.search(r"L_f\^\d+ h of output 0 \(z0\) has more than 2000", result), result
 
 
 def test_a_cancellation_sympy_keeps_is_zero_by_the_numeric_test():

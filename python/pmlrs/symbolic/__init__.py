@@ -13,25 +13,9 @@ checks, dynamic extension), :mod:`.atoms` (atoms and channels), :mod:`.derive`
 :mod:`.evaluate`, :mod:`.errors`.
 """
 
+from . import errors
 from .atoms import Atom
-from .errors import (
-    AtomTableError,
-    CoordinateError,
-    DecouplingError,
-    DuplicateSymbolError,
-    ExpressionTooLargeError,
-    GridError,
-    NonAffineInputError,
-    NonDifferentiableError,
-    OutputInputError,
-    ParameterError,
-    ProgramError,
-    RelativeDegreeError,
-    SymbolicPlantError,
-    SymbolicPlantTypeError,
-    UndeclaredSymbolError,
-    UnsupportedFunctionError,
-)
+from .errors import *  # noqa: F403 (the error classes; their one list is errors.__all__)
 from .grid import Grid
 from .plant import SymbolicPlant
 from .program import check_program, program_bytes
@@ -44,20 +28,5 @@ __all__ = [
     "check_program",
     "program_bytes",
     "evaluate_tape",
-    "SymbolicPlantError",
-    "SymbolicPlantTypeError",
-    "DuplicateSymbolError",
-    "UndeclaredSymbolError",
-    "ParameterError",
-    "OutputInputError",
-    "NonAffineInputError",
-    "CoordinateError",
-    "GridError",
-    "RelativeDegreeError",
-    "DecouplingError",
-    "NonDifferentiableError",
-    "UnsupportedFunctionError",
-    "AtomTableError",
-    "ExpressionTooLargeError",
-    "ProgramError",
+    *errors.__all__,
 ]

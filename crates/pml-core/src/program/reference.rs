@@ -2,14 +2,19 @@
 //! to every output's derivatives `η_{r,j}^(k)`, `k = 0..=o_j`, compiled in
 //! Python, validated here like a plant program.
 
+use std::cell::RefCell;
+
 use serde_json::Value;
 
 use super::tape::{Loads, Tape};
 use super::{bad, count, document, field};
 use crate::{ControlError, Reference};
 
-/// Registers a reference evaluates on the stack; larger tapes use the heap.
-const STACK_REGISTERS: usize = 512;
+thread_local! {
+    /// Registers for [`ProgramReference::derivatives`], grown once per thread:
+    /// `derivatives` takes `&self` (one reference serves a whole batch).
+    static REGISTERS: RefCell<Vec<f64>> = const { RefCell::new(Vec::new()) };
+}
 
 /// A reference trajectory given by a `pmlrs-reference` program.
 #[derive(Debug, Clone)]
@@ -88,13 +93,12 @@ impl Reference for ProgramReference {
     }
 
     fn derivatives(&self, t: f64, _state: &[f64], out: &mut [f64]) {
-        let n = self.tape.registers();
-        let loads = [&[t][..], &[], &[], &[]];
-        if n <= STACK_REGISTERS {
-            let mut registers = [0.0; STACK_REGISTERS];
-            self.tape.eval(loads, &mut registers[..n], out);
-        } else {
-            self.tape.eval(loads, &mut vec![0.0; n], out);
-        }
+        REGISTERS.with_borrow_mut(|registers| {
+            let n = self.tape.registers();
+            if registers.len() < n {
+                registers.resize(n, 0.0);
+            }
+            self.tape.eval([&[t][..], &[], &[], &[]], registers, out);
+        });
     }
 }
