@@ -28,4 +28,4 @@ workdir="$(mktemp -d)"
 trap 'rm -rf "$workdir"' EXIT
 cd "$workdir"
 "$venv/bin/python" -c "import pmlrs, sys; assert '$root/python' not in pmlrs.__file__, pmlrs.__file__; print('pmlrs', pmlrs.__version__, 'from', pmlrs.__file__)"
-"$venv/bin/python" -m pytest "$root/tests" -p no:cacheprovider -q "$@"
+HYPOTHESIS_PROFILE="${HYPOTHESIS_PROFILE:-ci}" "$venv/bin/python" -m pytest "$root/tests" -p no:cacheprovider -q "$@"

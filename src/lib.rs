@@ -45,8 +45,10 @@ mod _core {
         m.add("__version__", env!("CARGO_PKG_VERSION"))?;
         // The documented limits (README "Guarantees"), from the core that enforces them.
         m.add("MAX_AXES", pml_core::MAX_AXES)?;
+        m.add("MAX_CHANNEL_ORDER", pml_core::MAX_PARTIAL_ORDER)?;
         m.add("MAX_TABLE_ENTRIES", pml_core::MAX_TABLE_ENTRIES)?;
         m.add("PERIODIC_SEAM_TOLERANCE", pml_core::PERIODIC_SEAM_TOLERANCE)?;
+        m.add("PERIODIC_SEAM_FLOOR", pml_core::PERIODIC_SEAM_FLOOR)?;
         m.add("MAX_RECORDED_SAMPLES", pml_core::MAX_RECORDED_SAMPLES)?;
         m.add("MAX_THREADS", pml_core::MAX_THREADS)?;
         m.add("MAX_PROGRAM_BYTES", pml_core::MAX_PROGRAM_BYTES)

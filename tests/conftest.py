@@ -2,8 +2,16 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
+from hypothesis import settings
+
+# CI (scripts/test.sh sets HYPOTHESIS_PROFILE=ci) replays the same examples on every
+# run, so a red build is reproducible; elsewhere each run explores new ones.
+settings.register_profile("ci", derandomize=True, print_blob=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 
 PI = np.pi
 DELTA = PI / 200

@@ -3,7 +3,8 @@
 A periodic axis wraps ``x`` into ``[d[0], d[0] + P)``, so the model is one
 continuous function only when the table agrees at the axis' first and last
 vertex. Both implementations therefore refuse a table whose seam values differ
-by more than ``PERIODIC_SEAM_TOLERANCE`` times its largest |value|, with the same
+by more than ``PERIODIC_SEAM_TOLERANCE`` times its largest |value| plus
+``PERIODIC_SEAM_FLOOR``, with the same
 message; on tables that pass, they agree at and around the seam.
 """
 
@@ -15,7 +16,7 @@ from conftest import PI, TILT, YAW, match_seams, random_axes
 
 import pmlrs
 from pmlrs.reference import pml as reference_pml
-from pmlrs.reference.pml import PERIODIC_SEAM_TOLERANCE
+from pmlrs.reference.pml import PERIODIC_SEAM_FLOOR, PERIODIC_SEAM_TOLERANCE
 from pmlrs.reference.pml import PmlModel as ReferenceModel
 
 TOL = 1e-12
@@ -33,15 +34,16 @@ def both_reject(axes, values, boundary) -> str:
 
 
 def test_the_tolerance_is_the_cores():
-    assert PERIODIC_SEAM_TOLERANCE == 1e-9
-    assert "PERIODIC_SEAM_TOLERANCE" in reference_pml.__all__
+    assert PERIODIC_SEAM_TOLERANCE == pmlrs.PERIODIC_SEAM_TOLERANCE == 1e-9
+    assert PERIODIC_SEAM_FLOOR == pmlrs.PERIODIC_SEAM_FLOOR == 1e-12
+    assert {"PERIODIC_SEAM_TOLERANCE", "PERIODIC_SEAM_FLOOR"} <= set(reference_pml.__all__)
 
 
 def test_an_unequal_seam_is_rejected_naming_the_axis_and_entries():
     message = both_reject([[0.0, 1.0, 2.0]], [1.0, 2.0, 3.5], ("periodic", 2.0))
     assert message == (
         "values: periodic axis 0 needs equal values at its first and last vertex, but entry 0 "
-        "is 1 and entry 2 is 3.5 (flat, C order; tolerance 1e-9 of the largest |value|)"
+        "is 1 and entry 2 is 3.5 (flat, C order; tolerance 1e-9 of the largest |value| plus 1e-12)"
     )
 
 
@@ -84,7 +86,7 @@ def test_scalar_tables_use_flat_indices_without_an_output_axis():
 def test_a_seam_within_the_tolerance_is_accepted():
     axes = [[0.0, 1.0, 2.0, 3.0]]
     boundary = ("periodic", 3.0)
-    tolerance = PERIODIC_SEAM_TOLERANCE * 4.0  # of the largest |value|
+    tolerance = PERIODIC_SEAM_TOLERANCE * 4.0 + PERIODIC_SEAM_FLOOR  # of the largest |value|, plus the floor
     for last in (1.0 + 0.5 * tolerance, 1.0 - 0.99 * tolerance):
         pmlrs.PmlModel(axes, [1.0, 4.0, -2.0, last], boundary)
         ReferenceModel(axes, [1.0, 4.0, -2.0, last], boundary)
@@ -103,6 +105,18 @@ def test_a_periodic_function_sampled_on_one_period_is_accepted():
     core = pmlrs.PmlModel([YAW], values, TWO_PI)
     reference = ReferenceModel([YAW], values, TWO_PI)
     assert abs(core([PI]) - reference([-PI])) < TOL
+
+
+def test_a_function_near_zero_at_every_vertex_is_accepted():
+    # sin on [-π, 0, π]: every sample is rounding (±1.2e-16), so a tolerance relative
+    # to the largest |value| alone would refuse it; the floor admits it
+    axes = [[-PI, 0.0, PI]]
+    values = np.sin(axes[0])
+    assert values[0] == -values[-1] != 0.0
+    pmlrs.PmlModel(axes, values, TWO_PI)
+    ReferenceModel(axes, values, TWO_PI)
+    # but not a mismatch above the floor in a table of tiny values
+    both_reject(axes, [0.0, 1e-13, 3 * PERIODIC_SEAM_FLOOR], TWO_PI)
 
 
 def test_from_function_of_a_periodic_function_is_accepted():

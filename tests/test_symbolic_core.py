@@ -187,3 +187,37 @@ def test_a_singular_decoupling_matrix_ends_a_run_as_for_the_built_ins():
     assert res.message.startswith("singular decoupling matrix at t=0.0: det A = 0.0")
     with pytest.raises(pmlrs.SingularControlError):
         pmlrs.Controller(unicycle(), "exact").control(0.0, [5, 0, np.pi / 2, 0.0], pmlrs.references.Ellipse())
+
+
+PERIODIC_3 = pmlrs.Grid(np.array([-np.pi, 0.0, np.pi]), boundary=("periodic", 2 * np.pi))
+
+
+@pytest.mark.parametrize(
+    "dynamics, third",
+    [
+        # relative degree 3 through sin: its Lie terms read ∂³ sin / ∂z³ (a third partial)
+        (lambda z, u: [z[1] + sp.sin(z[0]), z[2], u * (sp.cos(z[0]) + 2)], True),
+        # sin alone on [-π, 0, π]: every sample is rounding (±1.2e-16) yet the seam holds
+        (lambda z, u: [u * (sp.cos(z[0]) + 2) + sp.sin(z[0])], False),
+    ],
+    ids=["third-partial", "near-zero-seam"],
+)
+def test_random_plants_found_by_hypothesis_match_the_reference(dynamics, third):
+    from pmlrs.symbolic.evaluate import lie_terms
+
+    u = sp.Symbol("u")
+    z = sp.symbols("z0:3")
+    equations = dynamics(z, u)
+    states = list(z[: len(equations)])
+    plant = pmlrs.SymbolicPlant(
+        states=states, inputs=[u], dynamics=equations, outputs=[z[0]], extension={u: 1}, pml={z[0]: PERIODIC_3}
+    )
+    orders = {len(p) for atom in plant.atoms for p in atom.partials}
+    assert (3 in orders) == third
+    rng = np.random.default_rng(4)
+    for variant in ("exact", "pml", "pml-cellwise"):
+        ctrl = pmlrs.Controller(plant, variant)
+        for x in rng.uniform(-1.5, 1.5, size=(5, plant.n_states)):
+            mine, theirs = ctrl.lie_terms(x), lie_terms(plant, variant, x)
+            for a, b in zip([*mine.derivatives, mine.b, mine.A], [*theirs.derivatives, theirs.b, theirs.A]):
+                np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)

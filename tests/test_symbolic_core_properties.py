@@ -42,6 +42,7 @@ def test_random_plants_match_the_reference_in_the_core(definition):
             close(mine.b, theirs.b, f"{variant} b")
             close(mine.A, theirs.A, f"{variant} A")
         t = sp.Symbol("t")
-        ref = pmlrs.references.Symbolic(t, [sp.sin(t / 3) / 2] * plant.n_outputs)
+        # as many derivatives as each output's relative degree (a dynamic extension can pass 4)
+        ref = pmlrs.references.Symbolic(t, [sp.sin(t / 3) / 2] * plant.n_outputs, orders=list(plant.relative_degrees))
         res = pmlrs.simulate(pmlrs.Scenario(plant, ref, np.zeros(plant.n_states) + 0.1, 0.05, 1.0), ctrl)
         assert res.status in ("ok", "singular", "diverged")

@@ -15,6 +15,7 @@ from pmlrs._core import (
     MAX_TABLE_ENTRIES,
     MAX_THREADS,
     PERIODIC_SEAM_TOLERANCE,
+    PERIODIC_SEAM_FLOOR,
 )
 from pmlrs import references
 from pmlrs._core import ControlError, Quadrotor, SingularControlError, Tricycle
@@ -56,6 +57,7 @@ __all__ = [
     "MAX_THREADS",
     "MAX_PROGRAM_BYTES",
     "PERIODIC_SEAM_TOLERANCE",
+    "PERIODIC_SEAM_FLOOR",
     "OutOfBoundsError",
     "PmlError",
     "PmlModel",

@@ -12,9 +12,11 @@ __version__: str
 MAX_AXES: int
 MAX_TABLE_ENTRIES: int
 PERIODIC_SEAM_TOLERANCE: float
+PERIODIC_SEAM_FLOOR: float
 MAX_RECORDED_SAMPLES: int
 MAX_THREADS: int
 MAX_PROGRAM_BYTES: int
+MAX_CHANNEL_ORDER: int
 __all__ = [
     "ChaoticQuadrotor",
     "ChaoticTricycle",
@@ -25,9 +27,11 @@ __all__ = [
     "MAX_TABLE_ENTRIES",
     "MAX_THREADS",
     "MAX_PROGRAM_BYTES",
+    "MAX_CHANNEL_ORDER",
     "Ellipse",
     "OutOfBoundsError",
     "PERIODIC_SEAM_TOLERANCE",
+    "PERIODIC_SEAM_FLOOR",
     "Plant",
     "PmlError",
     "PmlModel",

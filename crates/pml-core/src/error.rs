@@ -86,7 +86,8 @@ pub enum PmlError {
     #[error(
         "values: periodic axis {axis} needs equal values at its first and last vertex, \
          but entry {first_index} is {first} and entry {last_index} is {last} (flat, C order; \
-         tolerance {tolerance:e} of the largest |value|)"
+         tolerance {tolerance:e} of the largest |value| plus {floor:e})",
+        floor = crate::PERIODIC_SEAM_FLOOR
     )]
     PeriodicSeam {
         axis: usize,

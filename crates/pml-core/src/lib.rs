@@ -43,7 +43,8 @@ mod simulation;
 pub use axis::{Axis, Boundary, Location};
 pub use error::PmlError;
 pub use model::{
-    check_grid, grid_points, PmlModel, MAX_AXES, MAX_TABLE_ENTRIES, PERIODIC_SEAM_TOLERANCE,
+    check_grid, grid_points, PmlModel, MAX_AXES, MAX_TABLE_ENTRIES, PERIODIC_SEAM_FLOOR,
+    PERIODIC_SEAM_TOLERANCE,
 };
 
 pub use control_error::{python_float, python_list, ControlError};
@@ -59,6 +60,7 @@ pub use plant::{
 };
 pub use primitives::{
     Grids, PrimitiveSource, PrimitiveTable, QuadrotorTerms, TableSource, TricycleTerms,
+    MAX_PARTIAL_ORDER,
 };
 pub use program::{ProgramPlant, ProgramReference, MAX_PROGRAM_BYTES, MAX_TAPE_OPS};
 pub use reference::{

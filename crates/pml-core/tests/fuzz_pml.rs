@@ -24,7 +24,9 @@
 //!   derivatives whenever their exact bound is representable); NaN gives NaN;
 //! - batches equal single points bit for bit, serial and parallel.
 
-use pml_core::{Axis, Boundary, PmlError, PmlModel, PERIODIC_SEAM_TOLERANCE};
+use pml_core::{
+    Axis, Boundary, PmlError, PmlModel, PERIODIC_SEAM_FLOOR, PERIODIC_SEAM_TOLERANCE,
+};
 use proptest::prelude::*;
 
 /// Cases per target: `PMLRS_FUZZ_CASES`, or 256.
@@ -223,7 +225,8 @@ fn match_seams(shape: &[(usize, bool)], values: &mut [f64], n_outputs: usize) {
 /// The `PeriodicSeam` error a finite table of these axes must give, read off the
 /// rule: periodic axes in order, each seam pair in C order of its first entry.
 fn expected_seam_error(axes: &[Axis], values: &[f64], n_outputs: usize) -> Option<PmlError> {
-    let tolerance = PERIODIC_SEAM_TOLERANCE * values.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    let tolerance = PERIODIC_SEAM_TOLERANCE * values.iter().fold(0.0f64, |a, v| a.max(v.abs()))
+        + PERIODIC_SEAM_FLOOR;
     let lengths: Vec<usize> = axes.iter().map(Axis::len).collect();
     for (k, a) in axes.iter().enumerate() {
         if !matches!(a.boundary(), Boundary::Periodic { .. }) {

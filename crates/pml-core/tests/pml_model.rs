@@ -1,7 +1,9 @@
 //! Properties of PML models (SPEC §1): construction errors, the lookup rule,
 //! boundary policies and derivatives, on random non-uniform grids up to 7 axes.
 
-use pml_core::{grid_points, Axis, Boundary, PmlError, PmlModel, PERIODIC_SEAM_TOLERANCE};
+use pml_core::{
+    grid_points, Axis, Boundary, PmlError, PmlModel, PERIODIC_SEAM_FLOOR, PERIODIC_SEAM_TOLERANCE,
+};
 use proptest::prelude::*;
 
 mod common;
@@ -120,6 +122,54 @@ proptest! {
         let above = value(&model, &x);
         for (a, b) in below.iter().zip(&above) {
             prop_assert!((a - b).abs() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn partials_are_the_gradient_hessian_and_their_differences(
+        model in model(4),
+        f in prop::collection::vec(0.05f64..0.95, 4),
+        order in prop::collection::vec(0usize..4, 1..5),
+    ) {
+        // SPEC §1.4: along one axis the partial is the gradient, along two distinct ones
+        // the Hessian entry, along a repeated axis 0; along three or more distinct axes it
+        // is the difference of the order-lower partial across the cell (linear there).
+        let (n, m) = (model.ndim(), model.n_outputs());
+        let axes: Vec<usize> = order.iter().map(|a| a % n).collect();
+        let x = inside(&model, &f);
+        let partial = |x: &[f64], axes: &[usize]| {
+            let mut out = vec![f64::NAN; m];
+            model.partial_into(x, axes, &mut out).unwrap();
+            out
+        };
+        let found = partial(&x, &axes);
+        let mut distinct = axes.clone();
+        distinct.sort_unstable();
+        distinct.dedup();
+        if distinct.len() < axes.len() {
+            prop_assert!(found.iter().all(|&v| v == 0.0));
+        } else if axes.len() == 1 {
+            let g = gradient(&model, &x);
+            for o in 0..m {
+                prop_assert_eq!(found[o], g[o * n + axes[0]]);
+            }
+        } else if axes.len() == 2 {
+            let h = hessian(&model, &x);
+            for o in 0..m {
+                prop_assert!(close(found[o], h[(o * n + axes[0]) * n + axes[1]], 1e-12));
+            }
+        } else {
+            let (&k, lower) = axes.split_last().unwrap();
+            let d = model.axes()[k].vertices();
+            let cell = d.partition_point(|&v| v <= x[k]).clamp(1, d.len() - 1) - 1;
+            let (mut lo, mut hi) = (x.clone(), x.clone());
+            lo[k] = d[cell] + 0.25 * (d[cell + 1] - d[cell]);
+            hi[k] = d[cell] + 0.75 * (d[cell + 1] - d[cell]);
+            let (a, b) = (partial(&lo, lower), partial(&hi, lower));
+            for o in 0..m {
+                let difference = (b[o] - a[o]) / (hi[k] - lo[k]);
+                prop_assert!(close(found[o], difference, 1e-9), "{} vs {}", found[o], difference);
+            }
         }
     }
 
@@ -402,7 +452,7 @@ fn periodic_tables_with_unequal_seams_are_rejected() {
     assert_eq!(
         err.to_string(),
         "values: periodic axis 0 needs equal values at its first and last vertex, but entry 0 \
-         is 1 and entry 2 is 3.5 (flat, C order; tolerance 1e-9 of the largest |value|)"
+         is 1 and entry 2 is 3.5 (flat, C order; tolerance 1e-9 of the largest |value| plus 1e-12)"
     );
     // 3 × 2 grid, axis 1 periodic, 2 outputs: the seam pairs are (0, 2), (1, 3), (4, 6), …;
     // the first unequal one in C order is reported, axes in order.
@@ -474,8 +524,8 @@ fn periodic_seams_within_the_tolerance_are_accepted() {
         .iter()
         .zip(&at_last)
         .all(|(a, b)| (a - b).abs() < 1e-15));
-    // The tolerance is relative to the largest |value| (here 4).
-    let tolerance = PERIODIC_SEAM_TOLERANCE * 4.0;
+    // The tolerance is relative to the largest |value| (here 4), plus the floor.
+    let tolerance = PERIODIC_SEAM_TOLERANCE * 4.0 + PERIODIC_SEAM_FLOOR;
     let table = |last: f64| vec![1.0, 4.0, -2.0, last];
     let four = || axis(&[0.0, 1.0, 2.0, 3.0], Boundary::Periodic { period: 3.0 });
     PmlModel::new(vec![four()], table(1.0 + 0.5 * tolerance), 1).unwrap();

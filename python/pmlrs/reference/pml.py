@@ -22,7 +22,7 @@ from typing import Union
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["PmlModel", "Policy", "PERIOD_RTOL", "PERIODIC_SEAM_TOLERANCE"]
+__all__ = ["PmlModel", "Policy", "PERIOD_RTOL", "PERIODIC_SEAM_TOLERANCE", "PERIODIC_SEAM_FLOOR"]
 
 #: A boundary policy (SPEC §1.2): ``"extrapolate"``, ``"clamp"``, ``"error"``
 #: or ``("periodic", P)``.
@@ -34,6 +34,10 @@ PERIOD_RTOL = 1e-12
 #: Tolerance, relative to the table's largest |value|, within which a periodic
 #: axis' first and last vertex values must agree (SPEC §1.2).
 PERIODIC_SEAM_TOLERANCE = 1e-9
+
+#: Absolute part of the seam tolerance (SPEC §1.2): rounding at the seam of a
+#: function whose samples are all near 0 (``sin`` on ``[-π, 0, π]``).
+PERIODIC_SEAM_FLOOR = 1e-12
 
 _NAMED_POLICIES = ("extrapolate", "clamp", "error")
 
@@ -185,10 +189,11 @@ def _check_periodic_seams(table: NDArray[np.float64], boundary: tuple[Policy, ..
     The wrapped model is only one continuous function if, on every periodic
     axis k, ``values[..., 0, ...]`` and ``values[..., n_k - 1, ...]`` (index
     k) agree, for every output, to :data:`PERIODIC_SEAM_TOLERANCE` times the
-    largest |value| of the table. The error names the first offending pair by
-    flat C-order indices into the table, axes checked in order.
+    largest |value| of the table plus :data:`PERIODIC_SEAM_FLOOR`. The error
+    names the first offending pair by flat C-order indices into the table, axes
+    checked in order.
     """
-    tolerance = PERIODIC_SEAM_TOLERANCE * float(np.max(np.abs(table)))
+    tolerance = PERIODIC_SEAM_TOLERANCE * float(np.max(np.abs(table))) + PERIODIC_SEAM_FLOOR
     for k, policy in enumerate(boundary):
         if not isinstance(policy, tuple):  # only ("periodic", P) has a seam
             continue
@@ -203,7 +208,8 @@ def _check_periodic_seams(table: NDArray[np.float64], boundary: tuple[Policy, ..
                 f"values: periodic axis {k} needs equal values at its first and last vertex, "
                 f"but entry {at_first} is {_rust_float(table.flat[at_first])} and entry "
                 f"{at_last} is {_rust_float(table.flat[at_last])} (flat, C order; tolerance "
-                f"{Decimal(repr(PERIODIC_SEAM_TOLERANCE)):e} of the largest |value|)"
+                f"{Decimal(repr(PERIODIC_SEAM_TOLERANCE)):e} of the largest |value| plus "
+                f"{Decimal(repr(PERIODIC_SEAM_FLOOR)):e})"
             )
 
 
@@ -235,7 +241,8 @@ class PmlModel:
         :class:`ValueError`) or ``("periodic", P)`` (``x`` is wrapped to
         ``d0 + ((x - d0) mod P)``; requires ``d[-1] - d[0] == P`` to 1e-12
         relative, and equal table values at the axis' first and last vertex
-        to :data:`PERIODIC_SEAM_TOLERANCE` of the largest |value|).
+        to :data:`PERIODIC_SEAM_TOLERANCE` of the largest |value| plus
+        :data:`PERIODIC_SEAM_FLOOR`).
 
     Raises
     ------

@@ -45,6 +45,7 @@ from typing import TYPE_CHECKING, Any, TypeGuard
 
 import sympy as sp
 
+from .. import _core
 from .errors import ProgramError, UnsupportedFunctionError
 from .tape import BINARY_OPS, LOAD_OPS, UNARY_OPS, UnsupportedExpression, compile_tape
 
@@ -75,8 +76,8 @@ TAPE_LOADS = {
 }
 #: Most ops (over all tapes) a loader accepts.
 MAX_PROGRAM_OPS = 10_000_000
-#: Highest total derivative order of a channel a loader accepts.
-MAX_CHANNEL_ORDER = 16
+#: Highest total derivative order of a channel a loader accepts (the core's).
+MAX_CHANNEL_ORDER = _core.MAX_CHANNEL_ORDER
 #: Relative tolerance of a periodic coordinate's span (SPEC §1.2).
 PERIOD_RTOL = 1e-12
 

@@ -39,7 +39,7 @@ pub(super) fn kernel(model: &PmlModel, kernel: Kernel) -> Option<VectorKernel> {
         Kernel::Value => VALUE,
         Kernel::Gradient => GRADIENT,
         Kernel::ValueGradient => VALUE_GRADIENT,
-        Kernel::Hessian => return None,
+        Kernel::Hessian | Kernel::Partial(_) => return None,
     };
     macro_rules! by_axes {
         ($tag:expr) => {

@@ -19,6 +19,11 @@ pub const MAX_TABLE_ENTRIES: usize = 1 << 31;
 /// axis's first and last vertex values must agree (SPEC §1.2).
 pub const PERIODIC_SEAM_TOLERANCE: f64 = 1e-9;
 
+/// Absolute part of the seam tolerance (SPEC §1.2): a function sampled at the
+/// seam of its period differs there by rounding, which is not relative to the
+/// table when its samples are all near 0 (`sin` on `[-π, 0, π]`).
+pub const PERIODIC_SEAM_FLOOR: f64 = 1e-12;
+
 /// Points located together, axis by axis, in a batch.
 const BLOCK: usize = 64;
 
@@ -81,11 +86,12 @@ impl PmlModel {
     }
 
     /// On every periodic axis, the values at its first and last vertex agree to
-    /// [`PERIODIC_SEAM_TOLERANCE`], so the wrapped model is the same function on
+    /// [`PERIODIC_SEAM_TOLERANCE`] of the largest |value| plus
+    /// [`PERIODIC_SEAM_FLOOR`], so the wrapped model is the same function on
     /// both sides of the seam (SPEC §1.2) in every implementation.
     fn check_periodic_seams(&self) -> Result<(), PmlError> {
         let scale = self.values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        let tolerance = PERIODIC_SEAM_TOLERANCE * scale;
+        let tolerance = PERIODIC_SEAM_TOLERANCE * scale + PERIODIC_SEAM_FLOOR;
         for (axis, a) in self.axes.iter().enumerate() {
             if !matches!(a.boundary(), Boundary::Periodic { .. }) {
                 continue;
@@ -201,6 +207,30 @@ impl PmlModel {
         self.check_point(x)?;
         check_len(out.len(), self.n_outputs * self.ndim() * self.ndim())?;
         self.dispatch(x, Kernel::Hessian, out)
+    }
+
+    /// The cell-wise partial along `axes` (each an axis index, in any order) at
+    /// `x` into `out` (m): 0 when an axis repeats, else the corner sum with a
+    /// slope on every axis in `axes` (SPEC §1.4; one of them is the gradient, two
+    /// distinct ones a Hessian entry).
+    pub fn partial_into(&self, x: &[f64], axes: &[usize], out: &mut [f64]) -> Result<(), PmlError> {
+        self.check_point(x)?;
+        check_len(out.len(), self.n_outputs)?;
+        let mut mask = 0u16;
+        for &a in axes {
+            if a >= self.ndim() {
+                return Err(PmlError::WrongDimension {
+                    expected: self.ndim(),
+                    found: a + 1,
+                });
+            }
+            if mask & (1 << a) != 0 {
+                out.fill(0.0);
+                return Ok(());
+            }
+            mask |= 1 << a;
+        }
+        self.dispatch(x, Kernel::Partial(mask), out)
     }
 
     /// Values at many points: `points` is (K × N) row-major, `out` (K × m).
@@ -489,6 +519,13 @@ impl PmlModel {
             }
             match kernel {
                 Kernel::Value => out[o] = reduce(n, values, work, &weight),
+                Kernel::Partial(mask) => {
+                    let mut c = weight;
+                    (0..n)
+                        .filter(|k| mask & (1 << k) != 0)
+                        .for_each(|k| c[n - 1 - k] = slope[n - 1 - k]);
+                    out[o] = reduce(n, values, work, &c);
+                }
                 Kernel::Gradient | Kernel::ValueGradient => {
                     let offset = if kernel == Kernel::ValueGradient {
                         out[o] = reduce(n, values, work, &weight);
@@ -550,6 +587,8 @@ enum Kernel {
     Gradient,
     ValueGradient,
     Hessian,
+    /// One partial along distinct axes, a bit per axis (m numbers).
+    Partial(u16),
 }
 
 impl Kernel {
@@ -560,6 +599,7 @@ impl Kernel {
             Kernel::Gradient => m * n,
             Kernel::ValueGradient => m * (1 + n),
             Kernel::Hessian => m * n * n,
+            Kernel::Partial(_) => m,
         }
     }
 }

@@ -18,7 +18,9 @@ mod table;
 mod tricycle;
 
 pub use quadrotor::QuadrotorTerms;
-pub use table::{Channel, Group, Partial, PrimitiveSource, PrimitiveTable, TableSource};
+pub use table::{
+    Channel, Group, Partial, PrimitiveSource, PrimitiveTable, TableSource, MAX_PARTIAL_ORDER,
+};
 pub use tricycle::TricycleTerms;
 
 use crate::{ControlError, PlantDescription, PmlModel};
@@ -89,13 +91,15 @@ impl Grids {
 
 /// What one PML lookup returns.
 #[derive(Debug, Clone, Copy)]
-pub(crate) enum Lookup {
+pub(crate) enum Lookup<'a> {
     /// The value (m).
     Value,
     /// The value (m) then the cell-wise gradient (m × N).
     ValueGradient,
     /// The cell-wise Hessian (m × N × N).
     Hessian,
+    /// The cell-wise partial along these distinct axes (m).
+    Partial(&'a [usize]),
 }
 
 /// One lookup of `model` at `x` into `out`, allocation-free.
@@ -109,6 +113,7 @@ pub(crate) fn lookup(model: &PmlModel, x: &[f64], what: Lookup, out: &mut [f64])
         Lookup::Value => model.value_into(x, out),
         Lookup::ValueGradient => model.value_gradient_into(x, out),
         Lookup::Hessian => model.hessian_into(x, out),
+        Lookup::Partial(axes) => model.partial_into(x, axes, out),
     };
     if result.is_err() {
         out.fill(f64::NAN);

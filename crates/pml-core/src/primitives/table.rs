@@ -1,6 +1,6 @@
 //! Primitive tables (SPEC §2, §8.3): a plant's named functions, grouped by the
-//! PML coordinates they depend on, with the channels (value, first and second
-//! partials) its Lie terms read. [`TableSource`] derives all three variants of
+//! PML coordinates they depend on, with the channels (value and partials of
+//! any order) its Lie terms read. [`TableSource`] derives all three variants of
 //! any table once, so no plant writes a source of its own.
 
 use std::borrow::Cow;
@@ -8,6 +8,9 @@ use std::fmt::Debug;
 
 use super::{lookup, Lookup};
 use crate::{Axis, ControlError, ControllerVariant, PmlCoordinate, PmlModel, MAX_AXES};
+
+/// Highest order of a channel's partial (SPEC §8.3).
+pub const MAX_PARTIAL_ORDER: usize = 16;
 
 /// Which derivative of its function a channel holds; axes are indices into the group's coordinates.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -18,6 +21,47 @@ pub enum Partial {
     First(u8),
     /// `∂²f/∂z_j∂z_k`, `j <= k`.
     Second(u8, u8),
+    /// A partial of order 3 to [`MAX_PARTIAL_ORDER`]: `axes[..order]`, non-decreasing
+    /// (the rest 0); a relative degree above 3 can need them (SPEC §8.3).
+    Higher {
+        /// Number of axes.
+        order: u8,
+        /// The axes differentiated by, one entry per derivative.
+        axes: [u8; MAX_PARTIAL_ORDER],
+    },
+}
+
+impl Partial {
+    /// The partial along `axes` (non-decreasing, at most [`MAX_PARTIAL_ORDER`]),
+    /// in its shortest form; `None` for axes out of order or too many.
+    pub fn along(axes: &[u8]) -> Option<Self> {
+        if axes.len() > MAX_PARTIAL_ORDER || axes.windows(2).any(|w| w[0] > w[1]) {
+            return None;
+        }
+        Some(match *axes {
+            [] => Partial::Value,
+            [a] => Partial::First(a),
+            [j, k] => Partial::Second(j, k),
+            _ => {
+                let mut all = [0; MAX_PARTIAL_ORDER];
+                all[..axes.len()].copy_from_slice(axes);
+                Partial::Higher {
+                    order: axes.len() as u8,
+                    axes: all,
+                }
+            }
+        })
+    }
+
+    /// The axes differentiated by, one per derivative (`[]` for the value).
+    pub fn axes(&self) -> Vec<u8> {
+        match *self {
+            Partial::Value => vec![],
+            Partial::First(a) => vec![a],
+            Partial::Second(j, k) => vec![j, k],
+            Partial::Higher { order, axes } => axes[..usize::from(order)].to_vec(),
+        }
+    }
 }
 
 /// One channel: a named function or one of its partials.
@@ -122,6 +166,20 @@ struct GroupPlan {
     direct: bool,
     /// Cell-wise: each channel's index in `[value | gradient | Hessian | 0.0]`.
     gather: Box<[u16]>,
+    /// Cell-wise: the partials of order 3 and more along distinct axes, each
+    /// its own lookup after the gather (whose entry for them is the 0).
+    higher: Box<[HigherPartial]>,
+}
+
+/// A cell-wise partial along distinct axes of order 3 or more (SPEC §1.4).
+#[derive(Debug, Clone)]
+struct HigherPartial {
+    /// The channel's index in the group.
+    channel: usize,
+    /// Its function's value index in the group's PML model.
+    value: usize,
+    /// The axes differentiated by.
+    axes: Box<[usize]>,
 }
 
 impl GroupPlan {
@@ -288,6 +346,12 @@ impl<T: PrimitiveTable> PrimitiveSource for TableSource<T> {
                         (false, 8..32) => cellwise::<32>(plan, model, x, out),
                         (false, _) => cellwise::<SCRATCH>(plan, model, x, out),
                     });
+                    for h in plan.higher.iter() {
+                        let mut all = [0.0; SCRATCH];
+                        let all = &mut all[..model.n_outputs()];
+                        plan.with_point(z, |x| lookup(model, x, Lookup::Partial(&h.axes), all));
+                        out[h.channel] = all[h.value];
+                    }
                 }
             }
         }
@@ -410,6 +474,14 @@ fn plan(table: &impl PrimitiveTable, cellwise: bool) -> Result<Box<[GroupPlan]>,
                                 m * (1 + n) + (v * n + usize::from(j)) * n + usize::from(k)
                             }
                         }
+                        Partial::Higher { order, axes }
+                            if (3..=MAX_PARTIAL_ORDER).contains(&usize::from(order))
+                                && Partial::along(&axes[..usize::from(order)]) == Some(c.partial)
+                                && usize::from(axes[usize::from(order) - 1]) < n =>
+                        {
+                            // 0 when an axis repeats, else a lookup of its own (`higher`)
+                            zero
+                        }
                         partial => {
                             return Err(malformed(
                                 g,
@@ -423,6 +495,20 @@ fn plan(table: &impl PrimitiveTable, cellwise: bool) -> Result<Box<[GroupPlan]>,
                     Ok(index)
                 })
                 .collect::<Result<Vec<usize>, _>>()?;
+            let higher = group
+                .channels
+                .iter()
+                .enumerate()
+                .filter_map(|(channel, c)| {
+                    let axes = c.partial.axes();
+                    let distinct = axes.windows(2).all(|w| w[0] < w[1]);
+                    (axes.len() > 2 && distinct).then(|| HigherPartial {
+                        channel,
+                        value: values.iter().position(|&f| f == c.function).unwrap_or(0),
+                        axes: axes.into_iter().map(usize::from).collect(),
+                    })
+                })
+                .collect();
             let direct = cellwise
                 && gather.len() >= m * (1 + n)
                 && gather[..m * (1 + n)]
@@ -447,6 +533,7 @@ fn plan(table: &impl PrimitiveTable, cellwise: bool) -> Result<Box<[GroupPlan]>,
                 } else {
                     Box::new([])
                 },
+                higher: if cellwise { higher } else { Box::new([]) },
             };
             offset += plan.len;
             Ok(plan)
@@ -555,12 +642,11 @@ pub(crate) mod tests {
             }
         }
         for (g, _, c) in all_channels(table) {
-            if let Partial::Second(j, _) = c.partial {
-                // the test below differentiates the first partial
-                assert!(
-                    index_of(table, g, &c.function, Partial::First(j)).is_some(),
-                    "{c:?}"
-                );
+            let axes = c.partial.axes();
+            if let Some((_, lower)) = axes.split_last() {
+                // the test below differentiates the partial one order lower
+                let lower = Partial::along(lower).unwrap();
+                assert!(index_of(table, g, &c.function, lower).is_some(), "{c:?}");
             }
         }
     }
@@ -571,11 +657,11 @@ pub(crate) mod tests {
         for z in interior_points(table) {
             let here = channels(table, ControllerVariant::Exact, &z);
             for (g, k, c) in all_channels(table) {
-                let (lower, along) = match c.partial {
-                    Partial::Value => continue,
-                    Partial::First(a) => (Partial::Value, a),
-                    Partial::Second(j, k) => (Partial::First(j), k),
+                let axes = c.partial.axes();
+                let Some((&along, lower)) = axes.split_last() else {
+                    continue;
                 };
+                let lower = Partial::along(lower).unwrap();
                 let lower = index_of(table, g, &c.function, lower).unwrap();
                 let axis = table.groups()[g].coordinates[usize::from(along)];
                 let (mut up, mut down) = (z.clone(), z.clone());
@@ -693,6 +779,8 @@ pub(crate) mod tests {
                     z[coordinates[usize::from(j)]] += 0.4 * width(coordinates[usize::from(j)]);
                     (0.0, z)
                 }
+                // no built-in table has one; `tests/program.rs` checks them
+                Partial::Higher { .. } => continue,
                 Partial::Second(j, k) => {
                     let (j, k) = (coordinates[usize::from(j)], coordinates[usize::from(k)]);
                     let f = |a, b| exact(&vertex(&[(j, a), (k, b)]))[value];

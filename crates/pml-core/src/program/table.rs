@@ -1,7 +1,7 @@
 //! A program's atoms as a primitive table (SPEC §8.3): one group per atom,
 //! its channels (value and the partials the Lie terms use) laid out value
-//! first, then first and second partials by axis, so the cell-wise lookup can
-//! write them in place.
+//! first, then partials by order and axis, so the cell-wise lookup can write
+//! the value and gradient in place.
 
 use std::borrow::Cow;
 use std::sync::Arc;
@@ -9,7 +9,7 @@ use std::sync::Arc;
 use serde_json::Value;
 
 use super::{bad, count, field, Compiled};
-use crate::primitives::{Channel, Group, Partial, PrimitiveTable};
+use crate::primitives::{Channel, Group, Partial, PrimitiveTable, MAX_PARTIAL_ORDER};
 use crate::{ControlError, PmlCoordinate, MAX_AXES};
 
 /// Program channel k is table channel `map[k]`.
@@ -38,7 +38,7 @@ pub(crate) struct AtomTable {
 
 impl AtomTable {
     /// Parses `atoms` over `coordinates`; every channel is a partial of order
-    /// at most 2 along the atom's own axes, and the value comes first. Atoms
+    /// at most [`MAX_PARTIAL_ORDER`] along the atom's own axes, and the value comes first. Atoms
     /// over the same coordinates share one group (one PML model, one lookup).
     pub(crate) fn parse(
         value: &Value,
@@ -75,7 +75,7 @@ impl AtomTable {
                     channels.extend(partials.iter().map(|&p| (rank(p, v), a, p)));
                 }
             }
-            channels.sort_by_key(|c| c.0);
+            channels.sort_by(|a, b| a.0.cmp(&b.0));
             for (a, (_, _, partials)) in atoms.iter().enumerate() {
                 for p in partials {
                     if let Some(j) = channels.iter().position(|c| c.1 == a && c.2 == *p) {
@@ -165,17 +165,14 @@ fn atom(
 }
 
 /// A channel's sort key in its group: order, atom, axes.
-type Rank = (u8, usize, u8, u8);
+type Rank = (usize, usize, Vec<u8>);
 
 /// The table position of a partial of the group's `v`-th atom: values first,
 /// then first partials atom by atom (the cell-wise lookup's own layout), then
-/// second partials.
+/// second partials, then higher ones, each order atom by atom.
 fn rank(p: Partial, v: usize) -> Rank {
-    match p {
-        Partial::Value => (0, v, 0, 0),
-        Partial::First(a) => (1, v, a, 0),
-        Partial::Second(j, k) => (2, v, j, k),
-    }
+    let axes = p.axes();
+    (axes.len(), v, axes)
 }
 
 /// A channel `[axes...]` (sorted local axes; `[]` the value) over `n` axes.
@@ -189,16 +186,13 @@ fn partial(value: &Value, n: usize) -> Result<Partial, String> {
             _ => Err(format!("axis {v} is not one of the atom's {n}")),
         })
         .collect::<Result<Vec<u8>, _>>()?;
-    match axes.as_slice() {
-        [] => Ok(Partial::Value),
-        [a] => Ok(Partial::First(*a)),
-        [j, k] if j <= k => Ok(Partial::Second(*j, *k)),
-        [_, _] => Err("axes must be in increasing order".into()),
-        _ => Err(format!(
-            "partials of order {} are not supported (at most 2)",
+    if axes.len() > MAX_PARTIAL_ORDER {
+        return Err(format!(
+            "partials of order {} are not supported (at most {MAX_PARTIAL_ORDER})",
             axes.len()
-        )),
+        ));
     }
+    Partial::along(&axes).ok_or_else(|| "axes must be in non-decreasing order".into())
 }
 
 /// The primitive table of a compiled program: the atoms, filled from the
