@@ -27,8 +27,8 @@ mod _core {
     use crate::errors::{ControlError, SingularControlError};
     #[pymodule_export]
     use crate::plant::{
-        builtin_plant_names, program_plant, program_source, py_builtin_plant, PyPlant, PyQuadrotor,
-        PyTricycle,
+        builtin_plant_names, program_backend, program_plant, program_source, py_builtin_plant,
+        PyPlant, PyQuadrotor, PyTricycle,
     };
     #[pymodule_export]
     use crate::reference::{

@@ -2,7 +2,9 @@
 
 use std::f64::consts::FRAC_PI_3;
 
-use pml_core::{builtin_plant, AnyPlant, ProgramPlant, Quadrotor, Tricycle, BUILTIN_PLANTS};
+use pml_core::{
+    builtin_plant, AnyPlant, Backend, ProgramPlant, Quadrotor, Tricycle, BUILTIN_PLANTS,
+};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple, PyType};
 
@@ -411,17 +413,20 @@ pub fn builtin_plant_names<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyTuple>
 
 /// The plant of a compiled symbolic model (SPEC §8.4): ``source`` is the
 /// ``pmlrs-program`` JSON text that :meth:`pmlrs.SymbolicPlant.program` emits,
-/// validated in full; ``parameters`` (constructor order) replace its values.
+/// validated in full; ``parameters`` (constructor order) replace its values;
+/// ``backend`` is ``"native"`` (machine code) or ``"interpreted"``.
 #[pyfunction]
-#[pyo3(signature = (source, parameters = None))]
+#[pyo3(signature = (source, parameters = None, backend = "native"))]
 pub fn program_plant<'py>(
     py: Python<'py>,
     source: &str,
     parameters: Option<Vec<f64>>,
+    backend: &str,
 ) -> PyResult<Bound<'py, PyAny>> {
+    let backend = Backend::from_name(backend).map_err(control_error)?;
     let plant = py
         .detach(|| {
-            let plant = ProgramPlant::from_json(source)?;
+            let plant = ProgramPlant::from_json_with(source, backend)?;
             match parameters {
                 Some(values) => plant.with_parameters(&values),
                 None => Ok(plant),
@@ -429,6 +434,16 @@ pub fn program_plant<'py>(
         })
         .map_err(control_error)?;
     plant_object(py, AnyPlant::new(plant))
+}
+
+/// How a program plant's tapes run (``"native"`` or ``"interpreted"``), ``None``
+/// for a built-in plant.
+#[pyfunction]
+pub fn program_backend(plant: &Bound<'_, PyAny>) -> PyResult<Option<&'static str>> {
+    let plant = extract_plant("plant", plant)?;
+    Ok(plant
+        .downcast_ref::<ProgramPlant>()
+        .map(|p| p.backend().name()))
 }
 
 /// The program text of a program plant, ``None`` for a built-in one.

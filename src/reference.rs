@@ -4,8 +4,8 @@ use std::f64::consts::{FRAC_PI_2, FRAC_PI_3};
 use std::sync::Arc;
 
 use pml_core::{
-    buffer, python_float, reference_derivatives, reference_rhs, ChaoticQuadrotor, ChaoticTricycle,
-    Lorenz, PathReference, ProgramReference, Reference, Scenario, PAPER_WAYPOINTS,
+    buffer, python_float, reference_derivatives, reference_rhs, Backend, ChaoticQuadrotor,
+    ChaoticTricycle, Lorenz, PathReference, ProgramReference, Reference, Scenario, PAPER_WAYPOINTS,
 };
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
@@ -530,10 +530,13 @@ impl PyChaoticQuadrotor {
 }
 
 /// The reference of a ``pmlrs-reference`` program (SPEC §8.5), validated in
-/// full; :func:`pmlrs.references.Symbolic` compiles one from SymPy.
+/// full; :func:`pmlrs.references.Symbolic` compiles one from SymPy. ``backend``
+/// is ``"native"`` (machine code) or ``"interpreted"``.
 #[pyfunction]
-pub fn program_reference(source: &str) -> PyResult<PyReference> {
-    let inner = ProgramReference::from_json(source).map_err(control_error)?;
+#[pyo3(signature = (source, backend = "native"))]
+pub fn program_reference(source: &str, backend: &str) -> PyResult<PyReference> {
+    let backend = Backend::from_name(backend).map_err(control_error)?;
+    let inner = ProgramReference::from_json_with(source, backend).map_err(control_error)?;
     let repr = format!(
         "Reference(program={:?}, orders={:?})",
         inner.plant(),

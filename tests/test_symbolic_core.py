@@ -221,3 +221,39 @@ def test_random_plants_found_by_hypothesis_match_the_reference(dynamics, third):
             mine, theirs = ctrl.lie_terms(x), lie_terms(plant, variant, x)
             for a, b in zip([*mine.derivatives, mine.b, mine.A], [*theirs.derivatives, theirs.b, theirs.A]):
                 np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("scenario", ["tricycle-ellipse", "quadrotor-spiral-descent", "quadrotor-waypoints"])
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_machine_code_and_the_interpreter_give_the_same_runs_bit_for_bit(twins, scenario, variant):
+    # SPEC §8.4: the native backend compiles the same instructions, with the same
+    # roundings and the same std functions, so the two backends are one function.
+    sc = pmlrs.Scenario.named(scenario)
+    source = twins[sc.plant.name].program_bytes().decode("utf-8")
+    native = _core.program_plant(source)
+    interpreted = _core.program_plant(source, backend="interpreted")
+    assert (_core.program_backend(native), _core.program_backend(interpreted)) == ("native", "interpreted")
+    runs = []
+    for plant in (native, interpreted):
+        ctrl = pmlrs.Controller(plant, variant)
+        runs.append(_core.simulate(plant, ctrl._core, sc.reference, sc.initial_state, sc.dt, 4.0, 1))
+    a, b = runs
+    assert a["status"] == b["status"] == "ok" and a.keys() == b.keys()
+    assert a["state"].shape == (401, sc.plant.n_states)
+    for key, value in a.items():
+        if isinstance(value, np.ndarray):
+            assert np.array_equal(value, b[key]), key
+
+
+def test_a_symbolic_reference_runs_the_same_in_both_backends():
+    t = sp.Symbol("t")
+    reference = pmlrs.references.Symbolic(t, [sp.sin(t) * sp.exp(-t / 5), sp.atan(t) ** 2])
+    make, (source,) = reference.__reduce__()  # a program reference pickles as its source
+    assert make is _core.program_reference
+    native, interpreted = _core.program_reference(source), _core.program_reference(source, backend="interpreted")
+    for tt in np.linspace(0.0, 7.0, 29):
+        for a, b in zip(native.derivatives(tt), interpreted.derivatives(tt)):
+            assert np.array_equal(a, b)
+    for make in (lambda: _core.program_plant("{}", backend="jit"), lambda: _core.program_reference("{}", backend="jit")):
+        with pytest.raises(pmlrs.ControlError, match="backend must be 'native' or 'interpreted', got 'jit'"):
+            make()

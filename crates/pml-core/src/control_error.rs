@@ -82,6 +82,9 @@ pub enum ControlError {
     /// A controller variant that is not one of SPEC §2's.
     #[error("unknown controller variant '{name}'; expected 'exact', 'pml' or 'pml-cellwise'")]
     UnknownVariant { name: String },
+    /// A program backend that is not one of SPEC §8.4's.
+    #[error("backend must be 'native' or 'interpreted', got '{name}'")]
+    UnknownBackend { name: String },
     /// A grid override for a coordinate the plant's PMLs do not use.
     #[error("grids: unknown coordinate '{name}' for the {plant}; expected one of {expected}")]
     UnknownGrid {

@@ -62,7 +62,9 @@ pub use primitives::{
     Grids, PrimitiveSource, PrimitiveTable, QuadrotorTerms, TableSource, TricycleTerms,
     MAX_PARTIAL_ORDER,
 };
-pub use program::{ProgramPlant, ProgramReference, MAX_PROGRAM_BYTES, MAX_TAPE_OPS};
+pub use program::{
+    Backend, ProgramPlant, ProgramReference, MAX_NATIVE_INSTRS, MAX_PROGRAM_BYTES, MAX_TAPE_OPS,
+};
 pub use reference::{
     reference_derivatives, reference_rhs, ChaoticQuadrotor, ChaoticTricycle, HarmonicSegment,
     Lorenz, PathReference, Reference, PAPER_WAYPOINTS,

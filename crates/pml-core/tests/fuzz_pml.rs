@@ -24,9 +24,7 @@
 //!   derivatives whenever their exact bound is representable); NaN gives NaN;
 //! - batches equal single points bit for bit, serial and parallel.
 
-use pml_core::{
-    Axis, Boundary, PmlError, PmlModel, PERIODIC_SEAM_FLOOR, PERIODIC_SEAM_TOLERANCE,
-};
+use pml_core::{Axis, Boundary, PmlError, PmlModel, PERIODIC_SEAM_FLOOR, PERIODIC_SEAM_TOLERANCE};
 use proptest::prelude::*;
 
 /// Cases per target: `PMLRS_FUZZ_CASES`, or 256.

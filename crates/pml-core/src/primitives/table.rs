@@ -476,7 +476,8 @@ fn plan(table: &impl PrimitiveTable, cellwise: bool) -> Result<Box<[GroupPlan]>,
                         }
                         Partial::Higher { order, axes }
                             if (3..=MAX_PARTIAL_ORDER).contains(&usize::from(order))
-                                && Partial::along(&axes[..usize::from(order)]) == Some(c.partial)
+                                && Partial::along(&axes[..usize::from(order)])
+                                    == Some(c.partial)
                                 && usize::from(axes[usize::from(order) - 1]) < n =>
                         {
                             // 0 when an axis repeats, else a lookup of its own (`higher`)

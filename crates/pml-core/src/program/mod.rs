@@ -6,6 +6,7 @@
 //! so the three variants come from the same [`TableSource`] as the built-ins'.
 
 mod controller;
+mod native;
 mod reference;
 mod table;
 mod tape;
@@ -16,6 +17,7 @@ use std::sync::Arc;
 
 use serde_json::{Map, Value};
 
+pub use native::MAX_NATIVE_INSTRS;
 pub use reference::ProgramReference;
 pub use tape::MAX_TAPE_OPS;
 
@@ -31,8 +33,37 @@ use crate::{
 /// The largest program text accepted.
 pub const MAX_PROGRAM_BYTES: usize = 64 << 20;
 
+/// How a program's tapes run (SPEC §8.4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Backend {
+    /// Machine code compiled by Cranelift when the program is loaded (tapes it
+    /// cannot compile are interpreted); the default.
+    #[default]
+    Native,
+    /// The register interpreter: no compile time, the same numbers bit for bit.
+    Interpreted,
+}
+
+impl Backend {
+    /// Its name in Python: `"native"` or `"interpreted"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Backend::Native => "native",
+            Backend::Interpreted => "interpreted",
+        }
+    }
+
+    /// The backend named `name`.
+    pub fn from_name(name: &str) -> Result<Self, ControlError> {
+        [Backend::Native, Backend::Interpreted]
+            .into_iter()
+            .find(|b| b.name() == name)
+            .ok_or_else(|| ControlError::UnknownBackend { name: name.into() })
+    }
+}
+
 /// A validated program: the description, the parameter values and the tapes.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub(crate) struct Compiled {
     pub(crate) description: PlantDescription,
     pub(crate) parameters: Vec<f64>,
@@ -48,6 +79,17 @@ pub(crate) struct Compiled {
 }
 
 impl Compiled {
+    /// Every tape.
+    fn tapes_mut(&mut self) -> [&mut Tape; 5] {
+        [
+            &mut self.rhs,
+            &mut self.output,
+            &mut self.physical_inputs,
+            &mut self.channels,
+            &mut self.lie,
+        ]
+    }
+
     /// Registers enough for any of the tapes.
     pub(crate) fn registers(&self) -> usize {
         [
@@ -72,13 +114,34 @@ pub struct ProgramPlant {
 }
 
 impl ProgramPlant {
-    /// Parses and validates `source` (a `pmlrs-program` JSON text).
+    /// Parses and validates `source` (a `pmlrs-program` JSON text), compiled to
+    /// machine code ([`Backend::Native`]).
     pub fn from_json(source: &str) -> Result<Self, ControlError> {
+        Self::from_json_with(source, Backend::Native)
+    }
+
+    /// [`from_json`](Self::from_json) with the tapes run by `backend`.
+    pub fn from_json_with(source: &str, backend: Backend) -> Result<Self, ControlError> {
         let object = document(source, "pmlrs-program")?;
+        let mut compiled = compile(&object)?;
+        if backend == Backend::Native {
+            compiled.tapes_mut().into_iter().for_each(Tape::to_native);
+        }
         Ok(Self {
             source: source.into(),
-            compiled: Arc::new(compile(&object)?),
+            compiled: Arc::new(compiled),
         })
+    }
+
+    /// [`Backend::Native`] if every tape runs as machine code.
+    pub fn backend(&self) -> Backend {
+        let c = &self.compiled;
+        let tapes = [&c.rhs, &c.output, &c.physical_inputs, &c.channels, &c.lie];
+        if tapes.iter().all(|t| t.is_native()) {
+            Backend::Native
+        } else {
+            Backend::Interpreted
+        }
     }
 
     /// The program text it was built from (for pickling).
@@ -87,14 +150,19 @@ impl ProgramPlant {
     }
 
     /// The same program with other parameter values (a controller's belief, or a
-    /// parameter study), validated like the program's own.
+    /// parameter study), validated like the program's own. Parameters are loads
+    /// of the tapes, so the compiled tapes are shared, not compiled again.
     pub fn with_parameters(&self, values: &[f64]) -> Result<Self, ControlError> {
         let names = &self.compiled.description.parameter_names;
         check_vector("parameters", values, names)?;
         let mut object = document(&self.source, "pmlrs-program")?;
         object.insert("parameters".into(), serde_json::json!(values));
-        let source = Value::Object(object).to_string();
-        Self::from_json(&source)
+        let mut compiled = Compiled::clone(&self.compiled);
+        compiled.parameters = values.to_vec();
+        Ok(Self {
+            source: Value::Object(object).to_string().into(),
+            compiled: Arc::new(compiled),
+        })
     }
 
     pub(crate) fn compiled(&self) -> &Arc<Compiled> {

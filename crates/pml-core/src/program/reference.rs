@@ -7,7 +7,7 @@ use std::cell::RefCell;
 use serde_json::Value;
 
 use super::tape::{Loads, Tape};
-use super::{bad, count, document, field};
+use super::{bad, count, document, field, Backend};
 use crate::{ControlError, Reference};
 
 thread_local! {
@@ -31,6 +31,11 @@ impl ProgramReference {
     /// "name", "orders", "duration" (null or > 0), "tape"}`, the tape from
     /// `["x", 0]` (= t) to the stacked derivatives.
     pub fn from_json(source: &str) -> Result<Self, ControlError> {
+        Self::from_json_with(source, Backend::Native)
+    }
+
+    /// [`from_json`](Self::from_json) with the tape run by `backend`.
+    pub fn from_json_with(source: &str, backend: Backend) -> Result<Self, ControlError> {
         let object = &document(source, "pmlrs-reference")?;
         let name = field(object, "name")?
             .as_str()
@@ -63,7 +68,10 @@ impl ProgramReference {
                 }
             },
         };
-        let tape = Tape::parse("tape", field(object, "tape")?, outputs, loads)?;
+        let mut tape = Tape::parse("tape", field(object, "tape")?, outputs, loads)?;
+        if backend == Backend::Native {
+            tape.to_native();
+        }
         Ok(Self {
             source: source.into(),
             name,
@@ -76,6 +84,15 @@ impl ProgramReference {
     /// The program text it was built from (for pickling).
     pub fn source(&self) -> &str {
         &self.source
+    }
+
+    /// How its tape runs.
+    pub fn backend(&self) -> Backend {
+        if self.tape.is_native() {
+            Backend::Native
+        } else {
+            Backend::Interpreted
+        }
     }
 }
 

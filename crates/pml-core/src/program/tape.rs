@@ -5,6 +5,7 @@
 
 use serde_json::Value;
 
+use super::native::{self, Native};
 use crate::ControlError;
 
 /// One op of a tape as written: a load, a constant, or an instruction whose
@@ -74,7 +75,7 @@ pub const MAX_TAPE_OPS: usize = 1 << 20;
 /// Loads and constants are slots, not instructions, and a product used once
 /// by a sum is fused into it (same two roundings, one dispatch).
 #[derive(Debug, Clone, Copy, PartialEq)]
-enum Instr {
+pub(super) enum Instr {
     Add(u32, u32),
     Sub(u32, u32),
     Mul(u32, u32),
@@ -161,7 +162,7 @@ impl Instr {
 }
 
 /// A validated, compiled tape.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub(crate) struct Tape {
     instrs: Box<[Instr]>,
     /// The constants, copied in after the loads.
@@ -169,6 +170,16 @@ pub(crate) struct Tape {
     /// The result slots.
     outputs: Box<[u32]>,
     loads: Loads,
+    /// The same instructions as machine code, once [`to_native`](Self::to_native) made it.
+    native: Option<Native>,
+}
+
+impl PartialEq for Tape {
+    /// The same instructions (machine code or not: both compute the same).
+    fn eq(&self, other: &Self) -> bool {
+        (&self.instrs, &self.constants, &self.outputs, self.loads)
+            == (&other.instrs, &other.constants, &other.outputs, other.loads)
+    }
 }
 
 impl Loads {
@@ -268,6 +279,17 @@ impl Tape {
         self.outputs = outputs;
     }
 
+    /// Compiles the (final) instructions to machine code; the tape stays
+    /// interpreted where that is not possible (see [`native::compile`]).
+    pub(crate) fn to_native(&mut self) {
+        self.native = native::compile(&self.instrs, &self.constants, &self.outputs, self.loads);
+    }
+
+    /// Whether [`eval`](Self::eval) runs machine code.
+    pub(crate) fn is_native(&self) -> bool {
+        self.native.is_some()
+    }
+
     /// Runs the tape on the loads, results into `out`.
     ///
     /// `registers` needs [`registers`](Self::registers) entries and the loads
@@ -280,6 +302,15 @@ impl Tape {
         if registers.len() < self.registers() || loads.iter().zip(lengths).any(|(l, n)| l.len() < n)
         {
             out.fill(f64::NAN);
+            return;
+        }
+        if let Some(native) = &self.native {
+            if out.len() >= self.outputs.len() {
+                // SAFETY: the loads' lengths were checked above and `out` holds every result.
+                unsafe { native.call(loads, out) };
+            } else {
+                out.fill(f64::NAN);
+            }
             return;
         }
         let mut slot = 0;
@@ -451,6 +482,7 @@ fn compile(ops: &[Op], outputs: &[u32], loads: Loads) -> Tape {
         constants: constants.into(),
         outputs: outputs.iter().map(|&o| slot[o as usize]).collect(),
         loads,
+        native: None,
     }
 }
 
@@ -601,6 +633,85 @@ mod tests {
         assert_eq!(out, [sum, a.sin() * a.cos() - sum, a * a + b * b, -(a * b)]);
         // loads and constants take no instructions; each fused pair is one
         assert_eq!(tape.instrs.len(), 7, "{:?}", tape.instrs);
+    }
+
+    /// Both backends' results, bit for bit (NaNs of any payload equal).
+    fn same_bits(a: &[f64], b: &[f64]) -> bool {
+        a.len() == b.len()
+            && a.iter()
+                .zip(b)
+                .all(|(x, y)| x.to_bits() == y.to_bits() || (x.is_nan() && y.is_nan()))
+    }
+
+    /// Every op once (and the fused forms), over three states and a parameter.
+    fn every_op() -> Value {
+        let mut ops = vec![
+            json!(["x", 0]),
+            json!(["x", 1]),
+            json!(["x", 2]),
+            json!(["p", 0]),
+        ];
+        let names = UNARY
+            .iter()
+            .map(|(n, _)| *n)
+            .chain(BINARY.iter().map(|(n, _)| *n));
+        for (i, name) in names.enumerate() {
+            let unary = UNARY.iter().any(|(n, _)| *n == name);
+            if unary {
+                ops.push(json!([name, i % 4]));
+            } else {
+                ops.push(json!([name, i % 4, (i + 1) % 4]));
+            }
+        }
+        let n = ops.len();
+        ops.extend([
+            json!(["powi", 0, -3]),
+            json!(["mul", 0, 1]),
+            json!(["add", n + 1, 2]),
+            json!(["mul", 1, 2]),
+            json!(["mul", 0, 3]),
+            json!(["sub", n + 3, n + 4]),
+            json!(["sin", 2]),
+            json!(["cos", 2]),
+            json!(["const", 0.25]),
+        ]);
+        let outputs: Vec<usize> = (4..ops.len())
+            .filter(|&i| i != n + 1 && i != n + 3 && i != n + 4)
+            .collect();
+        json!({"ops": ops, "outputs": outputs})
+    }
+
+    #[test]
+    fn machine_code_computes_what_the_interpreter_does() {
+        let source = every_op();
+        let outputs = source["outputs"].as_array().unwrap().len();
+        let loads = Loads {
+            states: 3,
+            params: 1,
+            ..Loads::default()
+        };
+        let interpreted = Tape::parse("t", &source, outputs, loads).unwrap();
+        let mut native = interpreted.clone();
+        native.to_native();
+        assert!(native.is_native(), "Cranelift compiles on this machine");
+        assert_eq!(native, interpreted);
+        let mut regs = vec![0.0; interpreted.registers()];
+        let points = [
+            [0.3, -1.7, 2.9, 0.5],
+            [-0.9, 0.4, -2.2, 1.5],
+            [1.0, 0.0, -0.0, -3.0],
+            [f64::NAN, 1e300, -1e-300, f64::INFINITY],
+        ];
+        for x in points {
+            let (mut a, mut b) = (vec![0.0; outputs], vec![0.0; outputs]);
+            interpreted.eval([&x[..3], &[], &x[3..], &[]], &mut regs, &mut a);
+            native.eval([&x[..3], &[], &x[3..], &[]], &mut regs, &mut b);
+            assert!(same_bits(&a, &b), "{x:?}: {a:?} vs {b:?}");
+        }
+        // short loads are refused by both, as NaN results
+        let mut out = vec![0.0; outputs];
+        native.eval([&[1.0], &[], &[0.5], &[]], &mut regs, &mut out);
+        assert!(out.iter().all(|v| v.is_nan()));
     }
 
     #[test]
