@@ -1,10 +1,12 @@
 """Symbolic plants against the built-in ones, side by side in one run (SPEC §8.4).
 
 For the tricycle and the quadrotor, each of the three variants: µs per RK4 step
-of the compiled symbolic twin (``pmlrs.plants.tricycle()``, ``quadrotor()``) and
-of the built-in plant on the same scenario, measured in interleaved rounds (twin,
-built-in, twin, ...), each the best of ``--repeat`` runs with set-up subtracted.
-Reports the median ratio over rounds and its min–max, and the time to build
+of the compiled symbolic twin (``pmlrs.plants.tricycle()``, ``quadrotor()``) on
+both program backends (``native`` machine code and the ``interpreted`` register
+tape) and of the built-in plant on the same scenario, measured in interleaved
+rounds (native, interpreted, built-in, native, ...), each the best of
+``--repeat`` runs with set-up subtracted. Reports the median ratios to the
+built-in over rounds with their min–max, and the time to build
 ``pmlrs.plants.quadrotor()`` with its three controllers.
 
     python benches/bench_symbolic.py [--rounds 7] [--repeat 3]
@@ -22,6 +24,7 @@ import pmlrs
 from pmlrs import _core, plants
 
 VARIANTS = ("exact", "pml", "pml-cellwise")
+BACKENDS = ("native", "interpreted")
 CASES = {"tricycle-ellipse": plants.tricycle, "quadrotor-spiral-descent": plants.quadrotor}
 T_END = 60.0
 
@@ -52,22 +55,23 @@ def main() -> None:
     setups = []
     for name, make in CASES.items():
         scenario = pmlrs.Scenario.named(name)
-        twin = pmlrs.Scenario(make(), scenario.reference, scenario.initial_state, scenario.dt, T_END, name)
+        source = make().program_bytes().decode("utf-8")
+        plant_list = [_core.program_plant(source, backend=b) for b in BACKENDS] + [scenario.plant]
         for variant in VARIANTS:
-            pair = [(s.plant, pmlrs.Controller(s.plant, variant)) for s in (twin, scenario)]
-            setups.append((f"{name} {variant}", pair, scenario))
-    times: dict[str, list[tuple[float, float]]] = {label: [] for label, _, _ in setups}
+            setups.append((f"{name} {variant}", [(p, pmlrs.Controller(p, variant)) for p in plant_list], scenario))
+    times: dict[str, list[list[float]]] = {label: [] for label, _, _ in setups}
     for _ in range(args.rounds):
-        for label, ((tp, tc), (bp, bc)), scenario in setups:
-            times[label].append((per_step(tp, tc, scenario, args.repeat), per_step(bp, bc, scenario, args.repeat)))
-    print(f"{args.rounds} interleaved rounds, µs per RK4 step (median), symbolic / built-in ratio")
-    print(f"{'case':40s} {'symbolic':>10s} {'built-in':>10s} {'ratio':>7s} {'min–max':>13s}")
-    for label, pairs in times.items():
-        ratios = [s / b for s, b in pairs]
-        s_med = statistics.median(s for s, _ in pairs) * 1e6
-        b_med = statistics.median(b for _, b in pairs) * 1e6
-        print(f"{label:40s} {s_med:10.3f} {b_med:10.3f} {statistics.median(ratios):7.2f} "
-              f"{min(ratios):6.2f}–{max(ratios):.2f}")
+        for label, pairs, scenario in setups:
+            times[label].append([per_step(p, c, scenario, args.repeat) for p, c in pairs])
+    print(f"{args.rounds} interleaved rounds, µs per RK4 step (median); ratios to the built-in: median (min–max)")
+    print(f"{'case':40s} {'native':>8s} {'interp.':>8s} {'built-in':>9s} {'native ×':>19s} {'interpreted ×':>19s}")
+    for label, rounds in times.items():
+        med = [statistics.median(r[i] for r in rounds) * 1e6 for i in range(3)]
+        cells = []
+        for i in range(2):
+            ratios = [r[i] / r[2] for r in rounds]
+            cells.append(f"{statistics.median(ratios):5.2f} ({min(ratios):.2f}–{max(ratios):.2f})")
+        print(f"{label:40s} {med[0]:8.3f} {med[1]:8.3f} {med[2]:9.3f} {cells[0]:>19s} {cells[1]:>19s}")
     builds = [build_time() for _ in range(3)]
     print(f"plants.quadrotor() + 3 controllers: {min(builds):.2f}–{max(builds):.2f} s over 3 builds")
 

@@ -112,10 +112,6 @@ extern "C" fn atan2(y: f64, x: f64) -> f64 {
     y.atan2(x)
 }
 
-extern "C" fn powi(x: f64, n: i32) -> f64 {
-    x.powi(n)
-}
-
 /// `sin x` into `out[0]`, `cos x` into `out[1]`, as the interpreter's `sin_cos`.
 extern "C" fn sin_cos(x: f64, out: *mut f64) {
     let (s, c) = x.sin_cos();
@@ -231,10 +227,6 @@ fn build(instrs: &[Instr], constants: &[f64], outputs: &[u32], loads: Loads) -> 
         atan2 as extern "C" fn(f64, f64) -> f64 as *const u8,
     );
     jit.symbol(
-        "pmlrs_powi",
-        powi as extern "C" fn(f64, i32) -> f64 as *const u8,
-    );
-    jit.symbol(
         "pmlrs_sin_cos",
         sin_cos as extern "C" fn(f64, *mut f64) as *const u8,
     );
@@ -249,7 +241,6 @@ fn build(instrs: &[Instr], constants: &[f64], outputs: &[u32], loads: Loads) -> 
     };
     let f64_1 = signature(&module, &[types::F64], &[types::F64]);
     let f64_2 = signature(&module, &[types::F64, types::F64], &[types::F64]);
-    let powi_sig = signature(&module, &[types::F64, types::I32], &[types::F64]);
     let sin_cos_sig = signature(&module, &[types::F64, pointer], &[]);
     let entry_sig = signature(&module, &[pointer; 5], &[]);
 
@@ -260,7 +251,6 @@ fn build(instrs: &[Instr], constants: &[f64], outputs: &[u32], loads: Loads) -> 
         .collect::<Option<Vec<_>>>()?;
     let powf_id = import("pmlrs_powf", &f64_2)?;
     let atan2_id = import("pmlrs_atan2", &f64_2)?;
-    let powi_id = import("pmlrs_powi", &powi_sig)?;
     let sin_cos_id = import("pmlrs_sin_cos", &sin_cos_sig)?;
     let entry_id = module
         .declare_function("tape", Linkage::Local, &entry_sig)
@@ -281,7 +271,6 @@ fn build(instrs: &[Instr], constants: &[f64], outputs: &[u32], loads: Loads) -> 
         .collect();
     let powf_ref = module.declare_func_in_func(powf_id, b.func);
     let atan2_ref = module.declare_func_in_func(atan2_id, b.func);
-    let powi_ref = module.declare_func_in_func(powi_id, b.func);
     let sin_cos_ref = module.declare_func_in_func(sin_cos_id, b.func);
     let pair = b.create_sized_stack_slot(StackSlotData::new(StackSlotKind::ExplicitSlot, 16, 3));
 
@@ -321,9 +310,33 @@ fn build(instrs: &[Instr], constants: &[f64], outputs: &[u32], loads: Loads) -> 
                 e.call(atan2_ref, &[x, y])
             }
             Instr::PowI(a, n) => {
-                let x = e.get(a);
-                let n = e.b.ins().iconst(types::I32, i64::from(n));
-                e.call(powi_ref, &[x, n])
+                // the multiplications of `tape::powi`, unrolled for this constant n
+                let mut a = e.get(a);
+                let mut r: Option<Value> = None;
+                let mut b = n;
+                loop {
+                    if b & 1 != 0 {
+                        r = Some(match r {
+                            Some(r) => e.b.ins().fmul(r, a),
+                            None => a,
+                        });
+                    }
+                    b /= 2;
+                    if b == 0 {
+                        break;
+                    }
+                    a = e.b.ins().fmul(a, a);
+                }
+                let r = match r {
+                    Some(r) => r,
+                    None => e.b.ins().f64const(1.0),
+                };
+                if n < 0 {
+                    let one = e.b.ins().f64const(1.0);
+                    e.b.ins().fdiv(one, r)
+                } else {
+                    r
+                }
             }
             Instr::MulAdd(a, c, d) => {
                 let (x, y, z) = (e.get(a), e.get(c), e.get(d));

@@ -334,7 +334,7 @@ impl Tape {
                     Instr::Div(a, b) => g(a) / g(b),
                     Instr::Pow(a, b) => g(a).powf(g(b)),
                     Instr::Atan2(a, b) => g(a).atan2(g(b)),
-                    Instr::PowI(a, n) => g(a).powi(n),
+                    Instr::PowI(a, n) => powi(g(a), n),
                     Instr::MulAdd(a, b, c) => g(a) * g(b) + g(c),
                     Instr::MulSub(a, b, c) => g(a) * g(b) - g(c),
                     Instr::SubMul(a, b, c) => g(c) - g(a) * g(b),
@@ -367,6 +367,30 @@ impl Tape {
         for (o, &k) in out.iter_mut().zip(self.outputs.iter()) {
             *o = registers[k as usize];
         }
+    }
+}
+
+/// `a^n` by binary powering, the multiplications of compiler-rt's `__powidf2`
+/// (what `f64::powi` calls for a run-time exponent) in its order, then `1/r`
+/// for `n < 0`; the native backend unrolls the same sequence for its constant `n`.
+#[inline]
+pub(super) fn powi(mut a: f64, n: i32) -> f64 {
+    let mut r = 1.0;
+    let mut b = n;
+    loop {
+        if b & 1 != 0 {
+            r *= a;
+        }
+        b /= 2;
+        if b == 0 {
+            break;
+        }
+        a *= a;
+    }
+    if n < 0 {
+        1.0 / r
+    } else {
+        r
     }
 }
 
@@ -663,6 +687,12 @@ mod tests {
                 ops.push(json!([name, i % 4, (i + 1) % 4]));
             }
         }
+        ops.extend([
+            json!(["powi", 1, 2]),
+            json!(["powi", 2, 7]),
+            json!(["powi", 0, 0]),
+            json!(["powi", 3, -8]),
+        ]);
         let n = ops.len();
         ops.extend([
             json!(["powi", 0, -3]),
@@ -712,6 +742,49 @@ mod tests {
         let mut out = vec![0.0; outputs];
         native.eval([&[1.0], &[], &[0.5], &[]], &mut regs, &mut out);
         assert!(out.iter().all(|v| v.is_nan()));
+    }
+
+    #[test]
+    fn powi_is_std_powi_bit_for_bit() {
+        let mut x = 0.37f64;
+        for n in [
+            -40,
+            -7,
+            -3,
+            -2,
+            -1,
+            0,
+            1,
+            2,
+            3,
+            4,
+            5,
+            8,
+            13,
+            31,
+            64,
+            i32::MAX,
+            i32::MIN,
+        ] {
+            for a in [
+                x,
+                -x,
+                1.0 + x,
+                1e-3 * x,
+                -7.5,
+                0.0,
+                -0.0,
+                f64::INFINITY,
+                f64::NAN,
+            ] {
+                let (mine, std) = (powi(a, n), a.powi(std::hint::black_box(n)));
+                assert!(
+                    mine.to_bits() == std.to_bits() || (mine.is_nan() && std.is_nan()),
+                    "{a}^{n}: {mine} vs {std}"
+                );
+            }
+            x = (x * 1.7 + 0.11) % 1.3;
+        }
     }
 
     #[test]
