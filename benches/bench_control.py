@@ -35,6 +35,12 @@ controller, so its row compares speed only; its error is reported alongside.
 
 from __future__ import annotations
 
+import os
+
+# OpenBLAS's idle threads (numpy's and scipy's) spin on this 2-core machine and
+# take cores from whatever is timed; the peers here do no large linear algebra.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import argparse
 import statistics
 import time

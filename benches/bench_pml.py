@@ -14,6 +14,7 @@ rounds (best of each), so that the machine's drifting speed affects all alike.
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import time
 
@@ -41,13 +42,21 @@ def best(f, repeat: int) -> float:
 
 def interleaved(calls: dict, repeat: int) -> dict:
     """Best wall time (seconds) of each call over `repeat` rounds that run every call
-    once, in turn: the machine's speed drifts, and so side-by-side ratios stay fair."""
+    once, in turn: the machine's speed drifts, and so side-by-side ratios stay fair.
+    Python's cyclic garbage collector is off while a call is timed, as in `timeit`:
+    otherwise a collection of SymPy's heap (milliseconds) lands on whichever call
+    happens to cross the threshold."""
     times = {name: float("inf") for name in calls}
     for _ in range(repeat):
         for name, f in calls.items():
-            start = time.perf_counter()
-            f()
-            times[name] = min(times[name], time.perf_counter() - start)
+            gc.collect()
+            gc.disable()
+            try:
+                start = time.perf_counter()
+                f()
+                times[name] = min(times[name], time.perf_counter() - start)
+            finally:
+                gc.enable()
     return times
 
 
