@@ -16,6 +16,11 @@ pub fn type_name(obj: &Bound<'_, PyAny>) -> String {
 
 /// A count argument `name`: an integer (not a bool) of at least 1.
 pub fn count(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<usize> {
+    integer(name, obj, 1)
+}
+
+/// An integer argument `name` (not a bool) of at least `min`.
+pub fn integer(name: &str, obj: &Bound<'_, PyAny>, min: usize) -> PyResult<usize> {
     let shown = || obj.repr().map(|r| r.to_string()).unwrap_or_default();
     if obj.is_instance_of::<PyBool>() {
         return Err(PyTypeError::new_err(format!(
@@ -28,8 +33,8 @@ pub fn count(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<usize> {
         .call_method0("__index__")
         .map_err(|_| PyTypeError::new_err(format!("{name} must be an integer, got {}", shown())))?;
     match value.extract::<i128>() {
-        Ok(v) if v < 1 => Err(ControlError::new_err(format!(
-            "{name} must be at least 1, got {v}"
+        Ok(v) if v < min as i128 => Err(ControlError::new_err(format!(
+            "{name} must be at least {min}, got {v}"
         ))),
         Ok(v) if v <= usize::MAX as i128 => Ok(v as usize),
         _ => Err(ControlError::new_err(format!(

@@ -36,7 +36,9 @@ mod _core {
         PyQuadrotorWaypoints, PyQuarterEllipseChain, PyReference, PySpiral,
     };
     #[pymodule_export]
-    use crate::simulation::{check_reference, scenario, scenario_names, simulate, simulate_batch};
+    use crate::simulation::{
+        check_options, check_reference, scenario, scenario_names, simulate, simulate_batch,
+    };
 
     use pyo3::prelude::*;
 

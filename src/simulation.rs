@@ -29,8 +29,11 @@ const SIGNAL_POLL: Duration = Duration::from_millis(5);
 /// Returns a dict of the recorded arrays (``t``, ``state``, ``mu``, ``inputs``,
 /// ``eta``, ``eta_ref``, ``error``, ``reference_state``), ``metrics``, ``status``
 /// and ``message``; ``pmlrs.simulate`` turns it into a ``SimResult``.
+/// ``control_period`` (seconds, a multiple of ``dt``) makes the control
+/// sampled-data with a zero-order hold, applied ``control_delay`` periods late
+/// (SPEC §6.1).
 #[pyfunction]
-#[pyo3(signature = (plant, controller, reference, initial_state, dt, t_end, record_every))]
+#[pyo3(signature = (plant, controller, reference, initial_state, dt, t_end, record_every, control_period = None, control_delay = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate<'py>(
     py: Python<'py>,
@@ -41,11 +44,13 @@ pub fn simulate<'py>(
     dt: f64,
     t_end: f64,
     record_every: &Bound<'py, PyAny>,
+    control_period: Option<f64>,
+    control_delay: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let plant = extract_plant("plant", plant)?;
     let reference = extract_reference("reference", reference)?;
     let initial_state = vector_array("initial_state", initial_state)?.into_vec("initial_state")?;
-    let options = options(dt, t_end, record_every)?;
+    let options = options(dt, t_end, record_every, control_period, control_delay)?;
     let controller = controller.inner.clone();
     let mut simulator = Simulator::new(
         &plant,
@@ -67,7 +72,7 @@ pub fn simulate<'py>(
 /// a job whose controller is ``None`` gets one built from its own plant with
 /// ``variant``, ``grids`` and ``gains``. Returns one result dict per job, in order.
 #[pyfunction]
-#[pyo3(signature = (jobs, dt, t_end, record_every, threads = None, variant = "pml", grids = None, gains = None))]
+#[pyo3(signature = (jobs, dt, t_end, record_every, threads = None, variant = "pml", grids = None, gains = None, control_period = None, control_delay = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate_batch<'py>(
     py: Python<'py>,
@@ -79,8 +84,10 @@ pub fn simulate_batch<'py>(
     variant: &str,
     grids: Option<&Bound<'py, PyAny>>,
     gains: Option<&Bound<'py, PyAny>>,
+    control_period: Option<f64>,
+    control_delay: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyList>> {
-    let options = options(dt, t_end, record_every)?;
+    let options = options(dt, t_end, record_every, control_period, control_delay)?;
     let threads = threads.map(|t| args::count("threads", t)).transpose()?;
     let variant: ControllerVariant = variant.parse().map_err(control_error)?;
     let gains = gains.map(parse_gains).transpose()?;
@@ -214,15 +221,41 @@ pub fn check_reference(reference: &Bound<'_, PyAny>, plant: &Bound<'_, PyAny>) -
     pml_core::check_reference(reference.as_ref(), &plant).map_err(control_error)
 }
 
+/// Checks a time grid and control timing as a run would (SPEC §6, §6.1):
+/// ``dt``, ``t_end``, ``record_every``, ``control_period`` and ``control_delay``.
+#[pyfunction]
+#[pyo3(signature = (dt, t_end, record_every, control_period = None, control_delay = None))]
+pub fn check_options(
+    dt: f64,
+    t_end: f64,
+    record_every: &Bound<'_, PyAny>,
+    control_period: Option<f64>,
+    control_delay: Option<&Bound<'_, PyAny>>,
+) -> PyResult<()> {
+    options(dt, t_end, record_every, control_period, control_delay).map(|_| ())
+}
+
 /// The scenario names of SPEC §7, in order.
 #[pyfunction]
 pub fn scenario_names() -> Vec<&'static str> {
     pml_core::scenario_names()
 }
 
-fn options(dt: f64, t_end: f64, record_every: &Bound<'_, PyAny>) -> PyResult<SimOptions> {
+fn options(
+    dt: f64,
+    t_end: f64,
+    record_every: &Bound<'_, PyAny>,
+    control_period: Option<f64>,
+    control_delay: Option<&Bound<'_, PyAny>>,
+) -> PyResult<SimOptions> {
     let record_every = args::count("record_every", record_every)?;
-    SimOptions::recording(dt, t_end, record_every).map_err(control_error)
+    let delay = control_delay
+        .map(|d| args::integer("control_delay", d, 0))
+        .transpose()?
+        .unwrap_or(0);
+    SimOptions::recording(dt, t_end, record_every)
+        .and_then(|o| o.with_control(control_period, delay))
+        .map_err(control_error)
 }
 
 /// A job's error, prefixed with its index (of the class [`control_error`] gives it).

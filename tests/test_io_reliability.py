@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import errno
+import hashlib
 import json
 import os
 import pickle
@@ -78,11 +79,16 @@ def npz_parts(res):
 
 
 def replace_line(path, prefix, new):
-    """Replace the CSV comment line starting with ``prefix`` (the table and its checksum stay as they are)."""
+    """Replace the CSV comment line starting with ``prefix`` and sign the file again (its
+    checksum covers the metadata), so that the loader's other checks are what it meets."""
     lines = path.read_bytes().split(b"\n")
     hits = [i for i, ln in enumerate(lines) if ln.startswith(prefix.encode())]
     assert len(hits) == 1
     lines[hits[0]] = new.encode("utf-8", "surrogatepass")
+    if prefix != "# sha256":
+        at = max(i for i, ln in enumerate(lines) if ln.startswith(b"#"))
+        rest = [ln + b"\n" for ln in lines[:at] + lines[at + 1 :-1]]
+        lines[at] = b'# sha256 = "' + hashlib.sha256(b"".join(rest)).hexdigest().encode() + b'"'
     path.write_bytes(b"\n".join(lines))
 
 
@@ -382,9 +388,41 @@ def test_csv_records_rows_and_checksum(result, tmp_path):
     path = tmp_path / "r.csv"
     result.save(path)
     meta = io.read_metadata(path)
-    assert meta["format_version"] == io.FORMAT_VERSION == 2
+    assert meta["format_version"] == io.FORMAT_VERSION == 3
     assert meta["rows"] == len(result.t)
     assert len(meta["sha256"]) == 64
+    # the checksum is the last metadata line and covers every other line of the file
+    lines = path.read_bytes().splitlines(keepends=True)
+    at = max(i for i, line in enumerate(lines) if line.startswith(b"#"))
+    assert lines[at].startswith(b"# sha256 = ")
+    assert hashlib.sha256(b"".join(lines[:at] + lines[at + 1 :])).hexdigest() == meta["sha256"]
+
+
+@pytest.mark.parametrize("old, new", [(b'plant = "quadrotor"', b'plant = "Quadrotor"'), (b'variant = "pml"', b'variant = "pmL"')])
+def test_csv_with_a_changed_metadata_string_is_refused(result, tmp_path, old, new):
+    """Free text (a plant name, a variant) has no rule to break, so only the checksum sees an edit."""
+    path = tmp_path / "r.csv"
+    result.save(path)
+    data = path.read_bytes()
+    assert old in data
+    path.write_bytes(data.replace(old, new, 1))
+    assert_bad_file(path, "the file does not match the SHA-256")
+
+
+def test_csv_of_format_version_2_still_loads(result, tmp_path):
+    """Files written before the checksum covered the metadata: the table's is still verified."""
+    path = tmp_path / "r.csv"
+    result.save(path)
+    lines = path.read_bytes().splitlines(keepends=True)
+    at = max(i for i, line in enumerate(lines) if line.startswith(b"#"))
+    meta, table = lines[:at], lines[at + 1 :]
+    meta = [line.replace(b"# format_version = 3", b"# format_version = 2") for line in meta]
+    digest = hashlib.sha256(b"".join(table)).hexdigest()
+    path.write_bytes(b"".join(meta) + f'# sha256 = "{digest}"\n'.encode() + b"".join(table))
+    assert_results_equal(result, io.load(path))
+    head, sep, rows = path.read_bytes().partition(b"\nt,")
+    path.write_bytes(head + sep + rows.replace(b"0.01,", b"0.02,", 1))
+    assert_bad_file(path, "the table does not match the SHA-256")
 
 
 def test_csv_header_cannot_claim_more_rows_than_the_file_holds(result, tmp_path):
@@ -632,7 +670,7 @@ def test_invalid_npz_contents_are_refused(result, tmp_path, case):
         ("# result.status", "# result.status = 5", "'status' must be a str"),
         ("# result.state_names", '# result.state_names = ["x"]', "'state_names' must be a tuple"),
         ("# format =", '# format = "other"', "not a pmlrs result"),
-        ("# format_version", "# format_version = 3", "newer than this pmlrs reads"),
+        ("# format_version", "# format_version = 4", "newer than this pmlrs reads"),
         ("# dtypes", '# dtypes = {"t": "<i8"}', "dtypes must name the arrays"),
         ("# rows", "# rows = -1", "rows must be a non-negative int"),
         ("# sha256", '# sha256 = "abc"', "sha256 must be 64 hex digits"),

@@ -45,6 +45,7 @@ __all__ = [
     "__version__",
     "_scenario_reference",
     "builtin_plant",
+    "check_options",
     "check_reference",
     "builtin_plant_names",
     "program_backend",
@@ -300,6 +301,8 @@ def simulate(
     dt: float,
     t_end: float,
     record_every: int,
+    control_period: float | None = None,
+    control_delay: int | None = None,
 ) -> dict[str, Any]: ...
 def simulate_batch(
     jobs: Sequence[tuple[Plant, Controller | None, Reference, ArrayLike]],
@@ -310,7 +313,12 @@ def simulate_batch(
     variant: str = "pml",
     grids: dict[str, ArrayLike] | None = None,
     gains: Sequence[ArrayLike] | None = None,
+    control_period: float | None = None,
+    control_delay: int | None = None,
 ) -> list[dict[str, Any]]: ...
+def check_options(
+    dt: float, t_end: float, record_every: int, control_period: float | None = None, control_delay: int | None = None
+) -> None: ...
 def scenario(name: str) -> tuple[Plant, Reference, NDArray[np.float64], float, float]: ...
 def scenario_names() -> list[str]: ...
 def check_reference(reference: Reference, plant: Plant) -> None: ...

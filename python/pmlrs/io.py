@@ -14,7 +14,8 @@ suffix:
 ``.csv``
     ``#`` comment lines with the same metadata (``# result.scenario = <json>``
     for the result's fields, ``# pmlrs_version = <json>`` etc.), the number of
-    data rows and the SHA-256 of the table, then a header row naming the
+    data rows and, on the last ``#`` line, the SHA-256 of every other line
+    of the file (metadata and table; version 2 files: the table only), then a header row naming the
     columns (``t``, ``state.x``, ``mu.mu1``, ``inputs.v_s``, ``eta.x``,
     ``eta_ref.x``, ``error.x``, ``reference_state.<name>``), then one row per
     sample. Numbers are written with Python's shortest round-trip ``repr``, so
@@ -38,7 +39,8 @@ at most ``max_bytes`` and, above :data:`RATIO_FREE_BYTES`, to at most
 :data:`MAX_COMPRESSION_RATIO` times its size on disk; both are checked from
 the zip directory and the ``.npy`` headers before anything is decompressed.
 Pickled data and object arrays are never loaded. A CSV's row count and
-checksum are verified, so a truncated or edited table is refused. Every field
+checksum are verified, so a truncated or edited table or metadata line is
+refused. Every field
 is checked against :class:`pmlrs.SimResult` (types, dtypes, shapes, lengths
 consistent with ``t`` and the name lists). Any problem raises
 :class:`ResultFileError` naming the file.
@@ -89,9 +91,10 @@ __all__ = [
 #: Version of the on-disk layout written by :func:`save_result`. Version 2
 #: added the CSV row count and checksum; ``.npz`` files of version 1 (same
 #: layout) still load, CSV files of version 1 (no way to detect truncation) do not.
-FORMAT_VERSION = 2
-_NPZ_VERSIONS = (1, 2)
-_CSV_VERSIONS = (2,)
+FORMAT_VERSION = 3
+_NPZ_VERSIONS = (1, 2, 3)
+#: CSV version 2 checksums the table; version 3 every line but the checksum's own.
+_CSV_VERSIONS = (2, 3)
 
 #: Default ``max_bytes`` of :func:`load`: the largest file read, and the most
 #: a ``.npz`` may expand to (4 GiB: a quadrotor run of 1e7 samples is ~3 GB).
@@ -452,12 +455,8 @@ def save_result(result: Any, path: str | os.PathLike[str]) -> Path:
     }
     if suffix == ".csv":
         labels, table = _csv_table(arrays, fields)
-        digest = hashlib.sha256()
-        for chunk in _csv_body(labels, table):
-            digest.update(chunk)
         header["dtypes"] = {name: a.dtype.str for name, a in arrays.items()}
         header["rows"] = len(table)
-        header["sha256"] = digest.hexdigest()
     try:
         if suffix == ".npz":
             metadata = _dumps({**header, "fields": fields})
@@ -465,7 +464,11 @@ def save_result(result: Any, path: str | os.PathLike[str]) -> Path:
             lines = [f"# {_CSV_MAGIC} (pmlrs {header['pmlrs_version']}): one row per sample, metadata as JSON"]
             lines += [f"# {key} = {_dumps(value)}" for key, value in header.items()]
             lines += [f"# {_FIELD_PREFIX}{key} = {_dumps(value)}" for key, value in fields.items()]
-            preamble = "".join(line + "\n" for line in lines).encode("ascii")
+            covered = "".join(line + "\n" for line in lines).encode("ascii")
+            digest = hashlib.sha256(covered)
+            for chunk in _csv_body(labels, table):
+                digest.update(chunk)
+            preamble = covered + f"# sha256 = {_dumps(digest.hexdigest())}\n".encode("ascii")
     except ValueError as e:  # metadata nested too deeply, an int too long for JSON
         raise ValueError(f"cannot save {str(p)!r}: {e}") from None
     with _atomic_write(p) as fh:
@@ -708,10 +711,12 @@ def _text(raw: bytes, line_no: int) -> str:
         raise _Bad(f"line {line_no} is not UTF-8 ({e})") from None
 
 
-def _read_csv_header(fh: BinaryIO) -> tuple[dict[str, Any], bytes, int]:
-    """The ``#`` metadata lines of a CSV as a header dict, then the line after them and its number."""
+def _read_csv_header(fh: BinaryIO) -> tuple[dict[str, Any], bytes, int, bytes]:
+    """The ``#`` metadata lines of a CSV as a header dict, then the line after them,
+    its number, and the metadata lines but the checksum's own (what version 3 hashes)."""
     header: dict[str, Any] = {}
     fields: dict[str, Any] = {}
+    covered = bytearray()
     used = 0
     line_no = 1
     raw = _readline(fh, MAX_METADATA_BYTES, line_no)
@@ -719,21 +724,25 @@ def _read_csv_header(fh: BinaryIO) -> tuple[dict[str, Any], bytes, int]:
         used += len(raw)
         if used > MAX_METADATA_BYTES:
             raise _Bad(f"its metadata lines take more than {MAX_METADATA_BYTES} bytes")
+        key = ""
         if line_no > 1:  # the first line describes the file in words
             key, sep, value = _text(raw, line_no)[1:].strip().partition(" = ")
             target, key = (fields, key[len(_FIELD_PREFIX) :]) if key.startswith(_FIELD_PREFIX) else (header, key)
             if not sep or key in target:
                 raise _Bad(f"line {line_no} is not a '# key = <json>' line of a new key")
             target[key] = _loads(value, f"line {line_no} ({key})")
+            key = key if target is header else ""
+        if key != "sha256":
+            covered += raw
         line_no += 1
         raw = _readline(fh, MAX_METADATA_BYTES, line_no)
     header["fields"] = fields
-    return header, raw, line_no
+    return header, raw, line_no, bytes(covered)
 
 
 def _read_csv(fh: BinaryIO, size: int, max_bytes: int) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """Arrays and header of a CSV; the column labels, row count and SHA-256 recorded in the header are verified."""
-    header, raw, line_no = _read_csv_header(fh)
+    header, raw, line_no, covered = _read_csv_header(fh)
     if header.get("format") != _CSV_MAGIC:
         raise _Bad(f"not a pmlrs result CSV (no '# format = \"{_CSV_MAGIC}\"' line)")
     _check_header(header, _CSV_VERSIONS, _CSV_KEYS)
@@ -760,7 +769,8 @@ def _read_csv(fh: BinaryIO, size: int, max_bytes: int) -> tuple[dict[str, np.nda
     # Each row takes at least 2 bytes a column, so a forged row count cannot make the table outgrow the file.
     if rows * len(labels) * 2 > size or rows * len(labels) * 8 > max_bytes:
         raise _Bad(f"the header records {rows} rows, more than the file's {size} bytes hold (truncated?)")
-    digest = hashlib.sha256(raw)
+    digest = hashlib.sha256(covered if header["format_version"] >= 3 else b"")
+    digest.update(raw)
     table = np.empty((rows, len(labels)))
     row_limit = 32 * len(labels)  # a float's repr has at most 24 characters
     for k in range(rows + 1):
@@ -782,7 +792,8 @@ def _read_csv(fh: BinaryIO, size: int, max_bytes: int) -> tuple[dict[str, np.nda
         except ValueError:
             raise _Bad(f"line {line_no} holds a value that is not a number: {_preview(raw)}") from None
     if digest.hexdigest() != checksum:
-        raise _Bad("the table does not match the SHA-256 in its header (the file was changed or damaged)")
+        what = "the file" if header["format_version"] >= 3 else "the table"
+        raise _Bad(f"{what} does not match the SHA-256 in its header (the file was changed or damaged)")
     arrays: dict[str, np.ndarray] = {}
     start = 0
     for name, names_field in _ARRAY_COLUMNS.items():

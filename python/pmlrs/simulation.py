@@ -79,12 +79,22 @@ class Scenario:
         Horizon, >= 0.
     name : str, default "custom"
         Recorded in results.
+    control_period : float, optional
+        Sampled-data control (SPEC §6.1): the law is evaluated every
+        ``control_period`` seconds (a whole number of steps ``dt``) from the
+        sampled state and held in between; ``None`` (default) is the
+        continuous law of SPEC §6, re-evaluated at every RK4 stage.
+    control_delay : int, default 0
+        Computation delay in whole control periods: the control computed at a
+        sampling instant is applied ``control_delay`` periods later (before
+        that, the first one). Needs ``control_period``.
 
     Raises
     ------
     ControlError
         A reference that does not fit the plant, an initial state of the wrong length
-        or not finite, or a bad ``dt`` / ``t_end``.
+        or not finite, a bad ``dt`` / ``t_end``, or a control period that is not a
+        positive multiple of ``dt``.
     TypeError
         A plant or reference of the wrong type.
     """
@@ -95,6 +105,8 @@ class Scenario:
     dt: float
     t_end: float
     name: str = "custom"
+    control_period: float | None = None
+    control_delay: int = 0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "plant", as_plant(self.plant, "plant"))
@@ -112,6 +124,10 @@ class Scenario:
             raise _core.ControlError(f"t_end must be finite and non-negative, got {t_end!r}")
         object.__setattr__(self, "dt", dt)
         object.__setattr__(self, "t_end", t_end)
+        if self.control_period is not None:
+            object.__setattr__(self, "control_period", _real("control_period", self.control_period))
+        # the core checks the period against dt and the delay against the horizon
+        _core_options_check(self.dt, self.t_end, self.control_period, self.control_delay)
 
     @classmethod
     def named(cls, name: str) -> Scenario:
@@ -133,6 +149,11 @@ class Scenario:
         else:
             raise _core.ControlError(f"unknown scenario {name!r}; expected one of {scenarios()}")
         return cls(plant, reference, initial_state, dt, t_end, name)
+
+
+def _core_options_check(dt: float, t_end: float, control_period: float | None, control_delay: object) -> None:
+    """The core's checks of the time grid and control timing (SPEC §6.1), for an early error."""
+    _core.check_options(dt, t_end, 1, control_period, control_delay)
 
 
 def _state(value: ArrayLike, plant: _core.Plant, arg: str) -> NDArray[np.float64]:
@@ -159,7 +180,8 @@ class SimResult:
     state : ndarray, shape (K, n_states)
         Plant states (with the dynamic compensator).
     mu : ndarray, shape (K, n_inputs)
-        The stage-1 control ``mu(t_k, X_k)``.
+        The control applied from ``t_k``: the stage-1 control ``mu(t_k, X_k)``
+        of the continuous law, or the held one under sampled-data control.
     inputs : ndarray, shape (K, n_inputs)
         Physical inputs: tricycle ``(v_s, u2)``, quadrotor ``(u1, ..., u4)``.
     eta, eta_ref, error : ndarray, shape (K, n_outputs)
@@ -176,7 +198,8 @@ class SimResult:
     scenario, variant, plant : str
         Scenario name, controller variant and ``"tricycle"`` / ``"quadrotor"``.
     parameters : dict
-        Plant parameters, ``dt``, ``t_end``, ``record_every``, the gains and grids.
+        Plant parameters, ``dt``, ``t_end``, ``record_every``, ``control_period``,
+        ``control_delay``, the gains and grids.
     state_names, input_names, output_names, physical_input_names, reference_state_names : tuple of str
         Column labels.
     """
@@ -245,13 +268,17 @@ def _controller(
     raise TypeError(f"controller must be a variant name or a pmlrs.Controller, got {type(controller).__name__}")
 
 
-def _parameters(plant: _core.Plant, controller: Controller, dt: float, t_end: float, record_every: int) -> dict[str, Any]:
+def _parameters(
+    plant: _core.Plant, controller: Controller, dt: float, t_end: float, record_every: int, timing: tuple[Any, int]
+) -> dict[str, Any]:
     grids = controller.grids
     return {
         **plant.parameters,
         "dt": dt,
         "t_end": t_end,
         "record_every": record_every,
+        "control_period": timing[0],
+        "control_delay": timing[1],
         "gains": [g.tolist() for g in controller.gains],
         "grids": None if grids is None else {k: v.tolist() for k, v in grids.items()},
     }
@@ -283,6 +310,13 @@ def _times(scenario: Scenario, dt: float | None, t_end: float | None) -> tuple[f
     return dt, t_end
 
 
+def _timing(scenario: Scenario, control_period: float | None, control_delay: int | None) -> tuple[Any, Any]:
+    """The control period and delay: the arguments, else the scenario's (SPEC §6.1)."""
+    period = scenario.control_period if control_period is None else _real("control_period", control_period)
+    delay = scenario.control_delay if control_delay is None else control_delay
+    return period, delay
+
+
 def _states(value: ArrayLike, plant: _core.Plant) -> NDArray[np.float64]:
     """``initial_states`` as a (B, n_states) array, its shape named when wrong."""
     states = real_array(value, "initial_states")
@@ -305,6 +339,8 @@ def simulate(
     grids: Mapping[str, ArrayLike] | None = None,
     gains: Gains = None,
     record_every: int = 1,
+    control_period: float | None = None,
+    control_delay: int | None = None,
 ) -> SimResult:
     """Simulate a scenario in closed loop (SPEC §6).
 
@@ -324,6 +360,9 @@ def simulate(
         As for :class:`Controller`, when ``controller`` is a variant name.
     record_every : int, default 1
         Record every k-th sample (the last one always); metrics use every sample.
+    control_period, control_delay : optional
+        Sampled-data control with a zero-order hold and a computation delay
+        (SPEC §6.1), as for :class:`Scenario`; the scenario's when ``None``.
 
     Returns
     -------
@@ -346,8 +385,10 @@ def simulate(
     dt, t_end = _times(sc, dt, t_end)
     x0 = sc.initial_state if initial_state is None else _state(initial_state, sc.plant, "initial_state")
     ctrl = _controller(controller, sc.plant, grids, gains)
-    raw = _core.simulate(sc.plant, ctrl._core, sc.reference, x0, dt, t_end, record_every)
-    return _result(raw, sc, sc.plant, ctrl, _parameters(sc.plant, ctrl, dt, t_end, int(record_every)))
+    period, delay = _timing(sc, control_period, control_delay)
+    raw = _core.simulate(sc.plant, ctrl._core, sc.reference, x0, dt, t_end, record_every, period, delay)
+    parameters = _parameters(sc.plant, ctrl, dt, t_end, int(record_every), (period, int(delay)))
+    return _result(raw, sc, sc.plant, ctrl, parameters)
 
 
 def simulate_batch(
@@ -362,6 +403,8 @@ def simulate_batch(
     gains: Gains = None,
     record_every: int = 1,
     threads: int | None = None,
+    control_period: float | None = None,
+    control_delay: int | None = None,
 ) -> list[SimResult]:
     """Simulate many initial states and/or plant parameter sets, in parallel.
 
@@ -379,7 +422,7 @@ def simulate_batch(
         parameter set varies the simulated plant only (a robustness study).
     initial_states : array_like, shape (B, n_states), optional
     plants : sequence of Tricycle or Quadrotor, optional
-    dt, t_end, grids, gains, record_every
+    dt, t_end, grids, gains, record_every, control_period, control_delay
         As for :func:`simulate`.
     threads : int, optional
         Worker threads; default all cores (``RAYON_NUM_THREADS`` is honoured).
@@ -414,10 +457,12 @@ def simulate_batch(
     shared = None if per_plant else _controller(controller, sc.plant, grids, gains)
     template = shared if shared is not None else Controller(plant_list[0], controller, grids=grids, gains=gains)
     jobs = [(p, None if shared is None else shared._core, sc.reference, x) for p, x in zip(plant_list, states)]
+    period, delay = _timing(sc, control_period, control_delay)
     raws = _core.simulate_batch(
-        jobs, dt, t_end, record_every, threads, template.variant, template._grids, template.gains
+        jobs, dt, t_end, record_every, threads, template.variant, template._grids, template.gains, period, delay
     )
+    timing = (period, int(delay))
     return [
-        _result(raw, sc, p, template, _parameters(p, template, dt, t_end, int(record_every)))
+        _result(raw, sc, p, template, _parameters(p, template, dt, t_end, int(record_every), timing))
         for raw, p in zip(raws, plant_list)
     ]

@@ -65,6 +65,27 @@ pub enum ControlError {
     /// Recording every 0th sample.
     #[error("record_every must be at least 1, got 0")]
     InvalidRecordEvery,
+    /// A control period that is not a whole number (≥ 1) of time steps (SPEC §6.1).
+    #[error(
+        "control_period must be a positive multiple of dt = {}, got {}",
+        python_float(*.dt),
+        python_float(*.period)
+    )]
+    InvalidControlPeriod { period: f64, dt: f64 },
+    /// A computation delay without sampled-data control (SPEC §6.1).
+    #[error("control_delay = {delay} needs a control_period (the continuous law has no periods)")]
+    DelayWithoutPeriod { delay: usize },
+    /// A computation delay longer than the run (SPEC §6.1).
+    #[error(
+        "control_delay of {delay} periods ({} s) is longer than the horizon t_end = {}",
+        python_float(*.delay as f64 * *.period),
+        python_float(*.t_end)
+    )]
+    DelayTooLong {
+        delay: usize,
+        period: f64,
+        t_end: f64,
+    },
     /// A waypoint list the quarter-ellipse chain cannot join (SPEC §7).
     #[error("waypoint {index} at {}{detail}", point(*.x, *.y))]
     Waypoint {

@@ -117,8 +117,11 @@ def run_scenario(
     initial_state: ArrayLike | None = None,
     gains: Sequence[ArrayLike] | None = None,
     grids: Mapping[str, ArrayLike] | None = None,
+    control_period: float | None = None,
+    control_delay: int = 0,
 ) -> SimulationResult:
-    """Simulate scenario ``name``; ``None`` arguments take the scenario's defaults.
+    """Simulate scenario ``name``; ``None`` arguments take the scenario's defaults
+    (``control_period``, ``control_delay``: sampled-data control, SPEC §6.1).
 
     Raises
     ------
@@ -137,4 +140,6 @@ def run_scenario(
         sc.t_end if t_end is None else t_end,
         gains=gains,
         grids=grids,
+        control_period=control_period,
+        control_delay=control_delay,
     )

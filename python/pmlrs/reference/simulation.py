@@ -3,8 +3,10 @@
 The closed-loop state is the plant state (with its dynamic compensator)
 followed by the reference model's state, if any. The control law is
 continuous: μ is evaluated afresh at each RK4 stage from that stage's time
-and state. The step loop, sampling rule, statuses and messages are those of
-docs/conventions.md, to the letter.
+and state; or sampled-data (SPEC §6.1): evaluated at every sampling instant
+from the sampled state, held over the period and applied ``control_delay``
+periods later. The step loop, sampling rule, statuses and messages are those
+of docs/conventions.md, to the letter.
 """
 
 from __future__ import annotations
@@ -180,6 +182,23 @@ def compute_metrics(error: ArrayLike, plant: str) -> dict[str, float]:
     return metrics
 
 
+def _control_every(control_period: float | None, control_delay: int, dt: float, t_end: float) -> int | None:
+    """Steps per control period (``None``: continuous), checked as SPEC §6.1 says."""
+    if isinstance(control_delay, bool) or not isinstance(control_delay, numbers.Integral) or control_delay < 0:
+        raise ValueError(f"control_delay must be an integer >= 0, got {control_delay!r}")
+    if control_period is None:
+        if control_delay:
+            raise ValueError(f"control_delay = {control_delay} needs a control_period")
+        return None
+    ratio = float(control_period) / dt
+    every = round(ratio) if math.isfinite(ratio) else 0
+    if every < 1 or abs(ratio - every) > 1e-9 * every:
+        raise ValueError(f"control_period must be a positive multiple of dt = {dt!r}, got {control_period!r}")
+    if control_delay * control_period > t_end * (1 + 1e-12):
+        raise ValueError(f"control_delay of {control_delay} periods is longer than the horizon t_end = {t_end!r}")
+    return every
+
+
 def _format_state(state: ArrayLike) -> str:
     return "[" + ", ".join(repr(float(v)) for v in np.ravel(state)) + "]"
 
@@ -194,6 +213,8 @@ def simulate(
     gains: Sequence[ArrayLike] | None = None,
     grids: Mapping[str, ArrayLike] | None = None,
     params: PlantParams | None = None,
+    control_period: float | None = None,
+    control_delay: int = 0,
 ) -> SimulationResult:
     """Simulate the exact plant under the tracking controller of ``variant`` (SPEC §6).
 
@@ -229,6 +250,13 @@ def simulate(
         PML vertex overrides.
     params : parameter object, optional
         Plant parameters when ``plant`` is a name.
+    control_period : float, optional
+        Sampled-data control: the law runs at every ``round(control_period /
+        dt)``-th sample (a whole number ≥ 1 of steps) and its μ is held; at
+        other samples stage 1 uses the held μ too.
+    control_delay : int, default 0
+        Whole periods between computing a control and applying it; before the
+        first computed control arrives, the first one is applied.
 
     Returns
     -------
@@ -243,6 +271,8 @@ def simulate(
     times = sample_times(dt, t_end)
     dt, t_end = float(dt), float(t_end)
     n_regular = math.floor(t_end / dt + 1e-9)  # steps of length dt
+    every = _control_every(control_period, control_delay, dt, t_end)
+    queue: list[NDArray[np.float64]] = []  # controls computed, oldest first
     controller = Controller(plant, variant, params, grids, gains)
     name, params, spec = controller.plant, controller.params, controller.spec
     interface = ("plant", "initial_state", "derivatives", "rhs")
@@ -287,12 +317,18 @@ def simulate(
     last = len(times) - 1
     for k, t_k in enumerate(times):
         x, r = split(X)
-        # 1. stage-1 control
-        try:
-            mu1 = mu_at(t_k, X)
-        except SingularControlError as err:
-            status, message = "singular", str(err)
-            break
+        # 1. stage-1 control (sampled-data: at sampling instants only)
+        if every is None or k % every == 0:
+            try:
+                computed = mu_at(t_k, X)
+            except SingularControlError as err:
+                status, message = "singular", str(err)
+                break
+            if every is None:
+                mu1 = computed
+            else:
+                queue = [computed] * (control_delay + 1) if not queue else queue[1:] + [computed]
+                mu1 = queue[0]
         # 2. record sample k
         rec["t"].append(t_k)
         rec["state"].append(x.copy())
@@ -307,7 +343,10 @@ def simulate(
         # 4. RK4 stages 2-4
         h = dt if k < n_regular else t_end - n_regular * dt  # the last step may be short
         try:
-            X_next = rk4_step(f, t_k, X, h, k1=closed_loop(t_k, X, mu1))
+            if every is None:
+                X_next = rk4_step(f, t_k, X, h, k1=closed_loop(t_k, X, mu1))
+            else:  # the held control at every stage
+                X_next = rk4_step(lambda t, Y, held=mu1: closed_loop(t, Y, held), t_k, X, h)
         except SingularControlError as err:
             status, message = "singular", str(err)
             break

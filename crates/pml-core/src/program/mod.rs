@@ -125,7 +125,7 @@ impl ProgramPlant {
         let object = document(source, "pmlrs-program")?;
         let mut compiled = compile(&object)?;
         if backend == Backend::Native {
-            compiled.tapes_mut().into_iter().for_each(Tape::to_native);
+            compiled.tapes_mut().into_iter().for_each(Tape::compile_native);
         }
         Ok(Self {
             source: source.into(),

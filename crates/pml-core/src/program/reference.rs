@@ -70,7 +70,7 @@ impl ProgramReference {
         };
         let mut tape = Tape::parse("tape", field(object, "tape")?, outputs, loads)?;
         if backend == Backend::Native {
-            tape.to_native();
+            tape.compile_native();
         }
         Ok(Self {
             source: source.into(),

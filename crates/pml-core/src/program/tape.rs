@@ -170,7 +170,7 @@ pub(crate) struct Tape {
     /// The result slots.
     outputs: Box<[u32]>,
     loads: Loads,
-    /// The same instructions as machine code, once [`to_native`](Self::to_native) made it.
+    /// The same instructions as machine code, once [`compile_native`](Self::compile_native) made it.
     native: Option<Native>,
 }
 
@@ -281,7 +281,7 @@ impl Tape {
 
     /// Compiles the (final) instructions to machine code; the tape stays
     /// interpreted where that is not possible (see [`native::compile`]).
-    pub(crate) fn to_native(&mut self) {
+    pub(crate) fn compile_native(&mut self) {
         self.native = native::compile(&self.instrs, &self.constants, &self.outputs, self.loads);
     }
 
@@ -722,7 +722,7 @@ mod tests {
         };
         let interpreted = Tape::parse("t", &source, outputs, loads).unwrap();
         let mut native = interpreted.clone();
-        native.to_native();
+        native.compile_native();
         assert!(native.is_native(), "Cranelift compiles on this machine");
         assert_eq!(native, interpreted);
         let mut regs = vec![0.0; interpreted.registers()];

@@ -7,7 +7,7 @@
 use nalgebra::SVector;
 
 use super::metrics::MetricsAccumulator;
-use super::{DynRun, SimOptions, SimResult, Status, DIVERGENCE_BOUND};
+use super::{ControlTiming, DynRun, SimOptions, SimResult, Status, DIVERGENCE_BOUND};
 use crate::integrator::{OdeSystem, Rk4};
 use crate::lie::LieModel;
 use crate::{
@@ -123,7 +123,8 @@ impl StageSingular {
 }
 
 /// The closed-loop vector field: plant state followed by the reference model's.
-/// μ is evaluated afresh from every stage's time and state.
+/// μ is evaluated afresh from every stage's time and state, or, under
+/// sampled-data control, held from the last sampling instant.
 struct ClosedLoop<'a, L> {
     parts: L,
     reference: &'a dyn Reference,
@@ -132,8 +133,60 @@ struct ClosedLoop<'a, L> {
     /// The same, `r_i + 1` per output, when the reference supplies more than the
     /// plant needs (`None`: it supplies exactly that).
     repacked: Option<Vec<f64>>,
-    /// The control of the last evaluation.
+    /// The control applied at the last evaluation.
     mu: Vec<f64>,
+    /// Sampled-data control: the hold and its delay line (`None`: continuous).
+    hold: Option<Hold>,
+}
+
+/// Zero-order hold with a computation delay of `delay` periods (SPEC §6.1): the
+/// controls computed at the last `delay + 1` sampling instants, oldest first in
+/// ring order; the oldest is the one applied.
+struct Hold {
+    every: usize,
+    delay: usize,
+    /// `(delay + 1) × p` controls, a ring starting at `head`.
+    ring: Vec<f64>,
+    head: usize,
+    /// Whether the next evaluation is a sampling instant.
+    due: bool,
+    /// Whether the first instant has filled the ring.
+    started: bool,
+    computed: Vec<f64>,
+}
+
+impl Hold {
+    fn new(timing: ControlTiming, p: usize) -> Option<Self> {
+        match timing {
+            ControlTiming::Continuous => None,
+            ControlTiming::Sampled { every, delay } => Some(Self {
+                every,
+                delay,
+                ring: vec![0.0; (delay + 1) * p],
+                head: 0,
+                due: false,
+                started: false,
+                computed: vec![0.0; p],
+            }),
+        }
+    }
+
+    /// Takes the control computed at this instant; `applied` becomes the one
+    /// computed `delay` instants ago (the first instant's before that).
+    fn push(&mut self, applied: &mut [f64]) {
+        let p = self.computed.len();
+        if !self.started {
+            for slot in self.ring.chunks_exact_mut(p) {
+                slot.copy_from_slice(&self.computed);
+            }
+            self.started = true;
+        } else {
+            // the oldest slot is overwritten by the newest; the next one is now the oldest
+            self.ring[self.head * p..(self.head + 1) * p].copy_from_slice(&self.computed);
+            self.head = (self.head + 1) % (self.delay + 1);
+        }
+        applied.copy_from_slice(&self.ring[self.head * p..(self.head + 1) * p]);
+    }
 }
 
 impl<L: LoopParts> OdeSystem for ClosedLoop<'_, L> {
@@ -152,13 +205,25 @@ impl<L: LoopParts> OdeSystem for ClosedLoop<'_, L> {
             );
         }
         let eta_ref = self.repacked.as_deref().unwrap_or(&self.supplied);
-        self.parts
-            .control(state, eta_ref, &mut self.mu)
-            .map_err(|singularity| StageSingular {
-                t,
-                singularity,
-                state: state.to_vec(),
-            })?;
+        let singular = |singularity| StageSingular {
+            t,
+            singularity,
+            state: state.to_vec(),
+        };
+        match &mut self.hold {
+            None => self
+                .parts
+                .control(state, eta_ref, &mut self.mu)
+                .map_err(singular)?,
+            Some(hold) if hold.due => {
+                self.parts
+                    .control(state, eta_ref, &mut hold.computed)
+                    .map_err(singular)?;
+                hold.push(&mut self.mu);
+                hold.due = false;
+            }
+            Some(_) => {}
+        }
         let (dx, dr) = dy.split_at_mut(n);
         self.parts.rhs(state, &self.mu, dx);
         self.reference.rhs(t, r, dr);
@@ -288,6 +353,7 @@ impl<'a, L: LoopParts> Run<'a, L> {
                 repacked: (supplied != needed).then(|| vec![0.0; needed]),
                 supplied: vec![0.0; supplied],
                 mu: vec![0.0; p],
+                hold: Hold::new(options.control(), p),
                 parts,
                 reference,
             },
@@ -325,7 +391,11 @@ impl<'a, L: LoopParts> Run<'a, L> {
         let k = self.next;
         let t = self.options.sample_time(k);
         let last = self.options.sample_count() - 1;
-        // 1. stage-1 control; a singular one leaves sample k unrecorded
+        if let Some(hold) = &mut self.system.hold {
+            hold.due = k.is_multiple_of(hold.every);
+        }
+        // 1. stage-1 control (under sampled-data control, at sampling instants
+        //    only); a singular one leaves sample k unrecorded
         if let Err(s) = self.system.rhs(t, &self.y, self.rk4.first_stage_mut()) {
             return self.stop(Status::Singular, s.message());
         }
@@ -338,7 +408,7 @@ impl<'a, L: LoopParts> Run<'a, L> {
         if k == last {
             return self.stop(Status::Ok, String::new());
         }
-        // 4. RK4 stages 2-4, each with its own control
+        // 4. RK4 stages 2-4, each with its own control (or the held one)
         let h = self.options.step_length(k);
         if let Err(s) = self.rk4.finish_step(&mut self.system, t, h, &mut self.y) {
             return self.stop(Status::Singular, s.message());

@@ -7,7 +7,7 @@ const MAX_SAMPLES: f64 = 9.007_199_254_740_992e15;
 /// Most samples a run may record (about 14 GB for the quadrotor); beyond, raise `record_every`.
 pub const MAX_RECORDED_SAMPLES: usize = 100_000_000;
 
-/// Time step, horizon and recording stride of a simulation.
+/// Time step, horizon, recording stride and control timing of a simulation.
 ///
 /// Samples are `t_k = k·dt` for `k = 0..=n`, `n = floor(t_end/dt + 1e-9)`; when
 /// `t_end − n·dt > 1e-9·dt` one more, shorter step lands on `t_end`.
@@ -18,6 +18,23 @@ pub struct SimOptions {
     record_every: usize,
     regular_steps: usize,
     short_step: bool,
+    control: ControlTiming,
+}
+
+/// When the tracking law is evaluated (SPEC §6.1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ControlTiming {
+    /// At every RK4 stage, from that stage's time and state (SPEC §6).
+    #[default]
+    Continuous,
+    /// Sampled-data: at every `every`-th sample, from the sampled state, held
+    /// (zero-order hold) over the period; applied `delay` periods later.
+    Sampled {
+        /// Steps per control period.
+        every: usize,
+        /// Computation delay, in periods.
+        delay: usize,
+    },
 }
 
 impl SimOptions {
@@ -54,8 +71,54 @@ impl SimOptions {
             record_every,
             regular_steps,
             short_step,
+            control: ControlTiming::Continuous,
         }
         .checked()
+    }
+
+    /// Sampled-data control with period `period` (a whole number ≥ 1 of steps,
+    /// to 1e-9 relative) and a computation delay of `delay` whole periods, no
+    /// longer than the horizon; `None` keeps the continuous law (then `delay`
+    /// must be 0).
+    pub fn with_control(self, period: Option<f64>, delay: usize) -> Result<Self, ControlError> {
+        let Some(period) = period else {
+            if delay > 0 {
+                return Err(ControlError::DelayWithoutPeriod { delay });
+            }
+            return Ok(Self {
+                control: ControlTiming::Continuous,
+                ..self
+            });
+        };
+        let ratio = period / self.dt;
+        let every = ratio.round();
+        if !(period.is_finite() && every >= 1.0 && (ratio - every).abs() <= 1e-9 * every)
+            || every >= MAX_SAMPLES
+        {
+            return Err(ControlError::InvalidControlPeriod {
+                period,
+                dt: self.dt,
+            });
+        }
+        if delay as f64 * period > self.t_end * (1.0 + 1e-12) {
+            return Err(ControlError::DelayTooLong {
+                delay,
+                period,
+                t_end: self.t_end,
+            });
+        }
+        Ok(Self {
+            control: ControlTiming::Sampled {
+                every: every as usize,
+                delay,
+            },
+            ..self
+        })
+    }
+
+    /// When the law is evaluated.
+    pub fn control(&self) -> ControlTiming {
+        self.control
     }
 
     /// Records only every `every`-th sample (and always the last one); metrics still use every sample.
@@ -148,6 +211,59 @@ mod tests {
         let o = SimOptions::new(0.01, 20.0 * std::f64::consts::PI).unwrap();
         assert_eq!(o.sample_count(), 6285);
         assert_eq!(SimOptions::new(0.5, 0.0).unwrap().sample_times(), vec![0.0]);
+    }
+
+    #[test]
+    fn control_periods_are_whole_steps() {
+        let o = SimOptions::new(0.01, 1.0).unwrap();
+        assert_eq!(o.control(), ControlTiming::Continuous);
+        let sampled = o.with_control(Some(0.05), 2).unwrap().control();
+        assert_eq!(sampled, ControlTiming::Sampled { every: 5, delay: 2 });
+        assert_eq!(
+            o.with_control(Some(0.01), 0).unwrap().control(),
+            ControlTiming::Sampled { every: 1, delay: 0 }
+        );
+        for (period, delay, message) in [
+            (
+                Some(0.015),
+                0,
+                "control_period must be a positive multiple of dt = 0.01, got 0.015",
+            ),
+            (
+                Some(0.0),
+                0,
+                "control_period must be a positive multiple of dt = 0.01, got 0.0",
+            ),
+            (
+                Some(-0.02),
+                0,
+                "control_period must be a positive multiple of dt = 0.01, got -0.02",
+            ),
+            (
+                Some(f64::NAN),
+                0,
+                "control_period must be a positive multiple of dt = 0.01, got nan",
+            ),
+            (
+                Some(0.004),
+                0,
+                "control_period must be a positive multiple of dt = 0.01, got 0.004",
+            ),
+            (
+                None,
+                1,
+                "control_delay = 1 needs a control_period (the continuous law has no periods)",
+            ),
+            (
+                Some(0.5),
+                3,
+                "control_delay of 3 periods (1.5 s) is longer than the horizon t_end = 1.0",
+            ),
+        ] {
+            let err = o.with_control(period, delay).unwrap_err();
+            assert_eq!(err.to_string(), message);
+        }
+        assert!(o.with_control(Some(0.5), 2).is_ok());
     }
 
     #[test]
