@@ -28,7 +28,7 @@ mod _core {
     #[pymodule_export]
     use crate::plant::{
         builtin_plant_names, program_backend, program_plant, program_source, py_builtin_plant,
-        PyPlant, PyQuadrotor, PyTricycle,
+        py_with_parameters, PyPlant, PyQuadrotor, PyTricycle,
     };
     #[pymodule_export]
     use crate::reference::{

@@ -5,6 +5,7 @@ use std::f64::consts::FRAC_PI_3;
 use pml_core::{
     builtin_plant, AnyPlant, Backend, ProgramPlant, Quadrotor, Tricycle, BUILTIN_PLANTS,
 };
+use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple, PyType};
 
@@ -228,6 +229,18 @@ impl PyPlant {
         Ok(dict)
     }
 
+    /// The same plant with some parameters replaced, by name: what a
+    /// controller believes in a model-mismatch study (issue 11). Unknown names
+    /// and values the constructor refuses are ``ControlError``.
+    #[pyo3(signature = (**parameters))]
+    fn with_parameters<'py>(
+        &self,
+        py: Python<'py>,
+        parameters: Option<&Bound<'py, PyDict>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        with_parameters(py, &self.inner, parameters, "parameters")
+    }
+
     /// Indices of the outputs whose error norm the position metrics use.
     #[getter]
     fn position_outputs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
@@ -402,6 +415,61 @@ pub fn py_builtin_plant<'py>(
     parameters: Option<Vec<f64>>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let plant = builtin_plant(name, parameters.as_deref()).map_err(control_error)?;
+    plant_object(py, plant)
+}
+
+/// ``plant`` with the parameters in ``overrides`` (a mapping of name to real
+/// number) replaced; errors name ``arg`` (``controller_parameters`` for
+/// ``pmlrs.simulate``).
+#[pyfunction]
+#[pyo3(name = "with_parameters")]
+pub fn py_with_parameters<'py>(
+    py: Python<'py>,
+    plant: &Bound<'py, PyAny>,
+    overrides: &Bound<'py, PyAny>,
+    arg: &str,
+) -> PyResult<Bound<'py, PyAny>> {
+    let plant = extract_plant("plant", plant)?;
+    let overrides = overrides.cast::<PyDict>().map_err(|_| {
+        PyTypeError::new_err(format!(
+            "{arg} must be a dict of parameter name to value, got {}",
+            crate::args::type_name(overrides)
+        ))
+    })?;
+    with_parameters(py, &plant, Some(overrides), arg)
+}
+
+fn with_parameters<'py>(
+    py: Python<'py>,
+    plant: &AnyPlant,
+    overrides: Option<&Bound<'py, PyDict>>,
+    arg: &str,
+) -> PyResult<Bound<'py, PyAny>> {
+    let mut pairs = Vec::new();
+    for (key, value) in overrides.into_iter().flat_map(|d| d.iter()) {
+        let name: String = key.extract().map_err(|_| {
+            PyTypeError::new_err(format!(
+                "{arg}: parameter names must be str, got {}",
+                key.repr().map(|r| r.to_string()).unwrap_or_default()
+            ))
+        })?;
+        let number = if value.is_instance_of::<pyo3::types::PyBool>() {
+            None
+        } else {
+            value.extract::<f64>().ok()
+        };
+        let number = number.ok_or_else(|| {
+            PyTypeError::new_err(format!(
+                "{arg}['{name}'] must be a real number, got {}",
+                value.repr().map(|r| r.to_string()).unwrap_or_default()
+            ))
+        })?;
+        pairs.push((name, number));
+    }
+    let plant = plant.with_parameters(arg, &pairs).map_err(|e| match e {
+        pml_core::ControlError::UnknownParameter { .. } => control_error(e),
+        other => crate::errors::ControlError::new_err(format!("{arg}: {other}")),
+    })?;
     plant_object(py, plant)
 }
 

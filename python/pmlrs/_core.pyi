@@ -1,7 +1,7 @@
 """Type stub of the compiled core ``pmlrs._core`` (Rust, pyo3)."""
 
 from collections.abc import Callable, Sequence
-from typing import Any, Literal, final
+from typing import Any, Literal, TypeVar, final
 
 from typing_extensions import Self, disjoint_base
 
@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __version__: str
+_P = TypeVar("_P", bound="Plant")
 MAX_AXES: int
 MAX_TABLE_ENTRIES: int
 PERIODIC_SEAM_TOLERANCE: float
@@ -49,6 +50,7 @@ __all__ = [
     "check_reference",
     "builtin_plant_names",
     "program_backend",
+    "with_parameters",
     "program_plant",
     "program_reference",
     "program_source",
@@ -151,6 +153,7 @@ class Plant:
     def pml_coordinates(self) -> dict[str, tuple[_Policy, NDArray[np.float64]]]: ...
     @property
     def parameters(self) -> dict[str, float]: ...
+    def with_parameters(self, **parameters: float) -> Self: ...
     def rhs(self, state: ArrayLike, mu: ArrayLike) -> NDArray[np.float64]: ...
     def output(self, state: ArrayLike) -> NDArray[np.float64]: ...
     def physical_inputs(self, state: ArrayLike, mu: ArrayLike) -> NDArray[np.float64]: ...
@@ -327,6 +330,7 @@ def builtin_plant_names() -> tuple[str, ...]: ...
 def program_plant(
     source: str, parameters: Sequence[float] | None = None, backend: Literal["native", "interpreted"] = "native"
 ) -> Plant: ...
+def with_parameters(plant: _P, overrides: dict[str, float], arg: str) -> _P: ...
 def program_backend(plant: Plant) -> Literal["native", "interpreted"] | None: ...
 def program_source(plant: Plant) -> str | None: ...
 def program_reference(source: str, backend: Literal["native", "interpreted"] = "native") -> Reference: ...

@@ -88,6 +88,10 @@ class Scenario:
         Computation delay in whole control periods: the control computed at a
         sampling instant is applied ``control_delay`` periods later (before
         that, the first one). Needs ``control_period``.
+    controller_parameters : mapping of str to float, optional
+        Model mismatch: the plant parameters a controller built by variant
+        name believes (e.g. ``{"m": 0.7}`` while the simulated quadrotor has
+        ``m = 0.84``); the others are the simulated plant's.
 
     Raises
     ------
@@ -107,6 +111,7 @@ class Scenario:
     name: str = "custom"
     control_period: float | None = None
     control_delay: int = 0
+    controller_parameters: Mapping[str, float] | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "plant", as_plant(self.plant, "plant"))
@@ -128,6 +133,9 @@ class Scenario:
             object.__setattr__(self, "control_period", _real("control_period", self.control_period))
         # the core checks the period against dt and the delay against the horizon
         _core_options_check(self.dt, self.t_end, self.control_period, self.control_delay)
+        if self.controller_parameters is not None:
+            _believed(self.plant, self.controller_parameters)  # names and values checked now
+            object.__setattr__(self, "controller_parameters", dict(self.controller_parameters))
 
     @classmethod
     def named(cls, name: str) -> Scenario:
@@ -154,6 +162,13 @@ class Scenario:
 def _core_options_check(dt: float, t_end: float, control_period: float | None, control_delay: object) -> None:
     """The core's checks of the time grid and control timing (SPEC §6.1), for an early error."""
     _core.check_options(dt, t_end, 1, control_period, control_delay)
+
+
+def _believed(plant: _core.Plant, overrides: Mapping[str, float]) -> _core.Plant:
+    """``plant`` with the parameters a mismatched controller believes (issue 11)."""
+    if not isinstance(overrides, Mapping):
+        raise TypeError(f"controller_parameters must be a mapping of parameter name to value, got {overrides!r}")
+    return _core.with_parameters(plant, dict(overrides), "controller_parameters")
 
 
 def _state(value: ArrayLike, plant: _core.Plant, arg: str) -> NDArray[np.float64]:
@@ -199,7 +214,8 @@ class SimResult:
         Scenario name, controller variant and ``"tricycle"`` / ``"quadrotor"``.
     parameters : dict
         Plant parameters, ``dt``, ``t_end``, ``record_every``, ``control_period``,
-        ``control_delay``, the gains and grids.
+        ``control_delay``, ``controller_parameters`` (what the controller's model
+        had, all of them), the gains and grids.
     state_names, input_names, output_names, physical_input_names, reference_state_names : tuple of str
         Column labels.
     """
@@ -257,14 +273,22 @@ def _scenario(scenario: str | Scenario) -> Scenario:
 
 
 def _controller(
-    controller: str | Controller, plant: _core.Plant, grids: Mapping[str, ArrayLike] | None, gains: Gains
+    controller: str | Controller,
+    plant: _core.Plant,
+    grids: Mapping[str, ArrayLike] | None,
+    gains: Gains,
+    believed: Mapping[str, float] | None = None,
 ) -> Controller:
     if isinstance(controller, Controller):
-        if grids is not None or gains is not None:
-            raise TypeError("grids and gains configure a controller built by name; pass them to pmlrs.Controller instead")
+        if grids is not None or gains is not None or believed is not None:
+            raise TypeError(
+                "grids, gains and controller_parameters configure a controller built by name; "
+                "pass them to pmlrs.Controller instead"
+            )
         return controller
     if isinstance(controller, str):
-        return Controller(plant, controller, grids=grids, gains=gains)
+        model = plant if believed is None else _believed(plant, believed)
+        return Controller(model, controller, grids=grids, gains=gains)
     raise TypeError(f"controller must be a variant name or a pmlrs.Controller, got {type(controller).__name__}")
 
 
@@ -279,6 +303,7 @@ def _parameters(
         "record_every": record_every,
         "control_period": timing[0],
         "control_delay": timing[1],
+        "controller_parameters": dict(controller.plant.parameters),
         "gains": [g.tolist() for g in controller.gains],
         "grids": None if grids is None else {k: v.tolist() for k, v in grids.items()},
     }
@@ -341,6 +366,7 @@ def simulate(
     record_every: int = 1,
     control_period: float | None = None,
     control_delay: int | None = None,
+    controller_parameters: Mapping[str, float] | None = None,
 ) -> SimResult:
     """Simulate a scenario in closed loop (SPEC §6).
 
@@ -363,6 +389,9 @@ def simulate(
     control_period, control_delay : optional
         Sampled-data control with a zero-order hold and a computation delay
         (SPEC §6.1), as for :class:`Scenario`; the scenario's when ``None``.
+    controller_parameters : mapping of str to float, optional
+        Model mismatch, as for :class:`Scenario` (the scenario's when ``None``);
+        only with ``controller`` a variant name.
 
     Returns
     -------
@@ -384,7 +413,8 @@ def simulate(
     sc = _scenario(scenario)
     dt, t_end = _times(sc, dt, t_end)
     x0 = sc.initial_state if initial_state is None else _state(initial_state, sc.plant, "initial_state")
-    ctrl = _controller(controller, sc.plant, grids, gains)
+    believed = sc.controller_parameters if controller_parameters is None else controller_parameters
+    ctrl = _controller(controller, sc.plant, grids, gains, believed if isinstance(controller, str) else controller_parameters)
     period, delay = _timing(sc, control_period, control_delay)
     raw = _core.simulate(sc.plant, ctrl._core, sc.reference, x0, dt, t_end, record_every, period, delay)
     parameters = _parameters(sc.plant, ctrl, dt, t_end, int(record_every), (period, int(delay)))
@@ -405,6 +435,7 @@ def simulate_batch(
     threads: int | None = None,
     control_period: float | None = None,
     control_delay: int | None = None,
+    controller_parameters: Mapping[str, float] | None = None,
 ) -> list[SimResult]:
     """Simulate many initial states and/or plant parameter sets, in parallel.
 
@@ -422,8 +453,10 @@ def simulate_batch(
         parameter set varies the simulated plant only (a robustness study).
     initial_states : array_like, shape (B, n_states), optional
     plants : sequence of Tricycle or Quadrotor, optional
-    dt, t_end, grids, gains, record_every, control_period, control_delay
-        As for :func:`simulate`.
+    dt, t_end, grids, gains, record_every, control_period, control_delay, controller_parameters
+        As for :func:`simulate`; with ``controller_parameters`` and per-run
+        ``plants``, each run's controller believes its own plant with these
+        parameters replaced (built in Python, one per run).
     threads : int, optional
         Worker threads; default all cores (``RAYON_NUM_THREADS`` is honoured).
 
@@ -454,15 +487,21 @@ def simulate_batch(
         if plant.name != sc.plant.name:
             raise _core.ControlError(f"plants[{i}] must be a {sc.plant.name}, got {plant!r}")
     per_plant = isinstance(controller, str) and plants is not None
-    shared = None if per_plant else _controller(controller, sc.plant, grids, gains)
-    template = shared if shared is not None else Controller(plant_list[0], controller, grids=grids, gains=gains)
-    jobs = [(p, None if shared is None else shared._core, sc.reference, x) for p, x in zip(plant_list, states)]
+    believed = sc.controller_parameters if controller_parameters is None else controller_parameters
+    believed = believed if isinstance(controller, str) else controller_parameters
+    shared = None if per_plant else _controller(controller, sc.plant, grids, gains, believed)
+    if per_plant and believed is not None:
+        own = [_controller(controller, p, grids, gains, believed) for p in plant_list]
+    else:
+        own = [shared] * len(plant_list)
+    template = own[0] if own[0] is not None else Controller(plant_list[0], controller, grids=grids, gains=gains)
+    jobs = [(p, None if c is None else c._core, sc.reference, x) for p, c, x in zip(plant_list, own, states)]
     period, delay = _timing(sc, control_period, control_delay)
     raws = _core.simulate_batch(
         jobs, dt, t_end, record_every, threads, template.variant, template._grids, template.gains, period, delay
     )
     timing = (period, int(delay))
     return [
-        _result(raw, sc, p, template, _parameters(p, template, dt, t_end, int(record_every), timing))
-        for raw, p in zip(raws, plant_list)
+        _result(raw, sc, p, c or template, _parameters(p, c or template, dt, t_end, int(record_every), timing))
+        for raw, p, c in zip(raws, plant_list, own)
     ]

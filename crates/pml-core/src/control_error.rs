@@ -113,6 +113,14 @@ pub enum ControlError {
         plant: String,
         expected: String,
     },
+    /// A parameter the plant does not have (a model-mismatch override, issue 11).
+    #[error("{arg}: unknown parameter '{name}' for the {plant}; expected one of {expected}")]
+    UnknownParameter {
+        arg: String,
+        name: String,
+        plant: String,
+        expected: String,
+    },
     /// A plant program (SPEC §8.4) that is malformed: what is wrong, and where.
     #[error("program: {detail}")]
     Program { detail: String },

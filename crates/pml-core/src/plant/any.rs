@@ -27,6 +27,10 @@ pub trait DynPlant: Debug + Send + Sync + 'static {
     /// The parameter values, in the description's `parameter_names` order.
     fn parameter_values(&self) -> Vec<f64>;
 
+    /// The same plant with other parameter `values` (that order), validated as
+    /// its constructor does: a controller's belief in model-mismatch studies.
+    fn with_parameter_values(&self, values: &[f64]) -> Result<AnyPlant, ControlError>;
+
     /// `Ẋ = f(X, μ)` into `dstate`.
     fn rhs_into(&self, state: &[f64], mu: &[f64], dstate: &mut [f64]);
 
@@ -70,6 +74,10 @@ where
 
     fn parameter_values(&self) -> Vec<f64> {
         self.plant.parameter_values()
+    }
+
+    fn with_parameter_values(&self, values: &[f64]) -> Result<AnyPlant, ControlError> {
+        Ok(builtin(T::from_parameters(values)?))
     }
 
     fn rhs_into(&self, state: &[f64], mu: &[f64], dstate: &mut [f64]) {
@@ -178,6 +186,29 @@ impl AnyPlant {
             .map(String::as_str)
             .zip(self.0.parameter_values())
             .collect()
+    }
+
+    /// The plant with the parameters in `overrides` (`(name, value)`) replaced;
+    /// an unknown name is an error naming `arg`, the name and the plant's.
+    pub fn with_parameters(
+        &self,
+        arg: &str,
+        overrides: &[(String, f64)],
+    ) -> Result<AnyPlant, ControlError> {
+        let names = &self.description().parameter_names;
+        let mut values = self.0.parameter_values();
+        for (name, value) in overrides {
+            let Some(i) = names.iter().position(|n| n == name) else {
+                return Err(ControlError::UnknownParameter {
+                    arg: arg.into(),
+                    name: name.clone(),
+                    plant: self.name().into(),
+                    expected: python_names(names),
+                });
+            };
+            values[i] = *value;
+        }
+        self.0.with_parameter_values(&values)
     }
 
     /// The concrete plant, if it is a `T`.

@@ -26,8 +26,8 @@ use self::table::{AtomTable, ChannelOrder};
 use self::tape::{Loads, Tape};
 use crate::control_error::check_vector;
 use crate::{
-    Axis, Boundary, ControlError, ControllerVariant, DynController, DynPlant, Gains, Grids,
-    MetricOutput, PlantDescription, PmlCoordinate,
+    AnyPlant, Axis, Boundary, ControlError, ControllerVariant, DynController, DynPlant, Gains,
+    Grids, MetricOutput, PlantDescription, PmlCoordinate,
 };
 
 /// The largest program text accepted.
@@ -125,7 +125,10 @@ impl ProgramPlant {
         let object = document(source, "pmlrs-program")?;
         let mut compiled = compile(&object)?;
         if backend == Backend::Native {
-            compiled.tapes_mut().into_iter().for_each(Tape::compile_native);
+            compiled
+                .tapes_mut()
+                .into_iter()
+                .for_each(Tape::compile_native);
         }
         Ok(Self {
             source: source.into(),
@@ -183,6 +186,10 @@ impl DynPlant for ProgramPlant {
 
     fn parameter_values(&self) -> Vec<f64> {
         self.compiled.parameters.clone()
+    }
+
+    fn with_parameter_values(&self, values: &[f64]) -> Result<AnyPlant, ControlError> {
+        Ok(AnyPlant::new(self.with_parameters(values)?))
     }
 
     fn rhs_into(&self, state: &[f64], mu: &[f64], dstate: &mut [f64]) {

@@ -1,0 +1,77 @@
+"""Model mismatch (issue 11): a controller that believes other plant parameters
+than the simulated plant has, by name, for built-in and symbolic plants."""
+
+from __future__ import annotations
+
+import pickle
+
+import numpy as np
+import pytest
+
+import pmlrs
+from pmlrs import plants
+
+
+def test_a_mismatched_controller_is_the_controller_of_the_believed_plant():
+    sc = pmlrs.Scenario.named("quadrotor-spiral-descent")
+    mismatched = pmlrs.simulate(sc, "pml", t_end=5.0, controller_parameters={"m": 0.84, "Ix": 1.1})
+    believed = pmlrs.Quadrotor(m=0.84, Ix=1.1)
+    by_hand = pmlrs.simulate(sc, pmlrs.Controller(believed, "pml"), t_end=5.0)
+    assert np.array_equal(mismatched.state, by_hand.state) and np.array_equal(mismatched.mu, by_hand.mu)
+    assert mismatched.parameters["m"] == 0.7  # the simulated plant's
+    assert mismatched.parameters["controller_parameters"] == believed.parameters
+    matched = pmlrs.simulate(sc, "pml", t_end=5.0)
+    assert not np.array_equal(matched.state, mismatched.state)
+    assert matched.parameters["controller_parameters"] == sc.plant.parameters
+
+
+def test_with_parameters_keeps_the_plant_and_replaces_by_name():
+    tricycle = pmlrs.Tricycle(L=2.0)
+    longer = tricycle.with_parameters(L=2.5)
+    assert isinstance(longer, pmlrs.Tricycle) and longer.parameters == {"L": 2.5, "M": tricycle.parameters["M"]}
+    assert tricycle.with_parameters() == tricycle
+    symbolic = plants.tricycle().__pmlrs_plant__()
+    other = symbolic.with_parameters(L=2.5)
+    assert other.parameters["L"] == 2.5 and other.state_names == symbolic.state_names
+    assert pickle.loads(pickle.dumps(other)).parameters == other.parameters
+    x = np.array([0.3, -0.2, 0.4, 0.1, 1.0, 0.0])
+    np.testing.assert_allclose(other.rhs(x, [0.2, -0.1]), pmlrs.Tricycle(L=2.5).rhs(x, [0.2, -0.1]), rtol=1e-13)
+
+
+def test_symbolic_plants_and_batches_take_mismatch_too():
+    named = pmlrs.Scenario.named("tricycle-ellipse")
+    twin = pmlrs.Scenario(plants.tricycle(), named.reference, named.initial_state, named.dt, 3.0, "twin",
+                          controller_parameters={"L": 1.2})
+    mine = pmlrs.simulate(twin, "pml")
+    theirs = pmlrs.simulate(named, "pml", t_end=3.0, controller_parameters={"L": 1.2})
+    assert np.max(np.abs(mine.state - theirs.state)) < 1e-9
+    runs = pmlrs.simulate_batch(named, "pml", t_end=3.0, plants=[pmlrs.Tricycle(L=0.9), pmlrs.Tricycle(L=1.1)],
+                                controller_parameters={"L": 1.2})
+    for plant, run in zip((pmlrs.Tricycle(L=0.9), pmlrs.Tricycle(L=1.1)), runs):
+        single = pmlrs.Scenario(plant, named.reference, named.initial_state, named.dt, 3.0)
+        assert np.array_equal(run.state, pmlrs.simulate(single, "pml", controller_parameters={"L": 1.2}).state)
+        assert run.parameters["controller_parameters"]["L"] == 1.2 and run.parameters["L"] == plant.parameters["L"]
+
+
+@pytest.mark.parametrize(
+    "overrides, error, message",
+    [
+        ({"mass": 1.0}, pmlrs.ControlError,
+         "controller_parameters: unknown parameter 'mass' for the quadrotor; expected one of ['m', 'Ix', 'Iy', 'Iz', 'd', 'g']"),
+        ({"m": -1.0}, pmlrs.ControlError, "controller_parameters: m must be finite and positive, got -1.0"),
+        ({"m": float("nan")}, pmlrs.ControlError, "controller_parameters: m must be finite and positive, got nan"),
+        ({"m": "x"}, TypeError, "controller_parameters['m'] must be a real number, got 'x'"),
+        ({"m": True}, TypeError, "controller_parameters['m'] must be a real number, got True"),
+        ([("m", 1.0)], TypeError, "controller_parameters must be a mapping of parameter name to value"),
+    ],
+)
+def test_bad_mismatch_is_refused_naming_the_parameter(overrides, error, message):
+    with pytest.raises(error) as info:
+        pmlrs.simulate("quadrotor-spiral-descent", "exact", t_end=1.0, controller_parameters=overrides)
+    assert message in str(info.value)
+
+
+def test_mismatch_configures_a_controller_built_by_name_only():
+    sc = pmlrs.Scenario.named("tricycle-ellipse")
+    with pytest.raises(TypeError, match="controller_parameters configure a controller built by name"):
+        pmlrs.simulate(sc, pmlrs.Controller(sc.plant, "pml"), controller_parameters={"L": 1.2})
