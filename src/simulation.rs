@@ -31,9 +31,10 @@ const SIGNAL_POLL: Duration = Duration::from_millis(5);
 /// and ``message``; ``pmlrs.simulate`` turns it into a ``SimResult``.
 /// ``control_period`` (seconds, a multiple of ``dt``) makes the control
 /// sampled-data with a zero-order hold, applied ``control_delay`` periods late
-/// (SPEC §6.1).
+/// (SPEC §6.1); ``noise`` (σ per state) adds seeded Gaussian noise to what the
+/// controller measures (SPEC §6.3), stream 0 of the generator seeded ``seed``.
 #[pyfunction]
-#[pyo3(signature = (plant, controller, reference, initial_state, dt, t_end, record_every, control_period = None, control_delay = None))]
+#[pyo3(signature = (plant, controller, reference, initial_state, dt, t_end, record_every, control_period = None, control_delay = None, noise = None, seed = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate<'py>(
     py: Python<'py>,
@@ -46,11 +47,14 @@ pub fn simulate<'py>(
     record_every: &Bound<'py, PyAny>,
     control_period: Option<f64>,
     control_delay: Option<&Bound<'py, PyAny>>,
+    noise: Option<Vec<f64>>,
+    seed: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let plant = extract_plant("plant", plant)?;
     let reference = extract_reference("reference", reference)?;
     let initial_state = vector_array("initial_state", initial_state)?.into_vec("initial_state")?;
     let options = options(dt, t_end, record_every, control_period, control_delay)?;
+    let options = with_noise(options, noise, seed)?;
     let controller = controller.inner.clone();
     let mut simulator = Simulator::new(
         &plant,
@@ -72,7 +76,7 @@ pub fn simulate<'py>(
 /// a job whose controller is ``None`` gets one built from its own plant with
 /// ``variant``, ``grids`` and ``gains``. Returns one result dict per job, in order.
 #[pyfunction]
-#[pyo3(signature = (jobs, dt, t_end, record_every, threads = None, variant = "pml", grids = None, gains = None, control_period = None, control_delay = None))]
+#[pyo3(signature = (jobs, dt, t_end, record_every, threads = None, variant = "pml", grids = None, gains = None, control_period = None, control_delay = None, noise = None, seed = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate_batch<'py>(
     py: Python<'py>,
@@ -86,8 +90,11 @@ pub fn simulate_batch<'py>(
     gains: Option<&Bound<'py, PyAny>>,
     control_period: Option<f64>,
     control_delay: Option<&Bound<'py, PyAny>>,
+    noise: Option<Vec<f64>>,
+    seed: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyList>> {
     let options = options(dt, t_end, record_every, control_period, control_delay)?;
+    let options = with_noise(options, noise, seed)?;
     let threads = threads.map(|t| args::count("threads", t)).transpose()?;
     let variant: ControllerVariant = variant.parse().map_err(control_error)?;
     let gains = gains.map(parse_gains).transpose()?;
@@ -132,7 +139,8 @@ pub fn simulate_batch<'py>(
             controller,
             reference,
             initial_state,
-            options,
+            // each run draws its noise from its own stream of the generator
+            options: options.clone().on_stream(index as u64),
         });
     }
     let pool = batch_threads(threads, batch.len())
@@ -221,18 +229,22 @@ pub fn check_reference(reference: &Bound<'_, PyAny>, plant: &Bound<'_, PyAny>) -
     pml_core::check_reference(reference.as_ref(), &plant).map_err(control_error)
 }
 
-/// Checks a time grid and control timing as a run would (SPEC §6, §6.1):
-/// ``dt``, ``t_end``, ``record_every``, ``control_period`` and ``control_delay``.
+/// Checks a time grid, control timing and sensor noise as a run would (SPEC §6,
+/// §6.1, §6.3): ``dt``, ``t_end``, ``record_every``, ``control_period``,
+/// ``control_delay``, ``noise`` and ``seed``.
 #[pyfunction]
-#[pyo3(signature = (dt, t_end, record_every, control_period = None, control_delay = None))]
+#[pyo3(signature = (dt, t_end, record_every, control_period = None, control_delay = None, noise = None, seed = None))]
 pub fn check_options(
     dt: f64,
     t_end: f64,
     record_every: &Bound<'_, PyAny>,
     control_period: Option<f64>,
     control_delay: Option<&Bound<'_, PyAny>>,
+    noise: Option<Vec<f64>>,
+    seed: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<()> {
-    options(dt, t_end, record_every, control_period, control_delay).map(|_| ())
+    let options = options(dt, t_end, record_every, control_period, control_delay)?;
+    with_noise(options, noise, seed).map(|_| ())
 }
 
 /// The scenario names of SPEC §7, in order.
@@ -256,6 +268,25 @@ fn options(
     SimOptions::recording(dt, t_end, record_every)
         .and_then(|o| o.with_control(control_period, delay))
         .map_err(control_error)
+}
+
+/// ``options`` with sensor noise ``noise`` (σ per state) seeded ``seed`` (an
+/// integer 0 to 2^64 - 1, required with noise).
+fn with_noise(
+    options: SimOptions,
+    noise: Option<Vec<f64>>,
+    seed: Option<&Bound<'_, PyAny>>,
+) -> PyResult<SimOptions> {
+    let seed = seed.map(|s| args::integer("seed", s, 0)).transpose()?;
+    match (noise, seed) {
+        (None, _) => Ok(options),
+        (Some(sigma), Some(seed)) => options
+            .with_noise(sigma, seed as u64)
+            .map_err(control_error),
+        (Some(_), None) => Err(crate::errors::ControlError::new_err(
+            "noise needs a seed (an integer), so that the run can be reproduced",
+        )),
+    }
 }
 
 /// A job's error, prefixed with its index (of the class [`control_error`] gives it).

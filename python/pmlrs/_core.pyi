@@ -306,6 +306,8 @@ def simulate(
     record_every: int,
     control_period: float | None = None,
     control_delay: int | None = None,
+    noise: Sequence[float] | None = None,
+    seed: int | None = None,
 ) -> dict[str, Any]: ...
 def simulate_batch(
     jobs: Sequence[tuple[Plant, Controller | None, Reference, ArrayLike]],
@@ -318,9 +320,17 @@ def simulate_batch(
     gains: Sequence[ArrayLike] | None = None,
     control_period: float | None = None,
     control_delay: int | None = None,
+    noise: Sequence[float] | None = None,
+    seed: int | None = None,
 ) -> list[dict[str, Any]]: ...
 def check_options(
-    dt: float, t_end: float, record_every: int, control_period: float | None = None, control_delay: int | None = None
+    dt: float,
+    t_end: float,
+    record_every: int,
+    control_period: float | None = None,
+    control_delay: int | None = None,
+    noise: Sequence[float] | None = None,
+    seed: int | None = None,
 ) -> None: ...
 def scenario(name: str) -> tuple[Plant, Reference, NDArray[np.float64], float, float]: ...
 def scenario_names() -> list[str]: ...

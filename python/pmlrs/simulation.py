@@ -92,6 +92,13 @@ class Scenario:
         Model mismatch: the plant parameters a controller built by variant
         name believes (e.g. ``{"m": 0.7}`` while the simulated quadrotor has
         ``m = 0.84``); the others are the simulated plant's.
+    noise : mapping of str to float, optional
+        Sensor noise (SPEC §6.3): the standard deviation of additive Gaussian
+        noise on each named state, as the controller measures it (one draw per
+        measurement: per sample, or per sampling instant under ``control_period``).
+    seed : int, optional
+        The noise generator's seed (0 to 2^64 - 1); ``None`` draws one from the
+        operating system, recorded in the result's ``parameters["seed"]``.
 
     Raises
     ------
@@ -112,6 +119,8 @@ class Scenario:
     control_period: float | None = None
     control_delay: int = 0
     controller_parameters: Mapping[str, float] | None = None
+    noise: Mapping[str, float] | None = None
+    seed: int | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "plant", as_plant(self.plant, "plant"))
@@ -136,6 +145,11 @@ class Scenario:
         if self.controller_parameters is not None:
             _believed(self.plant, self.controller_parameters)  # names and values checked now
             object.__setattr__(self, "controller_parameters", dict(self.controller_parameters))
+        if self.noise is not None:
+            _core.check_options(self.dt, self.t_end, 1, noise=_noise_vector(self.plant, self.noise), seed=_seed(self.seed))
+            object.__setattr__(self, "noise", dict(self.noise))
+        elif self.seed is not None:
+            _seed(self.seed)
 
     @classmethod
     def named(cls, name: str) -> Scenario:
@@ -162,6 +176,30 @@ class Scenario:
 def _core_options_check(dt: float, t_end: float, control_period: float | None, control_delay: object) -> None:
     """The core's checks of the time grid and control timing (SPEC §6.1), for an early error."""
     _core.check_options(dt, t_end, 1, control_period, control_delay)
+
+
+def _noise_vector(plant: _core.Plant, noise: Mapping[str, float]) -> list[float]:
+    """σ per state of ``plant`` from ``{state_name: sigma}`` (SPEC §6.3); 0 for the states not named."""
+    if not isinstance(noise, Mapping):
+        raise TypeError(f"noise must be a mapping of state name to standard deviation, got {noise!r}")
+    names = list(plant.state_names)
+    sigma = [0.0] * len(names)
+    for name, value in noise.items():
+        if name not in names:
+            raise _core.ControlError(f"noise: unknown state {name!r} of the {plant.name}; expected one of {names}")
+        sigma[names.index(name)] = _real(f"noise[{name!r}]", value)
+    return sigma
+
+
+def _seed(seed: object) -> int:
+    """A noise seed: the integer given, or a fresh one from the operating system for ``None``."""
+    if seed is None:
+        return int(np.random.SeedSequence().entropy % 2**64)  # type: ignore[operator]
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral):
+        raise TypeError(f"seed must be an integer, got {seed!r}")
+    if not 0 <= int(seed) < 2**64:
+        raise _core.ControlError(f"seed must be an integer from 0 to 2**64 - 1, got {seed!r}")
+    return int(seed)
 
 
 def _believed(plant: _core.Plant, overrides: Mapping[str, float]) -> _core.Plant:
@@ -215,7 +253,8 @@ class SimResult:
     parameters : dict
         Plant parameters, ``dt``, ``t_end``, ``record_every``, ``control_period``,
         ``control_delay``, ``controller_parameters`` (what the controller's model
-        had, all of them), the gains and grids.
+        had, all of them), ``noise`` and ``seed`` (``None`` without noise), the
+        gains and grids.
     state_names, input_names, output_names, physical_input_names, reference_state_names : tuple of str
         Column labels.
     """
@@ -293,7 +332,13 @@ def _controller(
 
 
 def _parameters(
-    plant: _core.Plant, controller: Controller, dt: float, t_end: float, record_every: int, timing: tuple[Any, int]
+    plant: _core.Plant,
+    controller: Controller,
+    dt: float,
+    t_end: float,
+    record_every: int,
+    timing: tuple[Any, int],
+    sensing: tuple[Any, Any] = (None, None),
 ) -> dict[str, Any]:
     grids = controller.grids
     return {
@@ -304,6 +349,8 @@ def _parameters(
         "control_period": timing[0],
         "control_delay": timing[1],
         "controller_parameters": dict(controller.plant.parameters),
+        "noise": sensing[0],
+        "seed": sensing[1],
         "gains": [g.tolist() for g in controller.gains],
         "grids": None if grids is None else {k: v.tolist() for k, v in grids.items()},
     }
@@ -333,6 +380,15 @@ def _times(scenario: Scenario, dt: float | None, t_end: float | None) -> tuple[f
     dt = scenario.dt if dt is None else _real("dt", dt)
     t_end = scenario.t_end if t_end is None else _real("t_end", t_end)
     return dt, t_end
+
+
+def _sensing(scenario: Scenario, noise: Mapping[str, float] | None, seed: int | None) -> tuple[Any, Any, Any]:
+    """Noise as given to the core (σ per state), as recorded (by name), and the seed; the scenario's when ``None``."""
+    noise = scenario.noise if noise is None else noise
+    if noise is None:
+        return None, None, None
+    vector = _noise_vector(scenario.plant, noise)
+    return vector, dict(noise), _seed(scenario.seed if seed is None else seed)
 
 
 def _timing(scenario: Scenario, control_period: float | None, control_delay: int | None) -> tuple[Any, Any]:
@@ -367,6 +423,8 @@ def simulate(
     control_period: float | None = None,
     control_delay: int | None = None,
     controller_parameters: Mapping[str, float] | None = None,
+    noise: Mapping[str, float] | None = None,
+    seed: int | None = None,
 ) -> SimResult:
     """Simulate a scenario in closed loop (SPEC §6).
 
@@ -392,6 +450,8 @@ def simulate(
     controller_parameters : mapping of str to float, optional
         Model mismatch, as for :class:`Scenario` (the scenario's when ``None``);
         only with ``controller`` a variant name.
+    noise, seed : optional
+        Seeded sensor noise, as for :class:`Scenario` (the scenario's when ``None``).
 
     Returns
     -------
@@ -416,8 +476,9 @@ def simulate(
     believed = sc.controller_parameters if controller_parameters is None else controller_parameters
     ctrl = _controller(controller, sc.plant, grids, gains, believed if isinstance(controller, str) else controller_parameters)
     period, delay = _timing(sc, control_period, control_delay)
-    raw = _core.simulate(sc.plant, ctrl._core, sc.reference, x0, dt, t_end, record_every, period, delay)
-    parameters = _parameters(sc.plant, ctrl, dt, t_end, int(record_every), (period, int(delay)))
+    sigma, named, seed = _sensing(sc, noise, seed)
+    raw = _core.simulate(sc.plant, ctrl._core, sc.reference, x0, dt, t_end, record_every, period, delay, sigma, seed)
+    parameters = _parameters(sc.plant, ctrl, dt, t_end, int(record_every), (period, int(delay)), (named, seed))
     return _result(raw, sc, sc.plant, ctrl, parameters)
 
 
@@ -436,6 +497,8 @@ def simulate_batch(
     control_period: float | None = None,
     control_delay: int | None = None,
     controller_parameters: Mapping[str, float] | None = None,
+    noise: Mapping[str, float] | None = None,
+    seed: int | None = None,
 ) -> list[SimResult]:
     """Simulate many initial states and/or plant parameter sets, in parallel.
 
@@ -457,6 +520,9 @@ def simulate_batch(
         As for :func:`simulate`; with ``controller_parameters`` and per-run
         ``plants``, each run's controller believes its own plant with these
         parameters replaced (built in Python, one per run).
+    noise, seed : optional
+        As for :func:`simulate`; run i draws its noise from stream i of the
+        generator seeded ``seed``, so results do not depend on ``threads``.
     threads : int, optional
         Worker threads; default all cores (``RAYON_NUM_THREADS`` is honoured).
 
@@ -497,11 +563,13 @@ def simulate_batch(
     template = own[0] if own[0] is not None else Controller(plant_list[0], controller, grids=grids, gains=gains)
     jobs = [(p, None if c is None else c._core, sc.reference, x) for p, c, x in zip(plant_list, own, states)]
     period, delay = _timing(sc, control_period, control_delay)
+    sigma, named, seed = _sensing(sc, noise, seed)
     raws = _core.simulate_batch(
-        jobs, dt, t_end, record_every, threads, template.variant, template._grids, template.gains, period, delay
+        jobs, dt, t_end, record_every, threads, template.variant, template._grids, template.gains, period, delay,
+        sigma, seed,
     )
     timing = (period, int(delay))
     return [
-        _result(raw, sc, p, c or template, _parameters(p, c or template, dt, t_end, int(record_every), timing))
+        _result(raw, sc, p, c or template, _parameters(p, c or template, dt, t_end, int(record_every), timing, (named, seed)))
         for raw, p, c in zip(raws, plant_list, own)
     ]

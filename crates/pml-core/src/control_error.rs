@@ -72,6 +72,9 @@ pub enum ControlError {
         python_float(*.period)
     )]
     InvalidControlPeriod { period: f64, dt: f64 },
+    /// A noise standard deviation that is negative or not finite (SPEC §6.3).
+    #[error("noise: the standard deviation of state {index} must be finite and >= 0, got {}", python_float(*.value))]
+    InvalidNoise { index: usize, value: f64 },
     /// A computation delay without sampled-data control (SPEC §6.1).
     #[error("control_delay = {delay} needs a control_period (the continuous law has no periods)")]
     DelayWithoutPeriod { delay: usize },

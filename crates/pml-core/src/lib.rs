@@ -72,6 +72,6 @@ pub use reference::{
 pub use scenario::{scenario_names, Scenario};
 pub use simulation::{
     batch_threads, check_reference, simulate, simulate_batch, simulate_batch_until,
-    BatchController, BatchJob, ControlTiming, DynRun, ErrorMetrics, Metrics, SimOptions, SimResult,
-    Simulator, Status, DIVERGENCE_BOUND, MAX_RECORDED_SAMPLES, MAX_THREADS,
+    BatchController, BatchJob, ControlTiming, DynRun, ErrorMetrics, Metrics, SensorNoise,
+    SimOptions, SimResult, Simulator, Status, DIVERGENCE_BOUND, MAX_RECORDED_SAMPLES, MAX_THREADS,
 };

@@ -67,7 +67,7 @@ impl BatchJob {
             controller,
             self.reference.as_ref(),
             &self.initial_state,
-            self.options,
+            self.options.clone(),
         )?;
         while !simulator.advance(CANCEL_CHECK_SAMPLES) {
             if cancel.load(Ordering::Relaxed) {

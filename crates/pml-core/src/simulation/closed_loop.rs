@@ -5,9 +5,12 @@
 //! are monomorphised over its sizes; a run-time plant supplies its own.
 
 use nalgebra::SVector;
+use rand_chacha::rand_core::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
 
 use super::metrics::MetricsAccumulator;
-use super::{ControlTiming, DynRun, SimOptions, SimResult, Status, DIVERGENCE_BOUND};
+use super::{ControlTiming, DynRun, SensorNoise, SimOptions, SimResult, Status, DIVERGENCE_BOUND};
 use crate::integrator::{OdeSystem, Rk4};
 use crate::lie::LieModel;
 use crate::{
@@ -137,6 +140,46 @@ struct ClosedLoop<'a, L> {
     mu: Vec<f64>,
     /// Sampled-data control: the hold and its delay line (`None`: continuous).
     hold: Option<Hold>,
+    /// Sensor noise: the controller sees `state + offset` (`None`: the state).
+    sensor: Option<Sensor>,
+}
+
+/// What the controller measures (SPEC §6.3): the state plus one Gaussian
+/// draw per state entry, drawn at each measurement and kept until the next.
+struct Sensor {
+    rng: ChaCha8Rng,
+    sigma: std::sync::Arc<[f64]>,
+    offset: Vec<f64>,
+    measured: Vec<f64>,
+}
+
+impl Sensor {
+    fn new(noise: &SensorNoise) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(noise.seed);
+        rng.set_stream(noise.stream);
+        Self {
+            rng,
+            offset: vec![0.0; noise.sigma.len()],
+            measured: vec![0.0; noise.sigma.len()],
+            sigma: noise.sigma.clone(),
+        }
+    }
+
+    /// A new measurement's noise: `σ_i · z_i`, `z_i` standard normal, in state order.
+    fn draw(&mut self) {
+        for (o, &s) in self.offset.iter_mut().zip(self.sigma.iter()) {
+            let z: f64 = StandardNormal.sample(&mut self.rng);
+            *o = s * z;
+        }
+    }
+
+    /// The measured state.
+    fn measure(&mut self, state: &[f64]) -> &[f64] {
+        for ((m, &x), &o) in self.measured.iter_mut().zip(state).zip(&self.offset) {
+            *m = x + o;
+        }
+        &self.measured
+    }
 }
 
 /// Zero-order hold with a computation delay of `delay` periods (SPEC §6.1): the
@@ -210,14 +253,18 @@ impl<L: LoopParts> OdeSystem for ClosedLoop<'_, L> {
             singularity,
             state: state.to_vec(),
         };
+        let seen = match &mut self.sensor {
+            None => state,
+            Some(sensor) => sensor.measure(state),
+        };
         match &mut self.hold {
             None => self
                 .parts
-                .control(state, eta_ref, &mut self.mu)
+                .control(seen, eta_ref, &mut self.mu)
                 .map_err(singular)?,
             Some(hold) if hold.due => {
                 self.parts
-                    .control(state, eta_ref, &mut hold.computed)
+                    .control(seen, eta_ref, &mut hold.computed)
                     .map_err(singular)?;
                 hold.push(&mut self.mu);
                 hold.due = false;
@@ -341,6 +388,15 @@ impl<'a, L: LoopParts> Run<'a, L> {
         description: &PlantDescription,
     ) -> Result<Self, ControlError> {
         let (n, p) = (parts.n_states(), parts.relative_degrees().len());
+        if let Some(noise) = options.noise() {
+            if noise.sigma.len() != n {
+                return Err(ControlError::WrongLength {
+                    arg: "noise".into(),
+                    expected: n,
+                    found: noise.sigma.len(),
+                });
+            }
+        }
         let mut y = initial_state.to_vec();
         y.extend(reference.initial_state());
         let n_ref = reference.n_states();
@@ -354,6 +410,7 @@ impl<'a, L: LoopParts> Run<'a, L> {
                 supplied: vec![0.0; supplied],
                 mu: vec![0.0; p],
                 hold: Hold::new(options.control(), p),
+                sensor: options.noise().map(Sensor::new),
                 parts,
                 reference,
             },
@@ -391,8 +448,15 @@ impl<'a, L: LoopParts> Run<'a, L> {
         let k = self.next;
         let t = self.options.sample_time(k);
         let last = self.options.sample_count() - 1;
-        if let Some(hold) = &mut self.system.hold {
-            hold.due = k.is_multiple_of(hold.every);
+        let due = match &mut self.system.hold {
+            None => true,
+            Some(hold) => {
+                hold.due = k.is_multiple_of(hold.every);
+                hold.due
+            }
+        };
+        if let (true, Some(sensor)) = (due, &mut self.system.sensor) {
+            sensor.draw();
         }
         // 1. stage-1 control (under sampled-data control, at sampling instants
         //    only); a singular one leaves sample k unrecorded

@@ -15,7 +15,7 @@ pub use batch::{
     batch_threads, simulate_batch, simulate_batch_until, BatchController, BatchJob, MAX_THREADS,
 };
 pub use metrics::{ErrorMetrics, Metrics};
-pub use options::{ControlTiming, SimOptions, MAX_RECORDED_SAMPLES};
+pub use options::{ControlTiming, SensorNoise, SimOptions, MAX_RECORDED_SAMPLES};
 
 pub(crate) use closed_loop::{LoopParts, Run, Static};
 

@@ -1,5 +1,7 @@
 //! The time grid of a simulation (SPEC §6, docs/conventions.md).
 
+use std::sync::Arc;
+
 use crate::ControlError;
 
 /// Most samples a run may have (the sample index must stay exact in f64).
@@ -11,7 +13,7 @@ pub const MAX_RECORDED_SAMPLES: usize = 100_000_000;
 ///
 /// Samples are `t_k = k·dt` for `k = 0..=n`, `n = floor(t_end/dt + 1e-9)`; when
 /// `t_end − n·dt > 1e-9·dt` one more, shorter step lands on `t_end`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct SimOptions {
     dt: f64,
     t_end: f64,
@@ -19,6 +21,19 @@ pub struct SimOptions {
     regular_steps: usize,
     short_step: bool,
     control: ControlTiming,
+    noise: Option<SensorNoise>,
+}
+
+/// Additive Gaussian noise on the state the controller measures (SPEC §6.3):
+/// standard deviations per state, and the seed and stream of its generator.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SensorNoise {
+    /// σ per state entry (0: measured exactly).
+    pub sigma: Arc<[f64]>,
+    /// The generator's seed.
+    pub seed: u64,
+    /// Its stream: 0 for a single run, the run's index in a batch.
+    pub stream: u64,
 }
 
 /// When the tracking law is evaluated (SPEC §6.1).
@@ -72,8 +87,43 @@ impl SimOptions {
             regular_steps,
             short_step,
             control: ControlTiming::Continuous,
+            noise: None,
         }
         .checked()
+    }
+
+    /// Sensor noise of standard deviations `sigma` (one per state, finite and
+    /// ≥ 0) from a generator seeded with `seed`, stream 0; the length is checked
+    /// against the plant when a run starts.
+    pub fn with_noise(self, sigma: Vec<f64>, seed: u64) -> Result<Self, ControlError> {
+        if let Some((index, &value)) = sigma
+            .iter()
+            .enumerate()
+            .find(|(_, s)| !(s.is_finite() && **s >= 0.0))
+        {
+            return Err(ControlError::InvalidNoise { index, value });
+        }
+        Ok(Self {
+            noise: Some(SensorNoise {
+                sigma: sigma.into(),
+                seed,
+                stream: 0,
+            }),
+            ..self
+        })
+    }
+
+    /// The same options with the noise generator on `stream` (a batch's run index).
+    pub fn on_stream(mut self, stream: u64) -> Self {
+        if let Some(noise) = &mut self.noise {
+            noise.stream = stream;
+        }
+        self
+    }
+
+    /// The sensor noise, if any.
+    pub fn noise(&self) -> Option<&SensorNoise> {
+        self.noise.as_ref()
     }
 
     /// Sampled-data control with period `period` (a whole number ≥ 1 of steps,
