@@ -1,5 +1,6 @@
-"""The README's "Your own plant" example runs as written, and the files its
-"Adding a built-in plant" table names exist for the built-in plants."""
+"""The README's "Your own plant" and "Real-world closed loop" examples run as
+written, and the files its "Adding a built-in plant" table names exist for the
+built-in plants."""
 
 from __future__ import annotations
 
@@ -7,6 +8,8 @@ import re
 from pathlib import Path
 
 import pytest
+
+import pmlrs
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
@@ -26,6 +29,21 @@ def test_your_own_plant_runs_as_written(capsys):
     res = namespace["res"]
     assert res.status == "ok" and res.metrics["final_error"] < 0.5
     assert "atoms (2)" in capsys.readouterr().out
+
+
+def test_the_real_world_loop_runs_as_written():
+    code = re.search(r"```python\n(.*?)```", section("Real-world closed loop"), re.S).group(1)
+    namespace: dict = {}
+    exec(compile(code, "README.md", "exec"), namespace)
+    res = namespace["res"]
+    assert res.status == "ok"
+    assert res.parameters["control_period"] == 0.02 and res.parameters["seed"] == 7
+    assert res.parameters["controller_parameters"]["m"] == 0.75 and res.parameters["m"] == 0.7
+    assert 2.0 < namespace["settled"] < 3.5  # the README's "~2.8 m"
+    believed = pmlrs.simulate("quadrotor-spiral-descent", controller="pml", control_period=0.02, control_delay=1,
+                              noise={"x": 0.01, "y": 0.01, "z": 0.01}, seed=7)
+    half = believed.t >= believed.t[-1] / 2
+    assert abs(believed.error[half, :3]).max() < 5e-3  # "~2e-3 m" without the mass error
 
 
 @pytest.mark.skipif(not (ROOT / "crates").is_dir(), reason="needs the source tree")
