@@ -5,7 +5,7 @@ RK4 step of ``pmlrs.simulate`` with a pre-built controller, continuous (today's 
 and with each option (sampled-data control at T_c = dt and 5 dt, a delay of 2 periods,
 sensor noise on every state, noise and sampling together, a mismatched controller),
 in interleaved rounds (every case once per round), each the best of ``--repeat`` with
-set-up subtracted and the garbage collector off. Reports the median ratio to the
+a 1 s run subtracted (set-up) and the garbage collector off. Reports the median ratio to the
 continuous loop over rounds and its min–max (the issue's budget: ≤ 1.15).
 
     python benches/bench_options.py [--rounds 9] [--repeat 3]
@@ -25,6 +25,8 @@ from bench_pml import best
 import pmlrs
 
 T_END = 60.0
+#: The short run whose time is subtracted (set-up); long enough for a delay of 2 periods.
+T_SETUP = 1.0
 
 
 def options(sc: pmlrs.Scenario) -> dict[str, dict]:
@@ -49,7 +51,7 @@ def main() -> None:
     cases = []
     for name in ("tricycle-ellipse", "quadrotor-spiral-descent"):
         sc = pmlrs.Scenario.named(name)
-        steps = T_END / sc.dt
+        steps = (T_END - T_SETUP) / sc.dt
         for label, kwargs in options(sc).items():
             believed = kwargs.pop("controller_parameters", None)
             plant = sc.plant if believed is None else sc.plant.with_parameters(**believed)
@@ -62,7 +64,7 @@ def main() -> None:
     times: dict[tuple[str, str], list[float]] = {(n, label): [] for n, label, _, _ in cases}
     for _ in range(args.rounds):
         for name, label, run, steps in cases:
-            per_step = (best(lambda: run(T_END), args.repeat) - best(lambda: run(0.0), args.repeat)) / steps
+            per_step = (best(lambda: run(T_END), args.repeat) - best(lambda: run(T_SETUP), args.repeat)) / steps
             times[(name, label)].append(per_step)
     print(f"{args.rounds} interleaved rounds, pml controller, µs per RK4 step (median); ratio to continuous")
     print(f"{'case':52s} {'µs/step':>8s} {'ratio':>6s} {'min–max':>12s}")
