@@ -48,6 +48,7 @@ mod _core {
         // The documented limits (README "Guarantees"), from the core that enforces them.
         m.add("MAX_AXES", pml_core::MAX_AXES)?;
         m.add("MAX_CHANNEL_ORDER", pml_core::MAX_PARTIAL_ORDER)?;
+        m.add("DISTURBANCE_NOISE_COMPONENTS", pml_core::NOISE_COMPONENTS)?;
         m.add("MAX_TABLE_ENTRIES", pml_core::MAX_TABLE_ENTRIES)?;
         m.add("PERIODIC_SEAM_TOLERANCE", pml_core::PERIODIC_SEAM_TOLERANCE)?;
         m.add("PERIODIC_SEAM_FLOOR", pml_core::PERIODIC_SEAM_FLOOR)?;

@@ -6,7 +6,7 @@ use std::time::Duration;
 
 use pml_core::{
     batch_threads, simulate_batch_until, AnyPlant, BatchController, BatchJob, ControlError,
-    ControllerVariant, Gains, Grids, Scenario, SimOptions, SimResult, Simulator,
+    ControllerVariant, Disturbance, Gains, Grids, Scenario, SimOptions, SimResult, Simulator,
 };
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
@@ -34,7 +34,7 @@ const SIGNAL_POLL: Duration = Duration::from_millis(5);
 /// (SPEC §6.1); ``noise`` (σ per state) adds seeded Gaussian noise to what the
 /// controller measures (SPEC §6.3), stream 0 of the generator seeded ``seed``.
 #[pyfunction]
-#[pyo3(signature = (plant, controller, reference, initial_state, dt, t_end, record_every, control_period = None, control_delay = None, noise = None, seed = None))]
+#[pyo3(signature = (plant, controller, reference, initial_state, dt, t_end, record_every, control_period = None, control_delay = None, noise = None, seed = None, disturbance = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate<'py>(
     py: Python<'py>,
@@ -49,12 +49,13 @@ pub fn simulate<'py>(
     control_delay: Option<&Bound<'py, PyAny>>,
     noise: Option<Vec<f64>>,
     seed: Option<&Bound<'py, PyAny>>,
+    disturbance: Option<DisturbanceSpec>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let plant = extract_plant("plant", plant)?;
     let reference = extract_reference("reference", reference)?;
     let initial_state = vector_array("initial_state", initial_state)?.into_vec("initial_state")?;
     let options = options(dt, t_end, record_every, control_period, control_delay)?;
-    let options = with_noise(options, noise, seed)?;
+    let options = with_disturbance(with_noise(options, noise, seed)?, disturbance)?;
     let controller = controller.inner.clone();
     let mut simulator = Simulator::new(
         &plant,
@@ -76,7 +77,7 @@ pub fn simulate<'py>(
 /// a job whose controller is ``None`` gets one built from its own plant with
 /// ``variant``, ``grids`` and ``gains``. Returns one result dict per job, in order.
 #[pyfunction]
-#[pyo3(signature = (jobs, dt, t_end, record_every, threads = None, variant = "pml", grids = None, gains = None, control_period = None, control_delay = None, noise = None, seed = None))]
+#[pyo3(signature = (jobs, dt, t_end, record_every, threads = None, variant = "pml", grids = None, gains = None, control_period = None, control_delay = None, noise = None, seed = None, disturbance = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate_batch<'py>(
     py: Python<'py>,
@@ -92,9 +93,10 @@ pub fn simulate_batch<'py>(
     control_delay: Option<&Bound<'py, PyAny>>,
     noise: Option<Vec<f64>>,
     seed: Option<&Bound<'py, PyAny>>,
+    disturbance: Option<DisturbanceSpec>,
 ) -> PyResult<Bound<'py, PyList>> {
     let options = options(dt, t_end, record_every, control_period, control_delay)?;
-    let options = with_noise(options, noise, seed)?;
+    let options = with_disturbance(with_noise(options, noise, seed)?, disturbance)?;
     let threads = threads.map(|t| args::count("threads", t)).transpose()?;
     let variant: ControllerVariant = variant.parse().map_err(control_error)?;
     let gains = gains.map(parse_gains).transpose()?;
@@ -233,7 +235,8 @@ pub fn check_reference(reference: &Bound<'_, PyAny>, plant: &Bound<'_, PyAny>) -
 /// §6.1, §6.3): ``dt``, ``t_end``, ``record_every``, ``control_period``,
 /// ``control_delay``, ``noise`` and ``seed``.
 #[pyfunction]
-#[pyo3(signature = (dt, t_end, record_every, control_period = None, control_delay = None, noise = None, seed = None))]
+#[pyo3(signature = (dt, t_end, record_every, control_period = None, control_delay = None, noise = None, seed = None, disturbance = None))]
+#[allow(clippy::too_many_arguments)]
 pub fn check_options(
     dt: f64,
     t_end: f64,
@@ -242,9 +245,10 @@ pub fn check_options(
     control_delay: Option<&Bound<'_, PyAny>>,
     noise: Option<Vec<f64>>,
     seed: Option<&Bound<'_, PyAny>>,
+    disturbance: Option<DisturbanceSpec>,
 ) -> PyResult<()> {
     let options = options(dt, t_end, record_every, control_period, control_delay)?;
-    with_noise(options, noise, seed).map(|_| ())
+    with_disturbance(with_noise(options, noise, seed)?, disturbance).map(|_| ())
 }
 
 /// The scenario names of SPEC §7, in order.
@@ -287,6 +291,39 @@ fn with_noise(
             "noise needs a seed (an integer), so that the run can be reproduced",
         )),
     }
+}
+
+/// A disturbance as ``pmlrs.disturbances`` hands it over: ``(kind, values, a, b,
+/// seed)`` with ``kind`` ``"constant"``, ``"step"`` (``a`` = the time),
+/// ``"sine"`` (``a`` = frequency in Hz, ``b`` = phase) or ``"noise"`` (``a`` =
+/// bandwidth in Hz, ``seed``); ``values`` has one entry per state.
+type DisturbanceSpec = (String, Vec<f64>, f64, f64, u64);
+
+fn with_disturbance(options: SimOptions, spec: Option<DisturbanceSpec>) -> PyResult<SimOptions> {
+    let Some((kind, values, a, b, seed)) = spec else {
+        return Ok(options);
+    };
+    let values: std::sync::Arc<[f64]> = values.into();
+    let disturbance = match kind.as_str() {
+        "constant" => Disturbance::Constant { values },
+        "step" => Disturbance::Step { values, at: a },
+        "sine" => Disturbance::Sine {
+            amplitudes: values,
+            frequency: a,
+            phase: b,
+        },
+        "noise" => Disturbance::Noise {
+            sigma: values,
+            bandwidth: a,
+            seed,
+        },
+        other => {
+            return Err(crate::errors::ControlError::new_err(format!(
+            "disturbance: unknown kind '{other}'; expected 'constant', 'step', 'sine' or 'noise'"
+        )))
+        }
+    };
+    options.with_disturbance(disturbance).map_err(control_error)
 }
 
 /// A job's error, prefixed with its index (of the class [`control_error`] gives it).

@@ -39,7 +39,9 @@ def test_the_real_world_loop_runs_as_written():
     assert res.status == "ok"
     assert res.parameters["control_period"] == 0.02 and res.parameters["seed"] == 7
     assert res.parameters["controller_parameters"]["m"] == 0.75 and res.parameters["m"] == 0.7
-    assert 2.0 < namespace["settled"] < 3.5  # the README's "~2.8 m"
+    x, y, z = namespace["settled"]  # the README's "~(0.8, 0.1, 3.1) m"
+    assert 0.6 < x < 1.0 and y < 0.15 and 2.6 < z < 3.6
+    assert res.parameters["disturbance"] == {"kind": "step", "values": {"v1": 0.2}, "at": 5.0}
     believed = pmlrs.simulate("quadrotor-spiral-descent", controller="pml", control_period=0.02, control_delay=1,
                               noise={"x": 0.01, "y": 0.01, "z": 0.01}, seed=7)
     half = believed.t >= believed.t[-1] / 2

@@ -17,7 +17,7 @@ from pmlrs._core import (
     PERIODIC_SEAM_TOLERANCE,
     PERIODIC_SEAM_FLOOR,
 )
-from pmlrs import references
+from pmlrs import disturbances, references
 from pmlrs._core import ControlError, Quadrotor, SingularControlError, Tricycle
 from pmlrs.controller import Controller, LieTerms
 from pmlrs.simulation import Scenario, SimResult, scenarios, simulate, simulate_batch
@@ -74,6 +74,7 @@ __all__ = [
     "simulate",
     "simulate_batch",
     "references",
+    "disturbances",
     "load",
     "ResultFileError",
     "SymbolicPlant",

@@ -18,6 +18,7 @@ MAX_RECORDED_SAMPLES: int
 MAX_THREADS: int
 MAX_PROGRAM_BYTES: int
 MAX_CHANNEL_ORDER: int
+DISTURBANCE_NOISE_COMPONENTS: int
 __all__ = [
     "ChaoticQuadrotor",
     "ChaoticTricycle",
@@ -29,6 +30,7 @@ __all__ = [
     "MAX_THREADS",
     "MAX_PROGRAM_BYTES",
     "MAX_CHANNEL_ORDER",
+    "DISTURBANCE_NOISE_COMPONENTS",
     "Ellipse",
     "OutOfBoundsError",
     "PERIODIC_SEAM_TOLERANCE",
@@ -308,6 +310,7 @@ def simulate(
     control_delay: int | None = None,
     noise: Sequence[float] | None = None,
     seed: int | None = None,
+    disturbance: tuple[str, Sequence[float], float, float, int] | None = None,
 ) -> dict[str, Any]: ...
 def simulate_batch(
     jobs: Sequence[tuple[Plant, Controller | None, Reference, ArrayLike]],
@@ -322,6 +325,7 @@ def simulate_batch(
     control_delay: int | None = None,
     noise: Sequence[float] | None = None,
     seed: int | None = None,
+    disturbance: tuple[str, Sequence[float], float, float, int] | None = None,
 ) -> list[dict[str, Any]]: ...
 def check_options(
     dt: float,
@@ -331,6 +335,7 @@ def check_options(
     control_delay: int | None = None,
     noise: Sequence[float] | None = None,
     seed: int | None = None,
+    disturbance: tuple[str, Sequence[float], float, float, int] | None = None,
 ) -> None: ...
 def scenario(name: str) -> tuple[Plant, Reference, NDArray[np.float64], float, float]: ...
 def scenario_names() -> list[str]: ...

@@ -99,6 +99,9 @@ class Scenario:
     seed : int, optional
         The noise generator's seed (0 to 2^64 - 1); ``None`` draws one from the
         operating system, recorded in the result's ``parameters["seed"]``.
+    disturbance : pmlrs.disturbances.Disturbance, optional
+        ``d(t)`` added to named state equations of the simulated plant
+        (SPEC §6.4): ``Constant``, ``Step``, ``Sine`` or band-limited ``Noise``.
 
     Raises
     ------
@@ -121,6 +124,7 @@ class Scenario:
     controller_parameters: Mapping[str, float] | None = None
     noise: Mapping[str, float] | None = None
     seed: int | None = None
+    disturbance: Any = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "plant", as_plant(self.plant, "plant"))
@@ -150,6 +154,8 @@ class Scenario:
             object.__setattr__(self, "noise", dict(self.noise))
         elif self.seed is not None:
             _seed(self.seed)
+        if self.disturbance is not None:
+            _core.check_options(self.dt, self.t_end, 1, disturbance=_disturbance_spec(self.plant, self.disturbance))
 
     @classmethod
     def named(cls, name: str) -> Scenario:
@@ -189,6 +195,18 @@ def _noise_vector(plant: _core.Plant, noise: Mapping[str, float]) -> list[float]
             raise _core.ControlError(f"noise: unknown state {name!r} of the {plant.name}; expected one of {names}")
         sigma[names.index(name)] = _real(f"noise[{name!r}]", value)
     return sigma
+
+
+def _disturbance_spec(plant: _core.Plant, disturbance: object) -> tuple[str, list[float], float, float, int]:
+    """What the core takes for ``disturbance`` on ``plant`` (SPEC §6.4)."""
+    from pmlrs.disturbances import Disturbance
+
+    if not isinstance(disturbance, Disturbance):
+        raise TypeError(
+            "disturbance must be a pmlrs.disturbances.Constant, Step, Sine or Noise, "
+            f"got {type(disturbance).__name__}"
+        )
+    return disturbance._spec(plant)
 
 
 def _seed(seed: object) -> int:
@@ -253,8 +271,8 @@ class SimResult:
     parameters : dict
         Plant parameters, ``dt``, ``t_end``, ``record_every``, ``control_period``,
         ``control_delay``, ``controller_parameters`` (what the controller's model
-        had, all of them), ``noise`` and ``seed`` (``None`` without noise), the
-        gains and grids.
+        had, all of them), ``noise`` and ``seed`` (``None`` without noise),
+        ``disturbance`` (as plain data), the gains and grids.
     state_names, input_names, output_names, physical_input_names, reference_state_names : tuple of str
         Column labels.
     """
@@ -339,6 +357,7 @@ def _parameters(
     record_every: int,
     timing: tuple[Any, int],
     sensing: tuple[Any, Any] = (None, None),
+    disturbance: Any = None,
 ) -> dict[str, Any]:
     grids = controller.grids
     return {
@@ -351,6 +370,7 @@ def _parameters(
         "controller_parameters": dict(controller.plant.parameters),
         "noise": sensing[0],
         "seed": sensing[1],
+        "disturbance": None if disturbance is None else disturbance.describe(),
         "gains": [g.tolist() for g in controller.gains],
         "grids": None if grids is None else {k: v.tolist() for k, v in grids.items()},
     }
@@ -425,6 +445,7 @@ def simulate(
     controller_parameters: Mapping[str, float] | None = None,
     noise: Mapping[str, float] | None = None,
     seed: int | None = None,
+    disturbance: Any = None,
 ) -> SimResult:
     """Simulate a scenario in closed loop (SPEC §6).
 
@@ -452,6 +473,8 @@ def simulate(
         only with ``controller`` a variant name.
     noise, seed : optional
         Seeded sensor noise, as for :class:`Scenario` (the scenario's when ``None``).
+    disturbance : optional
+        A disturbance on the plant, as for :class:`Scenario` (the scenario's when ``None``).
 
     Returns
     -------
@@ -477,8 +500,14 @@ def simulate(
     ctrl = _controller(controller, sc.plant, grids, gains, believed if isinstance(controller, str) else controller_parameters)
     period, delay = _timing(sc, control_period, control_delay)
     sigma, named, seed = _sensing(sc, noise, seed)
-    raw = _core.simulate(sc.plant, ctrl._core, sc.reference, x0, dt, t_end, record_every, period, delay, sigma, seed)
-    parameters = _parameters(sc.plant, ctrl, dt, t_end, int(record_every), (period, int(delay)), (named, seed))
+    disturbance = sc.disturbance if disturbance is None else disturbance
+    spec = None if disturbance is None else _disturbance_spec(sc.plant, disturbance)
+    raw = _core.simulate(
+        sc.plant, ctrl._core, sc.reference, x0, dt, t_end, record_every, period, delay, sigma, seed, spec
+    )
+    parameters = _parameters(
+        sc.plant, ctrl, dt, t_end, int(record_every), (period, int(delay)), (named, seed), disturbance
+    )
     return _result(raw, sc, sc.plant, ctrl, parameters)
 
 
@@ -499,6 +528,7 @@ def simulate_batch(
     controller_parameters: Mapping[str, float] | None = None,
     noise: Mapping[str, float] | None = None,
     seed: int | None = None,
+    disturbance: Any = None,
 ) -> list[SimResult]:
     """Simulate many initial states and/or plant parameter sets, in parallel.
 
@@ -523,6 +553,8 @@ def simulate_batch(
     noise, seed : optional
         As for :func:`simulate`; run i draws its noise from stream i of the
         generator seeded ``seed``, so results do not depend on ``threads``.
+    disturbance : optional
+        As for :func:`simulate`, the same for every run.
     threads : int, optional
         Worker threads; default all cores (``RAYON_NUM_THREADS`` is honoured).
 
@@ -564,12 +596,17 @@ def simulate_batch(
     jobs = [(p, None if c is None else c._core, sc.reference, x) for p, c, x in zip(plant_list, own, states)]
     period, delay = _timing(sc, control_period, control_delay)
     sigma, named, seed = _sensing(sc, noise, seed)
+    disturbance = sc.disturbance if disturbance is None else disturbance
+    spec = None if disturbance is None else _disturbance_spec(sc.plant, disturbance)
     raws = _core.simulate_batch(
         jobs, dt, t_end, record_every, threads, template.variant, template._grids, template.gains, period, delay,
-        sigma, seed,
+        sigma, seed, spec,
     )
     timing = (period, int(delay))
     return [
-        _result(raw, sc, p, c or template, _parameters(p, c or template, dt, t_end, int(record_every), timing, (named, seed)))
+        _result(
+            raw, sc, p, c or template,
+            _parameters(p, c or template, dt, t_end, int(record_every), timing, (named, seed), disturbance),
+        )
         for raw, p, c in zip(raws, plant_list, own)
     ]

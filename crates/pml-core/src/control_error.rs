@@ -75,6 +75,13 @@ pub enum ControlError {
     /// A noise standard deviation that is negative or not finite (SPEC §6.3).
     #[error("noise: the standard deviation of state {index} must be finite and >= 0, got {}", python_float(*.value))]
     InvalidNoise { index: usize, value: f64 },
+    /// A disturbance with a value outside its domain (SPEC §6.4).
+    #[error("disturbance: {what} must be {requirement}, got {}", python_float(*.value))]
+    InvalidDisturbance {
+        what: String,
+        requirement: &'static str,
+        value: f64,
+    },
     /// A computation delay without sampled-data control (SPEC §6.1).
     #[error("control_delay = {delay} needs a control_period (the continuous law has no periods)")]
     DelayWithoutPeriod { delay: usize },

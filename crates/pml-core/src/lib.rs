@@ -72,6 +72,7 @@ pub use reference::{
 pub use scenario::{scenario_names, Scenario};
 pub use simulation::{
     batch_threads, check_reference, simulate, simulate_batch, simulate_batch_until,
-    BatchController, BatchJob, ControlTiming, DynRun, ErrorMetrics, Metrics, SensorNoise,
-    SimOptions, SimResult, Simulator, Status, DIVERGENCE_BOUND, MAX_RECORDED_SAMPLES, MAX_THREADS,
+    BatchController, BatchJob, ControlTiming, Disturbance, DynRun, ErrorMetrics, Metrics,
+    SensorNoise, SimOptions, SimResult, Simulator, Status, DIVERGENCE_BOUND, MAX_RECORDED_SAMPLES,
+    MAX_THREADS, NOISE_COMPONENTS,
 };

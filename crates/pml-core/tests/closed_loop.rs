@@ -399,7 +399,7 @@ fn batch_equals_serial_runs_and_may_build_controllers_per_job() {
                 controller,
                 reference: scenario.reference.clone(),
                 initial_state: x0,
-                options,
+                options: options.clone(),
             }
         })
         .collect();
@@ -415,12 +415,19 @@ fn mismatched_parts_are_errors() {
     let controller = AnyController::new(&quadrotor, ControllerVariant::Pml, None, None).unwrap();
     let ellipse = PathReference::ellipse([10.0, 25.0], 0.1, [0.0; 2]).unwrap();
     let options = SimOptions::new(0.01, 1.0).unwrap();
-    let err = simulate(&tricycle, &controller, &ellipse, &[0.0; 6], options).unwrap_err();
+    let err = simulate(&tricycle, &controller, &ellipse, &[0.0; 6], options.clone()).unwrap_err();
     assert_eq!(
         err.to_string(),
         "controller is for the quadrotor, but the plant is the tricycle"
     );
-    let err = simulate(&quadrotor, &controller, &ellipse, &[0.0; 14], options).unwrap_err();
+    let err = simulate(
+        &quadrotor,
+        &controller,
+        &ellipse,
+        &[0.0; 14],
+        options.clone(),
+    )
+    .unwrap_err();
     assert_eq!(
         err.to_string(),
         "reference is for the tricycle (2 outputs, orders [3, 3]), but the plant is the quadrotor \
@@ -431,7 +438,7 @@ fn mismatched_parts_are_errors() {
         &controller,
         &PathReference::paper_spiral(0.1).unwrap(),
         &[0.0; 13],
-        options,
+        options.clone(),
     )
     .unwrap_err();
     assert_eq!(

@@ -381,7 +381,7 @@ fn build_options(dt: f64, t_end: f64, every: usize) -> Result<Option<SimOptions>
     match SimOptions::new(dt, t_end) {
         Ok(o) => {
             prop_assert!(valid, "dt {} t_end {} accepted", dt, t_end);
-            let with = o.with_record_every(every);
+            let with = o.clone().with_record_every(every);
             if let Err(e) = &with {
                 let typed = matches!(
                     e,
@@ -529,7 +529,7 @@ proptest! {
         let options = build_options(dt, t_end, every)?;
         let Some(options) = options.or_else(|| fallback.then(|| SimOptions::new(0.05, 1.0).unwrap())) else { return Ok(()) };
         let x0 = initial_state(&plant, &state);
-        let result = simulate(&plant, &controller, reference.as_ref(), &x0, options);
+        let result = simulate(&plant, &controller, reference.as_ref(), &x0, options.clone());
         let expected_error = reference.plant() != plant.name() || !x0.iter().all(|v| v.is_finite());
         let result = match result {
             Ok(r) => {
@@ -545,10 +545,10 @@ proptest! {
         let n_ref = reference.n_states();
         check_result(&result, &plant, n_ref, &options)?;
         // Deterministic.
-        let again = simulate(&plant, &controller, reference.as_ref(), &x0, options).unwrap();
+        let again = simulate(&plant, &controller, reference.as_ref(), &x0, options.clone()).unwrap();
         prop_assert!(same_result(&result, &again), "two runs differ");
         // Advanced in slices (as the Python layer does between Ctrl-C checks).
-        let mut sim = Simulator::new(&plant, &controller, reference.as_ref(), &x0, options).unwrap();
+        let mut sim = Simulator::new(&plant, &controller, reference.as_ref(), &x0, options.clone()).unwrap();
         let mut done = false;
         for &s in slices.iter().cycle().take(4 * MAX_SAMPLES) {
             if sim.advance(s) {
@@ -563,7 +563,7 @@ proptest! {
         // k % every == 0, plus the last one reached; metrics are the same.
         if options.record_every() > 1 {
             let full_options = SimOptions::new(options.dt(), options.t_end()).unwrap();
-            let full = simulate(&plant, &controller, reference.as_ref(), &x0, full_options).unwrap();
+            let full = simulate(&plant, &controller, reference.as_ref(), &x0, full_options.clone()).unwrap();
             check_result(&full, &plant, n_ref, &full_options)?;
             prop_assert_eq!(full.status, result.status);
             prop_assert_eq!(&full.message, &result.message);
@@ -586,14 +586,14 @@ proptest! {
                 controller: BatchController::Shared(Arc::new(controller.clone())),
                 reference: reference.clone(),
                 initial_state: x0.clone(),
-                options,
+                options: options.clone(),
             },
             BatchJob {
                 plant: plant.clone(),
                 controller: BatchController::Build { variant: ControllerVariant::ALL[(variant + 1) % 3], grids: None, gains: None },
                 reference: reference.clone(),
                 initial_state: x0.clone(),
-                options,
+                options: options.clone(),
             },
         ];
         let batch = simulate_batch(&jobs);

@@ -72,6 +72,7 @@ from .simulation import (
     DIVERGENCE_BOUND,
     SimulationResult,
     compute_metrics,
+    disturbance,
     rk4_step,
     sample_times,
     simulate,
@@ -173,6 +174,7 @@ __all__ = [
     "rk4_step",
     "sample_times",
     "compute_metrics",
+    "disturbance",
     "simulate",
     # scenarios
     "Scenario",

@@ -6,7 +6,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -119,6 +119,7 @@ def run_scenario(
     grids: Mapping[str, ArrayLike] | None = None,
     control_period: float | None = None,
     control_delay: int = 0,
+    disturbance: Callable[[float], ArrayLike] | None = None,
 ) -> SimulationResult:
     """Simulate scenario ``name``; ``None`` arguments take the scenario's defaults
     (``control_period``, ``control_delay``: sampled-data control, SPEC §6.1).
@@ -142,4 +143,5 @@ def run_scenario(
         grids=grids,
         control_period=control_period,
         control_delay=control_delay,
+        disturbance=disturbance,
     )

@@ -28,6 +28,7 @@ __all__ = [
     "DIVERGENCE_BOUND",
     "SimulationResult",
     "rk4_step",
+    "disturbance",
     "sample_times",
     "compute_metrics",
     "simulate",
@@ -182,6 +183,19 @@ def compute_metrics(error: ArrayLike, plant: str) -> dict[str, float]:
     return metrics
 
 
+def disturbance(kind: str, values: ArrayLike, a: float = 0.0, b: float = 0.0) -> Callable[[float], NDArray[np.float64]]:
+    """``d(t)`` of SPEC §6.4's deterministic kinds: ``"constant"``, ``"step"``
+    (``values`` from ``t >= a``) and ``"sine"`` (``values · sin(2π a t + b)``)."""
+    v = np.asarray(values, dtype=np.float64)
+    if kind == "constant":
+        return lambda t: v
+    if kind == "step":
+        return lambda t: v if t >= a else np.zeros_like(v)
+    if kind == "sine":
+        return lambda t: v * math.sin(2 * math.pi * a * t + b)
+    raise ValueError(f"disturbance kind must be 'constant', 'step' or 'sine', got {kind!r}")
+
+
 def _control_every(control_period: float | None, control_delay: int, dt: float, t_end: float) -> int | None:
     """Steps per control period (``None``: continuous), checked as SPEC §6.1 says."""
     if isinstance(control_delay, bool) or not isinstance(control_delay, numbers.Integral) or control_delay < 0:
@@ -215,6 +229,7 @@ def simulate(
     params: PlantParams | None = None,
     control_period: float | None = None,
     control_delay: int = 0,
+    disturbance: Callable[[float], ArrayLike] | None = None,
 ) -> SimulationResult:
     """Simulate the exact plant under the tracking controller of ``variant`` (SPEC §6).
 
@@ -257,6 +272,10 @@ def simulate(
     control_delay : int, default 0
         Whole periods between computing a control and applying it; before the
         first computed control arrives, the first one is applied.
+    disturbance : callable, optional
+        ``d(t)``, one value per plant state, added to the plant's state
+        equations at every stage (SPEC §6.4; :func:`disturbance` builds the
+        deterministic kinds).
 
     Returns
     -------
@@ -306,7 +325,10 @@ def simulate(
         t: float, X: NDArray[np.float64], mu: NDArray[np.float64]
     ) -> NDArray[np.float64]:
         x, r = split(X)
-        return np.concatenate([rhs(x, mu, params), reference.rhs(t, r) if n_r else np.zeros(0)])
+        dx = rhs(x, mu, params)
+        if disturbance is not None:
+            dx = dx + np.asarray(disturbance(t), dtype=np.float64)
+        return np.concatenate([dx, reference.rhs(t, r) if n_r else np.zeros(0)])
 
     def f(t: float, X: NDArray[np.float64]) -> NDArray[np.float64]:
         return closed_loop(t, X, mu_at(t, X))

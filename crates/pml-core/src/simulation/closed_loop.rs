@@ -9,6 +9,7 @@ use rand_chacha::rand_core::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
+use super::disturbance::Signal;
 use super::metrics::MetricsAccumulator;
 use super::{ControlTiming, DynRun, SensorNoise, SimOptions, SimResult, Status, DIVERGENCE_BOUND};
 use crate::integrator::{OdeSystem, Rk4};
@@ -142,6 +143,8 @@ struct ClosedLoop<'a, L> {
     hold: Option<Hold>,
     /// Sensor noise: the controller sees `state + offset` (`None`: the state).
     sensor: Option<Sensor>,
+    /// The disturbance added to the plant's state equations.
+    disturbance: Option<Signal>,
 }
 
 /// What the controller measures (SPEC §6.3): the state plus one Gaussian
@@ -273,6 +276,9 @@ impl<L: LoopParts> OdeSystem for ClosedLoop<'_, L> {
         }
         let (dx, dr) = dy.split_at_mut(n);
         self.parts.rhs(state, &self.mu, dx);
+        if let Some(disturbance) = &self.disturbance {
+            disturbance.add(t, dx);
+        }
         self.reference.rhs(t, r, dr);
         Ok(())
     }
@@ -388,12 +394,19 @@ impl<'a, L: LoopParts> Run<'a, L> {
         description: &PlantDescription,
     ) -> Result<Self, ControlError> {
         let (n, p) = (parts.n_states(), parts.relative_degrees().len());
-        if let Some(noise) = options.noise() {
-            if noise.sigma.len() != n {
+        let lengths = [
+            ("noise", options.noise().map(|s| s.sigma.len())),
+            (
+                "disturbance",
+                options.disturbance().map(|d| d.values().len()),
+            ),
+        ];
+        for (arg, length) in lengths {
+            if let Some(found) = length.filter(|&found| found != n) {
                 return Err(ControlError::WrongLength {
-                    arg: "noise".into(),
+                    arg: arg.into(),
                     expected: n,
-                    found: noise.sigma.len(),
+                    found,
                 });
             }
         }
@@ -411,6 +424,7 @@ impl<'a, L: LoopParts> Run<'a, L> {
                 mu: vec![0.0; p],
                 hold: Hold::new(options.control(), p),
                 sensor: options.noise().map(Sensor::new),
+                disturbance: options.disturbance().map(Signal::new),
                 parts,
                 reference,
             },

@@ -8,6 +8,7 @@
 
 mod batch;
 mod closed_loop;
+mod disturbance;
 mod metrics;
 mod options;
 
@@ -15,7 +16,9 @@ pub use batch::{
     batch_threads, simulate_batch, simulate_batch_until, BatchController, BatchJob, MAX_THREADS,
 };
 pub use metrics::{ErrorMetrics, Metrics};
-pub use options::{ControlTiming, SensorNoise, SimOptions, MAX_RECORDED_SAMPLES};
+pub use options::{
+    ControlTiming, Disturbance, SensorNoise, SimOptions, MAX_RECORDED_SAMPLES, NOISE_COMPONENTS,
+};
 
 pub(crate) use closed_loop::{LoopParts, Run, Static};
 

@@ -22,6 +22,80 @@ pub struct SimOptions {
     short_step: bool,
     control: ControlTiming,
     noise: Option<SensorNoise>,
+    disturbance: Option<Disturbance>,
+}
+
+/// An additive term `d(t)` on the state equations, `Ẋ = f(X, μ) + d(t)` (SPEC §6.4):
+/// one value (or amplitude, or σ) per state, 0 for the undisturbed ones.
+// Fields are what their variant's line names; they need no docs of their own.
+#[allow(missing_docs)]
+#[derive(Debug, Clone, PartialEq)]
+pub enum Disturbance {
+    /// `d(t) = values`.
+    Constant { values: Arc<[f64]> },
+    /// `d(t) = values` for `t >= at`, 0 before.
+    Step { values: Arc<[f64]>, at: f64 },
+    /// `d(t) = amplitudes · sin(2π f t + phase)`.
+    Sine {
+        amplitudes: Arc<[f64]>,
+        frequency: f64,
+        phase: f64,
+    },
+    /// Band-limited noise of standard deviation σ per state: a sum of
+    /// [`NOISE_COMPONENTS`] cosines with frequencies uniform in `(0, bandwidth]`
+    /// and phases uniform in `[0, 2π)`, drawn per state from a ChaCha8 seeded `seed`.
+    Noise {
+        sigma: Arc<[f64]>,
+        bandwidth: f64,
+        seed: u64,
+    },
+}
+
+/// Cosines per state in a band-limited noise disturbance.
+pub const NOISE_COMPONENTS: usize = 64;
+
+impl Disturbance {
+    /// The per-state values, amplitudes or σ.
+    pub fn values(&self) -> &[f64] {
+        match self {
+            Disturbance::Constant { values } | Disturbance::Step { values, .. } => values,
+            Disturbance::Sine { amplitudes, .. } => amplitudes,
+            Disturbance::Noise { sigma, .. } => sigma,
+        }
+    }
+
+    /// Checks finiteness (and σ ≥ 0, `at` ≥ 0, frequency and bandwidth > 0).
+    fn check(&self) -> Result<(), ControlError> {
+        let bad = |what: String, requirement, value| {
+            Err(ControlError::InvalidDisturbance {
+                what,
+                requirement,
+                value,
+            })
+        };
+        let noise = matches!(self, Disturbance::Noise { .. });
+        for (i, &v) in self.values().iter().enumerate() {
+            if !v.is_finite() || (noise && v < 0.0) {
+                let requirement = if noise { "finite and >= 0" } else { "finite" };
+                return bad(format!("entry {i}"), requirement, v);
+            }
+        }
+        match *self {
+            Disturbance::Step { at, .. } if !(at.is_finite() && at >= 0.0) => {
+                bad("at".into(), "finite and >= 0", at)
+            }
+            Disturbance::Sine { frequency, .. } if !(frequency.is_finite() && frequency > 0.0) => {
+                bad("frequency".into(), "finite and > 0", frequency)
+            }
+            Disturbance::Sine { phase, .. } if !phase.is_finite() => {
+                bad("phase".into(), "finite", phase)
+            }
+            Disturbance::Noise { bandwidth, .. } if !(bandwidth.is_finite() && bandwidth > 0.0) => {
+                bad("bandwidth".into(), "finite and > 0", bandwidth)
+            }
+            _ => Ok(()),
+        }
+    }
 }
 
 /// Additive Gaussian noise on the state the controller measures (SPEC §6.3):
@@ -88,8 +162,24 @@ impl SimOptions {
             short_step,
             control: ControlTiming::Continuous,
             noise: None,
+            disturbance: None,
         }
         .checked()
+    }
+
+    /// A disturbance `d(t)` added to the plant's state equations (checked now;
+    /// its length is checked against the plant when a run starts).
+    pub fn with_disturbance(self, disturbance: Disturbance) -> Result<Self, ControlError> {
+        disturbance.check()?;
+        Ok(Self {
+            disturbance: Some(disturbance),
+            ..self
+        })
+    }
+
+    /// The disturbance, if any.
+    pub fn disturbance(&self) -> Option<&Disturbance> {
+        self.disturbance.as_ref()
     }
 
     /// Sensor noise of standard deviations `sigma` (one per state, finite and
@@ -267,10 +357,10 @@ mod tests {
     fn control_periods_are_whole_steps() {
         let o = SimOptions::new(0.01, 1.0).unwrap();
         assert_eq!(o.control(), ControlTiming::Continuous);
-        let sampled = o.with_control(Some(0.05), 2).unwrap().control();
+        let sampled = o.clone().with_control(Some(0.05), 2).unwrap().control();
         assert_eq!(sampled, ControlTiming::Sampled { every: 5, delay: 2 });
         assert_eq!(
-            o.with_control(Some(0.01), 0).unwrap().control(),
+            o.clone().with_control(Some(0.01), 0).unwrap().control(),
             ControlTiming::Sampled { every: 1, delay: 0 }
         );
         for (period, delay, message) in [
@@ -310,10 +400,10 @@ mod tests {
                 "control_delay of 3 periods (1.5 s) is longer than the horizon t_end = 1.0",
             ),
         ] {
-            let err = o.with_control(period, delay).unwrap_err();
+            let err = o.clone().with_control(period, delay).unwrap_err();
             assert_eq!(err.to_string(), message);
         }
-        assert!(o.with_control(Some(0.5), 2).is_ok());
+        assert!(o.clone().with_control(Some(0.5), 2).is_ok());
     }
 
     #[test]
