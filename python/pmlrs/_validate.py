@@ -2,12 +2,29 @@
 
 from __future__ import annotations
 
+import numbers
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pmlrs import _core
+
+
+def real(name: str, value: object) -> float:
+    """A real-number argument ``name`` (not a bool) as a float."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number, got {value!r}")
+    return float(value)
+
+
+def seed(name: str, value: object) -> int:
+    """A generator seed ``name``: an integer from 0 to 2^64 - 1 (not a bool)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name} must be an integer, got {value!r}")
+    if not 0 <= int(value) < 2**64:
+        raise _core.ControlError(f"{name} must be an integer from 0 to 2**64 - 1, got {value!r}")
+    return int(value)
 
 
 def real_array(value: ArrayLike, arg: str) -> NDArray[np.float64]:

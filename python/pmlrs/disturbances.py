@@ -19,23 +19,17 @@ Examples
 from __future__ import annotations
 
 import math
-import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 from pmlrs import _core
+from pmlrs._validate import real, seed
 
 __all__ = ["Disturbance", "Constant", "Step", "Sine", "Noise", "NOISE_COMPONENTS"]
 
 #: Cosines per state in :class:`Noise` (the core's).
 NOISE_COMPONENTS: int = _core.DISTURBANCE_NOISE_COMPONENTS
-
-
-def _real(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TypeError(f"{name} must be a real number, got {value!r}")
-    return float(value)
 
 
 @dataclass(frozen=True)
@@ -48,7 +42,7 @@ class Disturbance:
     def __post_init__(self) -> None:
         if not isinstance(self.values, Mapping) or not self.values:
             raise TypeError(f"values must be a non-empty mapping of state name to value, got {self.values!r}")
-        object.__setattr__(self, "values", {str(k): _real(f"values[{k!r}]", v) for k, v in self.values.items()})
+        object.__setattr__(self, "values", {str(k): real(f"values[{k!r}]", v) for k, v in self.values.items()})
 
     def _vector(self, plant: _core.Plant) -> list[float]:
         names = list(plant.state_names)
@@ -84,7 +78,7 @@ class Step(Disturbance):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        object.__setattr__(self, "at", _real("at", self.at))
+        object.__setattr__(self, "at", real("at", self.at))
 
     def _spec(self, plant: _core.Plant) -> tuple[str, list[float], float, float, int]:
         return self.kind, self._vector(plant), self.at, 0.0, 0
@@ -103,8 +97,8 @@ class Sine(Disturbance):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        object.__setattr__(self, "frequency", _real("frequency", self.frequency))
-        object.__setattr__(self, "phase", _real("phase", self.phase))
+        object.__setattr__(self, "frequency", real("frequency", self.frequency))
+        object.__setattr__(self, "phase", real("phase", self.phase))
 
     def _spec(self, plant: _core.Plant) -> tuple[str, list[float], float, float, int]:
         return self.kind, self._vector(plant), self.frequency, self.phase, 0
@@ -131,12 +125,8 @@ class Noise(Disturbance):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        object.__setattr__(self, "bandwidth", _real("bandwidth", self.bandwidth))
-        if isinstance(self.seed, bool) or not isinstance(self.seed, numbers.Integral):
-            raise TypeError(f"seed must be an integer, got {self.seed!r}")
-        if not 0 <= int(self.seed) < 2**64:
-            raise _core.ControlError(f"seed must be an integer from 0 to 2**64 - 1, got {self.seed!r}")
-        object.__setattr__(self, "seed", int(self.seed))
+        object.__setattr__(self, "bandwidth", real("bandwidth", self.bandwidth))
+        object.__setattr__(self, "seed", seed("seed", self.seed))
         if any(v < 0 or math.isnan(v) for v in self.values.values()):
             bad = next(v for v in self.values.values() if v < 0 or math.isnan(v))
             raise _core.ControlError(f"disturbance: a noise standard deviation must be finite and >= 0, got {bad!r}")

@@ -17,7 +17,6 @@ Examples
 from __future__ import annotations
 
 import math
-import numbers
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,7 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pmlrs import _core
-from pmlrs._validate import as_plant, real_array
+from pmlrs._validate import as_plant, real, real_array, seed as checked_seed
 from pmlrs.controller import Controller, Gains
 
 __all__ = ["Scenario", "SimResult", "scenarios", "simulate", "simulate_batch"]
@@ -47,12 +46,6 @@ def scenarios() -> list[str]:
     from pmlrs import registry
 
     return list(_core.scenario_names()) + registry.names()
-
-
-def _real(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TypeError(f"{name} must be a real number, got {value!r}")
-    return float(value)
 
 
 @dataclass(frozen=True)
@@ -135,7 +128,7 @@ class Scenario:
         _core.check_reference(self.reference, self.plant)
         state = _state(self.initial_state, self.plant, "initial_state")
         object.__setattr__(self, "initial_state", state)
-        dt, t_end = _real("dt", self.dt), _real("t_end", self.t_end)
+        dt, t_end = real("dt", self.dt), real("t_end", self.t_end)
         if not (math.isfinite(dt) and dt > 0):
             raise _core.ControlError(f"dt must be finite and positive, got {dt!r}")
         if not (math.isfinite(t_end) and t_end >= 0):
@@ -143,7 +136,7 @@ class Scenario:
         object.__setattr__(self, "dt", dt)
         object.__setattr__(self, "t_end", t_end)
         if self.control_period is not None:
-            object.__setattr__(self, "control_period", _real("control_period", self.control_period))
+            object.__setattr__(self, "control_period", real("control_period", self.control_period))
         # the core checks the period against dt and the delay against the horizon
         _core_options_check(self.dt, self.t_end, self.control_period, self.control_delay)
         if self.controller_parameters is not None:
@@ -179,7 +172,7 @@ class Scenario:
         return cls(plant, reference, initial_state, dt, t_end, name)
 
 
-def _core_options_check(dt: float, t_end: float, control_period: float | None, control_delay: object) -> None:
+def _core_options_check(dt: float, t_end: float, control_period: float | None, control_delay: Any) -> None:
     """The core's checks of the time grid and control timing (SPEC §6.1), for an early error."""
     _core.check_options(dt, t_end, 1, control_period, control_delay)
 
@@ -193,7 +186,7 @@ def _noise_vector(plant: _core.Plant, noise: Mapping[str, float]) -> list[float]
     for name, value in noise.items():
         if name not in names:
             raise _core.ControlError(f"noise: unknown state {name!r} of the {plant.name}; expected one of {names}")
-        sigma[names.index(name)] = _real(f"noise[{name!r}]", value)
+        sigma[names.index(name)] = real(f"noise[{name!r}]", value)
     return sigma
 
 
@@ -213,11 +206,7 @@ def _seed(seed: object) -> int:
     """A noise seed: the integer given, or a fresh one from the operating system for ``None``."""
     if seed is None:
         return int(np.random.SeedSequence().entropy % 2**64)  # type: ignore[operator]
-    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral):
-        raise TypeError(f"seed must be an integer, got {seed!r}")
-    if not 0 <= int(seed) < 2**64:
-        raise _core.ControlError(f"seed must be an integer from 0 to 2**64 - 1, got {seed!r}")
-    return int(seed)
+    return checked_seed("seed", seed)
 
 
 def _believed(plant: _core.Plant, overrides: Mapping[str, float]) -> _core.Plant:
@@ -397,8 +386,8 @@ def _result(
 
 
 def _times(scenario: Scenario, dt: float | None, t_end: float | None) -> tuple[float, float]:
-    dt = scenario.dt if dt is None else _real("dt", dt)
-    t_end = scenario.t_end if t_end is None else _real("t_end", t_end)
+    dt = scenario.dt if dt is None else real("dt", dt)
+    t_end = scenario.t_end if t_end is None else real("t_end", t_end)
     return dt, t_end
 
 
@@ -413,7 +402,7 @@ def _sensing(scenario: Scenario, noise: Mapping[str, float] | None, seed: int | 
 
 def _timing(scenario: Scenario, control_period: float | None, control_delay: int | None) -> tuple[Any, Any]:
     """The control period and delay: the arguments, else the scenario's (SPEC §6.1)."""
-    period = scenario.control_period if control_period is None else _real("control_period", control_period)
+    period = scenario.control_period if control_period is None else real("control_period", control_period)
     delay = scenario.control_delay if control_delay is None else control_delay
     return period, delay
 
@@ -588,11 +577,12 @@ def simulate_batch(
     believed = sc.controller_parameters if controller_parameters is None else controller_parameters
     believed = believed if isinstance(controller, str) else controller_parameters
     shared = None if per_plant else _controller(controller, sc.plant, grids, gains, believed)
+    own: list[Controller | None]
     if per_plant and believed is not None:
         own = [_controller(controller, p, grids, gains, believed) for p in plant_list]
     else:
         own = [shared] * len(plant_list)
-    template = own[0] if own[0] is not None else Controller(plant_list[0], controller, grids=grids, gains=gains)
+    template = own[0] if own[0] is not None else _controller(controller, plant_list[0], grids, gains)
     jobs = [(p, None if c is None else c._core, sc.reference, x) for p, c, x in zip(plant_list, own, states)]
     period, delay = _timing(sc, control_period, control_delay)
     sigma, named, seed = _sensing(sc, noise, seed)
