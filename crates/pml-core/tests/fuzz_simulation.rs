@@ -27,9 +27,9 @@ use std::sync::Arc;
 
 use pml_core::{
     scenario_names, simulate, simulate_batch, AnyController, AnyPlant, BatchController, BatchJob,
-    ChaoticQuadrotor, ChaoticTricycle, ControlError, ControllerVariant, Gains, Grids, Lorenz,
-    PathReference, PmlError, Quadrotor, Reference, Scenario, SimOptions, SimResult, Simulator,
-    Status, Tricycle, DIVERGENCE_BOUND,
+    ChaoticQuadrotor, ChaoticTricycle, ControlError, ControllerVariant, Disturbance, Gains, Grids,
+    Lorenz, PathReference, PmlError, Quadrotor, Reference, Scenario, SimOptions, SimResult,
+    Simulator, Status, Tricycle, DIVERGENCE_BOUND,
 };
 use proptest::prelude::*;
 
@@ -606,5 +606,91 @@ proptest! {
             (Err(a), Err(b)) => prop_assert_eq!(&a, b),
             (a, b) => prop_assert!(false, "job 1 alone {:?}, in the batch {:?}", a, b),
         }
+    }
+}
+
+/// The disturbance of kind `kind % 4` with `values` per state and parameters `a`, `b`.
+fn disturbance(kind: usize, values: Vec<f64>, a: f64, b: f64, seed: u64) -> Disturbance {
+    let values: Arc<[f64]> = values.into();
+    match kind % 4 {
+        0 => Disturbance::Constant { values },
+        1 => Disturbance::Step { values, at: a },
+        2 => Disturbance::Sine {
+            amplitudes: values,
+            frequency: a,
+            phase: b,
+        },
+        _ => Disturbance::Noise {
+            sigma: values,
+            bandwidth: a,
+            seed,
+        },
+    }
+}
+
+proptest! {
+    #![proptest_config(config(4))]
+
+    /// The real-world options (SPEC §6.1–§6.4) on any values: a typed error naming the
+    /// option, or a run that ends with a status; runs are deterministic and batches
+    /// equal them on stream 0.
+    #[test]
+    fn fuzz_real_world_options(
+        quadrotor in prop::bool::ANY,
+        variant in 0usize..3,
+        period in prop_oneof![4 => (1usize..6).prop_map(|k| Some(k as f64 * 0.05)), 1 => wild().prop_map(Some), 1 => Just(None)],
+        delay in prop_oneof![4 => 0usize..4, 1 => Just(usize::MAX / 2)],
+        noise in prop::option::of(prop::collection::vec(prop_oneof![4 => 0.0f64..0.5, 1 => wild()], 14)),
+        seed in any::<u64>(),
+        kind in prop::option::of(0usize..4),
+        values in prop::collection::vec(prop_oneof![4 => -2.0f64..2.0, 1 => wild()], 14),
+        a in prop_oneof![4 => 0.0f64..3.0, 1 => wild()],
+        b in wild(),
+    ) {
+        let name = if quadrotor { "quadrotor-spiral-descent" } else { "tricycle-ellipse" };
+        let scenario = Scenario::named(name).unwrap();
+        let plant = scenario.plant.clone();
+        let n = plant.n_states();
+        let controller = AnyController::new(&plant, ControllerVariant::ALL[variant], None, None).unwrap();
+        let built = SimOptions::new(0.05, 1.0)
+            .and_then(|o| o.with_control(period, delay))
+            .and_then(|o| match &noise {
+                Some(sigma) => o.with_noise(sigma[..n].to_vec(), seed),
+                None => Ok(o),
+            })
+            .and_then(|o| match kind {
+                Some(k) => o.with_disturbance(disturbance(k, values[..n].to_vec(), a, b, seed)),
+                None => Ok(o),
+            });
+        let options = match built {
+            Ok(o) => o,
+            Err(e) => {
+                let typed = matches!(
+                    e,
+                    ControlError::InvalidControlPeriod { .. }
+                        | ControlError::DelayWithoutPeriod { .. }
+                        | ControlError::DelayTooLong { .. }
+                        | ControlError::InvalidNoise { .. }
+                        | ControlError::InvalidDisturbance { .. }
+                );
+                prop_assert!(typed, "{:?}", e);
+                return Ok(());
+            }
+        };
+        let x0 = scenario.initial_state.clone();
+        let result = simulate(&plant, &controller, scenario.reference.as_ref(), &x0, options.clone()).unwrap();
+        prop_assert!(matches!(result.status, Status::Ok | Status::Singular | Status::Diverged));
+        prop_assert!(result.state.iter().all(|v| v.is_finite()), "a recorded state is not finite");
+        let again = simulate(&plant, &controller, scenario.reference.as_ref(), &x0, options.clone()).unwrap();
+        prop_assert!(same_result(&result, &again), "two runs differ");
+        let job = BatchJob {
+            plant: plant.clone(),
+            controller: BatchController::Shared(Arc::new(controller.clone())),
+            reference: scenario.reference.clone(),
+            initial_state: x0.clone(),
+            options: options.on_stream(0),
+        };
+        let batch = simulate_batch(std::slice::from_ref(&job));
+        prop_assert!(same_result(batch[0].as_ref().unwrap(), &result), "the batch differs");
     }
 }
