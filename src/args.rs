@@ -44,3 +44,28 @@ pub fn integer(name: &str, obj: &Bound<'_, PyAny>, min: usize) -> PyResult<usize
         ))),
     }
 }
+
+/// A real-number argument `name` (not a bool): Python and NumPy ints and floats.
+pub fn real(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<f64> {
+    let refused = || {
+        PyTypeError::new_err(format!(
+            "{name} must be a real number, got {}",
+            obj.repr().map(|r| r.to_string()).unwrap_or_default()
+        ))
+    };
+    if obj.is_instance_of::<PyBool>() {
+        return Err(refused());
+    }
+    obj.extract::<f64>().map_err(|_| refused())
+}
+
+/// `fn $f(obj) -> PyResult<f64>`: [`real`] for the argument `$name`, for
+/// `#[pyo3(from_py_with = $f)]` (so a constructor's errors name its parameter).
+#[macro_export]
+macro_rules! real_argument {
+    ($($f:ident => $name:literal),* $(,)?) => {$(
+        fn $f(obj: &pyo3::Bound<'_, pyo3::PyAny>) -> pyo3::PyResult<f64> {
+            $crate::args::real($name, obj)
+        }
+    )*};
+}

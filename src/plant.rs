@@ -65,12 +65,20 @@ pub struct PyTricycle;
 #[pyclass(frozen, extends = PyPlant, module = "pmlrs._core", name = "Quadrotor")]
 pub struct PyQuadrotor;
 
+crate::real_argument!(
+    arg_l => "L", arg_big_m => "M", arg_m => "m", arg_ix => "Ix", arg_iy => "Iy", arg_iz => "Iz",
+    arg_d => "d", arg_g => "g",
+);
+
 #[pymethods]
 impl PyTricycle {
     #[new]
     #[pyo3(signature = (L = 1.0, M = FRAC_PI_3), text_signature = "(L=1.0, M=1.0471975511965976)")]
     #[allow(non_snake_case)]
-    fn new(L: f64, M: f64) -> PyResult<PyClassInitializer<Self>> {
+    fn new(
+        #[pyo3(from_py_with = arg_l)] L: f64,
+        #[pyo3(from_py_with = arg_big_m)] M: f64,
+    ) -> PyResult<PyClassInitializer<Self>> {
         let plant = Tricycle::new(L, M).map_err(control_error)?;
         Ok(PyClassInitializer::from(PyPlant {
             inner: plant.into(),
@@ -97,12 +105,12 @@ impl PyQuadrotor {
     #[pyo3(signature = (m = 0.7, Ix = 1.242, Iy = 1.242, Iz = 1.242, d = 0.3, g = 9.81))]
     #[allow(non_snake_case)]
     fn new(
-        m: f64,
-        Ix: f64,
-        Iy: f64,
-        Iz: f64,
-        d: f64,
-        g: f64,
+        #[pyo3(from_py_with = arg_m)] m: f64,
+        #[pyo3(from_py_with = arg_ix)] Ix: f64,
+        #[pyo3(from_py_with = arg_iy)] Iy: f64,
+        #[pyo3(from_py_with = arg_iz)] Iz: f64,
+        #[pyo3(from_py_with = arg_d)] d: f64,
+        #[pyo3(from_py_with = arg_g)] g: f64,
     ) -> PyResult<PyClassInitializer<Self>> {
         let plant = Quadrotor::new(m, Ix, Iy, Iz, d, g).map_err(control_error)?;
         Ok(PyClassInitializer::from(PyPlant {

@@ -144,8 +144,12 @@ def test_bad_plant_parameters():
         pmlrs.Tricycle(M=2.0)
     with pytest.raises(pmlrs.ControlError, match="Iz must be finite and positive, got nan"):
         pmlrs.Quadrotor(Iz=float("nan"))
-    with pytest.raises(TypeError):
+    with pytest.raises(TypeError, match="m must be a real number, got 'heavy'"):
         pmlrs.Quadrotor(m="heavy")
+    for bad in ("1", True, None, [1.0]):  # the argument is named, as for every other bad value
+        with pytest.raises(TypeError, match=f"L must be a real number, got {re.escape(repr(bad))}"):
+            pmlrs.Tricycle(bad)
+    assert pmlrs.Tricycle(np.float32(1.5)).parameters["L"] == 1.5 and pmlrs.Tricycle(2).parameters["L"] == 2.0
 
 
 def test_impossible_waypoints_name_the_waypoint():
