@@ -34,7 +34,7 @@ const SIGNAL_POLL: Duration = Duration::from_millis(5);
 /// (SPEC §6.1); ``noise`` (σ per state) adds seeded Gaussian noise to what the
 /// controller measures (SPEC §6.3), stream 0 of the generator seeded ``seed``.
 #[pyfunction]
-#[pyo3(signature = (plant, controller, reference, initial_state, dt, t_end, record_every, control_period = None, control_delay = None, noise = None, seed = None, disturbance = None))]
+#[pyo3(signature = (plant, controller, reference, initial_state, dt, t_end, record_every, control_period = None, control_delay = None, noise = None, seed = None, disturbance = None, integral_gains = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate<'py>(
     py: Python<'py>,
@@ -50,12 +50,14 @@ pub fn simulate<'py>(
     noise: Option<Vec<f64>>,
     seed: Option<&Bound<'py, PyAny>>,
     disturbance: Option<DisturbanceSpec>,
+    integral_gains: Option<Vec<f64>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let plant = extract_plant("plant", plant)?;
     let reference = extract_reference("reference", reference)?;
     let initial_state = vector_array("initial_state", initial_state)?.into_vec("initial_state")?;
     let options = options(dt, t_end, record_every, control_period, control_delay)?;
     let options = with_disturbance(with_noise(options, noise, seed)?, disturbance)?;
+    let options = with_integral(options, integral_gains)?;
     let controller = controller.inner.clone();
     let mut simulator = Simulator::new(
         &plant,
@@ -77,7 +79,7 @@ pub fn simulate<'py>(
 /// a job whose controller is ``None`` gets one built from its own plant with
 /// ``variant``, ``grids`` and ``gains``. Returns one result dict per job, in order.
 #[pyfunction]
-#[pyo3(signature = (jobs, dt, t_end, record_every, threads = None, variant = "pml", grids = None, gains = None, control_period = None, control_delay = None, noise = None, seed = None, disturbance = None))]
+#[pyo3(signature = (jobs, dt, t_end, record_every, threads = None, variant = "pml", grids = None, gains = None, control_period = None, control_delay = None, noise = None, seed = None, disturbance = None, integral_gains = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate_batch<'py>(
     py: Python<'py>,
@@ -94,9 +96,11 @@ pub fn simulate_batch<'py>(
     noise: Option<Vec<f64>>,
     seed: Option<&Bound<'py, PyAny>>,
     disturbance: Option<DisturbanceSpec>,
+    integral_gains: Option<Vec<f64>>,
 ) -> PyResult<Bound<'py, PyList>> {
     let options = options(dt, t_end, record_every, control_period, control_delay)?;
     let options = with_disturbance(with_noise(options, noise, seed)?, disturbance)?;
+    let options = with_integral(options, integral_gains)?;
     let threads = threads.map(|t| args::count("threads", t)).transpose()?;
     let variant: ControllerVariant = variant.parse().map_err(control_error)?;
     let gains = gains.map(parse_gains).transpose()?;
@@ -298,6 +302,14 @@ fn with_noise(
 /// ``"sine"`` (``a`` = frequency in Hz, ``b`` = phase) or ``"noise"`` (``a`` =
 /// bandwidth in Hz, ``seed``); ``values`` has one entry per state.
 type DisturbanceSpec = (String, Vec<f64>, f64, f64, u64);
+
+/// ``options`` with integral action of gains ``F_I`` per output (SPEC §6.5).
+fn with_integral(options: SimOptions, gains: Option<Vec<f64>>) -> PyResult<SimOptions> {
+    match gains {
+        None => Ok(options),
+        Some(gains) => options.with_integral(gains).map_err(control_error),
+    }
+}
 
 fn with_disturbance(options: SimOptions, spec: Option<DisturbanceSpec>) -> PyResult<SimOptions> {
     let Some((kind, values, a, b, seed)) = spec else {

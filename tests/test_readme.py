@@ -42,6 +42,11 @@ def test_the_real_world_loop_runs_as_written():
     x, y, z = namespace["settled"]  # the README's "~(0.8, 0.1, 3.1) m"
     assert 0.6 < x < 1.0 and y < 0.15 and 2.6 < z < 3.6
     assert res.parameters["disturbance"] == {"kind": "step", "values": {"v1": 0.2}, "at": 5.0}
+    code = re.search(r"```python\n(.*?)```", section("Real-world closed loop"), re.S).group(1)
+    with_integral = code.replace("seed=7,", "seed=7, integral_action=True,")
+    exec(compile(with_integral, "README.md", "exec"), namespace)
+    x, y, z = namespace["settled"]  # the README's "~(0.08, 0.07, 0.12) m"
+    assert x < 0.15 and y < 0.15 and z < 0.2
     believed = pmlrs.simulate("quadrotor-spiral-descent", controller="pml", control_period=0.02, control_delay=1,
                               noise={"x": 0.01, "y": 0.01, "z": 0.01}, seed=7)
     half = believed.t >= believed.t[-1] / 2

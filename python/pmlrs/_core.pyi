@@ -311,6 +311,7 @@ def simulate(
     noise: Sequence[float] | None = None,
     seed: int | None = None,
     disturbance: tuple[str, Sequence[float], float, float, int] | None = None,
+    integral_gains: Sequence[float] | None = None,
 ) -> dict[str, Any]: ...
 def simulate_batch(
     jobs: Sequence[tuple[Plant, Controller | None, Reference, ArrayLike]],
@@ -326,6 +327,7 @@ def simulate_batch(
     noise: Sequence[float] | None = None,
     seed: int | None = None,
     disturbance: tuple[str, Sequence[float], float, float, int] | None = None,
+    integral_gains: Sequence[float] | None = None,
 ) -> list[dict[str, Any]]: ...
 def check_options(
     dt: float,

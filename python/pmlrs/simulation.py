@@ -95,6 +95,10 @@ class Scenario:
     disturbance : pmlrs.disturbances.Disturbance, optional
         ``d(t)`` added to named state equations of the simulated plant
         (SPEC §6.4): ``Constant``, ``Step``, ``Sine`` or band-limited ``Noise``.
+    integral_action : bool, default False
+        Integrate each output's error and feed it back (SPEC §6.5), with the
+        LQR gains (Q = I, R = 1) of the augmented ``r_i + 1`` chain; the
+        controller is then built by variant name with those gains.
 
     Raises
     ------
@@ -118,6 +122,7 @@ class Scenario:
     noise: Mapping[str, float] | None = None
     seed: int | None = None
     disturbance: Any = None
+    integral_action: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "plant", as_plant(self.plant, "plant"))
@@ -149,6 +154,8 @@ class Scenario:
             _seed(self.seed)
         if self.disturbance is not None:
             _core.check_options(self.dt, self.t_end, 1, disturbance=_disturbance_spec(self.plant, self.disturbance))
+        if not isinstance(self.integral_action, bool):
+            raise TypeError(f"integral_action must be True or False, got {self.integral_action!r}")
 
     @classmethod
     def named(cls, name: str) -> Scenario:
@@ -200,6 +207,26 @@ def _disturbance_spec(plant: _core.Plant, disturbance: object) -> tuple[str, lis
             f"got {type(disturbance).__name__}"
         )
     return disturbance._spec(plant)
+
+
+def _integral(
+    plant: _core.Plant, controller: str | Controller, gains: Gains, on: bool
+) -> tuple[Gains, list[float] | None]:
+    """The controller's gains and the integral gains ``F_I`` of integral action (SPEC §6.5):
+    the LQR gains of each output's ``r_i + 1`` chain, whose first entry multiplies the integral."""
+    if not isinstance(on, bool):
+        raise TypeError(f"integral_action must be True or False, got {on!r}")
+    if not on:
+        return gains, None
+    if not isinstance(controller, str) or gains is not None:
+        raise TypeError(
+            "integral_action sets the gains of a controller built by name (the LQR gains of the "
+            "augmented chains); pass a variant name and no gains"
+        )
+    from pmlrs.gains import lqr_gains
+
+    augmented = [lqr_gains(r + 1) for r in plant.relative_degrees]
+    return [f[1:] for f in augmented], [float(f[0]) for f in augmented]
 
 
 def _seed(seed: object) -> int:
@@ -261,7 +288,8 @@ class SimResult:
         Plant parameters, ``dt``, ``t_end``, ``record_every``, ``control_period``,
         ``control_delay``, ``controller_parameters`` (what the controller's model
         had, all of them), ``noise`` and ``seed`` (``None`` without noise),
-        ``disturbance`` (as plain data), the gains and grids.
+        ``disturbance`` (as plain data), ``integral_gains`` (``F_I`` per output,
+        ``None`` without integral action), the gains and grids.
     state_names, input_names, output_names, physical_input_names, reference_state_names : tuple of str
         Column labels.
     """
@@ -347,6 +375,7 @@ def _parameters(
     timing: tuple[Any, int],
     sensing: tuple[Any, Any] = (None, None),
     disturbance: Any = None,
+    integral: list[float] | None = None,
 ) -> dict[str, Any]:
     grids = controller.grids
     return {
@@ -360,6 +389,7 @@ def _parameters(
         "noise": sensing[0],
         "seed": sensing[1],
         "disturbance": None if disturbance is None else disturbance.describe(),
+        "integral_gains": integral,
         "gains": [g.tolist() for g in controller.gains],
         "grids": None if grids is None else {k: v.tolist() for k, v in grids.items()},
     }
@@ -435,6 +465,7 @@ def simulate(
     noise: Mapping[str, float] | None = None,
     seed: int | None = None,
     disturbance: Any = None,
+    integral_action: bool | None = None,
 ) -> SimResult:
     """Simulate a scenario in closed loop (SPEC §6).
 
@@ -464,6 +495,8 @@ def simulate(
         Seeded sensor noise, as for :class:`Scenario` (the scenario's when ``None``).
     disturbance : optional
         A disturbance on the plant, as for :class:`Scenario` (the scenario's when ``None``).
+    integral_action : bool, optional
+        Integral action, as for :class:`Scenario` (the scenario's when ``None``).
 
     Returns
     -------
@@ -486,16 +519,18 @@ def simulate(
     dt, t_end = _times(sc, dt, t_end)
     x0 = sc.initial_state if initial_state is None else _state(initial_state, sc.plant, "initial_state")
     believed = sc.controller_parameters if controller_parameters is None else controller_parameters
+    on = sc.integral_action if integral_action is None else integral_action
+    gains, integral = _integral(sc.plant, controller, gains, on)
     ctrl = _controller(controller, sc.plant, grids, gains, believed if isinstance(controller, str) else controller_parameters)
     period, delay = _timing(sc, control_period, control_delay)
     sigma, named, seed = _sensing(sc, noise, seed)
     disturbance = sc.disturbance if disturbance is None else disturbance
     spec = None if disturbance is None else _disturbance_spec(sc.plant, disturbance)
     raw = _core.simulate(
-        sc.plant, ctrl._core, sc.reference, x0, dt, t_end, record_every, period, delay, sigma, seed, spec
+        sc.plant, ctrl._core, sc.reference, x0, dt, t_end, record_every, period, delay, sigma, seed, spec, integral
     )
     parameters = _parameters(
-        sc.plant, ctrl, dt, t_end, int(record_every), (period, int(delay)), (named, seed), disturbance
+        sc.plant, ctrl, dt, t_end, int(record_every), (period, int(delay)), (named, seed), disturbance, integral
     )
     return _result(raw, sc, sc.plant, ctrl, parameters)
 
@@ -518,6 +553,7 @@ def simulate_batch(
     noise: Mapping[str, float] | None = None,
     seed: int | None = None,
     disturbance: Any = None,
+    integral_action: bool | None = None,
 ) -> list[SimResult]:
     """Simulate many initial states and/or plant parameter sets, in parallel.
 
@@ -544,6 +580,8 @@ def simulate_batch(
         generator seeded ``seed``, so results do not depend on ``threads``.
     disturbance : optional
         As for :func:`simulate`, the same for every run.
+    integral_action : bool, optional
+        As for :func:`simulate`.
     threads : int, optional
         Worker threads; default all cores (``RAYON_NUM_THREADS`` is honoured).
 
@@ -573,6 +611,8 @@ def simulate_batch(
     for i, plant in enumerate(plant_list):
         if plant.name != sc.plant.name:
             raise _core.ControlError(f"plants[{i}] must be a {sc.plant.name}, got {plant!r}")
+    on = sc.integral_action if integral_action is None else integral_action
+    gains, integral = _integral(sc.plant, controller, gains, on)
     per_plant = isinstance(controller, str) and plants is not None
     believed = sc.controller_parameters if controller_parameters is None else controller_parameters
     believed = believed if isinstance(controller, str) else controller_parameters
@@ -590,13 +630,13 @@ def simulate_batch(
     spec = None if disturbance is None else _disturbance_spec(sc.plant, disturbance)
     raws = _core.simulate_batch(
         jobs, dt, t_end, record_every, threads, template.variant, template._grids, template.gains, period, delay,
-        sigma, seed, spec,
+        sigma, seed, spec, integral,
     )
     timing = (period, int(delay))
     return [
         _result(
             raw, sc, p, c or template,
-            _parameters(p, c or template, dt, t_end, int(record_every), timing, (named, seed), disturbance),
+            _parameters(p, c or template, dt, t_end, int(record_every), timing, (named, seed), disturbance, integral),
         )
         for raw, p, c in zip(raws, plant_list, own)
     ]

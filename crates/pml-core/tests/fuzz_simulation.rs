@@ -646,6 +646,7 @@ proptest! {
         values in prop::collection::vec(prop_oneof![4 => -2.0f64..2.0, 1 => wild()], 14),
         a in prop_oneof![4 => 0.0f64..3.0, 1 => wild()],
         b in wild(),
+        integral in prop::option::of(prop::collection::vec(prop_oneof![4 => 0.0f64..3.0, 1 => wild()], 4)),
     ) {
         let name = if quadrotor { "quadrotor-spiral-descent" } else { "tricycle-ellipse" };
         let scenario = Scenario::named(name).unwrap();
@@ -661,6 +662,10 @@ proptest! {
             .and_then(|o| match kind {
                 Some(k) => o.with_disturbance(disturbance(k, values[..n].to_vec(), a, b, seed)),
                 None => Ok(o),
+            })
+            .and_then(|o| match &integral {
+                Some(gains) => o.with_integral(gains[..plant.n_inputs()].to_vec()),
+                None => Ok(o),
             });
         let options = match built {
             Ok(o) => o,
@@ -672,6 +677,7 @@ proptest! {
                         | ControlError::DelayTooLong { .. }
                         | ControlError::InvalidNoise { .. }
                         | ControlError::InvalidDisturbance { .. }
+                        | ControlError::NonFinite { .. }
                 );
                 prop_assert!(typed, "{:?}", e);
                 return Ok(());

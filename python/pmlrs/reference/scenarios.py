@@ -120,6 +120,7 @@ def run_scenario(
     control_period: float | None = None,
     control_delay: int = 0,
     disturbance: Callable[[float], ArrayLike] | None = None,
+    integral_gains: Sequence[float] | None = None,
 ) -> SimulationResult:
     """Simulate scenario ``name``; ``None`` arguments take the scenario's defaults
     (``control_period``, ``control_delay``: sampled-data control, SPEC §6.1).
@@ -144,4 +145,5 @@ def run_scenario(
         control_period=control_period,
         control_delay=control_delay,
         disturbance=disturbance,
+        integral_gains=integral_gains,
     )

@@ -230,6 +230,7 @@ def simulate(
     control_period: float | None = None,
     control_delay: int = 0,
     disturbance: Callable[[float], ArrayLike] | None = None,
+    integral_gains: Sequence[float] | None = None,
 ) -> SimulationResult:
     """Simulate the exact plant under the tracking controller of ``variant`` (SPEC §6).
 
@@ -276,6 +277,11 @@ def simulate(
         ``d(t)``, one value per plant state, added to the plant's state
         equations at every stage (SPEC §6.4; :func:`disturbance` builds the
         deterministic kinds).
+    integral_gains : sequence of float, optional
+        Integral action (SPEC §6.5): one integrator per output after the
+        reference model's state, ``ż_i = η_i − η_r,i``, and the law sees
+        ``η_r,i^(r_i) − F_I,i z_i`` as the top reference derivative (pass the
+        controller's gains of the augmented chain in ``gains``).
 
     Returns
     -------
@@ -314,12 +320,29 @@ def simulate(
 
     rhs, physical, outputs = spec.rhs, spec.physical_inputs, spec.outputs
 
+    F_I = None if integral_gains is None else np.asarray(integral_gains, dtype=np.float64)
+    degrees = spec.relative_degrees
+
     def split(X: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
-        return X[:n_x], (X[n_x:] if n_r else None)
+        return X[:n_x], (X[n_x : n_x + n_r] if n_r else None)
+
+    class Shifted:
+        """The reference with each top derivative shifted by ``-F_I z`` (integral action)."""
+
+        def __init__(self, z: NDArray[np.float64]) -> None:
+            self.z = z
+
+        def derivatives(self, t: float, r: NDArray[np.float64] | None) -> list[NDArray[np.float64]]:
+            out = [np.array(d, dtype=np.float64) for d in reference.derivatives(t, r)]
+            for i, (d, deg) in enumerate(zip(out, degrees)):
+                d[deg] -= F_I[i] * self.z[i]
+            return out
 
     def mu_at(t: float, X: NDArray[np.float64]) -> NDArray[np.float64]:
         x, r = split(X)
-        return controller.control(t, x, reference, r)
+        if F_I is None:
+            return controller.control(t, x, reference, r)
+        return controller.control(t, x, Shifted(X[n_x + n_r :]), r)
 
     def closed_loop(
         t: float, X: NDArray[np.float64], mu: NDArray[np.float64]
@@ -328,14 +351,17 @@ def simulate(
         dx = rhs(x, mu, params)
         if disturbance is not None:
             dx = dx + np.asarray(disturbance(t), dtype=np.float64)
-        return np.concatenate([dx, reference.rhs(t, r) if n_r else np.zeros(0)])
+        dz = np.zeros(0)
+        if F_I is not None:
+            dz = np.asarray(outputs(x)) - np.array([d[0] for d in reference.derivatives(t, r)])
+        return np.concatenate([dx, reference.rhs(t, r) if n_r else np.zeros(0), dz])
 
     def f(t: float, X: NDArray[np.float64]) -> NDArray[np.float64]:
         return closed_loop(t, X, mu_at(t, X))
 
     rec: dict[str, list] = {k: [] for k in ("t", "state", "mu", "inputs", "eta", "eta_ref", "r")}
     status, message = "ok", ""
-    X = np.concatenate([x0, r0])
+    X = np.concatenate([x0, r0, np.zeros(0 if F_I is None else len(F_I))])
     last = len(times) - 1
     for k, t_k in enumerate(times):
         x, r = split(X)
@@ -358,7 +384,7 @@ def simulate(
         rec["inputs"].append(physical(x, mu1, params))
         rec["eta"].append(outputs(x))
         rec["eta_ref"].append([d[0] for d in reference.derivatives(t_k, r)])
-        rec["r"].append(X[n_x:].copy())
+        rec["r"].append(X[n_x : n_x + n_r].copy())
         # 3. the last sample
         if k == last:
             break

@@ -145,6 +145,18 @@ struct ClosedLoop<'a, L> {
     sensor: Option<Sensor>,
     /// The disturbance added to the plant's state equations.
     disturbance: Option<Signal>,
+    /// Integral action: the gains, the output and the shifted reference buffers.
+    integral: Option<Integral>,
+    /// Entries of the reference model's state in `y` (after the plant's).
+    n_ref: usize,
+}
+
+/// Integral action (SPEC §6.5): `ż_i = e_i = η_i − η_{r,i}`, and the law sees
+/// `η_{r,i}^{(r_i)} − F_{I,i} z_i` as the top reference derivative.
+struct Integral {
+    gains: std::sync::Arc<[f64]>,
+    eta: Vec<f64>,
+    shifted: Vec<f64>,
 }
 
 /// What the controller measures (SPEC §6.3): the state plus one Gaussian
@@ -240,7 +252,8 @@ impl<L: LoopParts> OdeSystem for ClosedLoop<'_, L> {
 
     fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), StageSingular> {
         let n = self.parts.n_states();
-        let (state, r) = y.split_at(n);
+        let (state, rest) = y.split_at(n);
+        let (r, z) = rest.split_at(self.n_ref);
         self.reference.derivatives(t, r, &mut self.supplied);
         if let Some(repacked) = &mut self.repacked {
             repack(
@@ -250,7 +263,22 @@ impl<L: LoopParts> OdeSystem for ClosedLoop<'_, L> {
                 repacked,
             );
         }
-        let eta_ref = self.repacked.as_deref().unwrap_or(&self.supplied);
+        let mut eta_ref = self.repacked.as_deref().unwrap_or(&self.supplied);
+        if let Some(integral) = &mut self.integral {
+            integral.shifted.copy_from_slice(eta_ref);
+            let mut offset = 0;
+            for ((&r_i, &gain), &z_i) in self
+                .parts
+                .relative_degrees()
+                .iter()
+                .zip(integral.gains.iter())
+                .zip(z)
+            {
+                integral.shifted[offset + r_i] -= gain * z_i;
+                offset += r_i + 1;
+            }
+            eta_ref = &integral.shifted;
+        }
         let singular = |singularity| StageSingular {
             t,
             singularity,
@@ -274,12 +302,27 @@ impl<L: LoopParts> OdeSystem for ClosedLoop<'_, L> {
             }
             Some(_) => {}
         }
-        let (dx, dr) = dy.split_at_mut(n);
+        let (dx, rest) = dy.split_at_mut(n);
+        let (dr, dz) = rest.split_at_mut(self.n_ref);
         self.parts.rhs(state, &self.mu, dx);
         if let Some(disturbance) = &self.disturbance {
             disturbance.add(t, dx);
         }
         self.reference.rhs(t, r, dr);
+        if let Some(integral) = &mut self.integral {
+            // the true output's error (the integrator is the controller's, on the plant's output)
+            self.parts.output(state, &mut integral.eta);
+            let unshifted = self.repacked.as_deref().unwrap_or(&self.supplied);
+            let mut offset = 0;
+            for ((d, &r_i), &eta) in dz
+                .iter_mut()
+                .zip(self.parts.relative_degrees())
+                .zip(&integral.eta)
+            {
+                *d = eta - unshifted[offset];
+                offset += r_i + 1;
+            }
+        }
         Ok(())
     }
 }
@@ -395,23 +438,27 @@ impl<'a, L: LoopParts> Run<'a, L> {
     ) -> Result<Self, ControlError> {
         let (n, p) = (parts.n_states(), parts.relative_degrees().len());
         let lengths = [
-            ("noise", options.noise().map(|s| s.sigma.len())),
+            ("noise", options.noise().map(|s| s.sigma.len()), n),
             (
                 "disturbance",
                 options.disturbance().map(|d| d.values().len()),
+                n,
             ),
+            ("integral gains", options.integral().map(<[f64]>::len), p),
         ];
-        for (arg, length) in lengths {
-            if let Some(found) = length.filter(|&found| found != n) {
+        for (arg, length, expected) in lengths {
+            if let Some(found) = length.filter(|&found| found != expected) {
                 return Err(ControlError::WrongLength {
                     arg: arg.into(),
-                    expected: n,
+                    expected,
                     found,
                 });
             }
         }
         let mut y = initial_state.to_vec();
         y.extend(reference.initial_state());
+        // the integrators start at 0, after the reference model's state
+        y.extend(options.integral().map_or(vec![], |g| vec![0.0; g.len()]));
         let n_ref = reference.n_states();
         let widths = [1, n, p, p, p, p, p, n_ref];
         let recorder = Recorder::new(widths, options.recorded_count(), options.record_every())?;
@@ -425,6 +472,12 @@ impl<'a, L: LoopParts> Run<'a, L> {
                 hold: Hold::new(options.control(), p),
                 sensor: options.noise().map(Sensor::new),
                 disturbance: options.disturbance().map(Signal::new),
+                integral: options.integral().map(|gains| Integral {
+                    gains: gains.into(),
+                    eta: vec![0.0; p],
+                    shifted: vec![0.0; needed],
+                }),
+                n_ref,
                 parts,
                 reference,
             },
@@ -510,7 +563,8 @@ impl<'a, L: LoopParts> Run<'a, L> {
 
     fn record(&mut self, t: f64, keep: bool) {
         let n = self.system.parts.n_states();
-        let (state, reference_state) = self.y.split_at(n);
+        let (state, rest) = self.y.split_at(n);
+        let reference_state = &rest[..self.system.n_ref];
         let system = &mut self.system;
         system
             .parts

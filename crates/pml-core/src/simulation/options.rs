@@ -23,6 +23,7 @@ pub struct SimOptions {
     control: ControlTiming,
     noise: Option<SensorNoise>,
     disturbance: Option<Disturbance>,
+    integral: Option<Arc<[f64]>>,
 }
 
 /// An additive term `d(t)` on the state equations, `Ẋ = f(X, μ) + d(t)` (SPEC §6.4):
@@ -163,8 +164,32 @@ impl SimOptions {
             control: ControlTiming::Continuous,
             noise: None,
             disturbance: None,
+            integral: None,
         }
         .checked()
+    }
+
+    /// Integral action (SPEC §6.5): `gains[i]` multiplies the integral of output
+    /// i's error in its top derivative (finite; the length is checked against
+    /// the plant when a run starts).
+    pub fn with_integral(self, gains: Vec<f64>) -> Result<Self, ControlError> {
+        if let Some((index, &value)) = gains.iter().enumerate().find(|(_, g)| !g.is_finite()) {
+            return Err(ControlError::NonFinite {
+                arg: "integral gains".into(),
+                index,
+                name: format!("output {index}"),
+                value,
+            });
+        }
+        Ok(Self {
+            integral: Some(gains.into()),
+            ..self
+        })
+    }
+
+    /// The integral gains, if integral action is on.
+    pub fn integral(&self) -> Option<&[f64]> {
+        self.integral.as_deref()
     }
 
     /// A disturbance `d(t)` added to the plant's state equations (checked now;

@@ -1,0 +1,78 @@
+"""Integral action (issue 11, SPEC §6.5): an integrator per output, LQR gains of the
+augmented r+1 chain, against the NumPy reference loop; zero steady error under a
+constant disturbance for the exact and the PML controllers; bad combinations."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from test_parity_simulation import TOL, assert_same_run
+
+import pmlrs
+from pmlrs import reference as ref
+from pmlrs.disturbances import Constant
+from pmlrs.gains import lqr_gains
+
+
+def settled(res, outputs=slice(None)):
+    half = res.t >= res.t[-1] / 2
+    return float(np.max(np.linalg.norm(res.error[half][:, outputs], axis=1)))
+
+
+@pytest.mark.parametrize(
+    "name, variant, kwargs",
+    [
+        ("tricycle-ellipse", "exact", {}),
+        ("tricycle-ellipse", "pml", {"control_period": 0.03}),
+        ("tricycle-chaotic", "pml-cellwise", {}),
+        ("quadrotor-spiral-descent", "pml", {}),
+    ],
+)
+def test_integral_action_matches_the_reference_loop(name, variant, kwargs):
+    sc = pmlrs.Scenario.named(name)
+    rust = pmlrs.simulate(sc, variant, t_end=0.6, integral_action=True, **kwargs)
+    augmented = [lqr_gains(r + 1) for r in sc.plant.relative_degrees]
+    numpy = ref.run_scenario(name, variant, t_end=0.6, gains=[f[1:] for f in augmented],
+                             integral_gains=[f[0] for f in augmented], **kwargs)
+    assert assert_same_run(rust, numpy) < TOL
+    assert rust.parameters["integral_gains"] == [float(f[0]) for f in augmented]
+    assert all(np.allclose(g, f[1:]) for g, f in zip(rust.parameters["gains"], augmented))
+
+
+@pytest.mark.parametrize("variant", ["exact", "pml", "pml-cellwise"])
+def test_a_constant_disturbance_leaves_no_steady_error_with_integral_action(variant):
+    # a constant push on x: without the integrator the chain settles to an offset; with it
+    # the offset the push causes is removed (for the PML controllers, down to their own error)
+    push = Constant({"x": 0.1})
+    without = pmlrs.simulate("tricycle-ellipse", variant, disturbance=push)
+    with_integral = pmlrs.simulate("tricycle-ellipse", variant, disturbance=push, integral_action=True)
+    clean = pmlrs.simulate("tricycle-ellipse", variant, integral_action=True)
+    assert with_integral.ok and without.ok
+    assert settled(with_integral) < 0.5 * settled(without)
+    # what is left is the controller's own error, not the push's
+    assert abs(settled(with_integral) - settled(clean)) < 1e-3 + 0.05 * settled(clean)
+    if variant == "exact":
+        assert settled(without) > 0.1 and settled(with_integral) < 1e-6
+
+
+def test_integral_action_under_model_mismatch_removes_the_steady_offset():
+    # the README's quadrotor: a 7 % mass error leaves ~2.8 m in z; the integrator cuts it
+    # ~100x (a mass error scales the thrust's effect along a moving reference, so it is not
+    # a constant term the integrator can cancel exactly)
+    kwargs = dict(controller_parameters={"m": 0.75})
+    without = pmlrs.simulate("quadrotor-spiral-descent", "exact", **kwargs)
+    with_integral = pmlrs.simulate("quadrotor-spiral-descent", "exact", integral_action=True, **kwargs)
+    assert settled(without, slice(0, 3)) > 1.0
+    assert settled(with_integral, slice(0, 3)) < settled(without, slice(0, 3)) / 50
+
+
+def test_integral_action_needs_a_controller_built_by_name():
+    sc = pmlrs.Scenario.named("tricycle-ellipse")
+    with pytest.raises(TypeError, match="integral_action sets the gains of a controller built by name"):
+        pmlrs.simulate(sc, pmlrs.Controller(sc.plant, "pml"), integral_action=True)
+    with pytest.raises(TypeError, match="integral_action sets the gains"):
+        pmlrs.simulate(sc, "pml", gains=[[1.0, 2.0, 3.0]] * 2, integral_action=True)
+    with pytest.raises(TypeError, match="integral_action must be True or False, got 1"):
+        pmlrs.simulate(sc, "pml", integral_action=1)
+    scenario = pmlrs.Scenario(sc.plant, sc.reference, sc.initial_state, sc.dt, 2.0, integral_action=True)
+    assert pmlrs.simulate(scenario, "pml").parameters["integral_gains"] is not None
