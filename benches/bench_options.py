@@ -3,7 +3,8 @@
 For tricycle-ellipse and quadrotor-spiral-descent under the ``pml`` controller: µs per
 RK4 step of ``pmlrs.simulate`` with a pre-built controller, continuous (today's loop)
 and with each option (sampled-data control at T_c = dt and 5 dt, a delay of 2 periods,
-sensor noise on every state, noise and sampling together, a mismatched controller),
+sensor noise on every state, noise and sampling together, a mismatched controller,
+a sine disturbance on every state, integral action),
 in interleaved rounds (every case once per round), each the best of ``--repeat`` with
 a 1 s run subtracted (set-up) and the garbage collector off. Reports the median ratio to the
 continuous loop over rounds and its min–max (the issue's budget: ≤ 1.15).
@@ -40,6 +41,10 @@ def options(sc: pmlrs.Scenario) -> dict[str, dict]:
         "noise (every state)": {"noise": noise, "seed": 1},
         "noise + sampled 5 dt": {"noise": noise, "seed": 1, "control_period": 5 * sc.dt},
         "mismatch (+10 % " + first + ")": {"controller_parameters": {first: 1.1 * sc.plant.parameters[first]}},
+        "disturbance (sine on every state)": {
+            "disturbance": pmlrs.disturbances.Sine({name: 1e-3 for name in sc.plant.state_names}, frequency=0.5)
+        },
+        "integral action": {"integral_action": True},
     }
 
 
@@ -55,7 +60,9 @@ def main() -> None:
         for label, kwargs in options(sc).items():
             believed = kwargs.pop("controller_parameters", None)
             plant = sc.plant if believed is None else sc.plant.with_parameters(**believed)
-            ctrl = pmlrs.Controller(plant, "pml")
+            # integral action builds its controller by name (its gains are the augmented chain's);
+            # that build is in the subtracted 1 s run too
+            ctrl = "pml" if kwargs.get("integral_action") else pmlrs.Controller(plant, "pml")
 
             def run(t_end: float, kw=kwargs, c=ctrl, s=sc) -> None:
                 pmlrs.simulate(s, c, t_end=t_end, record_every=1000, **kw)
