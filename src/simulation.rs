@@ -55,9 +55,17 @@ pub fn simulate<'py>(
     let plant = extract_plant("plant", plant)?;
     let reference = extract_reference("reference", reference)?;
     let initial_state = vector_array("initial_state", initial_state)?.into_vec("initial_state")?;
-    let options = options(dt, t_end, record_every, control_period, control_delay)?;
-    let options = with_disturbance(with_noise(options, noise, seed)?, disturbance)?;
-    let options = with_integral(options, integral_gains)?;
+    let options = options(
+        dt,
+        t_end,
+        record_every,
+        control_period,
+        control_delay,
+        noise,
+        seed,
+        disturbance,
+        integral_gains,
+    )?;
     let controller = controller.inner.clone();
     let mut simulator = Simulator::new(
         &plant,
@@ -98,9 +106,17 @@ pub fn simulate_batch<'py>(
     disturbance: Option<DisturbanceSpec>,
     integral_gains: Option<Vec<f64>>,
 ) -> PyResult<Bound<'py, PyList>> {
-    let options = options(dt, t_end, record_every, control_period, control_delay)?;
-    let options = with_disturbance(with_noise(options, noise, seed)?, disturbance)?;
-    let options = with_integral(options, integral_gains)?;
+    let options = options(
+        dt,
+        t_end,
+        record_every,
+        control_period,
+        control_delay,
+        noise,
+        seed,
+        disturbance,
+        integral_gains,
+    )?;
     let threads = threads.map(|t| args::count("threads", t)).transpose()?;
     let variant: ControllerVariant = variant.parse().map_err(control_error)?;
     let gains = gains.map(parse_gains).transpose()?;
@@ -251,8 +267,18 @@ pub fn check_options(
     seed: Option<&Bound<'_, PyAny>>,
     disturbance: Option<DisturbanceSpec>,
 ) -> PyResult<()> {
-    let options = options(dt, t_end, record_every, control_period, control_delay)?;
-    with_disturbance(with_noise(options, noise, seed)?, disturbance).map(|_| ())
+    options(
+        dt,
+        t_end,
+        record_every,
+        control_period,
+        control_delay,
+        noise,
+        seed,
+        disturbance,
+        None,
+    )
+    .map(|_| ())
 }
 
 /// The scenario names of SPEC §7, in order.
@@ -261,21 +287,32 @@ pub fn scenario_names() -> Vec<&'static str> {
     pml_core::scenario_names()
 }
 
+/// The options of a run: time grid and recording (SPEC §6), then control
+/// timing, sensor noise, disturbance and integral action (§6.1–§6.5), each
+/// checked by the core; one place for `simulate`, `simulate_batch` and
+/// `check_options`.
+#[allow(clippy::too_many_arguments)]
 fn options(
     dt: f64,
     t_end: f64,
     record_every: &Bound<'_, PyAny>,
     control_period: Option<f64>,
     control_delay: Option<&Bound<'_, PyAny>>,
+    noise: Option<Vec<f64>>,
+    seed: Option<&Bound<'_, PyAny>>,
+    disturbance: Option<DisturbanceSpec>,
+    integral_gains: Option<Vec<f64>>,
 ) -> PyResult<SimOptions> {
     let record_every = args::count("record_every", record_every)?;
     let delay = control_delay
         .map(|d| args::integer("control_delay", d, 0))
         .transpose()?
         .unwrap_or(0);
-    SimOptions::recording(dt, t_end, record_every)
+    let options = SimOptions::recording(dt, t_end, record_every)
         .and_then(|o| o.with_control(control_period, delay))
-        .map_err(control_error)
+        .map_err(control_error)?;
+    let options = with_disturbance(with_noise(options, noise, seed)?, disturbance)?;
+    with_integral(options, integral_gains)
 }
 
 /// ``options`` with sensor noise ``noise`` (σ per state) seeded ``seed`` (an

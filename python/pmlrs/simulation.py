@@ -143,7 +143,7 @@ class Scenario:
         if self.control_period is not None:
             object.__setattr__(self, "control_period", real("control_period", self.control_period))
         # the core checks the period against dt and the delay against the horizon
-        _core_options_check(self.dt, self.t_end, self.control_period, self.control_delay)
+        _core.check_options(self.dt, self.t_end, 1, self.control_period, self.control_delay)
         if self.controller_parameters is not None:
             _believed(self.plant, self.controller_parameters)  # names and values checked now
             object.__setattr__(self, "controller_parameters", dict(self.controller_parameters))
@@ -177,11 +177,6 @@ class Scenario:
         else:
             raise _core.ControlError(f"unknown scenario {name!r}; expected one of {scenarios()}")
         return cls(plant, reference, initial_state, dt, t_end, name)
-
-
-def _core_options_check(dt: float, t_end: float, control_period: float | None, control_delay: Any) -> None:
-    """The core's checks of the time grid and control timing (SPEC §6.1), for an early error."""
-    _core.check_options(dt, t_end, 1, control_period, control_delay)
 
 
 def _noise_vector(plant: _core.Plant, noise: Mapping[str, float]) -> list[float]:

@@ -90,8 +90,8 @@ impl Compiled {
         ]
     }
 
-    /// Registers enough for any of the tapes.
-    pub(crate) fn registers(&self) -> usize {
+    /// Every tape, in the order of [`tapes_mut`](Self::tapes_mut).
+    fn tapes(&self) -> [&Tape; 5] {
         [
             &self.rhs,
             &self.output,
@@ -99,10 +99,15 @@ impl Compiled {
             &self.channels,
             &self.lie,
         ]
-        .iter()
-        .map(|t| t.registers())
-        .max()
-        .unwrap_or(0)
+    }
+
+    /// Registers enough for any of the tapes.
+    pub(crate) fn registers(&self) -> usize {
+        self.tapes()
+            .iter()
+            .map(|t| t.registers())
+            .max()
+            .unwrap_or(0)
     }
 }
 
@@ -138,9 +143,7 @@ impl ProgramPlant {
 
     /// [`Backend::Native`] if every tape runs as machine code.
     pub fn backend(&self) -> Backend {
-        let c = &self.compiled;
-        let tapes = [&c.rhs, &c.output, &c.physical_inputs, &c.channels, &c.lie];
-        if tapes.iter().all(|t| t.is_native()) {
+        if self.compiled.tapes().iter().all(|t| t.is_native()) {
             Backend::Native
         } else {
             Backend::Interpreted
