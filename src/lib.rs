@@ -54,6 +54,7 @@ mod _core {
         m.add("PERIODIC_SEAM_FLOOR", pml_core::PERIODIC_SEAM_FLOOR)?;
         m.add("MAX_RECORDED_SAMPLES", pml_core::MAX_RECORDED_SAMPLES)?;
         m.add("MAX_THREADS", pml_core::MAX_THREADS)?;
-        m.add("MAX_PROGRAM_BYTES", pml_core::MAX_PROGRAM_BYTES)
+        m.add("MAX_PROGRAM_BYTES", pml_core::MAX_PROGRAM_BYTES)?;
+        m.add("PROGRAM_VERSION", pml_core::PROGRAM_VERSION)
     }
 }

@@ -3,7 +3,7 @@
 use std::f64::consts::FRAC_PI_3;
 
 use pml_core::{
-    builtin_plant, AnyPlant, Backend, ProgramPlant, Quadrotor, Tricycle, BUILTIN_PLANTS,
+    builtin_plant, Actuation, AnyPlant, Backend, ProgramPlant, Quadrotor, Tricycle, BUILTIN_PLANTS,
 };
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
@@ -201,6 +201,25 @@ impl PyPlant {
     #[getter]
     fn physical_input_names<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
         PyTuple::new(py, self.inner.physical_input_names())
+    }
+
+    /// How each physical input is driven, ``{name: ("input", j) | ("chain",
+    /// (states...)) | None}``: what an actuator limit clips (SPEC §6.6).
+    #[getter]
+    fn actuation<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let dict = PyDict::new(py);
+        let d = self.inner.description();
+        for (name, actuation) in d.physical_input_names.iter().zip(&d.actuation) {
+            let value = match actuation {
+                Actuation::Input(j) => ("input", *j).into_pyobject(py)?.into_any(),
+                Actuation::Chain(chain) => ("chain", PyTuple::new(py, chain)?)
+                    .into_pyobject(py)?
+                    .into_any(),
+                Actuation::Fixed => py.None().into_bound(py),
+            };
+            dict.set_item(name, value)?;
+        }
+        Ok(dict)
     }
 
     /// Relative degree of every output.

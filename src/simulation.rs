@@ -5,8 +5,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use pml_core::{
-    batch_threads, simulate_batch_until, AnyPlant, BatchController, BatchJob, ControlError,
-    ControllerVariant, Disturbance, Gains, Grids, Scenario, SimOptions, SimResult, Simulator,
+    batch_threads, check_limits, simulate_batch_until, AnyPlant, BatchController, BatchJob,
+    ControlError, ControllerVariant, Disturbance, Gains, Grids, Limit, Scenario, SimOptions,
+    SimResult, Simulator,
 };
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
@@ -34,7 +35,7 @@ const SIGNAL_POLL: Duration = Duration::from_millis(5);
 /// (SPEC §6.1); ``noise`` (σ per state) adds seeded Gaussian noise to what the
 /// controller measures (SPEC §6.3), stream 0 of the generator seeded ``seed``.
 #[pyfunction]
-#[pyo3(signature = (plant, controller, reference, initial_state, dt, t_end, record_every, control_period = None, control_delay = None, noise = None, seed = None, disturbance = None, integral_gains = None))]
+#[pyo3(signature = (plant, controller, reference, initial_state, dt, t_end, record_every, control_period = None, control_delay = None, noise = None, seed = None, disturbance = None, integral_gains = None, limits = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate<'py>(
     py: Python<'py>,
@@ -51,6 +52,7 @@ pub fn simulate<'py>(
     seed: Option<&Bound<'py, PyAny>>,
     disturbance: Option<DisturbanceSpec>,
     integral_gains: Option<Vec<f64>>,
+    limits: Option<Vec<LimitSpec>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let plant = extract_plant("plant", plant)?;
     let reference = extract_reference("reference", reference)?;
@@ -65,6 +67,7 @@ pub fn simulate<'py>(
         seed,
         disturbance,
         integral_gains,
+        limits,
     )?;
     let controller = controller.inner.clone();
     let mut simulator = Simulator::new(
@@ -87,7 +90,7 @@ pub fn simulate<'py>(
 /// a job whose controller is ``None`` gets one built from its own plant with
 /// ``variant``, ``grids`` and ``gains``. Returns one result dict per job, in order.
 #[pyfunction]
-#[pyo3(signature = (jobs, dt, t_end, record_every, threads = None, variant = "pml", grids = None, gains = None, control_period = None, control_delay = None, noise = None, seed = None, disturbance = None, integral_gains = None))]
+#[pyo3(signature = (jobs, dt, t_end, record_every, threads = None, variant = "pml", grids = None, gains = None, control_period = None, control_delay = None, noise = None, seed = None, disturbance = None, integral_gains = None, limits = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate_batch<'py>(
     py: Python<'py>,
@@ -105,6 +108,7 @@ pub fn simulate_batch<'py>(
     seed: Option<&Bound<'py, PyAny>>,
     disturbance: Option<DisturbanceSpec>,
     integral_gains: Option<Vec<f64>>,
+    limits: Option<Vec<LimitSpec>>,
 ) -> PyResult<Bound<'py, PyList>> {
     let options = options(
         dt,
@@ -116,6 +120,7 @@ pub fn simulate_batch<'py>(
         seed,
         disturbance,
         integral_gains,
+        limits,
     )?;
     let threads = threads.map(|t| args::count("threads", t)).transpose()?;
     let variant: ControllerVariant = variant.parse().map_err(control_error)?;
@@ -251,11 +256,11 @@ pub fn check_reference(reference: &Bound<'_, PyAny>, plant: &Bound<'_, PyAny>) -
     pml_core::check_reference(reference.as_ref(), &plant).map_err(control_error)
 }
 
-/// Checks a time grid, control timing and sensor noise as a run would (SPEC §6,
-/// §6.1, §6.3): ``dt``, ``t_end``, ``record_every``, ``control_period``,
-/// ``control_delay``, ``noise`` and ``seed``.
+/// Checks a time grid, control timing, sensor noise, disturbance and actuator
+/// limits as a run would (SPEC §6, §6.1, §6.3, §6.4, §6.6); limits are checked
+/// against ``plant`` when it is given.
 #[pyfunction]
-#[pyo3(signature = (dt, t_end, record_every, control_period = None, control_delay = None, noise = None, seed = None, disturbance = None))]
+#[pyo3(signature = (dt, t_end, record_every, control_period = None, control_delay = None, noise = None, seed = None, disturbance = None, limits = None, plant = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn check_options(
     dt: f64,
@@ -266,8 +271,10 @@ pub fn check_options(
     noise: Option<Vec<f64>>,
     seed: Option<&Bound<'_, PyAny>>,
     disturbance: Option<DisturbanceSpec>,
+    limits: Option<Vec<LimitSpec>>,
+    plant: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<()> {
-    options(
+    let options = options(
         dt,
         t_end,
         record_every,
@@ -277,8 +284,15 @@ pub fn check_options(
         seed,
         disturbance,
         None,
-    )
-    .map(|_| ())
+        limits,
+    )?;
+    match plant {
+        None => Ok(()),
+        Some(plant) => {
+            let plant = extract_plant("plant", plant)?;
+            check_limits(options.limits(), plant.description()).map_err(control_error)
+        }
+    }
 }
 
 /// The scenario names of SPEC §7, in order.
@@ -302,6 +316,7 @@ fn options(
     seed: Option<&Bound<'_, PyAny>>,
     disturbance: Option<DisturbanceSpec>,
     integral_gains: Option<Vec<f64>>,
+    limits: Option<Vec<LimitSpec>>,
 ) -> PyResult<SimOptions> {
     let record_every = args::count("record_every", record_every)?;
     let delay = control_delay
@@ -312,8 +327,17 @@ fn options(
         .and_then(|o| o.with_control(control_period, delay))
         .map_err(control_error)?;
     let options = with_disturbance(with_noise(options, noise, seed)?, disturbance)?;
-    with_integral(options, integral_gains)
+    let options = with_integral(options, integral_gains)?;
+    let limits = limits
+        .unwrap_or_default()
+        .into_iter()
+        .map(|(name, lo, hi)| Limit { name, lo, hi })
+        .collect();
+    options.with_limits(limits).map_err(control_error)
 }
+
+/// An actuator limit as ``pmlrs.simulate`` hands it over: ``(physical input, lo, hi)``.
+type LimitSpec = (String, f64, f64);
 
 /// ``options`` with sensor noise ``noise`` (σ per state) seeded ``seed`` (an
 /// integer 0 to 2^64 - 1, required with noise).
@@ -419,6 +443,11 @@ fn result_dict<'py>(
         put(&format!("{name}_error"), *extra)?;
     }
     dict.set_item("metrics", metrics)?;
+    let saturated = PyDict::new(py);
+    for (name, fraction) in plant.physical_input_names().iter().zip(result.saturated) {
+        saturated.set_item(name, fraction)?;
+    }
+    dict.set_item("saturated", saturated)?;
     dict.set_item("status", result.status.name())?;
     dict.set_item("message", result.message)?;
     Ok(dict)

@@ -72,7 +72,32 @@ def test_integral_action_needs_a_controller_built_by_name():
         pmlrs.simulate(sc, pmlrs.Controller(sc.plant, "pml"), integral_action=True)
     with pytest.raises(TypeError, match="integral_action sets the gains"):
         pmlrs.simulate(sc, "pml", gains=[[1.0, 2.0, 3.0]] * 2, integral_action=True)
-    with pytest.raises(TypeError, match="integral_action must be True or False, got 1"):
+    with pytest.raises(TypeError, match="integral_action must be True, False or a pmlrs.gains.IntegralAction, got 1"):
         pmlrs.simulate(sc, "pml", integral_action=1)
     scenario = pmlrs.Scenario(sc.plant, sc.reference, sc.initial_state, sc.dt, 2.0, integral_action=True)
     assert pmlrs.simulate(scenario, "pml").parameters["integral_gains"] is not None
+
+
+def test_integral_action_takes_any_q_and_r():
+    from pmlrs.gains import IntegralAction
+
+    sc = pmlrs.Scenario.named("tricycle-ellipse")
+    default = pmlrs.simulate(sc, "exact", t_end=2.0, integral_action=True)
+    same = pmlrs.simulate(sc, "exact", t_end=2.0, integral_action=IntegralAction())
+    np.testing.assert_array_equal(default.state, same.state)
+    q = np.diag([10.0, 1.0, 1.0, 1.0])
+    weighted = pmlrs.simulate(sc, "exact", t_end=2.0, integral_action=IntegralAction(q={"x": q}, r_weight={"y": 0.5}))
+    assert weighted.parameters["integral_gains"] == pytest.approx(
+        [lqr_gains(4, q)[0], lqr_gains(4, 1.0, 0.5)[0]], rel=1e-12)
+    np.testing.assert_allclose(weighted.parameters["gains"][0], lqr_gains(4, q)[1:], rtol=1e-12)
+    # a matrix, its diagonal and a scalar multiple of I agree
+    np.testing.assert_allclose(lqr_gains(4, [2.0] * 4), lqr_gains(4, 2.0 * np.eye(4)), rtol=1e-12)
+    np.testing.assert_allclose(lqr_gains(4, 2.0), lqr_gains(4, [2.0] * 4), rtol=1e-12)
+    with pytest.raises(ValueError, match="unknown output 'z'"):
+        pmlrs.simulate(sc, "exact", integral_action=IntegralAction(q={"z": 1.0}))
+    with pytest.raises(ValueError, match=r"a diagonal of length 4 or an \(4, 4\) matrix"):
+        pmlrs.simulate(sc, "exact", integral_action=IntegralAction(q=np.eye(3)))
+    with pytest.raises(ValueError, match="positive semi-definite"):
+        lqr_gains(3, -np.eye(3))
+    with pytest.raises(ValueError, match="no stabilizing LQR solution"):
+        lqr_gains(3, np.zeros((3, 3)))

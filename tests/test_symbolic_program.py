@@ -37,10 +37,11 @@ def test_program_format(tricycle):
     program = tricycle.program()
     assert list(program) == [
         "format", "version", "name", "state_names", "input_names", "output_names", "physical_input_names",
-        "parameter_names", "parameters", "relative_degrees", "position_outputs", "metric_outputs",
+        "actuation", "parameter_names", "parameters", "relative_degrees", "position_outputs", "metric_outputs",
         "coordinates", "atoms", "tapes",
     ]
-    assert program["format"] == "pmlrs-program" and program["version"] == 1
+    assert program["format"] == "pmlrs-program" and program["version"] == 2 == pmlrs._core.PROGRAM_VERSION
+    assert program["actuation"] == [["chain", [4, 5]], ["input", 1]]
     assert program["name"] == "tricycle"
     assert program["state_names"] == ["x", "y", "theta", "w", "u", "nu"]
     assert program["input_names"] == ["mu1", "mu2"]
@@ -219,7 +220,11 @@ def _delete(key):
 
 LIE_OPS = ("tapes", "lie", "ops")
 MUTATIONS = {
-    "version": (_set(("version",), 2), "version"),
+    "version": (_set(("version",), 1), "version"),
+    "actuation length": (_set(("actuation",), [None]), "actuation"),
+    "actuation input": (_set(("actuation",), [None, ["input", 2]]), "actuation"),
+    "actuation chain": (_set(("actuation",), [["chain", [4, 4]], None]), "actuation"),
+    "actuation kind": (_set(("actuation",), [["state", 4], None]), "actuation"),
     "version bool": (_set(("version",), True), "version"),
     "format": (_set(("format",), "other"), "format"),
     "unknown key": (_set(("extra",), 1), "unknown keys"),

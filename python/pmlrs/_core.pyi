@@ -17,6 +17,7 @@ PERIODIC_SEAM_FLOOR: float
 MAX_RECORDED_SAMPLES: int
 MAX_THREADS: int
 MAX_PROGRAM_BYTES: int
+PROGRAM_VERSION: int
 MAX_CHANNEL_ORDER: int
 DISTURBANCE_NOISE_COMPONENTS: int
 __all__ = [
@@ -29,6 +30,7 @@ __all__ = [
     "MAX_TABLE_ENTRIES",
     "MAX_THREADS",
     "MAX_PROGRAM_BYTES",
+    "PROGRAM_VERSION",
     "MAX_CHANNEL_ORDER",
     "DISTURBANCE_NOISE_COMPONENTS",
     "Ellipse",
@@ -139,6 +141,8 @@ class Plant:
     def output_names(self) -> tuple[str, ...]: ...
     @property
     def physical_input_names(self) -> tuple[str, ...]: ...
+    @property
+    def actuation(self) -> dict[str, tuple[str, int] | tuple[str, tuple[int, ...]] | None]: ...
     @property
     def relative_degrees(self) -> tuple[int, ...]: ...
     @property
@@ -312,6 +316,7 @@ def simulate(
     seed: int | None = None,
     disturbance: tuple[str, Sequence[float], float, float, int] | None = None,
     integral_gains: Sequence[float] | None = None,
+    limits: Sequence[tuple[str, float, float]] | None = None,
 ) -> dict[str, Any]: ...
 def simulate_batch(
     jobs: Sequence[tuple[Plant, Controller | None, Reference, ArrayLike]],
@@ -328,6 +333,7 @@ def simulate_batch(
     seed: int | None = None,
     disturbance: tuple[str, Sequence[float], float, float, int] | None = None,
     integral_gains: Sequence[float] | None = None,
+    limits: Sequence[tuple[str, float, float]] | None = None,
 ) -> list[dict[str, Any]]: ...
 def check_options(
     dt: float,
@@ -338,6 +344,8 @@ def check_options(
     noise: Sequence[float] | None = None,
     seed: int | None = None,
     disturbance: tuple[str, Sequence[float], float, float, int] | None = None,
+    limits: Sequence[tuple[str, float, float]] | None = None,
+    plant: Plant | None = None,
 ) -> None: ...
 def scenario(name: str) -> tuple[Plant, Reference, NDArray[np.float64], float, float]: ...
 def scenario_names() -> list[str]: ...

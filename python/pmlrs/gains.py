@@ -15,13 +15,15 @@ With Q = I and R = 1 the LQR gains are the paper's numbers::
 from __future__ import annotations
 
 import numbers
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["integrator_chain", "lqr_gains", "pole_placement_gains", "default_gains"]
+__all__ = ["integrator_chain", "lqr_gains", "pole_placement_gains", "default_gains", "IntegralAction"]
 
 
 def _check_order(r: object) -> int:
@@ -65,8 +67,27 @@ def integrator_chain(r: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     return A, B
 
 
-def lqr_gains(r: int, q: float = 1.0, r_weight: float = 1.0) -> NDArray[np.float64]:
-    """LQR gains of the ``r``-integrator chain with ``Q = q I``, ``R = r_weight``.
+def _state_weight(q: object, r: int) -> NDArray[np.float64]:
+    """``Q`` of an ``r``-chain from a scalar (``q I``), a diagonal or a symmetric positive semi-definite matrix."""
+    if isinstance(q, str | bool | numbers.Number) or np.ndim(q) == 0:
+        return _check_weight("q", q) * np.eye(r)
+    try:
+        Q = np.asarray(q, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise TypeError(f"q must be a positive number, a diagonal or a matrix, got {q!r}") from None
+    if Q.shape == (r,):
+        Q = np.diag(Q)
+    if Q.shape != (r, r):
+        raise ValueError(f"q must be a number, a diagonal of length {r} or an ({r}, {r}) matrix, got shape {Q.shape}")
+    if not np.all(np.isfinite(Q)) or not np.allclose(Q, Q.T, rtol=0, atol=1e-12 * max(1.0, np.abs(Q).max())):
+        raise ValueError(f"q must be finite and symmetric, got {q!r}")
+    if np.linalg.eigvalsh(Q).min() < -1e-12 * max(1.0, np.abs(Q).max()):
+        raise ValueError(f"q must be positive semi-definite, got {q!r}")
+    return Q
+
+
+def lqr_gains(r: int, q: Any = 1.0, r_weight: float = 1.0) -> NDArray[np.float64]:
+    """LQR gains of the ``r``-integrator chain with state weight ``Q``, ``R = r_weight``.
 
     Solves the continuous algebraic Riccati equation with
     :func:`scipy.linalg.solve_continuous_are` and returns
@@ -76,8 +97,10 @@ def lqr_gains(r: int, q: float = 1.0, r_weight: float = 1.0) -> NDArray[np.float
     ----------
     r : int
         Relative degree, >= 1.
-    q : float, default 1.0
-        State weight (Q = q I), > 0.
+    q : float or array_like, default 1.0
+        State weight: a number (``Q = q I``, > 0), a diagonal of length ``r``
+        or a symmetric positive semi-definite ``(r, r)`` matrix (with the chain
+        stabilizable and detectable, i.e. a solution of the Riccati equation exists).
     r_weight : float, default 1.0
         Input weight R, > 0.
 
@@ -89,16 +112,21 @@ def lqr_gains(r: int, q: float = 1.0, r_weight: float = 1.0) -> NDArray[np.float
     Raises
     ------
     TypeError, ValueError
-        A non-integer or non-positive ``r``, or a non-positive or
-        non-finite weight.
+        A non-integer or non-positive ``r``, a bad weight, or weights for which
+        the Riccati equation has no stabilizing solution.
     """
     A, B = integrator_chain(r)
-    q = _check_weight("q", q)
+    Q = _state_weight(q, A.shape[0])
     r_weight = _check_weight("r_weight", r_weight)
-    Q = q * np.eye(A.shape[0])
     R = np.array([[r_weight]])
-    P = scipy.linalg.solve_continuous_are(A, B, Q, R)
-    return (B.T @ P)[0] / r_weight
+    try:
+        P = scipy.linalg.solve_continuous_are(A, B, Q, R)
+    except (np.linalg.LinAlgError, ValueError) as e:
+        raise ValueError(f"q = {q!r} has no stabilizing LQR solution for the {r}-integrator chain: {e}") from None
+    F = (B.T @ P)[0] / r_weight
+    if not np.all(np.isfinite(F)) or np.linalg.eigvals(A - B @ F[None, :]).real.max() >= 0:
+        raise ValueError(f"q = {q!r} has no stabilizing LQR solution for the {r}-integrator chain (Q must make it detectable)")
+    return F
 
 
 def pole_placement_gains(r: int, poles: ArrayLike) -> NDArray[np.float64]:
@@ -167,3 +195,39 @@ def default_gains(relative_degrees: Sequence[int]) -> list[NDArray[np.float64]]:
             f"relative_degrees must be a sequence of integers, got {relative_degrees!r}"
         )
     return [lqr_gains(r) for r in relative_degrees]
+
+
+@dataclass(frozen=True)
+class IntegralAction:
+    """Integral action (SPEC §6.5) with the LQR weights of each output's augmented
+    ``r_i + 1`` chain ``(∫e, e, e', …, e^(r_i-1))``; ``integral_action=True`` is
+    ``IntegralAction()`` (Q = I, R = 1).
+
+    Parameters
+    ----------
+    q : float, array_like or mapping, default 1.0
+        The state weight of every chain, as for :func:`lqr_gains`; or a mapping
+        ``{output name: q}`` (outputs not named get Q = I).
+    r_weight : float or mapping, default 1.0
+        The input weight R, or ``{output name: R}`` (others 1).
+    """
+
+    q: Any = 1.0
+    r_weight: Any = 1.0
+
+    def gains(
+        self, output_names: Sequence[str], relative_degrees: Sequence[int]
+    ) -> tuple[list[NDArray[np.float64]], list[float]]:
+        """The controller's gains ``F_i`` (length ``r_i``) and the integral gains ``F_I``,
+        from ``lqr_gains(r_i + 1, q_i, R_i)`` (whose first entry multiplies ``∫e``)."""
+        def per_output(value: Any, what: str, default: float) -> list[Any]:
+            if not isinstance(value, Mapping):
+                return [value] * len(output_names)
+            unknown = [k for k in value if k not in output_names]
+            if unknown:
+                raise ValueError(f"IntegralAction.{what}: unknown output {unknown[0]!r}; expected one of {list(output_names)}")
+            return [value.get(name, default) for name in output_names]
+
+        qs, rs = per_output(self.q, "q", 1.0), per_output(self.r_weight, "r_weight", 1.0)
+        augmented = [lqr_gains(r + 1, q, w) for r, q, w in zip(relative_degrees, qs, rs)]
+        return [f[1:] for f in augmented], [float(f[0]) for f in augmented]

@@ -350,6 +350,15 @@ def _fields_problem(fields: Mapping[str, Any]) -> str | None:
         )
     ):
         return f"field 'metrics' must be a dict of str to float, got {_preview(metrics)}"
+    saturated = fields["saturated"]
+    if not (
+        isinstance(saturated, dict)
+        and all(
+            k in fields["physical_input_names"] and isinstance(v, (int, float)) and not isinstance(v, bool)
+            for k, v in saturated.items()
+        )
+    ):
+        return f"field 'saturated' must be a dict of physical input name to float, got {_preview(saturated)}"
     if not isinstance(fields["parameters"], dict):
         return f"field 'parameters' must be a dict, got {type(fields['parameters']).__name__}"
     return None
@@ -383,7 +392,9 @@ def _arrays_problem(arrays: Mapping[str, Any], fields: Mapping[str, Any]) -> str
 
 def _with_defaults(values: Mapping[str, Any]) -> dict[str, Any]:
     defaults = {
-        f.name: f.default for f in dataclasses.fields(_sim_result()) if f.default is not dataclasses.MISSING
+        f.name: f.default if f.default is not dataclasses.MISSING else f.default_factory()
+        for f in dataclasses.fields(_sim_result())
+        if f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING
     }
     return {**defaults, **values}
 

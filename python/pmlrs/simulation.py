@@ -95,10 +95,18 @@ class Scenario:
     disturbance : pmlrs.disturbances.Disturbance, optional
         ``d(t)`` added to named state equations of the simulated plant
         (SPEC §6.4): ``Constant``, ``Step``, ``Sine`` or band-limited ``Noise``.
-    integral_action : bool, default False
+    integral_action : bool or pmlrs.gains.IntegralAction, default False
         Integrate each output's error and feed it back (SPEC §6.5), with the
-        LQR gains (Q = I, R = 1) of the augmented ``r_i + 1`` chain; the
-        controller is then built by variant name with those gains.
+        LQR gains of the augmented ``r_i + 1`` chain (``True``: Q = I, R = 1;
+        an :class:`~pmlrs.gains.IntegralAction` chooses Q and R); the
+        controller is then built by variant name with those gains. Under
+        actuator limits the integrators stop while any limit is active (SPEC §6.6).
+    limits : mapping of str to (float, float) or float, optional
+        Actuator limits (SPEC §6.6): ``{physical input: (lo, hi)}`` (an infinite
+        bound is none), or ``{physical input: b}`` for ``(-b, b)``. The plant
+        sees each input clipped to its bounds; a compensator state that drives
+        one (the quadrotor's thrust ``u1 = zeta``, the tricycle's speed) is
+        clipped and its chain stops integrating further out.
 
     Raises
     ------
@@ -122,7 +130,8 @@ class Scenario:
     noise: Mapping[str, float] | None = None
     seed: int | None = None
     disturbance: Any = None
-    integral_action: bool = False
+    integral_action: Any = False
+    limits: Mapping[str, Any] | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "plant", as_plant(self.plant, "plant"))
@@ -154,8 +163,10 @@ class Scenario:
             _seed(self.seed)
         if self.disturbance is not None:
             _core.check_options(self.dt, self.t_end, 1, disturbance=_disturbance_spec(self.plant, self.disturbance))
-        if not isinstance(self.integral_action, bool):
-            raise TypeError(f"integral_action must be True or False, got {self.integral_action!r}")
+        _integral_action(self.integral_action)
+        if self.limits is not None:
+            _core.check_options(self.dt, self.t_end, 1, limits=_limit_specs(self.limits), plant=self.plant)
+            object.__setattr__(self, "limits", dict(self.limits))
 
     @classmethod
     def named(cls, name: str) -> Scenario:
@@ -204,24 +215,54 @@ def _disturbance_spec(plant: _core.Plant, disturbance: object) -> tuple[str, lis
     return disturbance._spec(plant)
 
 
+def _integral_action(on: object) -> Any:
+    """``integral_action`` as an :class:`~pmlrs.gains.IntegralAction`, or ``None`` when off."""
+    from pmlrs.gains import IntegralAction
+
+    if isinstance(on, IntegralAction):
+        return on
+    if not isinstance(on, bool):
+        raise TypeError(f"integral_action must be True, False or a pmlrs.gains.IntegralAction, got {on!r}")
+    return IntegralAction() if on else None
+
+
 def _integral(
-    plant: _core.Plant, controller: str | Controller, gains: Gains, on: bool
+    plant: _core.Plant, controller: str | Controller, gains: Gains, on: object
 ) -> tuple[Gains, list[float] | None]:
     """The controller's gains and the integral gains ``F_I`` of integral action (SPEC §6.5):
     the LQR gains of each output's ``r_i + 1`` chain, whose first entry multiplies the integral."""
-    if not isinstance(on, bool):
-        raise TypeError(f"integral_action must be True or False, got {on!r}")
-    if not on:
+    action = _integral_action(on)
+    if action is None:
         return gains, None
     if not isinstance(controller, str) or gains is not None:
         raise TypeError(
             "integral_action sets the gains of a controller built by name (the LQR gains of the "
             "augmented chains); pass a variant name and no gains"
         )
-    from pmlrs.gains import lqr_gains
+    controller_gains, integral = action.gains(plant.output_names, plant.relative_degrees)
+    return list(controller_gains), integral
 
-    augmented = [lqr_gains(r + 1) for r in plant.relative_degrees]
-    return [f[1:] for f in augmented], [float(f[0]) for f in augmented]
+
+def _limit_specs(limits: object) -> list[tuple[str, float, float]]:
+    """``{physical input: (lo, hi) or b}`` as the core takes it (SPEC §6.6); ``b`` is ``(-b, b)``, ``b >= 0``.
+    The core checks the names against the plant, NaN and ``lo <= hi``."""
+    if not isinstance(limits, Mapping):
+        raise TypeError(f"limits must be a mapping of physical input name to (lo, hi), got {limits!r}")
+    specs = []
+    for name, bounds in limits.items():
+        if not isinstance(name, str):
+            raise TypeError(f"limits: a physical input name must be a str, got {name!r}")
+        if isinstance(bounds, Sequence) and not isinstance(bounds, str):
+            if len(bounds) != 2:
+                raise TypeError(f"limits[{name!r}] must be (lo, hi) or a bound b for (-b, b), got {bounds!r}")
+            lo, hi = real(f"limits[{name!r}][0]", bounds[0]), real(f"limits[{name!r}][1]", bounds[1])
+        else:
+            b = real(f"limits[{name!r}]", bounds)
+            if not b >= 0:
+                raise _core.ControlError(f"limits[{name!r}] = {b!r}: a symmetric bound b (for (-b, b)) must be >= 0")
+            lo, hi = -b, b
+        specs.append((name, lo, hi))
+    return specs
 
 
 def _seed(seed: object) -> int:
@@ -263,9 +304,11 @@ class SimResult:
         Plant states (with the dynamic compensator).
     mu : ndarray, shape (K, n_inputs)
         The control applied from ``t_k``: the stage-1 control ``mu(t_k, X_k)``
-        of the continuous law, or the held one under sampled-data control.
+        of the continuous law, or the held one under sampled-data control;
+        under actuator limits, as the plant sees it (clipped, SPEC §6.6).
     inputs : ndarray, shape (K, n_inputs)
-        Physical inputs: tricycle ``(v_s, u2)``, quadrotor ``(u1, ..., u4)``.
+        Physical inputs: tricycle ``(v_s, u2)``, quadrotor ``(u1, ..., u4)``;
+        under actuator limits, the limited values the plant receives.
     eta, eta_ref, error : ndarray, shape (K, n_outputs)
         Plant output, reference, and ``e = eta - eta_ref`` (yaw not wrapped).
     reference_state : ndarray, shape (K, n_reference_states)
@@ -274,6 +317,10 @@ class SimResult:
         ``final_error``, ``max_error``, ``rms_error`` of the position error
         norm, plus ``final_yaw_error``, ``max_yaw_error``, ``rms_yaw_error``
         for the quadrotor; over every sample, NaN without samples.
+    saturated : dict of str to float
+        Per physical input, the fraction of samples (recorded or not) at which
+        its actuator limit was active (SPEC §6.6); 0 without a limit, NaN
+        without samples.
     status : {"ok", "singular", "diverged"}
     message : str
         Empty when ``status == "ok"``; otherwise where and why it stopped.
@@ -284,7 +331,8 @@ class SimResult:
         ``control_delay``, ``controller_parameters`` (what the controller's model
         had, all of them), ``noise`` and ``seed`` (``None`` without noise),
         ``disturbance`` (as plain data), ``integral_gains`` (``F_I`` per output,
-        ``None`` without integral action), the gains and grids.
+        ``None`` without integral action), ``limits`` (``{input: (lo, hi)}``,
+        ``None`` without), the gains and grids.
     state_names, input_names, output_names, physical_input_names, reference_state_names : tuple of str
         Column labels.
     """
@@ -309,6 +357,7 @@ class SimResult:
     output_names: tuple[str, ...]
     physical_input_names: tuple[str, ...]
     reference_state_names: tuple[str, ...] = field(default=())
+    saturated: dict[str, float] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -371,6 +420,7 @@ def _parameters(
     sensing: tuple[Any, Any] = (None, None),
     disturbance: Any = None,
     integral: list[float] | None = None,
+    limits: list[tuple[str, float, float]] | None = None,
 ) -> dict[str, Any]:
     grids = controller.grids
     return {
@@ -385,6 +435,7 @@ def _parameters(
         "seed": sensing[1],
         "disturbance": None if disturbance is None else disturbance.describe(),
         "integral_gains": integral,
+        "limits": None if not limits else {name: (lo, hi) for name, lo, hi in limits},
         "gains": [g.tolist() for g in controller.gains],
         "grids": None if grids is None else {k: v.tolist() for k, v in grids.items()},
     }
@@ -407,6 +458,7 @@ def _result(
         output_names=tuple(plant.output_names),
         physical_input_names=tuple(plant.physical_input_names),
         reference_state_names=tuple(scenario.reference.state_names),
+        saturated=dict(raw["saturated"]),
     )
 
 
@@ -430,6 +482,12 @@ def _timing(scenario: Scenario, control_period: float | None, control_delay: int
     period = scenario.control_period if control_period is None else real("control_period", control_period)
     delay = scenario.control_delay if control_delay is None else control_delay
     return period, delay
+
+
+def _bounds(scenario: Scenario, limits: Mapping[str, Any] | None) -> list[tuple[str, float, float]] | None:
+    """The actuator limits for the core: the argument, else the scenario's (SPEC §6.6)."""
+    limits = scenario.limits if limits is None else limits
+    return None if limits is None else _limit_specs(limits)
 
 
 def _states(value: ArrayLike, plant: _core.Plant) -> NDArray[np.float64]:
@@ -460,7 +518,8 @@ def simulate(
     noise: Mapping[str, float] | None = None,
     seed: int | None = None,
     disturbance: Any = None,
-    integral_action: bool | None = None,
+    integral_action: Any = None,
+    limits: Mapping[str, Any] | None = None,
 ) -> SimResult:
     """Simulate a scenario in closed loop (SPEC §6).
 
@@ -490,8 +549,11 @@ def simulate(
         Seeded sensor noise, as for :class:`Scenario` (the scenario's when ``None``).
     disturbance : optional
         A disturbance on the plant, as for :class:`Scenario` (the scenario's when ``None``).
-    integral_action : bool, optional
+    integral_action : bool or pmlrs.gains.IntegralAction, optional
         Integral action, as for :class:`Scenario` (the scenario's when ``None``).
+    limits : mapping, optional
+        Actuator limits, as for :class:`Scenario` (the scenario's when ``None``);
+        ``res.saturated`` reports how often each was active.
 
     Returns
     -------
@@ -521,11 +583,14 @@ def simulate(
     sigma, named, seed = _sensing(sc, noise, seed)
     disturbance = sc.disturbance if disturbance is None else disturbance
     spec = None if disturbance is None else _disturbance_spec(sc.plant, disturbance)
+    bounds = _bounds(sc, limits)
     raw = _core.simulate(
-        sc.plant, ctrl._core, sc.reference, x0, dt, t_end, record_every, period, delay, sigma, seed, spec, integral
+        sc.plant, ctrl._core, sc.reference, x0, dt, t_end, record_every, period, delay, sigma, seed, spec, integral,
+        bounds,
     )
     parameters = _parameters(
-        sc.plant, ctrl, dt, t_end, int(record_every), (period, int(delay)), (named, seed), disturbance, integral
+        sc.plant, ctrl, dt, t_end, int(record_every), (period, int(delay)), (named, seed), disturbance, integral,
+        bounds,
     )
     return _result(raw, sc, sc.plant, ctrl, parameters)
 
@@ -548,7 +613,8 @@ def simulate_batch(
     noise: Mapping[str, float] | None = None,
     seed: int | None = None,
     disturbance: Any = None,
-    integral_action: bool | None = None,
+    integral_action: Any = None,
+    limits: Mapping[str, Any] | None = None,
 ) -> list[SimResult]:
     """Simulate many initial states and/or plant parameter sets, in parallel.
 
@@ -575,8 +641,8 @@ def simulate_batch(
         generator seeded ``seed``, so results do not depend on ``threads``.
     disturbance : optional
         As for :func:`simulate`, the same for every run.
-    integral_action : bool, optional
-        As for :func:`simulate`.
+    integral_action, limits : optional
+        As for :func:`simulate`, the same for every run.
     threads : int, optional
         Worker threads; default all cores (``RAYON_NUM_THREADS`` is honoured).
 
@@ -623,15 +689,18 @@ def simulate_batch(
     sigma, named, seed = _sensing(sc, noise, seed)
     disturbance = sc.disturbance if disturbance is None else disturbance
     spec = None if disturbance is None else _disturbance_spec(sc.plant, disturbance)
+    bounds = _bounds(sc, limits)
     raws = _core.simulate_batch(
         jobs, dt, t_end, record_every, threads, template.variant, template._grids, template.gains, period, delay,
-        sigma, seed, spec, integral,
+        sigma, seed, spec, integral, bounds,
     )
     timing = (period, int(delay))
     return [
         _result(
             raw, sc, p, c or template,
-            _parameters(p, c or template, dt, t_end, int(record_every), timing, (named, seed), disturbance, integral),
+            _parameters(
+                p, c or template, dt, t_end, int(record_every), timing, (named, seed), disturbance, integral, bounds
+            ),
         )
         for raw, p, c in zip(raws, plant_list, own)
     ]

@@ -82,6 +82,21 @@ pub enum ControlError {
         requirement: &'static str,
         value: f64,
     },
+    /// An actuator limit that is NaN, empty (lower > upper) or repeated (SPEC §6.6).
+    #[error("limits['{name}']: {requirement}, got ({}, {})", python_float(*.lo), python_float(*.hi))]
+    InvalidLimit {
+        name: String,
+        requirement: &'static str,
+        lo: f64,
+        hi: f64,
+    },
+    /// A limit on a physical input the plant does not have, or cannot limit (SPEC §6.6).
+    #[error("limits: {detail} of the {plant}; the physical inputs are {expected}")]
+    UnknownLimit {
+        detail: String,
+        plant: String,
+        expected: String,
+    },
     /// A computation delay without sampled-data control (SPEC §6.1).
     #[error("control_delay = {delay} needs a control_period (the continuous law has no periods)")]
     DelayWithoutPeriod { delay: usize },

@@ -55,8 +55,8 @@ pub use controller::{
 pub use integrator::{rk4_step, OdeSystem, Rk4};
 pub use lie::{ControlModel, LieModel, LieTerms};
 pub use plant::{
-    builtin_plant, AnyPlant, BuiltinEntry, DynPlant, MetricOutput, Plant, PlantDescription,
-    PmlCoordinate, Quadrotor, Tricycle, BUILTIN_PLANTS,
+    builtin_plant, Actuation, AnyPlant, BuiltinEntry, DynPlant, MetricOutput, Plant,
+    PlantDescription, PmlCoordinate, Quadrotor, Tricycle, BUILTIN_PLANTS,
 };
 pub use primitives::{
     Grids, PrimitiveSource, PrimitiveTable, QuadrotorTerms, TableSource, TricycleTerms,
@@ -64,6 +64,7 @@ pub use primitives::{
 };
 pub use program::{
     Backend, ProgramPlant, ProgramReference, MAX_NATIVE_INSTRS, MAX_PROGRAM_BYTES, MAX_TAPE_OPS,
+    PROGRAM_VERSION,
 };
 pub use reference::{
     reference_derivatives, reference_rhs, ChaoticQuadrotor, ChaoticTricycle, HarmonicSegment,
@@ -71,8 +72,8 @@ pub use reference::{
 };
 pub use scenario::{scenario_names, Scenario};
 pub use simulation::{
-    batch_threads, check_reference, simulate, simulate_batch, simulate_batch_until,
-    BatchController, BatchJob, ControlTiming, Disturbance, DynRun, ErrorMetrics, Metrics,
+    batch_threads, check_limits, check_reference, simulate, simulate_batch, simulate_batch_until,
+    BatchController, BatchJob, ControlTiming, Disturbance, DynRun, ErrorMetrics, Limit, Metrics,
     SensorNoise, SimOptions, SimResult, Simulator, Status, DIVERGENCE_BOUND, MAX_RECORDED_SAMPLES,
     MAX_THREADS, NOISE_COMPONENTS,
 };

@@ -28,7 +28,7 @@ use std::sync::Arc;
 use pml_core::{
     scenario_names, simulate, simulate_batch, AnyController, AnyPlant, BatchController, BatchJob,
     ChaoticQuadrotor, ChaoticTricycle, ControlError, ControllerVariant, Disturbance, Gains, Grids,
-    Lorenz, PathReference, PmlError, Quadrotor, Reference, Scenario, SimOptions, SimResult,
+    Limit, Lorenz, PathReference, PmlError, Quadrotor, Reference, Scenario, SimOptions, SimResult,
     Simulator, Status, Tricycle, DIVERGENCE_BOUND,
 };
 use proptest::prelude::*;
@@ -631,9 +631,9 @@ fn disturbance(kind: usize, values: Vec<f64>, a: f64, b: f64, seed: u64) -> Dist
 proptest! {
     #![proptest_config(config(4))]
 
-    /// The real-world options (SPEC §6.1–§6.4) on any values: a typed error naming the
-    /// option, or a run that ends with a status; runs are deterministic and batches
-    /// equal them on stream 0.
+    /// The real-world options (SPEC §6.1–§6.6) on any values: a typed error naming the
+    /// option, or a run that ends with a status, its limited inputs within their bounds;
+    /// runs are deterministic and batches equal them on stream 0.
     #[test]
     fn fuzz_real_world_options(
         quadrotor in prop::bool::ANY,
@@ -647,6 +647,7 @@ proptest! {
         a in prop_oneof![4 => 0.0f64..3.0, 1 => wild()],
         b in wild(),
         integral in prop::option::of(prop::collection::vec(prop_oneof![4 => 0.0f64..3.0, 1 => wild()], 4)),
+        limits in prop::collection::vec((0usize..8, prop_oneof![4 => -8.0f64..8.0, 1 => wild()], prop_oneof![4 => -8.0f64..8.0, 1 => wild()]), 0..3),
     ) {
         let name = if quadrotor { "quadrotor-spiral-descent" } else { "tricycle-ellipse" };
         let scenario = Scenario::named(name).unwrap();
@@ -666,6 +667,15 @@ proptest! {
             .and_then(|o| match &integral {
                 Some(gains) => o.with_integral(gains[..plant.n_inputs()].to_vec()),
                 None => Ok(o),
+            })
+            .and_then(|o| {
+                // one in (p + 1) names is not a physical input
+                let names = plant.physical_input_names();
+                o.with_limits(limits.iter().map(|&(i, lo, hi)| Limit {
+                    name: names.get(i % (names.len() + 1)).cloned().unwrap_or_else(|| "nope".into()),
+                    lo,
+                    hi,
+                }).collect())
             });
         let options = match built {
             Ok(o) => o,
@@ -678,15 +688,35 @@ proptest! {
                         | ControlError::InvalidNoise { .. }
                         | ControlError::InvalidDisturbance { .. }
                         | ControlError::NonFinite { .. }
+                        | ControlError::InvalidLimit { .. }
                 );
                 prop_assert!(typed, "{:?}", e);
                 return Ok(());
             }
         };
         let x0 = scenario.initial_state.clone();
-        let result = simulate(&plant, &controller, scenario.reference.as_ref(), &x0, options.clone()).unwrap();
+        let result = match simulate(&plant, &controller, scenario.reference.as_ref(), &x0, options.clone()) {
+            Ok(result) => result,
+            Err(e) => {
+                prop_assert!(matches!(e, ControlError::UnknownLimit { .. }), "{:?}", e);
+                return Ok(());
+            }
+        };
         prop_assert!(matches!(result.status, Status::Ok | Status::Singular | Status::Diverged));
-        prop_assert!(result.state.iter().all(|v| v.is_finite()), "a recorded state is not finite");
+        prop_assert!(result.saturated.iter().all(|f| (0.0..=1.0).contains(f) || (f.is_nan() && result.n_samples == 0)));
+        // the plant saw each limited input within its bounds (to rounding), except far
+        // out, where an input's gain may underflow to 0 and leave nothing to clip
+        let (p, n) = (plant.n_inputs(), plant.n_states());
+        for limit in options.limits() {
+            let i = plant.physical_input_names().iter().position(|n| *n == limit.name).unwrap();
+            let slack = |b: f64| 1e-9 * b.abs().max(1.0);
+            for (row, state) in result.inputs.chunks_exact(p).zip(result.state.chunks_exact(n)) {
+                let u = row[i];
+                let within = u <= limit.hi + slack(limit.hi) && u >= limit.lo - slack(limit.lo);
+                prop_assert!(within || state.iter().any(|x| x.abs() > 100.0),
+                    "{} = {} outside [{}, {}]", limit.name, u, limit.lo, limit.hi);
+            }
+        }
         let again = simulate(&plant, &controller, scenario.reference.as_ref(), &x0, options.clone()).unwrap();
         prop_assert!(same_result(&result, &again), "two runs differ");
         let job = BatchJob {

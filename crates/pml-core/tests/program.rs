@@ -10,9 +10,9 @@ use serde_json::{json, Value};
 /// θ̇ = ω, ω̇ = −(g/l) sin θ + μ, output θ (r = 2); atom a0 = sin θ over θ.
 fn pendulum() -> Value {
     json!({
-        "format": "pmlrs-program", "version": 1, "name": "pendulum",
+        "format": "pmlrs-program", "version": 2, "name": "pendulum",
         "state_names": ["theta", "omega"], "input_names": ["mu"], "output_names": ["theta"],
-        "physical_input_names": ["torque"], "parameter_names": ["g_over_l"], "parameters": [9.81],
+        "physical_input_names": ["torque"], "actuation": [["input", 0]], "parameter_names": ["g_over_l"], "parameters": [9.81],
         "relative_degrees": [2], "position_outputs": [0], "metric_outputs": [],
         "coordinates": [{"name": "theta", "state": 0,
                          "vertices": (0..=12).map(|i| -std::f64::consts::PI + i as f64 * std::f64::consts::PI / 6.0).collect::<Vec<_>>(),
@@ -84,7 +84,7 @@ fn the_exact_loop_tracks_with_the_lqr_error_dynamics() {
 
 #[test]
 fn malformed_programs_are_errors_naming_the_part() {
-    let cases: [(&str, Value, &str); 8] = [
+    let cases: [(&str, Value, &str); 9] = [
         (
             "/format",
             json!("other"),
@@ -92,8 +92,13 @@ fn malformed_programs_are_errors_naming_the_part() {
         ),
         (
             "/version",
-            json!(2),
-            "program: version 2 is not supported (this pmlrs reads version 1)",
+            json!(1),
+            "program: version 1 is not supported (this pmlrs reads version 2)",
+        ),
+        (
+            "/actuation",
+            json!([["chain", [2]]]),
+            "program: actuation[0]: state 2 is repeated or not a state",
         ),
         (
             "/relative_degrees",

@@ -571,6 +571,7 @@ QUADROTOR = PlantSpec(
     periods={"psi": 2 * np.pi},
     coordinate_states={"psi": 3, "theta": 4, "phi": 5},
     lie_terms=_lie_terms,
+    actuation={"u1": ("chain", (12, 13)), "u2": ("input", 1), "u3": ("input", 2), "u4": ("input", 3)},
 )
 
 QUADROTOR_STATE_NAMES = QUADROTOR.state_names

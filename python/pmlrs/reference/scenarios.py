@@ -121,9 +121,11 @@ def run_scenario(
     control_delay: int = 0,
     disturbance: Callable[[float], ArrayLike] | None = None,
     integral_gains: Sequence[float] | None = None,
+    limits: Mapping[str, tuple[float, float]] | None = None,
 ) -> SimulationResult:
     """Simulate scenario ``name``; ``None`` arguments take the scenario's defaults
-    (``control_period``, ``control_delay``: sampled-data control, SPEC §6.1).
+    (``control_period``, ``control_delay``: sampled-data control, SPEC §6.1;
+    ``limits``: actuator limits, SPEC §6.6).
 
     Raises
     ------
@@ -146,4 +148,5 @@ def run_scenario(
         control_delay=control_delay,
         disturbance=disturbance,
         integral_gains=integral_gains,
+        limits=limits,
     )

@@ -36,6 +36,8 @@ __all__ = [
 
 #: ``max|X|`` above this is divergence (SPEC §5).
 DIVERGENCE_BOUND = 1e6
+#: A compensator chain this close to its bound (relative, at least absolute) is on it (SPEC §6.6).
+CHAIN_BOUND_SLACK = 1e-12
 
 
 @dataclass
@@ -63,6 +65,9 @@ class SimulationResult:
     message : str
         Empty for ``ok``; says where and why otherwise.
     plant, variant : str
+    saturated : dict of str to float
+        Per physical input, the fraction of samples with its limit active
+        (SPEC §6.6); 0 unlimited, NaN without samples.
     """
 
     t: NDArray[np.float64]
@@ -78,6 +83,7 @@ class SimulationResult:
     message: str = ""
     plant: str = ""
     variant: str = ""
+    saturated: dict[str, float] = field(default_factory=dict)
 
 
 def rk4_step(
@@ -231,6 +237,7 @@ def simulate(
     control_delay: int = 0,
     disturbance: Callable[[float], ArrayLike] | None = None,
     integral_gains: Sequence[float] | None = None,
+    limits: Mapping[str, tuple[float, float]] | None = None,
 ) -> SimulationResult:
     """Simulate the exact plant under the tracking controller of ``variant`` (SPEC §6).
 
@@ -282,6 +289,12 @@ def simulate(
         reference model's state, ``ż_i = η_i − η_r,i``, and the law sees
         ``η_r,i^(r_i) − F_I,i z_i`` as the top reference derivative (pass the
         controller's gains of the augmented chain in ``gains``).
+    limits : mapping of str to (float, float), optional
+        Actuator limits (SPEC §6.6) ``{physical input: (lo, hi)}``, in the
+        plant spec's ``actuation``: at every stage the actuated variable ``a``
+        of each (in the mapping's order) is clipped so that ``c + d a`` stays
+        in ``[lo, hi]``; a clipped chain's states stop integrating outward, and
+        the integrators stop while any limit is active.
 
     Returns
     -------
@@ -338,6 +351,68 @@ def simulate(
                 d[deg] -= F_I[i] * self.z[i]
             return out
 
+    bounds = []  # (physical input index, lo, hi, kind, states or input)
+    for label, (lo, hi) in (limits or {}).items():
+        kind, where = spec.actuation[label]
+        bounds.append((spec.physical_input_names.index(label), float(lo), float(hi), kind, where))
+
+    def clip(i: int, lo: float, hi: float, kind: str, slot: int, x: NDArray, mu: NDArray) -> tuple[float, float] | None:
+        """``None`` when physical input ``i`` is within ``[lo, hi]`` (a chain: not on a
+        bound either, to CHAIN_BOUND_SLACK); else the actuated variable that puts it on
+        the bound it crossed (not finite if it does not depend on it) and the sign of
+        the variable pointing further out. ``p = c + d a`` is read off at ``a = 0, 1``."""
+        vector = mu if kind == "input" else x
+
+        def p_at(a: float) -> float:
+            probe = vector.copy()
+            probe[slot] = a
+            return float(physical(*((x, probe) if kind == "input" else (probe, mu)), params)[i])
+
+        c = p_at(0.0)
+        d = p_at(1.0) - c
+        raw = c + d * vector[slot]
+        slack = (lambda b: CHAIN_BOUND_SLACK * max(abs(b), 1.0)) if kind == "chain" else (lambda b: 0.0)
+        if raw > hi - slack(hi):
+            target, side = hi, 1.0
+        elif raw < lo + slack(lo):
+            target, side = lo, -1.0
+        else:
+            return None
+        with np.errstate(divide="ignore", invalid="ignore"):
+            clipped = float(np.float64(target - c) / np.float64(d))
+        return clipped, side * float(np.sign(d))
+
+    def seen(x: NDArray[np.float64], mu: NDArray[np.float64]) -> tuple[NDArray, NDArray, list[bool], dict[int, float]]:
+        """What the plant sees under the limits (in the mapping's order): state, control,
+        which limits are active, and per clipped chain the sign pointing further out."""
+        x, mu = np.array(x, dtype=np.float64), np.array(mu, dtype=np.float64)
+        active, outward = [], {}
+        for k, (i, lo, hi, kind, where) in enumerate(bounds):
+            slot = where if kind == "input" else where[0]
+            hit = clip(i, lo, hi, kind, slot, x, mu)
+            active.append(hit is not None)
+            if hit is not None and math.isfinite(hit[0]):
+                (mu if kind == "input" else x)[slot] = hit[0]
+                if kind == "chain":
+                    outward[k] = hit[1]
+        return x, mu, active, outward
+
+    def project(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The compensator kept within the limits at a sample: a chain's first state on
+        or outside a bound onto it, its later states pushing further out to 0."""
+        x = x.copy()
+        for i, lo, hi, kind, where in bounds:
+            if kind != "chain":
+                continue
+            hit = clip(i, lo, hi, kind, where[0], x, np.zeros(spec.n_inputs))
+            if hit is None or not math.isfinite(hit[0]):
+                continue
+            x[where[0]] = hit[0]
+            for later in where[1:]:
+                if hit[1] * x[later] > 0:
+                    x[later] = 0.0
+        return x
+
     def mu_at(t: float, X: NDArray[np.float64]) -> NDArray[np.float64]:
         x, r = split(X)
         if F_I is None:
@@ -348,22 +423,31 @@ def simulate(
         t: float, X: NDArray[np.float64], mu: NDArray[np.float64]
     ) -> NDArray[np.float64]:
         x, r = split(X)
-        dx = rhs(x, mu, params)
+        x_seen, mu_seen, active, outward = seen(x, mu)
+        dx = np.array(rhs(x_seen, mu_seen, params), dtype=np.float64)
+        for k, sign in outward.items():  # anti-windup of a clipped compensator chain
+            for s in bounds[k][4]:
+                if sign * dx[s] > 0:
+                    dx[s] = 0.0
         if disturbance is not None:
             dx = dx + np.asarray(disturbance(t), dtype=np.float64)
         dz = np.zeros(0)
-        if F_I is not None:
+        if F_I is not None and any(active):  # conditional integration
+            dz = np.zeros(len(F_I))
+        elif F_I is not None:
             dz = np.asarray(outputs(x)) - np.array([d[0] for d in reference.derivatives(t, r)])
         return np.concatenate([dx, reference.rhs(t, r) if n_r else np.zeros(0), dz])
 
     def f(t: float, X: NDArray[np.float64]) -> NDArray[np.float64]:
         return closed_loop(t, X, mu_at(t, X))
 
-    rec: dict[str, list] = {k: [] for k in ("t", "state", "mu", "inputs", "eta", "eta_ref", "r")}
+    rec: dict[str, list] = {k: [] for k in ("t", "state", "mu", "inputs", "eta", "eta_ref", "r", "active")}
     status, message = "ok", ""
     X = np.concatenate([x0, r0, np.zeros(0 if F_I is None else len(F_I))])
     last = len(times) - 1
     for k, t_k in enumerate(times):
+        if bounds:
+            X = np.concatenate([project(X[:n_x]), X[n_x:]])
         x, r = split(X)
         # 1. stage-1 control (sampled-data: at sampling instants only)
         if every is None or k % every == 0:
@@ -380,8 +464,10 @@ def simulate(
         # 2. record sample k
         rec["t"].append(t_k)
         rec["state"].append(x.copy())
-        rec["mu"].append(mu1)
-        rec["inputs"].append(physical(x, mu1, params))
+        x_seen, mu_seen, active, _ = seen(x, mu1)
+        rec["mu"].append(mu_seen)
+        rec["inputs"].append(physical(x_seen, mu_seen, params))
+        rec["active"].append(active)
         rec["eta"].append(outputs(x))
         rec["eta_ref"].append([d[0] for d in reference.derivatives(t_k, r)])
         rec["r"].append(X[n_x : n_x + n_r].copy())
@@ -414,6 +500,11 @@ def simulate(
 
     eta, eta_ref = stacked("eta", n_out), stacked("eta_ref", n_out)
     error = eta - eta_ref
+    samples = len(rec["t"])
+    saturated = {label: (0.0 if samples else math.nan) for label in spec.physical_input_names}
+    for k, (i, *_rest) in enumerate(bounds):
+        label = spec.physical_input_names[i]
+        saturated[label] = sum(a[k] for a in rec["active"]) / samples if samples else math.nan
     return SimulationResult(
         t=np.array(rec["t"], dtype=np.float64),
         state=stacked("state", n_x),
@@ -428,4 +519,5 @@ def simulate(
         message=message,
         plant=name,
         variant=variant,
+        saturated=saturated,
     )

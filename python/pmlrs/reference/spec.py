@@ -12,7 +12,7 @@ data at run time.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -92,6 +92,9 @@ class PlantSpec:
         ``lie_terms(state, primitives, params) -> LieTerms`` with the
         :class:`~pmlrs.reference.primitives.PrimitiveValues` at the state's
         coordinates, from any variant (SPEC §5).
+    actuation : mapping of str to tuple
+        Per physical input, what an actuator limit clips (SPEC §6.6):
+        ``("input", j)`` or ``("chain", (state, ...))``; absent: not limitable.
 
     Raises
     ------
@@ -116,6 +119,7 @@ class PlantSpec:
     periods: Mapping[str, float]
     coordinate_states: Mapping[str, int]
     lie_terms: Callable[[NDArray[np.float64], PrimitiveValues, PlantParams], LieTerms]
+    actuation: Mapping[str, tuple[str, Any]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         where = f"PlantSpec {self.name!r}"

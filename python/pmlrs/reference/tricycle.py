@@ -305,6 +305,7 @@ TRICYCLE = PlantSpec(
     periods={"theta": 2 * np.pi},
     coordinate_states={"theta": 2, "w": 3},
     lie_terms=_lie_terms,
+    actuation={"v_s": ("chain", (4, 5)), "u2": ("input", 1)},
 )
 
 TRICYCLE_STATE_NAMES = TRICYCLE.state_names

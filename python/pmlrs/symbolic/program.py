@@ -2,9 +2,10 @@
 
 A program is plain JSON data::
 
-    {"format": "pmlrs-program", "version": 1,
+    {"format": "pmlrs-program", "version": 2,
      "name": str, "state_names": [...], "input_names": [...], "output_names": [...],
      "physical_input_names": [...], "parameter_names": [...], "parameters": [float...],
+     "actuation": [["input", j] | ["chain", [state...]] | null, ...],
      "relative_degrees": [int...], "position_outputs": [int...],
      "metric_outputs": [[output_index, name], ...],
      "coordinates": [{"name": str, "state": int, "vertices": [float...],
@@ -15,6 +16,10 @@ A program is plain JSON data::
                "channels": TAPE, "lie": TAPE}}
     TAPE = {"ops": [[opname, args...], ...], "outputs": [register...]}
 
+- ``actuation`` says per physical input what an actuator limit clips
+  (SPEC §6.6): the new input ``j`` it is affine in, or the compensator chain
+  (extension states of one input, in order) whose first state it is affine
+  in; ``null`` when neither (it cannot be limited).
 - ``atoms[i].coordinates`` index ``coordinates`` (ascending, i.e. state order);
   ``atoms[i].channels`` lists the atom-local axis positions each channel
   differentiates by, sorted (``[]`` the value, always first; ``[a]`` a first
@@ -64,7 +69,7 @@ __all__ = [
 ]
 
 PROGRAM_FORMAT = "pmlrs-program"
-PROGRAM_VERSION = 1
+PROGRAM_VERSION = _core.PROGRAM_VERSION
 #: The tapes of a program and the loads each may use.
 TAPE_NAMES = ("rhs", "output", "physical_inputs", "channels", "lie")
 TAPE_LOADS = {
@@ -153,6 +158,7 @@ def build_program(definition: Definition, derivation: Derivation) -> dict[str, A
         "input_names": list(definition.input_names),
         "output_names": list(out_names),
         "physical_input_names": [label for label, _ in definition.physical_inputs],
+        "actuation": actuation(definition),
         "parameter_names": [s.name for s in system.parameters],
         "parameters": [float(v) for v in system.parameter_values],
         "relative_degrees": list(derivation.relative_degrees),
@@ -166,6 +172,36 @@ def build_program(definition: Definition, derivation: Derivation) -> dict[str, A
     return program
 
 
+def actuation(definition: Definition) -> list[Any]:
+    """What an actuator limit clips for each physical input (SPEC §6.6): ``["input", j]``
+    when it is affine in the new input ``j`` alone, ``["chain", states]`` when it is
+    affine in the first state of one input's extension chain alone (and no later
+    one), ``None`` otherwise."""
+    system = definition.system
+    X, U = system.states, system.inputs
+    chains, offset = [], len(definition.states)
+    for _, k in definition.extension:  # extension states follow the physical ones, in input order
+        chains.append(list(range(offset, offset + k)))
+        offset += k
+    result: list[Any] = []
+    for e in definition.physical_input_expressions:
+        on_inputs = [j for j, u in enumerate(U) if e.has(u)]
+        on_chains = [c for c in chains if any(e.has(X[s]) for s in c)]
+        entry: list[Any] | None = None
+        if len(on_inputs) + len(on_chains) == 1:
+            if on_inputs:
+                variable, entry = U[on_inputs[0]], ["input", on_inputs[0]]
+            else:
+                chain = on_chains[0]
+                variable, entry = X[chain[0]], ["chain", chain]
+                if any(e.has(X[s]) for s in chain[1:]):
+                    entry = None
+            if entry is not None and sp.simplify(sp.diff(e, variable, 2)) != 0:
+                entry = None
+        result.append(entry)
+    return result
+
+
 def program_bytes(program: Mapping[str, Any]) -> bytes:
     """A program as compact UTF-8 JSON (no NaN or infinity: a program holds none)."""
     return json.dumps(program, separators=(",", ":"), ensure_ascii=False, allow_nan=False).encode("utf-8")
@@ -176,7 +212,7 @@ def program_bytes(program: Mapping[str, Any]) -> bytes:
 # ---------------------------------------------------------------------------
 _KEYS = (
     "format", "version", "name", "state_names", "input_names", "output_names", "physical_input_names",
-    "parameter_names", "parameters", "relative_degrees", "position_outputs", "metric_outputs",
+    "actuation", "parameter_names", "parameters", "relative_degrees", "position_outputs", "metric_outputs",
     "coordinates", "atoms", "tapes",
 )
 
@@ -291,6 +327,22 @@ def check_program(program: object) -> None:
     m = len(_names(program["input_names"], "input_names", minimum=1))
     p = len(_names(program["output_names"], "output_names", length=m))
     n_physical = len(_names(program["physical_input_names"], "physical_input_names"))
+    if n_physical != m:
+        raise _fail("physical_input_names", f"expected one per input ({m}), got {n_physical}")
+    for k, entry in enumerate(_list(program["actuation"], "actuation", n_physical)):
+        where = f"actuation[{k}]"
+        if entry is None:
+            continue
+        if not isinstance(entry, list) or len(entry) != 2 or entry[0] not in ("input", "chain"):
+            raise _fail(where, f'expected ["input", j], ["chain", [states...]] or null, got {entry!r}')
+        if entry[0] == "input":
+            _index(entry[1], m, where)
+            continue
+        chain = _list(entry[1], where)
+        for s in chain:
+            _index(s, n, where)
+        if not chain or len(set(chain)) != len(chain):
+            raise _fail(where, f"a chain needs distinct states, at least one, got {chain!r}")
     n_params = len(_names(program["parameter_names"], "parameter_names"))
     values = _list(program["parameters"], "parameters", n_params)
     for k, v in enumerate(values):

@@ -29,6 +29,20 @@ pub struct MetricOutput {
     pub name: String,
 }
 
+/// How a physical input is driven, so that a limit on it can be enforced
+/// (SPEC §6.6): it is affine in one actuated variable, everything else held.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Actuation {
+    /// Affine in the new input `μ_j`: a limit clips `μ_j`.
+    Input(usize),
+    /// Affine in the compensator state `chain[0]`, the first of the integrator
+    /// chain `chain[0] → chain[1] → … → μ`: a limit clips what the plant sees
+    /// of `chain[0]` and stops the chain from integrating further out.
+    Chain(Vec<usize>),
+    /// Neither: it cannot be limited.
+    Fixed,
+}
+
 /// A plant's self-description.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlantDescription {
@@ -42,6 +56,8 @@ pub struct PlantDescription {
     pub output_names: Vec<String>,
     /// Names of the physical inputs (docs/conventions.md).
     pub physical_input_names: Vec<String>,
+    /// How each physical input is driven (SPEC §6.6).
+    pub actuation: Vec<Actuation>,
     /// Names of the parameters, in constructor order.
     pub parameter_names: Vec<String>,
     /// Relative degree of every output.

@@ -19,7 +19,7 @@ use nalgebra::SVector;
 
 pub use any::{builtin_plant, AnyPlant, BuiltinEntry, DynPlant, BUILTIN_PLANTS};
 pub(crate) use description::{angle_grid, coordinate, linspace};
-pub use description::{MetricOutput, PlantDescription, PmlCoordinate};
+pub use description::{Actuation, MetricOutput, PlantDescription, PmlCoordinate};
 pub(crate) use quadrotor::quadrotor_state;
 pub use quadrotor::Quadrotor;
 pub use tricycle::Tricycle;
@@ -71,6 +71,9 @@ pub trait Plant<const N: usize, const P: usize>:
     /// The PML coordinates with their policies and SPEC's default grids.
     fn pml_coordinates() -> Vec<PmlCoordinate>;
 
+    /// How each physical input is driven (SPEC §6.6).
+    fn actuation() -> Vec<Actuation>;
+
     /// The plant's self-description, from the constants.
     fn description(&self) -> PlantDescription {
         let names = |n: &[&str]| n.iter().map(|s| s.to_string()).collect();
@@ -80,6 +83,7 @@ pub trait Plant<const N: usize, const P: usize>:
             input_names: names(&Self::INPUT_NAMES),
             output_names: names(&Self::OUTPUT_NAMES),
             physical_input_names: names(&Self::PHYSICAL_INPUT_NAMES),
+            actuation: Self::actuation(),
             parameter_names: names(Self::PARAMETER_NAMES),
             relative_degrees: Self::RELATIVE_DEGREES.to_vec(),
             position_outputs: Self::POSITION_OUTPUTS.to_vec(),

@@ -2,7 +2,7 @@
 
 use nalgebra::{Matrix3, SVector, Vector3, Vector4};
 
-use super::{angle_grid, coordinate, Plant, PmlCoordinate};
+use super::{angle_grid, coordinate, Actuation, Plant, PmlCoordinate};
 use crate::control_error::positive;
 use crate::ControlError;
 
@@ -167,6 +167,16 @@ impl Plant<14, 4> for Quadrotor {
             coordinate(&Self::STATE_NAMES, 3, true, angle_grid()),
             coordinate(&Self::STATE_NAMES, 4, false, tilt.clone()),
             coordinate(&Self::STATE_NAMES, 5, false, tilt),
+        ]
+    }
+
+    /// Thrust through the chain `ζ → ξ → μ1`, the torques through `μ2, μ3, μ4`.
+    fn actuation() -> Vec<Actuation> {
+        vec![
+            Actuation::Chain(vec![12, 13]),
+            Actuation::Input(1),
+            Actuation::Input(2),
+            Actuation::Input(3),
         ]
     }
 

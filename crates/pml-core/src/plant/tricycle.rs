@@ -4,7 +4,7 @@ use std::f64::consts::{FRAC_PI_2, FRAC_PI_3};
 
 use nalgebra::{SVector, Vector2, Vector6};
 
-use super::{angle_grid, coordinate, linspace, Plant, PmlCoordinate};
+use super::{angle_grid, coordinate, linspace, Actuation, Plant, PmlCoordinate};
 use crate::control_error::positive;
 use crate::ControlError;
 
@@ -89,6 +89,11 @@ impl Plant<6, 2> for Tricycle {
             coordinate(&Self::STATE_NAMES, 2, true, angle_grid()),
             coordinate(&Self::STATE_NAMES, 3, false, linspace(-3.0, 3.0, 13)),
         ]
+    }
+
+    /// `v_s` through the speed chain `u → ν → μ1`, `u2` through `μ2`.
+    fn actuation() -> Vec<Actuation> {
+        vec![Actuation::Chain(vec![4, 5]), Actuation::Input(1)]
     }
 
     fn rhs(&self, state: &Vector6<f64>, mu: &Vector2<f64>) -> Vector6<f64> {

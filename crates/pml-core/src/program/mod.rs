@@ -1,6 +1,6 @@
 //! Plants compiled from symbolic models (SPEC §8.4): Python derives the
 //! extended system, its Lie terms and its atoms (§8.2, §8.3) and sends one
-//! program (JSON, format `pmlrs-program` version 1, docs/spec.md §8.4); the
+//! program (JSON, format `pmlrs-program` version 2, docs/spec.md §8.4); the
 //! core validates it as hostile input and evaluates its register tapes with no
 //! Python in the loop. Atoms are the groups of a run-time [`PrimitiveTable`],
 //! so the three variants come from the same [`TableSource`] as the built-ins'.
@@ -26,9 +26,12 @@ use self::table::{AtomTable, ChannelOrder};
 use self::tape::{Loads, Tape};
 use crate::control_error::check_vector;
 use crate::{
-    AnyPlant, Axis, Boundary, ControlError, ControllerVariant, DynController, DynPlant, Gains,
-    Grids, MetricOutput, PlantDescription, PmlCoordinate,
+    Actuation, AnyPlant, Axis, Boundary, ControlError, ControllerVariant, DynController, DynPlant,
+    Gains, Grids, MetricOutput, PlantDescription, PmlCoordinate,
 };
+
+/// The plant program version this core reads (2 added `actuation`, SPEC §6.6).
+pub const PROGRAM_VERSION: u64 = 2;
 
 /// The largest program text accepted.
 pub const MAX_PROGRAM_BYTES: usize = 64 << 20;
@@ -127,7 +130,7 @@ impl ProgramPlant {
 
     /// [`from_json`](Self::from_json) with the tapes run by `backend`.
     pub fn from_json_with(source: &str, backend: Backend) -> Result<Self, ControlError> {
-        let object = document(source, "pmlrs-program")?;
+        let object = document(source, "pmlrs-program", PROGRAM_VERSION)?;
         let mut compiled = compile(&object)?;
         if backend == Backend::Native {
             compiled
@@ -161,7 +164,7 @@ impl ProgramPlant {
     pub fn with_parameters(&self, values: &[f64]) -> Result<Self, ControlError> {
         let names = &self.compiled.description.parameter_names;
         check_vector("parameters", values, names)?;
-        let mut object = document(&self.source, "pmlrs-program")?;
+        let mut object = document(&self.source, "pmlrs-program", PROGRAM_VERSION)?;
         object.insert("parameters".into(), serde_json::json!(values));
         let mut compiled = Compiled::clone(&self.compiled);
         compiled.parameters = values.to_vec();
@@ -326,9 +329,9 @@ fn boundary(value: &Value, what: &str) -> Result<Boundary, ControlError> {
     }
 }
 
-/// The JSON object of a program text of `format` version 1, size-checked
+/// The JSON object of a program text of `format` and `version`, size-checked
 /// before it is parsed.
-fn document(source: &str, format: &str) -> Result<Map<String, Value>, ControlError> {
+fn document(source: &str, format: &str, version: u64) -> Result<Map<String, Value>, ControlError> {
     if source.len() > MAX_PROGRAM_BYTES {
         return Err(bad(format!(
             "{} bytes; at most {MAX_PROGRAM_BYTES}",
@@ -343,9 +346,9 @@ fn document(source: &str, format: &str) -> Result<Map<String, Value>, ControlErr
     if field(&object, "format")? != format {
         return Err(bad(format!("'format' must be \"{format}\"")));
     }
-    if field(&object, "version")? != 1 {
+    if field(&object, "version")? != version {
         return Err(bad(format!(
-            "version {} is not supported (this pmlrs reads version 1)",
+            "version {} is not supported (this pmlrs reads version {version})",
             field(&object, "version")?
         )));
     }
@@ -380,6 +383,7 @@ fn compile(object: &Map<String, Value>) -> Result<Compiled, ControlError> {
             )));
         }
     }
+    let actuation = actuation(field(object, "actuation")?, n, p)?;
     let parameters = numbers(field(object, "parameters")?, "parameters")?;
     if parameters.len() != parameter_names.len() {
         return Err(bad(format!(
@@ -447,6 +451,7 @@ fn compile(object: &Map<String, Value>) -> Result<Compiled, ControlError> {
         input_names,
         output_names,
         physical_input_names,
+        actuation,
         parameter_names,
         relative_degrees,
         position_outputs,
@@ -463,6 +468,49 @@ fn compile(object: &Map<String, Value>) -> Result<Compiled, ControlError> {
         lie,
         atoms,
     })
+}
+
+/// One entry per physical input (SPEC §6.6): `["input", j]`, `["chain", [states...]]`
+/// (distinct states) or `null` (not limitable).
+fn actuation(value: &Value, n: usize, p: usize) -> Result<Vec<Actuation>, ControlError> {
+    let list = value.as_array().filter(|l| l.len() == p).ok_or_else(|| {
+        bad(format!(
+            "'actuation' must be a list of one entry per input ({p})"
+        ))
+    })?;
+    list.iter()
+        .enumerate()
+        .map(|(i, item)| {
+            let what = format!("actuation[{i}]");
+            match item.as_array().map(Vec::as_slice) {
+                None if item.is_null() => Ok(Actuation::Fixed),
+                Some([Value::String(kind), j]) if kind == "input" => {
+                    let j = count(j, &what)?;
+                    if j >= p {
+                        return Err(bad(format!("{what}: {j} is not an input (0 to {})", p - 1)));
+                    }
+                    Ok(Actuation::Input(j))
+                }
+                Some([Value::String(kind), Value::Array(states)]) if kind == "chain" => {
+                    let mut seen = HashSet::new();
+                    let chain = states
+                        .iter()
+                        .map(|s| match count(s, &what)? {
+                            s if s < n && seen.insert(s) => Ok(s),
+                            s => Err(bad(format!("{what}: state {s} is repeated or not a state"))),
+                        })
+                        .collect::<Result<Vec<_>, _>>()?;
+                    if chain.is_empty() {
+                        return Err(bad(format!("{what}: a chain needs at least one state")));
+                    }
+                    Ok(Actuation::Chain(chain))
+                }
+                _ => Err(bad(format!(
+                    "{what} must be [\"input\", j], [\"chain\", [states...]] or null, got {item}"
+                ))),
+            }
+        })
+        .collect()
 }
 
 /// `[[output, name], ...]`.

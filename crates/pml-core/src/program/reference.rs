@@ -36,7 +36,7 @@ impl ProgramReference {
 
     /// [`from_json`](Self::from_json) with the tape run by `backend`.
     pub fn from_json_with(source: &str, backend: Backend) -> Result<Self, ControlError> {
-        let object = &document(source, "pmlrs-reference")?;
+        let object = &document(source, "pmlrs-reference", 1)?;
         let name = field(object, "name")?
             .as_str()
             .ok_or_else(|| bad("'name' must be a string".into()))?

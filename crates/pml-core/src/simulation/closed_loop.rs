@@ -10,6 +10,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
 use super::disturbance::Signal;
+use super::limits::Limiter;
 use super::metrics::MetricsAccumulator;
 use super::{ControlTiming, DynRun, SensorNoise, SimOptions, SimResult, Status, DIVERGENCE_BOUND};
 use crate::integrator::{OdeSystem, Rk4};
@@ -147,6 +148,8 @@ struct ClosedLoop<'a, L> {
     disturbance: Option<Signal>,
     /// Integral action: the gains, the output and the shifted reference buffers.
     integral: Option<Integral>,
+    /// Actuator limits on the physical inputs (`None`: unlimited).
+    limiter: Option<Limiter>,
     /// Entries of the reference model's state in `y` (after the plant's).
     n_ref: usize,
 }
@@ -304,12 +307,28 @@ impl<L: LoopParts> OdeSystem for ClosedLoop<'_, L> {
         }
         let (dx, rest) = dy.split_at_mut(n);
         let (dr, dz) = rest.split_at_mut(self.n_ref);
-        self.parts.rhs(state, &self.mu, dx);
+        let saturated = match &mut self.limiter {
+            None => {
+                self.parts.rhs(state, &self.mu, dx);
+                false
+            }
+            Some(limiter) => {
+                let active = limiter.apply(&mut self.parts, state, &self.mu);
+                self.parts.rhs(&limiter.state, &limiter.mu, dx);
+                limiter.hold_chains(dx);
+                active
+            }
+        };
         if let Some(disturbance) = &self.disturbance {
             disturbance.add(t, dx);
         }
         self.reference.rhs(t, r, dr);
         if let Some(integral) = &mut self.integral {
+            if saturated {
+                // anti-windup by conditional integration (SPEC §6.6)
+                dz.fill(0.0);
+                return Ok(());
+            }
             // the true output's error (the integrator is the controller's, on the plant's output)
             self.parts.output(state, &mut integral.eta);
             let unshifted = self.repacked.as_deref().unwrap_or(&self.supplied);
@@ -477,6 +496,7 @@ impl<'a, L: LoopParts> Run<'a, L> {
                     eta: vec![0.0; p],
                     shifted: vec![0.0; needed],
                 }),
+                limiter: Limiter::new(options.limits(), description)?,
                 n_ref,
                 parts,
                 reference,
@@ -525,6 +545,10 @@ impl<'a, L: LoopParts> Run<'a, L> {
         if let (true, Some(sensor)) = (due, &mut self.system.sensor) {
             sensor.draw();
         }
+        if let Some(limiter) = &mut self.system.limiter {
+            let n = self.system.parts.n_states();
+            limiter.project(&mut self.system.parts, &mut self.y[..n]);
+        }
         // 1. stage-1 control (under sampled-data control, at sampling instants
         //    only); a singular one leaves sample k unrecorded
         if let Err(s) = self.system.rhs(t, &self.y, self.rk4.first_stage_mut()) {
@@ -566,9 +590,17 @@ impl<'a, L: LoopParts> Run<'a, L> {
         let (state, rest) = self.y.split_at(n);
         let reference_state = &rest[..self.system.n_ref];
         let system = &mut self.system;
+        // the plant's view: under limits, the clipped variables of stage 1 (SPEC §6.6)
+        let (seen, applied) = match &mut system.limiter {
+            None => (state, &system.mu[..]),
+            Some(limiter) => {
+                limiter.count();
+                (&limiter.state[..], &limiter.mu[..])
+            }
+        };
         system
             .parts
-            .physical_inputs(state, &system.mu, &mut self.inputs);
+            .physical_inputs(seen, applied, &mut self.inputs);
         system.parts.output(state, &mut self.eta);
         let eta_ref = system.repacked.as_deref().unwrap_or(&system.supplied);
         let mut offset = 0;
@@ -581,7 +613,7 @@ impl<'a, L: LoopParts> Run<'a, L> {
         self.recorder.stage([
             &[t],
             state,
-            &self.system.mu,
+            applied,
             &self.inputs,
             &self.eta,
             &self.eta_ref,
@@ -602,6 +634,11 @@ impl<'a, L: LoopParts> Run<'a, L> {
     pub(crate) fn finish(mut self) -> SimResult {
         self.advance(usize::MAX);
         let (status, message) = self.outcome.take().unwrap_or((Status::Ok, String::new()));
+        let saturated = match (&self.system.limiter, self.recorder.rows) {
+            (_, 0) => vec![f64::NAN; self.inputs.len()],
+            (None, _) => vec![0.0; self.inputs.len()],
+            (Some(limiter), _) => limiter.fractions(),
+        };
         let [t, state, mu, inputs, eta, eta_ref, error, reference_state] = self.recorder.columns;
         SimResult {
             plant: self.name,
@@ -615,6 +652,7 @@ impl<'a, L: LoopParts> Run<'a, L> {
             error,
             reference_state,
             metrics: self.metrics.metrics(),
+            saturated,
             status,
             message,
         }

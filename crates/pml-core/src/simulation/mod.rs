@@ -9,6 +9,7 @@
 mod batch;
 mod closed_loop;
 mod disturbance;
+mod limits;
 mod metrics;
 mod options;
 
@@ -17,12 +18,13 @@ pub use batch::{
 };
 pub use metrics::{ErrorMetrics, Metrics};
 pub use options::{
-    ControlTiming, Disturbance, SensorNoise, SimOptions, MAX_RECORDED_SAMPLES, NOISE_COMPONENTS,
+    ControlTiming, Disturbance, Limit, SensorNoise, SimOptions, MAX_RECORDED_SAMPLES,
+    NOISE_COMPONENTS,
 };
 
 pub(crate) use closed_loop::{LoopParts, Run, Static};
 
-use crate::{AnyController, AnyPlant, ControlError, Reference};
+use crate::{AnyController, AnyPlant, ControlError, PlantDescription, Reference};
 
 /// `max|X| > 1e6` is divergence (SPEC §5).
 pub const DIVERGENCE_BOUND: f64 = 1e6;
@@ -74,6 +76,9 @@ pub struct SimResult {
     pub reference_state: Vec<f64>,
     /// Metrics over every sample (recorded or not).
     pub metrics: Metrics,
+    /// Per physical input, the fraction of samples (recorded or not) at which
+    /// its limit was active (SPEC §6.6); 0 for an unlimited one, NaN without samples.
+    pub saturated: Vec<f64>,
     /// How the run ended.
     pub status: Status,
     /// Empty for [`Status::Ok`]; where and why otherwise.
@@ -130,6 +135,12 @@ impl<'a> Simulator<'a> {
     pub fn finish(self) -> SimResult {
         self.run.finish()
     }
+}
+
+/// Checks actuator limits against the simulated plant: each names a physical
+/// input that can be limited (SPEC §6.6).
+pub fn check_limits(limits: &[Limit], plant: &PlantDescription) -> Result<(), ControlError> {
+    limits::Limiter::new(limits, plant).map(|_| ())
 }
 
 /// Checks that `reference` can drive `plant`: one derivative chain per output,

@@ -24,6 +24,19 @@ pub struct SimOptions {
     noise: Option<SensorNoise>,
     disturbance: Option<Disturbance>,
     integral: Option<Arc<[f64]>>,
+    limits: Arc<[Limit]>,
+}
+
+/// An actuator limit `lo ≤ p ≤ hi` on the physical input `name` (SPEC §6.6);
+/// an infinite bound is no bound.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Limit {
+    /// The physical input's name.
+    pub name: String,
+    /// The lower bound.
+    pub lo: f64,
+    /// The upper bound.
+    pub hi: f64,
 }
 
 /// An additive term `d(t)` on the state equations, `Ẋ = f(X, μ) + d(t)` (SPEC §6.4):
@@ -165,6 +178,7 @@ impl SimOptions {
             noise: None,
             disturbance: None,
             integral: None,
+            limits: Arc::new([]),
         }
         .checked()
     }
@@ -185,6 +199,40 @@ impl SimOptions {
             integral: Some(gains.into()),
             ..self
         })
+    }
+
+    /// Actuator limits on named physical inputs (SPEC §6.6): no NaN bound,
+    /// `lo ≤ hi`, each input once; the names are checked against the plant
+    /// when a run starts.
+    pub fn with_limits(self, limits: Vec<Limit>) -> Result<Self, ControlError> {
+        for (i, limit) in limits.iter().enumerate() {
+            let bad = |requirement| {
+                Err(ControlError::InvalidLimit {
+                    name: limit.name.clone(),
+                    requirement,
+                    lo: limit.lo,
+                    hi: limit.hi,
+                })
+            };
+            if limit.lo.is_nan() || limit.hi.is_nan() {
+                return bad("the bounds must not be NaN");
+            }
+            if limit.lo > limit.hi {
+                return bad("the lower bound must not exceed the upper one");
+            }
+            if limits[..i].iter().any(|l| l.name == limit.name) {
+                return bad("each physical input may be limited once");
+            }
+        }
+        Ok(Self {
+            limits: limits.into(),
+            ..self
+        })
+    }
+
+    /// The actuator limits (empty: unlimited).
+    pub fn limits(&self) -> &[Limit] {
+        &self.limits
     }
 
     /// The integral gains, if integral action is on.

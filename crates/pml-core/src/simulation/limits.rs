@@ -1,0 +1,240 @@
+//! Actuator limits on the physical inputs (SPEC §6.6): each limited input is
+//! affine in one actuated variable (a new input μ_j, or the first state of a
+//! compensator chain), which is clipped so the input stays within its bounds;
+//! a clipped chain stops integrating further out (anti-windup).
+
+use super::closed_loop::LoopParts;
+use super::Limit;
+use crate::{Actuation, ControlError, PlantDescription};
+
+/// One limited physical input, resolved against the simulated plant.
+struct Bound {
+    /// The physical input's index.
+    input: usize,
+    lo: f64,
+    hi: f64,
+    via: Via,
+}
+
+/// How close to its bound (relative, at least absolute) a compensator chain counts as
+/// on it: its state is set onto the bound, so rounding must not take it off (SPEC §6.6).
+pub(crate) const CHAIN_BOUND_SLACK: f64 = 1e-12;
+
+impl Bound {
+    /// `None` when `p = c + d·a` is within the bounds (a chain: not on one either);
+    /// else the sign of `a` that points further out, and the `a` that puts `p`
+    /// on that bound (`None` when `p` does not depend on `a`).
+    fn clip(&self, c: f64, d: f64, a: f64) -> Option<(f64, Option<f64>)> {
+        let chain = matches!(self.via, Via::Chain(_));
+        let slack = |b: f64| {
+            if chain {
+                CHAIN_BOUND_SLACK * b.abs().max(1.0)
+            } else {
+                0.0
+            }
+        };
+        let raw = c + d * a;
+        let (target, side) = if raw > self.hi - slack(self.hi) {
+            (self.hi, 1.0)
+        } else if raw < self.lo + slack(self.lo) {
+            (self.lo, -1.0)
+        } else {
+            return None;
+        };
+        let clipped = (target - c) / d;
+        Some((side * d.signum(), clipped.is_finite().then_some(clipped)))
+    }
+}
+
+/// Scratch for reading a limited input's `p = c + d·a` off the physical inputs.
+struct Probe {
+    state: Vec<f64>,
+    mu: Vec<f64>,
+    values: Vec<f64>,
+}
+
+impl Probe {
+    /// `(c, d)` for `bound`'s input and actuated variable `a` at `state` and `mu`
+    /// (`None`: μ = 0), from the physical inputs at `a = 0` and `a = 1`.
+    fn affine<L: LoopParts>(
+        &mut self,
+        parts: &mut L,
+        bound: &Bound,
+        state: &[f64],
+        mu: Option<&[f64]>,
+    ) -> (f64, f64) {
+        self.state.copy_from_slice(state);
+        match mu {
+            Some(mu) => self.mu.copy_from_slice(mu),
+            None => self.mu.fill(0.0),
+        }
+        let mut at = |a: f64| {
+            match &bound.via {
+                Via::Input(j) => self.mu[*j] = a,
+                Via::Chain(chain) => self.state[chain[0]] = a,
+            }
+            parts.physical_inputs(&self.state, &self.mu, &mut self.values);
+            self.values[bound.input]
+        };
+        let c = at(0.0);
+        (c, at(1.0) - c)
+    }
+}
+
+/// The actuated variable of a limited input.
+enum Via {
+    /// The new input μ_j.
+    Input(usize),
+    /// The compensator chain, its first state the actuated one.
+    Chain(Vec<usize>),
+}
+
+/// A run's limits, with what the plant saw at the last evaluation.
+pub(crate) struct Limiter {
+    bounds: Vec<Bound>,
+    /// The state the plant sees: the actuated chain states clipped.
+    pub(crate) state: Vec<f64>,
+    /// The control the plant sees: the actuated inputs clipped.
+    pub(crate) mu: Vec<f64>,
+    /// Per bound at the last evaluation: whether it was active, and the sign of
+    /// the actuated variable that points further out (0: inactive or not movable).
+    active: Vec<bool>,
+    direction: Vec<f64>,
+    probe: Probe,
+    /// Samples at which each physical input's limit was active.
+    counts: Vec<u64>,
+    samples: u64,
+}
+
+impl Limiter {
+    /// The limits of a run on the plant `description` (`None` without limits);
+    /// a name that is not a physical input, or one that cannot be limited, is an error.
+    pub(crate) fn new(
+        limits: &[Limit],
+        description: &PlantDescription,
+    ) -> Result<Option<Self>, ControlError> {
+        if limits.is_empty() {
+            return Ok(None);
+        }
+        let names = &description.physical_input_names;
+        let unknown = |detail: String| ControlError::UnknownLimit {
+            detail,
+            plant: description.name.clone(),
+            expected: format!("{names:?}"),
+        };
+        let bounds = limits
+            .iter()
+            .map(|limit| {
+                let name = &limit.name;
+                let input = names
+                    .iter()
+                    .position(|n| n == name)
+                    .ok_or_else(|| unknown(format!("'{name}' is not a physical input")))?;
+                let via = match &description.actuation[input] {
+                    Actuation::Input(j) => Via::Input(*j),
+                    Actuation::Chain(chain) => Via::Chain(chain.clone()),
+                    Actuation::Fixed => {
+                        return Err(unknown(format!(
+                            "'{name}' is not affine in one input or compensator state, so it cannot be limited"
+                        )))
+                    }
+                };
+                Ok(Bound {
+                    input,
+                    lo: limit.lo,
+                    hi: limit.hi,
+                    via,
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let (n, p) = (description.n_states(), description.n_inputs());
+        Ok(Some(Self {
+            active: vec![false; bounds.len()],
+            direction: vec![0.0; bounds.len()],
+            bounds,
+            state: vec![0.0; n],
+            mu: vec![0.0; p],
+            probe: Probe {
+                state: vec![0.0; n],
+                mu: vec![0.0; p],
+                values: vec![0.0; p],
+            },
+            counts: vec![0; p],
+            samples: 0,
+        }))
+    }
+
+    /// What the plant sees at `state` under `mu` (into [`state`](Self::state),
+    /// [`mu`](Self::mu)): each limited input's actuated variable `a` clipped so
+    /// that `p = c + d·a` stays in `[lo, hi]`. True if any limit is active.
+    pub(crate) fn apply<L: LoopParts>(&mut self, parts: &mut L, state: &[f64], mu: &[f64]) -> bool {
+        self.state.copy_from_slice(state);
+        self.mu.copy_from_slice(mu);
+        for (k, bound) in self.bounds.iter().enumerate() {
+            let (c, d) = self.probe.affine(parts, bound, &self.state, Some(&self.mu));
+            let value = match bound.via {
+                Via::Input(j) => &mut self.mu[j],
+                Via::Chain(ref chain) => &mut self.state[chain[0]],
+            };
+            let clip = bound.clip(c, d, *value);
+            self.active[k] = clip.is_some();
+            self.direction[k] = match clip {
+                Some((outward, Some(clipped))) => {
+                    *value = clipped;
+                    outward
+                }
+                _ => 0.0,
+            };
+        }
+        self.active.contains(&true)
+    }
+
+    /// Keeps the compensator within the limits at a sample (SPEC §6.6): a chain
+    /// whose first state is on or outside a bound is set onto it, and its later
+    /// states that push further out are set to 0. (A chain-actuated input
+    /// depends on the state alone, so μ is 0 here.)
+    pub(crate) fn project<L: LoopParts>(&mut self, parts: &mut L, state: &mut [f64]) {
+        for bound in &self.bounds {
+            let Via::Chain(chain) = &bound.via else {
+                continue;
+            };
+            let (c, d) = self.probe.affine(parts, bound, state, None);
+            if let Some((outward, Some(clipped))) = bound.clip(c, d, state[chain[0]]) {
+                state[chain[0]] = clipped;
+                for &s in &chain[1..] {
+                    if outward * state[s] > 0.0 {
+                        state[s] = 0.0;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Anti-windup of the compensator within a step (SPEC §6.6): a chain whose
+    /// first state is clipped stops every chain state from integrating further out.
+    pub(crate) fn hold_chains(&self, dstate: &mut [f64]) {
+        for (bound, &direction) in self.bounds.iter().zip(&self.direction) {
+            if let (Via::Chain(chain), true) = (&bound.via, direction != 0.0) {
+                for &s in chain {
+                    if direction * dstate[s] > 0.0 {
+                        dstate[s] = 0.0;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Counts the last evaluation as a sample.
+    pub(crate) fn count(&mut self) {
+        self.samples += 1;
+        for (bound, &active) in self.bounds.iter().zip(&self.active) {
+            self.counts[bound.input] += u64::from(active);
+        }
+    }
+
+    /// Per physical input, the fraction of samples with its limit active.
+    pub(crate) fn fractions(&self) -> Vec<f64> {
+        let samples = self.samples as f64;
+        self.counts.iter().map(|&c| c as f64 / samples).collect()
+    }
+}
