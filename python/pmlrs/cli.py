@@ -6,7 +6,8 @@
     pmlrs run SCENARIO [--controller V] [--dt S] [--t-end S] [--record-every K] [--out FILE.npz|.csv]
               [--plot FILE.png]
     pmlrs paper [--out DIR]                      # every paper experiment: figures, tables, index.html
-    pmlrs study [--out DIR]                      # only the grid-resolution study
+    pmlrs study [grids] [--out DIR]              # only the grid-resolution study
+    pmlrs study robustness [--runs N] [--out DIR] # Monte Carlo on a real-world loop (issue 11)
 
 Bad arguments (an unknown scenario or variant, ``dt <= 0``, an unwritable
 output, a run whose recording would be too large) exit with status 2 and a
@@ -77,14 +78,22 @@ def _nonnegative_float(text: str) -> float:
     return value
 
 
-def _positive_int(text: str) -> int:
+def _int_at_least(text: str, least: int) -> int:
     try:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
+    if value < least:
+        raise argparse.ArgumentTypeError(f"must be >= {least}, got {text}")
     return value
+
+
+def _positive_int(text: str) -> int:
+    return _int_at_least(text, 1)
+
+
+def _nonnegative_int(text: str) -> int:
+    return _int_at_least(text, 0)
 
 
 def _record_every(text: str) -> int:
@@ -296,6 +305,8 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 def _cmd_study(args: argparse.Namespace) -> int:
     from pmlrs import ControlError, paper
 
+    if args.kind == "robustness":
+        return _cmd_robustness(args)
     out = _check_output_dir(args.out)
     vertices = args.vertices or paper.STUDY_VERTICES
     formats = ("png",) if args.no_svg else ("png", "svg")
@@ -306,6 +317,19 @@ def _cmd_study(args: argparse.Namespace) -> int:
         raise _refusal(exc) from None
     print(f"pmlrs study: {len(report.study_rows)} runs, {len(report.files)} files in {out} "
           f"({report.wall_time:.1f} s)")
+    return 0
+
+
+def _cmd_robustness(args: argparse.Namespace) -> int:
+    from pmlrs.paper.output import _staged_output
+    from pmlrs.paper.robustness import robustness_study
+
+    out = _check_output_dir(args.out if args.out != "pmlrs-study" else "pmlrs-robustness")
+    formats = ("png",) if args.no_svg else ("png", "svg")
+    with _staged_output(out) as staging:
+        report = robustness_study(staging, runs=args.runs, seed=args.seed, t_end=args.t_end, formats=formats)
+    print(f"pmlrs study robustness: {len(report['rows'])} runs in {report['wall_time']:.1f} s; "
+          f"summary in {out / 'robustness.md'}")
     return 0
 
 
@@ -380,10 +404,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_paper)
 
-    p = sub.add_parser("study", help="only the grid-resolution study",
-                       description="Tracking error against the number of PML vertices per axis, both plants and "
-                                   "both PML variants, with the exact controller as the floor: study.md, study.csv "
-                                   "and figures/grid-study.png in DIR.")
+    p = sub.add_parser("study", help="the grid-resolution study, or the robustness study",
+                       description="grids (default): tracking error against the number of PML vertices per axis, "
+                                   "both plants and both PML variants, with the exact controller as the floor: "
+                                   "study.md, study.csv and figures/grid-study.png in DIR. robustness: Monte Carlo "
+                                   "of every variant with and without integral action under parameter errors, "
+                                   "sensor noise, sampled control, actuator limits and wind: robustness.md, "
+                                   "robustness.csv and figures/robustness.png in DIR (default pmlrs-robustness/).")
+    p.add_argument("kind", nargs="?", choices=("grids", "robustness"), default="grids",
+                   help="which study (default: grids)")
+    p.add_argument("--runs", type=_positive_int, default=200, metavar="N",
+                   help="robustness: runs per scenario x variant x integral action (default: 200)")
+    p.add_argument("--seed", type=_nonnegative_int, default=0, metavar="S",
+                   help="robustness: seed of the parameter draws, noise and wind (default: 0)")
     p.add_argument("--out", "-o", default="pmlrs-study", metavar="DIR",
                    help="output directory, replaced whole at the end; it must be absent, empty or an earlier "
                         "pmlrs output (default: pmlrs-study/)")

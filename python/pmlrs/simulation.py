@@ -680,7 +680,14 @@ def simulate_batch(
     shared = None if per_plant else _controller(controller, sc.plant, grids, gains, believed)
     own: list[Controller | None]
     if per_plant and believed is not None:
-        own = [_controller(controller, p, grids, gains, believed) for p in plant_list]
+        # runs whose controllers believe the same parameters share one controller
+        built: dict[tuple[tuple[str, float], ...], Controller] = {}
+        own = []
+        for p in plant_list:
+            key = tuple(sorted(_believed(p, believed).parameters.items()))
+            if key not in built:
+                built[key] = _controller(controller, p, grids, gains, believed)
+            own.append(built[key])
     else:
         own = [shared] * len(plant_list)
     template = own[0] if own[0] is not None else _controller(controller, plant_list[0], grids, gains)

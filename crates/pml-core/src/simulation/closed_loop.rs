@@ -319,7 +319,7 @@ impl<L: LoopParts> OdeSystem for ClosedLoop<'_, L> {
                 active
             }
         };
-        if let Some(disturbance) = &self.disturbance {
+        if let Some(disturbance) = &mut self.disturbance {
             disturbance.add(t, dx);
         }
         self.reference.rhs(t, r, dr);

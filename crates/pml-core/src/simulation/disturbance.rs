@@ -19,6 +19,9 @@ pub(crate) struct Signal {
     components: Vec<(f64, f64)>,
     /// Noise: `σ_i √(2/K)`, so that a state's variance over time is `σ_i²`.
     scale: Vec<f64>,
+    /// Noise at the last time evaluated (RK4's stages 2 and 3 share a time).
+    cached_t: f64,
+    cached: Vec<f64>,
 }
 
 impl Signal {
@@ -46,13 +49,15 @@ impl Signal {
         Self {
             kind: kind.clone(),
             components,
+            cached: vec![0.0; scale.len()],
+            cached_t: f64::NAN,
             scale,
         }
     }
 
     /// `dx += d(t)`.
     #[inline]
-    pub(crate) fn add(&self, t: f64, dx: &mut [f64]) {
+    pub(crate) fn add(&mut self, t: f64, dx: &mut [f64]) {
         match &self.kind {
             Disturbance::Constant { values } => add(dx, values, 1.0),
             Disturbance::Step { values, at } => {
@@ -66,13 +71,22 @@ impl Signal {
                 phase,
             } => add(dx, amplitudes, (TAU * frequency * t + phase).sin()),
             Disturbance::Noise { .. } => {
-                for ((d, &s), cosines) in dx
-                    .iter_mut()
-                    .zip(&self.scale)
-                    .zip(self.components.chunks_exact(NOISE_COMPONENTS))
-                {
+                if t.to_bits() != self.cached_t.to_bits() {
+                    for ((c, &s), cosines) in self
+                        .cached
+                        .iter_mut()
+                        .zip(&self.scale)
+                        .zip(self.components.chunks_exact(NOISE_COMPONENTS))
+                    {
+                        if s != 0.0 {
+                            *c = s * cosines.iter().map(|&(w, p)| (w * t + p).cos()).sum::<f64>();
+                        }
+                    }
+                    self.cached_t = t;
+                }
+                for ((d, &c), &s) in dx.iter_mut().zip(&self.cached).zip(&self.scale) {
                     if s != 0.0 {
-                        *d += s * cosines.iter().map(|&(w, p)| (w * t + p).cos()).sum::<f64>();
+                        *d += c;
                     }
                 }
             }
@@ -104,7 +118,7 @@ mod tests {
 
     #[test]
     fn band_limited_noise_has_its_sigma_and_bandwidth() {
-        let signal = noise(7);
+        let mut signal = noise(7);
         let dt = 0.01;
         let samples: Vec<f64> = (0..200_000)
             .map(|k| {
@@ -130,7 +144,7 @@ mod tests {
 
     #[test]
     fn a_seed_fixes_the_noise_and_another_changes_it() {
-        let (a, b, c) = (noise(1), noise(1), noise(2));
+        let (mut a, mut b, mut c) = (noise(1), noise(1), noise(2));
         for t in [0.0, 0.37, 12.5] {
             let (mut x, mut y, mut z) = ([0.0; 2], [0.0; 2], [0.0; 2]);
             a.add(t, &mut x);

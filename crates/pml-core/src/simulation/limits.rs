@@ -46,38 +46,47 @@ impl Bound {
     }
 }
 
-/// Scratch for reading a limited input's `p = c + d·a` off the physical inputs.
+/// Scratch for reading the limited inputs' `p = c + d·a` off the physical inputs.
 struct Probe {
     state: Vec<f64>,
     mu: Vec<f64>,
     values: Vec<f64>,
+    /// Per bound: `c` and `d`.
+    c: Vec<f64>,
+    d: Vec<f64>,
 }
 
 impl Probe {
-    /// `(c, d)` for `bound`'s input and actuated variable `a` at `state` and `mu`
-    /// (`None`: μ = 0), from the physical inputs at `a = 0` and `a = 1`.
-    fn affine<L: LoopParts>(
+    /// `c` and `d` of every bound at `state` and `mu` (`None`: μ = 0), from two
+    /// evaluations of the physical inputs, every actuated variable at 0, then at 1;
+    /// a limited input depends on its own actuated variable alone (SPEC §6.6).
+    fn read_off<L: LoopParts>(
         &mut self,
         parts: &mut L,
-        bound: &Bound,
+        bounds: &[Bound],
         state: &[f64],
         mu: Option<&[f64]>,
-    ) -> (f64, f64) {
+    ) {
         self.state.copy_from_slice(state);
         match mu {
             Some(mu) => self.mu.copy_from_slice(mu),
             None => self.mu.fill(0.0),
         }
-        let mut at = |a: f64| {
-            match &bound.via {
-                Via::Input(j) => self.mu[*j] = a,
-                Via::Chain(chain) => self.state[chain[0]] = a,
+        for (a, out) in [(0.0, &mut self.c), (1.0, &mut self.d)] {
+            for bound in bounds {
+                match &bound.via {
+                    Via::Input(j) => self.mu[*j] = a,
+                    Via::Chain(chain) => self.state[chain[0]] = a,
+                }
             }
             parts.physical_inputs(&self.state, &self.mu, &mut self.values);
-            self.values[bound.input]
-        };
-        let c = at(0.0);
-        (c, at(1.0) - c)
+            for (o, bound) in out.iter_mut().zip(bounds) {
+                *o = self.values[bound.input];
+            }
+        }
+        for (d, c) in self.d.iter_mut().zip(&self.c) {
+            *d -= c;
+        }
     }
 }
 
@@ -148,9 +157,10 @@ impl Limiter {
             })
             .collect::<Result<Vec<_>, _>>()?;
         let (n, p) = (description.n_states(), description.n_inputs());
+        let count = bounds.len();
         Ok(Some(Self {
-            active: vec![false; bounds.len()],
-            direction: vec![0.0; bounds.len()],
+            active: vec![false; count],
+            direction: vec![0.0; count],
             bounds,
             state: vec![0.0; n],
             mu: vec![0.0; p],
@@ -158,6 +168,8 @@ impl Limiter {
                 state: vec![0.0; n],
                 mu: vec![0.0; p],
                 values: vec![0.0; p],
+                c: vec![0.0; count],
+                d: vec![0.0; count],
             },
             counts: vec![0; p],
             samples: 0,
@@ -170,8 +182,9 @@ impl Limiter {
     pub(crate) fn apply<L: LoopParts>(&mut self, parts: &mut L, state: &[f64], mu: &[f64]) -> bool {
         self.state.copy_from_slice(state);
         self.mu.copy_from_slice(mu);
+        self.probe.read_off(parts, &self.bounds, state, Some(mu));
         for (k, bound) in self.bounds.iter().enumerate() {
-            let (c, d) = self.probe.affine(parts, bound, &self.state, Some(&self.mu));
+            let (c, d) = (self.probe.c[k], self.probe.d[k]);
             let value = match bound.via {
                 Via::Input(j) => &mut self.mu[j],
                 Via::Chain(ref chain) => &mut self.state[chain[0]],
@@ -194,11 +207,12 @@ impl Limiter {
     /// states that push further out are set to 0. (A chain-actuated input
     /// depends on the state alone, so μ is 0 here.)
     pub(crate) fn project<L: LoopParts>(&mut self, parts: &mut L, state: &mut [f64]) {
-        for bound in &self.bounds {
+        self.probe.read_off(parts, &self.bounds, state, None);
+        for (k, bound) in self.bounds.iter().enumerate() {
             let Via::Chain(chain) = &bound.via else {
                 continue;
             };
-            let (c, d) = self.probe.affine(parts, bound, state, None);
+            let (c, d) = (self.probe.c[k], self.probe.d[k]);
             if let Some((outward, Some(clipped))) = bound.clip(c, d, state[chain[0]]) {
                 state[chain[0]] = clipped;
                 for &s in &chain[1..] {
