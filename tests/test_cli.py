@@ -188,7 +188,7 @@ STUDY_N = (5, 9)
 @pytest.fixture(scope="module")
 def paper_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("paper") / "out"
-    proc = pmlrs_cli("paper", "--out", out, "--t-end", "1.5",
+    proc = pmlrs_cli("paper", "--out", out, "--t-end", "1.5", "--robustness-runs", "3",
                      "--study-vertices", ",".join(map(str, STUDY_N)), timeout=600)
     assert proc.returncode == 0, proc.stderr
     assert "index.html" in proc.stdout
@@ -196,7 +196,7 @@ def paper_dir(tmp_path_factory):
 
 
 def test_paper_writes_every_expected_file(paper_dir):
-    expected = paper.expected_files()
+    expected = paper.expected_files(robustness=True)
     missing = [f for f in expected if not (paper_dir / f).is_file()]
     assert not missing
     empty = [f for f in expected if (paper_dir / f).stat().st_size == 0]
@@ -216,6 +216,8 @@ def test_paper_pngs_are_images_of_the_expected_size(paper_dir):
         plant = "quadrotor" if "quadrotor" in name else "tricycle"
         if name == "grid-study":
             size = plots.figure_size("study", n_plants=2)
+        elif name == "robustness":
+            size = plots.figure_size("robustness", n_plants=2)
         else:
             kind = name.rsplit("-", 1)[1]
             size = plots.figure_size(kind, plant)
@@ -227,7 +229,7 @@ def test_paper_pngs_are_images_of_the_expected_size(paper_dir):
         assert gray.max() > 0.9 and gray.min() < 0.3, name
         assert gray.std() > 0.02, name
         checked += 1
-    assert checked == len([f for f in paper.expected_files() if f.endswith(".png")])
+    assert checked == len([f for f in paper.expected_files(robustness=True) if f.endswith(".png")])
 
 
 def test_svgs_are_svg(paper_dir):

@@ -41,6 +41,9 @@ RESULT_SUFFIXES = (".npz", ".csv")
 PLOT_SUFFIXES = (".png", ".svg", ".pdf")
 QUICK_T_END = 5.0
 QUICK_VERTICES = (5, 9, 13, 25)
+#: Runs per cell of the robustness study in ``pmlrs paper`` (``--quick``: QUICK_ROBUSTNESS_RUNS).
+ROBUSTNESS_RUNS = 200
+QUICK_ROBUSTNESS_RUNS = 10
 MAX_RECORD_EVERY = 2**63 - 1
 
 
@@ -289,6 +292,8 @@ def _cmd_paper(args: argparse.Namespace) -> int:
             save_results=args.save_results,
             progress=not args.quiet,
             record_every=args.record_every,
+            robustness_runs=0 if args.no_robustness else (
+                args.robustness_runs or (QUICK_ROBUSTNESS_RUNS if args.quick else ROBUSTNESS_RUNS)),
         )
     except ControlError as exc:  # a simulation refused its arguments (e.g. too long a --t-end)
         raise _refusal(exc) from None
@@ -379,8 +384,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("paper", help="reproduce every experiment of the paper",
                        description="Run every scenario with the exact, pml and pml-cellwise controllers and write "
-                                   "the paper's figures, Table I, results.md/.csv, the grid-resolution study and "
-                                   "index.html into DIR.")
+                                   "the paper's figures, Table I, results.md/.csv, the grid-resolution study, the "
+                                   "robustness study and index.html into DIR.")
     p.add_argument("--out", "-o", default="pmlrs-paper", metavar="DIR",
                    help="output directory, replaced whole at the end; it must be absent, empty or an earlier "
                         "pmlrs output (default: pmlrs-paper/)")
@@ -394,6 +399,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--study-vertices", type=_vertex_list, default=None, metavar="N,N,...",
                    help="vertices per axis of the grid-resolution study (default: 5,7,9,13,19,25,37,49)")
     p.add_argument("--no-study", action="store_true", help="skip the grid-resolution study")
+    p.add_argument("--robustness-runs", type=_positive_int, default=None, metavar="N",
+                   help=f"runs per cell of the robustness study (default: {ROBUSTNESS_RUNS}; --quick: "
+                        f"{QUICK_ROBUSTNESS_RUNS})")
+    p.add_argument("--no-robustness", action="store_true", help="skip the robustness study")
     p.add_argument("--no-svg", action="store_true", help="write PNG figures only")
     p.add_argument("--save-results", action="store_true",
                    help="also save every run as DIR/data/<scenario>--<variant>.npz")

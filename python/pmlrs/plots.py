@@ -147,7 +147,7 @@ def figure_size(kind: str, plant: str | PlantInfo | None = None, n_outputs: int 
     """Width and height in inches of a figure of ``kind``.
 
     Kinds: ``path``, ``inputs``, ``errors``, ``compare``, ``study``,
-    ``result``. ``path``, ``compare`` and (without ``n_outputs``) ``errors``
+    ``robustness`` (``n_plants`` panels), ``result``. ``path``, ``compare`` and (without ``n_outputs``) ``errors``
     depend on the plant: a plant, a built-in plant's name or a PlantInfo. Saved PNGs
     are ``round(size * DPI)`` pixels.
     """
@@ -155,6 +155,8 @@ def figure_size(kind: str, plant: str | PlantInfo | None = None, n_outputs: int 
         return (6.4, 4.6)
     if kind == "study":
         return (5.0 * n_plants + 0.6, 9.6)
+    if kind == "robustness":
+        return (6.5 * n_plants, 4.6)
     if kind == "result":
         return (11.0, 6.0)
     if kind == "errors" and n_outputs is not None:

@@ -21,6 +21,10 @@ and writes into one directory:
     The grid-resolution study (not in the paper): tracking error against the
     number of PML vertices per axis, both plants, both PML variants, with the
     exact controller as the floor.
+``robustness.csv``, ``robustness.md``, ``figures/robustness.*``
+    The robustness study (not in the paper, issue 11): Monte Carlo of every
+    variant with and without integral action under parameter errors, sensor
+    noise, sampled control, actuator limits and wind (``pmlrs study robustness``).
 ``index.html``
     All figures with captions and the tables, one file for a browser.
 ``.pmlrs-output``
@@ -42,6 +46,7 @@ paths) is read from the plant's description (:mod:`pmlrs._plants`). Modules:
 - :mod:`~pmlrs.paper.runs` — simulations, metric rows, the task runner;
 - :mod:`~pmlrs.paper.figures` — one scenario's task: runs, figures, captions;
 - :mod:`~pmlrs.paper.study` — the grid-resolution study;
+- :mod:`~pmlrs.paper.robustness` — the robustness study;
 - :mod:`~pmlrs.paper.table1` — Table I;
 - :mod:`~pmlrs.paper.tables` — CSV / Markdown helpers;
 - :mod:`~pmlrs.paper.report` — ``results.*`` and ``index.html``;

@@ -116,6 +116,7 @@ def reproduce(
     progress: bool = True,
     simulator: Simulator | None = None,
     record_every: int = 1,
+    robustness_runs: int = 0,
 ) -> Report:
     """Run every paper experiment and write figures, tables and ``index.html``.
 
@@ -156,6 +157,10 @@ def reproduce(
         Record every k-th sample of each run (:func:`pmlrs.simulate`), for long
         horizons; the metrics use every sample, the figures and the tail and
         deviation columns the recorded ones. Only with the default ``simulator``.
+    robustness_runs : int, default 0
+        Runs per cell of the robustness study (:mod:`pmlrs.paper.robustness`;
+        ``pmlrs paper`` runs 200): ``robustness.csv``, ``robustness.md`` and
+        ``figures/robustness.*``; 0 skips it.
 
     Returns
     -------
@@ -226,6 +231,18 @@ def reproduce(
         files += [out / "results.csv", out / "results.md"]
         t1_files, t1_summary = _write_table_one(out)
         files += t1_files
+        if robustness_runs:
+            from pmlrs.paper.robustness import robustness_study
+
+            written = robustness_study(out, runs=robustness_runs, t_end=t_end, formats=formats)["files"]
+            files += [f for f in written if f.parent.name != "figures"]  # the figure is listed below
+            figures.append(Figure(
+                "figures/robustness",
+                f"Error after the transient (max over the second half) of {robustness_runs} runs per variant, "
+                "with and without integral action, under ±20 % parameter errors, sensor noise, 50–200 Hz "
+                "sampled control, actuator limits and wind; whiskers 5–95 %, the dashed line the success "
+                "threshold. Summary in robustness.md.",
+                "robustness", 0.0, formats))
         for f in figures:
             if f.section != "study":
                 files += [out / p for p in f.files]
@@ -244,7 +261,7 @@ def _known_scenarios() -> set[str]:
 
 
 def expected_files(scenarios: Sequence[str] | None = None, study: bool = True,
-                   formats: Sequence[str] = ("png", "svg")) -> list[str]:
+                   formats: Sequence[str] = ("png", "svg"), robustness: bool = False) -> list[str]:
     """The paths (relative to the output directory) :func:`reproduce` writes."""
     names = list(scenarios) if scenarios is not None else list(_SCENARIOS)
     files = [MARKER, "index.html", "results.csv", "results.md", "table1.csv", "table1.md"]
@@ -256,4 +273,6 @@ def expected_files(scenarios: Sequence[str] | None = None, study: bool = True,
         files += [f"figures/{n}-compare.{fmt}" for fmt in formats]
     if study:
         files += ["study.csv", "study.md"] + [f"figures/grid-study.{fmt}" for fmt in formats]
+    if robustness:
+        files += ["robustness.csv", "robustness.md"] + [f"figures/robustness.{fmt}" for fmt in formats]
     return files

@@ -116,6 +116,9 @@ _SECTIONS = (
      "PML run's path from the exact controller's."),
     ("study", "Grid-resolution study (beyond the paper)",
      "Tracking error against the number of PML vertices per axis; the exact controller is the floor."),
+    ("robustness", "Robustness study (beyond the paper)",
+     "Monte Carlo of the real-world loop (docs/spec.md §6.1–§6.6); success rates and the table in "
+     "robustness.md."),
 )
 
 

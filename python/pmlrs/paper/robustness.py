@@ -151,7 +151,10 @@ def _figure(rows: Sequence[Mapping[str, Any]], path: Path, formats: Sequence[str
     import matplotlib.pyplot as plt
 
     scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
-    fig, axes = plt.subplots(1, len(scenarios), figsize=(6.5 * len(scenarios), 4.6), squeeze=False)
+    from pmlrs.plots import DPI, figure_size
+
+    fig, axes = plt.subplots(1, len(scenarios), figsize=figure_size("robustness", n_plants=len(scenarios)),
+                             squeeze=False)
     for ax, scenario in zip(axes[0], scenarios):
         cells = list(dict.fromkeys((r["variant"], r["integral_action"]) for r in rows if r["scenario"] == scenario))
         data = [[r["settled_error"] for r in rows if r["scenario"] == scenario and (r["variant"], r["integral_action"]) == c
@@ -169,7 +172,7 @@ def _figure(rows: Sequence[Mapping[str, Any]], path: Path, formats: Sequence[str
     files = []
     for fmt in formats:
         target = path.with_suffix(f".{fmt}")
-        fig.savefig(target, dpi=130)
+        fig.savefig(target, dpi=DPI)
         files.append(target)
     plt.close(fig)
     return files
