@@ -31,6 +31,8 @@ mod _core {
         py_with_parameters, PyPlant, PyQuadrotor, PyTricycle,
     };
     #[pymodule_export]
+    use crate::reference::PyPiecewisePolynomial;
+    #[pymodule_export]
     use crate::reference::{
         _scenario_reference, program_reference, PyChaoticQuadrotor, PyChaoticTricycle, PyEllipse,
         PyQuadrotorWaypoints, PyQuarterEllipseChain, PyReference, PySpiral,
@@ -54,6 +56,7 @@ mod _core {
         m.add("PERIODIC_SEAM_FLOOR", pml_core::PERIODIC_SEAM_FLOOR)?;
         m.add("MAX_RECORDED_SAMPLES", pml_core::MAX_RECORDED_SAMPLES)?;
         m.add("MAX_THREADS", pml_core::MAX_THREADS)?;
+        m.add("MAX_POLYNOMIAL_DEGREE", pml_core::MAX_POLYNOMIAL_DEGREE)?;
         m.add("MAX_PROGRAM_BYTES", pml_core::MAX_PROGRAM_BYTES)
     }
 }

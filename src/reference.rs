@@ -5,13 +5,15 @@ use std::sync::Arc;
 
 use pml_core::{
     buffer, python_float, reference_derivatives, reference_rhs, Backend, ChaoticQuadrotor,
-    ChaoticTricycle, Lorenz, PathReference, ProgramReference, Reference, Scenario, PAPER_WAYPOINTS,
+    ChaoticTricycle, Lorenz, PathReference, PolynomialReference, ProgramReference, Reference,
+    Scenario, PAPER_WAYPOINTS,
 };
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyList, PyTuple};
 
-use crate::arrays::{float_array, to_array, vector_array};
+use crate::args::integer;
+use crate::arrays::{float_array, float_view, to_array, vector_array};
 use crate::errors::{control_error, pml_error, ControlError};
 
 /// How a reference object is rebuilt when unpickled.
@@ -207,14 +209,23 @@ impl PyReference {
     }
 }
 
-/// `(a, b, ...)` as Python prints a tuple of floats.
-fn tuple(values: &[f64]) -> String {
-    let shown: Vec<String> = values.iter().map(|&v| python_float(v)).collect();
+/// `(a, b, ...)` as Python prints a tuple whose items print as `shown`.
+fn python_tuple(shown: Vec<String>) -> String {
     if shown.len() == 1 {
         format!("({},)", shown[0])
     } else {
         format!("({})", shown.join(", "))
     }
+}
+
+/// `(a, b, ...)` as Python prints a tuple of floats.
+fn tuple(values: &[f64]) -> String {
+    python_tuple(values.iter().map(|&v| python_float(v)).collect())
+}
+
+/// `(a, b, ...)` as Python prints a tuple of ints (a shape, orders).
+fn int_tuple(values: &[usize]) -> String {
+    python_tuple(values.iter().map(usize::to_string).collect())
 }
 
 /// The tricycle's ellipse ``x_r = cx + A cos(omega t), y_r = cy + B sin(omega t)`` (SPEC §7).
@@ -302,14 +313,9 @@ impl PyQuarterEllipseChain {
                         buffer::collect(*count, pairs, "waypoints").map_err(pml_error)?
                     }
                     shape => {
-                        let shown: Vec<String> = shape.iter().map(usize::to_string).collect();
-                        let shown = if shown.len() == 1 {
-                            format!("({},)", shown[0])
-                        } else {
-                            format!("({})", shown.join(", "))
-                        };
                         return Err(ControlError::new_err(format!(
-                            "waypoints must have shape (n, 2), got {shown}"
+                            "waypoints must have shape (n, 2), got {}",
+                            int_tuple(shape)
                         )));
                     }
                 }
@@ -527,6 +533,141 @@ impl PyChaoticQuadrotor {
                 .add_subclass(Self),
         )
     }
+}
+
+/// Per output, one polynomial per segment between knots (SPEC §7.1); the form of
+/// :class:`pmlrs.references.MinSnap`.
+///
+/// Segment k is active on ``[t_k, t_{k+1})`` (the last up to ``t_K``) and is
+/// ``sum_j c[i, k, j] (t - t_k)**j``. Before ``t_0`` and after ``t_K`` output i
+/// continues as the Taylor polynomial of degree ``extrapolation_degree[i]`` of its
+/// end segment at the end knot. Derivatives are analytic.
+///
+/// Parameters
+/// ----------
+/// knots : array_like, shape (K + 1,)
+///     ``t_0 < ... < t_K``, finite.
+/// coefficients : array_like, shape (n_outputs, K, n_coefficients)
+///     Powers ``(t - t_k)**0, **1, ...``; at most 32 (degree 31), finite.
+/// orders : int or sequence of int, optional
+///     The highest derivative supplied per output (at most 31); default the degree.
+/// extrapolation_degree : int or sequence of int, default 0
+///     Per output, the degree of the continuation outside the knots (at most the
+///     polynomial degree): 0 holds the end value.
+/// name : str, default "polynomial"
+///     Shown in messages (``reference.plant``).
+#[pyclass(frozen, subclass, extends = PyReference, module = "pmlrs._core", name = "PiecewisePolynomial")]
+pub struct PyPiecewisePolynomial {
+    knots: Vec<f64>,
+    coefficients: Vec<f64>,
+    shape: [usize; 3],
+}
+
+#[pymethods]
+impl PyPiecewisePolynomial {
+    #[new]
+    #[pyo3(signature = (knots, coefficients, orders = None, extrapolation_degree = None, name = "polynomial"))]
+    fn new(
+        py: Python<'_>,
+        knots: &Bound<'_, PyAny>,
+        coefficients: &Bound<'_, PyAny>,
+        orders: Option<&Bound<'_, PyAny>>,
+        extrapolation_degree: Option<&Bound<'_, PyAny>>,
+        name: &str,
+    ) -> PyResult<PyClassInitializer<Self>> {
+        let knots = vector_array("knots", knots)?.into_vec("knots")?;
+        let view = float_view("coefficients", coefficients)?;
+        let shape = match *view.shape() {
+            [outputs, segments, n] if segments + 1 == knots.len() => [outputs, segments, n],
+            _ => {
+                return Err(ControlError::new_err(format!(
+                "coefficients must have shape (n_outputs, {}, n_coefficients) for {} knots, got {}",
+                knots.len().saturating_sub(1),
+                knots.len(),
+                int_tuple(view.shape())
+            )))
+            }
+        };
+        let coefficients = view.read("coefficients")?.into_vec("coefficients")?;
+        let orders = per_output("orders", orders, shape[0], shape[2].saturating_sub(1))?;
+        let extrapolation = per_output("extrapolation_degree", extrapolation_degree, shape[0], 0)?;
+        let inner = PolynomialReference::new(
+            name,
+            &knots,
+            &coefficients,
+            shape[2],
+            &orders,
+            &extrapolation,
+        )
+        .map_err(control_error)?;
+        let shown = [
+            ("name", format!("{name:?}")),
+            ("segments", shape[1].to_string()),
+            ("orders", int_tuple(&orders)),
+        ];
+        let args = (
+            to_array(py, knots.clone(), &[knots.len()])?,
+            to_array(py, coefficients.clone(), &shape)?,
+            orders,
+            extrapolation,
+            name,
+        )
+            .into_pyobject(py)?;
+        let base = PyReference::built(inner, "PiecewisePolynomial", &shown, args);
+        Ok(PyClassInitializer::from(base).add_subclass(Self {
+            knots,
+            coefficients,
+            shape,
+        }))
+    }
+
+    /// The knots ``t_0 < ... < t_K``, shape (K + 1,).
+    #[getter]
+    fn knots<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_array(py, self.knots.clone(), &[self.knots.len()])
+    }
+
+    /// The coefficients, shape (n_outputs, K, n_coefficients), in ``t - t_k``.
+    #[getter]
+    fn coefficients<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_array(py, self.coefficients.clone(), &self.shape)
+    }
+}
+
+/// Argument `name`: an integer (each at least 0) for every one of `count` outputs, or
+/// one per output; `default` for every output when it is not given.
+fn per_output(
+    name: &str,
+    obj: Option<&Bound<'_, PyAny>>,
+    count: usize,
+    default: usize,
+) -> PyResult<Vec<usize>> {
+    let Some(obj) = obj else {
+        return Ok(vec![default; count]);
+    };
+    if obj.hasattr("__index__")? {
+        return Ok(vec![integer(name, obj, 0)?; count]);
+    }
+    let items: Vec<Bound<'_, PyAny>> = obj
+        .try_iter()
+        .map_err(|_| {
+            PyTypeError::new_err(format!(
+                "{name} must be an integer or one integer per output, got {}",
+                crate::args::type_name(obj)
+            ))
+        })?
+        .collect::<PyResult<_>>()?;
+    if items.len() != count {
+        return Err(ControlError::new_err(format!(
+            "{name} must give one integer per output ({count}), got {}",
+            items.len()
+        )));
+    }
+    items
+        .iter()
+        .enumerate()
+        .map(|(i, item)| integer(&format!("{name}[{i}]"), item, 0))
+        .collect()
 }
 
 /// The reference of a ``pmlrs-reference`` program (SPEC §8.5), validated in

@@ -17,6 +17,7 @@ PERIODIC_SEAM_FLOOR: float
 MAX_RECORDED_SAMPLES: int
 MAX_THREADS: int
 MAX_PROGRAM_BYTES: int
+MAX_POLYNOMIAL_DEGREE: int
 MAX_CHANNEL_ORDER: int
 DISTURBANCE_NOISE_COMPONENTS: int
 __all__ = [
@@ -29,12 +30,14 @@ __all__ = [
     "MAX_TABLE_ENTRIES",
     "MAX_THREADS",
     "MAX_PROGRAM_BYTES",
+    "MAX_POLYNOMIAL_DEGREE",
     "MAX_CHANNEL_ORDER",
     "DISTURBANCE_NOISE_COMPONENTS",
     "Ellipse",
     "OutOfBoundsError",
     "PERIODIC_SEAM_TOLERANCE",
     "PERIODIC_SEAM_FLOOR",
+    "PiecewisePolynomial",
     "Plant",
     "PmlError",
     "PmlModel",
@@ -273,6 +276,23 @@ class ChaoticQuadrotor(Reference):
         beta: float = ...,
         initial_state: Sequence[float] = ...,
     ) -> Self: ...
+
+@disjoint_base
+class PiecewisePolynomial(Reference):
+    """Piecewise polynomials between knots (SPEC §7.1); the base of pmlrs.references.MinSnap."""
+
+    def __new__(
+        cls,
+        knots: ArrayLike,
+        coefficients: ArrayLike,
+        orders: int | Sequence[int] | None = None,
+        extrapolation_degree: int | Sequence[int] | None = None,
+        name: str = "polynomial",
+    ) -> Self: ...
+    @property
+    def knots(self) -> NDArray[np.float64]: ...
+    @property
+    def coefficients(self) -> NDArray[np.float64]: ...
 
 @final
 class Controller:

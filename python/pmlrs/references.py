@@ -23,6 +23,8 @@ class                             plant      what
 :class:`ChaoticTricycle`          tricycle   a unicycle steered by a Lorenz system
 :class:`ChaoticQuadrotor`         quadrotor  a scaled, time-scaled Lorenz state
 :func:`Symbolic`                  any        SymPy expressions of t, one per output (SPEC §8.5)
+:class:`MinSnap`                  any        minimum snap / jerk through waypoints (SPEC §7.1)
+:class:`PiecewisePolynomial`      any        polynomials between knots, e.g. splines (SPEC §7.1)
 ================================  =========  ==============================================
 
 A reference drives any plant whose outputs fit: one derivative chain per
@@ -39,8 +41,10 @@ from pmlrs._core import (
     QuadrotorWaypoints,
     QuarterEllipseChain,
     Reference,
+    PiecewisePolynomial,
     Spiral,
 )
+from pmlrs._minsnap import MinSnap
 
 __all__ = [
     "Reference",
@@ -51,6 +55,8 @@ __all__ = [
     "ChaoticTricycle",
     "ChaoticQuadrotor",
     "Symbolic",
+    "MinSnap",
+    "PiecewisePolynomial",
 ]
 
 

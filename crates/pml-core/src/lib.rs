@@ -69,6 +69,7 @@ pub use reference::{
     reference_derivatives, reference_rhs, ChaoticQuadrotor, ChaoticTricycle, HarmonicSegment,
     Lorenz, PathReference, Reference, PAPER_WAYPOINTS,
 };
+pub use reference::{PolynomialReference, MAX_POLYNOMIAL_DEGREE};
 pub use scenario::{scenario_names, Scenario};
 pub use simulation::{
     batch_threads, check_reference, simulate, simulate_batch, simulate_batch_until,

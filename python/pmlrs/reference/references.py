@@ -20,6 +20,7 @@ The common interface::
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -41,6 +42,8 @@ __all__ = [
     "spiral_reference",
     "quadrotor_waypoints_reference",
     "PAPER_WAYPOINTS",
+    "PolynomialReference",
+    "minimum_snap_coefficients",
 ]
 
 #: The tricycle's passing points of paper §VI-A-2.
@@ -565,3 +568,123 @@ class QuadrotorChaoticReference(Reference):
         out = [np.array([position[k][i] for k in range(5)]) for i in range(3)]
         out.append(np.zeros(3))
         return out
+
+
+# ---------------------------------------------------------------------------
+# piecewise polynomials and minimum-snap trajectories (SPEC §7.1)
+# ---------------------------------------------------------------------------
+class PolynomialReference(Reference):
+    """Per output, one polynomial per segment between knots ``t_0 < … < t_K`` (SPEC §7.1).
+
+    Segment k is ``p_k(t) = Σ_j c[i, k, j] (t − t_k)^j``, active on
+    ``[t_k, t_{k+1})`` (the last one up to ``t_K``). Before ``t_0`` and after
+    ``t_K`` output i is the Taylor polynomial of degree ``extrapolation[i]`` of
+    its end segment at the end knot.
+
+    Parameters
+    ----------
+    plant : str
+        The plant it is for (a name in ``PLANT_SPECS`` to drive :func:`simulate`).
+    knots : array_like, shape (K + 1,)
+    coefficients : array_like, shape (n_outputs, K, n_coefficients)
+    orders : sequence of int
+        The highest derivative supplied per output.
+    extrapolation : sequence of int
+        The degree of each output's continuation outside the knots.
+    """
+
+    def __init__(self, plant: str, knots: ArrayLike, coefficients: ArrayLike,
+                 orders: Sequence[int], extrapolation: Sequence[int]) -> None:
+        self.plant = plant
+        self.knots = np.asarray(knots, dtype=np.float64)
+        self.coefficients = np.asarray(coefficients, dtype=np.float64)
+        self._orders = tuple(int(r) for r in orders)
+        self.extrapolation = tuple(int(e) for e in extrapolation)
+        n_outputs, segments, _ = self.coefficients.shape
+        if self.knots.shape != (segments + 1,) or len(self._orders) != n_outputs:
+            raise ValueError(f"knots {self.knots.shape} and orders {self._orders} do not fit "
+                             f"coefficients {self.coefficients.shape}")
+
+    @property
+    def orders(self) -> tuple[int, ...]:
+        """The highest derivative supplied per output."""
+        return self._orders
+
+    def derivatives(self, t: float, r_state: ArrayLike | None = None) -> list[NDArray[np.float64]]:
+        """Per output, ``p^(m)(t)`` for ``m = 0..orders[i]`` of the piece active at ``t``."""
+        segments = len(self.knots) - 1
+        t_0, t_end = self.knots[0], self.knots[-1]
+        k = 0 if t < t_0 else segments - 1 if t >= t_end else int(np.searchsorted(self.knots, t, "right")) - 1
+        out = []
+        for i, r in enumerate(self._orders):
+            segment = np.polynomial.Polynomial(self.coefficients[i, k])
+            if t < t_0 or t > t_end:
+                # the Taylor polynomial of the end segment at its end knot
+                origin = t_0 if t < t_0 else t_end
+                at = origin - self.knots[k]
+                e = self.extrapolation[i]
+                taylor = [segment.deriv(m)(at) / math.factorial(m) for m in range(e + 1)]
+                segment = np.polynomial.Polynomial(taylor)
+                tau = t - origin
+            else:
+                tau = t - self.knots[k]
+            out.append(np.array([segment.deriv(m)(tau) for m in range(r + 1)]))
+        return out
+
+
+def minimum_snap_coefficients(waypoints: ArrayLike, times: ArrayLike, order: int,
+                              start: ArrayLike | None = None, end: ArrayLike | None = None,
+                              ) -> NDArray[np.float64]:
+    """The minimum-snap QP of SPEC §7.1, solved as written: coefficients (n_outputs, K, 2n).
+
+    Per output, over polynomials of degree ``2n − 1`` per segment, minimise
+    ``Σ_k ∫ (p_k^(n))² dt`` subject to ``p_k(t_k) = y_k``, ``p_k(t_{k+1}) = y_{k+1}``,
+    derivatives 1..n−1 continuous at interior knots and given at both ends
+    (``start``/``end``, shape (n − 1, n_outputs), default 0). The KKT system
+    ``[[2H, Aᵀ], [A, 0]] [c; λ] = [0; b]`` is solved densely in the normalised
+    time ``s = (t − t_k)/h_k`` of each segment.
+    """
+    points = np.asarray(waypoints, dtype=np.float64)
+    knots = np.asarray(times, dtype=np.float64)
+    h = np.diff(knots)
+    segments, n_outputs, width = len(h), points.shape[1], 2 * order
+    given = {"start": start, "end": end}
+    ends = {k: np.zeros((order - 1, n_outputs)) if v is None else np.asarray(v, dtype=np.float64).reshape(order - 1, n_outputs)
+            for k, v in given.items()}
+
+    def row(m: int, s: float, scale: float) -> NDArray[np.float64]:
+        """``d^m/dt^m`` of ``Σ_j a_j s^j`` at ``s``, times ``scale``, as a row over ``a``."""
+        j = np.arange(width)
+        falling = np.array([math.perm(int(p), m) for p in j], dtype=np.float64)
+        return scale * falling * np.where(j >= m, s ** np.maximum(j - m, 0), 0.0)
+
+    hessian = np.zeros((segments * width, segments * width))
+    for k in range(segments):
+        block = np.zeros((width, width))
+        for i in range(order, width):
+            for j in range(order, width):
+                block[i, j] = math.perm(i, order) * math.perm(j, order) / (i + j - 2 * order + 1)
+        hessian[k * width:(k + 1) * width, k * width:(k + 1) * width] = block * h[k] ** (1 - 2 * order)
+    constraints, data = [], []
+
+    def constrain(parts: list[tuple[int, NDArray[np.float64]]], value: NDArray[np.float64]) -> None:
+        line = np.zeros(segments * width)
+        for k, r in parts:
+            line[k * width:(k + 1) * width] += r
+        constraints.append(line)
+        data.append(value)
+
+    for k in range(segments):
+        constrain([(k, row(0, 0.0, 1.0))], points[k])
+        constrain([(k, row(0, 1.0, 1.0))], points[k + 1])
+    for k in range(1, segments):
+        for m in range(1, order):
+            constrain([(k - 1, row(m, 1.0, h[k - 1] ** -m)), (k, -row(m, 0.0, h[k] ** -m))], np.zeros(n_outputs))
+    for m in range(1, order):
+        constrain([(0, row(m, 0.0, h[0] ** -m))], ends["start"][m - 1])
+        constrain([(segments - 1, row(m, 1.0, h[-1] ** -m))], ends["end"][m - 1])
+    a_matrix, b = np.array(constraints), np.array(data)
+    kkt = np.block([[2 * hessian, a_matrix.T], [a_matrix, np.zeros((len(b), len(b)))]])
+    solution = np.linalg.solve(kkt, np.vstack([np.zeros((segments * width, n_outputs)), b]))
+    a = solution[: segments * width].T.reshape(n_outputs, segments, width)
+    return a / h[None, :, None] ** np.arange(width)

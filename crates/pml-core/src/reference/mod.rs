@@ -9,17 +9,21 @@
 //! - [`PathReference`]: piecewise harmonic paths — the ellipse, the
 //!   quarter-ellipse chain through any waypoints, the quadrotor spirals and
 //!   the three-segment quadrotor path;
-//! - [`ChaoticTricycle`], [`ChaoticQuadrotor`]: Lorenz-driven reference models.
+//! - [`ChaoticTricycle`], [`ChaoticQuadrotor`]: Lorenz-driven reference models;
+//! - [`PolynomialReference`]: piecewise polynomials through knots, the form of
+//!   minimum-snap trajectories (SPEC §7.1).
 
 mod chain;
 mod chaotic;
 mod path;
+mod polynomial;
 
 use std::fmt::Debug;
 
 pub use chain::PAPER_WAYPOINTS;
 pub use chaotic::{ChaoticQuadrotor, ChaoticTricycle, Lorenz};
 pub use path::{HarmonicSegment, PathReference};
+pub use polynomial::{PolynomialReference, MAX_POLYNOMIAL_DEGREE};
 
 use crate::control_error::check_vector;
 use crate::ControlError;
