@@ -352,3 +352,46 @@ def test_a_constant_is_a_polynomial_of_degree_zero():
     for t in (-1.0, 0.5, 9.0):
         np.testing.assert_array_equal(poly.derivatives(t)[0], [2.5, 0.0, 0.0])
     assert math.isclose(poly.duration, 1.0)
+
+
+def test_a_nan_time_is_refused():
+    with pytest.raises(pmlrs.ControlError, match="t must be finite, got nan"):
+        MinSnap(W, T).derivatives(float("nan"))
+
+
+HOSTILE = st.floats(allow_nan=True, allow_infinity=True) | st.sampled_from([0.0, -0.0, 1e-300, 1e300, -1e308])
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    knots=st.lists(HOSTILE, min_size=0, max_size=5),
+    shape=st.tuples(st.integers(0, 3), st.integers(0, 5), st.integers(0, 34)),
+    fill=HOSTILE,
+    orders=st.one_of(st.none(), st.integers(-2, 40), st.lists(st.integers(-1, 35), max_size=4)),
+    extrapolation=st.one_of(st.none(), st.integers(-1, 40)),
+    t=st.floats(-1e300, 1e300),
+)
+def test_hostile_polynomials_are_a_named_error_or_evaluate(knots, shape, fill, orders, extrapolation, t):
+    coefficients = np.full(shape, fill)
+    try:
+        poly = PiecewisePolynomial(knots, coefficients, orders=orders, extrapolation_degree=extrapolation)
+    except (pmlrs.ControlError, TypeError) as e:
+        assert str(e)
+        return
+    out = poly.derivatives(t)
+    assert [len(d) for d in out] == [r + 1 for r in poly.relative_degrees]
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    points=st.lists(st.lists(HOSTILE, min_size=1, max_size=2), min_size=0, max_size=4),
+    times=st.lists(HOSTILE, min_size=0, max_size=4),
+    order=st.one_of(st.integers(-1, 18), st.lists(st.integers(0, 5), max_size=3)),
+)
+def test_hostile_waypoints_are_a_value_or_type_error(points, times, order):
+    try:
+        ms = MinSnap(points, times, order=order)
+    except (ValueError, TypeError) as e:
+        assert str(e)
+        return
+    assert np.all(np.isfinite(ms.coefficients)) and ms.value(float(ms.times[-1])).shape == (len(points[0]),)
