@@ -49,6 +49,7 @@ mod _core {
         m.add("__version__", env!("CARGO_PKG_VERSION"))?;
         // The documented limits (README "Guarantees"), from the core that enforces them.
         m.add("MAX_AXES", pml_core::MAX_AXES)?;
+        m.add("MAX_POLYNOMIAL_DEGREE", pml_core::MAX_POLYNOMIAL_DEGREE)?;
         m.add("MAX_CHANNEL_ORDER", pml_core::MAX_PARTIAL_ORDER)?;
         m.add("DISTURBANCE_NOISE_COMPONENTS", pml_core::NOISE_COMPONENTS)?;
         m.add("MAX_TABLE_ENTRIES", pml_core::MAX_TABLE_ENTRIES)?;
@@ -56,7 +57,6 @@ mod _core {
         m.add("PERIODIC_SEAM_FLOOR", pml_core::PERIODIC_SEAM_FLOOR)?;
         m.add("MAX_RECORDED_SAMPLES", pml_core::MAX_RECORDED_SAMPLES)?;
         m.add("MAX_THREADS", pml_core::MAX_THREADS)?;
-        m.add("MAX_POLYNOMIAL_DEGREE", pml_core::MAX_POLYNOMIAL_DEGREE)?;
         m.add("MAX_PROGRAM_BYTES", pml_core::MAX_PROGRAM_BYTES)
     }
 }

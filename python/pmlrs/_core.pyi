@@ -11,13 +11,13 @@ from numpy.typing import ArrayLike, NDArray
 __version__: str
 _P = TypeVar("_P", bound="Plant")
 MAX_AXES: int
+MAX_POLYNOMIAL_DEGREE: int
 MAX_TABLE_ENTRIES: int
 PERIODIC_SEAM_TOLERANCE: float
 PERIODIC_SEAM_FLOOR: float
 MAX_RECORDED_SAMPLES: int
 MAX_THREADS: int
 MAX_PROGRAM_BYTES: int
-MAX_POLYNOMIAL_DEGREE: int
 MAX_CHANNEL_ORDER: int
 DISTURBANCE_NOISE_COMPONENTS: int
 __all__ = [
@@ -26,11 +26,11 @@ __all__ = [
     "ControlError",
     "Controller",
     "MAX_AXES",
+    "MAX_POLYNOMIAL_DEGREE",
     "MAX_RECORDED_SAMPLES",
     "MAX_TABLE_ENTRIES",
     "MAX_THREADS",
     "MAX_PROGRAM_BYTES",
-    "MAX_POLYNOMIAL_DEGREE",
     "MAX_CHANNEL_ORDER",
     "DISTURBANCE_NOISE_COMPONENTS",
     "Ellipse",
