@@ -31,6 +31,8 @@ mod _core {
         py_with_parameters, PyPlant, PyQuadrotor, PyTricycle,
     };
     #[pymodule_export]
+    use crate::reference::PyPiecewisePolynomial;
+    #[pymodule_export]
     use crate::reference::{
         _scenario_reference, program_reference, PyChaoticQuadrotor, PyChaoticTricycle, PyEllipse,
         PyQuadrotorWaypoints, PyQuarterEllipseChain, PyReference, PySpiral,
@@ -47,6 +49,7 @@ mod _core {
         m.add("__version__", env!("CARGO_PKG_VERSION"))?;
         // The documented limits (README "Guarantees"), from the core that enforces them.
         m.add("MAX_AXES", pml_core::MAX_AXES)?;
+        m.add("MAX_POLYNOMIAL_DEGREE", pml_core::MAX_POLYNOMIAL_DEGREE)?;
         m.add("MAX_CHANNEL_ORDER", pml_core::MAX_PARTIAL_ORDER)?;
         m.add("DISTURBANCE_NOISE_COMPONENTS", pml_core::NOISE_COMPONENTS)?;
         m.add("MAX_TABLE_ENTRIES", pml_core::MAX_TABLE_ENTRIES)?;

@@ -11,6 +11,7 @@ from numpy.typing import ArrayLike, NDArray
 __version__: str
 _P = TypeVar("_P", bound="Plant")
 MAX_AXES: int
+MAX_POLYNOMIAL_DEGREE: int
 MAX_TABLE_ENTRIES: int
 PERIODIC_SEAM_TOLERANCE: float
 PERIODIC_SEAM_FLOOR: float
@@ -26,6 +27,7 @@ __all__ = [
     "ControlError",
     "Controller",
     "MAX_AXES",
+    "MAX_POLYNOMIAL_DEGREE",
     "MAX_RECORDED_SAMPLES",
     "MAX_TABLE_ENTRIES",
     "MAX_THREADS",
@@ -37,6 +39,7 @@ __all__ = [
     "OutOfBoundsError",
     "PERIODIC_SEAM_TOLERANCE",
     "PERIODIC_SEAM_FLOOR",
+    "PiecewisePolynomial",
     "Plant",
     "PmlError",
     "PmlModel",
@@ -277,6 +280,23 @@ class ChaoticQuadrotor(Reference):
         beta: float = ...,
         initial_state: Sequence[float] = ...,
     ) -> Self: ...
+
+@disjoint_base
+class PiecewisePolynomial(Reference):
+    """Piecewise polynomials between knots (SPEC §7.1); the base of pmlrs.references.MinSnap."""
+
+    def __new__(
+        cls,
+        knots: ArrayLike,
+        coefficients: ArrayLike,
+        orders: int | Sequence[int] | None = None,
+        extrapolation_degree: int | Sequence[int] | None = None,
+        name: str = "polynomial",
+    ) -> Self: ...
+    @property
+    def knots(self) -> NDArray[np.float64]: ...
+    @property
+    def coefficients(self) -> NDArray[np.float64]: ...
 
 @final
 class Controller:
