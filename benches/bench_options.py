@@ -4,7 +4,8 @@ For tricycle-ellipse and quadrotor-spiral-descent under the ``pml`` controller: 
 RK4 step of ``pmlrs.simulate`` with a pre-built controller, continuous (today's loop)
 and with each option (sampled-data control at T_c = dt and 5 dt, a delay of 2 periods,
 sensor noise on every state, noise and sampling together, a mismatched controller,
-a sine disturbance on every state, integral action),
+a sine disturbance on every state, band-limited noise on two states, integral action,
+actuator limits on every physical input, binding and not),
 in interleaved rounds (every case once per round), each the best of ``--repeat`` with
 a 1 s run subtracted (set-up) and the garbage collector off. Reports the median ratio to the
 continuous loop over rounds and its min–max (the issue's budget: ≤ 1.15).
@@ -44,8 +45,20 @@ def options(sc: pmlrs.Scenario) -> dict[str, dict]:
         "disturbance (sine on every state)": {
             "disturbance": pmlrs.disturbances.Sine({name: 1e-3 for name in sc.plant.state_names}, frequency=0.5)
         },
+        "disturbance (band-limited noise, 2 states)": {
+            "disturbance": pmlrs.disturbances.Noise({name: 1e-3 for name in sc.plant.state_names[:2]}, bandwidth=0.5)
+        },
         "integral action": {"integral_action": True},
+        "limits (every input, never binding)": {"limits": {name: 1e6 for name in sc.plant.physical_input_names}},
+        "limits (every input, binding)": {"limits": BINDING[sc.name]},
     }
+
+
+#: Limits on every physical input that bind during the run (SPEC §6.6).
+BINDING = {
+    "tricycle-ellipse": {"v_s": (0.0, 2.5), "u2": 0.5},
+    "quadrotor-spiral-descent": {"u1": (0.0, 7.0), "u2": 0.05, "u3": 0.03, "u4": 0.5},
+}
 
 
 def main() -> None:

@@ -21,7 +21,7 @@ import pmlrs
 from pmlrs import paper, plots
 from pmlrs.cli import main
 
-QUICK_PAPER = ["--quick", "--scenario", "tricycle-ellipse", "--no-study", "--no-svg", "--jobs", "1", "-q"]
+QUICK_PAPER = ["--quick", "--scenario", "tricycle-ellipse", "--no-study", "--no-robustness", "--no-svg", "--jobs", "1", "-q"]
 
 
 def pmlrs_cli(*args, timeout=120, **kwargs):
