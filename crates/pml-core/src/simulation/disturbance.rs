@@ -11,22 +11,30 @@ use std::sync::Arc;
 
 use super::options::{Disturbance, NOISE_COMPONENTS};
 
+/// Times closer than this (relative, at least absolute) are one time for the
+/// band-limited noise: `t_k + h` and `(k + 1)·dt` differ by rounding only.
+const SAME_TIME: f64 = 1e-12;
+
 /// A disturbance ready to evaluate: band-limited noise has its frequencies
 /// and phases drawn once, when the run starts.
 pub(crate) struct Signal {
     kind: Disturbance,
-    /// Noise: per state, `NOISE_COMPONENTS` pairs (ω in rad/s, phase).
-    components: Vec<(f64, f64)>,
+    /// Noise: per state, `NOISE_COMPONENTS` frequencies ω [rad/s] and phases,
+    /// apart (so the sum vectorises), and the largest ω.
+    omegas: Vec<f64>,
+    phases: Vec<f64>,
+    max_omega: f64,
     /// Noise: `σ_i √(2/K)`, so that a state's variance over time is `σ_i²`.
     scale: Vec<f64>,
-    /// Noise at the last time evaluated (RK4's stages 2 and 3 share a time).
+    /// Noise at the last time evaluated: RK4's stages 2 and 3 share a time, and a
+    /// step's stage 4 is the next step's stage 1 (to rounding, [`SAME_TIME`]).
     cached_t: f64,
     cached: Vec<f64>,
 }
 
 impl Signal {
     pub(crate) fn new(kind: &Disturbance) -> Self {
-        let (mut components, mut scale) = (Vec::new(), Vec::new());
+        let (mut omegas, mut phases, mut scale) = (Vec::new(), Vec::new(), Vec::new());
         if let Disturbance::Noise {
             sigma,
             bandwidth,
@@ -40,7 +48,8 @@ impl Signal {
                 for _ in 0..NOISE_COMPONENTS {
                     let frequency = bandwidth * (1.0 - unit.sample(&mut rng));
                     let phase = TAU * unit.sample(&mut rng);
-                    components.push((TAU * frequency, phase));
+                    omegas.push(TAU * frequency);
+                    phases.push(phase);
                 }
             }
             let norm = (2.0 / NOISE_COMPONENTS as f64).sqrt();
@@ -48,7 +57,9 @@ impl Signal {
         }
         Self {
             kind: kind.clone(),
-            components,
+            max_omega: omegas.iter().fold(0.0, |m: f64, &w| m.max(w)),
+            omegas,
+            phases,
             cached: vec![0.0; scale.len()],
             cached_t: f64::NAN,
             scale,
@@ -71,16 +82,24 @@ impl Signal {
                 phase,
             } => add(dx, amplitudes, (TAU * frequency * t + phase).sin()),
             Disturbance::Noise { .. } => {
-                if t.to_bits() != self.cached_t.to_bits() {
-                    for ((c, &s), cosines) in self
+                let same = (t - self.cached_t).abs() <= SAME_TIME * t.abs().max(1.0);
+                if !same {
+                    let fast = t.abs() * self.max_omega + TAU <= COS_RANGE;
+                    for (((c, &s), omegas), phases) in self
                         .cached
                         .iter_mut()
                         .zip(&self.scale)
-                        .zip(self.components.chunks_exact(NOISE_COMPONENTS))
+                        .zip(self.omegas.chunks_exact(NOISE_COMPONENTS))
+                        .zip(self.phases.chunks_exact(NOISE_COMPONENTS))
                     {
-                        if s != 0.0 {
-                            *c = s * cosines.iter().map(|&(w, p)| (w * t + p).cos()).sum::<f64>();
+                        if s == 0.0 {
+                            continue;
                         }
+                        *c = s * if fast {
+                            lane_sum(omegas, phases, t, cos)
+                        } else {
+                            lane_sum(omegas, phases, t, f64::cos)
+                        };
                     }
                     self.cached_t = t;
                 }
@@ -95,6 +114,64 @@ impl Signal {
 }
 
 /// `dx += factor · values`, skipping the zero entries (undisturbed states stay bit for bit).
+/// `Σ_k f(ω_k t + φ_k)` summed in four interleaved lanes (a fixed order, so
+/// the terms vectorise): `(l0 + l1) + (l2 + l3)`, lane `l` holding every 4th term.
+#[inline(always)]
+fn lane_sum(omegas: &[f64], phases: &[f64], t: f64, f: impl Fn(f64) -> f64) -> f64 {
+    let mut lanes = [0.0; 4];
+    for (w, p) in omegas.chunks_exact(4).zip(phases.chunks_exact(4)) {
+        for l in 0..4 {
+            lanes[l] += f(w[l] * t + p[l]);
+        }
+    }
+    (lanes[0] + lanes[1]) + (lanes[2] + lanes[3])
+}
+
+/// The largest `|x|` [`cos`] reduces exactly enough (`n·P1`, `n·P2` exact below it).
+const COS_RANGE: f64 = 1e8;
+
+/// `cos x` for `|x| ≤ COS_RANGE`, to a few ulp, with no branch or call: the
+/// band-limited noise sums 64 of them per state and time, and this form lets the
+/// compiler vectorise the sum. `x` is reduced by `n·π/2` (π/2 in three parts,
+/// Cody–Waite; `n` rounded by the 1.5·2^52 shift, whose low bits are `n mod 4`),
+/// then `cos r` or `sin r` on `|r| ≤ π/4` by Taylor polynomials to `r^16` and
+/// `r^17` (truncation below 1e-17), selected and signed by bits.
+#[inline(always)]
+fn cos(x: f64) -> f64 {
+    const SHIFT: f64 = 6_755_399_441_055_744.0;
+    // π/2 = P1 + P2 + P3; P1 and P2 have few enough bits that n·P1, n·P2 are exact
+    const P1: f64 = 1.570_796_251_296_997;
+    const P2: f64 = 7.549_789_415_861_596e-8;
+    const P3: f64 = 5.390_302_858_158_119e-15;
+    let k = x * std::f64::consts::FRAC_2_PI + SHIFT;
+    let n = k - SHIFT;
+    let q = k.to_bits() & 3;
+    let r = ((x - n * P1) - n * P2) - n * P3;
+    let r2 = r * r;
+    let c = 1.0
+        + r2 * (-1.0 / 2.0
+            + r2 * (1.0 / 24.0
+                + r2 * (-1.0 / 720.0
+                    + r2 * (1.0 / 40_320.0
+                        + r2 * (-1.0 / 3_628_800.0
+                            + r2 * (1.0 / 479_001_600.0
+                                + r2 * (-1.0 / 87_178_291_200.0 + r2 / 20_922_789_888_000.0)))))));
+    let s = r
+        * (1.0
+            + r2 * (-1.0 / 6.0
+                + r2 * (1.0 / 120.0
+                    + r2 * (-1.0 / 5_040.0
+                        + r2 * (1.0 / 362_880.0
+                            + r2 * (-1.0 / 39_916_800.0
+                                + r2 * (1.0 / 6_227_020_800.0
+                                    + r2 * (-1.0 / 1_307_674_368_000.0
+                                        + r2 / 355_687_428_096_000.0))))))));
+    // cos(r + n π/2) for n mod 4 = 0, 1, 2, 3: c, −s, −c, s
+    let odd = 0u64.wrapping_sub(q & 1);
+    let value = (c.to_bits() & !odd) | (s.to_bits() & odd);
+    f64::from_bits(value ^ (((q + 1) & 2) << 62))
+}
+
 #[inline]
 fn add(dx: &mut [f64], values: &[f64], factor: f64) {
     for (d, &v) in dx.iter_mut().zip(values) {
@@ -140,6 +217,30 @@ mod tests {
             / (samples.len() - 1) as f64;
         assert!(slope <= (TAU * 2.0).powi(2) * 0.09 * 1.05, "slope² {slope}");
         assert!(slope > 0.0);
+    }
+
+    #[test]
+    fn the_branch_free_cosine_is_libm_s_to_a_few_ulp() {
+        let mut worst: f64 = 0.0;
+        let mut x = -2.0e5;
+        while x < 2.0e5 {
+            worst = worst.max((cos(x) - x.cos()).abs());
+            x += 0.012_345_678_9;
+        }
+        let edges = [
+            0.0,
+            -0.0,
+            1e-300,
+            std::f64::consts::PI,
+            12_345.678,
+            -COS_RANGE,
+            COS_RANGE,
+        ];
+        for x in edges {
+            worst = worst.max((cos(x) - x.cos()).abs());
+        }
+        assert!(worst < 5e-16, "worst absolute error {worst:e}");
+        assert!(cos(f64::NAN).is_nan());
     }
 
     #[test]
