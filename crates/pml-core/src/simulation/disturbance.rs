@@ -127,6 +127,36 @@ fn lane_sum(omegas: &[f64], phases: &[f64], t: f64, f: impl Fn(f64) -> f64) -> f
     (lanes[0] + lanes[1]) + (lanes[2] + lanes[3])
 }
 
+/// Taylor coefficients of `cos r` and `sin r / r` in powers of `r²`, to `r^16` / `r^17`.
+const COS_TAYLOR: [f64; 9] = [
+    1.0,
+    -1.0 / 2.0,
+    1.0 / 24.0,
+    -1.0 / 720.0,
+    1.0 / 40_320.0,
+    -1.0 / 3_628_800.0,
+    1.0 / 479_001_600.0,
+    -1.0 / 87_178_291_200.0,
+    1.0 / 20_922_789_888_000.0,
+];
+const SIN_TAYLOR: [f64; 9] = [
+    1.0,
+    -1.0 / 6.0,
+    1.0 / 120.0,
+    -1.0 / 5_040.0,
+    1.0 / 362_880.0,
+    -1.0 / 39_916_800.0,
+    1.0 / 6_227_020_800.0,
+    -1.0 / 1_307_674_368_000.0,
+    1.0 / 355_687_428_096_000.0,
+];
+
+/// `Σ_k coefficients[k] · x^k` by Horner's rule.
+#[inline(always)]
+fn horner(x: f64, coefficients: &[f64]) -> f64 {
+    coefficients.iter().rev().fold(0.0, |acc, &c| acc * x + c)
+}
+
 /// The largest `|x|` [`cos`] reduces exactly enough (`n·P1`, `n·P2` exact below it).
 const COS_RANGE: f64 = 1e8;
 
@@ -148,24 +178,8 @@ fn cos(x: f64) -> f64 {
     let q = k.to_bits() & 3;
     let r = ((x - n * P1) - n * P2) - n * P3;
     let r2 = r * r;
-    let c = 1.0
-        + r2 * (-1.0 / 2.0
-            + r2 * (1.0 / 24.0
-                + r2 * (-1.0 / 720.0
-                    + r2 * (1.0 / 40_320.0
-                        + r2 * (-1.0 / 3_628_800.0
-                            + r2 * (1.0 / 479_001_600.0
-                                + r2 * (-1.0 / 87_178_291_200.0 + r2 / 20_922_789_888_000.0)))))));
-    let s = r
-        * (1.0
-            + r2 * (-1.0 / 6.0
-                + r2 * (1.0 / 120.0
-                    + r2 * (-1.0 / 5_040.0
-                        + r2 * (1.0 / 362_880.0
-                            + r2 * (-1.0 / 39_916_800.0
-                                + r2 * (1.0 / 6_227_020_800.0
-                                    + r2 * (-1.0 / 1_307_674_368_000.0
-                                        + r2 / 355_687_428_096_000.0))))))));
+    let c = horner(r2, &COS_TAYLOR);
+    let s = r * horner(r2, &SIN_TAYLOR);
     // cos(r + n π/2) for n mod 4 = 0, 1, 2, 3: c, −s, −c, s
     let odd = 0u64.wrapping_sub(q & 1);
     let value = (c.to_bits() & !odd) | (s.to_bits() & odd);
