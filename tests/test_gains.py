@@ -103,3 +103,12 @@ def test_default_gains_rejects_bad_input():
         default_gains(3)
     with pytest.raises(ValueError, match="at least 1"):
         default_gains((3, 0))
+
+
+def test_cached_lqr_gains_are_fresh_arrays():
+    # the gains of a chain are solved once per (r, q, R); callers get their own copy
+    first = lqr_gains(4)
+    first[0] = 99.0
+    again = lqr_gains(4)
+    assert again[0] == pytest.approx(1.0) and again is not first
+    np.testing.assert_allclose(lqr_gains(4, 2.0), lqr_gains(4, 2.0 * np.eye(4)), rtol=1e-12)

@@ -14,6 +14,7 @@ With Q = I and R = 1 the LQR gains are the paper's numbers::
 
 from __future__ import annotations
 
+import functools
 import numbers
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -115,9 +116,23 @@ def lqr_gains(r: int, q: Any = 1.0, r_weight: float = 1.0) -> NDArray[np.float64
         A non-integer or non-positive ``r``, a bad weight, or weights for which
         the Riccati equation has no stabilizing solution.
     """
-    A, B = integrator_chain(r)
-    Q = _state_weight(q, A.shape[0])
+    r = _check_order(r)
     r_weight = _check_weight("r_weight", r_weight)
+    if isinstance(q, numbers.Real) and not isinstance(q, bool):
+        # the gains of a chain depend only on r, q and R: solve each once (issue 15)
+        return np.array(_scalar_lqr(r, _check_weight("q", q), r_weight))
+    return _lqr(r, _state_weight(q, r), r_weight, q)
+
+
+@functools.lru_cache(maxsize=256)
+def _scalar_lqr(r: int, q: float, r_weight: float) -> tuple[float, ...]:
+    """:func:`lqr_gains` for ``Q = q I``, cached."""
+    return tuple(_lqr(r, q * np.eye(r), r_weight, q).tolist())
+
+
+def _lqr(r: int, Q: NDArray[np.float64], r_weight: float, q: Any) -> NDArray[np.float64]:
+    """``F = R⁻¹ Bᵀ P`` of the ``r``-chain for the checked weights (``q`` as given, for messages)."""
+    A, B = integrator_chain(r)
     R = np.array([[r_weight]])
     try:
         P = scipy.linalg.solve_continuous_are(A, B, Q, R)
