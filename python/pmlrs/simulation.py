@@ -364,6 +364,100 @@ class SimResult:
         """Whether the run reached ``t_end``."""
         return self.status == "ok"
 
+    def _signals(self) -> list[tuple[str, str, tuple[str, ...], NDArray[np.float64]]]:
+        """``(field, dimension, names, array)`` of every recorded 2-D signal (dimension
+        ``state_name``, ``input_name``, ...), in file order
+        (:mod:`pmlrs.io`'s columns: ``state.x``, ``mu.mu1``, ``inputs.v_s``, ...)."""
+        from pmlrs.io import _ARRAY_COLUMNS
+
+        return [
+            (field, names_field.removesuffix("s"), tuple(getattr(self, names_field)), getattr(self, field))
+            for field, names_field in _ARRAY_COLUMNS.items()
+            if names_field is not None
+        ]
+
+    def to_pandas(self) -> Any:
+        """The recorded samples as a :class:`pandas.DataFrame` indexed by ``t`` [s].
+
+        One column per signal, named ``<field>.<name>`` as in a saved CSV
+        (``state.x``, ``mu.mu1``, ``inputs.v_s``, ``eta.x``, ``eta_ref.x``,
+        ``error.x``, ``reference_state.<name>``); ``df.attrs`` holds scenario,
+        variant, plant, status, message, metrics, saturated and the pmlrs version.
+        Needs pandas (``pip install "pmlrs[pandas]"``).
+        """
+        pd = _optional("pandas", "pandas", "SimResult.to_pandas")
+        columns = {f"{field}.{name}": data[:, j] for field, _, names, data in self._signals()
+                   for j, name in enumerate(names)}
+        frame = pd.DataFrame(columns, index=pd.Index(np.asarray(self.t), name="t"))
+        frame.attrs.update(self._attrs())
+        return frame
+
+    def to_xarray(self) -> Any:
+        """The recorded samples as an :class:`xarray.Dataset` with dimension ``t``.
+
+        One variable per field (``state``, ``mu``, ``inputs``, ``eta``, ``eta_ref``,
+        ``error``, ``reference_state`` when the reference has a state), each over ``t`` × its signal dimension
+        (``state_name``, ``input_name``, ``physical_input_name``, ``output_name``,
+        ``reference_state_name``, with the names as coordinates). Attributes: scenario, variant, plant,
+        status, message, pmlrs version, ``metric_<name>`` per metric,
+        ``saturated_<input>`` per physical input, and ``parameters`` as JSON
+        (netCDF-safe). Needs xarray (``pip install "pmlrs[xarray]"``).
+        """
+        xr = _optional("xarray", "xarray", "SimResult.to_xarray")
+        import json
+
+        # a signal without columns (a plain trajectory's reference state) is left out:
+        # a zero-length dimension is netCDF-3's unlimited one
+        signals = [s for s in self._signals() if s[2]]
+        variables = {field: (("t", dim), np.asarray(data)) for field, dim, _, data in signals}
+        coords: dict[str, Any] = {"t": np.asarray(self.t)}
+        for _, dim, names, _ in signals:
+            coords[dim] = np.array(names, dtype=str)
+        attrs = self._attrs()
+        flat = {k: v for k, v in attrs.items() if k not in ("metrics", "saturated")}
+        flat.update({f"metric_{k}": v for k, v in attrs["metrics"].items()})
+        flat.update({f"saturated_{k}": v for k, v in attrs["saturated"].items()})
+        flat["parameters"] = json.dumps(self.parameters, default=repr)
+        return xr.Dataset(variables, coords=coords, attrs=flat)
+
+    def _attrs(self) -> dict[str, Any]:
+        from pmlrs import __version__
+
+        return {"scenario": self.scenario, "variant": self.variant, "plant": self.plant, "status": self.status,
+                "message": self.message, "metrics": dict(self.metrics), "saturated": dict(self.saturated),
+                "pmlrs_version": __version__}
+
+    def plot(self, ax: Any = None) -> Any:
+        """Each output against ``t`` with its reference (dotted), one axes per output.
+
+        Parameters
+        ----------
+        ax : matplotlib Axes or sequence of Axes, optional
+            Where to draw: one Axes per output. ``None`` makes a pyplot-managed
+            figure (so ``plt.show()`` displays it).
+
+        Returns
+        -------
+        ndarray of matplotlib Axes
+            One per output; ``axes[0].figure`` is the figure.
+        """
+        import matplotlib.pyplot as plt
+
+        n = len(self.output_names)
+        if ax is None:
+            _, ax = plt.subplots(n, 1, sharex=True, squeeze=False, figsize=(6.4, 1.2 + 1.5 * n), layout="constrained")
+        axes = np.asarray(ax, dtype=object).ravel()
+        if axes.size != n:
+            raise ValueError(f"ax must hold one Axes per output ({n}), got {axes.size}")
+        for j, (a, name) in enumerate(zip(axes, self.output_names)):
+            a.plot(self.t, self.eta_ref[:, j], ":", color="0.3", label=f"{name} reference")
+            a.plot(self.t, self.eta[:, j], label=f"{name} ({self.variant})")
+            a.set_ylabel(name)
+            a.legend(loc="best", fontsize=8)
+        axes[-1].set_xlabel("t [s]")
+        axes[0].set_title(f"{self.scenario} [{self.variant}]" + ("" if self.ok else f" — {self.status}"))
+        return axes
+
     def save(self, path: str | Path) -> Path:
         """Write the result to ``path`` (``.npz`` or ``.csv``) with :func:`pmlrs.io.save_result`.
 
@@ -380,6 +474,16 @@ class SimResult:
             f"SimResult(scenario={self.scenario!r}, variant={self.variant!r}, status={self.status!r}, "
             f"samples={len(self.t)}, {shown}{note})"
         )
+
+
+def _optional(module: str, extra: str, what: str) -> Any:
+    """Import ``module`` for ``what``, or an ImportError naming the extra that installs it."""
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        raise ImportError(f"{what} needs {module}: pip install \"pmlrs[{extra}]\"") from None
 
 
 def _scenario(scenario: str | Scenario) -> Scenario:
