@@ -1,0 +1,241 @@
+"""Peers of pmlrs's closed loop: what a performance-aware user writes with numba or JAX (issue 15).
+
+Both peers (:mod:`.numba_loop`, :mod:`.jax_loop`) implement the same math as pmlrs
+(docs/spec.md §3 tricycle, §4 quadrotor, §5 tracking law, §6 RK4 with the control
+re-evaluated at every stage, §7 references), following the NumPy reference
+``pmlrs.reference`` and, where it fixes an order of operations, the Rust core (PML
+corner sums reduced one axis at a time, last axis first; μ = A⁻¹(v − b) by Gaussian
+elimination with partial pivoting). Float64 throughout.
+
+This module holds what both need from pmlrs at set-up, as plain NumPy arrays
+(:func:`setup`): the scenario (initial state, dt, horizon), the plant parameters,
+the default LQR gains, the reference path's coefficients and, for the ``pml``
+variant, the PML vertex tables of the default grids. The grids come from
+``plant.pml_coordinates``; the tables are the primitive functions (and their
+analytic partials: derivative PML models, SPEC §1.5) sampled on those vertices,
+exactly as ``pmlrs.reference.primitives.PmlSource`` samples them, grouped by the
+coordinates they depend on (one multi-output table per group, as the core does).
+
+Channel layouts (the order of the last table axis and of the exact variant's
+primitive vector):
+
+- tricycle, over θ: ``C, C1, C2, S, S1, S2`` (cos θ, sin θ and their first two
+  θ-partials); over w: ``K, K1``.
+- quadrotor, 42 channels: over (ψ, θ, φ) ``G1`` then ``G2``, each as value, the
+  first partials (ψ, θ, φ) and the second partials (ψψ, ψθ, ψφ, θθ, θφ, φφ)
+  (channels 0–19); over (θ, φ) ``G3`` (value, θ, φ, θθ, θφ, φφ) then ``a, b, e,
+  f`` (value, θ, φ) (20–37); over φ ``c, s`` (value, φ) (38–41).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+import pmlrs
+from pmlrs import reference as ref
+
+__all__ = ["CASES", "Setup", "setup", "sample_steps", "batch_initial_states", "QUADROTOR_CHANNELS"]
+
+#: The four timed cases: (scenario, controller variant).
+CASES = (
+    ("tricycle-ellipse", "exact"),
+    ("tricycle-ellipse", "pml"),
+    ("quadrotor-spiral-descent", "exact"),
+    ("quadrotor-spiral-descent", "pml"),
+)
+
+#: Channels of the quadrotor's primitive vector (20 attitude + 18 tilt + 4 roll).
+QUADROTOR_CHANNELS = 42
+
+#: The primitives of each table group, in channel order, with their coordinates.
+_GROUPS = {
+    "tricycle": ((("theta",), ("cos", "sin")), (("w",), ("K",))),
+    "quadrotor": (
+        (("psi", "theta", "phi"), ("G1", "G2")),
+        (("theta", "phi"), ("G3", "a", "b", "e", "f")),
+        (("phi",), ("c", "s")),
+    ),
+}
+
+
+@dataclass(frozen=True)
+class Setup:
+    """Everything a peer needs for one case, as plain values and arrays.
+
+    Attributes
+    ----------
+    name, variant, plant : str
+        Scenario, controller variant, ``"tricycle"`` or ``"quadrotor"``.
+    x0 : ndarray (n_states,)
+    dt, t_end : float
+    params : tuple of float
+        ``(L, M)`` or ``(m, Ix, Iy, Iz, d, g)``.
+    gains : ndarray (n_outputs, 4)
+        ``F_i`` per output, zero-padded to 4 entries (``F_i[k]`` multiplies ``e_i^(k)``).
+    degrees : tuple of int
+        Relative degree of each output.
+    path : ndarray (4, n_positions)
+        The reference segment's ``c0, c1, a, b``: ``p = c0 + c1 β + a cos β + b sin β``.
+    beta0, rate, start : float
+        ``β = beta0 + rate (t − start)``.
+    rate_powers : ndarray (5,)
+        ``rate**k``, k = 0..4.
+    yaw : float
+        The constant reference of the outputs that are not positions (quadrotor ψ_r).
+    grids : tuple of ndarray
+        The PML vertices per coordinate: (θ, w) or (ψ, θ, φ).
+    periodic : tuple of bool
+        Per coordinate; a periodic one has period 2π (``period``).
+    period : float
+    tables : tuple of ndarray
+        The vertex tables of the groups (``pml`` variant; also built for ``exact``,
+        unused there): tricycle (13, 6), (13, 2); quadrotor (13, 7, 7, 20), (7, 7, 18), (7, 4).
+    """
+
+    name: str
+    variant: str
+    plant: str
+    x0: np.ndarray
+    dt: float
+    t_end: float
+    params: tuple
+    gains: np.ndarray
+    degrees: tuple
+    path: np.ndarray
+    beta0: float
+    rate: float
+    start: float
+    rate_powers: np.ndarray
+    yaw: float
+    grids: tuple
+    periodic: tuple
+    period: float
+    tables: tuple
+
+
+def sample_steps(dt: float, t_end: float) -> tuple[int, float]:
+    """``(n_regular, h_last)`` of SPEC §6: ``n = floor(t_end/dt + 1e-9)`` steps of dt, then
+    one step of ``h_last = t_end − n dt`` when that exceeds ``1e-9 dt`` (else 0)."""
+    n = math.floor(t_end / dt + 1e-9)
+    h_last = t_end - n * dt
+    return n, (h_last if h_last > 1e-9 * dt else 0.0)
+
+
+def _table(functions: dict, names: tuple, axes: tuple, grids: dict) -> np.ndarray:
+    """The multi-output vertex table of one group: every primitive's value, analytic first
+    and second partials sampled on the grid's vertices (C order), stacked on the last axis."""
+    mesh = np.meshgrid(*[grids[a] for a in axes], indexing="ij")
+    coords = dict(zip(axes, mesh))
+    samplers = []
+    for name in names:
+        fn = functions[name]
+        assert fn.axes == axes, (name, fn.axes, axes)
+        samplers += [fn.value, *fn.first.values(), *fn.second.values()]
+    return np.ascontiguousarray(
+        np.stack([np.broadcast_to(np.asarray(s(coords), dtype=np.float64), mesh[0].shape) for s in samplers], axis=-1)
+    )
+
+
+def setup(name: str, variant: str) -> Setup:
+    """The set-up of case ``(name, variant)``, taken from pmlrs and its NumPy reference."""
+    if variant not in ("exact", "pml"):
+        raise ValueError(f"the peers implement 'exact' and 'pml', got {variant!r}")
+    scenario = pmlrs.Scenario.named(name)
+    plant = scenario.plant
+    kind = type(plant).__name__.lower()
+    parameters = plant.parameters
+    if kind == "tricycle":
+        params = (float(parameters["L"]), float(parameters["M"]))
+        functions = ref.tricycle_functions(ref.TricycleParams(*params))
+        # the first-partial dict of each function must be in the layout order of the docstring
+        assert list(functions["cos"].first) == ["theta"] and list(functions["K"].first) == ["w"]
+    elif kind == "quadrotor":
+        params = tuple(float(parameters[k]) for k in ("m", "Ix", "Iy", "Iz", "d", "g"))
+        functions = ref.quadrotor_functions(ref.QuadrotorParams(*params))
+        assert list(functions["G1"].first) == ["psi", "theta", "phi"]
+        assert list(functions["G1"].second) == [
+            ("psi", "psi"), ("psi", "theta"), ("psi", "phi"), ("theta", "theta"), ("theta", "phi"), ("phi", "phi")
+        ]
+        assert list(functions["G3"].second) == [("theta", "theta"), ("theta", "phi"), ("phi", "phi")]
+    else:  # pragma: no cover
+        raise ValueError(f"no peer for the plant {plant!r}")
+
+    coordinates = plant.pml_coordinates  # {name: (boundary, vertices)}, in coordinate order
+    grids = {c: np.ascontiguousarray(v, dtype=np.float64) for c, (_, v) in coordinates.items()}
+    periodic = tuple(isinstance(b, tuple) and b[0] == "periodic" for b, _ in coordinates.values())
+    periods = {float(b[1]) for b, _ in coordinates.values() if isinstance(b, tuple)}
+    assert periods == {2 * math.pi}, periods
+    tables = tuple(_table(functions, names, axes, grids) for axes, names in _GROUPS[kind])
+
+    controller = pmlrs.Controller(plant, variant)
+    degrees = tuple(len(F) for F in controller.gains)
+    gains = np.zeros((len(degrees), 4))
+    for i, F in enumerate(controller.gains):
+        gains[i, : len(F)] = F
+
+    # the path of the NumPy reference's scenario (the same SPEC §7 coefficients as pmlrs's)
+    segments = ref.SCENARIOS[name].reference.segments
+    assert len(segments) == 1
+    seg = segments[0]
+    path = np.array([seg.c0, seg.c1, seg.a, seg.b], dtype=np.float64)
+    # the constant yaw as pmlrs has it (π/3 as Rust's FRAC_PI_3, 1 ulp from np.pi / 3)
+    live = scenario.reference.derivatives(0.0)
+    yaw = float(live[3][0]) if kind == "quadrotor" else 0.0
+    out = Setup(
+        name=name,
+        variant=variant,
+        plant=kind,
+        x0=np.array(scenario.initial_state, dtype=np.float64),
+        dt=float(scenario.dt),
+        t_end=float(scenario.t_end),
+        params=params,
+        gains=gains,
+        degrees=degrees,
+        path=path,
+        beta0=float(seg.beta0),
+        rate=float(seg.rate),
+        start=float(seg.start),
+        rate_powers=np.array([float(seg.rate) ** k for k in range(5)]),
+        yaw=yaw,
+        grids=tuple(grids.values()),
+        periodic=periodic,
+        period=2 * math.pi,
+        tables=tables,
+    )
+    _check_reference(out, scenario.reference)
+    return out
+
+
+def reference_derivatives(s: Setup, t: float) -> list[np.ndarray]:
+    """The peers' reference at ``t`` in Python (per output ``η_r^(0..r)``), to check against pmlrs's."""
+    beta = s.beta0 + s.rate * (t - s.start)
+    sn, cs = math.sin(beta), math.cos(beta)
+    dcos, dsin = (cs, -sn, -cs, sn), (sn, cs, -sn, -cs)
+    c0, c1, a, b = s.path
+    out = []
+    for i, r in enumerate(s.degrees):
+        if i < len(c0):
+            row = [c0[i] + c1[i] * beta + a[i] * cs + b[i] * sn]
+            for k in range(1, r + 1):
+                shape = a[i] * dcos[k % 4] + b[i] * dsin[k % 4]
+                row.append(s.rate_powers[k] * (shape + c1[i] if k == 1 else shape))
+        else:
+            row = [s.yaw] + [0.0] * r
+        out.append(np.array(row))
+    return out
+
+
+def _check_reference(s: Setup, live) -> None:
+    """The peers' reference formula and coefficients agree with pmlrs's reference to 1e-12."""
+    for t in np.linspace(0.0, s.t_end, 11):
+        for mine, theirs in zip(reference_derivatives(s, float(t)), live.derivatives(float(t))):
+            np.testing.assert_allclose(mine, np.asarray(theirs), rtol=1e-12, atol=1e-12)
+
+
+def batch_initial_states(x0: np.ndarray, count: int, seed: int = 0) -> np.ndarray:
+    """``count`` tricycle initial states around ``x0`` (as benches/bench_simulation.py draws them)."""
+    rng = np.random.default_rng(seed)
+    return x0 + rng.normal(scale=[1.0, 1.0, 0.1, 0.1, 0.2, 0.1], size=(count, 6))
