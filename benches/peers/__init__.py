@@ -239,3 +239,71 @@ def batch_initial_states(x0: np.ndarray, count: int, seed: int = 0) -> np.ndarra
     """``count`` tricycle initial states around ``x0`` (as benches/bench_simulation.py draws them)."""
     rng = np.random.default_rng(seed)
     return x0 + rng.normal(scale=[1.0, 1.0, 0.1, 0.1, 0.2, 0.1], size=(count, 6))
+
+
+def quadrotor_terms(P, p, q, r, zeta, xi, k, g):
+    """The quadrotor's Lie-term arithmetic (SPEC §4, §5) from its 42 primitive channels
+    ``P`` (layout above), the body rates, ``ζ, ξ``, the gyroscopic coefficients ``k``
+    and gravity: scalar Python that both peers compile (numba ``njit``, JAX tracing).
+
+    Returns ``(acc, jerk, drift, b_psi, ad0, G, J, W)``: the position outputs' second
+    and third derivatives and drift, the yaw drift, ψ̇, ``G = (G1, G2, G3)``, its
+    Jacobian rows ``J`` and ``W``'s entries ``(a, b, c, s, e, f)``.
+    """
+    G0, G1, G2 = P[0], P[10], P[20]
+    # J = ∂G/∂α (columns ψ, θ, φ)
+    J00, J01, J02 = P[1], P[2], P[3]
+    J10, J11, J12 = P[11], P[12], P[13]
+    J21, J22 = P[21], P[22]
+    # W, W_θ, W_φ: [[0, a, b], [0, c, -s], [1, e, f]]
+    a, a_t, a_f = P[26], P[27], P[28]
+    b, b_t, b_f = P[29], P[30], P[31]
+    e, e_t, e_f = P[32], P[33], P[34]
+    f, f_t, f_f = P[35], P[36], P[37]
+    c, c_f = P[38], P[39]
+    sn, s_f = P[40], P[41]
+    # ω̇0
+    w0 = k[0] * q * r
+    w1 = k[1] * r * p
+    w2 = k[2] * p * q
+    # α̇ = W ω
+    ad0 = a * q + b * r
+    ad1 = c * q + -sn * r
+    ad2 = p + e * q + f * r
+    # Ẇ = W_θ θ̇ + W_φ φ̇ (W_θ's c, s entries are 0)
+    Wd01 = a_t * ad1 + a_f * ad2
+    Wd02 = b_t * ad1 + b_f * ad2
+    Wd11 = c_f * ad2
+    Wd12 = -s_f * ad2
+    Wd21 = e_t * ad1 + e_f * ad2
+    Wd22 = f_t * ad1 + f_f * ad2
+    # Ġ = J α̇
+    gd0 = J00 * ad0 + J01 * ad1 + J02 * ad2
+    gd1 = J10 * ad0 + J11 * ad1 + J12 * ad2
+    gd2 = J21 * ad1 + J22 * ad2
+    # y = Ẇ ω + W ω̇0 (column 0 of Ẇ is 0, of W is (0, 0, 1))
+    y0 = Wd01 * q + Wd02 * r + (a * w1 + b * w2)
+    y1 = Wd11 * q + Wd12 * r + (c * w1 + -sn * w2)
+    y2 = Wd21 * q + Wd22 * r + (w0 + e * w1 + f * w2)
+    # [α̇ᵀ H_i α̇]_i, H_i symmetric (H_3 over θ, φ only)
+    h1 = (
+        ad0 * (P[4] * ad0 + P[5] * ad1 + P[6] * ad2)
+        + ad1 * (P[5] * ad0 + P[7] * ad1 + P[8] * ad2)
+        + ad2 * (P[6] * ad0 + P[8] * ad1 + P[9] * ad2)
+    )
+    h2 = (
+        ad0 * (P[14] * ad0 + P[15] * ad1 + P[16] * ad2)
+        + ad1 * (P[15] * ad0 + P[17] * ad1 + P[18] * ad2)
+        + ad2 * (P[16] * ad0 + P[18] * ad1 + P[19] * ad2)
+    )
+    h3 = ad1 * (P[23] * ad1 + P[24] * ad2) + ad2 * (P[24] * ad1 + P[25] * ad2)
+    acc = (G0 * zeta, G1 * zeta, g + G2 * zeta)
+    jerk = (G0 * xi + gd0 * zeta, G1 * xi + gd1 * zeta, G2 * xi + gd2 * zeta)
+    drift = (
+        gd0 * (2.0 * xi) + ((J00 * y0 + J01 * y1 + J02 * y2) + h1) * zeta,
+        gd1 * (2.0 * xi) + ((J10 * y0 + J11 * y1 + J12 * y2) + h2) * zeta,
+        gd2 * (2.0 * xi) + ((J21 * y1 + J22 * y2) + h3) * zeta,
+    )
+    b_psi = (Wd01 * q + Wd02 * r) + (a * w1 + b * w2)
+    J = ((J00, J01, J02), (J10, J11, J12), (0.0, J21, J22))
+    return acc, jerk, drift, b_psi, ad0, (G0, G1, G2), J, (a, b, c, sn, e, f)

@@ -40,7 +40,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 from jax import lax  # noqa: E402
 
-from . import Setup, sample_steps  # noqa: E402
+from . import Setup, quadrotor_terms, sample_steps  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
@@ -214,7 +214,7 @@ def _quadrotor_field(s: Setup):
     g_psi, g_theta, g_phi = s.grids
     t_att, t_tilt, t_roll = (jnp.asarray(T) for T in s.tables)
     period = s.period
-    k_p, k_q, k_r = (Iy - Iz) / Ix, (Iz - Ix) / Iy, (Ix - Iy) / Iz
+    k_p, k_q, k_r = k = (Iy - Iz) / Ix, (Iz - Ix) / Iy, (Ix - Iy) / Iz
     D0, D1, D2 = dd / Ix, dd / Iy, 1.0 / Iz
 
     if s.variant == "exact":
@@ -286,53 +286,7 @@ def _quadrotor_field(s: Setup):
         p, q, r = X[9], X[10], X[11]
         zeta, xi = X[12], X[13]
         P = primitives(psi, theta, phi)
-        G0, G1, G2 = P[0], P[10], P[20]
-        J00, J01, J02 = P[1], P[2], P[3]
-        J10, J11, J12 = P[11], P[12], P[13]
-        J21, J22 = P[21], P[22]
-        a, a_t, a_f = P[26], P[27], P[28]
-        b, b_t, b_f = P[29], P[30], P[31]
-        e, e_t, e_f = P[32], P[33], P[34]
-        f, f_t, f_f = P[35], P[36], P[37]
-        c, c_f = P[38], P[39]
-        sn, s_f = P[40], P[41]
-        w0 = k_p * q * r
-        w1 = k_q * r * p
-        w2 = k_r * p * q
-        ad0 = a * q + b * r
-        ad1 = c * q + -sn * r
-        ad2 = p + e * q + f * r
-        Wd01 = a_t * ad1 + a_f * ad2
-        Wd02 = b_t * ad1 + b_f * ad2
-        Wd11 = c_f * ad2
-        Wd12 = -s_f * ad2
-        Wd21 = e_t * ad1 + e_f * ad2
-        Wd22 = f_t * ad1 + f_f * ad2
-        gd0 = J00 * ad0 + J01 * ad1 + J02 * ad2
-        gd1 = J10 * ad0 + J11 * ad1 + J12 * ad2
-        gd2 = J21 * ad1 + J22 * ad2
-        y0 = Wd01 * q + Wd02 * r + (a * w1 + b * w2)
-        y1 = Wd11 * q + Wd12 * r + (c * w1 + -sn * w2)
-        y2 = Wd21 * q + Wd22 * r + (w0 + e * w1 + f * w2)
-        h1 = (
-            ad0 * (P[4] * ad0 + P[5] * ad1 + P[6] * ad2)
-            + ad1 * (P[5] * ad0 + P[7] * ad1 + P[8] * ad2)
-            + ad2 * (P[6] * ad0 + P[8] * ad1 + P[9] * ad2)
-        )
-        h2 = (
-            ad0 * (P[14] * ad0 + P[15] * ad1 + P[16] * ad2)
-            + ad1 * (P[15] * ad0 + P[17] * ad1 + P[18] * ad2)
-            + ad2 * (P[16] * ad0 + P[18] * ad1 + P[19] * ad2)
-        )
-        h3 = ad1 * (P[23] * ad1 + P[24] * ad2) + ad2 * (P[24] * ad1 + P[25] * ad2)
-        acc = (G0 * zeta, G1 * zeta, g + G2 * zeta)
-        jerk = (G0 * xi + gd0 * zeta, G1 * xi + gd1 * zeta, G2 * xi + gd2 * zeta)
-        drift = (
-            gd0 * (2.0 * xi) + ((J00 * y0 + J01 * y1 + J02 * y2) + h1) * zeta,
-            gd1 * (2.0 * xi) + ((J10 * y0 + J11 * y1 + J12 * y2) + h2) * zeta,
-            gd2 * (2.0 * xi) + ((J21 * y1 + J22 * y2) + h3) * zeta,
-        )
-        b_psi = (Wd01 * q + Wd02 * r) + (a * w1 + b * w2)
+        acc, jerk, drift, b_psi, ad0, Gs, Js, (a, b, c, sn, e, f) = quadrotor_terms(P, p, q, r, zeta, xi, k, g)
         beta = beta0 + rate * (t - start)
         sb, cb = jnp.sin(beta), jnp.cos(beta)
         rhs = []
@@ -349,8 +303,6 @@ def _quadrotor_field(s: Setup):
             fb = fb + F[i][3] * (own[3] - ref[3])
             rhs.append((ref[4] - fb) - drift[i])
         rhs.append((0.0 - (F[3][0] * (psi - yaw) + F[3][1] * (ad0 - 0.0))) - b_psi)
-        Js = ((J00, J01, J02), (J10, J11, J12), (0.0, J21, J22))
-        Gs = (G0, G1, G2)
         A = []
         for i in range(3):
             Ji0, Ji1, Ji2 = Js[i]

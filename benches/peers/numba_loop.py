@@ -23,7 +23,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from . import QUADROTOR_CHANNELS, Setup, sample_steps
+from . import QUADROTOR_CHANNELS, Setup, quadrotor_terms, sample_steps
 
 __all__ = ["make_case", "NumbaCase"]
 
@@ -296,8 +296,9 @@ def _quadrotor_field(s: Setup):
     t_att, t_tilt, t_roll = s.tables
     period = s.period
     # ω̇0 coefficients and D = diag(d/Ix, d/Iy, 1/Iz)
-    k_p, k_q, k_r = (Iy - Iz) / Ix, (Iz - Ix) / Iy, (Ix - Iy) / Iz
+    k_p, k_q, k_r = k = (Iy - Iz) / Ix, (Iz - Ix) / Iy, (Ix - Iy) / Iz
     D0, D1, D2 = dd / Ix, dd / Iy, 1.0 / Iz
+    terms = njit(inline="always")(quadrotor_terms)
     n_ch = QUADROTOR_CHANNELS
     o_A, o_r, o_ref = n_ch, n_ch + 16, n_ch + 20  # work: channels, A (4×4), r (4), reference (3×5)
 
@@ -377,61 +378,7 @@ def _quadrotor_field(s: Setup):
         zeta, xi = X[12], X[13]
         P = work
         primitives(psi, theta, phi, P)
-        G0, G1, G2 = P[0], P[10], P[20]
-        # J = ∂G/∂α (columns ψ, θ, φ)
-        J00, J01, J02 = P[1], P[2], P[3]
-        J10, J11, J12 = P[11], P[12], P[13]
-        J20, J21, J22 = 0.0, P[21], P[22]
-        # W, W_θ, W_φ: [[0, a, b], [0, c, -s], [1, e, f]]
-        a, a_t, a_f = P[26], P[27], P[28]
-        b, b_t, b_f = P[29], P[30], P[31]
-        e, e_t, e_f = P[32], P[33], P[34]
-        f, f_t, f_f = P[35], P[36], P[37]
-        c, c_f = P[38], P[39]
-        sn, s_f = P[40], P[41]
-        # ω̇0
-        w0 = k_p * q * r
-        w1 = k_q * r * p
-        w2 = k_r * p * q
-        # α̇ = W ω
-        ad0 = a * q + b * r
-        ad1 = c * q + -sn * r
-        ad2 = p + e * q + f * r
-        # Ẇ = W_θ θ̇ + W_φ φ̇ (W_θ's c, s entries are 0)
-        Wd01 = a_t * ad1 + a_f * ad2
-        Wd02 = b_t * ad1 + b_f * ad2
-        Wd11 = c_f * ad2
-        Wd12 = -s_f * ad2
-        Wd21 = e_t * ad1 + e_f * ad2
-        Wd22 = f_t * ad1 + f_f * ad2
-        # Ġ = J α̇
-        gd0 = J00 * ad0 + J01 * ad1 + J02 * ad2
-        gd1 = J10 * ad0 + J11 * ad1 + J12 * ad2
-        gd2 = J21 * ad1 + J22 * ad2
-        # y = Ẇ ω + W ω̇0 (column 0 of Ẇ is 0, of W is (0, 0, 1))
-        y0 = Wd01 * q + Wd02 * r + (a * w1 + b * w2)
-        y1 = Wd11 * q + Wd12 * r + (c * w1 + -sn * w2)
-        y2 = Wd21 * q + Wd22 * r + (w0 + e * w1 + f * w2)
-        # [α̇ᵀ H_i α̇]_i, H_i symmetric (H_3 over θ, φ only)
-        h1 = (
-            ad0 * (P[4] * ad0 + P[5] * ad1 + P[6] * ad2)
-            + ad1 * (P[5] * ad0 + P[7] * ad1 + P[8] * ad2)
-            + ad2 * (P[6] * ad0 + P[8] * ad1 + P[9] * ad2)
-        )
-        h2 = (
-            ad0 * (P[14] * ad0 + P[15] * ad1 + P[16] * ad2)
-            + ad1 * (P[15] * ad0 + P[17] * ad1 + P[18] * ad2)
-            + ad2 * (P[16] * ad0 + P[18] * ad1 + P[19] * ad2)
-        )
-        h3 = ad1 * (P[23] * ad1 + P[24] * ad2) + ad2 * (P[24] * ad1 + P[25] * ad2)
-        # output derivatives p^(2), p^(3)
-        p2_0, p2_1, p2_2 = G0 * zeta, G1 * zeta, g + G2 * zeta
-        p3_0, p3_1, p3_2 = G0 * xi + gd0 * zeta, G1 * xi + gd1 * zeta, G2 * xi + gd2 * zeta
-        # drift b
-        bp0 = gd0 * (2.0 * xi) + ((J00 * y0 + J01 * y1 + J02 * y2) + h1) * zeta
-        bp1 = gd1 * (2.0 * xi) + ((J10 * y0 + J11 * y1 + J12 * y2) + h2) * zeta
-        bp2 = gd2 * (2.0 * xi) + ((J21 * y1 + J22 * y2) + h3) * zeta
-        b_psi = (Wd01 * q + Wd02 * r) + (a * w1 + b * w2)
+        acc, jerk, drift, b_psi, ad0, Gs, Js, (a, b, c, sn, e, f) = terms(P, p, q, r, zeta, xi, k, g)
         # the reference (SPEC §7): a harmonic path for (x, y, z), a constant yaw
         beta = beta0 + rate * (t - start)
         sb, cb = math.sin(beta), math.cos(beta)
@@ -446,9 +393,6 @@ def _quadrotor_field(s: Setup):
         r_ = work[o_r : o_r + 4]
         pos = (X[0], X[1], X[2])
         vel = (v1, v2, v3)
-        acc = (p2_0, p2_1, p2_2)
-        jerk = (p3_0, p3_1, p3_2)
-        drift = (bp0, bp1, bp2)
         for i in range(3):
             fb = (
                 F[i, 0] * (pos[i] - R[5 * i])
@@ -460,8 +404,6 @@ def _quadrotor_field(s: Setup):
         r_[3] = (0.0 - (F[3, 0] * (psi - yaw) + F[3, 1] * (ad0 - 0.0))) - b_psi
         # A = [[G | ζ J W D], [0 | W_1 D]]; (J W)[i, k] with W's columns (0,0,1), (a,c,e), (b,-s,f)
         A = work[o_A : o_A + 16].reshape((4, 4))
-        Js = ((J00, J01, J02), (J10, J11, J12), (J20, J21, J22))
-        Gs = (G0, G1, G2)
         for i in range(3):
             Ji0, Ji1, Ji2 = Js[i]
             A[i, 0] = Gs[i]
