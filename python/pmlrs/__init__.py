@@ -33,6 +33,7 @@ _LAZY = {
     "ProgramError": "pmlrs.symbolic",
     "plants": None,  # the module pmlrs.plants
     "symbolic": None,  # the module pmlrs.symbolic
+    "control": None,  # the module pmlrs.control (python-control, an extra)
 }
 
 
