@@ -202,3 +202,11 @@ def test_the_core_refuses_a_program_with_a_bad_actuation(actuation, message):
     program["actuation"] = actuation
     with pytest.raises(pmlrs.ControlError, match=message):
         pmlrs._core.program_plant(json.dumps(program))
+
+
+def test_limits_take_numpy_bounds():
+    a = pmlrs.simulate("tricycle-ellipse", "pml", t_end=2.0, limits={"u2": np.array([-0.3, 0.3])})
+    b = pmlrs.simulate("tricycle-ellipse", "pml", t_end=2.0, limits={"u2": (-0.3, np.float64(0.3))})
+    c = pmlrs.simulate("tricycle-ellipse", "pml", t_end=2.0, limits={"u2": np.float64(0.3)})
+    np.testing.assert_array_equal(a.state, b.state)
+    np.testing.assert_array_equal(a.state, c.state)

@@ -17,6 +17,7 @@ Examples
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -252,7 +253,7 @@ def _limit_specs(limits: object) -> list[tuple[str, float, float]]:
     for name, bounds in limits.items():
         if not isinstance(name, str):
             raise TypeError(f"limits: a physical input name must be a str, got {name!r}")
-        if isinstance(bounds, Sequence) and not isinstance(bounds, str):
+        if not isinstance(bounds, (str, numbers.Real)) and hasattr(bounds, "__len__"):  # a pair, array included
             if len(bounds) != 2:
                 raise TypeError(f"limits[{name!r}] must be (lo, hi) or a bound b for (-b, b), got {bounds!r}")
             lo, hi = real(f"limits[{name!r}][0]", bounds[0]), real(f"limits[{name!r}][1]", bounds[1])
