@@ -110,6 +110,8 @@ pub(crate) struct Limiter {
     active: Vec<bool>,
     direction: Vec<f64>,
     probe: Probe,
+    /// Whether `probe` holds the `c`, `d` of the state the next [`apply`](Self::apply) sees.
+    fresh: bool,
     /// Samples at which each physical input's limit was active.
     counts: Vec<u64>,
     samples: u64,
@@ -171,6 +173,7 @@ impl Limiter {
                 c: vec![0.0; count],
                 d: vec![0.0; count],
             },
+            fresh: false,
             counts: vec![0; p],
             samples: 0,
         }))
@@ -182,7 +185,11 @@ impl Limiter {
     pub(crate) fn apply<L: LoopParts>(&mut self, parts: &mut L, state: &[f64], mu: &[f64]) -> bool {
         self.state.copy_from_slice(state);
         self.mu.copy_from_slice(mu);
-        self.probe.read_off(parts, &self.bounds, state, Some(mu));
+        // c and d depend on the state alone, and the sample's projection just read
+        // them off at this state (its chain states are the probe's own)
+        if !std::mem::take(&mut self.fresh) {
+            self.probe.read_off(parts, &self.bounds, state, Some(mu));
+        }
         for (k, bound) in self.bounds.iter().enumerate() {
             let (c, d) = (self.probe.c[k], self.probe.d[k]);
             let value = match bound.via {
@@ -207,7 +214,11 @@ impl Limiter {
     /// states that push further out are set to 0. (A chain-actuated input
     /// depends on the state alone, so μ is 0 here.)
     pub(crate) fn project<L: LoopParts>(&mut self, parts: &mut L, state: &mut [f64]) {
+        if !self.bounds.iter().any(|b| matches!(b.via, Via::Chain(_))) {
+            return;
+        }
         self.probe.read_off(parts, &self.bounds, state, None);
+        self.fresh = true;
         for (k, bound) in self.bounds.iter().enumerate() {
             let Via::Chain(chain) = &bound.via else {
                 continue;
