@@ -246,7 +246,8 @@ pub struct PyEllipse;
 #[pymethods]
 impl PyEllipse {
     #[new]
-    #[pyo3(signature = (semi_axes = [10.0, 25.0], omega = 0.1, centre = [0.0, 0.0]))]
+    #[pyo3(signature = (semi_axes = [10.0, 25.0], omega = 0.1, centre = [0.0, 0.0]),
+           text_signature = "(semi_axes=(10.0, 25.0), omega=0.1, centre=(0.0, 0.0))")]
     fn new(
         py: Python<'_>,
         semi_axes: [f64; 2],
@@ -378,7 +379,8 @@ pub struct PySpiral;
 #[pymethods]
 impl PySpiral {
     #[new]
-    #[pyo3(signature = (vertical_rate = -0.1, radius = 0.5, angular_rate = 0.5, z0 = -1.0, yaw = FRAC_PI_3))]
+    #[pyo3(signature = (vertical_rate = -0.1, radius = 0.5, angular_rate = 0.5, z0 = -1.0, yaw = FRAC_PI_3),
+           text_signature = "(vertical_rate=-0.1, radius=0.5, angular_rate=0.5, z0=-1.0, yaw=1.0471975511965976)")]
     fn new(
         py: Python<'_>,
         vertical_rate: f64,
@@ -451,7 +453,8 @@ pub struct PyChaoticTricycle;
 impl PyChaoticTricycle {
     #[new]
     #[pyo3(signature = (V = 1.0, k = 0.02, tau = 0.1, sigma = 10.0, rho = 28.0, beta = 8.0 / 3.0,
-                        initial_state = [0.0, 0.0, FRAC_PI_2, 1.0, 1.0, 1.0]))]
+                        initial_state = [0.0, 0.0, FRAC_PI_2, 1.0, 1.0, 1.0]),
+           text_signature = "(V=1.0, k=0.02, tau=0.1, sigma=10.0, rho=28.0, beta=2.6666666666666665, initial_state=(0.0, 0.0, 1.5707963267948966, 1.0, 1.0, 1.0))")]
     #[allow(non_snake_case, clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -503,7 +506,8 @@ pub struct PyChaoticQuadrotor;
 impl PyChaoticQuadrotor {
     #[new]
     #[pyo3(signature = (tau = 0.05, scale = 0.05, origin = [0.0, 0.0, -1.0], sigma = 10.0, rho = 28.0,
-                        beta = 8.0 / 3.0, initial_state = [1.0, 1.0, 1.0]))]
+                        beta = 8.0 / 3.0, initial_state = [1.0, 1.0, 1.0]),
+           text_signature = "(tau=0.05, scale=0.05, origin=(0.0, 0.0, -1.0), sigma=10.0, rho=28.0, beta=2.6666666666666665, initial_state=(1.0, 1.0, 1.0))")]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,

@@ -65,3 +65,28 @@ def test_a_chain_rate_too_small_for_a_finite_duration_names_rate(rate):
     # It used to report "start must be finite, got nan", an internal field.
     with pytest.raises(pmlrs.ControlError, match=r"^rate must be large enough that the chain takes a finite time"):
         pmlrs.references.QuarterEllipseChain(rate=rate)
+
+
+def test_no_public_signature_renders_ellipsis():
+    """Issue 14's trap: pyo3 shows defaults it cannot print as ``Ellipsis``; every public
+    constructor and function of the core says its defaults."""
+    import inspect
+
+    from pmlrs import _core
+
+    bad = []
+    for name in dir(_core):
+        obj = getattr(_core, name)
+        if name.startswith("_") or not callable(obj):
+            continue
+        members = [(name, obj)] + [
+            (f"{name}.{m}", getattr(obj, m)) for m in dir(obj) if isinstance(obj, type) and not m.startswith("_")
+        ]
+        for label, f in members:
+            try:
+                signature = str(inspect.signature(f))
+            except (TypeError, ValueError):
+                continue
+            if "Ellipsis" in signature:
+                bad.append(f"{label}{signature}")
+    assert not bad, bad
