@@ -307,3 +307,41 @@ def quadrotor_terms(P, p, q, r, zeta, xi, k, g):
     b_psi = (Wd01 * q + Wd02 * r) + (a * w1 + b * w2)
     J = ((J00, J01, J02), (J10, J11, J12), (0.0, J21, J22))
     return acc, jerk, drift, b_psi, ad0, (G0, G1, G2), J, (a, b, c, sn, e, f)
+
+
+def tricycle_constants(s: Setup) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """The path coefficients and gains :func:`tricycle_terms` takes, as tuples of floats."""
+    (c0x, c0y), (c1x, c1y), (ax, ay), (bx, by) = (tuple(float(v) for v in row) for row in s.path)
+    rp = tuple(float(v) for v in s.rate_powers[1:4])
+    gains = tuple(float(v) for row in s.gains for v in row[:3])
+    return (c0x, c0y, c1x, c1y, ax, ay, bx, by, *rp), gains
+
+
+def tricycle_terms(x, y, u, nu, P, sb, cb, beta, path, F):
+    """The tricycle's tracking law (SPEC §3, §5, §7) from its primitives ``P = (C, C1, C2,
+    S, S1, S2, K, K1)``, ``sin β, cos β, β`` of the reference path, the path's
+    coefficients ``(c0x, c0y, c1x, c1y, ax, ay, bx, by, rp1, rp2, rp3)`` and the gains
+    ``(Fx0, Fx1, Fx2, Fy0, Fy1, Fy2)``: scalar Python that both peers compile.
+
+    Returns ``(A, v − b)``: the decoupling matrix row-major and the right-hand side.
+    """
+    C, C1, C2, S, S1, S2, K, K1 = P
+    c0x, c0y, c1x, c1y, ax, ay, bx, by, rp1, rp2, rp3 = path
+    Fx0, Fx1, Fx2, Fy0, Fy1, Fy2 = F
+    u2 = u * u
+    u3 = u * u * u
+    # the reference path and its derivatives (SPEC §7)
+    xr0 = c0x + c1x * beta + ax * cb + bx * sb
+    xr1 = rp1 * (ax * -sb + bx * cb + c1x)
+    xr2 = rp2 * (ax * -cb + bx * -sb)
+    xr3 = rp3 * (ax * sb + bx * -cb)
+    yr0 = c0y + c1y * beta + ay * cb + by * sb
+    yr1 = rp1 * (ay * -sb + by * cb + c1y)
+    yr2 = rp2 * (ay * -cb + by * -sb)
+    yr3 = rp3 * (ay * sb + by * -cb)
+    # the tracking law (SPEC §5) on the Lie terms (SPEC §3)
+    vx = xr3 - (Fx0 * (x - xr0) + Fx1 * (C * u - xr1) + Fx2 * (C * nu + C1 * K * u2 - xr2))
+    vy = yr3 - (Fy0 * (y - yr0) + Fy1 * (S * u - yr1) + Fy2 * (S * nu + S1 * K * u2 - yr2))
+    b0 = C2 * K * K * u3 + 3.0 * C1 * K * u * nu
+    b1 = S2 * K * K * u3 + 3.0 * S1 * K * u * nu
+    return (C, C1 * K1 * u2, S, S1 * K1 * u2), (vx - b0, vy - b1)

@@ -40,7 +40,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 from jax import lax  # noqa: E402
 
-from . import Setup, quadrotor_terms, sample_steps  # noqa: E402
+from . import Setup, quadrotor_terms, sample_steps, tricycle_constants, tricycle_terms  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
@@ -149,10 +149,8 @@ def eliminate(A: list, r: list):
 # ---------------------------------------------------------------------------
 def _tricycle_field(s: Setup):
     L, M = s.params
-    F = [[float(v) for v in row] for row in s.gains]
-    (c0x, c0y), (c1x, c1y), (ax, ay), (bx, by) = (tuple(float(v) for v in row) for row in s.path)
+    path, gains = tricycle_constants(s)
     beta0, rate, start = s.beta0, s.rate, s.start
-    rp1, rp2, rp3 = (float(v) for v in s.rate_powers[1:4])
     g_theta, g_w = s.grids
     t_theta, t_w = (jnp.asarray(T) for T in s.tables)
     period = s.period
@@ -177,24 +175,10 @@ def _tricycle_field(s: Setup):
 
     def field(t, X):
         x, y, theta, w, u, nu = (X[i] for i in range(6))
-        C, C1, C2, S, S1, S2, K, K1 = primitives(theta, w)
-        u2 = u * u
-        u3 = u * u * u
         beta = beta0 + rate * (t - start)
-        sb, cb = jnp.sin(beta), jnp.cos(beta)
-        xr0 = c0x + c1x * beta + ax * cb + bx * sb
-        xr1 = rp1 * (ax * -sb + bx * cb + c1x)
-        xr2 = rp2 * (ax * -cb + bx * -sb)
-        xr3 = rp3 * (ax * sb + bx * -cb)
-        yr0 = c0y + c1y * beta + ay * cb + by * sb
-        yr1 = rp1 * (ay * -sb + by * cb + c1y)
-        yr2 = rp2 * (ay * -cb + by * -sb)
-        yr3 = rp3 * (ay * sb + by * -cb)
-        vx = xr3 - (F[0][0] * (x - xr0) + F[0][1] * (C * u - xr1) + F[0][2] * (C * nu + C1 * K * u2 - xr2))
-        vy = yr3 - (F[1][0] * (y - yr0) + F[1][1] * (S * u - yr1) + F[1][2] * (S * nu + S1 * K * u2 - yr2))
-        b0 = C2 * K * K * u3 + 3.0 * C1 * K * u * nu
-        b1 = S2 * K * K * u3 + 3.0 * S1 * K * u * nu
-        (mu1, mu2), det = eliminate([[C, C1 * K1 * u2], [S, S1 * K1 * u2]], [vx - b0, vy - b1])
+        (a00, a01, a10, a11), rhs = tricycle_terms(
+            x, y, u, nu, primitives(theta, w), jnp.sin(beta), jnp.cos(beta), beta, path, gains)
+        (mu1, mu2), det = eliminate([[a00, a01], [a10, a11]], list(rhs))
         dX = jnp.stack([u * jnp.cos(theta), u * jnp.sin(theta), u * (jnp.tan(M * jnp.tanh(w)) / L), mu2, nu, mu1])
         return dX, det
 

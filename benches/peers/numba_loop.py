@@ -23,7 +23,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from . import QUADROTOR_CHANNELS, Setup, quadrotor_terms, sample_steps
+from . import QUADROTOR_CHANNELS, Setup, quadrotor_terms, sample_steps, tricycle_constants, tricycle_terms
 
 __all__ = ["make_case", "NumbaCase"]
 
@@ -190,12 +190,9 @@ def _driver(field, n_x, n_work):
 # ---------------------------------------------------------------------------
 def _tricycle_field(s: Setup):
     L, M = s.params
-    F = s.gains
-    Fx0, Fx1, Fx2 = F[0, 0], F[0, 1], F[0, 2]
-    Fy0, Fy1, Fy2 = F[1, 0], F[1, 1], F[1, 2]
-    (c0x, c0y), (c1x, c1y), (ax, ay), (bx, by) = s.path
+    path, gains = tricycle_constants(s)
     beta0, rate, start = s.beta0, s.rate, s.start
-    rp1, rp2, rp3 = s.rate_powers[1], s.rate_powers[2], s.rate_powers[3]
+    terms = njit(inline="always")(tricycle_terms)
     g_theta, g_w = s.grids
     t_theta, t_w = s.tables
     period = s.period
@@ -233,28 +230,9 @@ def _tricycle_field(s: Setup):
     @njit
     def field(t, X, dX, work):
         x, y, theta, w, u, nu = X[0], X[1], X[2], X[3], X[4], X[5]
-        C, C1, C2, S, S1, S2, K, K1 = primitives(theta, w)
-        u2 = u * u
-        u3 = u * u * u
-        # the reference path and its derivatives (SPEC §7)
         beta = beta0 + rate * (t - start)
-        sb, cb = math.sin(beta), math.cos(beta)
-        xr0 = c0x + c1x * beta + ax * cb + bx * sb
-        xr1 = rp1 * (ax * -sb + bx * cb + c1x)
-        xr2 = rp2 * (ax * -cb + bx * -sb)
-        xr3 = rp3 * (ax * sb + bx * -cb)
-        yr0 = c0y + c1y * beta + ay * cb + by * sb
-        yr1 = rp1 * (ay * -sb + by * cb + c1y)
-        yr2 = rp2 * (ay * -cb + by * -sb)
-        yr3 = rp3 * (ay * sb + by * -cb)
-        # the tracking law (SPEC §5) on the Lie terms (SPEC §3)
-        vx = xr3 - (Fx0 * (x - xr0) + Fx1 * (C * u - xr1) + Fx2 * (C * nu + C1 * K * u2 - xr2))
-        vy = yr3 - (Fy0 * (y - yr0) + Fy1 * (S * u - yr1) + Fy2 * (S * nu + S1 * K * u2 - yr2))
-        b0 = C2 * K * K * u3 + 3.0 * C1 * K * u * nu
-        b1 = S2 * K * K * u3 + 3.0 * S1 * K * u * nu
-        a00, a01 = C, C1 * K1 * u2
-        a10, a11 = S, S1 * K1 * u2
-        r0, r1 = vx - b0, vy - b1
+        (a00, a01, a10, a11), (r0, r1) = terms(
+            x, y, u, nu, primitives(theta, w), math.sin(beta), math.cos(beta), beta, path, gains)
         # μ = A⁻¹ (v − b), 2×2 elimination with partial pivoting
         det = 1.0
         if abs(a10) > abs(a00):
