@@ -295,3 +295,24 @@ def test_a_run_that_stops_early_exits_1_after_its_summary():
     assert proc.returncode == 1, proc.stderr
     assert "status diverged" in proc.stdout and "state diverged at t=4.0" in proc.stdout
     assert pmlrs_cli("run", "tricycle-ellipse", "--t-end", "1", "-q").returncode == 0
+
+
+def test_an_interrupt_landing_in_a_finalizer_still_ends_the_command(monkeypatch, capsys):
+    """Ctrl-C raised inside ``__del__`` or a weakref callback is only reported ("Exception
+    ignored") by Python; the command delivers it again and exits 130 without a traceback."""
+    from pmlrs import cli
+
+    class Finalizer:
+        def __del__(self):
+            raise KeyboardInterrupt
+
+    def command(args):
+        Finalizer()  # collected at once: its KeyboardInterrupt is unraisable
+        for _ in range(10**7):  # the re-delivered interrupt lands here
+            pass
+        return 0
+
+    monkeypatch.setattr(cli, "_cmd_list", command)
+    assert cli.main(["list"]) == 130
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and err.strip().splitlines()[-1] == "pmlrs: interrupted"
