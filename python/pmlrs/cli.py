@@ -24,15 +24,11 @@ files is refused, never deleted.
 
 from __future__ import annotations
 
-import _thread
 import argparse
-import functools
 import math
 import os
 import re
-import signal
 import sys
-import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -447,24 +443,11 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _redeliver_interrupt(unraisable: Any, default: Any) -> None:
-    """A Ctrl-C that lands in a weakref callback or ``__del__`` cannot propagate from
-    there (Python prints "Exception ignored" and goes on): deliver it again, so that it
-    is raised where it can end the command. Anything else goes to ``default``."""
-    if not issubclass(unraisable.exc_type, KeyboardInterrupt):
-        default(unraisable)
-        return
-    # from another thread, a moment later, when this hook has returned: raised in here, it
-    # would be ignored again (if it is, this hook runs again)
-    timer = threading.Timer(0.01, _thread.interrupt_main, args=(signal.SIGINT,))
-    timer.daemon = True
-    timer.start()
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``pmlrs`` command line; returns the exit status."""
-    previous = sys.unraisablehook
-    sys.unraisablehook = functools.partial(_redeliver_interrupt, default=previous)
+    from pmlrs import _interrupts
+
+    previous = _interrupts.install()  # a Ctrl-C Python could only report still ends the command
     try:
         return _main(argv)
     finally:

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from pmlrs import _plants
+from pmlrs import _interrupts, _plants
 
 Simulator = Callable[[str, str, "float | None", "Mapping[str, Any] | None"], Any]
 
@@ -146,7 +146,8 @@ def _run_tasks(
             return
         ctx = multiprocessing.get_context("spawn")
         # no more workers than tasks: an absurd --jobs neither overflows the pool's queue nor spawns idle processes
-        pool = cf.ProcessPoolExecutor(max_workers=max(1, min(jobs, len(tasks))), mp_context=ctx)
+        pool = cf.ProcessPoolExecutor(max_workers=max(1, min(jobs, len(tasks))), mp_context=ctx,
+                                      initializer=_interrupts.install)
         try:
             pending = {pool.submit(fn, arg): arg for fn, arg in tasks}
             while pending:
