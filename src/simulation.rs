@@ -436,7 +436,8 @@ fn result_dict<'py>(
     let put = |suffix: &str, m: pml_core::ErrorMetrics| -> PyResult<()> {
         metrics.set_item(format!("final_{suffix}"), m.final_error)?;
         metrics.set_item(format!("max_{suffix}"), m.max_error)?;
-        metrics.set_item(format!("rms_{suffix}"), m.rms_error)
+        metrics.set_item(format!("rms_{suffix}"), m.rms_error)?;
+        metrics.set_item(format!("settled_{suffix}"), m.settled_error)
     };
     put("error", result.metrics.position)?;
     for (name, extra) in &result.metrics.extra {

@@ -13,6 +13,7 @@ batch kernels too, and the statuses are checked through ``record_every`` and
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import signal
 import threading
@@ -138,7 +139,9 @@ def test_a_run_stopped_mid_way_keeps_its_strided_samples_and_the_last(every):
     np.testing.assert_array_equal(strided.t, full.t[keep])
     np.testing.assert_array_equal(strided.state, full.state[keep])
     np.testing.assert_array_equal(strided.mu, full.mu[keep])
-    assert strided.metrics == full.metrics  # metrics always use every sample
+    # metrics always use every sample; stopped at t = 6.19 < t_end / 2, no settled error
+    assert strided.metrics.keys() == full.metrics.keys() and math.isnan(full.metrics["settled_error"])
+    np.testing.assert_array_equal(list(strided.metrics.values()), list(full.metrics.values()))
 
 
 def test_non_finite_references_stop_as_singular_not_nan():

@@ -82,6 +82,18 @@ def test_awkward_numbers_round_trip(results, tmp_path, suffix):
 
 
 @pytest.mark.parametrize("suffix", SUFFIXES)
+def test_settled_metrics_round_trip_and_files_without_them_load(results, tmp_path, suffix):
+    res = results[2]
+    assert {"settled_error", "settled_yaw_error"} <= set(res.metrics)
+    res.save(tmp_path / f"new{suffix}")
+    assert io.load(tmp_path / f"new{suffix}").metrics == res.metrics
+    # a file of a pmlrs before settled_error, without the keys
+    old = dataclasses.replace(res, metrics={k: v for k, v in res.metrics.items() if not k.startswith("settled_")})
+    io.save_result(old, tmp_path / f"old{suffix}")
+    assert_results_equal(old, io.load(tmp_path / f"old{suffix}"))
+
+
+@pytest.mark.parametrize("suffix", SUFFIXES)
 def test_metadata_is_recorded(results, tmp_path, suffix):
     res = results[0]
     path = tmp_path / f"m{suffix}"

@@ -29,7 +29,7 @@ def test_a_plant_describes_its_metrics_and_pml_coordinates(plant, positions, met
         np.testing.assert_array_equal(pmlrs.Controller(plant, "pml").grids[name], vertices)
     run = pmlrs.simulate(pmlrs.Scenario.named(
         "tricycle-ellipse" if plant.name == "tricycle" else "quadrotor-spiral-descent"), "exact", t_end=0.1)
-    expected = {f"{k}_{m}error" for k in ("final", "max", "rms") for m in ["", *(f"{n}_" for n in metrics)]}
+    expected = {f"{k}_{m}error" for k in ("final", "max", "rms", "settled") for m in ["", *(f"{n}_" for n in metrics)]}
     assert set(run.metrics) == expected
 
 

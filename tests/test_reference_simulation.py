@@ -145,7 +145,9 @@ def test_metrics_tricycle():
     assert res.metrics["max_error"] == pytest.approx(max(norms), rel=1e-14)
     rms = math.sqrt(sum(n * n for n in norms) / len(norms))  # plain mean, t = 0 and t_end included
     assert res.metrics["rms_error"] == pytest.approx(rms, rel=1e-14)
-    assert set(res.metrics) == {"final_error", "max_error", "rms_error"}
+    # t = 0.55 .. 1.03, from t_end / 2 = 0.515 on
+    assert res.metrics["settled_error"] == pytest.approx(max(norms[11:]), rel=1e-14)
+    assert set(res.metrics) == {"final_error", "max_error", "rms_error", "settled_error"}
 
 
 def test_metrics_quadrotor_include_yaw():
@@ -160,15 +162,32 @@ def test_metrics_quadrotor_include_yaw():
     assert res.metrics["final_yaw_error"] == pytest.approx(yaw[-1], rel=1e-14)
     assert res.metrics["max_yaw_error"] == pytest.approx(np.pi / 3, rel=1e-14)  # at t = 0
     assert res.metrics["rms_yaw_error"] == pytest.approx(math.sqrt(sum(y * y for y in yaw) / len(yaw)), rel=1e-14)
+    # t = 0.26 .. 0.52, from t_end / 2 on
+    assert res.metrics["settled_error"] == pytest.approx(max(norms[6:]), rel=1e-14)
+    assert res.metrics["settled_yaw_error"] == pytest.approx(max(yaw[6:]), rel=1e-14)
     # the yaw error is not wrapped
     e = np.zeros((2, 4))
     e[:, 3] = [-2 * np.pi, 0.1]
-    assert compute_metrics(e, "quadrotor")["max_yaw_error"] == 2 * np.pi
+    assert compute_metrics(e, "quadrotor", [0.0, 1.0], 1.0)["max_yaw_error"] == 2 * np.pi
 
 
 def test_metrics_without_samples_are_nan():
-    metrics = compute_metrics(np.zeros((0, 4)), "quadrotor")
-    assert len(metrics) == 6 and all(math.isnan(v) for v in metrics.values())
+    metrics = compute_metrics(np.zeros((0, 4)), "quadrotor", [], 1.0)
+    assert len(metrics) == 8 and all(math.isnan(v) for v in metrics.values())
+
+
+def test_settled_metrics_take_the_second_half_of_the_planned_run():
+    e = np.zeros((4, 4))
+    e[:, 0] = [9.0, 1.0, 3.0, 2.0]
+    e[:, 3] = [-5.0, -0.5, 0.25, 0.0]
+    t = [0.0, 0.5, 1.0, 1.5]
+    metrics = compute_metrics(e, "quadrotor", t, 2.0)  # t = 1.0 = t_end / 2 counts
+    assert (metrics["settled_error"], metrics["settled_yaw_error"]) == (3.0, 0.25)
+    early = compute_metrics(e, "quadrotor", t, 4.0)  # a run that stopped before t_end / 2
+    assert math.isnan(early["settled_error"]) and math.isnan(early["settled_yaw_error"])
+    assert early["max_error"] == 9.0
+    with pytest.raises(ValueError, match=r"^t must hold one time per row of error \(4\), got shape \(3,\)$"):
+        compute_metrics(e, "quadrotor", t[:3], 2.0)
 
 
 # ---------------------------------------------------------------------------

@@ -122,7 +122,7 @@ def test_unknown_plants_name_the_argument_and_the_known_plants():
     with pytest.raises(ValueError, match=rf"^plant must be one of {known}, got 'boat'$"):
         resolve_plant("boat")
     with pytest.raises(ValueError, match=rf"^plant must be one of {known}, got 'boat'$"):
-        compute_metrics(np.zeros((3, 2)), "boat")
+        compute_metrics(np.zeros((3, 2)), "boat", np.zeros(3), 1.0)
     with pytest.raises(ValueError, match=rf"^plant must be one of {known}, got 'boat'$"):
         Controller("boat", "exact")
 
@@ -209,10 +209,10 @@ def test_a_plant_from_data_runs_through_the_generic_machinery(monkeypatch, varia
     result = simulate("swing", variant, reference, [1.0, 0.0, 0.5, 0.0], 0.01, 8.0)
     assert result.status == "ok", result.message
     assert result.state.shape == (801, 4) and result.mu.shape == result.inputs.shape == (801, 2)
-    assert set(result.metrics) == {f"{k}_{m}error" for k in ("final", "max", "rms") for m in ("", "phi_")}
+    assert set(result.metrics) == {f"{k}_{m}error" for k in ("final", "max", "rms", "settled") for m in ("", "phi_")}
     assert result.metrics["max_error"] == pytest.approx(0.5) and result.metrics["final_error"] < 1e-2
     assert result.metrics["max_phi_error"] == pytest.approx(0.75) and result.metrics["final_phi_error"] < 1e-2
-    assert result.metrics == compute_metrics(result.error, "swing")
+    assert result.metrics == compute_metrics(result.error, "swing", result.t, 8.0)
     assert np.abs(result.error[:, 1]).max() == pytest.approx(result.metrics["max_error"], rel=1e-15)
 
 

@@ -24,10 +24,13 @@ from pmlrs.references import ChaoticQuadrotor, Ellipse, QuadrotorWaypoints, Quar
 VARIANTS = ("exact", "pml", "pml-cellwise")
 
 
-def position_metrics(error: np.ndarray, n_pos: int, suffix: str = "error") -> dict[str, float]:
-    """SPEC §6 written out: final, max and plain-mean RMS of the error norm."""
+def position_metrics(
+    error: np.ndarray, t: np.ndarray, t_end: float, n_pos: int, suffix: str = "error"
+) -> dict[str, float]:
+    """SPEC §6 written out: final, max and plain-mean RMS of the error norm, and its max from t_end / 2."""
     eps = np.sqrt(np.sum(error[:, :n_pos] ** 2, axis=1)) if n_pos else np.abs(error)
-    return {f"final_{suffix}": eps[-1], f"max_{suffix}": eps.max(), f"rms_{suffix}": math.sqrt(np.mean(eps**2))}
+    return {f"final_{suffix}": eps[-1], f"max_{suffix}": eps.max(), f"rms_{suffix}": math.sqrt(np.mean(eps**2)),
+            f"settled_{suffix}": eps[t >= t_end / 2].max()}
 
 
 @pytest.mark.parametrize("variant", VARIANTS)
@@ -48,9 +51,9 @@ def test_every_scenario_runs_to_its_horizon(name, variant):
     np.testing.assert_array_equal(res.eta, res.state[:, :m])
     # SPEC §6 metrics, recomputed from the samples
     n_pos = 2 if res.plant == "tricycle" else 3
-    expected = position_metrics(res.error, n_pos)
+    expected = position_metrics(res.error, res.t, scenario.t_end, n_pos)
     if res.plant == "quadrotor":
-        expected |= position_metrics(res.error[:, 3], 0, "yaw_error")
+        expected |= position_metrics(res.error[:, 3], res.t, scenario.t_end, 0, "yaw_error")
     assert res.metrics.keys() == expected.keys()
     for key, value in expected.items():
         assert res.metrics[key] == pytest.approx(value, rel=1e-12, abs=1e-15), key

@@ -135,6 +135,8 @@ def test_forced_divergence_keeps_the_samples():
     assert re.match(r"state diverged at t=2\.1: state = \[", res.message)
     assert len(res.t) == 210 and res.t[-1] == pytest.approx(2.09)
     assert np.all(np.isfinite(res.state)) and np.max(np.abs(res.state)) <= 1e6
+    # stopped before t_end / 2 = 2.5: no settled error
+    assert np.isnan(res.metrics["settled_error"]) and np.isnan(res.metrics["settled_yaw_error"])
 
 
 def test_bad_plant_parameters():

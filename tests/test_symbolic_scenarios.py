@@ -73,7 +73,7 @@ def test_every_variant_runs_to_the_horizon(runs, name, variant):
     sc = pmlrs.Scenario.named(name)
     assert res.status == "ok", res.message
     assert res.t[-1] == sc.t_end and (res.scenario, res.variant, res.plant) == (name, variant, sc.plant.name)
-    assert set(res.metrics) == {"final_error", "max_error", "rms_error"}
+    assert set(res.metrics) == {"final_error", "max_error", "rms_error", "settled_error"}
     if variant == "exact":
         assert res.metrics["final_error"] < 1e-6
     else:  # model mismatch only: close to the exact run, bounded tracking error

@@ -318,6 +318,8 @@ class SimResult:
         ``final_error``, ``max_error``, ``rms_error`` of the position error
         norm, plus ``final_yaw_error``, ``max_yaw_error``, ``rms_yaw_error``
         for the quadrotor; over every sample, NaN without samples.
+        ``settled_error`` (``settled_yaw_error``) is the largest error over
+        the samples with ``t >= t_end / 2``, NaN if the run stopped before.
     saturated : dict of str to float
         Per physical input, the fraction of samples (recorded or not) at which
         its actuator limit was active (SPEC §6.6); 0 without a limit, NaN

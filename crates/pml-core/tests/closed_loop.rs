@@ -315,6 +315,11 @@ fn sampling_includes_the_last_short_step_and_metrics_are_plain_means() {
         result.metrics.position.max_error,
         eps.iter().copied().fold(0.0, f64::max)
     );
+    // samples 6..=11 (t = 0.06 .. 0.105) are at or after t_end / 2 = 0.0525
+    assert_eq!(
+        result.metrics.position.settled_error,
+        eps[6..].iter().copied().fold(0.0, f64::max)
+    );
     assert!(result.metrics.extra("yaw").is_none());
 }
 

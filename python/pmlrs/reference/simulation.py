@@ -58,9 +58,11 @@ class SimulationResult:
     reference_state : ndarray, shape (K, n_reference_states)
         The reference model's state (0 columns for a plain trajectory).
     metrics : dict of str to float
-        ``final_error``, ``max_error``, ``rms_error`` over the position error
-        norm, plus ``final_{m}_error``, ``max_{m}_error``, ``rms_{m}_error``
-        for every metric output ``m`` of the plant (the quadrotor's ``yaw``).
+        ``final_error``, ``max_error``, ``rms_error`` and ``settled_error``
+        (the max over ``t_k >= t_end / 2``) over the position error norm, plus
+        ``final_{m}_error``, ``max_{m}_error``, ``rms_{m}_error``,
+        ``settled_{m}_error`` for every metric output ``m`` of the plant (the
+        quadrotor's ``yaw``); see :func:`compute_metrics`.
     status : {"ok", "singular", "diverged"}
     message : str
         Empty for ``ok``; says where and why otherwise.
@@ -157,35 +159,42 @@ def sample_times(dt: float, t_end: float) -> NDArray[np.float64]:
     return np.array(times)
 
 
-def compute_metrics(error: ArrayLike, plant: str) -> dict[str, float]:
-    """Tracking metrics over the recorded samples (SPEC §6).
+def compute_metrics(error: ArrayLike, plant: str, t: ArrayLike, t_end: float) -> dict[str, float]:
+    """Tracking metrics over the samples at times ``t`` of a run planned to ``t_end`` (SPEC §6).
 
     With ``ε_k = ‖e_pos,k‖₂`` over the plant's ``position_outputs`` (both
     tricycle outputs, the quadrotor's first three): ``final_error = ε_last``,
     ``max_error = max ε``, ``rms_error = sqrt(mean ε²)`` (a plain mean over
-    the samples). Each of its ``metric_outputs`` ``m`` adds the same three
-    over ``|e_m|`` (the quadrotor's ``yaw``). NaN without samples.
+    the samples) and ``settled_error = max ε`` over the samples with
+    ``t_k >= 0.5 * t_end`` (NaN if the run ended before). Each of its
+    ``metric_outputs`` ``m`` adds the same four over ``|e_m|`` (the
+    quadrotor's ``yaw``). NaN without samples.
 
     Raises
     ------
     ValueError
-        ``plant`` is not a name in ``PLANT_SPECS``.
+        ``plant`` is not a name in ``PLANT_SPECS``, or ``t`` does not hold one
+        time per row of ``error``.
     """
     e = np.asarray(error, dtype=np.float64)
     spec = plant_spec(plant)
+    settled = np.asarray(t, dtype=np.float64) >= 0.5 * float(t_end)
+    if settled.shape != e.shape[:1]:
+        raise ValueError(f"t must hold one time per row of error ({e.shape[0]}), got shape {settled.shape}")
 
-    def three(values: NDArray[np.float64], suffix: str) -> dict[str, float]:
-        if values.size == 0:
-            return {f"{kind}_{suffix}": math.nan for kind in ("final", "max", "rms")}
-        return {
-            f"final_{suffix}": float(values[-1]),
-            f"max_{suffix}": float(np.max(values)),
-            f"rms_{suffix}": float(np.sqrt(np.mean(values**2))),
-        }
+    def four(values: NDArray[np.float64], suffix: str) -> dict[str, float]:
+        metrics = {f"{kind}_{suffix}": math.nan for kind in ("final", "max", "rms", "settled")}
+        if values.size:
+            metrics[f"final_{suffix}"] = float(values[-1])
+            metrics[f"max_{suffix}"] = float(np.max(values))
+            metrics[f"rms_{suffix}"] = float(np.sqrt(np.mean(values**2)))
+        if np.any(settled):
+            metrics[f"settled_{suffix}"] = float(np.max(values[settled]))
+        return metrics
 
-    metrics = three(np.linalg.norm(e[:, list(spec.position_outputs)], axis=1), "error")
+    metrics = four(np.linalg.norm(e[:, list(spec.position_outputs)], axis=1), "error")
     for name, j in spec.metric_outputs.items():
-        metrics.update(three(np.abs(e[:, j]), f"{name}_error"))
+        metrics.update(four(np.abs(e[:, j]), f"{name}_error"))
     return metrics
 
 
@@ -514,7 +523,7 @@ def simulate(
         eta_ref=eta_ref,
         error=error,
         reference_state=stacked("r", n_r),
-        metrics=compute_metrics(error, name),
+        metrics=compute_metrics(error, name, rec["t"], t_end),
         status=status,
         message=message,
         plant=name,

@@ -483,6 +483,11 @@ impl<'a, L: LoopParts> Run<'a, L> {
         let recorder = Recorder::new(widths, options.recorded_count(), options.record_every())?;
         let needed: usize = parts.relative_degrees().iter().map(|r| r + 1).sum();
         let supplied = reference.n_derivatives();
+        let metrics = MetricsAccumulator::new(
+            &description.position_outputs,
+            &description.metric_outputs,
+            options.t_end(),
+        );
         Ok(Self {
             system: ClosedLoop {
                 repacked: (supplied != needed).then(|| vec![0.0; needed]),
@@ -506,10 +511,7 @@ impl<'a, L: LoopParts> Run<'a, L> {
             options,
             next: 0,
             recorder,
-            metrics: MetricsAccumulator::new(
-                &description.position_outputs,
-                &description.metric_outputs,
-            ),
+            metrics,
             outcome: None,
             name: description.name.clone(),
             eta: vec![0.0; p],
@@ -609,7 +611,7 @@ impl<'a, L: LoopParts> Run<'a, L> {
             self.error[i] = self.eta[i] - self.eta_ref[i];
             offset += r + 1;
         }
-        self.metrics.push(&self.error);
+        self.metrics.push(t, &self.error);
         self.recorder.stage([
             &[t],
             state,

@@ -2,7 +2,7 @@
 
 use crate::MetricOutput;
 
-/// `final`, `max` and `rms` of an error magnitude over the samples.
+/// `final`, `max`, `rms` and `settled` of an error magnitude over the samples.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ErrorMetrics {
     /// The last sample's error.
@@ -11,6 +11,9 @@ pub struct ErrorMetrics {
     pub max_error: f64,
     /// `sqrt(mean ε²)`, a plain mean over all samples (t = 0 and the last included).
     pub rms_error: f64,
+    /// The largest error over the samples with `t_k >= t_end / 2`, the second half
+    /// of the planned run (SPEC §6); NaN if the run ended before it.
+    pub settled_error: f64,
 }
 
 /// The metrics of one run: the position outputs' error norm, and `|e_i|` of each
@@ -37,10 +40,13 @@ pub(crate) struct Accumulator {
     last: f64,
     max: f64,
     sum_sq: f64,
+    /// The largest error of the second half, once it has begun.
+    settled: Option<f64>,
 }
 
 impl Accumulator {
-    pub(crate) fn push(&mut self, error: f64) {
+    /// Adds one sample's error, `settled` if the sample is in the second half.
+    pub(crate) fn push(&mut self, error: f64, settled: bool) {
         self.max = if self.count == 0 {
             error
         } else {
@@ -49,6 +55,9 @@ impl Accumulator {
         self.count += 1;
         self.last = error;
         self.sum_sq += error * error;
+        if settled {
+            self.settled = Some(self.settled.map_or(error, |m| m.max(error)));
+        }
     }
 
     pub(crate) fn metrics(&self) -> ErrorMetrics {
@@ -57,12 +66,14 @@ impl Accumulator {
                 final_error: f64::NAN,
                 max_error: f64::NAN,
                 rms_error: f64::NAN,
+                settled_error: f64::NAN,
             };
         }
         ErrorMetrics {
             final_error: self.last,
             max_error: self.max,
             rms_error: (self.sum_sq / self.count as f64).sqrt(),
+            settled_error: self.settled.unwrap_or(f64::NAN),
         }
     }
 }
@@ -71,16 +82,19 @@ impl Accumulator {
 #[derive(Debug, Clone)]
 pub(crate) struct MetricsAccumulator {
     positions: Vec<usize>,
+    /// `0.5 · t_end`: samples at or after it are settled.
+    settled_from: f64,
     position: Accumulator,
     extra: Vec<(usize, String, Accumulator)>,
 }
 
 impl MetricsAccumulator {
     /// Metrics over the norm of the error entries `positions`, and over
-    /// `|e_i|` of each metric output in `extra`.
-    pub(crate) fn new(positions: &[usize], extra: &[MetricOutput]) -> Self {
+    /// `|e_i|` of each metric output in `extra`, of a run planned to `t_end`.
+    pub(crate) fn new(positions: &[usize], extra: &[MetricOutput], t_end: f64) -> Self {
         Self {
             positions: positions.to_vec(),
+            settled_from: 0.5 * t_end,
             position: Accumulator::default(),
             extra: extra
                 .iter()
@@ -89,17 +103,18 @@ impl MetricsAccumulator {
         }
     }
 
-    /// Adds one sample's error `e = η − η_r`.
-    pub(crate) fn push(&mut self, error: &[f64]) {
+    /// Adds the error `e = η − η_r` of the sample at time `t`.
+    pub(crate) fn push(&mut self, t: f64, error: &[f64]) {
+        let settled = t >= self.settled_from;
         let norm = self
             .positions
             .iter()
             .map(|&i| error[i] * error[i])
             .sum::<f64>()
             .sqrt();
-        self.position.push(norm);
+        self.position.push(norm, settled);
         for (i, _, accumulator) in &mut self.extra {
-            accumulator.push(error[*i].abs());
+            accumulator.push(error[*i].abs(), settled);
         }
     }
 
@@ -125,10 +140,10 @@ mod tests {
             output: 3,
             name: "yaw".into(),
         };
-        let mut m = MetricsAccumulator::new(&[0, 1, 2], &[yaw]);
-        m.push(&[3.0, 4.0, 0.0, -1.0]);
-        m.push(&[0.0, 0.0, 1.0, 0.5]);
-        m.push(&[0.0, 2.0, 0.0, 0.0]);
+        let mut m = MetricsAccumulator::new(&[0, 1, 2], &[yaw], 2.0);
+        m.push(0.0, &[3.0, 4.0, 0.0, -1.0]);
+        m.push(1.0, &[0.0, 0.0, 1.0, 0.5]);
+        m.push(2.0, &[0.0, 2.0, 0.0, 0.0]);
         let metrics = m.metrics();
         assert_eq!(metrics.position.final_error, 2.0);
         assert_eq!(metrics.position.max_error, 5.0);
@@ -139,8 +154,38 @@ mod tests {
     }
 
     #[test]
+    fn settled_is_the_max_from_half_the_planned_horizon() {
+        let yaw = MetricOutput {
+            output: 2,
+            name: "yaw".into(),
+        };
+        let mut m = MetricsAccumulator::new(&[0, 1], &[yaw], 3.0);
+        m.push(0.0, &[9.0, 0.0, 7.0]);
+        m.push(1.0, &[0.0, 8.0, -6.0]);
+        m.push(1.5, &[0.0, 1.0, 0.25]); // t = t_end / 2 counts
+        m.push(2.0, &[3.0, 4.0, -0.5]);
+        m.push(3.0, &[0.0, 2.0, 0.0]);
+        let metrics = m.metrics();
+        assert_eq!(metrics.position.settled_error, 5.0);
+        assert_eq!(metrics.position.max_error, 9.0);
+        assert_eq!(metrics.extra("yaw").unwrap().settled_error, 0.5);
+    }
+
+    #[test]
+    fn a_run_ended_before_half_its_horizon_has_no_settled_error() {
+        let mut m = MetricsAccumulator::new(&[0], &[], 10.0);
+        m.push(0.0, &[1.0]);
+        m.push(4.99, &[2.0]);
+        let metrics = m.metrics();
+        assert_eq!(metrics.position.max_error, 2.0);
+        assert!(metrics.position.settled_error.is_nan());
+    }
+
+    #[test]
     fn no_samples_give_nan() {
-        let metrics = MetricsAccumulator::new(&[0, 1], &[]).metrics();
-        assert!(metrics.position.rms_error.is_nan() && metrics.extra.is_empty());
+        let metrics = MetricsAccumulator::new(&[0, 1], &[], 1.0).metrics();
+        let position = metrics.position;
+        assert!(position.rms_error.is_nan() && position.settled_error.is_nan());
+        assert!(metrics.extra.is_empty());
     }
 }
