@@ -89,8 +89,10 @@ pub fn simulate<'py>(
 /// ``jobs`` is a sequence of ``(plant, controller, reference, initial_state)``;
 /// a job whose controller is ``None`` gets one built from its own plant with
 /// ``variant``, ``grids`` and ``gains``. Returns one result dict per job, in order.
+/// Job i draws its sensor noise (SPEC §6.3) from stream ``streams[i]`` of the
+/// generator, stream i by default.
 #[pyfunction]
-#[pyo3(signature = (jobs, dt, t_end, record_every, threads = None, variant = "pml", grids = None, gains = None, control_period = None, control_delay = None, noise = None, seed = None, disturbance = None, integral_gains = None, limits = None))]
+#[pyo3(signature = (jobs, dt, t_end, record_every, threads = None, variant = "pml", grids = None, gains = None, control_period = None, control_delay = None, noise = None, seed = None, disturbance = None, integral_gains = None, limits = None, streams = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate_batch<'py>(
     py: Python<'py>,
@@ -109,6 +111,7 @@ pub fn simulate_batch<'py>(
     disturbance: Option<DisturbanceSpec>,
     integral_gains: Option<Vec<f64>>,
     limits: Option<Vec<LimitSpec>>,
+    streams: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyList>> {
     let options = options(
         dt,
@@ -170,6 +173,12 @@ pub fn simulate_batch<'py>(
             options: options.clone().on_stream(index as u64),
         });
     }
+    if let Some(streams) = streams {
+        let streams = noise_streams(streams, batch.len())?;
+        for (job, stream) in batch.iter_mut().zip(streams) {
+            job.options = job.options.clone().on_stream(stream);
+        }
+    }
     let pool = batch_threads(threads, batch.len())
         .map_err(control_error)?
         .map(|n| {
@@ -199,6 +208,29 @@ pub fn simulate_batch<'py>(
         })
         .collect::<PyResult<Vec<_>>>()?;
     PyList::new(py, dicts)
+}
+
+/// The noise stream of each of `jobs` jobs: non-negative integers, one per job.
+fn noise_streams(streams: &Bound<'_, PyAny>, jobs: usize) -> PyResult<Vec<u64>> {
+    let refused = || {
+        PyTypeError::new_err(format!(
+            "streams must be a sequence of integers, got {}",
+            streams.repr().map(|r| r.to_string()).unwrap_or_default()
+        ))
+    };
+    let streams = streams
+        .try_iter()
+        .map_err(|_| refused())?
+        .enumerate()
+        .map(|(i, s)| Ok(args::integer(&format!("streams[{i}]"), &s?, 0)? as u64))
+        .collect::<PyResult<Vec<_>>>()?;
+    if streams.len() != jobs {
+        return Err(crate::errors::ControlError::new_err(format!(
+            "streams must have one entry per job ({jobs}), got {}",
+            streams.len()
+        )));
+    }
+    Ok(streams)
 }
 
 /// Runs the batch on a worker thread (in `pool`) while this thread, GIL released,

@@ -354,6 +354,7 @@ def simulate_batch(
     disturbance: tuple[str, Sequence[float], float, float, int] | None = None,
     integral_gains: Sequence[float] | None = None,
     limits: Sequence[tuple[str, float, float]] | None = None,
+    streams: Sequence[int] | None = None,
 ) -> list[dict[str, Any]]: ...
 def check_options(
     dt: float,

@@ -584,6 +584,18 @@ def _sensing(scenario: Scenario, noise: Mapping[str, float] | None, seed: int | 
     return vector, dict(noise), _seed(scenario.seed if seed is None else seed)
 
 
+def _noise_streams(streams: Sequence[int] | None, runs: int) -> list[int] | None:
+    """``noise_streams`` as the core takes them: one generator stream (0 to 2^64 - 1) per run (SPEC §6.3)."""
+    if streams is None:
+        return None
+    if isinstance(streams, (str, bytes)) or not hasattr(streams, "__iter__"):
+        raise TypeError(f"noise_streams must be a sequence of integers, got {streams!r}")
+    values = [checked_seed(f"noise_streams[{i}]", s) for i, s in enumerate(streams)]
+    if len(values) != runs:
+        raise _core.ControlError(f"noise_streams must have one entry per run ({runs}), got {len(values)}")
+    return values
+
+
 def _timing(scenario: Scenario, control_period: float | None, control_delay: int | None) -> tuple[Any, Any]:
     """The control period and delay: the arguments, else the scenario's (SPEC §6.1)."""
     period = scenario.control_period if control_period is None else real("control_period", control_period)
@@ -722,6 +734,7 @@ def simulate_batch(
     disturbance: Any = None,
     integral_action: Any = None,
     limits: Mapping[str, Any] | None = None,
+    noise_streams: Sequence[int] | None = None,
 ) -> list[SimResult]:
     """Simulate many initial states and/or plant parameter sets, in parallel.
 
@@ -746,6 +759,9 @@ def simulate_batch(
     noise, seed : optional
         As for :func:`simulate`; run i draws its noise from stream i of the
         generator seeded ``seed``, so results do not depend on ``threads``.
+    noise_streams : sequence of int, optional
+        One per run: run i draws stream ``noise_streams[i]`` (default i), so a
+        run's noise does not depend on its position in the batch.
     disturbance : optional
         As for :func:`simulate`, the same for every run.
     integral_action, limits : optional
@@ -806,7 +822,7 @@ def simulate_batch(
     bounds = _bounds(sc, limits)
     raws = _core.simulate_batch(
         jobs, dt, t_end, record_every, threads, template.variant, template._grids, template.gains, period, delay,
-        sigma, seed, spec, integral, bounds,
+        sigma, seed, spec, integral, bounds, _noise_streams(noise_streams, count),
     )
     timing = (period, int(delay))
     return [
