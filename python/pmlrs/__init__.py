@@ -34,6 +34,9 @@ _LAZY = {
     "plants": None,  # the module pmlrs.plants
     "symbolic": None,  # the module pmlrs.symbolic
     "control": None,  # the module pmlrs.control (python-control, an extra)
+    # sweeps return xarray Datasets (an extra) and may use dask.distributed (another)
+    "sweep": "pmlrs.sweeps",
+    "sweeps": None,  # the module pmlrs.sweeps
 }
 
 
@@ -84,4 +87,6 @@ __all__ = [
     "SymbolicPlantTypeError",
     "ProgramError",
     "plants",
+    "sweep",
+    "sweeps",
 ]

@@ -17,6 +17,8 @@ import types
 from collections.abc import Iterable, Mapping
 from typing import Any
 
+import numpy as np
+
 from pmlrs import _core
 from pmlrs.simulation import Scenario
 
@@ -31,6 +33,7 @@ __all__ = [
     "builtin_plants",
     "scenario_plants",
     "ordered",
+    "uniform_grids",
 ]
 
 #: How an output, state or PML coordinate is written in labels and prose.
@@ -169,6 +172,20 @@ def info(x: Any) -> PlantInfo:
     if plant is None:
         raise TypeError(f"expected a plant, a plant name or a result with a plant, got {type(x).__name__}")
     return info(plant)
+
+
+def uniform_grids(plant: Any, n: int) -> dict[str, np.ndarray]:
+    """PML grids with ``n`` uniformly spaced vertices on every PML coordinate of ``plant``.
+
+    ``plant`` is a plant, a built-in plant's name or a PlantInfo. Each grid spans
+    its coordinate's default vertices (SPEC §3, §4): tricycle θ ∈ [−π, π]
+    (periodic), w ∈ [−3, 3]; quadrotor ψ ∈ [−π, π] (periodic), θ, φ ∈
+    [−5π/12, 5π/12]. (The paper's own quadrotor tilt grid is non-uniform, dense
+    near 0.)
+    """
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
+        raise ValueError(f"vertices per axis must be an integer >= 2, got {n!r}")
+    return {c.name: np.linspace(*c.range, int(n)) for c in info(plant).coordinates}
 
 
 def ordered(names: Iterable[str]) -> list[str]:

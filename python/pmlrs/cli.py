@@ -8,6 +8,7 @@
     pmlrs paper [--out DIR]                      # every paper experiment: figures, tables, index.html
     pmlrs study [grids] [--out DIR]              # only the grid-resolution study
     pmlrs study robustness [--runs N] [--out DIR] # Monte Carlo on a real-world loop (issue 11)
+    pmlrs sweep SPEC.toml [--scheduler ADDR] [--out FILE.nc|.zarr] [--store DIR]   # docs/sweeps.md
 
 Bad arguments (an unknown scenario or variant, ``dt <= 0``, an unwritable
 output, a run whose recording would be too large) exit with status 2 and a
@@ -34,9 +35,10 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
+from pmlrs.controller import VARIANTS
+
 __all__ = ["main", "build_parser"]
 
-VARIANTS = ("exact", "pml", "pml-cellwise")
 RESULT_SUFFIXES = (".npz", ".csv")
 PLOT_SUFFIXES = (".png", ".svg", ".pdf")
 QUICK_T_END = 5.0
@@ -338,6 +340,56 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    import pmlrs
+    from pmlrs.sweeps.dataset import write
+    from pmlrs.sweeps.spec import read_spec
+
+    try:
+        spec = read_spec(args.spec)
+    except OSError as exc:
+        raise UsageError(f"cannot read {args.spec}: {exc.strerror or exc}") from None
+    except (pmlrs.ControlError, TypeError) as exc:
+        raise _refusal(exc) from None
+    out = Path(args.out) if args.out else Path(args.spec).with_suffix(".nc")
+    if out.suffix not in (".nc", ".zarr"):
+        raise UsageError(f"--out must end in .nc or .zarr, got {str(out)!r}")
+    for key in ("chunk_size", "errors"):
+        if getattr(args, key) is not None:
+            spec[key] = getattr(args, key)
+    if args.check:
+        try:
+            plan = pmlrs.sweeps.plan(**spec, traces="traces" in spec)
+            chunks = len(plan.chunks(spec.get("chunk_size", 1 << 62)))
+        except (pmlrs.ControlError, TypeError, ValueError) as exc:
+            raise _refusal(exc) from None
+        shape = " x ".join(f"{d} {n}" for d, n in zip(plan.dims, plan.shape)) or "one point"
+        print(f"pmlrs sweep: {args.spec} is valid: {plan.size} runs ({shape}), {chunks} call(s) of simulate_batch "
+              "at most")
+        return 0
+    start = time.perf_counter()
+    try:
+        ds = pmlrs.sweep(**spec, scheduler=args.scheduler, store=args.store, threads=args.threads,
+                         progress=not args.quiet)
+    except (pmlrs.ControlError, TypeError) as exc:
+        raise _refusal(exc) from None
+    write(ds, out)
+    status = ds["status"].values.ravel()
+    counts = ", ".join(f"{k} {int((status == k).sum())}" for k in dict.fromkeys(status.tolist()))
+    settled = ds["settled_error"].values if "settled_error" in ds else np.array([math.nan])
+    finite = settled[np.isfinite(settled)]
+    spread = f"; settled error {finite.min():.3g} .. {finite.max():.3g}" if finite.size else ""
+    print(f"pmlrs sweep: {status.size} runs ({counts}) in {time.perf_counter() - start:.1f} s{spread}; "
+          f"wrote {out}")
+    bad = status == "error"
+    if bad.any():
+        print(f"  {int(bad.sum())} runs failed: {ds['message'].values.ravel()[bad][0]}", file=sys.stderr)
+        return 1
+    return 0
+
+
 # ---------------------------------------------------------------------------
 # parser
 # ---------------------------------------------------------------------------
@@ -440,6 +492,27 @@ def build_parser() -> argparse.ArgumentParser:
                    help="worker processes (default: the usable CPU cores)")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_study)
+
+    p = sub.add_parser("sweep", help="a parameter sweep or Monte Carlo study from a TOML spec",
+                       description="Run the sweep that SPEC.toml describes (the keyword arguments of pmlrs.sweep; "
+                                   "see examples/sweep.toml) in this process on all cores, or on the Dask cluster "
+                                   "of --scheduler, and write its metrics as an xarray dataset to --out.")
+    p.add_argument("spec", metavar="SPEC.toml", help="the sweep specification")
+    p.add_argument("--out", "-o", default=None, metavar="FILE",
+                   help="FILE.nc (netCDF) or FILE.zarr, written atomically (default: SPEC.nc beside the spec)")
+    p.add_argument("--scheduler", default=None, metavar="ADDR",
+                   help="run on the Dask scheduler at ADDR (tcp://host:8786); needs pmlrs[dask]")
+    p.add_argument("--store", default=None, metavar="DIR",
+                   help="keep finished chunks in DIR: running again with it computes only the missing ones")
+    p.add_argument("--chunk-size", type=_positive_int, default=None, metavar="N",
+                   help="runs per chunk (default: about 2 s of work each, from one run's measured cost)")
+    p.add_argument("--errors", choices=("continue", "raise"), default=None,
+                   help="a chunk that raises: record its runs as errors and go on (default), or stop")
+    p.add_argument("--threads", type=_positive_int, default=None, metavar="N",
+                   help="threads of the in-process executor (default: all cores)")
+    p.add_argument("--check", action="store_true", help="only check the spec and count its runs")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_sweep)
     return parser
 
 

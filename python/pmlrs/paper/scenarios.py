@@ -12,10 +12,8 @@ import functools
 from typing import Any
 
 from pmlrs import _plants, registry
+from pmlrs.controller import VARIANTS  # the order they are reported in
 from pmlrs.simulation import Scenario
-
-#: The controller variants of SPEC §2, in the order they are reported.
-VARIANTS = ("exact", "pml", "pml-cellwise")
 
 #: The variants the grid-resolution study rebuilds on other grids.
 PML_VARIANTS = ("pml", "pml-cellwise")

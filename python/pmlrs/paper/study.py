@@ -20,25 +20,12 @@ from typing import Any
 import numpy as np
 
 from pmlrs import _plants
+from pmlrs._plants import uniform_grids
 from pmlrs.paper.figures import Figure
 from pmlrs.paper.runs import Simulator, _row, report_metrics, simulate_variant
 from pmlrs.paper.scenarios import PML_VARIANTS, VARIANTS
 from pmlrs.paper.table1 import TILT_NOTATION, TILT_VERTICES
 from pmlrs.paper.tables import _fmt, _horizon_note, _md_table, _write_csv
-
-
-def uniform_grids(plant: Any, n: int) -> dict[str, np.ndarray]:
-    """PML grids with ``n`` uniformly spaced vertices on every PML coordinate of ``plant``.
-
-    ``plant`` is a plant, a built-in plant's name or a PlantInfo. Each grid spans
-    its coordinate's default vertices (SPEC §3, §4): tricycle θ ∈ [−π, π]
-    (periodic), w ∈ [−3, 3]; quadrotor ψ ∈ [−π, π] (periodic), θ, φ ∈
-    [−5π/12, 5π/12]. (The paper's own quadrotor tilt grid is non-uniform, dense
-    near 0.)
-    """
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
-        raise ValueError(f"vertices per axis must be an integer >= 2, got {n!r}")
-    return {c.name: np.linspace(*c.range, int(n)) for c in _plants.info(plant).coordinates}
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,0 +1,123 @@
+"""A resumable sweep's store: a directory holding each finished chunk (docs/sweeps.md).
+
+Layout::
+
+    STORE/pmlrs-sweep.json       format, pmlrs version, the sweep's hash, chunk size, seed
+    STORE/chunks/<key>.npz       one finished chunk: run indices, metrics, status, message
+
+A chunk file is named by :attr:`Chunk.key`, the hash of everything its results depend on, and is
+written atomically (temporary file + rename) once the chunk is done, so a sweep that stops (a crash,
+Ctrl-C, a lost worker) leaves only whole chunks; the next run with the same store computes the
+others. Loading checks every file; a store of another pmlrs version or of another sweep is refused.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pmlrs.io import _atomic_write
+from pmlrs.sweeps.execute import ChunkResult
+
+__all__ = ["SweepStoreError", "Store"]
+
+MANIFEST = "pmlrs-sweep.json"
+FORMAT = 1
+#: The largest chunk file read back [bytes]: a chunk of 10^4 runs is about 1 MB.
+MAX_CHUNK_BYTES = 1 << 28
+
+
+class SweepStoreError(ValueError):
+    """A store that cannot serve this sweep: another pmlrs version, another sweep, or a damaged file."""
+
+
+class Store:
+    """The store at ``path`` for the sweep whose chunk keys hash to ``digest``."""
+
+    def __init__(self, path: str | os.PathLike[str], digest: str, chunk_size: int, seed: int | None) -> None:
+        from pmlrs import __version__
+
+        self.path = Path(path)
+        self.chunks = self.path / "chunks"
+        self.manifest: dict[str, Any] = {"format": FORMAT, "pmlrs_version": __version__, "sweep": digest,
+                         "chunk_size": int(chunk_size), "seed": seed}
+
+    @staticmethod
+    def read_manifest(path: str | os.PathLike[str]) -> dict[str, Any] | None:
+        """The manifest of the store at ``path`` (checked), ``None`` when there is none yet."""
+        from pmlrs import __version__
+
+        file = Path(path) / MANIFEST
+        if not file.exists():
+            if Path(path).exists() and any(Path(path).iterdir()):
+                raise SweepStoreError(f"store={str(path)!r} is a directory holding other files, not a pmlrs sweep store")
+            return None
+        try:
+            manifest = json.loads(file.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise SweepStoreError(f"store={str(path)!r}: {MANIFEST} cannot be read: {exc}") from None
+        keys = {"format": int, "pmlrs_version": str, "sweep": str, "chunk_size": int}
+        if not isinstance(manifest, dict) or any(not isinstance(manifest.get(k), t) for k, t in keys.items()):
+            raise SweepStoreError(f"store={str(path)!r}: {MANIFEST} is not a pmlrs sweep manifest")
+        if manifest["pmlrs_version"] != __version__ or manifest["format"] != FORMAT:
+            raise SweepStoreError(
+                f"store={str(path)!r} was written by pmlrs {manifest['pmlrs_version']} (store format "
+                f"{manifest['format']}); this is pmlrs {__version__} (format {FORMAT}): its chunks may differ, "
+                "use a new store"
+            )
+        if not (isinstance(manifest.get("seed"), int) or manifest.get("seed") is None) or manifest["chunk_size"] < 1:
+            raise SweepStoreError(f"store={str(path)!r}: {MANIFEST} has a bad seed or chunk_size")
+        return manifest
+
+    def open(self) -> None:
+        """Create the store, or check that the one there holds this sweep."""
+        found = self.read_manifest(self.path)
+        if found is not None:
+            if found["sweep"] != self.manifest["sweep"]:
+                raise SweepStoreError(
+                    f"store={str(self.path)!r} holds another sweep (hash {found['sweep'][:12]}, this one "
+                    f"{self.manifest['sweep'][:12]}): use a new store for a changed sweep"
+                )
+            return
+        self.chunks.mkdir(parents=True, exist_ok=True)
+        text = json.dumps(self.manifest, indent=1).encode()
+        with _atomic_write(self.path / MANIFEST) as fh:
+            fh.write(text)
+
+    def done(self) -> set[str]:
+        """The keys of the chunks already stored."""
+        if not self.chunks.is_dir():
+            return set()
+        return {p.name[:-4] for p in self.chunks.iterdir() if p.name.endswith(".npz") and not p.name.startswith(".")}
+
+    def save(self, key: str, result: ChunkResult) -> None:
+        """Keep ``result`` as chunk ``key`` (atomically)."""
+        arrays = {"indices": result.indices, "status": result.status, "message": result.message}
+        arrays.update({f"value.{k}": v for k, v in result.values.items()})
+        with _atomic_write(self.chunks / f"{key}.npz") as fh:
+            np.savez(fh, **arrays)  # type: ignore[arg-type]
+
+    def load(self, key: str, size: int) -> ChunkResult:
+        """The stored chunk ``key`` of ``size`` runs, every array checked."""
+        file = self.chunks / f"{key}.npz"
+        where = f"store={str(self.path)!r}: chunk {key[:12]}"
+        try:
+            if file.stat().st_size > MAX_CHUNK_BYTES:
+                raise SweepStoreError(f"{where} is larger than {MAX_CHUNK_BYTES} bytes")
+            with np.load(file, allow_pickle=False) as data:
+                arrays = {k: data[k] for k in data.files}
+        except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+            raise SweepStoreError(f"{where} cannot be read ({exc}); delete {file} to compute it again") from None
+        need = {"indices": "i", "status": "U", "message": "U"}
+        for k, kind in need.items():
+            if k not in arrays or arrays[k].dtype.kind != kind or arrays[k].shape != (size,):
+                raise SweepStoreError(f"{where}: {k!r} is missing or malformed; delete {file} to compute it again")
+        values = {k[6:]: v for k, v in arrays.items() if k.startswith("value.")}
+        if any(v.dtype.kind != "f" or v.shape != (size,) for v in values.values()):
+            raise SweepStoreError(f"{where}: a metric is malformed; delete {file} to compute it again")
+        return ChunkResult(arrays["indices"].astype(np.int64), values, arrays["status"], arrays["message"])
