@@ -47,10 +47,16 @@ def _batch(runs: int) -> list:
     return pmlrs.simulate_batch(sc, "pml", initial_states=states, t_end=T_END, record_every=1 << 62)
 
 
-def _timed(call) -> float:
-    start = time.perf_counter()
+def _timed(call, repeat: int = 1) -> float:
+    """The best of ``repeat`` wall-clock timings of ``call()`` [s]."""
+    return min(_clocks(call)[0] for _ in range(repeat))
+
+
+def _clocks(call) -> tuple[float, float]:
+    """Wall-clock and CPU time (this process, all threads) of ``call()`` [s]."""
+    wall, cpu = time.perf_counter(), time.process_time()
     call()
-    return time.perf_counter() - start
+    return time.perf_counter() - wall, time.process_time() - cpu
 
 
 def _report(name: str, ratios: list[float], goal: str) -> None:
@@ -63,13 +69,16 @@ def overhead(runs: int, rounds: int) -> None:
     direct = _batch(runs)
     same = np.array_equal(ds["rms_error"].values, [r.metrics["rms_error"] for r in direct])
     print(f"overhead: {runs} runs of {SCENARIO}, t_end {T_END} s, same metrics as the batch: {same}")
-    ratios = []
+    ratios, cpu_ratios = [], []
     for _ in range(rounds):
-        t_batch = _timed(lambda: _batch(runs))
-        t_sweep = _timed(lambda: _sweep(runs))
-        ratios.append(t_sweep / t_batch)
-        print(f"  simulate_batch {t_batch:.2f} s, sweep {t_sweep:.2f} s, ratio {t_sweep / t_batch:.3f}")
-    _report("sweep ÷ simulate_batch", ratios, "goal ≤ 1.05")
+        batch = min((_clocks(lambda: _batch(runs)) for _ in range(2)), key=lambda c: c[0])
+        sweep = min((_clocks(lambda: _sweep(runs)) for _ in range(2)), key=lambda c: c[0])
+        ratios.append(sweep[0] / batch[0])
+        cpu_ratios.append(sweep[1] / batch[1])
+        print(f"  simulate_batch {batch[0]:.2f} s (CPU {batch[1]:.2f} s), sweep {sweep[0]:.2f} s "
+              f"(CPU {sweep[1]:.2f} s), ratio {ratios[-1]:.3f} (CPU {cpu_ratios[-1]:.3f})")
+    _report("sweep ÷ simulate_batch, CPU time", cpu_ratios, "goal ≤ 1.05")
+    _report("sweep ÷ simulate_batch, wall clock", ratios, "goal ≤ 1.05")
 
 
 def cluster(runs: int, rounds: int) -> None:

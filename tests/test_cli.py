@@ -196,7 +196,7 @@ def paper_dir(tmp_path_factory):
 
 
 def test_paper_writes_every_expected_file(paper_dir):
-    expected = paper.expected_files(robustness=True)
+    expected = paper.expected_files(robustness=True, design=True)
     missing = [f for f in expected if not (paper_dir / f).is_file()]
     assert not missing
     empty = [f for f in expected if (paper_dir / f).stat().st_size == 0]
@@ -218,6 +218,8 @@ def test_paper_pngs_are_images_of_the_expected_size(paper_dir):
             size = plots.figure_size("study", n_plants=2)
         elif name == "robustness":
             size = plots.figure_size("robustness", n_plants=2)
+        elif name == "grid-design":
+            size = plots.figure_size("design", n_plants=2)
         else:
             kind = name.rsplit("-", 1)[1]
             size = plots.figure_size(kind, plant)
@@ -229,7 +231,7 @@ def test_paper_pngs_are_images_of_the_expected_size(paper_dir):
         assert gray.max() > 0.9 and gray.min() < 0.3, name
         assert gray.std() > 0.02, name
         checked += 1
-    assert checked == len([f for f in paper.expected_files(robustness=True) if f.endswith(".png")])
+    assert checked == len([f for f in paper.expected_files(robustness=True, design=True) if f.endswith(".png")])
 
 
 def test_svgs_are_svg(paper_dir):

@@ -21,7 +21,8 @@ import pmlrs
 from pmlrs import paper, plots
 from pmlrs.cli import main
 
-QUICK_PAPER = ["--quick", "--scenario", "tricycle-ellipse", "--no-study", "--no-robustness", "--no-svg", "--jobs", "1", "-q"]
+QUICK_PAPER = ["--quick", "--scenario", "tricycle-ellipse", "--no-study", "--no-robustness", "--no-design", "--no-svg",
+               "--jobs", "1", "-q"]
 
 
 def pmlrs_cli(*args, timeout=120, **kwargs):
@@ -178,7 +179,7 @@ def test_rerun_replaces_the_directory_whole(tmp_path):
     real = tmp_path / "real"
     link = tmp_path / "link"
     link.symlink_to(real, target_is_directory=True)
-    assert main(["paper", "--out", str(link), "--quick", "--scenario", "tricycle-ellipse", "--no-svg",
+    assert main(["paper", "--out", str(link), "--quick", "--scenario", "tricycle-ellipse", "--no-svg", "--no-design",
                  "--study-vertices", "5", "--jobs", "1", "-q"]) == 0
     assert (real / "study.md").is_file()
     real.chmod(0o750)

@@ -14,7 +14,7 @@ import pytest
 
 import pmlrs
 from pmlrs._plants import uniform_grids
-from pmlrs.sweeps import SweepError, SweepStoreError, execute
+from pmlrs.sweeps import SweepError, SweepStoreError, SweepWarning, execute
 
 xr = pytest.importorskip("xarray")
 
@@ -148,7 +148,8 @@ def test_a_failing_chunk_is_reported_and_the_sweep_goes_on(monkeypatch):
         return real(scenario, variant, **kw)
 
     monkeypatch.setattr(pmlrs.simulation, "simulate_batch", flaky)
-    ds = pmlrs.sweep("tricycle-ellipse", variants=["pml", "pml-cellwise"], fixed={"t_end": 0.5})
+    with pytest.warns(SweepWarning, match=r"1 chunk\(s\) of the sweep failed \(1 runs.*'variant': 'pml-cellwise'.*broke"):
+        ds = pmlrs.sweep("tricycle-ellipse", variants=["pml", "pml-cellwise"], fixed={"t_end": 0.5})
     assert list(ds["status"].values) == ["ok", "error"]
     assert "cell-wise controller broke" in ds["message"].sel(variant="pml-cellwise").item()
     assert np.isnan(ds["rms_error"].sel(variant="pml-cellwise").item())
@@ -339,3 +340,20 @@ def test_the_readme_sweep_runs_as_written():
     table = namespace["table"]
     assert table.shape == (3, 3)
     assert table.loc[25, 0.0] < table.loc[5, 0.0]  # a finer grid, a smaller error after the transient
+
+
+def test_a_store_resumes_in_another_process(tmp_path):
+    kw = "grid={'dx0.x': [0.0, 0.1, 0.2]}, samples={'L': (0.9, 1.1)}, count=2, seed=4, fixed={'t_end': 0.5}, chunk_size=2"
+    first = pmlrs.sweep("tricycle-ellipse", store=tmp_path, **eval(f"dict({kw})"))
+    code = (
+        "import pmlrs, pmlrs.sweeps.execute as ex\n"
+        "def refuse(*a, **k): raise SystemExit('a chunk was computed again')\n"
+        "ex.run_chunk = refuse\n"
+        f"ds = pmlrs.sweep('tricycle-ellipse', store={str(tmp_path)!r}, {kw})\n"
+        f"ds.to_netcdf({str(tmp_path / 'again.nc')!r})\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    again = xr.open_dataset(tmp_path / "again.nc").load()
+    for k in first.data_vars:
+        np.testing.assert_array_equal(again[k].values, first[k].values)

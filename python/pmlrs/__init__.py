@@ -37,6 +37,7 @@ _LAZY = {
     # sweeps return xarray Datasets (an extra) and may use dask.distributed (another)
     "sweep": "pmlrs.sweeps",
     "sweeps": None,  # the module pmlrs.sweeps
+    "grids": None,  # the module pmlrs.grids (grid design, SPEC §1.7)
 }
 
 
@@ -89,4 +90,5 @@ __all__ = [
     "plants",
     "sweep",
     "sweeps",
+    "grids",
 ]

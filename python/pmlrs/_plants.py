@@ -174,8 +174,9 @@ def info(x: Any) -> PlantInfo:
     return info(plant)
 
 
-def uniform_grids(plant: Any, n: int) -> dict[str, np.ndarray]:
-    """PML grids with ``n`` uniformly spaced vertices on every PML coordinate of ``plant``.
+def uniform_grids(plant: Any, n: int | Mapping[str, int]) -> dict[str, np.ndarray]:
+    """PML grids with ``n`` uniformly spaced vertices on every PML coordinate of ``plant`` (or
+    ``n[coordinate]`` on each, for a mapping).
 
     ``plant`` is a plant, a built-in plant's name or a PlantInfo. Each grid spans
     its coordinate's default vertices (SPEC §3, §4): tricycle θ ∈ [−π, π]
@@ -183,9 +184,13 @@ def uniform_grids(plant: Any, n: int) -> dict[str, np.ndarray]:
     [−5π/12, 5π/12]. (The paper's own quadrotor tilt grid is non-uniform, dense
     near 0.)
     """
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
-        raise ValueError(f"vertices per axis must be an integer >= 2, got {n!r}")
-    return {c.name: np.linspace(*c.range, int(n)) for c in info(plant).coordinates}
+    coordinates = info(plant).coordinates
+    counts = n if isinstance(n, Mapping) else {c.name: n for c in coordinates}
+    for c in coordinates:
+        k = counts.get(c.name)
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 2:
+            raise ValueError(f"vertices per axis must be an integer >= 2, got {k!r} for {c.name}")
+    return {c.name: np.linspace(*c.range, int(counts[c.name])) for c in coordinates}
 
 
 def ordered(names: Iterable[str]) -> list[str]:

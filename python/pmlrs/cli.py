@@ -8,6 +8,7 @@
     pmlrs paper [--out DIR]                      # every paper experiment: figures, tables, index.html
     pmlrs study [grids] [--out DIR]              # only the grid-resolution study
     pmlrs study robustness [--runs N] [--out DIR] # Monte Carlo on a real-world loop (issue 11)
+    pmlrs study design [--out DIR]               # placed grids against uniform and the paper's (issue 13)
     pmlrs sweep SPEC.toml [--scheduler ADDR] [--out FILE.nc|.zarr] [--store DIR]   # docs/sweeps.md
 
 Bad arguments (an unknown scenario or variant, ``dt <= 0``, an unwritable
@@ -296,6 +297,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
             record_every=args.record_every,
             robustness_runs=0 if args.no_robustness else (
                 args.robustness_runs or (QUICK_ROBUSTNESS_RUNS if args.quick else ROBUSTNESS_RUNS)),
+            design=not args.no_design,
         )
     except ControlError as exc:  # a simulation refused its arguments (e.g. too long a --t-end)
         raise _refusal(exc) from None
@@ -314,6 +316,8 @@ def _cmd_study(args: argparse.Namespace) -> int:
 
     if args.kind == "robustness":
         return _cmd_robustness(args)
+    if args.kind == "design":
+        return _cmd_design(args)
     out = _check_output_dir(args.out)
     vertices = args.vertices or paper.STUDY_VERTICES
     formats = ("png",) if args.no_svg else ("png", "svg")
@@ -390,6 +394,19 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_design(args: argparse.Namespace) -> int:
+    from pmlrs.paper.design import design_study
+    from pmlrs.paper.output import _staged_output
+
+    out = _check_output_dir(args.out if args.out != "pmlrs-study" else "pmlrs-design")
+    formats = ("png",) if args.no_svg else ("png", "svg")
+    with _staged_output(out) as staging:
+        report = design_study(staging, t_end=args.t_end, formats=formats)
+    print(f"pmlrs study design: {len(report['rows'])} runs in {report['wall_time']:.1f} s; "
+          f"tables and verdicts in {out / 'design.md'}")
+    return 0
+
+
 # ---------------------------------------------------------------------------
 # parser
 # ---------------------------------------------------------------------------
@@ -455,6 +472,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"runs per cell of the robustness study (default: {ROBUSTNESS_RUNS}; --quick: "
                         f"{QUICK_ROBUSTNESS_RUNS})")
     p.add_argument("--no-robustness", action="store_true", help="skip the robustness study")
+    p.add_argument("--no-design", action="store_true", help="skip the grid-design study")
     p.add_argument("--no-svg", action="store_true", help="write PNG figures only")
     p.add_argument("--save-results", action="store_true",
                    help="also save every run as DIR/data/<scenario>--<variant>.npz")
@@ -465,14 +483,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_paper)
 
-    p = sub.add_parser("study", help="the grid-resolution study, or the robustness study",
+    p = sub.add_parser("study", help="the grid-resolution, robustness or grid-design study",
                        description="grids (default): tracking error against the number of PML vertices per axis, "
                                    "both plants and both PML variants, with the exact controller as the floor: "
                                    "study.md, study.csv and figures/grid-study.png in DIR. robustness: Monte Carlo "
                                    "of every variant with and without integral action under parameter errors, "
                                    "sensor noise, sampled control, actuator limits and wind: robustness.md, "
-                                   "robustness.csv and figures/robustness.png in DIR (default pmlrs-robustness/).")
-    p.add_argument("kind", nargs="?", choices=("grids", "robustness"), default="grids",
+                                   "robustness.csv and figures/robustness.png in DIR (default pmlrs-robustness/). "
+                                   "design: placed grids (pmlrs.grids) against uniform ones and the paper's at "
+                                   "equal budgets on training and held-out references: design.md, design.csv and "
+                                   "figures/grid-design.png in DIR (default pmlrs-design/).")
+    p.add_argument("kind", nargs="?", choices=("grids", "robustness", "design"), default="grids",
                    help="which study (default: grids)")
     p.add_argument("--runs", type=_positive_int, default=200, metavar="N",
                    help="robustness: runs per scenario x variant x integral action (default: 200)")

@@ -147,7 +147,7 @@ def figure_size(kind: str, plant: str | PlantInfo | None = None, n_outputs: int 
     """Width and height in inches of a figure of ``kind``.
 
     Kinds: ``path``, ``inputs``, ``errors``, ``compare``, ``study``,
-    ``robustness`` (``n_plants`` panels), ``result``. ``path``, ``compare`` and (without ``n_outputs``) ``errors``
+    ``robustness`` and ``design`` (``n_plants`` panels), ``result``. ``path``, ``compare`` and (without ``n_outputs``) ``errors``
     depend on the plant: a plant, a built-in plant's name or a PlantInfo. Saved PNGs
     are ``round(size * DPI)`` pixels.
     """
@@ -157,6 +157,8 @@ def figure_size(kind: str, plant: str | PlantInfo | None = None, n_outputs: int 
         return (5.0 * n_plants + 0.6, 9.6)
     if kind == "robustness":
         return (6.5 * n_plants, 4.6)
+    if kind == "design":
+        return (6.0 * n_plants, 4.6)
     if kind == "result":
         return (11.0, 6.0)
     if kind == "errors" and n_outputs is not None:

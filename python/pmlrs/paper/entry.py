@@ -117,6 +117,7 @@ def reproduce(
     simulator: Simulator | None = None,
     record_every: int = 1,
     robustness_runs: int = 0,
+    design: bool = False,
 ) -> Report:
     """Run every paper experiment and write figures, tables and ``index.html``.
 
@@ -161,6 +162,9 @@ def reproduce(
         Runs per cell of the robustness study (:mod:`pmlrs.paper.robustness`;
         ``pmlrs paper`` runs 200): ``robustness.csv``, ``robustness.md`` and
         ``figures/robustness.*``; 0 skips it.
+    design : bool, default False
+        Also run the grid-design study (:mod:`pmlrs.paper.design`; ``pmlrs paper`` does):
+        ``design.csv``, ``design.md`` and ``figures/grid-design.*``.
 
     Returns
     -------
@@ -243,6 +247,18 @@ def reproduce(
                 "sampled control, actuator limits and wind; whiskers 5–95 %, the dashed line the success "
                 "threshold. Summary in robustness.md.",
                 "robustness", 0.0, formats))
+        if design:
+            from pmlrs.paper.design import design_study
+
+            written = design_study(out, formats=formats, t_end=t_end)["files"]
+            files += [f for f in written if f.parent.name != "figures"]
+            figures.append(Figure(
+                "figures/grid-design",
+                "Error after the transient of the pml controller on grids of equal budgets: uniform, "
+                "equidistributed and occupancy-weighted (pmlrs.grids.place) and refined (pmlrs.grids.refine) "
+                "grids, on the training scenario (solid) and held-out ones (dashed); the paper's grid in red. "
+                "Tables and verdicts in design.md.",
+                "design", 0.0, formats))
         for f in figures:
             if f.section != "study":
                 files += [out / p for p in f.files]
@@ -261,7 +277,8 @@ def _known_scenarios() -> set[str]:
 
 
 def expected_files(scenarios: Sequence[str] | None = None, study: bool = True,
-                   formats: Sequence[str] = ("png", "svg"), robustness: bool = False) -> list[str]:
+                   formats: Sequence[str] = ("png", "svg"), robustness: bool = False,
+                   design: bool = False) -> list[str]:
     """The paths (relative to the output directory) :func:`reproduce` writes."""
     names = list(scenarios) if scenarios is not None else list(_SCENARIOS)
     files = [MARKER, "index.html", "results.csv", "results.md", "table1.csv", "table1.md"]
@@ -275,4 +292,6 @@ def expected_files(scenarios: Sequence[str] | None = None, study: bool = True,
         files += ["study.csv", "study.md"] + [f"figures/grid-study.{fmt}" for fmt in formats]
     if robustness:
         files += ["robustness.csv", "robustness.md"] + [f"figures/robustness.{fmt}" for fmt in formats]
+    if design:
+        files += ["design.csv", "design.md"] + [f"figures/grid-design.{fmt}" for fmt in formats]
     return files

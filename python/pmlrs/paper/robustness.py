@@ -151,7 +151,7 @@ def _figure(rows: Sequence[Mapping[str, Any]], path: Path, formats: Sequence[str
     import matplotlib.pyplot as plt
 
     scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
-    from pmlrs.plots import DPI, figure_size
+    from pmlrs.plots import figure_size, save_figure
 
     fig, axes = plt.subplots(1, len(scenarios), figsize=figure_size("robustness", n_plants=len(scenarios)),
                              squeeze=False)
@@ -169,11 +169,7 @@ def _figure(rows: Sequence[Mapping[str, Any]], path: Path, formats: Sequence[str
         ax.legend(fontsize=9)
         ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
-    files = []
-    for fmt in formats:
-        target = path.with_suffix(f".{fmt}")
-        fig.savefig(target, dpi=DPI)
-        files.append(target)
+    files = save_figure(fig, path, formats)
     plt.close(fig)
     return files
 

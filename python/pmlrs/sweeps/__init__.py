@@ -11,6 +11,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import warnings
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -23,7 +24,7 @@ from pmlrs.sweeps.parameters import PARAMETERS, Parameter, names
 from pmlrs.sweeps.plan import Plan, plan
 from pmlrs.sweeps.store import Store, SweepStoreError
 
-__all__ = ["sweep", "SweepError", "SweepStoreError", "PARAMETERS", "Parameter", "names", "plan", "Plan"]
+__all__ = ["sweep", "SweepError", "SweepWarning", "SweepStoreError", "PARAMETERS", "Parameter", "names", "plan", "Plan"]
 
 #: Seconds of work per chunk: long beside a task's overhead (ms), short enough to resume from.
 CHUNK_SECONDS = 2.0
@@ -35,6 +36,11 @@ MAX_TRACE_VALUES = 1 << 25
 
 class SweepError(_core.ControlError):
     """A chunk of a sweep with ``errors="raise"`` failed: the message names its parameters."""
+
+
+class SweepWarning(UserWarning):
+    """Chunks of a sweep failed and the sweep went on (``errors="continue"``): the first one's point
+    and message; each failed run has status ``"error"`` and its message in the dataset."""
 
 
 def sweep(
@@ -169,6 +175,7 @@ def sweep(
                                                                  resume=bool(done))
         results = execute.run_local(todo, threads) if client is None else execute.run_dask(todo, client)
         bar = _progress(progress, the_plan.size, the_plan.size - sum(c.size for c in todo), client)
+        failed: list[tuple[Any, str]] = []
         try:
             for c, result in _paired(todo, results):
                 if result.failed and errors == "raise":
@@ -176,6 +183,8 @@ def sweep(
                         f"a chunk of {c.size} runs failed, first point {the_plan.point(int(c.indices[0]))}: "
                         f"{result.message[0]}"
                     )
+                if result.failed:
+                    failed.append((c, str(result.message[0])))
                 if writer is not None:
                     writer.write(result)
                 if saved is not None and not result.failed:
@@ -191,6 +200,12 @@ def sweep(
             close = getattr(results, "close", None)
             if close is not None:
                 close()
+        if failed:
+            warnings.warn(
+                f"{len(failed)} chunk(s) of the sweep failed ({sum(c.size for c, _ in failed)} runs, status 'error'); "
+                f"the first at {the_plan.point(int(failed[0][0].indices[0]))}: {failed[0][1]}",
+                SweepWarning, stacklevel=2,
+            )
         return collector.dataset(_attrs(the_plan, size))
     finally:
         if own_client is not None:

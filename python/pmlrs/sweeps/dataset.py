@@ -55,7 +55,9 @@ class Collector:
         data = {k: (p.dims, v.reshape(p.shape)) for k, v in sorted(self.values.items())
                 if p.limited or not k.startswith("saturated_")}
         data["status"] = (p.dims, self.status.astype(str).reshape(p.shape))
-        data["message"] = (p.dims, np.array([m or "" for m in self.message], dtype=str).reshape(p.shape))
+        # messages as Python strings: a fixed-width array would be as wide as the longest one in every run
+        message = np.array([m or "" for m in self.message], dtype=object)
+        data["message"] = (p.dims, message.reshape(p.shape))
         return xr.Dataset(data, coords=coords, attrs=attrs)
 
 

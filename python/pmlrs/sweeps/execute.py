@@ -92,14 +92,28 @@ def run_chunk(chunk: Chunk, threads: int | None = None) -> ChunkResult:
 
 
 def per_run_cost(chunk: Chunk) -> float:
-    """Seconds one run of ``chunk`` takes on one thread, measured on its first run."""
-    probe = dataclasses.replace(
-        chunk, indices=chunk.indices[:1], streams=chunk.streams[:1], traces=False,
-        plants=None if chunk.plants is None else chunk.plants[:1],
-        offsets=None if chunk.offsets is None else chunk.offsets[:1])
-    start = time.perf_counter()
-    run_chunk(probe, threads=1)
-    return max(time.perf_counter() - start, 1e-6)
+    """Seconds one more run adds to a call on one thread: the chunk's first run alone and then all
+    its runs (a few), timed, so the call's own cost (building the controller) is not counted."""
+    def timed(c: Chunk) -> float:
+        start = time.perf_counter()
+        run_chunk(c, threads=1)
+        return time.perf_counter() - start
+
+    probe = dataclasses.replace(chunk, traces=False)
+    one = timed(_head(probe, 1))
+    if probe.size == 1:
+        return max(one, 1e-6)
+    every = timed(probe)
+    marginal = (every - one) / (probe.size - 1)
+    return max(marginal if marginal > 0 else every / probe.size, 1e-6)
+
+
+def _head(chunk: Chunk, n: int) -> Chunk:
+    """The first ``n`` runs of ``chunk``."""
+    return dataclasses.replace(
+        chunk, indices=chunk.indices[:n], streams=chunk.streams[:n],
+        plants=None if chunk.plants is None else chunk.plants[:n],
+        offsets=None if chunk.offsets is None else chunk.offsets[:n])
 
 
 def chunk_size_for(cost: float, runs: int, threads: int, workers: int, seconds: float, per_worker: int) -> int:

@@ -28,6 +28,9 @@ from pmlrs.sweeps.parameters import PLANT_PARAMETER, Parameter, resolve
 
 __all__ = ["Plan", "Chunk", "plan"]
 
+#: Runs timed to estimate what one more run costs a call.
+PROBE_RUNS = 8
+
 #: The ``scenario`` dimension (a list of scenario names): one call per scenario.
 SCENARIO = Parameter("scenario", "group", "str", "the scenario (SPEC §7)")
 
@@ -106,9 +109,9 @@ class Plan:
                 out.append(self._chunk(rows[start:start + chunk_size]))
         return out
 
-    def probe(self) -> Chunk:
-        """The sweep's first run as a chunk of its own (to measure what a run costs)."""
-        return self._chunk(_groups(self)[0][:1])
+    def probe(self, runs: int = PROBE_RUNS) -> Chunk:
+        """The sweep's first ``runs`` runs (of its first group) as a chunk (to measure what a run costs)."""
+        return self._chunk(_groups(self)[0][:runs])
 
     def _value(self, name: str, rows: NDArray[np.int64]) -> Any:
         """The one value of a group-level ``name`` over ``rows``."""

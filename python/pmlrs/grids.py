@@ -1,0 +1,482 @@
+"""Grid design: where to put a PML model's vertices for a vertex budget (SPEC §1.7, issue 13).
+
+:func:`place` equidistributes the interpolation error: on each axis the vertices split the
+integral of the density ``ρ_k = (w·|∂²f/∂x_k²|)^{1/2}`` (averaged over the other axes and
+over the function's outputs) into equal parts, the L∞-optimal spacing of linear interpolation,
+with an optional occupancy weight ``w`` — where the trajectories go. :func:`refine` then moves
+vertices to reduce the closed-loop tracking error of training scenarios. Both keep the grid
+rules of SPEC §1.1: strictly increasing vertices spanning the range, a periodic axis exactly
+one period.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from pmlrs import _core
+from pmlrs._plants import uniform_grids as uniform
+from pmlrs._validate import as_plant, real_array
+
+__all__ = ["place", "refine", "uniform", "Function", "plant_functions", "DEFAULT_FLOOR", "DEFAULT_COVERAGE", "RefineReport"]
+
+#: A share of the mean density added everywhere, so that a region where ``f`` is flat (or no
+#: trajectory goes) still gets vertices in proportion: 0.1 spends about a tenth of the budget so.
+DEFAULT_FLOOR = 0.1
+#: With occupancy samples, the share of the density from the whole box (the rest from the samples).
+DEFAULT_COVERAGE = 0.5
+#: Bins per axis of the density estimate.
+BINS = 256
+#: Fine sample points in all, when the samples are a tensor grid over the ranges.
+TENSOR_POINTS = 1 << 17
+
+
+@dataclasses.dataclass(frozen=True)
+class Function:
+    """One function whose interpolation error a grid should keep small.
+
+    ``value(points)`` takes ``(K, len(axes))`` points in the order of ``axes`` (coordinate names)
+    and returns ``(K,)`` or ``(K, m)``.
+    """
+
+    axes: tuple[str, ...]
+    value: Callable[[NDArray[np.float64]], NDArray[np.float64]]
+    name: str = "f"
+
+
+def _budgets(budget: object, total: object, names: Sequence[str], arg: str) -> dict[str, int] | int:
+    """Vertices per axis by name, or the total to split (``int``)."""
+    if total is not None:
+        if budget is not None:
+            raise TypeError("pass budget (vertices per axis) or total (their product), not both")
+        if isinstance(total, bool) or not isinstance(total, numbers.Integral) or total < 2 ** len(names):
+            raise _core.ControlError(f"total must be an integer >= 2**{len(names)} = {2 ** len(names)}, got {total!r}")
+        return int(total)
+    if isinstance(budget, Mapping):
+        unknown = sorted(set(budget) - set(names))
+        if unknown:
+            raise _core.ControlError(f"{arg}: unknown coordinate(s) {unknown}; expected {list(names)}")
+        counts = {n: budget.get(n) for n in names}
+    elif isinstance(budget, Sequence) and not isinstance(budget, str):
+        if len(budget) != len(names):
+            raise _core.ControlError(f"{arg} must have one count per axis ({len(names)}), got {len(budget)}")
+        counts = dict(zip(names, budget))
+    else:
+        counts = {n: budget for n in names}
+    out = {}
+    for n, c in counts.items():
+        where = f"{arg}[{n!r}]" if len(names) > 1 else arg
+        if c is None:
+            raise _core.ControlError(f"{where} is missing: every axis needs a vertex count")
+        if isinstance(c, bool) or not isinstance(c, numbers.Integral):
+            raise TypeError(f"{where} must be an integer vertex count, got {c!r}")
+        if c < 2:
+            raise _core.ControlError(f"{where} must be at least 2 (a grid needs both ends), got {c!r}")
+        out[n] = int(c)
+    return out
+
+
+def _ranges(ranges: object, names: Sequence[str]) -> dict[str, tuple[float, float]]:
+    if not isinstance(ranges, Sequence) or len(ranges) != len(names):
+        raise _core.ControlError(f"ranges must hold one (lo, hi) per axis ({len(names)}), got {ranges!r}")
+    out = {}
+    for n, r in zip(names, ranges):
+        pair = real_array(r, f"ranges[{n}]")
+        if pair.shape != (2,) or not np.all(np.isfinite(pair)) or not pair[0] < pair[1]:
+            raise _core.ControlError(f"ranges[{n}] must be finite (lo, hi) with lo < hi, got {r!r}")
+        out[n] = (float(pair[0]), float(pair[1]))
+    return out
+
+
+def _periodic(boundary: object, ranges: Mapping[str, tuple[float, float]]) -> dict[str, bool]:
+    """Which axes are periodic: ``"periodic"`` (the range is one period), ``("periodic", span)``."""
+    names = list(ranges)
+    policies = boundary if isinstance(boundary, Sequence) and not isinstance(boundary, str) and not (
+        len(boundary) == 2 and boundary[0] == "periodic" and isinstance(boundary[1], numbers.Real)) else [boundary] * len(names)
+    if len(policies) != len(names):
+        raise _core.ControlError(f"boundary must be one policy or one per axis ({len(names)}), got {boundary!r}")
+    out = {}
+    for n, p in zip(names, policies):
+        lo, hi = ranges[n]
+        if isinstance(p, tuple) and len(p) == 2 and p[0] == "periodic":
+            if not math.isclose(float(p[1]), hi - lo, rel_tol=1e-12):
+                raise _core.ControlError(f"boundary of axis {n}: the period {p[1]!r} must equal its range's span {hi - lo!r}")
+            out[n] = True
+        else:
+            out[n] = p == "periodic"
+    return out
+
+
+def _curvature(fn: Function, points: NDArray[np.float64], steps: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``|∂²f/∂x_k²|`` at ``points`` for every axis k, ``(K, N)``: central second differences with
+    step ``steps[k]``, summed over outputs each scaled by its spread (so outputs count alike)."""
+    k, n = points.shape
+    probes = [points]
+    for j in range(n):
+        for sign in (-1.0, 1.0):
+            p = points.copy()
+            p[:, j] += sign * steps[j]
+            probes.append(p)
+    values = np.asarray(fn.value(np.concatenate(probes)), dtype=np.float64)
+    if values.shape[:1] != (k * (2 * n + 1),) or values.ndim > 2:
+        raise _core.ControlError(f"{fn.name}(points) must return ({len(probes) * k},) or (K, m) values, got {values.shape}")
+    values = values.reshape(2 * n + 1, k, -1)
+    if not np.all(np.isfinite(values)):
+        bad = np.argwhere(~np.isfinite(values))[0]
+        raise _core.ControlError(f"{fn.name} is not finite near {points[bad[1]].tolist()} (within one step of the range)")
+    spread = np.ptp(values[0], axis=0)
+    scale = np.where(spread > 0, spread, 1.0)
+    out = np.empty((k, n))
+    for j in range(n):
+        d2 = (values[1 + 2 * j] - 2 * values[0] + values[2 + 2 * j]) / steps[j] ** 2
+        out[:, j] = np.sum(np.abs(d2) / scale, axis=1)
+    return out
+
+
+def _tensor(ranges: Mapping[str, tuple[float, float]], periodic: Mapping[str, bool]) -> NDArray[np.float64]:
+    """Fine sample points covering the ranges (a tensor grid of bin centres)."""
+    per_axis = max(9, int(TENSOR_POINTS ** (1 / max(len(ranges), 1))))
+    axes = [lo + (np.arange(per_axis) + 0.5) * (hi - lo) / per_axis for lo, hi in ranges.values()]
+    mesh = np.meshgrid(*axes, indexing="ij")
+    return np.stack([m.ravel() for m in mesh], axis=1)
+
+
+def _mass(x: NDArray[np.float64], weight: NDArray[np.float64], lo: float, hi: float,
+          periodic: bool) -> NDArray[np.float64]:
+    """The mean of ``weight`` over the samples, per bin of ``[lo, hi]`` (BINS bins, smoothed over a
+    few): the samples' occupancy of each bin times their mean weight there."""
+    from scipy.ndimage import gaussian_filter1d
+
+    edges = np.linspace(lo, hi, BINS + 1)
+    inside = (x >= lo) & (x <= hi)
+    total = np.histogram(x[inside], bins=edges, weights=weight[inside])[0]
+    return gaussian_filter1d(total, 1.5, mode="wrap" if periodic else "nearest") * BINS / max(int(inside.sum()), 1)
+
+
+def _vertices(edges: NDArray[np.float64], rho: NDArray[np.float64], n: int) -> NDArray[np.float64]:
+    """``n`` vertices splitting ``∫ρ`` into equal parts, the ends exactly the range's."""
+    cdf = np.concatenate([[0.0], np.cumsum(rho * np.diff(edges))])
+    v = np.interp(np.linspace(0.0, cdf[-1], n), cdf, edges)
+    v[0], v[-1] = edges[0], edges[-1]
+    return v
+
+
+def _split(masses: Mapping[str, float], total: int) -> dict[str, int]:
+    """Vertex counts ``n_k ∝ ∫ρ_k`` (which minimises Σ (∫ρ_k / n_k)² for a fixed product Π n_k), at
+    least 2 each, with ``Π n_k ≤ total``."""
+    names = list(masses)
+    m = np.array([max(masses[n], 1e-300) for n in names])
+    scale = (total / np.prod(m)) ** (1 / len(m))
+    counts = np.maximum(2, np.floor(m * scale)).astype(int)
+    while np.prod(counts) > total:  # floors at 2 can overshoot: take from the best-served axis
+        counts[np.argmax(np.where(counts > 2, counts / m, -np.inf))] -= 1
+    while True:  # spend what the flooring left, on the axis that gains most
+        gain = np.where(np.prod(counts) // counts * (counts + 1) <= total, m / counts, -np.inf)
+        if not np.isfinite(gain).any():
+            return dict(zip(names, counts.tolist()))
+        counts[np.argmax(gain)] += 1
+
+
+def _masses(functions: Sequence[Function], ranges: Mapping[str, tuple[float, float]],
+            periodic: Mapping[str, bool], points: NDArray[np.float64],
+            w: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
+    """Per axis and bin, the mean over ``points`` of ``w · Σ_f |∂²f/∂x²|`` (each f scaled by its spread)."""
+    names = list(ranges)
+    steps = np.array([(hi - lo) / BINS for lo, hi in ranges.values()])
+    mass = {n: np.zeros(BINS) for n in names}
+    for fn in functions:
+        cols = [names.index(a) for a in fn.axes]
+        curv = _curvature(fn, points[:, cols], steps[cols])
+        for j, a in enumerate(fn.axes):
+            lo, hi = ranges[a]
+            mass[a] += _mass(points[:, names.index(a)], w * curv[:, j], lo, hi, periodic[a])
+    return mass
+
+
+def _rho(mass: NDArray[np.float64], floor: float) -> NDArray[np.float64]:
+    """``ρ = sqrt(mass)`` (functions add under the root: ρ² = Σ w·|∂²f/∂x²|), plus ``floor`` times its
+    mean (uniform when the mass is zero everywhere)."""
+    r = np.sqrt(np.maximum(mass, 0.0))
+    mean = r.mean()
+    return r + (floor * mean if mean > 0 else 1.0)
+
+
+def _place(functions: Sequence[Function], ranges: Mapping[str, tuple[float, float]], periodic: Mapping[str, bool],
+           budget: Mapping[str, int] | int, samples: NDArray[np.float64] | None, weights: NDArray[np.float64] | None,
+           floor: float, coverage: float) -> dict[str, NDArray[np.float64]]:
+    names = list(ranges)
+    box = _tensor(ranges, periodic)
+    mass = _masses(functions, ranges, periodic, box, np.ones(len(box)) if weights is None else weights)
+    rho = {n: _rho(mass[n], floor) for n in names}
+    if samples is not None and weights is None:
+        # occupancy: a share (1 - coverage) of each axis's vertices follows the samples, the rest the box
+        used = _masses(functions, ranges, periodic, samples, np.ones(len(samples)))
+        for n in names:
+            occupied = _rho(used[n], floor)
+            # (scaled back to the box's ∫ρ, which splits a total budget across the axes)
+            rho[n] = ((1 - coverage) * occupied / occupied.sum() + coverage * rho[n] / rho[n].sum()) * rho[n].sum()
+    edges = {n: np.linspace(lo, hi, BINS + 1) for n, (lo, hi) in ranges.items()}
+    counts = _split({n: float(np.sum(rho[n] * np.diff(edges[n]))) for n in names}, budget) if isinstance(
+        budget, int) else budget
+    return {n: _vertices(edges[n], rho[n], counts[n]) for n in names}
+
+
+def place(
+    f: Any,
+    ranges: Any = None,
+    budget: Any = None,
+    *,
+    boundary: Any = None,
+    weights: Any = None,
+    total: int | None = None,
+    scenarios: Sequence[Any] | None = None,
+    floor: float = DEFAULT_FLOOR,
+    coverage: float = DEFAULT_COVERAGE,
+) -> Any:
+    """Vertices for a vertex budget that equidistribute the interpolation error (SPEC §1.7).
+
+    Two forms::
+
+        place(f, ranges, budget, boundary=None, weights=None)   # -> list of vertex arrays
+        place(plant, budget, scenarios=None)                    # -> {coordinate: vertices}
+
+    Parameters
+    ----------
+    f : callable or plant
+        ``f(points)`` with ``points`` of shape ``(K, N)``, returning ``(K,)`` or ``(K, m)`` (like
+        :meth:`PmlModel.from_function`); or a plant (a built-in ``Tricycle`` / ``Quadrotor`` or a
+        :class:`~pmlrs.SymbolicPlant`), whose primitive functions (its atoms) are placed for at once
+        on its PML coordinates (their default grids' spans).
+    ranges : sequence of (lo, hi)
+        The span of each axis (function form).
+    budget : int, sequence of int or mapping
+        Vertices per axis (at least 2), the same on every axis for an int; for a plant, a mapping
+        ``{coordinate: count}`` may name each. ``total=`` instead gives the product of the counts,
+        split across the axes in proportion to their ``∫ρ``.
+    boundary : optional
+        ``"periodic"`` (the range is one period) or ``("periodic", span)``, one for all axes or one
+        per axis; other values (``None``, ``"extrapolate"``, ...) place as on an open interval.
+    weights : callable or array_like, optional
+        Occupancy: ``weights(points) -> (K,)`` non-negative on the ranges, or sample points
+        ``(S, N)`` where the function is used (from simulated trajectories): the density is then
+        averaged over those points instead of over the whole box.
+    scenarios : sequence of str or Scenario, optional
+        For a plant: the exact controller's trajectories on these scenarios are the occupancy.
+    floor : float, default DEFAULT_FLOOR
+        Added to ρ as a share of its mean, so that no region is left without vertices.
+    coverage : float, default DEFAULT_COVERAGE
+        With occupancy sample points (``weights`` points or ``scenarios``): the share of each
+        axis's density taken from the whole range rather than from the samples, so that a
+        reference the samples did not visit still finds vertices.
+
+    Returns
+    -------
+    list of ndarray (function form) or dict of str to ndarray (plant form)
+        Strictly increasing vertices from ``lo`` to ``hi`` exactly.
+
+    Raises
+    ------
+    ControlError
+        A budget below 2 per axis, an empty or non-finite range, a function that is not finite on
+        its range, a period that is not the range's span.
+    """
+    if not (isinstance(floor, numbers.Real) and math.isfinite(floor) and floor > 0):
+        raise _core.ControlError(f"floor must be a finite number > 0, got {floor!r}")
+    if not (isinstance(coverage, numbers.Real) and 0 <= coverage <= 1):
+        raise _core.ControlError(f"coverage must be a number in [0, 1], got {coverage!r}")
+    if _is_plant(f):
+        if weights is not None or boundary is not None:
+            raise TypeError("a plant's grids take their boundary from the plant and their weights from scenarios=")
+        return _place_plant(f, ranges if budget is None else budget, total, scenarios, float(floor),
+                            float(coverage), ranges is not None and budget is not None)
+    if scenarios is not None:
+        raise TypeError("scenarios= is for a plant; for a function pass weights= (sample points)")
+    if not callable(f):
+        raise TypeError(f"f must be a callable f(points) or a plant, got {type(f).__name__}")
+    if ranges is None:
+        raise TypeError("place(f, ranges, budget): ranges is missing")
+    n = len(ranges) if isinstance(ranges, Sequence) else 0
+    names = [f"x{k}" for k in range(n)]
+    spans = _ranges(ranges, names)
+    periodic = _periodic(boundary, spans)
+    counts = _budgets(budget, total, names, "budget")
+    samples = w = None
+    if weights is not None:
+        if callable(weights):
+            samples = _tensor(spans, periodic)
+            w = real_array(weights(samples), "weights(points)")
+            if w.shape != (len(samples),) or not np.all(np.isfinite(w)) or np.any(w < 0):
+                raise _core.ControlError(f"weights(points) must return ({len(samples)},) finite values >= 0")
+        else:
+            samples = real_array(weights, "weights")
+            if samples.ndim != 2 or samples.shape[1] != n or not len(samples) or not np.all(np.isfinite(samples)):
+                raise _core.ControlError(f"weights must be finite sample points of shape (S, {n}), got {samples.shape}")
+    grids = _place([Function(tuple(names), f)], spans, periodic, counts, samples, w, float(floor), coverage)
+    return [grids[k] for k in names]
+
+
+def _is_plant(x: Any) -> bool:
+    return isinstance(x, _core.Plant) or hasattr(type(x), "__pmlrs_plant__")
+
+
+def plant_functions(plant: Any) -> list[Function]:
+    """The primitive functions of ``plant`` over its PML coordinates: the NumPy reference's
+    primitives of a built-in plant at its parameters (SPEC §3, §4), the atoms of a
+    :class:`~pmlrs.SymbolicPlant` (SPEC §8.3)."""
+    if isinstance(plant, _core.Plant):
+        from pmlrs.reference.plants import PLANT_SPECS
+
+        spec = PLANT_SPECS.get(plant.name)
+        if spec is None:
+            raise TypeError(
+                f"the compiled plant {plant.name!r} does not carry its atoms: pass the pmlrs.SymbolicPlant it came from"
+            )
+        table = spec.functions(spec.params_type(**plant.parameters))
+        out = []
+        for name, fn in table.items():
+            def value(points: NDArray[np.float64], fn: Any = fn) -> NDArray[np.float64]:
+                coords = {a: points[:, j] for j, a in enumerate(fn.axes)}
+                return np.broadcast_to(np.asarray(fn.value(coords), dtype=np.float64), (len(points),)).copy()
+            out.append(Function(tuple(fn.axes), value, name))
+        return out
+    import sympy as sp
+
+    out = []
+    values = plant.parameters
+    for atom in plant.atoms:
+        symbols = {s.name: s for s in atom.expression.free_symbols}
+        expr = atom.expression.subs({symbols[p]: v for p, v in values.items() if p in symbols})
+        lambdified = sp.lambdify([symbols[c] for c in atom.coordinates], expr, "numpy")
+
+        def value(points: NDArray[np.float64], g: Any = lambdified, k: int = len(atom.coordinates)) -> NDArray[np.float64]:
+            return np.broadcast_to(np.asarray(g(*(points[:, j] for j in range(k))), dtype=np.float64),
+                                   (len(points),)).copy()
+
+        out.append(Function(tuple(atom.coordinates), value, atom.name))
+    return out
+
+
+def _coordinates(plant: Any) -> tuple[dict[str, tuple[float, float]], dict[str, bool], _core.Plant]:
+    compiled = as_plant(plant, "plant")
+    spans, periodic = {}, {}
+    for name, (boundary, vertices) in compiled.pml_coordinates.items():
+        spans[name] = (float(vertices[0]), float(vertices[-1]))
+        periodic[name] = isinstance(boundary, tuple) and boundary[0] == "periodic"
+    return spans, periodic, compiled
+
+
+def _occupancy(compiled: _core.Plant, scenarios: Sequence[Any], names: Sequence[str]) -> NDArray[np.float64]:
+    """The PML coordinates along the exact controller's runs of ``scenarios``: ``(S, N)``."""
+    from pmlrs.simulation import _scenario, simulate
+
+    rows = []
+    for s in scenarios:
+        sc = _scenario(s)
+        if sc.plant.name != compiled.name:
+            raise _core.ControlError(f"scenario {sc.name!r} is on the {sc.plant.name}, not the {compiled.name}")
+        res = simulate(sc, "exact")
+        states = list(res.state_names)
+        missing = [n for n in names if n not in states]
+        if missing:
+            raise _core.ControlError(f"PML coordinates {missing} are not states of the {compiled.name}")
+        rows.append(res.state[:, [states.index(n) for n in names]])
+    return np.concatenate(rows)
+
+
+def _place_plant(plant: Any, budget: Any, total: int | None, scenarios: Sequence[Any] | None, floor: float,
+                 coverage: float, extra: bool) -> dict[str, NDArray[np.float64]]:
+    if extra:
+        raise TypeError("place(plant, budget, scenarios=None): a plant takes no ranges (its coordinates have theirs)")
+    spans, periodic, compiled = _coordinates(plant)
+    names = list(spans)
+    counts = _budgets(budget, total, names, "budget")
+    samples = None
+    if scenarios is not None:
+        samples = _occupancy(compiled, scenarios, names)
+        for j, n in enumerate(names):  # angles wrap into their period
+            if periodic[n]:
+                lo, hi = spans[n]
+                samples[:, j] = lo + np.mod(samples[:, j] - lo, hi - lo)
+    return _place(plant_functions(plant), spans, periodic, counts, samples, None, floor, coverage)
+
+
+@dataclasses.dataclass(frozen=True)
+class RefineReport:
+    """What :func:`refine` did: the objective before and after, and how many runs it took."""
+
+    initial: float
+    final: float
+    evaluations: int
+    history: tuple[float, ...]
+
+
+def refine(
+    grids: Mapping[str, ArrayLike],
+    scenarios: Sequence[Any],
+    *,
+    variant: str = "pml",
+    max_evaluations: int = 200,
+    step: float = 0.25,
+    objective: str = "settled_error",
+) -> tuple[dict[str, NDArray[np.float64]], RefineReport]:
+    """Move the interior vertices of ``grids`` to reduce the closed-loop tracking error (SPEC §1.7).
+
+    A coordinate search: each interior vertex in turn is moved a fraction ``step`` of the way
+    towards its left or right neighbour, the move kept when the objective — the mean over
+    ``scenarios`` of their ``objective`` metric (default the error after the transient) under
+    ``variant`` — drops; when a sweep over every vertex keeps nothing, ``step`` halves. End
+    vertices stay, so a periodic axis keeps its exact period; the counts stay.
+
+    Returns
+    -------
+    grids : dict of str to ndarray
+    report : RefineReport
+    """
+    from pmlrs.simulation import _scenario, simulate
+
+    if isinstance(max_evaluations, bool) or not isinstance(max_evaluations, numbers.Integral) or max_evaluations < 1:
+        raise _core.ControlError(f"max_evaluations must be a positive integer, got {max_evaluations!r}")
+    if not (isinstance(step, numbers.Real) and 0 < step < 1):
+        raise _core.ControlError(f"step must be in (0, 1), got {step!r}")
+    if not scenarios:
+        raise _core.ControlError("scenarios must name at least one training scenario")
+    cases = [_scenario(s) for s in scenarios]
+    current = {k: real_array(v, f"grids[{k!r}]").copy() for k, v in grids.items()}
+    evaluations = 0
+
+    def score(g: Mapping[str, NDArray[np.float64]]) -> float:
+        nonlocal evaluations
+        evaluations += 1
+        errors = []
+        for sc in cases:
+            res = simulate(sc, variant, grids=g)
+            errors.append(res.metrics[objective] if res.ok else math.inf)
+        return float(np.mean(errors))
+
+    best = score(current)
+    history = [best]
+    frac = float(step)
+    while evaluations < max_evaluations and frac > 1e-3:
+        improved = False
+        for name, v in current.items():
+            for i in range(1, len(v) - 1):
+                for target in (v[i - 1], v[i + 1]):
+                    if evaluations >= max_evaluations:
+                        break
+                    trial = {k: a.copy() for k, a in current.items()}
+                    trial[name][i] = v[i] + frac * (target - v[i])
+                    s = score(trial)
+                    if s < best:
+                        best, current, improved = s, trial, True
+                        history.append(best)
+                        v = current[name]
+                        break
+        if not improved:
+            frac /= 2
+    return current, RefineReport(history[0], best, evaluations, tuple(history))

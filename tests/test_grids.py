@@ -1,0 +1,164 @@
+"""pmlrs.grids: placed grids keep the grid rules of SPEC §1.1 and the budget, put vertices where
+the curvature (and the occupancy) is, beat uniform grids on the error they equidistribute, and
+refuse bad input by name (SPEC §1.7)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import pmlrs
+from pmlrs import grids
+
+
+def _rules(v, lo, hi, n):
+    assert len(v) == n
+    assert v[0] == lo and v[-1] == hi  # the span exactly (a periodic axis: one period)
+    assert np.all(np.diff(v) > 0)
+
+
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(2, 40), k=st.floats(0.1, 8.0), lo=st.floats(-5, 0), width=st.floats(0.5, 10))
+def test_placed_vertices_keep_the_grid_rules_and_the_budget(n, k, lo, width):
+    hi = lo + width
+    (v,) = grids.place(lambda p: np.tanh(k * p[:, 0]), [(lo, hi)], n)
+    _rules(v, lo, hi, n)
+
+
+@settings(max_examples=25, deadline=None)
+@given(total=st.integers(4, 2000), a=st.floats(0.2, 5.0), b=st.floats(0.2, 5.0))
+def test_a_total_budget_is_split_and_respected(total, a, b):
+    v = grids.place(lambda p: np.sin(a * p[:, 0]) + np.cos(b * p[:, 1]), [(0, 3), (-1, 2)], None, total=total)
+    counts = [len(x) for x in v]
+    assert all(c >= 2 for c in counts) and math.prod(counts) <= total
+    for x, (lo, hi), c in zip(v, [(0, 3), (-1, 2)], counts):
+        _rules(x, lo, hi, c)
+
+
+def test_the_axis_with_more_curvature_gets_more_of_a_total_budget():
+    v = grids.place(lambda p: np.sin(4 * p[:, 0]) + 0.01 * p[:, 1] ** 2, [(0, 3), (0, 3)], None, total=100)
+    assert len(v[0]) > 2 * len(v[1])
+
+
+def test_a_periodic_axis_spans_exactly_one_period():
+    lo, hi = -np.pi, np.pi
+    for boundary in ("periodic", ("periodic", 2 * np.pi)):
+        (v,) = grids.place(lambda p: np.cos(3 * p[:, 0]) ** 3, [(lo, hi)], 11, boundary=boundary)
+        _rules(v, lo, hi, 11)
+        assert v[-1] - v[0] == 2 * np.pi
+
+
+def _max_interpolation_error(f, v):
+    x = np.linspace(v[0], v[-1], 20001)
+    model = pmlrs.PmlModel([v], f(v[:, None]))
+    return float(np.max(np.abs(model(x[:, None]) - f(x[:, None]))))
+
+
+@pytest.mark.parametrize("f, span", [
+    (lambda p: np.tanh(6 * p[:, 0]), (-3.0, 3.0)),
+    (lambda p: np.exp(3 * p[:, 0]), (0.0, 2.0)),
+    (lambda p: 1 / (1 + 25 * p[:, 0] ** 2), (-1.0, 1.0)),
+])
+def test_equidistribution_halves_the_uniform_grids_interpolation_error(f, span):
+    # measured: 1.6-19x at 9 vertices, 5.8-54x at 17 and 33
+    for n, factor in ((9, 1.0), (17, 0.5), (33, 0.5)):
+        (placed,) = grids.place(f, [span], n)
+        uniform = np.linspace(*span, n)
+        assert _max_interpolation_error(f, placed) <= factor * _max_interpolation_error(f, uniform), n
+
+
+def test_vertices_follow_the_occupancy_samples():
+    rng = np.random.default_rng(0)
+    samples = rng.normal(1.0, 0.05, size=(2000, 1))
+    (v,) = grids.place(lambda p: np.sin(p[:, 0]), [(-3, 3)], 11, weights=samples)
+    assert np.sum(np.abs(v - 1.0) < 0.2) >= 4  # half of the vertices (coverage 0.5) near the samples
+    (w,) = grids.place(lambda p: np.sin(p[:, 0]), [(-3, 3)], 11, weights=lambda p: np.exp(-((p[:, 0] - 1) / 0.05) ** 2))
+    assert np.sum(np.abs(w - 1.0) < 0.2) >= 4
+
+
+def test_pmlrs_grids_is_a_module_of_pmlrs():
+    assert pmlrs.grids is grids and callable(pmlrs.grids.place)
+    u = grids.uniform("tricycle", 5)
+    assert list(u) == ["theta", "w"] and np.allclose(u["w"], np.linspace(-3, 3, 5))
+
+
+def test_a_plant_gets_one_grid_per_pml_coordinate():
+    sc = pmlrs.Scenario.named("quadrotor-spiral-descent")
+    placed = grids.place(sc.plant, {"psi": 13, "theta": 7, "phi": 7})
+    assert list(placed) == ["psi", "theta", "phi"]
+    _rules(placed["psi"], -np.pi, np.pi, 13)
+    _rules(placed["theta"], -5 * np.pi / 12, 5 * np.pi / 12, 7)
+    occupied = grids.place(sc.plant, 7, scenarios=["quadrotor-spiral-descent"])
+    # the spiral keeps the tilt small: the vertices gather near hover
+    assert np.sum(np.abs(occupied["theta"]) < 0.05) >= 3
+    res = pmlrs.simulate(sc, "pml", grids=occupied, t_end=5.0)
+    assert res.ok
+
+
+def test_a_symbolic_plant_is_placed_from_its_atoms():
+    from pmlrs import plants
+
+    plant = plants.pvtol()
+    placed = grids.place(plant, 9)
+    assert set(placed) == set(pmlrs.Scenario.named("pvtol-circle").plant.pml_coordinates)
+    for v in placed.values():
+        assert len(v) == 9 and np.all(np.diff(v) > 0)
+    with pytest.raises(TypeError, match="pass the pmlrs.SymbolicPlant"):
+        grids.place(pmlrs.Scenario.named("pvtol-circle").plant, 9)
+
+
+def test_refine_lowers_the_training_error_and_keeps_the_rules():
+    sc = "tricycle-ellipse"
+    start = grids.uniform("tricycle", 7)
+    refined, report = grids.refine(start, [sc], max_evaluations=25)
+    assert report.final <= report.initial and report.evaluations <= 25
+    assert list(report.history) == sorted(report.history, reverse=True)
+    for k, v in refined.items():
+        _rules(v, start[k][0], start[k][-1], len(start[k]))
+    assert pmlrs.simulate(sc, "pml", grids=refined).metrics["settled_error"] == report.final
+
+
+@pytest.mark.parametrize("call, kind, match", [
+    (lambda: grids.place(np.sin, [(0, 1)], 1), pmlrs.ControlError, r"budget must be at least 2.*got 1"),
+    (lambda: grids.place(np.sin, [(0, 1)], 2.5), TypeError, r"budget must be an integer vertex count, got 2.5"),
+    (lambda: grids.place(np.sin, [(1, 0)], 5), pmlrs.ControlError, r"ranges\[x0\] must be finite \(lo, hi\) with lo < hi"),
+    (lambda: grids.place(np.sin, [(0, np.inf)], 5), pmlrs.ControlError, r"ranges\[x0\] must be finite"),
+    (lambda: grids.place(lambda p: np.where(p[:, 0] > 0, 1.0, np.nan), [(-1, 1)], 5), pmlrs.ControlError, r"f is not finite near"),
+    (lambda: grids.place(np.sin, [(0, 1)], 5, floor=0), pmlrs.ControlError, r"floor must be a finite number > 0"),
+    (lambda: grids.place(np.sin, [(0, 1)], 5, coverage=2), pmlrs.ControlError, r"coverage must be a number in \[0, 1\]"),
+    (lambda: grids.place(np.sin, [(0, 1)], 5, boundary=("periodic", 2.0)), pmlrs.ControlError,
+     r"the period 2.0 must equal its range's span"),
+    (lambda: grids.place(np.sin, [(0, 1), (0, 1)], [3]), pmlrs.ControlError, r"one count per axis \(2\)"),
+    (lambda: grids.place(np.sin, [(0, 1)], 5, total=9), TypeError, r"pass budget .* or total"),
+    (lambda: grids.place(lambda p: p[:, 0], [(0, 1)], None, total=1), pmlrs.ControlError, r"total must be an integer >= 2"),
+    (lambda: grids.place(np.sin, [(0, 1)], 5, weights=np.zeros((3, 2))), pmlrs.ControlError,
+     r"weights must be finite sample points of shape \(S, 1\)"),
+    (lambda: grids.place("sin", [(0, 1)], 5), TypeError, r"f must be a callable"),
+    (lambda: grids.place(pmlrs.Scenario.named("tricycle-ellipse").plant, {"theta": 5, "v": 3}), pmlrs.ControlError,
+     r"unknown coordinate\(s\) \['v'\]"),
+    (lambda: grids.place(pmlrs.Scenario.named("tricycle-ellipse").plant, 5, scenarios=["quadrotor-chaotic"]),
+     pmlrs.ControlError, r"scenario 'quadrotor-chaotic' is on the quadrotor, not the tricycle"),
+    (lambda: grids.refine({"theta": np.linspace(-np.pi, np.pi, 5)}, []), pmlrs.ControlError, r"at least one training"),
+    (lambda: grids.refine({"theta": np.linspace(-np.pi, np.pi, 5)}, ["tricycle-ellipse"], step=1.5),
+     pmlrs.ControlError, r"step must be in \(0, 1\)"),
+])
+def test_bad_input_is_named(call, kind, match):
+    with pytest.raises(kind, match=match):
+        call()
+
+
+def test_the_readme_grid_design_runs_as_written():
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    code = re.search(r"```python\n(.*?)```", text[text.index("## Grid design\n"):], re.S).group(1)
+    namespace: dict = {}
+    exec(compile(code, "README.md", "exec"), namespace)
+    placed = namespace["res"].metrics["settled_error"]
+    uniform = pmlrs.simulate("quadrotor-chaotic", "pml", grids=grids.uniform("quadrotor", 9)).metrics["settled_error"]
+    assert placed < 0.5 * uniform
