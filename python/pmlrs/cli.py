@@ -264,9 +264,11 @@ def _print_summary(result: Any, wall: float) -> None:
     errors += [(name, f"{name}_", _plants.UNITS.get(plant.output_names[k], ""))
                for name, k in plant.metric_outputs.items()]
     for what, key, unit in errors:
-        final, peak, rms = (f"{s}_{key}error" for s in ("final", "max", "rms"))
+        settled, final, peak, rms = (f"{s}_{key}error" for s in ("settled", "final", "max", "rms"))
         if all(k in m for k in (final, peak, rms)):
-            print(f"  {what + ' error:':<16}final {m[final]:.4g} {unit}, max {m[peak]:.4g} {unit}, "
+            # the error after the transient first: whole-run figures are dominated by the start
+            lead = f"after the transient {m[settled]:.4g} {unit} (max over t >= t_end/2), " if settled in m else ""
+            print(f"  {what + ' error:':<16}{lead}final {m[final]:.4g} {unit}, max {m[peak]:.4g} {unit}, "
                   f"RMS {m[rms]:.4g} {unit}")
     if result.status != "ok" and result.message:
         print(f"  {result.message}")

@@ -19,7 +19,7 @@ from typing import Any
 
 from pmlrs.paper.figures import Figure, _ScenarioJob, _scenario_task
 from pmlrs.paper.output import MARKER, _staged_output
-from pmlrs.paper.report import _result_columns, _results_markdown, _write_index
+from pmlrs.paper.report import _result_columns, _results_markdown, _write_index, write_results
 from pmlrs.paper.runs import Simulator, _add_ratios, _default_jobs, _run_tasks, simulate_variant
 from pmlrs.paper.scenarios import _SCENARIOS, STUDY_SCENARIOS, STUDY_VERTICES, VARIANTS, plant_of
 from pmlrs.paper.study import _study_figure_task, _study_jobs, _StudyFigureJob, _StudyJob, _study_task
@@ -259,6 +259,7 @@ def reproduce(
                 "grids, on the training scenario (solid) and held-out ones (dashed); the paper's grid in red. "
                 "Tables and verdicts in design.md.",
                 "design", 0.0, formats))
+        files.append(write_results(out, version))
         for f in figures:
             if f.section != "study":
                 files += [out / p for p in f.files]
@@ -281,7 +282,7 @@ def expected_files(scenarios: Sequence[str] | None = None, study: bool = True,
                    design: bool = False) -> list[str]:
     """The paths (relative to the output directory) :func:`reproduce` writes."""
     names = list(scenarios) if scenarios is not None else list(_SCENARIOS)
-    files = [MARKER, "index.html", "results.csv", "results.md", "table1.csv", "table1.md"]
+    files = [MARKER, "index.html", "RESULTS.md", "results.csv", "results.md", "table1.csv", "table1.md"]
     for n in names:
         info = _SCENARIOS[n]
         for kind, number in info["figures"].items():
