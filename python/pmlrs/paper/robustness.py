@@ -29,7 +29,6 @@ import numpy as np
 
 import pmlrs
 from pmlrs.disturbances import Noise
-from pmlrs.paper.runs import tail_max_error
 from pmlrs.paper.scenarios import VARIANTS
 from pmlrs.paper.tables import _md_table, _write_csv
 
@@ -112,7 +111,8 @@ def _cell_runs(setup: RobustnessSetup, variant: str, integral: bool, scales: np.
             disturbance=Noise(setup.wind, bandwidth=WIND_BANDWIDTH, seed=seed + 1000 + g),
         )
         for i, res in enumerate(results):
-            settled = tail_max_error(res) if res.ok else math.nan
+            # over every sample of the second half (the runs record every 20th): SPEC §6's settled_error
+            settled = res.metrics["settled_error"] if res.ok else math.nan
             rows.append({
                 "scenario": setup.scenario, "variant": variant, "integral_action": integral, "run": start + i,
                 "control_rate_hz": rate,
