@@ -97,6 +97,25 @@ pub enum PmlError {
         last: f64,
         tolerance: f64,
     },
+    /// A fit sample with a NaN or infinite coordinate (SPEC §1.6).
+    #[error("points[{index}]: coordinate {value} on axis {axis} is not finite; a fit needs finite sample points")]
+    NonFiniteSample {
+        index: usize,
+        axis: usize,
+        value: f64,
+    },
+    /// A fit sample outside an axis whose policy is `error` (SPEC §1.6).
+    #[error(
+        "points[{index}]: coordinate {value} on axis {axis} is outside [{lower}, {upper}] \
+         (boundary 'error'); drop the sample or give axis {axis} another boundary policy"
+    )]
+    SampleOutOfBounds {
+        index: usize,
+        axis: usize,
+        value: f64,
+        lower: f64,
+        upper: f64,
+    },
     /// An error at one point of a batch.
     #[error("point {index}: {source}")]
     AtPoint { index: usize, source: Box<PmlError> },

@@ -8,6 +8,7 @@
 //!
 //! - [`Axis`], [`Boundary`]: one grid axis and its boundary policy (SPEC §1.1–1.2).
 //! - [`PmlModel`]: an N-d PML model with value, gradient and Hessian (SPEC §1.3–1.5).
+//! - [`interpolation_weights`]: the rows of the least-squares fit of vertex values (SPEC §1.6).
 //!
 //! The closed loop (SPEC §2–§7):
 //!
@@ -28,6 +29,7 @@ mod axis;
 pub mod buffer;
 mod error;
 mod model;
+mod weights;
 
 mod control_error;
 mod controller;
@@ -46,6 +48,7 @@ pub use model::{
     check_grid, grid_points, PmlModel, MAX_AXES, MAX_TABLE_ENTRIES, PERIODIC_SEAM_FLOOR,
     PERIODIC_SEAM_TOLERANCE,
 };
+pub use weights::interpolation_weights;
 
 pub use control_error::{python_float, python_list, ControlError};
 pub use controller::{
