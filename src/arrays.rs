@@ -92,16 +92,24 @@ pub fn vector_array<'py>(arg: &str, obj: &Bound<'py, PyAny>) -> PyResult<FloatAr
 
 /// As [`float_array`], without reading the entries yet.
 pub fn float_view<'py>(arg: &str, obj: &Bound<'py, PyAny>) -> PyResult<FloatView<'py>> {
-    // An unaligned view (a `numpy.frombuffer` at an odd offset, a field of a packed
-    // record array) cannot be read as a slice or an ndarray view: NumPy copies it.
-    let array = match obj.cast::<PyArrayDyn<f64>>() {
-        Ok(a) if a.is_aligned() => a.clone(),
-        _ => convert(arg, obj)?,
-    };
-    let array = array
+    let array = float64_array(arg, obj)?
         .try_readonly()
         .map_err(|e| PyValueError::new_err(format!("{arg}: cannot read the array ({e})")))?;
     Ok(FloatView { array })
+}
+
+/// Argument `arg` as an aligned float64 NumPy array: `obj` itself when it is one,
+/// else converted; a non-numeric input is a `TypeError` naming the argument.
+pub fn float64_array<'py>(
+    arg: &str,
+    obj: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+    // An unaligned view (a `numpy.frombuffer` at an odd offset, a field of a packed
+    // record array) cannot be read as a slice or an ndarray view: NumPy copies it.
+    match obj.cast::<PyArrayDyn<f64>>() {
+        Ok(a) if a.is_aligned() => Ok(a.clone()),
+        _ => convert(arg, obj),
+    }
 }
 
 /// Query points `x` of a model with `ndim` axes, after scipy's rule for `xi`: a

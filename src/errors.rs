@@ -25,7 +25,9 @@ pub fn pml_error(error: CoreError) -> PyErr {
         other => other,
     };
     match leaf {
-        CoreError::OutOfBounds { .. } => OutOfBoundsError::new_err(error.to_string()),
+        CoreError::OutOfBounds { .. } | CoreError::SampleOutOfBounds { .. } => {
+            OutOfBoundsError::new_err(error.to_string())
+        }
         CoreError::OutOfMemory { .. } => PyMemoryError::new_err(error.to_string()),
         _ => PmlError::new_err(error.to_string()),
     }

@@ -19,7 +19,7 @@ mod _core {
     #[pymodule_export]
     use crate::errors::{OutOfBoundsError, PmlError};
     #[pymodule_export]
-    use crate::model::PyPmlModel;
+    use crate::model::{interpolation_weights, PyPmlModel};
 
     #[pymodule_export]
     use crate::controller::PyController;

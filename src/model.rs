@@ -8,10 +8,13 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyList, PySlice, PyString, PyTuple, PyType};
 
 use crate::arrays::{
-    float64_scalar, float_array, float_view, output_array, query_points, to_array, zeroed,
+    float64_array, float64_scalar, float_array, float_view, output_array, query_points, to_array,
+    zeroed,
 };
 use crate::errors::pml_error;
 use crate::pool::pool;
+
+crate::real_argument!(smoothing_argument => "smoothing");
 
 /// Most points per GIL-free slice of a batch; signals (Ctrl-C) are checked between slices.
 const SLICE_POINTS: usize = 1 << 17;
@@ -109,6 +112,87 @@ impl PyPmlModel {
         Self::from_table(axes, values, n_outputs, scalar)
     }
 
+    /// Fits the vertex values to scattered samples by least squares (SPEC §1.6).
+    ///
+    /// Minimises ``Σ_s (m(p_s) - v_s)² + smoothing · R(V)`` over the vertex table V of
+    /// the model on ``axes`` and ``boundary``, by sparse normal equations. R is SPEC
+    /// §1.6's roughness: squared second divided differences along every axis, weighted
+    /// by the vertices' dual-cell volumes. Use it when a function is known only through
+    /// measured or logged samples, not as a formula (``from_function``).
+    ///
+    /// Parameters
+    /// ----------
+    /// points : array_like, shape (S, N)
+    ///     Sample points (``(S,)`` too when N = 1); finite, and inside every ``"error"``
+    ///     axis. They are located exactly as the fitted model evaluates them.
+    /// values : array_like, shape (S,) or (S, m)
+    ///     Sample values: a scalar table, or m outputs fitted with the same matrix.
+    /// axes, boundary
+    ///     As for the constructor: the grid and policies of the fitted model. A
+    ///     periodic axis's first and last vertex are one unknown.
+    /// smoothing : float, default 0.0
+    ///     The weight λ >= 0 of the roughness penalty. With 0 (plain least squares)
+    ///     every vertex must have a sample in an adjacent cell.
+    /// nan_policy : {"omit", "raise"}, default "omit"
+    ///     ``"omit"`` drops samples with a NaN value (any output), with a count in the
+    ///     report and a ``pmlrs.fitting.DroppedSamplesWarning``; ``"raise"`` refuses them.
+    /// full_output : bool, default False
+    ///     Also return a ``pmlrs.fitting.FitReport`` (residuals, samples used and
+    ///     dropped, unconstrained vertices).
+    ///
+    /// Returns
+    /// -------
+    /// PmlModel, or (PmlModel, FitReport) with ``full_output=True``
+    ///
+    /// Raises
+    /// ------
+    /// TypeError
+    ///     Non-numeric points or values, a smoothing that is not a real number.
+    /// PmlError
+    ///     Mismatched shapes, no samples, non-finite points or values (NaN values with
+    ///     ``nan_policy="raise"``), a negative or non-finite smoothing, an unknown
+    ///     nan_policy, and a singular system: with ``smoothing=0``, fewer samples than
+    ///     vertex values or vertices no sample constrains.
+    /// OutOfBoundsError
+    ///     A point outside an ``"error"`` axis (the message names the sample and axis).
+    ///
+    /// Warns
+    /// -----
+    /// pmlrs.fitting.UnconstrainedVerticesWarning
+    ///     With ``smoothing > 0``: vertices no sample constrains, left to the penalty.
+    /// pmlrs.fitting.DroppedSamplesWarning
+    ///     Samples left out for a NaN value (``nan_policy="omit"``).
+    #[classmethod]
+    #[pyo3(signature = (points, values, axes, boundary = None, smoothing = 0.0, *, nan_policy = "omit", full_output = false))]
+    #[allow(clippy::too_many_arguments)]
+    fn fit<'py>(
+        _cls: &Bound<'py, PyType>,
+        py: Python<'py>,
+        points: &Bound<'py, PyAny>,
+        values: &Bound<'py, PyAny>,
+        axes: &Bound<'py, PyAny>,
+        boundary: Option<&Bound<'py, PyAny>>,
+        #[pyo3(from_py_with = smoothing_argument)] smoothing: f64,
+        nan_policy: &str,
+        full_output: bool,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let axes = build_axes(parse_axes(axes)?, boundary)?;
+        let points = float64_array("points", points)?;
+        let values = float64_array("values", values)?;
+        let arguments = (
+            points,
+            values,
+            axes_tuple(py, &axes)?,
+            policy_list(py, &axes)?,
+            smoothing,
+            nan_policy,
+            full_output,
+        );
+        py.import("pmlrs.fitting")?
+            .getattr("_fit")?
+            .call1(arguments)
+    }
+
     /// Number of axes N.
     #[getter]
     fn ndim(&self) -> usize {
@@ -124,13 +208,7 @@ impl PyPmlModel {
     /// The vertex arrays, one per axis (copies).
     #[getter]
     fn axes<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
-        PyTuple::new(
-            py,
-            self.inner
-                .axes()
-                .iter()
-                .map(|a| a.vertices().to_vec().into_pyarray(py)),
-        )
+        axes_tuple(py, self.inner.axes())
     }
 
     /// The vertex values, shape ``(n_1, ..., n_N)`` or ``(n_1, ..., n_N, m)`` (a copy).
@@ -142,12 +220,7 @@ impl PyPmlModel {
     /// The boundary policy of each axis.
     #[getter]
     fn boundary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
-        let policies = self
-            .inner
-            .axes()
-            .iter()
-            .map(|a| policy_object(py, a.boundary()));
-        PyList::new(py, policies.collect::<PyResult<Vec<_>>>()?)
+        policy_list(py, self.inner.axes())
     }
 
     /// Value at ``x`` (points ``(..., N)`` or a tuple of N coordinate arrays):
@@ -455,6 +528,55 @@ impl PyPmlModel {
         }
         Ok(())
     }
+}
+
+/// The interpolation weights of ``points`` ``(S, N)`` on the grid of ``axes`` and
+/// ``boundary``: the rows of a fit's matrix (SPEC §1.6), as the flat C-order vertex
+/// index (uint64) and the weight of each of the ``2^N`` corners of every point's
+/// cell, both ``(S, 2^N)``.
+#[pyfunction]
+#[pyo3(signature = (axes, points, boundary = None))]
+pub fn interpolation_weights<'py>(
+    py: Python<'py>,
+    axes: &Bound<'py, PyAny>,
+    points: &Bound<'py, PyAny>,
+    boundary: Option<&Bound<'py, PyAny>>,
+) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+    let axes = build_axes(parse_axes(axes)?, boundary)?;
+    let n = axes.len();
+    let points = float_array("points", points)?;
+    let count = match points.shape() {
+        [count, k] if *k == n => *count,
+        shape => {
+            return Err(crate::errors::PmlError::new_err(format!(
+                "points: expected shape (S, {n}) for {n} axes, got {shape:?}"
+            )))
+        }
+    };
+    let data = points.as_slice();
+    let pool = pool(py)?;
+    let (vertices, weights) = py
+        .detach(|| pool.install(|| pml_core::interpolation_weights(&axes, data)))
+        .map_err(pml_error)?;
+    let shape = [count, 1usize << n];
+    Ok((
+        vertices.into_pyarray(py).reshape(shape)?.into_any(),
+        to_array(py, weights, &shape)?,
+    ))
+}
+
+/// The vertex arrays of `axes`, one per axis (copies).
+fn axes_tuple<'py>(py: Python<'py>, axes: &[Axis]) -> PyResult<Bound<'py, PyTuple>> {
+    PyTuple::new(
+        py,
+        axes.iter().map(|a| a.vertices().to_vec().into_pyarray(py)),
+    )
+}
+
+/// The boundary policy of each of `axes`, as the constructor spells them.
+fn policy_list<'py>(py: Python<'py>, axes: &[Axis]) -> PyResult<Bound<'py, PyList>> {
+    let policies = axes.iter().map(|a| policy_object(py, a.boundary()));
+    PyList::new(py, policies.collect::<PyResult<Vec<_>>>()?)
 }
 
 /// A boundary policy as the constructor spells it: a name or ``("periodic", P)``.

@@ -1,7 +1,7 @@
 """Type stub of the compiled core ``pmlrs._core`` (Rust, pyo3)."""
 
 from collections.abc import Callable, Sequence
-from typing import Any, Literal, TypeVar, final
+from typing import Any, Literal, TypeVar, final, overload
 
 from typing_extensions import Self, disjoint_base
 
@@ -55,6 +55,7 @@ __all__ = [
     "builtin_plant",
     "check_options",
     "check_reference",
+    "interpolation_weights",
     "builtin_plant_names",
     "program_backend",
     "with_parameters",
@@ -94,6 +95,34 @@ class PmlModel:
         axes: Sequence[ArrayLike],
         boundary: _Policy | Sequence[_Policy] | None = None,
     ) -> PmlModel: ...
+    # The report is a pmlrs.fitting.FitReport (Any here: that module imports scipy,
+    # which has no type information for stubtest's mypy run).
+    @overload
+    @classmethod
+    def fit(
+        cls,
+        points: ArrayLike,
+        values: ArrayLike,
+        axes: Sequence[ArrayLike],
+        boundary: _Policy | Sequence[_Policy] | None = None,
+        smoothing: float = 0.0,
+        *,
+        nan_policy: Literal["omit", "raise"] = "omit",
+        full_output: Literal[False] = False,
+    ) -> PmlModel: ...
+    @overload
+    @classmethod
+    def fit(
+        cls,
+        points: ArrayLike,
+        values: ArrayLike,
+        axes: Sequence[ArrayLike],
+        boundary: _Policy | Sequence[_Policy] | None = None,
+        smoothing: float = 0.0,
+        *,
+        nan_policy: Literal["omit", "raise"] = "omit",
+        full_output: Literal[True],
+    ) -> tuple[PmlModel, Any]: ...
     @property
     def ndim(self) -> int: ...
     @property
@@ -114,6 +143,12 @@ class PmlModel:
     def hessian(self, x: ArrayLike, *, out: NDArray[np.float64] | None = None, parallel: bool = True) -> NDArray[np.float64]: ...
     def cell(self, x: ArrayLike) -> tuple[NDArray[np.int64], NDArray[np.float64]]: ...
     def __reduce__(self) -> tuple[type[PmlModel], tuple[object, ...]]: ...
+
+def interpolation_weights(
+    axes: Sequence[ArrayLike],
+    points: ArrayLike,
+    boundary: _Policy | Sequence[_Policy] | None = None,
+) -> tuple[NDArray[np.uint64], NDArray[np.float64]]: ...
 
 # --- Plants, controllers, simulation (SPEC §2–§7) -------------------------
 # Written with the closed loop (issue 3); the Python wrappers are pmlrs.Controller,

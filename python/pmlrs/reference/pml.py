@@ -475,6 +475,34 @@ class PmlModel:
         sigma = np.where(np.isnan(t), -1, sigma).astype(np.int64)
         return sigma, t
 
+    def weights(self, x: ArrayLike) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+        """The corners of each point's cell and their weights: the point's row of a
+        fit's matrix W (SPEC §1.3, §1.6).
+
+        For every output, ``value(x) = Σ_c weights[..., c] · V[vertices[..., c]]`` with
+        ``V`` the table flattened over its vertices (C order).
+
+        Parameters
+        ----------
+        x : array_like, shape (..., N)
+
+        Returns
+        -------
+        vertices : ndarray of int64, shape (..., 2**N)
+            The flat vertex index of each corner; corners in
+            ``itertools.product((0, 1), repeat=N)`` order (1 = the upper vertex).
+        weights : ndarray of float64, shape (..., 2**N)
+            ``Π_k ω_k`` of the corner (SPEC §1.3); NaN for a point with no cell.
+        """
+        sigma, t, _, _ = self._locate(self._points(x))
+        n = self.ndim
+        shape = tuple(d.size for d in self._axes)
+        vertices, weights = [], []
+        for corner in itertools.product((0, 1), repeat=n):
+            vertices.append(np.ravel_multi_index(tuple(sigma[..., k] + corner[k] for k in range(n)), shape))
+            weights.append(_product([t[..., k] if corner[k] else 1.0 - t[..., k] for k in range(n)]))
+        return np.stack(vertices, axis=-1).astype(np.int64), np.stack(weights, axis=-1)
+
     # -- internals ------------------------------------------------------------
     def _points(self, x: ArrayLike) -> NDArray[np.float64]:
         pts = _real_array(x, "x")
