@@ -7,6 +7,8 @@ NumPy implementation of the same mathematics that the tests hold the core to.
 SymPy into the same controllers; :mod:`pmlrs.plants` has the built-ins written so.
 """
 
+from typing import TYPE_CHECKING
+
 from pmlrs._core import OutOfBoundsError, PmlError, PmlModel, __version__
 from pmlrs._core import (
     MAX_AXES,
@@ -39,6 +41,11 @@ _LAZY = {
     "sweeps": None,  # the module pmlrs.sweeps
     "grids": None,  # the module pmlrs.grids (grid design, SPEC §1.7)
 }
+
+if TYPE_CHECKING:  # the same names for type checkers, which do not run __getattr__
+    from pmlrs import control, grids, plants, sweeps, symbolic
+    from pmlrs.sweeps import sweep
+    from pmlrs.symbolic import Grid, ProgramError, SymbolicPlant, SymbolicPlantError, SymbolicPlantTypeError
 
 
 def __getattr__(name: str):

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Union
+from typing import TYPE_CHECKING, Any, Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -19,6 +19,9 @@ from numpy.typing import ArrayLike, NDArray
 from pmlrs import _core
 from pmlrs._validate import as_plant, real_array
 from pmlrs.gains import default_gains
+
+if TYPE_CHECKING:
+    from pmlrs.symbolic import SymbolicPlant
 
 __all__ = ["Controller", "LieTerms", "VARIANTS"]
 
@@ -116,7 +119,7 @@ class Controller:
 
     def __init__(
         self,
-        plant: _core.Plant,
+        plant: _core.Plant | SymbolicPlant,
         variant: str = "pml",
         grids: Mapping[str, ArrayLike] | None = None,
         gains: Gains = None,

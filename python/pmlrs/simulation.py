@@ -21,7 +21,7 @@ import numbers
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -29,6 +29,9 @@ from numpy.typing import ArrayLike, NDArray
 from pmlrs import _core
 from pmlrs._validate import as_plant, real, real_array, seed as checked_seed
 from pmlrs.controller import Controller, Gains
+
+if TYPE_CHECKING:
+    from pmlrs.symbolic import SymbolicPlant
 
 __all__ = ["Scenario", "SimResult", "scenarios", "simulate", "simulate_batch"]
 
@@ -133,6 +136,28 @@ class Scenario:
     disturbance: Any = None
     integral_action: Any = False
     limits: Mapping[str, Any] | None = None
+
+    if TYPE_CHECKING:
+        # What the constructor accepts; __post_init__ converts plant and initial_state
+        # to the fields' types (a compiled plant, a float64 array). The parameters are
+        # the fields above, in order (tests/test_examples.py checks they stay so).
+        def __init__(
+            self,
+            plant: _core.Plant | SymbolicPlant,
+            reference: _core.Reference,
+            initial_state: ArrayLike,
+            dt: float,
+            t_end: float,
+            name: str = "custom",
+            control_period: float | None = None,
+            control_delay: int = 0,
+            controller_parameters: Mapping[str, float] | None = None,
+            noise: Mapping[str, float] | None = None,
+            seed: int | None = None,
+            disturbance: Any = None,
+            integral_action: Any = False,
+            limits: Mapping[str, Any] | None = None,
+        ) -> None: ...
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "plant", as_plant(self.plant, "plant"))
@@ -719,7 +744,7 @@ def simulate_batch(
     controller: str | Controller = "pml",
     *,
     initial_states: ArrayLike | None = None,
-    plants: Sequence[_core.Plant] | None = None,
+    plants: Sequence[_core.Plant | SymbolicPlant] | None = None,
     dt: float | None = None,
     t_end: float | None = None,
     grids: Mapping[str, ArrayLike] | None = None,
