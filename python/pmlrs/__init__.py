@@ -40,10 +40,11 @@ _LAZY = {
     "sweep": "pmlrs.sweeps",
     "sweeps": None,  # the module pmlrs.sweeps
     "grids": None,  # the module pmlrs.grids (grid design, SPEC §1.7)
+    "plots": None,  # the module pmlrs.plots (matplotlib, imported on first use)
 }
 
 if TYPE_CHECKING:  # the same names for type checkers, which do not run __getattr__
-    from pmlrs import control, grids, plants, sweeps, symbolic
+    from pmlrs import control, grids, plants, plots, sweeps, symbolic
     from pmlrs.sweeps import sweep
     from pmlrs.symbolic import Grid, ProgramError, SymbolicPlant, SymbolicPlantError, SymbolicPlantTypeError
 
@@ -98,4 +99,6 @@ __all__ = [
     "sweep",
     "sweeps",
     "grids",
+    "control",
+    "plots",
 ]
