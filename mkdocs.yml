@@ -48,6 +48,7 @@ nav:
       - pmlrs.disturbances: api/disturbances.md
       - pmlrs.gains: api/gains.md
       - pmlrs.grids: api/grids.md
+      - pmlrs.fitting: api/fitting.md
       - pmlrs.sweeps: api/sweeps.md
       - pmlrs.control: api/control.md
       - pmlrs.plots: api/plots.md

@@ -41,10 +41,11 @@ _LAZY = {
     "sweeps": None,  # the module pmlrs.sweeps
     "grids": None,  # the module pmlrs.grids (grid design, SPEC §1.7)
     "plots": None,  # the module pmlrs.plots (matplotlib, imported on first use)
+    "fitting": None,  # the module pmlrs.fitting (PmlModel.fit's report and warnings, scipy.sparse)
 }
 
 if TYPE_CHECKING:  # the same names for type checkers, which do not run __getattr__
-    from pmlrs import control, grids, plants, plots, sweeps, symbolic
+    from pmlrs import control, fitting, grids, plants, plots, sweeps, symbolic
     from pmlrs.sweeps import sweep
     from pmlrs.symbolic import Grid, ProgramError, SymbolicPlant, SymbolicPlantError, SymbolicPlantTypeError
 
@@ -101,4 +102,5 @@ __all__ = [
     "grids",
     "control",
     "plots",
+    "fitting",
 ]
