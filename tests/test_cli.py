@@ -242,6 +242,15 @@ def test_svgs_are_svg(paper_dir):
         assert "<svg" in head or "<?xml" in head
 
 
+def test_every_text_in_the_saved_figures_is_at_least_9_pt(paper_dir):
+    """The SVGs keep their text as text (svg.fonttype none), in points: each figure's smallest font
+    (tick labels, legends, notes) is readable at 100 % (issue 14)."""
+    for svg in sorted((paper_dir / "figures").glob("*.svg")):
+        sizes = [float(v) for v in re.findall(r"font-size: ?([\d.]+)px", svg.read_text(errors="replace"))]
+        assert sizes, svg.name
+        assert min(sizes) >= plots.MIN_FONT_SIZE, (svg.name, min(sizes))
+
+
 def test_results_md_lists_every_scenario_and_variant(paper_dir):
     text = (paper_dir / "results.md").read_text()
     for scenario in SCENARIOS:

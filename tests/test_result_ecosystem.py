@@ -55,7 +55,13 @@ def test_plot_draws_every_output_into_pyplot_or_given_axes(result):
     plt.close("all")
     axes = result.plot()
     assert len(axes) == 4 and plt.fignum_exists(axes[0].figure.number)
-    assert [a.get_ylabel() for a in axes] == list(result.output_names)
+    # labelled with units; z points down (north-east-down), so it is drawn as the altitude −z, going up
+    assert [a.get_ylabel() for a in axes] == ["x [m]", "y [m]", "altitude −z [m]", "ψ [rad]"]
+    ref, run = axes[2].get_lines()[:2]
+    np.testing.assert_array_equal(run.get_ydata(), -result.eta[:, 2])
+    np.testing.assert_array_equal(ref.get_ydata(), -result.eta_ref[:, 2])
+    np.testing.assert_array_equal(axes[0].get_lines()[1].get_ydata(), result.eta[:, 0])
+    assert run.get_label() == "−z (pml)"
     fig, own = plt.subplots(4, 1)
     assert list(result.plot(ax=own)) == list(own)
     with pytest.raises(ValueError, match="one Axes per output"):

@@ -458,6 +458,9 @@ class SimResult:
     def plot(self, ax: Any = None) -> Any:
         """Each output against ``t`` with its reference (dotted), one axes per output.
 
+        An output whose axis points down (the quadrotor's z, north-east-down) is drawn as the
+        altitude −z, going up, and labelled ``altitude −z [m]``.
+
         Parameters
         ----------
         ax : matplotlib Axes or sequence of Axes, optional
@@ -471,6 +474,10 @@ class SimResult:
         """
         import matplotlib.pyplot as plt
 
+        from pmlrs import _plants
+        from pmlrs.plots import MIN_FONT_SIZE, _axis_label, _shown_symbol
+
+        plant = _plants.info(self)
         n = len(self.output_names)
         if ax is None:
             _, ax = plt.subplots(n, 1, sharex=True, squeeze=False, figsize=(6.4, 1.2 + 1.5 * n), layout="constrained")
@@ -478,10 +485,11 @@ class SimResult:
         if axes.size != n:
             raise ValueError(f"ax must hold one Axes per output ({n}), got {axes.size}")
         for j, (a, name) in enumerate(zip(axes, self.output_names)):
-            a.plot(self.t, self.eta_ref[:, j], ":", color="0.3", label=f"{name} reference")
-            a.plot(self.t, self.eta[:, j], label=f"{name} ({self.variant})")
-            a.set_ylabel(name)
-            a.legend(loc="best", fontsize=8)
+            sign, shown = (-1.0 if name in plant.downward else 1.0), _shown_symbol(name, plant)
+            a.plot(self.t, sign * self.eta_ref[:, j], ":", color="0.3", label=f"{shown} reference")
+            a.plot(self.t, sign * self.eta[:, j], label=f"{shown} ({self.variant})")
+            a.set_ylabel(_axis_label(name, plant))
+            a.legend(loc="best", fontsize=MIN_FONT_SIZE)
         axes[-1].set_xlabel("t [s]")
         axes[0].set_title(f"{self.scenario} [{self.variant}]" + ("" if self.ok else f" — {self.status}"))
         return axes

@@ -175,7 +175,7 @@ def _figure(rows: Sequence[Mapping[str, Any]], path: Path, formats: Sequence[str
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from pmlrs.plots import figure_size, save_figure
+    from pmlrs.plots import _plain_log_ticks, figure_size, save_figure
 
     plants = list(dict.fromkeys(r["plant"] for r in rows))
     fig, axes = plt.subplots(1, len(plants), figsize=figure_size("design", n_plants=len(plants)), squeeze=False)
@@ -196,6 +196,7 @@ def _figure(rows: Sequence[Mapping[str, Any]], path: Path, formats: Sequence[str
         held = ", ".join(dict.fromkeys(r["scenario"] for r in mine if r["role"] == "held-out"))
         train = next(r["scenario"] for r in mine if r["role"] == "train")
         ax.set_yscale("log")
+        _plain_log_ticks(ax)  # 10⁻³ as plain text at the labels' size: mathtext would set the exponent at 7 pt
         ax.set_xlabel("vertices per PML axis", fontsize=11)
         ax.set_ylabel("error after the transient [m]", fontsize=11)
         ax.set_title(f"{plant}: trained on {train}\nheld out: {held}", fontsize=10)

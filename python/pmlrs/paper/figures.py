@@ -2,9 +2,11 @@
 
 :func:`_scenario_task` runs in a worker process. It draws the paper figures the
 scenario's row in :data:`~pmlrs.paper.scenarios._SCENARIOS` lists (from the
-:data:`~pmlrs.paper.scenarios.FIGURE_VARIANT` run) and the exact / pml /
-pml-cellwise comparison; the path figure is planar or 3-D as the plant's
-position outputs say (:func:`pmlrs.plots.plot_path`).
+:data:`~pmlrs.paper.scenarios.FIGURE_VARIANT` run, with the exact controller's
+run overlaid dashed, and the reference's waypoints and segment joints marked when
+it has them) and the exact / pml / pml-cellwise comparison; the path figure is
+planar or 3-D as the plant's position outputs say (:func:`pmlrs.plots.plot_path`).
+The figures are drawn detached from pyplot and written straight to files.
 """
 
 from __future__ import annotations
@@ -15,12 +17,15 @@ from typing import Any
 
 from pmlrs import _plants
 from pmlrs.paper.runs import Simulator, _row, simulate_variant
-from pmlrs.paper.scenarios import _SCENARIOS, FIGURE_VARIANT, VARIANTS
+from pmlrs.paper.scenarios import _SCENARIOS, FIGURE_VARIANT, VARIANTS, waypoint_times
+
+#: The variant drawn beside the FIGURE_VARIANT run in the paper figures (dashed).
+BASELINE_VARIANT = "exact"
 
 _KIND_WORDS = {
-    "path": "reference (dotted) and {plant} path (solid)",
+    "path": "reference (dotted) and {plant} path",
     "inputs": "control inputs u₁ (speed state u) and ν₁ = u̇₁",
-    "errors": "position errors e = η − η_r",
+    "errors": "tracking errors e = η − η_r",
     "compare": "exact / pml / pml-cellwise: paths, error norms and distance from the exact controller's path",
 }
 
@@ -50,25 +55,42 @@ class _ScenarioJob:
     simulator: Simulator | None
 
 
-def _path_words(plant: _plants.PlantInfo) -> str:
-    """What a path caption adds for a 3-D path: that it is 3-D, and how a downward axis is drawn."""
-    if not plant.three_d:
+def _down_words(plant: _plants.PlantInfo, kind: str) -> str:
+    """How a figure of ``kind`` draws the outputs whose axis points down: as the altitude −z, going up."""
+    if kind == "inputs":
         return ""
-    down = [plant.output_names[k] for k in plant.position_outputs if plant.output_names[k] in plant.downward]
-    return " in 3-D" + "".join(f" ({_plants.SYMBOL.get(name, name)} as simulated, pointing down: a climb is "
-                               "drawn going down, as in the paper's figures)" for name in down)
+    outputs = plant.position_outputs if kind in ("path", "compare") else range(len(plant.output_names))
+    down = [_plants.SYMBOL.get(n, n) for n in (plant.output_names[k] for k in outputs) if n in plant.downward]
+    what = {"path": "the altitude −{s} is drawn upward",
+            "compare": "the paths draw the altitude −{s} upward",
+            "errors": "the {s} panel is the error of the altitude, e_−{s} = {s}ᵣ − {s}"}[kind]
+    return "".join(f"; {what.format(s=s)} ({s} points down in the simulation's north-east-down frame)"
+                   for s in down)
 
 
-def _caption(scenario: str, kind: str, number: int | None, plant: _plants.PlantInfo, result: Any) -> str:
+def _caption(scenario: str, kind: str, number: int | None, plant: _plants.PlantInfo, result: Any,
+             baseline: Any = None, waypoints: tuple[float, ...] | None = None) -> str:
     words = _KIND_WORDS[kind].format(plant=plant.name)
-    if kind == "path":
-        words += _path_words(plant)
+    if kind == "path" and plant.three_d:
+        words += " in 3-D"
     ref = _SCENARIOS.get(scenario, {}).get("reference", "")
     label = f"Fig. {number}" if number is not None else ("Not in the paper" if kind != "compare" else "Comparison")
-    variant = "" if kind == "compare" else f", {FIGURE_VARIANT} controller"
+    if kind == "compare":
+        runs = ""
+    elif baseline is not None:
+        runs = (f", the {FIGURE_VARIANT} controller's run (solid) beside the "
+                f"{getattr(baseline, 'variant', '') or 'other'} controller's (dashed)")
+    else:
+        runs = f", {FIGURE_VARIANT} controller"
+    marks = ""
+    if waypoints is not None:
+        marks = {"path": "; white diamonds: the waypoints the reference passes within the run",
+                 "inputs": "; thin grey vertical lines: the reference's segment joints",
+                 "errors": "; thin grey vertical lines: the reference's segment joints",
+                 "compare": "; white diamonds: the waypoints, thin grey vertical lines: the segment joints"}[kind]
     status = getattr(result, "status", "ok")
     tail = "" if status == "ok" else f" The run stopped early: {status} ({getattr(result, 'message', '')})."
-    return f"{label} — {scenario}: {words}{variant}. Reference: {ref}.{tail}"
+    return f"{label} — {scenario}: {words}{runs}{_down_words(plant, kind)}{marks}. Reference: {ref}.{tail}"
 
 
 def _scenario_task(job: _ScenarioJob) -> tuple[list[dict[str, Any]], list[Figure]]:
@@ -89,6 +111,9 @@ def _scenario_task(job: _ScenarioJob) -> tuple[list[dict[str, Any]], list[Figure
 
     info = _SCENARIOS.get(job.scenario, {"figures": {"path": None, "errors": None}, "section": "extra"})
     main = results[FIGURE_VARIANT]
+    # the exact controller's run beside the paper's (pml) one, so the figures show the difference
+    baseline = results.get(BASELINE_VARIANT) if BASELINE_VARIANT != FIGURE_VARIANT else None
+    waypoints = waypoint_times(job.scenario)
     plant = _plants.info(main)
     figures: list[Figure] = []
     base_order = list(_SCENARIOS).index(job.scenario) if job.scenario in _SCENARIOS else 99
@@ -97,22 +122,22 @@ def _scenario_task(job: _ScenarioJob) -> tuple[list[dict[str, Any]], list[Figure
         "inputs": plots.plot_tricycle_inputs,
         "errors": plots.plot_position_errors,
     }
-    for j, (kind, number) in enumerate(info["figures"].items()):
-        fig = draw[kind](main)
-        prefix = f"fig{number:02d}-" if number is not None else ""
-        stem = f"figures/{prefix}{job.scenario}-{kind}"
+    with plots._detached():  # plain figures, written to files: no pyplot, no window, nothing to close
+        for j, (kind, number) in enumerate(info["figures"].items()):
+            fig = draw[kind](main, baseline=baseline, waypoints=waypoints)
+            prefix = f"fig{number:02d}-" if number is not None else ""
+            stem = f"figures/{prefix}{job.scenario}-{kind}"
+            plots.save_figure(fig, out / stem, job.formats)
+            order = number if number is not None else base_order * 10 + j + 100
+            if number is None and info["section"] == "paper":
+                # extra figures of a paper scenario sit right after its paper figure
+                first = min(n for n in info["figures"].values() if n is not None)
+                order = first + 0.1 * (j + 1)
+            caption = _caption(job.scenario, kind, number, plant, main, baseline, waypoints)
+            figures.append(Figure(stem, caption, info["section"], order, job.formats))
+        fig = plots.plot_comparison(results, waypoints=waypoints)
+        stem = f"figures/{job.scenario}-compare"
         plots.save_figure(fig, out / stem, job.formats)
-        order = number if number is not None else base_order * 10 + j + 100
-        if number is None and info["section"] == "paper":
-            # extra figures of a paper scenario sit right after its paper figure
-            first = min(n for n in info["figures"].values() if n is not None)
-            order = first + 0.1 * (j + 1)
-        figures.append(
-            Figure(stem, _caption(job.scenario, kind, number, plant, main), info["section"], order, job.formats)
-        )
-    fig = plots.plot_comparison(results)
-    stem = f"figures/{job.scenario}-compare"
-    plots.save_figure(fig, out / stem, job.formats)
-    figures.append(Figure(stem, _caption(job.scenario, "compare", None, plant, main), "compare", base_order,
-                          job.formats))
+    figures.append(Figure(stem, _caption(job.scenario, "compare", None, plant, main, waypoints=waypoints), "compare",
+                          base_order, job.formats))
     return rows, figures

@@ -190,12 +190,14 @@ def _results_markdown(rows: list[dict[str, Any]], t_end: float | None, version: 
 # ---------------------------------------------------------------------------
 _SECTIONS = (
     ("paper", "Figures of the paper (Fig. 4–12)",
-     "Drawn from the pml runs, the paper's controller. Reference dotted, response solid."),
+     "Drawn from the pml runs, the paper's controller (solid), beside the exact controller's runs (dashed); "
+     "reference dotted. Waypoints are white diamonds and segment joints thin grey vertical lines; the "
+     "quadrotor's altitude −z is drawn upward (its z points down)."),
     ("chaotic", "Chaotic reference models",
      "SPEC §7: the reference is itself a dynamical system with chaotic behaviour, integrated with the plant."),
     ("symbolic", "Scenarios on symbolic plants (SPEC §8, not in the paper)",
      "Plants written in SymPy (pmlrs.plants.unicycle, pmlrs.plants.pvtol) and compiled into the core; drawn from "
-     "the pml runs. Reference dotted, response solid."),
+     "the pml runs (solid), beside the exact controller's runs (dashed); reference dotted."),
     ("compare", "exact vs pml vs pml-cellwise, per scenario",
      "Left: paths; right: the position-error norm of each variant (log scale), and the distance of each "
      "PML run's path from the exact controller's."),

@@ -151,7 +151,7 @@ def _figure(rows: Sequence[Mapping[str, Any]], path: Path, formats: Sequence[str
     import matplotlib.pyplot as plt
 
     scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
-    from pmlrs.plots import figure_size, save_figure
+    from pmlrs.plots import _plain_log_ticks, figure_size, save_figure
 
     fig, axes = plt.subplots(1, len(scenarios), figsize=figure_size("robustness", n_plants=len(scenarios)),
                              squeeze=False)
@@ -168,6 +168,7 @@ def _figure(rows: Sequence[Mapping[str, Any]], path: Path, formats: Sequence[str
         ax.set_title(scenario, fontsize=11)
         ax.legend(fontsize=9)
         ax.grid(True, which="both", alpha=0.3)
+        _plain_log_ticks(ax)  # plain-text labels at the labels' size: mathtext would set exponents at 7 pt
     fig.tight_layout()
     files = save_figure(fig, path, formats)
     plt.close(fig)

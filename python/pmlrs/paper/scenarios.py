@@ -9,6 +9,7 @@ from the scenario's plant (:func:`plant_of`), never from its name.
 from __future__ import annotations
 
 import functools
+import math
 from typing import Any
 
 from pmlrs import _plants, registry
@@ -27,8 +28,10 @@ STUDY_SCENARIOS = {"tricycle": "tricycle-ellipse", "quadrotor": "quadrotor-spira
 #: The variant the paper-style figures are drawn from (the paper's controller).
 FIGURE_VARIANT = "pml"
 
-# What each scenario contributes: paper figure numbers per figure kind, and
-# the reference in words for the captions.
+# What each scenario contributes: paper figure numbers per figure kind, the
+# reference in words for the captions and, for a reference through waypoints,
+# the times it passes them (start, segment joints, end; SPEC §7), which the
+# figures mark (the references built into the core do not expose them).
 _SCENARIOS: dict[str, dict[str, Any]] = {
     "tricycle-ellipse": {
         "figures": {"path": 4, "inputs": 5, "errors": 6},
@@ -39,21 +42,25 @@ _SCENARIOS: dict[str, dict[str, Any]] = {
         "figures": {"path": 7, "inputs": 8, "errors": 9},
         "reference": "quarter-ellipse chain through (0,0), (10,20), (26,30), (18,50), (2,70) (eq. 24–27)",
         "section": "paper",
+        # four quarter turns at 0.1 rad/s: 5π s each
+        "waypoint_times": tuple(5 * math.pi * k for k in range(5)),
     },
     "quadrotor-spiral-descent": {
         "figures": {"path": 10, "errors": None},
-        "reference": "spiral x_r = ½ cos(t/2), y_r = ½ sin(t/2), z_r = −1 − t/10, ψ_r = π/3 (eq. 28)",
+        "reference": "spiral x_r = ½ cos(t/2), y_r = ½ sin(t/2), z_r = −1 − t/10 (z points down: a climb), ψ_r = π/3 "
+                     "(eq. 28)",
         "section": "paper",
     },
     "quadrotor-spiral-ascent": {
         "figures": {"path": 11, "errors": None},
-        "reference": "spiral as Fig. 10 with z_r = −1 + t/10 (eq. 29 is not printed)",
+        "reference": "spiral as Fig. 10 with z_r = −1 + t/10 (a descent; eq. 29 is not printed)",
         "section": "paper",
     },
     "quadrotor-waypoints": {
         "figures": {"path": 12, "errors": None},
-        "reference": "three ellipse segments through (0,0,0), (5,0,2), (4,0,3), (0,0,0) (eq. 30–32)",
+        "reference": "three ellipse segments through (x, y, z) = (0,0,0), (5,0,2), (4,0,3), (0,0,0) (eq. 30–32)",
         "section": "paper",
+        "waypoint_times": (0.0, 2.5 * math.pi, 12.5 * math.pi, 15 * math.pi),
     },
     "tricycle-chaotic": {
         "figures": {"path": None, "inputs": None, "errors": None},
@@ -76,6 +83,13 @@ _SCENARIOS.update({
 def scenario_description(name: str) -> str:
     """The reference of scenario ``name`` in words (empty for an unknown name)."""
     return str(_SCENARIOS.get(name, {}).get("reference", ""))
+
+
+def waypoint_times(name: str) -> tuple[float, ...] | None:
+    """The times at which scenario ``name``'s reference passes its waypoints (start, segment joints,
+    end; SPEC §7), or None for a reference without waypoints or an unknown name."""
+    times = _SCENARIOS.get(name, {}).get("waypoint_times")
+    return None if times is None else tuple(float(t) for t in times)
 
 
 @functools.cache

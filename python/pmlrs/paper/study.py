@@ -255,9 +255,9 @@ def _study_figure_task(job: _StudyFigureJob) -> tuple[list[dict[str, Any]], list
                              r["grid"] != "paper", r["vertices"]))
     _write_csv(out / "study.csv", rows, _study_columns(rows))
     (out / "study.md").write_text(_study_markdown(rows, job.t_end), encoding="utf-8")
-    fig = plots.plot_grid_study(rows)
     stem = "figures/grid-study"
-    plots.save_figure(fig, out / stem, job.formats)
+    with plots._detached():  # a plain figure, written to files: no pyplot, no window, nothing to close
+        plots.save_figure(plots.plot_grid_study(rows), out / stem, job.formats)
     caption = ("Grid-resolution study (not in the paper), against PML vertices per axis for both PML "
                "variants: top, the RMS position error; middle, the largest position error over the second "
                "half of the run (after the transient), the exact controller dashed as the floor in both; "
