@@ -24,6 +24,7 @@ from pmlrs._core import ControlError, Quadrotor, SingularControlError, Tricycle
 from pmlrs.controller import Controller, LieTerms
 from pmlrs.simulation import Scenario, SimResult, scenarios, simulate, simulate_batch
 from pmlrs.io import ResultFileError, load
+from pmlrs.interpolate import RegularGridInterpolator
 
 # Plants from symbolic models (SPEC §8) need SymPy, which takes about half a
 # second to import: they are imported on first use, so `import pmlrs` stays fast.
@@ -75,6 +76,7 @@ __all__ = [
     "OutOfBoundsError",
     "PmlError",
     "PmlModel",
+    "RegularGridInterpolator",
     "__version__",
     "ControlError",
     "SingularControlError",
