@@ -36,8 +36,8 @@ pub fn pml_error(error: CoreError) -> PyErr {
 create_exception!(
     pmlrs,
     ControlError,
-    PmlError,
-    "Invalid plant, controller, reference or simulation input (a ValueError)."
+    PyValueError,
+    "Invalid plant, controller, reference or simulation input (a ValueError, beside PmlError)."
 );
 create_exception!(
     pmlrs,
@@ -50,12 +50,18 @@ create_exception!(
 
 /// The Python exception for a closed-loop error; a singular control carries `t`, `det`, `state`.
 pub fn control_error(error: pml_core::ControlError) -> PyErr {
+    control_error_in("", error)
+}
+
+/// As [`control_error`], the message after `context` (`"jobs[3]: "`), the class kept.
+pub fn control_error_in(context: &str, error: pml_core::ControlError) -> PyErr {
+    let message = format!("{context}{error}");
     if is_out_of_memory(&error) {
-        return PyMemoryError::new_err(error.to_string());
+        return PyMemoryError::new_err(message);
     }
     let err = match &error {
-        pml_core::ControlError::Singular { .. } => SingularControlError::new_err(error.to_string()),
-        _ => return ControlError::new_err(error.to_string()),
+        pml_core::ControlError::Singular { .. } => SingularControlError::new_err(message),
+        _ => return ControlError::new_err(message),
     };
     if let pml_core::ControlError::Singular { t, det, state, .. } = error {
         pyo3::Python::attach(|py| {

@@ -16,7 +16,7 @@ use pyo3::types::{PyDict, PyList, PyTuple};
 use crate::args;
 use crate::arrays::{to_array, vector_array};
 use crate::controller::{parse_gains, parse_grids, PyController};
-use crate::errors::{control_error, is_out_of_memory};
+use crate::errors::control_error;
 use crate::plant::{extract_plant, plant_object};
 use crate::reference::{extract_reference, PyReference};
 
@@ -433,11 +433,7 @@ fn with_disturbance(options: SimOptions, spec: Option<DisturbanceSpec>) -> PyRes
 
 /// A job's error, prefixed with its index (of the class [`control_error`] gives it).
 fn in_job(index: usize, error: ControlError) -> PyErr {
-    let message = format!("jobs[{index}]: {error}");
-    if is_out_of_memory(&error) {
-        return pyo3::exceptions::PyMemoryError::new_err(message);
-    }
-    crate::errors::ControlError::new_err(message)
+    crate::errors::control_error_in(&format!("jobs[{index}]: "), error)
 }
 
 /// The arrays, metrics and status of `result` as a dict.

@@ -269,3 +269,21 @@ def test_no_panic_reaches_python(params, state, dt, t_end, variant, quadrotor):
         return
     assert res.status in ("ok", "singular", "diverged")
     assert np.all(np.isfinite(res.state)) and np.all(np.isfinite(res.mu))
+
+
+def test_pml_and_control_errors_are_sibling_value_errors():
+    """Users branch on them apart (issue 14): neither is a subclass of the other."""
+    assert issubclass(pmlrs.PmlError, ValueError) and issubclass(pmlrs.ControlError, ValueError)
+    assert not issubclass(pmlrs.ControlError, pmlrs.PmlError)
+    assert not issubclass(pmlrs.PmlError, pmlrs.ControlError)
+    assert issubclass(pmlrs.SingularControlError, pmlrs.ControlError)
+
+
+def test_a_batch_jobs_error_keeps_its_class():
+    import numpy as np
+
+    sc = pmlrs.Scenario.named("tricycle-ellipse")
+    bad = np.full(sc.plant.n_states, np.nan)
+    with pytest.raises(pmlrs.ControlError, match=r"jobs\[1\]|initial_states") as info:
+        pmlrs.simulate_batch(sc, initial_states=[sc.initial_state, bad])
+    assert type(info.value) is pmlrs.ControlError

@@ -155,8 +155,8 @@ def interpolation_weights(
 # pmlrs.Scenario, pmlrs.simulate and pmlrs.simulate_batch.
 
 
-class ControlError(PmlError):
-    """Invalid plant, controller, reference or simulation input (a ValueError)."""
+class ControlError(ValueError):
+    """Invalid plant, controller, reference or simulation input (a ValueError, beside PmlError)."""
 
 class SingularControlError(ControlError):
     """A singular decoupling matrix (|det A| < 1e-9) or a non-finite A, b or mu (SPEC §5)."""

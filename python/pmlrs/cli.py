@@ -223,7 +223,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         try:
             result = pmlrs.simulate(args.scenario, controller=args.controller, dt=args.dt, t_end=args.t_end,
                                     record_every=args.record_every)
-        except (pmlrs.PmlError, MemoryError) as exc:
+        except (pmlrs.PmlError, pmlrs.ControlError, MemoryError) as exc:
             # raised before the run starts: the arguments do not fit together, or the recording
             # they ask for does not fit in memory
             raise _refusal(exc) from None
