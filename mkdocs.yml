@@ -52,6 +52,7 @@ nav:
       - pmlrs.sweeps: api/sweeps.md
       - pmlrs.control: api/control.md
       - pmlrs.plots: api/plots.md
+      - pmlrs.animation: api/animation.md
       - pmlrs.symbolic: api/symbolic.md
       - pmlrs.plants: api/plants.md
       - pmlrs.io: api/io.md

@@ -45,7 +45,7 @@ PAGES = [
     "sweeps.html",
     "examples.html",
 ]
-API = ["pmlrs", "references", "disturbances", "gains", "grids", "fitting", "sweeps", "control", "plots", "symbolic", "plants", "io"]
+API = ["pmlrs", "references", "disturbances", "gains", "grids", "fitting", "sweeps", "control", "plots", "animation", "symbolic", "plants", "io"]
 #: The guides whose code blocks run top to bottom in one namespace.
 GUIDES = ["getting-started.md", "coming-from-scipy.md", "coming-from-python-control.md"]
 

@@ -494,6 +494,13 @@ class SimResult:
         axes[0].set_title(f"{self.scenario} [{self.variant}]" + ("" if self.ok else f" — {self.status}"))
         return axes
 
+    def animate(self, path: str | Path, *, fps: int = 20, frames: int = 150) -> Path:
+        """Write an animation of the run to ``path``: ``.gif`` (Pillow) or ``.mp4`` (ffmpeg, the
+        ``animate`` extra), the vehicle's body following its reference (:func:`pmlrs.animation.animate`)."""
+        from pmlrs.animation import animate
+
+        return animate(self, path, fps=fps, frames=frames)
+
     def save(self, path: str | Path) -> Path:
         """Write the result to ``path`` (``.npz`` or ``.csv``) with :func:`pmlrs.io.save_result`.
 
