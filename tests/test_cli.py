@@ -196,7 +196,9 @@ def paper_dir(tmp_path_factory):
 
 
 def test_paper_writes_every_expected_file(paper_dir):
-    expected = paper.expected_files(robustness=True, design=True)
+    expected = paper.expected_files(robustness=True, design=True, animations=True)
+    animated = ["tricycle-ellipse", "quadrotor-spiral-descent", "unicycle-ellipse", "pvtol-circle"]  # one per plant
+    assert [f for f in expected if f.endswith(".gif")] == [f"figures/{n}-animation.gif" for n in animated]
     missing = [f for f in expected if not (paper_dir / f).is_file()]
     assert not missing
     empty = [f for f in expected if (paper_dir / f).stat().st_size == 0]
@@ -231,7 +233,8 @@ def test_paper_pngs_are_images_of_the_expected_size(paper_dir):
         assert gray.max() > 0.9 and gray.min() < 0.3, name
         assert gray.std() > 0.02, name
         checked += 1
-    assert checked == len([f for f in paper.expected_files(robustness=True, design=True) if f.endswith(".png")])
+    expected = paper.expected_files(robustness=True, design=True, animations=True)
+    assert checked == len([f for f in expected if f.endswith(".png")])
 
 
 def test_svgs_are_svg(paper_dir):
@@ -308,9 +311,10 @@ def test_study_tables(paper_dir):
 def test_index_html_shows_every_figure(paper_dir):
     text = (paper_dir / "index.html").read_text()
     pngs = sorted(p.relative_to(paper_dir).as_posix() for p in (paper_dir / "figures").glob("*.png"))
-    for png in pngs:
-        assert f"src='{png}'" in text, png
-    assert text.count("<figcaption>") == len(pngs)
+    gifs = sorted(p.relative_to(paper_dir).as_posix() for p in (paper_dir / "figures").glob("*.gif"))
+    for image in pngs + gifs:
+        assert f"src='{image}'" in text, image
+    assert gifs and text.count("<figcaption>") == len(pngs) + len(gifs)
     for number in range(4, 13):
         assert f"Fig. {number} —" in text
 

@@ -300,6 +300,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
             robustness_runs=0 if args.no_robustness else (
                 args.robustness_runs or (QUICK_ROBUSTNESS_RUNS if args.quick else ROBUSTNESS_RUNS)),
             design=not args.no_design,
+            animations=not (args.no_animations or args.quick),
         )
     except ControlError as exc:  # a simulation refused its arguments (e.g. too long a --t-end)
         raise _refusal(exc) from None
@@ -475,6 +476,8 @@ def build_parser() -> argparse.ArgumentParser:
                         f"{QUICK_ROBUSTNESS_RUNS})")
     p.add_argument("--no-robustness", action="store_true", help="skip the robustness study")
     p.add_argument("--no-design", action="store_true", help="skip the grid-design study")
+    p.add_argument("--no-animations", action="store_true",
+                   help="no animated GIF per plant (--quick has none either)")
     p.add_argument("--no-svg", action="store_true", help="write PNG figures only")
     p.add_argument("--save-results", action="store_true",
                    help="also save every run as DIR/data/<scenario>--<variant>.npz")

@@ -118,6 +118,7 @@ def reproduce(
     record_every: int = 1,
     robustness_runs: int = 0,
     design: bool = False,
+    animations: bool = False,
 ) -> Report:
     """Run every paper experiment and write figures, tables and ``index.html``.
 
@@ -165,6 +166,9 @@ def reproduce(
     design : bool, default False
         Also run the grid-design study (:mod:`pmlrs.paper.design`; ``pmlrs paper`` does):
         ``design.csv``, ``design.md`` and ``figures/grid-design.*``.
+    animations : bool, default False
+        Also write ``figures/<scenario>-animation.gif`` for the first scenario of each plant, the
+        pml run (:meth:`pmlrs.SimResult.animate`), shown in index.html.
 
     Returns
     -------
@@ -259,6 +263,12 @@ def reproduce(
                 "grids, on the training scenario (solid) and held-out ones (dashed); the paper's grid in red. "
                 "Tables and verdicts in design.md.",
                 "design", 0.0, formats))
+        if animations:
+            for scenario in _animated(names):
+                stem = f"figures/{scenario}-animation"
+                pmlrs.simulate(scenario, "pml", t_end=t_end).animate(out / f"{stem}.gif", frames=ANIMATION_FRAMES)
+                figures.append(Figure(stem, f"{scenario}: the pml run's vehicle following its reference "
+                                      "(dotted), the trail solid.", "animation", 0.0, ("gif",)))
         files.append(write_results(out, version))
         for f in figures:
             if f.section != "study":
@@ -271,6 +281,18 @@ def reproduce(
     return Report(final, rows, study_rows, figures, files, wall)
 
 
+#: Frames of each animation in ``pmlrs paper`` (at 20 per second).
+ANIMATION_FRAMES = 80
+
+
+def _animated(names: Sequence[str]) -> list[str]:
+    """The first of ``names`` on each plant: the scenarios ``pmlrs paper`` animates."""
+    first: dict[str, str] = {}
+    for n in names:
+        first.setdefault(plant_of(n).name, n)
+    return list(first.values())
+
+
 def _known_scenarios() -> set[str]:
     import pmlrs
 
@@ -279,7 +301,7 @@ def _known_scenarios() -> set[str]:
 
 def expected_files(scenarios: Sequence[str] | None = None, study: bool = True,
                    formats: Sequence[str] = ("png", "svg"), robustness: bool = False,
-                   design: bool = False) -> list[str]:
+                   design: bool = False, animations: bool = False) -> list[str]:
     """The paths (relative to the output directory) :func:`reproduce` writes."""
     names = list(scenarios) if scenarios is not None else list(_SCENARIOS)
     files = [MARKER, "index.html", "RESULTS.md", "results.csv", "results.md", "table1.csv", "table1.md"]
@@ -295,4 +317,6 @@ def expected_files(scenarios: Sequence[str] | None = None, study: bool = True,
         files += ["robustness.csv", "robustness.md"] + [f"figures/robustness.{fmt}" for fmt in formats]
     if design:
         files += ["design.csv", "design.md"] + [f"figures/grid-design.{fmt}" for fmt in formats]
+    if animations:
+        files += [f"figures/{n}-animation.gif" for n in _animated(names)]
     return files

@@ -206,6 +206,8 @@ _SECTIONS = (
     ("robustness", "Robustness study (beyond the paper)",
      "Monte Carlo of the real-world loop (docs/spec.md §6.1–§6.6); success rates and the table in "
      "robustness.md."),
+    ("animation", "Animations",
+     "The pml runs of one scenario per plant, the vehicle's body drawn from its states."),
     ("design", "Grid-design study (beyond the paper)",
      "Placed grids (docs/spec.md §1.7) against uniform ones and the paper's at equal vertex budgets, on "
      "training and held-out references; tables and verdicts in design.md."),
