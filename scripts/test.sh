@@ -21,8 +21,8 @@ rm -rf dist
 "$venv/bin/python" -m pip install --quiet -c requirements/ci.txt "$(ls dist/pmlrs-*.whl)[test]"
 
 echo "==> cargo test (Rust core)"
-# Optimised like the wheel, without its whole-program LTO: the same code and
-# numbers (Rust does no fast-math), minutes less linking per test binary.
+# Optimised like the installed wheel (the release profile), without its LTO: the same
+# code and numbers (Rust does no fast-math), less linking per test binary.
 CARGO_PROFILE_RELEASE_LTO=false CARGO_PROFILE_RELEASE_CODEGEN_UNITS=16 \
     cargo test --release --locked -p pml-core
 
