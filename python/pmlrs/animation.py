@@ -121,7 +121,7 @@ def animate(result: Any, path: str | os.PathLike[str], *, fps: int = 20, frames:
         ax.set_zlabel(labels[2], fontsize=MIN_FONT_SIZE)
         ax.set_zlim(lo[2], hi[2])
     else:
-        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_aspect("equal", adjustable="box")
     ax.plot(*ref.T, ":", color="0.4", lw=1, label="reference")
     trail, = ax.plot(*eta[:1].T, color="tab:orange", lw=1.5, label=f"{plant.name} ({result.variant})")
     body, = ax.plot(*eta[:1].T, color="k", lw=2.5)

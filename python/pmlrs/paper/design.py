@@ -170,15 +170,13 @@ def report_markdown(rows: Sequence[Mapping[str, Any]], evaluations: int, wall_ti
 
 
 def _figure(rows: Sequence[Mapping[str, Any]], path: Path, formats: Sequence[str]) -> list[Path]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # drawn detached: no pyplot state, the user's backend untouched
 
     from pmlrs.plots import _plain_log_ticks, figure_size, save_figure
 
     plants = list(dict.fromkeys(r["plant"] for r in rows))
-    fig, axes = plt.subplots(1, len(plants), figsize=figure_size("design", n_plants=len(plants)), squeeze=False)
+    fig = Figure(figsize=figure_size("design", n_plants=len(plants)))
+    axes = fig.subplots(1, len(plants), squeeze=False)
     colors = dict(zip(KINDS, ("0.4", "tab:blue", "tab:orange", "tab:green", "tab:red")))
     markers = {"train": "o", "held-out": "s"}
     for ax, plant in zip(axes[0], plants):
@@ -209,6 +207,4 @@ def _figure(rows: Sequence[Mapping[str, Any]], path: Path, formats: Sequence[str
                 Line2D([], [], color="0.2", ls="--", marker="s", ms=4, label="held-out scenarios")]
     fig.legend(handles=handles, loc="lower center", ncol=7, fontsize=9, frameon=False)
     fig.tight_layout(rect=(0, 0.07, 1, 1))
-    files = save_figure(fig, path, formats)
-    plt.close(fig)
-    return files
+    return save_figure(fig, path, formats)

@@ -145,16 +145,13 @@ def _summary(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
 
 
 def _figure(rows: Sequence[Mapping[str, Any]], path: Path, formats: Sequence[str]) -> list[Path]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # drawn detached: no pyplot state, the user's backend untouched
 
     scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
     from pmlrs.plots import _plain_log_ticks, figure_size, save_figure
 
-    fig, axes = plt.subplots(1, len(scenarios), figsize=figure_size("robustness", n_plants=len(scenarios)),
-                             squeeze=False)
+    fig = Figure(figsize=figure_size("robustness", n_plants=len(scenarios)))
+    axes = fig.subplots(1, len(scenarios), squeeze=False)
     for ax, scenario in zip(axes[0], scenarios):
         cells = list(dict.fromkeys((r["variant"], r["integral_action"]) for r in rows if r["scenario"] == scenario))
         data = [[r["settled_error"] for r in rows if r["scenario"] == scenario and (r["variant"], r["integral_action"]) == c
@@ -170,9 +167,7 @@ def _figure(rows: Sequence[Mapping[str, Any]], path: Path, formats: Sequence[str
         ax.grid(True, which="both", alpha=0.3)
         _plain_log_ticks(ax)  # plain-text labels at the labels' size: mathtext would set exponents at 7 pt
     fig.tight_layout()
-    files = save_figure(fig, path, formats)
-    plt.close(fig)
-    return files
+    return save_figure(fig, path, formats)
 
 
 def robustness_study(
