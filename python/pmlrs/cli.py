@@ -236,9 +236,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
             bar.update()
         if plot is not None:
             bar.set_postfix_str("plotting", refresh=False)
+            from pmlrs.paper.scenarios import waypoint_times
             from pmlrs.plots import plot_result
 
-            plot_result(result, plot)
+            plot_result(result, plot, waypoints=waypoint_times(args.scenario))  # joints marked
             bar.update()
     wall = time.perf_counter() - start
     _print_summary(result, wall)

@@ -1004,7 +1004,8 @@ def plot_result(result: Any, path: str | os.PathLike[str] | None = None, *, ax: 
         ax_.tick_params(labelbottom=False)
     axes[-1].set_xlabel("t [s]")
     metrics = getattr(result, "metrics", {}) or {}
-    labels = {"final_error": "final", "max_error": "max", "rms_error": "RMS"}
+    # the error after the transient first (max over t >= t_end/2): whole-run figures are the start's
+    labels = {"settled_error": "after the transient", "final_error": "final", "max_error": "max", "rms_error": "RMS"}
     summary = ", ".join(f"{labels[k]} {metrics[k]:.3g} {plant.position_unit}" for k in labels if k in metrics)
     inputs = ", ".join(sym for _name, sym, _unit in panels)
     what = f"path, errors and inputs {inputs}" if panels else "path and errors"
