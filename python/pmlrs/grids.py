@@ -139,7 +139,7 @@ def _curvature(fn: Function, points: NDArray[np.float64], steps: NDArray[np.floa
     return out
 
 
-def _tensor(ranges: Mapping[str, tuple[float, float]], periodic: Mapping[str, bool]) -> NDArray[np.float64]:
+def _tensor(ranges: Mapping[str, tuple[float, float]]) -> NDArray[np.float64]:
     """Fine sample points covering the ranges (a tensor grid of bin centres)."""
     per_axis = max(9, int(TENSOR_POINTS ** (1 / max(len(ranges), 1))))
     axes = [lo + (np.arange(per_axis) + 0.5) * (hi - lo) / per_axis for lo, hi in ranges.values()]
@@ -211,7 +211,7 @@ def _place(functions: Sequence[Function], ranges: Mapping[str, tuple[float, floa
            budget: Mapping[str, int] | int, samples: NDArray[np.float64] | None, weights: NDArray[np.float64] | None,
            floor: float, coverage: float) -> dict[str, NDArray[np.float64]]:
     names = list(ranges)
-    box = _tensor(ranges, periodic)
+    box = _tensor(ranges)
     mass = _masses(functions, ranges, periodic, box, np.ones(len(box)) if weights is None else weights)
     rho = {n: _rho(mass[n], floor) for n in names}
     if samples is not None and weights is None:
@@ -309,7 +309,7 @@ def place(
     samples = w = None
     if weights is not None:
         if callable(weights):
-            samples = _tensor(spans, periodic)
+            samples = _tensor(spans)
             w = real_array(weights(samples), "weights(points)")
             if w.shape != (len(samples),) or not np.all(np.isfinite(w)) or np.any(w < 0):
                 raise _core.ControlError(f"weights(points) must return ({len(samples)},) finite values >= 0")

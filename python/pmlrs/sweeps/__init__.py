@@ -242,9 +242,9 @@ def _chunk_size(p: Plan, given: int | None, manifest: Mapping[str, Any] | None, 
     cost = execute.per_run_cost(probe)
     size = execute.chunk_size_for(cost, p.size, threads, total, CHUNK_SECONDS, CHUNKS_PER_THREAD)
     if traces:
-        from pmlrs.sweeps.execute import TRACED, _samples
+        from pmlrs.sweeps.execute import TRACED, recorded_times
 
-        per_run = _samples(probe) * sum(len(getattr(probe.scenario.plant, f)) for f in TRACED.values())
+        per_run = len(recorded_times(probe)) * sum(len(getattr(probe.scenario.plant, f)) for f in TRACED.values())
         size = max(1, min(size, MAX_TRACE_VALUES // per_run))
     return size
 

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from pmlrs.sweeps.execute import TRACED, ChunkResult
+from pmlrs.sweeps.execute import TRACED, ChunkResult, recorded_times
 from pmlrs.sweeps.plan import Chunk, Plan
 
 __all__ = ["Collector", "Traces", "write"]
@@ -88,21 +88,17 @@ class Traces:
         self.root = zarr.open_group(str(self.path), mode="a", zarr_format=2)
         if "t" in self.root:
             return
-        from pmlrs.reference.simulation import sample_times
-
-        sc = chunk.scenario
-        times = sample_times(sc.dt, sc.t_end)
-        keep = [k for k in range(len(times)) if k % chunk.record_every == 0 or k == len(times) - 1]
-        self._array("t", ("t",), data=times[keep])
+        times = recorded_times(chunk)
+        self._array("t", ("t",), data=times)
         self._array("sweep_run", ("sweep_run",), data=np.arange(plan.size))
-        plant = sc.plant
+        plant = chunk.scenario.plant
         for field, names in TRACED.items():
             labels = list(getattr(plant, names))
             dim = names.removesuffix("s")
             if dim not in self.root:
                 self._array(dim, (dim,), data=np.array(labels, dtype=str))
-            self._array(field, ("sweep_run", "t", dim), shape=(plan.size, len(keep), len(labels)), dtype="f8",
-                        chunks=(min(chunk_size, plan.size), len(keep), len(labels)), fill_value=math.nan)
+            self._array(field, ("sweep_run", "t", dim), shape=(plan.size, len(times), len(labels)), dtype="f8",
+                        chunks=(min(chunk_size, plan.size), len(times), len(labels)), fill_value=math.nan)
         self.root.attrs.update({"pmlrs_sweep": json.dumps({"dims": list(plan.dims), "shape": list(plan.shape)})})
 
     def _array(self, name: str, dims: tuple[str, ...], **kw: Any) -> None:
@@ -139,8 +135,10 @@ def write(ds: Any, path: str | os.PathLike[str]) -> Path:
     tmp = target.with_name(f".{target.name}.{secrets.token_hex(8)}.tmp")
     try:
         if target.suffix == ".nc":
-            ds.to_netcdf(tmp)
-            os.replace(tmp, target)
+            from pmlrs.io import _atomic_write
+
+            with _atomic_write(target) as fh:
+                fh.write(ds.to_netcdf())  # the bytes of a netCDF-3 file (scipy's writer)
             return target
         if target.exists() and not (target / "zarr.json").exists() and not (target / ".zgroup").exists():
             raise FileExistsError(f"out={str(path)!r} exists and is not a Zarr store; it is not replaced")

@@ -51,12 +51,15 @@ class ChunkResult:
         return cls(chunk.indices, {}, np.full(n, "error"), np.full(n, message))
 
 
-def _samples(chunk: Chunk) -> int:
-    """Recorded samples of a run that reaches ``t_end`` (SPEC §6: every ``record_every``-th and the last)."""
+def recorded_times(chunk: Chunk) -> NDArray[np.float64]:
+    """The sample times a run of ``chunk`` that reaches ``t_end`` records (SPEC §6: every
+    ``record_every``-th sample and the last)."""
     from pmlrs.reference.simulation import sample_times
 
-    last = len(sample_times(chunk.scenario.dt, chunk.scenario.t_end)) - 1
-    return last // chunk.record_every + 1 + int(last % chunk.record_every != 0)
+    times: NDArray[np.float64] = np.asarray(sample_times(chunk.scenario.dt, chunk.scenario.t_end))
+    keep = np.arange(len(times))
+    kept: NDArray[np.float64] = times[(keep % chunk.record_every == 0) | (keep == len(times) - 1)]
+    return kept
 
 
 def run_chunk(chunk: Chunk, threads: int | None = None) -> ChunkResult:
@@ -79,7 +82,7 @@ def run_chunk(chunk: Chunk, threads: int | None = None) -> ChunkResult:
     values["t_stop"] = np.array([r.t[-1] if len(r.t) else math.nan for r in results])
     traces = {}
     if chunk.traces:
-        k = _samples(chunk)
+        k = len(recorded_times(chunk))
         for field, names in TRACED.items():
             width = len(getattr(results[0], names))
             out = np.full((len(results), k, width), math.nan)
