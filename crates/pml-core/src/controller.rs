@@ -285,40 +285,51 @@ fn eliminate<D: Dim>(mut a: OMatrix<f64, D, D>, mut b: OVector<f64, D>) -> (f64,
 where
     DefaultAllocator: Allocator<D, D> + Allocator<D>,
 {
-    let n = a.nrows();
+    let det = eliminate_in_place(a.nrows(), a.as_mut_slice(), b.as_mut_slice());
+    (det, b)
+}
+
+/// [`eliminate`] on the column-major storage of A (entry (row, k) at `k n + row`)
+/// and on b, in place; returns det A. Plain indices on slices, inlined, so a
+/// fixed size unrolls into registers and a run-time size shares the code.
+#[inline(always)]
+fn eliminate_in_place(n: usize, a: &mut [f64], b: &mut [f64]) -> f64 {
+    let (a, b) = (&mut a[..n * n], &mut b[..n]);
+    let at = |row: usize, k: usize| k * n + row;
     let mut det = 1.0;
     for col in 0..n {
-        let pivot = (col..n).fold(col, |best, row| {
-            if a[(row, col)].abs() > a[(best, col)].abs() {
-                row
-            } else {
-                best
+        let mut pivot = col;
+        for row in col + 1..n {
+            if a[at(row, col)].abs() > a[at(pivot, col)].abs() {
+                pivot = row;
             }
-        });
+        }
         if pivot != col {
-            a.swap_rows(col, pivot);
-            b.swap_rows(col, pivot);
+            for k in 0..n {
+                a.swap(at(col, k), at(pivot, k));
+            }
+            b.swap(col, pivot);
             det = -det;
         }
-        let p = a[(col, col)];
+        let p = a[at(col, col)];
         if p == 0.0 {
             b.fill(f64::NAN);
-            return (0.0, b);
+            return 0.0;
         }
         det *= p;
         for row in col + 1..n {
-            let factor = a[(row, col)] / p;
+            let factor = a[at(row, col)] / p;
             for k in col..n {
-                a[(row, k)] -= factor * a[(col, k)];
+                a[at(row, k)] -= factor * a[at(col, k)];
             }
             b[row] -= factor * b[col];
         }
     }
     for row in (0..n).rev() {
-        let tail: f64 = (row + 1..n).map(|k| a[(row, k)] * b[k]).sum();
-        b[row] = (b[row] - tail) / a[(row, row)];
+        let tail: f64 = (row + 1..n).map(|k| a[at(row, k)] * b[k]).sum();
+        b[row] = (b[row] - tail) / a[at(row, row)];
     }
-    (det, b)
+    det
 }
 
 /// Lie terms as plain arrays (for callers that do not know the plant at compile time).

@@ -388,6 +388,30 @@ impl PmlModel {
         }
     }
 
+    /// The value from cells already located on each of this model's axes (`located[k]`
+    /// from `axes()[k].try_locate`), into `out` (m): the corner sum of SPEC §1.3 alone,
+    /// for callers that share one cell search among models on the same axes.
+    #[inline]
+    pub(crate) fn value_located(&self, located: &[Location], out: &mut [f64]) {
+        fn fixed<const N: usize>(located: &[Location]) -> [Location; N] {
+            std::array::from_fn(|k| located[k])
+        }
+        let mut scratch = Vec::new();
+        match self.ndim() {
+            1 => self.combine::<1, 3>(&fixed(located), Kernel::Value, out, &mut scratch),
+            2 => self.combine::<2, 6>(&fixed(located), Kernel::Value, out, &mut scratch),
+            3 => self.combine::<3, 12>(&fixed(located), Kernel::Value, out, &mut scratch),
+            4 => self.combine::<4, 24>(&fixed(located), Kernel::Value, out, &mut scratch),
+            5 => self.combine::<5, 48>(&fixed(located), Kernel::Value, out, &mut scratch),
+            6 => self.combine::<6, 96>(&fixed(located), Kernel::Value, out, &mut scratch),
+            _ => {
+                let mut all = [Location::default(); MAX_AXES];
+                all[..located.len()].copy_from_slice(located);
+                self.combine::<MAX_AXES, 0>(&all, Kernel::Value, out, &mut scratch)
+            }
+        }
+    }
+
     /// A block of up to [`BLOCK`] points, specialised on the number of axes;
     /// an error carries the point's index in the block.
     #[inline(always)]
@@ -510,7 +534,20 @@ impl PmlModel {
             d.iter().for_each(|&k| c[n - 1 - k] = slope[n - 1 - k]);
             c
         };
-        for o in 0..m {
+        // whole chunks of outputs together, the rest one by one
+        let first = if kernel == Kernel::Value && CAP != MAX_AXES {
+            match n {
+                1 => reduce_outputs::<CAP, 1>(n, cell, offsets, &weight, out),
+                2 => reduce_outputs::<CAP, 2>(n, cell, offsets, &weight, out),
+                3 => reduce_outputs::<CAP, 4>(n, cell, offsets, &weight, out),
+                4 => reduce_outputs::<CAP, 8>(n, cell, offsets, &weight, out),
+                5 => reduce_outputs::<CAP, 16>(n, cell, offsets, &weight, out),
+                _ => reduce_outputs::<CAP, 32>(n, cell, offsets, &weight, out),
+            }
+        } else {
+            0
+        };
+        for o in first..m {
             for c in 0..corners {
                 // SAFETY: `offsets[c] <= offsets[corners - 1]` (corner offsets are sums
                 // of a subset of the strides; the last corner sums them all) and `o < m`,
@@ -574,6 +611,48 @@ fn reduce<const CAP: usize>(
         }
     }
     work[0]
+}
+
+/// Outputs reduced together by [`reduce_outputs`].
+const OUTPUT_CHUNK: usize = 4;
+
+/// [`reduce`] for whole chunks of [`OUTPUT_CHUNK`] outputs of a cell at once (corner
+/// c's outputs at `cell[offsets[c]..]`; `ROWS` = 2^(n−1)): the same operations per
+/// output, corner pair by corner pair across the chunk, in fixed-size registers the
+/// compiler vectorises (multi-output tables, SPEC §1.3). Returns the outputs done.
+#[inline(always)]
+fn reduce_outputs<const CAP: usize, const ROWS: usize>(
+    n: usize,
+    cell: &[f64],
+    offsets: &[usize],
+    coefficients: &[[f64; 2]; CAP],
+    out: &mut [f64],
+) -> usize {
+    let chunks = out.len() / OUTPUT_CHUNK;
+    for (chunk, out) in out.chunks_exact_mut(OUTPUT_CHUNK).enumerate() {
+        let first = chunk * OUTPUT_CHUNK;
+        let mut work = [[0.0f64; OUTPUT_CHUNK]; ROWS];
+        let [c0, c1] = coefficients[0];
+        for (i, row) in work.iter_mut().enumerate() {
+            let lo = &cell[offsets[2 * i] + first..][..OUTPUT_CHUNK];
+            let hi = &cell[offsets[2 * i + 1] + first..][..OUTPUT_CHUNK];
+            for j in 0..OUTPUT_CHUNK {
+                row[j] = c0 * lo[j] + c1 * hi[j];
+            }
+        }
+        let mut len = ROWS;
+        for &[c0, c1] in &coefficients[1..n] {
+            len /= 2;
+            for i in 0..len {
+                let (lo, hi) = (work[2 * i], work[2 * i + 1]);
+                for j in 0..OUTPUT_CHUNK {
+                    work[i][j] = c0 * lo[j] + c1 * hi[j];
+                }
+            }
+        }
+        out.copy_from_slice(&work[0]);
+    }
+    chunks * OUTPUT_CHUNK
 }
 
 /// A vectorized batch kernel: evaluates the leading whole groups of `points`

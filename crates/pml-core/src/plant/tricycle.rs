@@ -69,7 +69,18 @@ impl Tricycle {
 
     /// `K'(w) = M sech²(w) sec²(M tanh w) / L`.
     pub fn curvature_slope(&self, w: f64) -> f64 {
-        self.m / w.cosh().powi(2) / self.steering_angle(w).cos().powi(2) / self.l
+        self.curvature_and_slope(w).1
+    }
+
+    /// `(K(w), K'(w))`, sharing `M tanh w` (bit for bit the values of
+    /// [`curvature`](Self::curvature) and [`curvature_slope`](Self::curvature_slope)).
+    #[inline]
+    pub fn curvature_and_slope(&self, w: f64) -> (f64, f64) {
+        let psi = self.steering_angle(w);
+        (
+            psi.tan() / self.l,
+            self.m / w.cosh().powi(2) / psi.cos().powi(2) / self.l,
+        )
     }
 }
 
@@ -161,6 +172,7 @@ mod tests {
             let h = 1e-6;
             let fd = (plant.curvature(w + h) - plant.curvature(w - h)) / (2.0 * h);
             assert!((fd - plant.curvature_slope(w)).abs() < 1e-8, "w = {w}");
+            assert_eq!(plant.curvature_and_slope(w).0, plant.curvature(w));
         }
     }
 }

@@ -7,7 +7,7 @@ use std::borrow::Cow;
 use std::fmt::Debug;
 
 use super::{lookup, Lookup};
-use crate::{Axis, ControlError, ControllerVariant, PmlCoordinate, PmlModel, MAX_AXES};
+use crate::{Axis, ControlError, ControllerVariant, Location, PmlCoordinate, PmlModel, MAX_AXES};
 
 /// Highest order of a channel's partial (SPEC §8.3).
 pub const MAX_PARTIAL_ORDER: usize = 16;
@@ -203,6 +203,10 @@ fn gather(z: &[f64], axes: &[usize]) -> [f64; MAX_AXES] {
     point
 }
 
+/// Most coordinates for which the `pml` variant searches each coordinate's cell
+/// once per point, shared by its groups (beyond, each group searches its own).
+const SHARED_SEARCH: usize = 8;
+
 /// The PML models of a PML variant, one per group.
 #[derive(Debug, Clone)]
 enum Mode {
@@ -329,6 +333,30 @@ impl<T: PrimitiveTable> PrimitiveSource for TableSource<T> {
     fn at(&self, z: &[f64], out: &mut [f64]) {
         match &self.mode {
             Mode::Exact => self.table.fill_all(z, out),
+            Mode::Pml(models) if self.axes.len() <= SHARED_SEARCH => {
+                // one cell search per coordinate, shared by every group on it
+                let mut located = [Location::default(); SHARED_SEARCH];
+                for ((location, axis), &x) in located.iter_mut().zip(self.axes.iter()).zip(z) {
+                    match axis.try_locate(x) {
+                        Some(found) => *location = found,
+                        // only an `error` axis refuses a point; the models are built without one
+                        None => return out.fill(f64::NAN),
+                    }
+                }
+                for (plan, model) in self.plans.iter().zip(models.iter()) {
+                    let out = &mut out[plan.offset..plan.offset + plan.len];
+                    match plan.span {
+                        Some((start, end)) => model.value_located(&located[start..end], out),
+                        None => {
+                            let mut cells = [Location::default(); SHARED_SEARCH];
+                            for (cell, &a) in cells.iter_mut().zip(plan.axes.iter()) {
+                                *cell = located[a];
+                            }
+                            model.value_located(&cells[..plan.axes.len()], out);
+                        }
+                    }
+                }
+            }
             Mode::Pml(models) => {
                 for (plan, model) in self.plans.iter().zip(models.iter()) {
                     let out = &mut out[plan.offset..plan.offset + plan.len];

@@ -85,7 +85,8 @@ impl PrimitiveTable for Tricycle {
             let (s, c) = z[0].sin_cos();
             out.copy_from_slice(&[c, s, -s, c, -c, -s]);
         } else {
-            out.copy_from_slice(&[self.curvature(z[0]), self.curvature_slope(z[0])]);
+            let (k, k1) = self.curvature_and_slope(z[0]);
+            out.copy_from_slice(&[k, k1]);
         }
     }
 }

@@ -49,10 +49,21 @@ impl HarmonicSegment {
         self.start
     }
 
-    /// `d^k/dt^k p_i` for `k = 0..out.len()` at time `t`, coordinate `i`.
-    fn coordinate(&self, t: f64, i: usize, out: &mut [f64]) {
-        let beta = self.beta0 + self.rate * (t - self.start);
-        let (s, c) = beta.sin_cos();
+    /// `β` at time `t`.
+    #[inline]
+    fn angle(&self, t: f64) -> f64 {
+        self.beta0 + self.rate * (t - self.start)
+    }
+
+    /// `rate^k` for `k = 0..=max_order` (each `powi`, as the derivatives were always scaled).
+    fn rate_powers(&self, max_order: usize) -> Box<[f64]> {
+        (0..=max_order).map(|k| self.rate.powi(k as i32)).collect()
+    }
+
+    /// `d^k/dt^k p_i` for `k = 0..out.len()` at angle `beta` with `(sin β, cos β) = (s, c)`,
+    /// coordinate `i`; `powers` from [`rate_powers`](Self::rate_powers).
+    #[inline]
+    fn coordinate(&self, beta: f64, (s, c): (f64, f64), powers: &[f64], i: usize, out: &mut [f64]) {
         // d^k/dβ^k of cos β and sin β, k mod 4
         let dcos = [c, -s, -c, s];
         let dsin = [s, c, -s, -c];
@@ -63,7 +74,7 @@ impl HarmonicSegment {
             } else {
                 let shape = a * dcos[k % 4] + b * dsin[k % 4];
                 let shape = if k == 1 { shape + c1 } else { shape };
-                self.rate.powi(k as i32) * shape
+                powers[k] * shape
             };
         }
     }
@@ -82,6 +93,8 @@ pub struct PathReference {
     /// Per output, the path coordinate it follows (`None`: the constant `yaw`).
     coordinates: Vec<Option<usize>>,
     segments: Vec<HarmonicSegment>,
+    /// Per segment, `rate^k` up to the highest order (computed once: a stage needs them all).
+    powers: Vec<Box<[f64]>>,
     yaw: f64,
 }
 
@@ -121,7 +134,9 @@ impl PathReference {
 
     /// [`new`](Self::new) for arguments known to be valid.
     fn unchecked(plant: &PlantDescription, segments: Vec<HarmonicSegment>, yaw: f64) -> Self {
+        let max_order = plant.relative_degrees.iter().copied().max().unwrap_or(0);
         Self {
+            powers: segments.iter().map(|s| s.rate_powers(max_order)).collect(),
             plant: plant.name.clone(),
             orders: plant.relative_degrees.clone(),
             coordinates: (0..plant.relative_degrees.len())
@@ -259,12 +274,16 @@ impl Reference for PathReference {
     }
 
     fn derivatives(&self, t: f64, _state: &[f64], out: &mut [f64]) {
-        let segment = &self.segments[self.active_segment(t)];
+        let active = self.active_segment(t);
+        let (segment, powers) = (&self.segments[active], &self.powers[active]);
+        // one angle and one sine and cosine per call, shared by every coordinate
+        let beta = segment.angle(t);
+        let trig = beta.sin_cos();
         let mut offset = 0;
         for (&r, coordinate) in self.orders.iter().zip(&self.coordinates) {
             let slot = &mut out[offset..offset + r + 1];
             match *coordinate {
-                Some(c) => segment.coordinate(t, c, slot),
+                Some(c) => segment.coordinate(beta, trig, powers, c, slot),
                 None => {
                     // a constant output (the quadrotor's yaw)
                     slot.fill(0.0);

@@ -399,8 +399,17 @@ impl Recorder {
         })
     }
 
-    /// Stages one sample; `parts` follow `widths`.
-    fn stage(&mut self, parts: [&[f64]; COLUMNS]) {
+    /// Records one sample (`parts` follow `widths`) straight into the columns
+    /// when `keep`, else stages it in case the run stops before the next kept one.
+    fn push(&mut self, parts: [&[f64]; COLUMNS], keep: bool) {
+        if keep {
+            for (column, part) in self.columns.iter_mut().zip(parts) {
+                column.extend_from_slice(part);
+            }
+            self.pending = false;
+            self.rows += 1;
+            return;
+        }
         let mut offset = 0;
         for part in parts {
             self.row[offset..offset + part.len()].copy_from_slice(part);
@@ -612,19 +621,19 @@ impl<'a, L: LoopParts> Run<'a, L> {
             offset += r + 1;
         }
         self.metrics.push(t, &self.error);
-        self.recorder.stage([
-            &[t],
-            state,
-            applied,
-            &self.inputs,
-            &self.eta,
-            &self.eta_ref,
-            &self.error,
-            reference_state,
-        ]);
-        if keep {
-            self.recorder.commit();
-        }
+        self.recorder.push(
+            [
+                &[t],
+                state,
+                applied,
+                &self.inputs,
+                &self.eta,
+                &self.eta_ref,
+                &self.error,
+                reference_state,
+            ],
+            keep,
+        );
     }
 
     fn stop(&mut self, status: Status, message: String) {
