@@ -18,7 +18,9 @@ float64 throughout.
    per round, each the best of ``--repeat``, garbage collector off); ratio = peer
    time / pmlrs time (> 1: pmlrs is faster), the median over rounds and min–max.
 3. Batch: ``--batch`` (1000) tricycle-ellipse ``pml`` runs of 1000 RK4 steps (t_end =
-   10 s) from perturbed initial states, full traces: ``simulate_batch`` at 1 thread and
+   10 s) from perturbed initial states, full traces and endpoints only (pmlrs:
+   ``record_every`` = the step count, i.e. the first and last samples; the peers:
+   ``traces=False``, the final states): ``simulate_batch`` at 1 thread and
    all cores, numba ``prange`` at ``numba.set_num_threads(1)`` and all cores, and
    ``jax.vmap`` on one core: XLA_FLAGS ``--xla_force_host_platform_device_count=1
    --xla_cpu_multi_thread_eigen=false`` (set by ``peers.jax_loop`` before jax is
@@ -149,8 +151,12 @@ def main() -> None:
     x0s = batch_initial_states(sb.x0, args.batch)
     n_batch_steps = sample_steps(sb.dt, BATCH_T_END)[0]
 
-    def pmlrs_batch(threads):
-        return pmlrs.simulate_batch(scenario, controller, initial_states=x0s, t_end=BATCH_T_END, threads=threads)
+    def pmlrs_batch(threads, traces=True):
+        # endpoints only: every n_batch_steps-th sample, i.e. the first and the last
+        every = 1 if traces else n_batch_steps
+        return pmlrs.simulate_batch(
+            scenario, controller, initial_states=x0s, t_end=BATCH_T_END, threads=threads, record_every=every
+        )
 
     results, t_ours = first_call(lambda: pmlrs_batch(1))
     assert all(r.status == "ok" for r in results), "a pmlrs batch run stopped"
@@ -158,12 +164,12 @@ def main() -> None:
     del results
     nb, jx = numba_loop.make_case(sb), jax_loop.make_case(sb)
 
-    def numba_batch(threads):
+    def numba_batch(threads, traces=True):
         numba.set_num_threads(threads)
-        return nb.batch(x0s, sb.dt, BATCH_T_END)
+        return nb.batch(x0s, sb.dt, BATCH_T_END, traces=traces)
 
-    def jax_batch():
-        return jx.batch(x0s, sb.dt, BATCH_T_END)
+    def jax_batch(traces=True):
+        return jx.batch(x0s, sb.dt, BATCH_T_END, traces=traces)
 
     traces_nb, t_nb = first_call(lambda: numba_batch(cores))
     ok_nb = bool(np.all(nb.statuses == 0))
@@ -173,6 +179,11 @@ def main() -> None:
     e_nb = check("numba prange batch", traces_nb, truth)
     e_jx = check("jax vmap batch", traces_jx, truth)
     e_nb1 = check("numba prange batch, 1 thread", numba_batch(1), truth)
+    # endpoints only: the final states
+    finals = np.stack([np.asarray(r.state)[-1] for r in pmlrs_batch(1, traces=False)])
+    check("pmlrs endpoints-only batch", finals, truth[:, -1])
+    e_nb = max(e_nb, check("numba prange batch, endpoints", numba_batch(cores, traces=False), truth[:, -1]))
+    e_jx = max(e_jx, check("jax vmap batch, endpoints", jax_batch(traces=False), truth[:, -1]))
     del traces_nb, traces_jx, truth
     first_batch = {"pmlrs": t_ours, "numba": t_nb, "jax": t_jx}
     print(f"{'batch ' + str(args.batch) + ' x ' + BATCH_SCENARIO + ' pml':34s} {n_batch_steps:6d}"
@@ -211,11 +222,19 @@ def main() -> None:
         "numba prange 1 thread": lambda: numba_batch(1),
         f"numba prange {cores} threads": lambda: numba_batch(cores),
         "jax vmap, 1 core": jax_batch,
+        "pmlrs endpoints threads=1": lambda: pmlrs_batch(1, traces=False),
+        f"pmlrs endpoints threads={cores}": lambda: pmlrs_batch(None, traces=False),
+        "numba endpoints 1 thread": lambda: numba_batch(1, traces=False),
+        f"numba endpoints {cores} threads": lambda: numba_batch(cores, traces=False),
+        "jax vmap endpoints, 1 core": lambda: jax_batch(traces=False),
     }
     against = {
         "numba prange 1 thread": "pmlrs simulate_batch threads=1",
         f"numba prange {cores} threads": f"pmlrs simulate_batch threads={cores}",
         "jax vmap, 1 core": "pmlrs simulate_batch threads=1",
+        "numba endpoints 1 thread": "pmlrs endpoints threads=1",
+        f"numba endpoints {cores} threads": f"pmlrs endpoints threads={cores}",
+        "jax vmap endpoints, 1 core": "pmlrs endpoints threads=1",
     }
     batch_times: dict[str, list[float]] = {who: [] for who in batch_calls}
     for _ in range(args.rounds):
@@ -231,6 +250,13 @@ def main() -> None:
         med = statistics.median(t)
         cell = ratio_cell(t, batch_times[against[who]]) if who in against else ""
         print(f"{who:34s} {med:7.3f} {args.batch / med:8.0f} {shares[who]:8.2f}   {cell:>19s}  {against.get(who, '')}")
+    scaling = [
+        ("pmlrs full traces", "pmlrs simulate_batch threads=1", f"pmlrs simulate_batch threads={cores}"),
+        ("pmlrs endpoints", "pmlrs endpoints threads=1", f"pmlrs endpoints threads={cores}"),
+        ("numba full traces", "numba prange 1 thread", f"numba prange {cores} threads"),
+    ]
+    print(f"{cores}-thread scaling (1-thread time / {cores}-thread time, median (min–max)): " + "; ".join(
+        f"{label} {ratio_cell(batch_times[one], batch_times[many]).strip()}" for label, one, many in scaling))
     print(f"compilation of the batch (first call − median timed call), s: "
           f"numba prange {first_batch['numba'] - statistics.median(batch_times[f'numba prange {cores} threads']):.2f}, "
           f"jax vmap {first_batch['jax'] - statistics.median(batch_times['jax vmap, 1 core']):.2f}")

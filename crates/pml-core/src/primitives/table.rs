@@ -833,7 +833,45 @@ pub(crate) mod tests {
     }
 
     /// Runs every generic check on `table`, which has `expected` channels.
+    /// 6. The `pml` source (one shared cell search, outputs reduced in chunks) equals
+    ///    each group's own lookup of its model and the one-output-at-a-time reduction,
+    ///    bit for bit, inside and outside the grids and across periodic wraps.
+    pub(crate) fn shared_search_is_each_lookup<T: PrimitiveTable + Clone>(table: &T) {
+        let source = default_source(table, ControllerVariant::Pml);
+        let Mode::Pml(models) = &source.mode else {
+            unreachable!("a pml source")
+        };
+        let mut points = interior_points(table);
+        points.extend(interior_points(table).iter().map(|z| {
+            z.iter()
+                .enumerate()
+                .map(|(i, x)| 3.0 * x + 7.5 * i as f64 - 2.0)
+                .collect()
+        }));
+        for z in points {
+            let shared = channels(table, ControllerVariant::Pml, &z);
+            for (plan, model) in source.plans.iter().zip(models.iter()) {
+                let point: Vec<f64> = plan.axes.iter().map(|&a| z[a]).collect();
+                let (mut own, mut scalar) = (vec![f64::NAN; plan.len], vec![f64::NAN; plan.len]);
+                model.value_into(&point, &mut own).unwrap();
+                // the partial along no axis is the value, reduced one output at a time
+                model.partial_into(&point, &[], &mut scalar).unwrap();
+                let got = &shared[plan.offset..plan.offset + plan.len];
+                for theirs in [&own, &scalar] {
+                    assert!(
+                        theirs
+                            .iter()
+                            .zip(got)
+                            .all(|(a, b)| a.to_bits() == b.to_bits()),
+                        "at {z:?}: {theirs:?} vs {got:?}"
+                    );
+                }
+            }
+        }
+    }
+
     pub(crate) fn check_table<T: PrimitiveTable + Clone>(table: &T, expected: usize) {
+        shared_search_is_each_lookup(table);
         well_formed(table, expected);
         partials_are_derivatives(table);
         pml_reproduces_vertices(table);
