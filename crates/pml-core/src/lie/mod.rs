@@ -35,8 +35,32 @@ pub trait LieModel<const N: usize, const P: usize>: Send + Sync {
     /// The plant.
     fn plant(&self) -> &Self::Plant;
 
+    /// The channels of the plant's primitive table, in its layout.
+    type Channels: Copy + AsRef<[f64]>;
+
+    /// The model's primitives at `state` (its source at the state's PML coordinates).
+    fn primitives(&self, state: &SVector<f64, N>) -> Self::Channels;
+
+    /// The Lie terms at `state` from `channels`, the [`primitives`](Self::primitives) there.
+    fn lie_terms_from(&self, state: &SVector<f64, N>, channels: &Self::Channels) -> LieTerms<N, P>;
+
     /// The Lie terms at `state`, from this model's primitives.
-    fn lie_terms(&self, state: &SVector<f64, N>) -> LieTerms<N, P>;
+    #[inline]
+    fn lie_terms(&self, state: &SVector<f64, N>) -> LieTerms<N, P> {
+        self.lie_terms_from(state, &self.primitives(state))
+    }
+
+    /// Whether the primitives are the analytic functions (the `exact` variant, SPEC §2).
+    fn is_exact(&self) -> bool;
+
+    /// The model plant's `Ẋ = f(X, μ)` (bit for bit [`Plant::rhs`]) reusing `channels`,
+    /// the exact primitives at `state`, instead of evaluating its functions again.
+    fn plant_rhs(
+        &self,
+        state: &SVector<f64, N>,
+        mu: &SVector<f64, P>,
+        channels: &Self::Channels,
+    ) -> SVector<f64, N>;
 }
 
 /// The controller's model: a plant's parameters and a source of its primitives.

@@ -19,12 +19,40 @@ impl<S: PrimitiveSource> LieModel<14, 4> for ControlModel<Quadrotor, S> {
         &self.plant
     }
 
-    fn lie_terms(&self, state: &SVector<f64, 14>) -> LieTerms<14, 4> {
-        let plant = &self.plant;
-        let (alpha, v, omega, zeta, xi) = quadrotor_state(state);
+    type Channels = [f64; QuadrotorTerms::CHANNELS];
+
+    #[inline]
+    fn primitives(&self, state: &SVector<f64, 14>) -> Self::Channels {
         let mut channels = [0.0; QuadrotorTerms::CHANNELS];
-        self.primitives.at(alpha.as_slice(), &mut channels);
-        let p = QuadrotorTerms::from_channels(&channels);
+        self.primitives
+            .at(&[state[3], state[4], state[5]], &mut channels);
+        channels
+    }
+
+    fn is_exact(&self) -> bool {
+        self.primitives.is_exact()
+    }
+
+    /// `G(α)` and `W(θ, φ)` are value channels.
+    #[inline]
+    fn plant_rhs(
+        &self,
+        state: &SVector<f64, 14>,
+        mu: &Vector4<f64>,
+        channels: &Self::Channels,
+    ) -> SVector<f64, 14> {
+        let p = QuadrotorTerms::from_channels(channels);
+        self.plant.rhs_with(state, mu, &p.g, &p.w)
+    }
+
+    fn lie_terms_from(
+        &self,
+        state: &SVector<f64, 14>,
+        channels: &Self::Channels,
+    ) -> LieTerms<14, 4> {
+        let plant = &self.plant;
+        let (_, v, omega, zeta, xi) = quadrotor_state(state);
+        let p = QuadrotorTerms::from_channels(channels);
         let omega0_dot = plant.gyroscopic(&omega);
         let d = plant.torque_gains();
 

@@ -18,11 +18,34 @@ impl<S: PrimitiveSource> LieModel<6, 2> for ControlModel<Tricycle, S> {
         &self.plant
     }
 
-    fn lie_terms(&self, state: &Vector6<f64>) -> LieTerms<6, 2> {
-        let (x, y, theta, w, u, nu) = (state[0], state[1], state[2], state[3], state[4], state[5]);
+    type Channels = [f64; TricycleTerms::CHANNELS];
+
+    #[inline]
+    fn primitives(&self, state: &Vector6<f64>) -> Self::Channels {
         let mut channels = [0.0; TricycleTerms::CHANNELS];
-        self.primitives.at(&[theta, w], &mut channels);
-        let p = TricycleTerms::from_channels(&channels);
+        self.primitives.at(&[state[2], state[3]], &mut channels);
+        channels
+    }
+
+    fn is_exact(&self) -> bool {
+        self.primitives.is_exact()
+    }
+
+    /// `cos θ`, `sin θ` and `K(w)` are the value channels.
+    #[inline]
+    fn plant_rhs(
+        &self,
+        state: &Vector6<f64>,
+        mu: &Vector2<f64>,
+        channels: &Self::Channels,
+    ) -> Vector6<f64> {
+        let p = TricycleTerms::from_channels(channels);
+        self.plant.rhs_with(state, mu, p.c, p.s, p.k)
+    }
+
+    fn lie_terms_from(&self, state: &Vector6<f64>, channels: &Self::Channels) -> LieTerms<6, 2> {
+        let (x, y, u, nu) = (state[0], state[1], state[4], state[5]);
+        let p = TricycleTerms::from_channels(channels);
         let (u2, u3) = (u * u, u * u * u);
         LieTerms {
             derivatives: Vector6::new(

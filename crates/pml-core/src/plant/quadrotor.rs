@@ -131,6 +131,31 @@ impl Quadrotor {
     pub fn torque_gains(&self) -> Vector3<f64> {
         Vector3::new(self.d / self.ix, self.d / self.iy, 1.0 / self.iz)
     }
+
+    /// [`Plant::rhs`] given the thrust direction `G(α)` and the Euler-rate matrix `W(θ, φ)`
+    /// at `state` (e.g. from the exact primitives the controller has just computed there).
+    #[inline]
+    pub(crate) fn rhs_with(
+        &self,
+        state: &SVector<f64, 14>,
+        mu: &Vector4<f64>,
+        g: &Vector3<f64>,
+        w: &Matrix3<f64>,
+    ) -> SVector<f64, 14> {
+        let (_, v, omega, zeta, xi) = quadrotor_state(state);
+        let alpha_dot = w * omega;
+        let v_dot = Vector3::new(0.0, 0.0, self.g) + g * zeta;
+        let torques = Vector3::new(mu[1], mu[2], mu[3]);
+        let omega_dot = self.gyroscopic(&omega) + self.torque_gains().component_mul(&torques);
+        let mut dstate = SVector::<f64, 14>::zeros();
+        dstate.fixed_rows_mut::<3>(0).copy_from(&v);
+        dstate.fixed_rows_mut::<3>(3).copy_from(&alpha_dot);
+        dstate.fixed_rows_mut::<3>(6).copy_from(&v_dot);
+        dstate.fixed_rows_mut::<3>(9).copy_from(&omega_dot);
+        dstate[12] = xi;
+        dstate[13] = mu[0];
+        dstate
+    }
 }
 
 /// The parts of a quadrotor state: `(α, v, ω, ζ, ξ)`.
@@ -181,19 +206,12 @@ impl Plant<14, 4> for Quadrotor {
     }
 
     fn rhs(&self, state: &SVector<f64, 14>, mu: &Vector4<f64>) -> SVector<f64, 14> {
-        let (alpha, v, omega, zeta, xi) = quadrotor_state(state);
-        let alpha_dot = Self::euler_rates(alpha[1], alpha[2]) * omega;
-        let v_dot = Vector3::new(0.0, 0.0, self.g) + self.thrust_direction(&alpha) * zeta;
-        let torques = Vector3::new(mu[1], mu[2], mu[3]);
-        let omega_dot = self.gyroscopic(&omega) + self.torque_gains().component_mul(&torques);
-        let mut dstate = SVector::<f64, 14>::zeros();
-        dstate.fixed_rows_mut::<3>(0).copy_from(&v);
-        dstate.fixed_rows_mut::<3>(3).copy_from(&alpha_dot);
-        dstate.fixed_rows_mut::<3>(6).copy_from(&v_dot);
-        dstate.fixed_rows_mut::<3>(9).copy_from(&omega_dot);
-        dstate[12] = xi;
-        dstate[13] = mu[0];
-        dstate
+        let alpha = state.fixed_rows::<3>(3).into_owned();
+        let (g, w) = (
+            self.thrust_direction(&alpha),
+            Self::euler_rates(alpha[1], alpha[2]),
+        );
+        self.rhs_with(state, mu, &g, &w)
     }
 
     fn output(&self, state: &SVector<f64, 14>) -> Vector4<f64> {

@@ -84,6 +84,23 @@ impl Tricycle {
     }
 }
 
+impl Tricycle {
+    /// [`Plant::rhs`] given `cos θ`, `sin θ` and `K(w)` at `state` (e.g. the exact
+    /// primitives the controller has just computed there).
+    #[inline]
+    pub(crate) fn rhs_with(
+        &self,
+        state: &Vector6<f64>,
+        mu: &Vector2<f64>,
+        cos: f64,
+        sin: f64,
+        curvature: f64,
+    ) -> Vector6<f64> {
+        let (u, nu) = (state[4], state[5]);
+        Vector6::new(u * cos, u * sin, u * curvature, mu[1], nu, mu[0])
+    }
+}
+
 impl Plant<6, 2> for Tricycle {
     const NAME: &'static str = "tricycle";
     const STATE_NAMES: [&'static str; 6] = ["x", "y", "theta", "w", "u", "nu"];
@@ -108,15 +125,8 @@ impl Plant<6, 2> for Tricycle {
     }
 
     fn rhs(&self, state: &Vector6<f64>, mu: &Vector2<f64>) -> Vector6<f64> {
-        let (theta, w, u, nu) = (state[2], state[3], state[4], state[5]);
-        Vector6::new(
-            u * theta.cos(),
-            u * theta.sin(),
-            u * self.curvature(w),
-            mu[1],
-            nu,
-            mu[0],
-        )
+        let (theta, w) = (state[2], state[3]);
+        self.rhs_with(state, mu, theta.cos(), theta.sin(), self.curvature(w))
     }
 
     fn output(&self, state: &Vector6<f64>) -> Vector2<f64> {

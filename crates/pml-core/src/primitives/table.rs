@@ -141,6 +141,9 @@ pub trait PrimitiveTable: Debug + Send + Sync {
 pub trait PrimitiveSource: Send + Sync {
     /// The channels at `z` (every PML coordinate) into `out` (every channel).
     fn at(&self, z: &[f64], out: &mut [f64]);
+
+    /// Whether the channels are the table's analytic functions (the `exact` variant).
+    fn is_exact(&self) -> bool;
 }
 
 /// Numbers a cell-wise lookup may write for one group: value, gradient, Hessian and one 0.
@@ -329,6 +332,10 @@ impl<T: PrimitiveTable> TableSource<T> {
 }
 
 impl<T: PrimitiveTable> PrimitiveSource for TableSource<T> {
+    fn is_exact(&self) -> bool {
+        matches!(self.mode, Mode::Exact)
+    }
+
     #[inline]
     fn at(&self, z: &[f64], out: &mut [f64]) {
         match &self.mode {

@@ -40,6 +40,21 @@ pub(crate) trait LoopParts: Send {
     /// The simulated plant's `Ẋ = f(X, μ)` into `dstate`.
     fn rhs(&mut self, state: &[f64], mu: &[f64], dstate: &mut [f64]);
 
+    /// [`control`](Self::control) at the true `state`, then [`rhs`](Self::rhs) under that μ;
+    /// parts may share work between the two.
+    #[inline]
+    fn control_and_rhs(
+        &mut self,
+        state: &[f64],
+        eta_ref: &[f64],
+        mu: &mut [f64],
+        dstate: &mut [f64],
+    ) -> Result<(), Singularity> {
+        self.control(state, eta_ref, mu)?;
+        self.rhs(state, mu, dstate);
+        Ok(())
+    }
+
     /// The simulated plant's output `η(X)` into `eta`.
     fn output(&mut self, state: &[f64], eta: &mut [f64]);
 
@@ -51,6 +66,10 @@ pub(crate) trait LoopParts: Send {
 pub(crate) struct Static<'a, const N: usize, const P: usize, Pl, M> {
     pub(crate) plant: &'a Pl,
     pub(crate) controller: &'a TrackingController<N, P, M>,
+    /// The controller's model is the exact one of a plant equal to `plant`: its
+    /// primitives at the true state are the plant's own functions there, which
+    /// [`LoopParts::control_and_rhs`] then evaluates once for both.
+    pub(crate) shared: bool,
 }
 
 /// `values` as a fixed-size array reference (lengths are checked before a run
@@ -97,6 +116,30 @@ impl<const N: usize, const P: usize, Pl: Plant<N, P>, M: LieModel<N, P>> LoopPar
     #[inline]
     fn rhs(&mut self, state: &[f64], mu: &[f64], dstate: &mut [f64]) {
         store(self.plant.rhs(&fixed(state), &fixed(mu)), dstate);
+    }
+
+    #[inline]
+    fn control_and_rhs(
+        &mut self,
+        state: &[f64],
+        eta_ref: &[f64],
+        mu: &mut [f64],
+        dstate: &mut [f64],
+    ) -> Result<(), Singularity> {
+        if !self.shared {
+            self.control(state, eta_ref, mu)?;
+            self.rhs(state, mu, dstate);
+            return Ok(());
+        }
+        let x = fixed(state);
+        let model = self.controller.model();
+        let channels = model.primitives(&x);
+        let control = self
+            .controller
+            .law(&model.lie_terms_from(&x, &channels), eta_ref)?;
+        store(control, mu);
+        store(model.plant_rhs(&x, &control, &channels), dstate);
+        Ok(())
     }
 
     fn output(&mut self, state: &[f64], eta: &mut [f64]) {
@@ -287,11 +330,21 @@ impl<L: LoopParts> OdeSystem for ClosedLoop<'_, L> {
             singularity,
             state: state.to_vec(),
         };
+        let (dx, rest) = dy.split_at_mut(n);
+        let (dr, dz) = rest.split_at_mut(self.n_ref);
+        let plain = self.sensor.is_none() && self.hold.is_none() && self.limiter.is_none();
+        if plain {
+            // the controller sees the state and this stage's μ drives the plant
+            self.parts
+                .control_and_rhs(state, eta_ref, &mut self.mu, dx)
+                .map_err(singular)?;
+        }
         let seen = match &mut self.sensor {
             None => state,
             Some(sensor) => sensor.measure(state),
         };
         match &mut self.hold {
+            None if plain => {}
             None => self
                 .parts
                 .control(seen, eta_ref, &mut self.mu)
@@ -305,9 +358,8 @@ impl<L: LoopParts> OdeSystem for ClosedLoop<'_, L> {
             }
             Some(_) => {}
         }
-        let (dx, rest) = dy.split_at_mut(n);
-        let (dr, dz) = rest.split_at_mut(self.n_ref);
         let saturated = match &mut self.limiter {
+            None if plain => false,
             None => {
                 self.parts.rhs(state, &self.mu, dx);
                 false
