@@ -731,3 +731,95 @@ impl<L: LoopParts> DynRun for Run<'_, L> {
         Run::finish(*self)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{ControlModel, ControllerVariant, Gains, Quadrotor, TableSource, Tricycle};
+
+    /// Both halves of [`LoopParts::control_and_rhs`] with and without sharing the
+    /// exact primitives, bit for bit, at states from `states`.
+    fn sharing_changes_nothing<const N: usize, const P: usize, Pl>(plant: Pl, states: &[[f64; N]])
+    where
+        Pl: Plant<N, P> + crate::PrimitiveTable,
+        ControlModel<Pl, TableSource<Pl>>: LieModel<N, P, Plant = Pl>,
+    {
+        let model = ControlModel {
+            plant,
+            primitives: TableSource::new(ControllerVariant::Exact, plant, &[]).unwrap(),
+        };
+        let gains = Gains::lqr(&Pl::RELATIVE_DEGREES).unwrap();
+        let controller = TrackingController::new(model, &gains).unwrap();
+        let reference: Vec<f64> = (0..N + P).map(|i| 0.1 * i as f64 - 0.3).collect();
+        for state in states {
+            let mut results = Vec::new();
+            for shared in [false, true] {
+                let mut parts = Static {
+                    plant: &plant,
+                    controller: &controller,
+                    shared,
+                };
+                let (mut mu, mut dstate) = (vec![f64::NAN; P], vec![f64::NAN; N]);
+                parts
+                    .control_and_rhs(state, &reference, &mut mu, &mut dstate)
+                    .unwrap();
+                results.push((mu, dstate));
+            }
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            for k in 0..2 {
+                let (a, b) = [
+                    (&results[0].0, &results[1].0),
+                    (&results[0].1, &results[1].1),
+                ][k];
+                assert_eq!(bits(a), bits(b), "at {state:?}: {a:?} vs {b:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn sharing_the_exact_primitives_changes_nothing() {
+        sharing_changes_nothing(
+            Tricycle::default(),
+            &[
+                [5.0, 0.0, 1.5, 0.0, 2.5, 0.0],
+                [-1.0, 2.0, -7.0, 1.3, 0.7, -0.4],
+            ],
+        );
+        let mut tilted = [0.0; 14];
+        tilted[3..6].copy_from_slice(&[0.4, -0.3, 0.2]);
+        tilted[9..14].copy_from_slice(&[0.1, -0.2, 0.3, 7.0, 0.5]);
+        let hover = Quadrotor::default().hover_state();
+        sharing_changes_nothing(
+            Quadrotor::default(),
+            &[<[f64; 14]>::try_from(hover.as_slice()).unwrap(), tilted],
+        );
+    }
+
+    /// The shared path is taken only for an exact controller of an equal plant: a
+    /// controller that believes other parameters gives the same run as under
+    /// noise of σ = 0, which never shares (the controller sees `x + 0`).
+    #[test]
+    fn a_mismatched_controller_does_not_share() {
+        let scenario = crate::Scenario::named("tricycle-ellipse").unwrap();
+        for believed in [Tricycle::default(), Tricycle::new(1.2, 1.0).unwrap()] {
+            let controller =
+                crate::AnyController::new(&believed.into(), ControllerVariant::Exact, None, None)
+                    .unwrap();
+            let run = |options: crate::SimOptions| {
+                crate::simulate(
+                    &scenario.plant,
+                    &controller,
+                    scenario.reference.as_ref(),
+                    &scenario.initial_state,
+                    options,
+                )
+                .unwrap()
+                .state
+            };
+            let options = crate::SimOptions::new(0.01, 5.0).unwrap();
+            let plain = run(options.clone());
+            let measured = run(options.with_noise(vec![0.0; 6], 1).unwrap());
+            assert_eq!(plain, measured, "believed {believed:?}");
+        }
+    }
+}
