@@ -2,13 +2,15 @@
 
 Grid: the quadrotor's ψ × θ × φ (13 × 7 × 7; θ, φ strongly non-uniform, SPEC §4).
 Peers: scipy's RegularGridInterpolator, the `interpn` package (Rust), and the
-NumPy reference `pmlrs.reference.pml`. Prints ns/point and ratios (peer / pmlrs),
-and the cost of `value_and_gradient` (one lookup) relative to a value (`vg/v`,
-both allocating their results). pmlrs, interpn and scipy are timed in interleaved
-rounds (best of each), so that the machine's drifting speed affects all alike.
+NumPy reference `pmlrs.reference.pml`. Prints ns/point and ratios (peer / pmlrs):
+pmlrs and interpn both writing into a given `out=` array, and both allocating their
+results as a plain call does (`alloc`); and the cost of `value_and_gradient` (one
+lookup) relative to a value (`vg/v`, both allocating). pmlrs, interpn and scipy are
+timed in interleaved rounds (best of each), so that the machine's drifting speed
+affects all alike.
 
-    python benches/bench_pml.py [--quick]
-    PMLRS_SIMD=0 python benches/bench_pml.py   # the scalar kernels only
+    python benches/bench_pml.py [--quick] [--rounds N]
+    PMLRS_SIMD=0 python benches/bench_pml.py   # the portable kernels (no AVX2)
 """
 
 from __future__ import annotations
@@ -35,17 +37,19 @@ TILT = np.array([-5 * PI / 12, -DELTA, -DELTA / 2, 0.0, DELTA / 2, DELTA, 5 * PI
 GRID = [np.linspace(-PI, PI, 13), TILT, TILT]
 
 
-def best(f, repeat: int) -> float:
-    """Best wall time of `repeat` calls (seconds)."""
-    return interleaved({"f": f}, repeat)["f"]
+def best(f, repeat: int, number: int = 1) -> float:
+    """Best wall time of `repeat` calls (seconds; each the mean of `number` calls)."""
+    return interleaved({"f": f}, repeat, number)["f"]
 
 
-def interleaved(calls: dict, repeat: int) -> dict:
+def interleaved(calls: dict, repeat: int, number: int = 1) -> dict:
     """Best wall time (seconds) of each call over `repeat` rounds that run every call
-    once, in turn: the machine's speed drifts, and so side-by-side ratios stay fair.
-    Python's cyclic garbage collector is off while a call is timed, as in `timeit`:
-    otherwise a collection of SymPy's heap (milliseconds) lands on whichever call
-    happens to cross the threshold."""
+    `number` times in a row (the mean of those), in turn: the machine's speed drifts,
+    and so side-by-side ratios stay fair. Small batches want `number` > 1: a single
+    call right after a garbage collection runs with cold caches (a 1e3-point batch
+    then took 5-8 times its time in a loop). Python's cyclic garbage collector is off
+    while a call is timed, as in `timeit`: otherwise a collection of SymPy's heap
+    (milliseconds) lands on whichever call happens to cross the threshold."""
     times = {name: float("inf") for name in calls}
     for _ in range(repeat):
         for name, f in calls.items():
@@ -53,8 +57,9 @@ def interleaved(calls: dict, repeat: int) -> dict:
             gc.disable()
             try:
                 start = time.perf_counter()
-                f()
-                times[name] = min(times[name], time.perf_counter() - start)
+                for _ in range(number):
+                    f()
+                times[name] = min(times[name], (time.perf_counter() - start) / number)
             finally:
                 gc.enable()
     return times
@@ -63,41 +68,53 @@ def interleaved(calls: dict, repeat: int) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats and smaller batches")
+    parser.add_argument("--rounds", type=int, default=None, help="interleaved rounds (best of them; default 7)")
     args = parser.parse_args()
-    repeat = 3 if args.quick else 7
+    repeat = args.rounds or (3 if args.quick else 7)
     rng = np.random.default_rng(0)
     values = rng.normal(size=(13, 7, 7))
     model = pmlrs.PmlModel(GRID, values)
     rgi = RegularGridInterpolator(GRID, values, method="linear", bounds_error=False, fill_value=None)
     reference = ReferenceModel(GRID, values)
     threads = os.cpu_count() or 1
-    print(f"pmlrs {pmlrs.__version__}, {threads} cores; ns per point (best of {repeat}); ratio = peer / pmlrs")
-    print(f"{'points':>8} {'threads':>7} {'pmlrs':>8} {'val+grad':>8} {'scipy':>9} {'interpn':>8} {'numpy-ref':>9}"
-          f" {'x scipy':>8} {'x interpn':>9} {'x ref':>7} {'vg/v':>5}")
+    simd = os.environ.get("PMLRS_SIMD", "").strip() != "0"
+    print(f"pmlrs {pmlrs.__version__}, {threads} cores, PMLRS_SIMD={'on' if simd else '0'};"
+          f" ns per point (best of {repeat}); ratio = peer / pmlrs")
+    print(f"{'points':>8} {'threads':>7} {'pmlrs':>8} {'alloc':>8} {'val+grad':>8} {'scipy':>9} {'interpn':>8}"
+          f" {'alloc':>8} {'numpy-ref':>9} {'x scipy':>8} {'x interpn':>9} {'alloc':>6} {'x ref':>7} {'vg/v':>5}")
     sizes = [1_000, 100_000] + ([] if args.quick else [1_000_000])
     for count in sizes:
         x = np.column_stack([rng.uniform(-PI, PI, count), rng.uniform(-1.3, 1.3, count), rng.uniform(-1.3, 1.3, count)])
         columns = [np.ascontiguousarray(x[:, k]) for k in range(3)]
         out = np.empty(count)
+        # Calls per timing: enough for a millisecond or so of work.
+        number = max(1, 100_000 // count)
         ref_ns = best(lambda: reference(x), 1) / count * 1e9 if count <= 100_000 else float("nan")
         scipy_ns = float("nan")
         for parallel, nthreads in [(False, 1), (True, threads)]:
-            calls = {"ours": lambda: model(x, out=out, parallel=parallel)}
+            # `out=`: both write into the same array; `alloc`: both return a new one.
+            calls = {
+                "ours": lambda: model(x, out=out, parallel=parallel),
+                "ours alloc": lambda: model(x, parallel=parallel),
+            }
             if interpn is not None:
                 calls["peer"] = lambda: interpn.interpn(columns, GRID, values, grid_kind="rectilinear",
                                                         max_threads=nthreads, out=out)
+                calls["peer alloc"] = lambda: interpn.interpn(columns, GRID, values, grid_kind="rectilinear",
+                                                              max_threads=nthreads)
             if not parallel:
                 calls["scipy"] = lambda: rgi(x)
-            ns = {name: t / count * 1e9 for name, t in interleaved(calls, repeat).items()}
-            ours = ns["ours"]
+            ns = {name: t / count * 1e9 for name, t in interleaved(calls, repeat, number).items()}
+            ours, ours_alloc = ns["ours"], ns["ours alloc"]
             # Both allocate their results (value_and_gradient has no `out=`); timed one
             # after the other, not interleaved, so that each reuses its own freed buffer.
-            both = best(lambda: model.value_and_gradient(x, parallel=parallel), repeat) / count * 1e9
-            alone = best(lambda: model(x, parallel=parallel), repeat) / count * 1e9
-            peer = ns.get("peer", float("nan"))
+            both = best(lambda: model.value_and_gradient(x, parallel=parallel), repeat, number) / count * 1e9
+            alone = best(lambda: model(x, parallel=parallel), repeat, number) / count * 1e9
+            peer, peer_alloc = ns.get("peer", float("nan")), ns.get("peer alloc", float("nan"))
             scipy_ns = ns.get("scipy", scipy_ns)
-            print(f"{count:>8} {nthreads:>7} {ours:>8.1f} {both:>8.1f} {scipy_ns:>9.1f} {peer:>8.1f} {ref_ns:>9.1f}"
-                  f" {scipy_ns / ours:>8.1f} {peer / ours:>9.2f} {ref_ns / ours:>7.0f} {both / alone:>5.2f}")
+            print(f"{count:>8} {nthreads:>7} {ours:>8.1f} {ours_alloc:>8.1f} {both:>8.1f} {scipy_ns:>9.1f}"
+                  f" {peer:>8.1f} {peer_alloc:>8.1f} {ref_ns:>9.1f} {scipy_ns / ours:>8.1f} {peer / ours:>9.2f}"
+                  f" {peer_alloc / ours_alloc:>6.2f} {ref_ns / ours:>7.0f} {both / alone:>5.2f}")
     point = np.array([0.3, 0.01, -0.2])
     calls = 2_000 if args.quick else 20_000
     ours = best(lambda: [model(point) for _ in range(calls)], repeat) / calls * 1e9

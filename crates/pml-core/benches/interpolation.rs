@@ -1,6 +1,6 @@
 //! Hot path of PML evaluation on the quadrotor's ψ × θ × φ grid (13 × 7 × 7,
 //! non-uniform θ/φ, SPEC §4): single-point value and gradient, and a 1e6-point batch
-//! (vectorized where the CPU has AVX2; `PMLRS_SIMD=0` for the scalar kernels).
+//! (AVX2 where the CPU has it; `PMLRS_SIMD=0` for the portable kernels of CPUs without).
 
 use std::f64::consts::PI;
 use std::hint::black_box;

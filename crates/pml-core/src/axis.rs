@@ -416,7 +416,7 @@ impl Axis {
     /// `σ = max{j in [0, n-2] : d[j] <= x}`, 0 below the range or for NaN (SPEC §1.2),
     /// by the axis's [`Search`].
     #[inline(always)]
-    fn cell_index(&self, x: f64) -> usize {
+    pub(crate) fn cell_index(&self, x: f64) -> usize {
         let d = &self.vertices;
         let last_cell = d.len() - 2;
         match self.search {

@@ -12,17 +12,13 @@
 use std::arch::x86_64::*;
 use std::sync::OnceLock;
 
+use super::tags::{CLAMP, ERROR, EXTRAPOLATE, GRADIENT, PERIODIC, VALUE, VALUE_GRADIENT};
 use super::{Kernel, PmlModel, VectorKernel};
 use crate::axis::Search;
 use crate::{Axis, Boundary};
 
 /// Points per group (one `__m256d` of coordinates per axis).
 const LANES: usize = 4;
-
-/// The compile-time kernel tags of [`batch`].
-const VALUE: u8 = 0;
-const GRADIENT: u8 = 1;
-const VALUE_GRADIENT: u8 = 2;
 
 /// The vectorized kernel for `kernel` on `model`, if there is one here: AVX2 on
 /// this CPU, at most six axes, values or gradients, no cell needing exact division,
@@ -41,23 +37,7 @@ pub(super) fn kernel(model: &PmlModel, kernel: Kernel) -> Option<VectorKernel> {
         Kernel::ValueGradient => VALUE_GRADIENT,
         Kernel::Hessian | Kernel::Partial(_) => return None,
     };
-    macro_rules! by_axes {
-        ($tag:expr) => {
-            match model.ndim() {
-                1 => run::<1, 2, $tag> as VectorKernel,
-                2 => run::<2, 4, $tag>,
-                3 => run::<3, 8, $tag>,
-                4 => run::<4, 16, $tag>,
-                5 => run::<5, 32, $tag>,
-                _ => run::<6, 64, $tag>,
-            }
-        };
-    }
-    Some(match tag {
-        VALUE => by_axes!(VALUE),
-        GRADIENT => by_axes!(GRADIENT),
-        _ => by_axes!(VALUE_GRADIENT),
-    })
+    Some(vector_kernel!(run, model.ndim(), tag))
 }
 
 /// AVX2 is present and not switched off with `PMLRS_SIMD=0`.
@@ -151,11 +131,7 @@ impl<const CAP: usize> Block<CAP> {
     }
 }
 
-/// Compile-time tags of the boundary policies and searches, for [`locate_groups`].
-const EXTRAPOLATE: u8 = 0;
-const CLAMP: u8 = 1;
-const ERROR: u8 = 2;
-const PERIODIC: u8 = 3;
+/// Compile-time tags of the searches, for [`locate_groups`].
 const BUCKETS: u8 = 0;
 const UNIFORM: u8 = 1;
 const BINARY: u8 = 2;

@@ -5,8 +5,45 @@ use rayon::prelude::*;
 
 use crate::{buffer, Axis, Boundary, Location, PmlError};
 
+/// Compile-time tags shared by the vectorized kernels: what a kernel computes,
+/// and the boundary policies.
+mod tags {
+    pub(super) const VALUE: u8 = 0;
+    pub(super) const GRADIENT: u8 = 1;
+    pub(super) const VALUE_GRADIENT: u8 = 2;
+    pub(super) const EXTRAPOLATE: u8 = 0;
+    pub(super) const CLAMP: u8 = 1;
+    pub(super) const ERROR: u8 = 2;
+    pub(super) const PERIODIC: u8 = 3;
+}
+
+/// The instance of a vectorized kernel `run::<CAP, 2^CAP, TAG>` for a model of
+/// `ndim` (at most 6) axes and a tag of [`tags`] (value, gradient, both).
+macro_rules! vector_kernel {
+    ($run:ident, $ndim:expr, $tag:expr) => {{
+        macro_rules! by_axes {
+            ($t:expr) => {
+                match $ndim {
+                    1 => $run::<1, 2, $t> as VectorKernel,
+                    2 => $run::<2, 4, $t>,
+                    3 => $run::<3, 8, $t>,
+                    4 => $run::<4, 16, $t>,
+                    5 => $run::<5, 32, $t>,
+                    _ => $run::<6, 64, $t>,
+                }
+            };
+        }
+        match $tag {
+            VALUE => by_axes!(VALUE),
+            GRADIENT => by_axes!(GRADIENT),
+            _ => by_axes!(VALUE_GRADIENT),
+        }
+    }};
+}
+
 #[cfg(target_arch = "x86_64")]
 mod avx2;
+mod portable;
 
 /// Largest number of axes a model may have (an evaluation visits 2^N corners).
 pub const MAX_AXES: usize = 16;
@@ -45,7 +82,16 @@ pub struct PmlModel {
     corner_offsets: Vec<usize>,
     /// Flat stride (in table entries) of one step along each axis.
     strides: Vec<usize>,
+    /// Single-output models of at most six axes and [`MAX_CELL_CORNERS`] entries:
+    /// every cell's 2^N corner values side by side (cells in C order, corners in
+    /// `corner_offsets` order), so the portable batch kernel loads a cell's corners
+    /// as one block; empty otherwise. A copy of `values`, rearranged.
+    cell_corners: Vec<f64>,
 }
+
+/// Largest [`PmlModel`] cell-corner table (256 KiB of f64; 2^N times the table of
+/// a model's cells, which fit the caches for small grids, not for large ones).
+const MAX_CELL_CORNERS: usize = 1 << 15;
 
 impl PmlModel {
     /// Builds a model from its axes and C-ordered value table (SPEC §1.1).
@@ -74,15 +120,42 @@ impl PmlModel {
                     .sum()
             })
             .collect();
-        let model = Self {
+        let mut model = Self {
             axes,
             values,
             n_outputs,
             corner_offsets,
             strides,
+            cell_corners: Vec::new(),
         };
         model.check_periodic_seams()?;
+        model.cell_corners = model.build_cell_corners();
         Ok(model)
+    }
+
+    /// The `cell_corners` table (see the field), or an empty one.
+    fn build_cell_corners(&self) -> Vec<f64> {
+        let n = self.ndim();
+        let cells: Vec<usize> = self.axes.iter().map(|a| a.len() - 1).collect();
+        let entries = cells
+            .iter()
+            .try_fold(1usize << n, |acc, &c| acc.checked_mul(c))
+            .filter(|&e| e <= MAX_CELL_CORNERS);
+        let (1, true, Some(entries)) = (self.n_outputs, n <= 6, entries) else {
+            return Vec::new();
+        };
+        let mut table = Vec::with_capacity(entries);
+        let mut index = vec![0usize; n];
+        loop {
+            let base: usize = index.iter().zip(&self.strides).map(|(i, s)| i * s).sum();
+            table.extend(self.corner_offsets.iter().map(|o| self.values[base + o]));
+            // The next cell, C order.
+            let Some(k) = (0..n).rev().find(|&k| index[k] + 1 < cells[k]) else {
+                return table;
+            };
+            index[k] += 1;
+            index[k + 1..].fill(0);
+        }
     }
 
     /// On every periodic axis, the values at its first and last vertex agree to
@@ -359,19 +432,16 @@ impl PmlModel {
         }
     }
 
-    /// The vectorized batch kernel for `kernel` on this model, if this CPU and
-    /// model have one: it evaluates the leading whole groups of points of a batch
-    /// and returns how many it did.
+    /// The vectorized batch kernel for `kernel` on this model, if it has one: AVX2
+    /// where the CPU has it (and `PMLRS_SIMD` is not `0`), else the portable one.
+    /// It evaluates the leading whole groups of points of a batch and returns how
+    /// many it did.
     fn vectorized(&self, kernel: Kernel) -> Option<VectorKernel> {
         #[cfg(target_arch = "x86_64")]
-        {
-            avx2::kernel(self, kernel)
+        if let Some(run) = avx2::kernel(self, kernel) {
+            return Some(run);
         }
-        #[cfg(not(target_arch = "x86_64"))]
-        {
-            let _ = kernel;
-            None
-        }
+        portable::kernel(self, kernel)
     }
 
     /// One point, with the kernel specialised on the number of axes.
