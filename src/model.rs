@@ -23,6 +23,25 @@ const SLICE_POINTS: usize = 1 << 17;
 const SLICE_REDUCTIONS: usize = 25_000_000;
 /// Batches smaller than this are evaluated without releasing the GIL.
 const DETACH_POINTS: usize = 256;
+/// Results of at least this many numbers are allocated by NumPy (`numpy.empty`).
+const NUMPY_RESULT: usize = 1 << 16;
+
+/// `numpy.empty(shape)` (float64) for a result of `len` numbers; a refused allocation
+/// is the `MemoryError` every other buffer raises, naming the result and its size.
+fn numpy_empty<'py>(py: Python<'py>, shape: &[usize], len: usize) -> PyResult<Bound<'py, PyAny>> {
+    py.import("numpy")?
+        .call_method1("empty", (PyTuple::new(py, shape)?,))
+        .map_err(|e| {
+            if e.is_instance_of::<pyo3::exceptions::PyMemoryError>(py) {
+                pml_error(PmlError::OutOfMemory {
+                    what: "the result".into(),
+                    bytes: pml_core::buffer::bytes_of::<f64>(len),
+                })
+            } else {
+                e
+            }
+        })
+}
 
 /// A piecewise multi-linear model on a rectilinear grid (SPEC §1).
 ///
@@ -450,6 +469,16 @@ impl PyPmlModel {
         let run = |out: &mut [f64]| {
             self.run_batch(py, x.as_slice(), out, count, width, parallel, quantity)
         };
+        // A large result is NumPy's own array: its allocator reuses memory that is already
+        // mapped, where a fresh zeroed buffer page-faults on every first write (~3 ns/point).
+        let fresh;
+        let out = match out {
+            None if count.saturating_mul(width) >= NUMPY_RESULT && !shape.is_empty() => {
+                fresh = numpy_empty(py, &shape, count.saturating_mul(width))?;
+                Some(&fresh)
+            }
+            out => out,
+        };
         match out {
             Some(out) => {
                 let array = output_array(out, &shape, x.as_slice())?;
@@ -510,7 +539,9 @@ impl PyPmlModel {
         if count < DETACH_POINTS && count.saturating_mul(per_point) <= SLICE_REDUCTIONS / 16 {
             return eval(points, out).map_err(pml_error);
         }
-        let pool = if parallel { Some(pool(py)?) } else { None };
+        // a batch the model would not split runs here: handing it to the pool costs a wake-up
+        let split = parallel && count > pml_core::SERIAL_POINTS;
+        let pool = if split { Some(pool(py)?) } else { None };
         let threads = pool.map_or(1, |p| p.current_num_threads());
         let slice_points =
             (SLICE_REDUCTIONS.saturating_mul(threads) / per_point).clamp(1, SLICE_POINTS);

@@ -46,7 +46,7 @@ pub use axis::{Axis, Boundary, Location};
 pub use error::PmlError;
 pub use model::{
     check_grid, grid_points, PmlModel, MAX_AXES, MAX_TABLE_ENTRIES, PERIODIC_SEAM_FLOOR,
-    PERIODIC_SEAM_TOLERANCE,
+    PERIODIC_SEAM_TOLERANCE, SERIAL_POINTS,
 };
 pub use weights::interpolation_weights;
 

@@ -67,6 +67,10 @@ const BLOCK: usize = 64;
 /// Points per task when a batch is split across threads.
 const PARALLEL_CHUNK: usize = 8192;
 
+/// Batches of at most this many points run on the calling thread even when
+/// `parallel` (splitting them would cost more than it saves).
+pub const SERIAL_POINTS: usize = 2 * PARALLEL_CHUNK;
+
 /// A piecewise multi-linear model of an `m`-output function on an N-d grid.
 ///
 /// `values` is the C-ordered table of shape `(n_1, …, n_N, m)`: the outputs of
@@ -421,7 +425,7 @@ impl PmlModel {
             }
             Ok(())
         };
-        if parallel && count > 2 * PARALLEL_CHUNK && rayon::current_num_threads() > 1 {
+        if parallel && count > SERIAL_POINTS && rayon::current_num_threads() > 1 {
             points
                 .par_chunks(PARALLEL_CHUNK * n)
                 .zip(out.par_chunks_mut(PARALLEL_CHUNK * width))
