@@ -299,31 +299,26 @@ where
 }
 
 /// [`eliminate`] on the column-major storage of A (entry (row, k) at `k n + row`)
-/// and on b, in place; returns det A. Every loop runs over all of `0..n` with a
-/// guard, and rows are swapped by loop index only (never an index read from the
-/// data): inlined with a fixed n, the whole elimination unrolls into registers; a
-/// run-time n shares the code.
+/// and on b, in place; returns det A. Plain indices on slices, inlined, so a
+/// fixed size unrolls into registers and a run-time size shares the code.
 #[inline(always)]
 fn eliminate_in_place(n: usize, a: &mut [f64], b: &mut [f64]) -> f64 {
     let (a, b) = (&mut a[..n * n], &mut b[..n]);
     let at = |row: usize, k: usize| k * n + row;
     let mut det = 1.0;
     for col in 0..n {
-        // the first row with the largest |a[row, col]|
-        let (mut pivot, mut largest) = (col, a[at(col, col)].abs());
-        for row in 0..n {
-            if row > col && a[at(row, col)].abs() > largest {
-                (pivot, largest) = (row, a[at(row, col)].abs());
+        let mut pivot = col;
+        for row in col + 1..n {
+            if a[at(row, col)].abs() > a[at(pivot, col)].abs() {
+                pivot = row;
             }
         }
-        for row in 0..n {
-            if row > col && row == pivot {
-                for k in 0..n {
-                    a.swap(at(col, k), at(row, k));
-                }
-                b.swap(col, row);
-                det = -det;
+        if pivot != col {
+            for k in 0..n {
+                a.swap(at(col, k), at(pivot, k));
             }
+            b.swap(col, pivot);
+            det = -det;
         }
         let p = a[at(col, col)];
         if p == 0.0 {
@@ -331,23 +326,16 @@ fn eliminate_in_place(n: usize, a: &mut [f64], b: &mut [f64]) -> f64 {
             return 0.0;
         }
         det *= p;
-        for row in 0..n {
-            if row > col {
-                let factor = a[at(row, col)] / p;
-                for k in 0..n {
-                    if k >= col {
-                        a[at(row, k)] -= factor * a[at(col, k)];
-                    }
-                }
-                b[row] -= factor * b[col];
+        for row in col + 1..n {
+            let factor = a[at(row, col)] / p;
+            for k in col..n {
+                a[at(row, k)] -= factor * a[at(col, k)];
             }
+            b[row] -= factor * b[col];
         }
     }
     for row in (0..n).rev() {
-        let tail: f64 = (0..n)
-            .filter(|&k| k > row)
-            .map(|k| a[at(row, k)] * b[k])
-            .sum();
+        let tail: f64 = (row + 1..n).map(|k| a[at(row, k)] * b[k]).sum();
         b[row] = (b[row] - tail) / a[at(row, row)];
     }
     det
