@@ -50,9 +50,7 @@ pub(crate) trait LoopParts: Send {
         mu: &mut [f64],
         dstate: &mut [f64],
     ) -> Result<(), Singularity> {
-        self.control(state, eta_ref, mu)?;
-        self.rhs(state, mu, dstate);
-        Ok(())
+        control_then_rhs(self, state, eta_ref, mu, dstate)
     }
 
     /// The simulated plant's output `η(X)` into `eta`.
@@ -60,6 +58,20 @@ pub(crate) trait LoopParts: Send {
 
     /// The simulated plant's physical inputs into `out`.
     fn physical_inputs(&mut self, state: &[f64], mu: &[f64], out: &mut [f64]);
+}
+
+/// [`LoopParts::control_and_rhs`] with nothing shared: the control, then the plant under it.
+#[inline]
+fn control_then_rhs<L: LoopParts + ?Sized>(
+    parts: &mut L,
+    state: &[f64],
+    eta_ref: &[f64],
+    mu: &mut [f64],
+    dstate: &mut [f64],
+) -> Result<(), Singularity> {
+    parts.control(state, eta_ref, mu)?;
+    parts.rhs(state, mu, dstate);
+    Ok(())
 }
 
 /// A built-in plant `Pl` under a tracking law over model `M`, sizes known at compile time.
@@ -127,9 +139,7 @@ impl<const N: usize, const P: usize, Pl: Plant<N, P>, M: LieModel<N, P>> LoopPar
         dstate: &mut [f64],
     ) -> Result<(), Singularity> {
         if !self.shared {
-            self.control(state, eta_ref, mu)?;
-            self.rhs(state, mu, dstate);
-            return Ok(());
+            return control_then_rhs(self, state, eta_ref, mu, dstate);
         }
         let x = fixed(state);
         let model = self.controller.model();
@@ -332,43 +342,42 @@ impl<L: LoopParts> OdeSystem for ClosedLoop<'_, L> {
         };
         let (dx, rest) = dy.split_at_mut(n);
         let (dr, dz) = rest.split_at_mut(self.n_ref);
-        let plain = self.sensor.is_none() && self.hold.is_none() && self.limiter.is_none();
-        if plain {
+        let saturated = if self.sensor.is_none() && self.hold.is_none() && self.limiter.is_none() {
             // the controller sees the state and this stage's μ drives the plant
             self.parts
                 .control_and_rhs(state, eta_ref, &mut self.mu, dx)
                 .map_err(singular)?;
-        }
-        let seen = match &mut self.sensor {
-            None => state,
-            Some(sensor) => sensor.measure(state),
-        };
-        match &mut self.hold {
-            None if plain => {}
-            None => self
-                .parts
-                .control(seen, eta_ref, &mut self.mu)
-                .map_err(singular)?,
-            Some(hold) if hold.due => {
-                self.parts
-                    .control(seen, eta_ref, &mut hold.computed)
-                    .map_err(singular)?;
-                hold.push(&mut self.mu);
-                hold.due = false;
+            false
+        } else {
+            let seen = match &mut self.sensor {
+                None => state,
+                Some(sensor) => sensor.measure(state),
+            };
+            match &mut self.hold {
+                None => self
+                    .parts
+                    .control(seen, eta_ref, &mut self.mu)
+                    .map_err(singular)?,
+                Some(hold) if hold.due => {
+                    self.parts
+                        .control(seen, eta_ref, &mut hold.computed)
+                        .map_err(singular)?;
+                    hold.push(&mut self.mu);
+                    hold.due = false;
+                }
+                Some(_) => {}
             }
-            Some(_) => {}
-        }
-        let saturated = match &mut self.limiter {
-            None if plain => false,
-            None => {
-                self.parts.rhs(state, &self.mu, dx);
-                false
-            }
-            Some(limiter) => {
-                let active = limiter.apply(&mut self.parts, state, &self.mu);
-                self.parts.rhs(&limiter.state, &limiter.mu, dx);
-                limiter.hold_chains(dx);
-                active
+            match &mut self.limiter {
+                None => {
+                    self.parts.rhs(state, &self.mu, dx);
+                    false
+                }
+                Some(limiter) => {
+                    let active = limiter.apply(&mut self.parts, state, &self.mu);
+                    self.parts.rhs(&limiter.state, &limiter.mu, dx);
+                    limiter.hold_chains(dx);
+                    active
+                }
             }
         };
         if let Some(disturbance) = &mut self.disturbance {
