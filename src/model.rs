@@ -660,8 +660,8 @@ fn single_point(x: &Bound<'_, PyAny>, n: usize) -> Option<[f64; MAX_AXES]> {
         point[..n].copy_from_slice(slice);
         return Some(point);
     }
-    let items = if let Ok(t) = x.cast::<PyTuple>() {
-        t.as_slice().to_vec()
+    let items: Vec<Bound<'_, PyAny>> = if let Ok(t) = x.cast::<PyTuple>() {
+        t.iter().collect()
     } else if let Ok(l) = x.cast::<PyList>() {
         l.iter().collect()
     } else {
