@@ -58,6 +58,25 @@ fn numpy_empty<'py>(py: Python<'py>, shape: &[usize], len: usize) -> PyResult<Bo
 ///
 /// Query points ``x`` follow scipy's ``RegularGridInterpolator`` rule: an array
 /// of shape ``(..., N)``, or a tuple of N coordinate arrays broadcast together.
+///
+/// Calling the model, ``model(x, *, out=None, parallel=True)``, returns its value
+/// at ``x`` (SPEC §1.3): shape ``(...,)`` for a scalar table, ``(..., m)`` for m
+/// outputs, a NumPy float64 for a single point of a scalar table. ``out`` is a
+/// writable C-contiguous float64 array of that shape to write into instead, not
+/// overlapping ``x``. ``parallel=False`` keeps a large batch on the calling
+/// thread. Outside the grid each axis follows its ``boundary`` policy; ``"error"``
+/// raises ``OutOfBoundsError`` naming the axis and coordinate. ``gradient``,
+/// ``value_and_gradient`` and ``hessian`` take the same arguments. (This is the
+/// documentation of ``__call__``: Python keeps its own slot docstring there.)
+///
+/// Examples
+/// --------
+/// >>> import numpy as np, pmlrs
+/// >>> m = pmlrs.PmlModel([[0.0, 1.0], [0.0, 2.0]], [[0.0, 2.0], [1.0, 3.0]])
+/// >>> m([0.5, 1.0])
+/// np.float64(1.5)
+/// >>> m(([0.0, 1.0], [0.0, 2.0]))  # a tuple of coordinate arrays, as in scipy
+/// array([0., 3.])
 #[pyclass(frozen, module = "pmlrs._core", name = "PmlModel")]
 pub struct PyPmlModel {
     /// The core model, shared with controllers built from it.

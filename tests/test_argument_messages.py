@@ -90,3 +90,44 @@ def test_no_public_signature_renders_ellipsis():
             if "Ellipsis" in signature:
                 bad.append(f"{label}{signature}")
     assert not bad, bad
+
+
+def _public_callables():
+    """Every public function and class of ``pmlrs`` and its submodules, and the public methods of
+    those classes, as ``(label, object)``."""
+    import inspect
+
+    seen, out = set(), []
+    modules = [pmlrs] + [getattr(pmlrs, n) for n in pmlrs.__all__ if inspect.ismodule(getattr(pmlrs, n, None))]
+    for module in modules:
+        for name in getattr(module, "__all__", []):
+            obj = getattr(module, name)
+            if not callable(obj) or id(obj) in seen or isinstance(obj, type) and issubclass(obj, BaseException):
+                continue
+            seen.add(id(obj))
+            out.append((f"{module.__name__}.{name}", obj))
+            if isinstance(obj, type):
+                out += [
+                    (f"{module.__name__}.{name}.{m}", getattr(obj, m))
+                    for m, v in vars(obj).items()
+                    if not m.startswith("_") and callable(getattr(obj, m))
+                ]
+    return out
+
+
+def test_every_public_call_has_a_docstring():
+    """Issue 14's trap: a public call without a docstring."""
+    missing = [label for label, f in _public_callables() if not (f.__doc__ or "").strip()]
+    assert not missing, missing
+
+
+def test_the_pml_model_docstring_examples_run():
+    """The class docstring documents calling a model (``__call__`` keeps Python's slot text), with
+    examples that must stay true."""
+    import doctest
+
+    finder = doctest.DocTestFinder(recurse=False)
+    (test,) = finder.find(pmlrs.PmlModel, "PmlModel")
+    assert test.examples, "no examples"
+    result = doctest.DocTestRunner(optionflags=doctest.ELLIPSIS).run(test)
+    assert result.failed == 0

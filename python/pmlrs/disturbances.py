@@ -84,6 +84,7 @@ class Step(Disturbance):
         return self.kind, self._vector(plant), self.at, 0.0, 0
 
     def describe(self) -> dict[str, Any]:
+        """The step as plain data, with its time ``at``."""
         return {**super().describe(), "at": self.at}
 
 
@@ -104,6 +105,7 @@ class Sine(Disturbance):
         return self.kind, self._vector(plant), self.frequency, self.phase, 0
 
     def describe(self) -> dict[str, Any]:
+        """The sine as plain data, with its ``frequency`` and ``phase``."""
         return {**super().describe(), "frequency": self.frequency, "phase": self.phase}
 
 
@@ -135,4 +137,5 @@ class Noise(Disturbance):
         return self.kind, self._vector(plant), self.bandwidth, 0.0, self.seed
 
     def describe(self) -> dict[str, Any]:
+        """The noise as plain data, with its ``bandwidth`` and ``seed``."""
         return {**super().describe(), "bandwidth": self.bandwidth, "seed": self.seed}

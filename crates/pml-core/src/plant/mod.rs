@@ -62,6 +62,17 @@ pub trait Plant<const N: usize, const P: usize>:
     /// The physical inputs for plots (docs/conventions.md).
     fn physical_inputs(&self, state: &SVector<f64, N>, mu: &SVector<f64, P>) -> SVector<f64, P>;
 
+    /// Each physical input as `p_i = c_i + d_i·a_i` in its actuated variable `a_i` (SPEC §6.6):
+    /// `(c, d)`, bit for bit what two evaluations of [`physical_inputs`](Self::physical_inputs)
+    /// at `a = 0` and `a = 1` give. `None` (the default): actuator limits make those two.
+    fn input_affine(
+        &self,
+        _state: &SVector<f64, N>,
+        _mu: &SVector<f64, P>,
+    ) -> Option<(SVector<f64, P>, SVector<f64, P>)> {
+        None
+    }
+
     /// The parameter values, in [`PARAMETER_NAMES`](Self::PARAMETER_NAMES) order.
     fn parameter_values(&self) -> Vec<f64>;
 

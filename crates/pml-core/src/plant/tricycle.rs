@@ -142,6 +142,21 @@ impl Plant<6, 2> for Tricycle {
         )
     }
 
+    /// `v_s = u / cos ψ` and `u2 = M sech²(w) μ2` are linear in `u` and `μ2`: one `tanh`,
+    /// `cos` and `cosh` where two evaluations take two of each.
+    fn input_affine(
+        &self,
+        state: &Vector6<f64>,
+        _mu: &Vector2<f64>,
+    ) -> Option<(Vector2<f64>, Vector2<f64>)> {
+        let w = state[3];
+        let d = Vector2::new(
+            1.0 / self.steering_angle(w).cos(),
+            self.m / w.cosh().powi(2),
+        );
+        Some((Vector2::zeros(), d))
+    }
+
     const PARAMETER_NAMES: &'static [&'static str] = &["L", "M"];
 
     fn parameter_values(&self) -> Vec<f64> {
@@ -173,6 +188,23 @@ mod tests {
         );
         assert!(Tricycle::new(f64::NAN, 1.0).is_err());
         assert!(Tricycle::new(1.0, -1.0).is_err());
+    }
+
+    #[test]
+    fn input_affine_is_two_evaluations_bit_for_bit() {
+        let plant = Tricycle::new(0.8, 1.2).unwrap();
+        for w in [-40.0, -2.0, -0.3, 0.0, 0.7, 2.5, 800.0] {
+            let state = Vector6::new(0.3, -1.0, 2.0, w, 1.7, -0.4);
+            let mu = Vector2::new(0.6, -2.2);
+            let (c, d) = plant.input_affine(&state, &mu).unwrap();
+            let at = |a: f64| {
+                let mut s = state;
+                s[4] = a;
+                plant.physical_inputs(&s, &Vector2::new(mu[0], a))
+            };
+            assert_eq!(c, at(0.0), "w = {w}");
+            assert_eq!(d, at(1.0) - at(0.0), "w = {w}");
+        }
     }
 
     #[test]

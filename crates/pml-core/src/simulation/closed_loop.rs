@@ -58,6 +58,18 @@ pub(crate) trait LoopParts: Send {
 
     /// The simulated plant's physical inputs into `out`.
     fn physical_inputs(&mut self, state: &[f64], mu: &[f64], out: &mut [f64]);
+
+    /// [`Plant::input_affine`] into `c`, `d` (one entry per physical input); false when the
+    /// plant does not give it (the default).
+    fn input_affine(
+        &mut self,
+        _state: &[f64],
+        _mu: &[f64],
+        _c: &mut [f64],
+        _d: &mut [f64],
+    ) -> bool {
+        false
+    }
 }
 
 /// [`LoopParts::control_and_rhs`] with nothing shared: the control, then the plant under it.
@@ -158,6 +170,15 @@ impl<const N: usize, const P: usize, Pl: Plant<N, P>, M: LieModel<N, P>> LoopPar
 
     fn physical_inputs(&mut self, state: &[f64], mu: &[f64], out: &mut [f64]) {
         store(self.plant.physical_inputs(&fixed(state), &fixed(mu)), out);
+    }
+
+    fn input_affine(&mut self, state: &[f64], mu: &[f64], c: &mut [f64], d: &mut [f64]) -> bool {
+        let Some((c_value, d_value)) = self.plant.input_affine(&fixed(state), &fixed(mu)) else {
+            return false;
+        };
+        store(c_value, c);
+        store(d_value, d);
+        true
     }
 }
 

@@ -50,16 +50,20 @@ impl Bound {
 struct Probe {
     state: Vec<f64>,
     mu: Vec<f64>,
+    /// Per physical input: its value, or its `c` when the plant gives `c`, `d` itself.
     values: Vec<f64>,
+    /// Per physical input: its `d` when the plant gives it.
+    slopes: Vec<f64>,
     /// Per bound: `c` and `d`.
     c: Vec<f64>,
     d: Vec<f64>,
 }
 
 impl Probe {
-    /// `c` and `d` of every bound at `state` and `mu` (`None`: μ = 0), from two
-    /// evaluations of the physical inputs, every actuated variable at 0, then at 1;
-    /// a limited input depends on its own actuated variable alone (SPEC §6.6).
+    /// `c` and `d` of every bound at `state` and `mu` (`None`: μ = 0): the plant's own
+    /// [`input_affine`](LoopParts::input_affine), else two evaluations of the physical
+    /// inputs, every actuated variable at 0, then at 1; a limited input depends on its
+    /// own actuated variable alone (SPEC §6.6).
     fn read_off<L: LoopParts>(
         &mut self,
         parts: &mut L,
@@ -71,6 +75,13 @@ impl Probe {
         match mu {
             Some(mu) => self.mu.copy_from_slice(mu),
             None => self.mu.fill(0.0),
+        }
+        if parts.input_affine(&self.state, &self.mu, &mut self.values, &mut self.slopes) {
+            for (k, bound) in bounds.iter().enumerate() {
+                self.c[k] = self.values[bound.input];
+                self.d[k] = self.slopes[bound.input];
+            }
+            return;
         }
         for (a, out) in [(0.0, &mut self.c), (1.0, &mut self.d)] {
             for bound in bounds {
@@ -170,6 +181,7 @@ impl Limiter {
                 state: vec![0.0; n],
                 mu: vec![0.0; p],
                 values: vec![0.0; p],
+                slopes: vec![0.0; p],
                 c: vec![0.0; count],
                 d: vec![0.0; count],
             },
