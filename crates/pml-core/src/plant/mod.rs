@@ -133,6 +133,40 @@ mod tests {
         }
     }
 
+    /// [`Plant::input_affine`] is, bit for bit, what the limiter otherwise reads off two
+    /// evaluations: every actuated variable at 0, then at 1 (SPEC §6.6).
+    fn input_affine_is_two_evaluations<T: Plant<N, P>, const N: usize, const P: usize>(plant: T) {
+        for k in 0..7 {
+            let x = k as f64;
+            let state = SVector::<f64, N>::from_fn(|i, _| {
+                (1.3 * x - 2.1 * i as f64).sin() * 40.0_f64.powf(x / 6.0)
+            });
+            let mu = SVector::<f64, P>::from_fn(|i, _| (0.7 * x + i as f64).cos() * 3.0);
+            let (c, d) = plant
+                .input_affine(&state, &mu)
+                .expect("the built-ins give it");
+            let at = |a: f64| {
+                let (mut s, mut m) = (state, mu);
+                for actuation in T::actuation() {
+                    match actuation {
+                        Actuation::Input(j) => m[j] = a,
+                        Actuation::Chain(chain) => s[chain[0]] = a,
+                        Actuation::Fixed => {}
+                    }
+                }
+                plant.physical_inputs(&s, &m)
+            };
+            assert_eq!(c, at(0.0), "state {state:?}");
+            assert_eq!(d, at(1.0) - at(0.0), "state {state:?}");
+        }
+    }
+
+    #[test]
+    fn built_in_input_affine_is_two_evaluations_bit_for_bit() {
+        input_affine_is_two_evaluations(Tricycle::new(0.8, 1.2).unwrap());
+        input_affine_is_two_evaluations(Quadrotor::default());
+    }
+
     #[test]
     fn slice_methods_check_lengths() {
         let plant = AnyPlant::from(Tricycle::default());

@@ -223,6 +223,15 @@ impl Plant<14, 4> for Quadrotor {
         Vector4::new(state[12], mu[1], mu[2], mu[3])
     }
 
+    /// Every physical input is its actuated variable itself: `c = 0`, `d = 1`.
+    fn input_affine(
+        &self,
+        _state: &SVector<f64, 14>,
+        _mu: &Vector4<f64>,
+    ) -> Option<(Vector4<f64>, Vector4<f64>)> {
+        Some((Vector4::zeros(), Vector4::repeat(1.0)))
+    }
+
     const PARAMETER_NAMES: &'static [&'static str] = &["m", "Ix", "Iy", "Iz", "d", "g"];
 
     fn parameter_values(&self) -> Vec<f64> {

@@ -191,23 +191,6 @@ mod tests {
     }
 
     #[test]
-    fn input_affine_is_two_evaluations_bit_for_bit() {
-        let plant = Tricycle::new(0.8, 1.2).unwrap();
-        for w in [-40.0, -2.0, -0.3, 0.0, 0.7, 2.5, 800.0] {
-            let state = Vector6::new(0.3, -1.0, 2.0, w, 1.7, -0.4);
-            let mu = Vector2::new(0.6, -2.2);
-            let (c, d) = plant.input_affine(&state, &mu).unwrap();
-            let at = |a: f64| {
-                let mut s = state;
-                s[4] = a;
-                plant.physical_inputs(&s, &Vector2::new(mu[0], a))
-            };
-            assert_eq!(c, at(0.0), "w = {w}");
-            assert_eq!(d, at(1.0) - at(0.0), "w = {w}");
-        }
-    }
-
-    #[test]
     fn curvature_slope_is_the_derivative() {
         let plant = Tricycle::default();
         for w in [-2.0, -0.3, 0.0, 0.7, 2.5] {
