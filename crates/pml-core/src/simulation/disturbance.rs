@@ -15,15 +15,19 @@ use super::options::{Disturbance, NOISE_COMPONENTS};
 /// band-limited noise: `t_k + h` and `(k + 1)·dt` differ by rounding only.
 const SAME_TIME: f64 = 1e-12;
 
+/// Rotations of the noise's phasors between two fresh evaluations: bounds their rounding drift.
+const REANCHOR: u32 = 64;
+
+/// How far (relative to `|t|`, at least absolute) a time may be from the phasors' own for a
+/// rotation to stand for it: the rounding of RK4's stage times, no more.
+const STEP_TOLERANCE: f64 = 16.0 * f64::EPSILON;
+
 /// A disturbance ready to evaluate: band-limited noise has its frequencies
 /// and phases drawn once, when the run starts.
 pub(crate) struct Signal {
     kind: Disturbance,
-    /// Noise: per state, `NOISE_COMPONENTS` frequencies ω [rad/s] and phases,
-    /// apart (so the sum vectorises), and the largest ω.
-    omegas: Vec<f64>,
-    phases: Vec<f64>,
-    max_omega: f64,
+    /// Noise: its components.
+    phasors: Phasors,
     /// Noise: `σ_i √(2/K)`, so that a state's variance over time is `σ_i²`.
     scale: Vec<f64>,
     /// Noise at the last time evaluated: RK4's stages 2 and 3 share a time, and a
@@ -57,9 +61,7 @@ impl Signal {
         }
         Self {
             kind: kind.clone(),
-            max_omega: omegas.iter().fold(0.0, |m: f64, &w| m.max(w)),
-            omegas,
-            phases,
+            phasors: Phasors::new(omegas, phases),
             cached: vec![0.0; scale.len()],
             cached_t: f64::NAN,
             scale,
@@ -84,22 +86,16 @@ impl Signal {
             Disturbance::Noise { .. } => {
                 let same = (t - self.cached_t).abs() <= SAME_TIME * t.abs().max(1.0);
                 if !same {
-                    let fast = t.abs() * self.max_omega + TAU <= COS_RANGE;
-                    for (((c, &s), omegas), phases) in self
+                    self.phasors.advance(t, &self.scale);
+                    for ((c, &s), re) in self
                         .cached
                         .iter_mut()
                         .zip(&self.scale)
-                        .zip(self.omegas.chunks_exact(NOISE_COMPONENTS))
-                        .zip(self.phases.chunks_exact(NOISE_COMPONENTS))
+                        .zip(self.phasors.re.chunks_exact(NOISE_COMPONENTS))
                     {
-                        if s == 0.0 {
-                            continue;
+                        if s != 0.0 {
+                            *c = s * lane_sum(re);
                         }
-                        *c = s * if fast {
-                            lane_sum(omegas, phases, t, cos)
-                        } else {
-                            lane_sum(omegas, phases, t, f64::cos)
-                        };
                     }
                     self.cached_t = t;
                 }
@@ -114,14 +110,119 @@ impl Signal {
 }
 
 /// `dx += factor · values`, skipping the zero entries (undisturbed states stay bit for bit).
-/// `Σ_k f(ω_k t + φ_k)` summed in four interleaved lanes (a fixed order, so
-/// the terms vectorise): `(l0 + l1) + (l2 + l3)`, lane `l` holding every 4th term.
+/// Band-limited noise's components as phasors `e^{i(ω_k t + φ_k)}` at the time `at`
+/// (SPEC §6.4). RK4 asks for the noise every half step, so the next time is usually
+/// `at + step`: a rotation by the stored `e^{iω_k step}` then advances each component
+/// in six flops, where a fresh evaluation takes a cosine and a sine. Fresh evaluations
+/// happen at the first time, after [`REANCHOR`] rotations and whenever the step changes.
+struct Phasors {
+    /// Per state, `NOISE_COMPONENTS` frequencies ω [rad/s] and phases, apart (so the
+    /// loops vectorise), and the largest ω.
+    omegas: Vec<f64>,
+    phases: Vec<f64>,
+    max_omega: f64,
+    /// `cos` and `sin` of `ω_k at + φ_k`.
+    re: Vec<f64>,
+    im: Vec<f64>,
+    /// `cos` and `sin` of `ω_k step` (`step` NaN: none yet).
+    step: f64,
+    rotate_re: Vec<f64>,
+    rotate_im: Vec<f64>,
+    at: f64,
+    rotations: u32,
+}
+
+impl Phasors {
+    fn new(omegas: Vec<f64>, phases: Vec<f64>) -> Self {
+        let k = omegas.len();
+        Self {
+            max_omega: omegas.iter().fold(0.0, |m: f64, &w| m.max(w)),
+            omegas,
+            phases,
+            re: vec![0.0; k],
+            im: vec![0.0; k],
+            step: f64::NAN,
+            rotate_re: vec![0.0; k],
+            rotate_im: vec![0.0; k],
+            at: f64::NAN,
+            rotations: 0,
+        }
+    }
+
+    /// The phasors at `t` (to [`STEP_TOLERANCE`]) of every state whose `scale` is not 0.
+    fn advance(&mut self, t: f64, scale: &[f64]) {
+        let tolerance = STEP_TOLERANCE * t.abs().max(1.0);
+        let next = self.at + self.step;
+        if self.rotations < REANCHOR && (t - next).abs() <= tolerance {
+            for (state, &s) in scale.iter().enumerate() {
+                if s != 0.0 {
+                    let span = state * NOISE_COMPONENTS..(state + 1) * NOISE_COMPONENTS;
+                    rotate(
+                        &mut self.re[span.clone()],
+                        &mut self.im[span.clone()],
+                        &self.rotate_re[span.clone()],
+                        &self.rotate_im[span],
+                    );
+                }
+            }
+            self.at = next;
+            self.rotations += 1;
+            return;
+        }
+        // a fresh evaluation; a new step (none yet: NaN) gets its rotations
+        let step = t - self.at;
+        let known = (step - self.step).abs() <= tolerance;
+        if step > 0.0 && step.is_finite() && !known {
+            self.step = step;
+            for (k, &w) in self.omegas.iter().enumerate() {
+                (self.rotate_im[k], self.rotate_re[k]) = (w * step).sin_cos();
+            }
+        }
+        let fast = t.abs() * self.max_omega + TAU <= COS_RANGE;
+        for (state, &s) in scale.iter().enumerate() {
+            if s == 0.0 {
+                continue;
+            }
+            for k in state * NOISE_COMPONENTS..(state + 1) * NOISE_COMPONENTS {
+                let x = self.omegas[k] * t + self.phases[k];
+                (self.re[k], self.im[k]) = if fast {
+                    cos_sin(x)
+                } else {
+                    let (sin, cos) = x.sin_cos();
+                    (cos, sin)
+                };
+            }
+        }
+        self.at = t;
+        self.rotations = 0;
+    }
+}
+
+/// `(re, im) *= (rotate_re, rotate_im)` as complex numbers, four at a time.
 #[inline(always)]
-fn lane_sum(omegas: &[f64], phases: &[f64], t: f64, f: impl Fn(f64) -> f64) -> f64 {
-    let mut lanes = [0.0; 4];
-    for (w, p) in omegas.chunks_exact(4).zip(phases.chunks_exact(4)) {
+fn rotate(re: &mut [f64], im: &mut [f64], rotate_re: &[f64], rotate_im: &[f64]) {
+    for (((a, b), c), d) in re
+        .chunks_exact_mut(4)
+        .zip(im.chunks_exact_mut(4))
+        .zip(rotate_re.chunks_exact(4))
+        .zip(rotate_im.chunks_exact(4))
+    {
         for l in 0..4 {
-            lanes[l] += f(w[l] * t + p[l]);
+            let (x, y) = (a[l], b[l]);
+            a[l] = x * c[l] - y * d[l];
+            b[l] = x * d[l] + y * c[l];
+        }
+    }
+}
+
+/// `Σ_k terms_k` summed in four interleaved lanes (a fixed order, so the sum
+/// vectorises): `(l0 + l1) + (l2 + l3)`, lane `l` holding every 4th term.
+#[inline(always)]
+fn lane_sum(terms: &[f64]) -> f64 {
+    let mut lanes = [0.0; 4];
+    for chunk in terms.chunks_exact(4) {
+        for l in 0..4 {
+            lanes[l] += chunk[l];
         }
     }
     (lanes[0] + lanes[1]) + (lanes[2] + lanes[3])
@@ -160,14 +261,14 @@ fn horner(x: f64, coefficients: &[f64]) -> f64 {
 /// The largest `|x|` [`cos`] reduces exactly enough (`n·P1`, `n·P2` exact below it).
 const COS_RANGE: f64 = 1e8;
 
-/// `cos x` for `|x| ≤ COS_RANGE`, to a few ulp, with no branch or call: the
-/// band-limited noise sums 64 of them per state and time, and this form lets the
-/// compiler vectorise the sum. `x` is reduced by `n·π/2` (π/2 in three parts,
+/// `(cos x, sin x)` for `|x| ≤ COS_RANGE`, to a few ulp, with no branch or call: a
+/// fresh evaluation of the band-limited noise takes 64 per state, and this form lets
+/// the compiler vectorise them. `x` is reduced by `n·π/2` (π/2 in three parts,
 /// Cody–Waite; `n` rounded by the 1.5·2^52 shift, whose low bits are `n mod 4`),
-/// then `cos r` or `sin r` on `|r| ≤ π/4` by Taylor polynomials to `r^16` and
+/// then `cos r` and `sin r` on `|r| ≤ π/4` by Taylor polynomials to `r^16` and
 /// `r^17` (truncation below 1e-17), selected and signed by bits.
 #[inline(always)]
-fn cos(x: f64) -> f64 {
+fn cos_sin(x: f64) -> (f64, f64) {
     const SHIFT: f64 = 6_755_399_441_055_744.0;
     // π/2 = P1 + P2 + P3; P1 and P2 have few enough bits that n·P1, n·P2 are exact
     const P1: f64 = 1.570_796_251_296_997;
@@ -180,10 +281,14 @@ fn cos(x: f64) -> f64 {
     let r2 = r * r;
     let c = horner(r2, &COS_TAYLOR);
     let s = r * horner(r2, &SIN_TAYLOR);
-    // cos(r + n π/2) for n mod 4 = 0, 1, 2, 3: c, −s, −c, s
+    // cos(r + n π/2) for n mod 4 = 0, 1, 2, 3: c, −s, −c, s; sin: s, c, −s, −c
     let odd = 0u64.wrapping_sub(q & 1);
-    let value = (c.to_bits() & !odd) | (s.to_bits() & odd);
-    f64::from_bits(value ^ (((q + 1) & 2) << 62))
+    let cos = (c.to_bits() & !odd) | (s.to_bits() & odd);
+    let sin = (s.to_bits() & !odd) | (c.to_bits() & odd);
+    (
+        f64::from_bits(cos ^ (((q + 1) & 2) << 62)),
+        f64::from_bits(sin ^ ((q & 2) << 62)),
+    )
 }
 
 #[inline]
@@ -234,11 +339,15 @@ mod tests {
     }
 
     #[test]
-    fn the_branch_free_cosine_is_libm_s_to_a_few_ulp() {
+    fn the_branch_free_cosine_and_sine_are_libm_s_to_a_few_ulp() {
+        let error = |x: f64| {
+            let (c, s) = cos_sin(x);
+            (c - x.cos()).abs().max((s - x.sin()).abs())
+        };
         let mut worst: f64 = 0.0;
         let mut x = -2.0e5;
         while x < 2.0e5 {
-            worst = worst.max((cos(x) - x.cos()).abs());
+            worst = worst.max(error(x));
             x += 0.012_345_678_9;
         }
         let edges = [
@@ -251,10 +360,45 @@ mod tests {
             COS_RANGE,
         ];
         for x in edges {
-            worst = worst.max((cos(x) - x.cos()).abs());
+            worst = worst.max(error(x));
         }
         assert!(worst < 5e-16, "worst absolute error {worst:e}");
-        assert!(cos(f64::NAN).is_nan());
+        assert!(cos_sin(f64::NAN).0.is_nan() && cos_sin(f64::NAN).1.is_nan());
+    }
+
+    /// The noise from libm's cosines, term by term (what the phasors must reproduce).
+    fn direct(signal: &Signal, t: f64) -> f64 {
+        let k = NOISE_COMPONENTS;
+        let p = &signal.phasors;
+        let sum: f64 = (k..2 * k)
+            .map(|i| (p.omegas[i] * t + p.phases[i]).cos())
+            .sum();
+        signal.scale[1] * sum
+    }
+
+    #[test]
+    fn rotated_phasors_stay_on_the_direct_sum() {
+        // RK4's stage times for 10 minutes at dt = 0.01, then times off the step
+        let mut signal = noise(3);
+        let (h, mut worst, mut rotated) = (0.01, 0.0f64, 0u32);
+        let mut times: Vec<f64> = (0..60_000)
+            .flat_map(|n| {
+                let t = n as f64 * h;
+                [t, t + 0.5 * h, t + 0.5 * h, t + h]
+            })
+            .collect();
+        times.extend([600.003, 600.2, 599.0, 1e4, 1e4 + 0.005]);
+        for t in times {
+            let mut dx = [0.0; 2];
+            let before = signal.phasors.rotations;
+            signal.add(t, &mut dx);
+            rotated += u32::from(signal.phasors.rotations > before);
+            worst = worst.max((dx[1] - direct(&signal, t)).abs());
+            assert_eq!(dx[0], 0.0);
+        }
+        assert!(rotated > 100_000, "{rotated} rotations");
+        // the sum itself carries ~64 ulp of its terms and ω t ~ 1e4 rad of rounding
+        assert!(worst < 1e-11, "worst absolute error {worst:e}");
     }
 
     #[test]
