@@ -3,7 +3,7 @@
 The peers (``benches/peers/``): a numba ``@njit`` closed loop with a ``prange`` batch,
 and a ``jax.jit`` + ``lax.scan`` loop with a ``jax.vmap`` batch, for tricycle-ellipse
 and quadrotor-spiral-descent under the ``exact`` and ``pml`` controllers: the same
-math as pmlrs (SPEC §3–§7, following ``pmlrs.reference``; RK4 with the control at
+math as pmlrs (SPEC §3–§7, following ``pmlrs.numpy_reference``; RK4 with the control at
 every stage; the ``pml`` variant's PML tables sampled on ``plant.pml_coordinates``),
 float64 throughout.
 

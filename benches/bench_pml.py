@@ -2,7 +2,7 @@
 
 Grid: the quadrotor's ψ × θ × φ (13 × 7 × 7; θ, φ strongly non-uniform, SPEC §4).
 Peers: scipy's RegularGridInterpolator, the `interpn` package (Rust), and the
-NumPy reference `pmlrs.reference.pml`. Prints ns/point and ratios (peer / pmlrs):
+NumPy reference `pmlrs.numpy_reference.pml`. Prints ns/point and ratios (peer / pmlrs):
 pmlrs and interpn both writing into a given `out=` array, and both allocating their
 results as a plain call does (`alloc`); and the cost of `value_and_gradient` (one
 lookup) relative to a value (`vg/v`, both allocating). pmlrs, interpn and scipy are
@@ -24,7 +24,7 @@ import numpy as np
 from scipy.interpolate import RegularGridInterpolator
 
 import pmlrs
-from pmlrs.reference.pml import PmlModel as ReferenceModel
+from pmlrs.numpy_reference.pml import PmlModel as ReferenceModel
 
 try:
     import interpn

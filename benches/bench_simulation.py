@@ -2,7 +2,7 @@
 
 1. Closed loop, ``pml`` controller, ``quadrotor-spiral-descent`` and
    ``tricycle-ellipse``: the Rust core over the full horizon, the reference
-   (``pmlrs.reference.simulate``) over a shorter one; both are compared per
+   (``pmlrs.numpy_reference.simulate``) over a shorter one; both are compared per
    RK4 step (four control evaluations each), set-up excluded.
 2. RK4 steps per second of the Rust loop.
 3. A batch of 1000 initial conditions on 2 threads vs 1 (``simulate_batch(threads=...)``).
@@ -21,7 +21,7 @@ from bench_pml import best  # best wall time of `repeat` calls, shared with the 
 
 import pmlrs
 from pmlrs import _core
-from pmlrs import reference as ref
+from pmlrs import numpy_reference as ref
 
 
 def per_step_rust(name: str, repeat: int) -> tuple[float, int, float]:

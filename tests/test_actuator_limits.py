@@ -13,7 +13,7 @@ import sympy as sp
 from test_parity_simulation import TOL, assert_same_run
 
 import pmlrs
-from pmlrs import reference as ref
+from pmlrs import numpy_reference as ref
 
 QUAD = {"u1": (0.0, 7.0), "u2": (-0.05, 0.05), "u3": (-0.03, 0.03)}
 TRI = {"v_s": (0.0, 2.5), "u2": (-0.5, 0.5)}

@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 import pmlrs
-import pmlrs.reference
+import pmlrs.numpy_reference
 from pmlrs.references import Ellipse, Spiral
 
 #: "Within a fraction of a second": from the signal to the KeyboardInterrupt.
@@ -205,9 +205,9 @@ def test_a_control_that_cannot_be_computed_names_its_cause_like_the_reference(st
     with pytest.raises(pmlrs.SingularControlError) as info:
         ctrl.control(0.5, state, reference)
     assert str(info.value).startswith(f"{cause} at t=0.5: det A = ")
-    with np.errstate(all="ignore"), pytest.raises(pmlrs.reference.SingularControlError) as ref_info:
-        terms = pmlrs.reference.lie_terms("tricycle", "exact", state)
-        pmlrs.reference.tracking_control(terms, reference, ctrl.gains, 0.5, state)
+    with np.errstate(all="ignore"), pytest.raises(pmlrs.numpy_reference.SingularControlError) as ref_info:
+        terms = pmlrs.numpy_reference.lie_terms("tricycle", "exact", state)
+        pmlrs.numpy_reference.tracking_control(terms, reference, ctrl.gains, 0.5, state)
     ref = ref_info.value
     assert (ref.cause, ref.t) == (cause, info.value.t)
     np.testing.assert_array_equal(ref.state, info.value.state)

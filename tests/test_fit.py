@@ -22,7 +22,7 @@ from hypothesis import strategies as st
 import pmlrs
 from pmlrs import _core
 from pmlrs.fitting import DroppedSamplesWarning, FitReport, UnconstrainedVerticesWarning
-from pmlrs.reference.pml import PmlModel as ReferenceModel
+from pmlrs.numpy_reference.pml import PmlModel as ReferenceModel
 
 TAU = 2 * np.pi
 #: Non-uniform axes, and a periodic one spanning its period.

@@ -9,7 +9,7 @@ import pytest
 from test_parity_simulation import TOL, assert_same_run
 
 import pmlrs
-from pmlrs import reference as ref
+from pmlrs import numpy_reference as ref
 from pmlrs.disturbances import Constant
 from pmlrs.gains import lqr_gains
 

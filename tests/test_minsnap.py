@@ -22,8 +22,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import pmlrs
-from pmlrs import reference as ref
-from pmlrs.reference.references import PolynomialReference, minimum_snap_coefficients
+from pmlrs import numpy_reference as ref
+from pmlrs.numpy_reference.references import PolynomialReference, minimum_snap_coefficients
 from pmlrs.references import MinSnap, PiecewisePolynomial
 
 #: The joints of the paper's quadrotor path (SPEC §7, eq. 30-32) with ψ_r = 0,

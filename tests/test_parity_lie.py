@@ -1,7 +1,7 @@
 """Rust Lie terms and tracking law = the NumPy reference's, every variant (SPEC §2–§5).
 
 The Rust controller (``pmlrs.Controller``) and the reference
-(``pmlrs.reference.Controller``) must agree to 1e-12 on every ``eta_i^(k)``,
+(``pmlrs.numpy_reference.Controller``) must agree to 1e-12 on every ``eta_i^(k)``,
 ``b``, ``A`` and ``mu`` at random states: inside the PML grids, outside them
 (extrapolation), at wrapped angles and exactly on vertices.
 """
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import pmlrs
-from pmlrs import reference as ref
+from pmlrs import numpy_reference as ref
 from states import random_states
 
 VARIANTS = ("exact", "pml", "pml-cellwise")

@@ -13,7 +13,7 @@ import pytest
 
 import pmlrs
 from pmlrs import _core
-from pmlrs import reference as ref
+from pmlrs import numpy_reference as ref
 from pmlrs.references import ChaoticTricycle, Ellipse, QuarterEllipseChain, Spiral
 
 VARIANTS = ("exact", "pml", "pml-cellwise")

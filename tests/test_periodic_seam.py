@@ -15,9 +15,9 @@ import pytest
 from conftest import PI, TILT, YAW, match_seams, random_axes
 
 import pmlrs
-from pmlrs.reference import pml as reference_pml
-from pmlrs.reference.pml import PERIODIC_SEAM_FLOOR, PERIODIC_SEAM_TOLERANCE
-from pmlrs.reference.pml import PmlModel as ReferenceModel
+from pmlrs.numpy_reference import pml as reference_pml
+from pmlrs.numpy_reference.pml import PERIODIC_SEAM_FLOOR, PERIODIC_SEAM_TOLERANCE
+from pmlrs.numpy_reference.pml import PmlModel as ReferenceModel
 
 TOL = 1e-12
 TWO_PI = ("periodic", 2 * PI)

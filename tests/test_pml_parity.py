@@ -9,7 +9,7 @@ from scipy.interpolate import RegularGridInterpolator
 
 import pmlrs
 from pmlrs.paper import PAPER_TABLE_I
-from pmlrs.reference.pml import PmlModel as ReferenceModel
+from pmlrs.numpy_reference.pml import PmlModel as ReferenceModel
 
 TOL = 1e-12
 

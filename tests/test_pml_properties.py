@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 import pmlrs
-from pmlrs.reference.pml import PmlModel as ReferenceModel
+from pmlrs.numpy_reference.pml import PmlModel as ReferenceModel
 
 finite = st.floats(-1e3, 1e3, allow_nan=False, allow_infinity=False)
 

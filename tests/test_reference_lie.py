@@ -15,7 +15,7 @@ import scipy.linalg
 import sympy as sp
 
 from pmlrs.gains import default_gains
-from pmlrs.reference import (
+from pmlrs.numpy_reference import (
     SCENARIOS,
     Controller,
     QuadrotorParams,

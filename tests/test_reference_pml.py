@@ -16,7 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import RegularGridInterpolator
 
-from pmlrs.reference import PmlModel
+from pmlrs.numpy_reference import PmlModel
 
 RNG_SEED = 20240611
 
@@ -396,8 +396,8 @@ def test_table_i_of_the_paper():
     )
     np.testing.assert_allclose(model.values, TABLE_I, rtol=0, atol=0.5e-4 + 1e-12)
     # and the primitive source of the quadrotor builds the same vertex table
-    from pmlrs.reference import PmlSource, quadrotor_default_grids, quadrotor_functions
-    from pmlrs.reference import QUADROTOR_PERIODS
+    from pmlrs.numpy_reference import PmlSource, quadrotor_default_grids, quadrotor_functions
+    from pmlrs.numpy_reference import QUADROTOR_PERIODS
 
     source = PmlSource(
         {"a": quadrotor_functions()["a"]}, quadrotor_default_grids(), QUADROTOR_PERIODS, True

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from pmlrs.reference import (
+from pmlrs.numpy_reference import (
     PAPER_WAYPOINTS,
     SCENARIOS,
     VARIANTS,
@@ -499,7 +499,7 @@ def test_simulate_rejects_bad_controller_arguments():
 
 
 def test_path_reference_rejects_bad_segments():
-    from pmlrs.reference import HarmonicSegment, PathReference
+    from pmlrs.numpy_reference import HarmonicSegment, PathReference
 
     flat = HarmonicSegment(0.0, 0.0, 0.1, np.zeros(2), np.zeros(2), np.ones(2), np.ones(2))
     with pytest.raises(ValueError, match=r"segments\[0\].*3 coordinates"):

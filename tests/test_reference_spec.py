@@ -1,6 +1,6 @@
 """The reference's plant registry (issue 10, design §2.7).
 
-Each :class:`~pmlrs.reference.PlantSpec` states its plant's facts itself; they
+Each :class:`~pmlrs.numpy_reference.PlantSpec` states its plant's facts itself; they
 must equal what the compiled plant says of itself. The lookups fail with
 messages that name the argument and the known plants, and the generic
 machinery (controller, simulation, metrics, path references) runs a plant
@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 import pmlrs
-from pmlrs import reference as ref
-from pmlrs.reference import (
+from pmlrs import numpy_reference as ref
+from pmlrs.numpy_reference import (
     PLANT_SPECS,
     PLANTS,
     QUADROTOR,

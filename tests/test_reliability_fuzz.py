@@ -12,7 +12,7 @@ tests/test_reliability_fuzz.py``. Invariants on every example:
 - results are float64 arrays of the documented shape, whatever the input's dtype
   and memory layout, and equal the results for a C-contiguous float64 copy;
 - finite input inside the grid gives finite output, and equals the NumPy reference
-  ``pmlrs.reference.pml`` to round-off;
+  ``pmlrs.numpy_reference.pml`` to round-off;
 - a simulation returns a result with a known status whose recorded states and
   controls are finite.
 """
@@ -30,7 +30,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 import pmlrs
-from pmlrs.reference.pml import PmlModel as ReferenceModel
+from pmlrs.numpy_reference.pml import PmlModel as ReferenceModel
 
 CASES = int(os.environ.get("PMLRS_FUZZ_CASES", "40"))
 FUZZ = settings(

@@ -11,7 +11,7 @@ from test_parity_simulation import TOL, assert_same_run
 
 import pmlrs
 from pmlrs import plants
-from pmlrs import reference as ref
+from pmlrs import numpy_reference as ref
 
 
 @pytest.mark.parametrize(

@@ -17,7 +17,7 @@ import scipy.linalg
 
 import pmlrs
 from pmlrs import _core
-from pmlrs import reference as ref
+from pmlrs import numpy_reference as ref
 from pmlrs.io import load
 from pmlrs.references import ChaoticQuadrotor, Ellipse, QuadrotorWaypoints, QuarterEllipseChain, Spiral
 

@@ -172,7 +172,7 @@ def test_impossible_waypoints_name_the_waypoint():
 
 
 def test_reference_messages_match_the_reference_implementation():
-    from pmlrs import reference as ref
+    from pmlrs import numpy_reference as ref
 
     for points in ([(0, 0), (10, 20), (10, 30)], [(0, 0), (10, 20), (5, 30)], [(0, 0), (0, 5)]):
         with pytest.raises(ValueError) as numpy:

@@ -11,7 +11,7 @@ import pytest
 import sympy as sp
 
 import pmlrs
-from pmlrs.reference import TricycleParams, tricycle_rhs
+from pmlrs.numpy_reference import TricycleParams, tricycle_rhs
 from pmlrs.symbolic import Grid, ProgramError, check_program, evaluate_tape
 from pmlrs.symbolic.tape import OP_NAMES, UnsupportedExpression, compile_tape
 from states import random_states

@@ -2,7 +2,7 @@
 
 ``pmlrs.plants.tricycle()`` and ``pmlrs.plants.quadrotor()`` are derived from
 their SymPy equations; their Lie terms must equal the NumPy reference's
-hand-written ones (``pmlrs.reference.lie.Controller``) for every variant, both
+hand-written ones (``pmlrs.numpy_reference.lie.Controller``) for every variant, both
 through the lambdified reference evaluation and through the compiled program
 alone, and they must describe themselves like the compiled built-ins.
 """
@@ -14,10 +14,10 @@ import pytest
 import sympy as sp
 
 import pmlrs
-from pmlrs.reference import lie as reference_lie
-from pmlrs.reference import references as reference_references
-from pmlrs.reference.simulation import simulate as reference_simulate
-from pmlrs.reference import (
+from pmlrs.numpy_reference import lie as reference_lie
+from pmlrs.numpy_reference import references as reference_references
+from pmlrs.numpy_reference.simulation import simulate as reference_simulate
+from pmlrs.numpy_reference import (
     quadrotor_physical_inputs,
     quadrotor_rhs,
     tricycle_physical_inputs,
@@ -140,7 +140,7 @@ def test_twins_describe_themselves_like_the_builtins(name, request):
         "n_states", "n_inputs", "n_outputs", "position_outputs", "metric_outputs",
     ):
         assert getattr(plant, attribute) == getattr(builtin, attribute), attribute
-    # M = np.pi / 3 (as pmlrs.reference) is one ulp below the core's FRAC_PI_3
+    # M = np.pi / 3 (as pmlrs.numpy_reference) is one ulp below the core's FRAC_PI_3
     assert list(plant.parameters) == list(builtin.parameters)
     np.testing.assert_allclose(list(plant.parameters.values()), list(builtin.parameters.values()), rtol=4e-16)
     ours, theirs = plant.pml_coordinates, builtin.pml_coordinates

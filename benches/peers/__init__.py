@@ -3,7 +3,7 @@
 Both peers (:mod:`.numba_loop`, :mod:`.jax_loop`) implement the same math as pmlrs
 (docs/spec.md §3 tricycle, §4 quadrotor, §5 tracking law, §6 RK4 with the control
 re-evaluated at every stage, §7 references), following the NumPy reference
-``pmlrs.reference`` and, where it fixes an order of operations, the Rust core (PML
+``pmlrs.numpy_reference`` and, where it fixes an order of operations, the Rust core (PML
 corner sums reduced one axis at a time, last axis first; μ = A⁻¹(v − b) by Gaussian
 elimination with partial pivoting). Float64 throughout.
 
@@ -13,7 +13,7 @@ the default LQR gains, the reference path's coefficients and, for the ``pml``
 variant, the PML vertex tables of the default grids. The grids come from
 ``plant.pml_coordinates``; the tables are the primitive functions (and their
 analytic partials: derivative PML models, SPEC §1.5) sampled on those vertices,
-exactly as ``pmlrs.reference.primitives.PmlSource`` samples them, grouped by the
+exactly as ``pmlrs.numpy_reference.primitives.PmlSource`` samples them, grouped by the
 coordinates they depend on (one multi-output table per group, as the core does).
 
 Channel layouts (the order of the last table axis and of the exact variant's
@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 import pmlrs
-from pmlrs import reference as ref
+from pmlrs import numpy_reference as ref
 
 __all__ = ["CASES", "Setup", "setup", "sample_steps", "batch_initial_states", "QUADROTOR_CHANNELS"]
 

@@ -3,7 +3,7 @@
 What a performance-aware JAX user writes: the closed-loop field as straight-line
 scalar code (XLA fuses what it can), the PML tables and grids as constants of the compiled
 graph, one RK4 step per ``lax.scan`` iteration, ``jax.vmap`` of the whole run for a
-batch; float64 (``jax_enable_x64``). The math is SPEC §3–§7 as in ``pmlrs.reference``
+batch; float64 (``jax_enable_x64``). The math is SPEC §3–§7 as in ``pmlrs.numpy_reference``
 (see :mod:`peers`). μ = A⁻¹(v − b) is the core's Gaussian elimination with partial
 pivoting, unrolled with selects (no data-dependent control flow under ``jit``/``vmap``).
 A run cannot stop early under ``scan``: it carries an ``ok`` flag instead (every stage

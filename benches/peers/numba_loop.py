@@ -4,7 +4,7 @@ What a performance-aware numba user writes: scalar code, no allocation inside th
 loop (stage buffers and a work vector allocated once per run), the primitive function
 and the PML tables bound at compile time (closure variables are compile-time
 constants in numba), ``fastmath`` off so that the float64 arithmetic is IEEE's, as
-pmlrs's is. The math is SPEC §3–§7 as in ``pmlrs.reference`` (see
+pmlrs's is. The math is SPEC §3–§7 as in ``pmlrs.numpy_reference`` (see
 :mod:`peers`); the status checks are pmlrs's singular (|det A| < 1e-9 or NaN) and
 divergence (non-finite or max|X| > 1e6) stops.
 

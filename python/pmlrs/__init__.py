@@ -1,7 +1,7 @@
 """pmlrs: piecewise multi-linear (PML) models and PML-based trajectory tracking.
 
 The compiled core (``pmlrs._core``, Rust) evaluates PML models, their cell-wise
-derivatives and the closed-loop simulations; :mod:`pmlrs.reference` is a plain
+derivatives and the closed-loop simulations; :mod:`pmlrs.numpy_reference` is a plain
 NumPy implementation of the same mathematics that the tests hold the core to.
 :class:`SymbolicPlant` (:mod:`pmlrs.symbolic`, SPEC §8) turns a plant written in
 SymPy into the same controllers; :mod:`pmlrs.plants` has the built-ins written so.

@@ -330,7 +330,7 @@ def plant_functions(plant: Any) -> list[Function]:
     primitives of a built-in plant at its parameters (SPEC §3, §4), the atoms of a
     :class:`~pmlrs.SymbolicPlant` (SPEC §8.3)."""
     if isinstance(plant, _core.Plant):
-        from pmlrs.reference.plants import PLANT_SPECS
+        from pmlrs.numpy_reference.plants import PLANT_SPECS
 
         spec = PLANT_SPECS.get(plant.name)
         if spec is None:

@@ -31,7 +31,7 @@ A reference drives any plant whose outputs fit: one derivative chain per
 output, each up to at least the output's relative degree (SPEC §8.5).
 
 Defaults reproduce the scenarios of SPEC §7. All are implemented in the Rust
-core; :mod:`pmlrs.reference.references` is the NumPy reference of the same.
+core; :mod:`pmlrs.numpy_reference.references` is the NumPy reference of the same.
 """
 
 from pmlrs._core import (

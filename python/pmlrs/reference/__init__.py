@@ -1,184 +1,29 @@
-"""Pure-NumPy reference implementation of pmlrs: the executable specification.
+"""Deprecated: the former name of :mod:`pmlrs.numpy_reference`, the NumPy reference
+implementation. It was too close to :mod:`pmlrs.references` (the trajectories).
 
-Every module follows SPEC.md and docs/conventions.md literally and is
-written for reading; the Rust core is held against it to round-off.
-
-- :mod:`.pml`: PML models (SPEC §1)
-- :mod:`.spec`: :class:`PlantSpec`, what the reference knows of a plant
-- :mod:`.tricycle`, :mod:`.quadrotor`: the plants of SPEC §3 and §4
-  (equations, primitives, Lie terms, spec)
-- :mod:`.plants`: the registry :data:`PLANT_SPECS`
-- :mod:`.primitives`: the primitives of each variant (SPEC §2)
-- :mod:`.lie`: the tracking law and the controller (SPEC §5)
-- :mod:`.references`: reference trajectories and models (SPEC §7)
-- :mod:`.simulation`: RK4 closed loop, recording, metrics (SPEC §6)
-- :mod:`.scenarios`: the scenarios of SPEC §7
+``import pmlrs.reference`` and ``from pmlrs.reference.pml import PmlModel`` keep working:
+they give the very modules of :mod:`pmlrs.numpy_reference`, with a DeprecationWarning.
 """
 
-from .lie import (
-    DET_TOLERANCE,
-    Controller,
-    SingularControlError,
-    check_gains,
-    control,
-    lie_terms,
-    tracking_control,
-)
-from .plants import PLANT_SPECS, PLANTS, plant_spec, resolve_plant
-from .pml import PmlModel
-from .primitives import (
-    VARIANTS,
-    ExactSource,
-    PmlSource,
-    PrimitiveValues,
-    SmoothFunction,
-    make_source,
-)
-from .quadrotor import (
-    QUADROTOR,
-    QUADROTOR_INPUT_NAMES,
-    QUADROTOR_OUTPUT_NAMES,
-    QUADROTOR_PERIODS,
-    QUADROTOR_RELATIVE_DEGREES,
-    QUADROTOR_STATE_NAMES,
-    QuadrotorParams,
-    QuadrotorPrimitives,
-    QuadrotorPrimitiveSource,
-    hover_state,
-    quadrotor_default_grids,
-    quadrotor_functions,
-    quadrotor_lie_terms,
-    quadrotor_outputs,
-    quadrotor_physical_inputs,
-    quadrotor_primitives,
-    quadrotor_rhs,
-)
-from .references import (
-    PAPER_WAYPOINTS,
-    HarmonicSegment,
-    Lorenz,
-    PathReference,
-    QuadrotorChaoticReference,
-    QuarterEllipseChain,
-    Reference,
-    TricycleChaoticReference,
-    ellipse_reference,
-    quadrotor_waypoints_reference,
-    quarter_ellipse_chain,
-    spiral_reference,
-)
-from .scenarios import SCENARIOS, Scenario, run_scenario, scenario_names
-from .simulation import (
-    DIVERGENCE_BOUND,
-    SimulationResult,
-    compute_metrics,
-    disturbance,
-    rk4_step,
-    sample_times,
-    simulate,
-)
-from .spec import LieTerms, PlantSpec
-from .tricycle import (
-    TRICYCLE,
-    TRICYCLE_INPUT_NAMES,
-    TRICYCLE_OUTPUT_NAMES,
-    TRICYCLE_PERIODS,
-    TRICYCLE_RELATIVE_DEGREES,
-    TRICYCLE_STATE_NAMES,
-    TricycleParams,
-    TricyclePrimitives,
-    TricyclePrimitiveSource,
-    tricycle_default_grids,
-    tricycle_functions,
-    tricycle_lie_terms,
-    tricycle_outputs,
-    tricycle_physical_inputs,
-    tricycle_primitives,
-    tricycle_rhs,
+import importlib
+import pkgutil
+import sys
+import warnings
+
+from pmlrs import numpy_reference as _numpy_reference
+from pmlrs.numpy_reference import *  # noqa: F403 (the alias re-exports everything)
+from pmlrs.numpy_reference import __all__  # noqa: F401
+
+warnings.warn(
+    "pmlrs.reference is now pmlrs.numpy_reference (the NumPy reference implementation; "
+    "pmlrs.references holds the reference trajectories); the old name will be removed",
+    DeprecationWarning,
+    stacklevel=2,
 )
 
-__all__ = [
-    # pml
-    "PmlModel",
-    # plants
-    "PlantSpec",
-    "PLANT_SPECS",
-    "plant_spec",
-    "TRICYCLE",
-    "QUADROTOR",
-    "PLANTS",
-    "TricycleParams",
-    "QuadrotorParams",
-    "TRICYCLE_STATE_NAMES",
-    "TRICYCLE_INPUT_NAMES",
-    "TRICYCLE_OUTPUT_NAMES",
-    "TRICYCLE_RELATIVE_DEGREES",
-    "QUADROTOR_STATE_NAMES",
-    "QUADROTOR_INPUT_NAMES",
-    "QUADROTOR_OUTPUT_NAMES",
-    "QUADROTOR_RELATIVE_DEGREES",
-    "tricycle_rhs",
-    "quadrotor_rhs",
-    "tricycle_physical_inputs",
-    "quadrotor_physical_inputs",
-    "tricycle_outputs",
-    "quadrotor_outputs",
-    "hover_state",
-    "resolve_plant",
-    # primitives
-    "VARIANTS",
-    "SmoothFunction",
-    "PrimitiveValues",
-    "ExactSource",
-    "PmlSource",
-    "make_source",
-    "tricycle_functions",
-    "quadrotor_functions",
-    "tricycle_default_grids",
-    "quadrotor_default_grids",
-    "TRICYCLE_PERIODS",
-    "QUADROTOR_PERIODS",
-    "TricyclePrimitives",
-    "QuadrotorPrimitives",
-    "TricyclePrimitiveSource",
-    "QuadrotorPrimitiveSource",
-    "tricycle_primitives",
-    "quadrotor_primitives",
-    # lie terms and control
-    "DET_TOLERANCE",
-    "LieTerms",
-    "SingularControlError",
-    "tricycle_lie_terms",
-    "quadrotor_lie_terms",
-    "tracking_control",
-    "check_gains",
-    "Controller",
-    "lie_terms",
-    "control",
-    # references
-    "Reference",
-    "HarmonicSegment",
-    "PathReference",
-    "QuarterEllipseChain",
-    "Lorenz",
-    "TricycleChaoticReference",
-    "QuadrotorChaoticReference",
-    "ellipse_reference",
-    "quarter_ellipse_chain",
-    "spiral_reference",
-    "quadrotor_waypoints_reference",
-    "PAPER_WAYPOINTS",
-    # simulation
-    "DIVERGENCE_BOUND",
-    "SimulationResult",
-    "rk4_step",
-    "sample_times",
-    "compute_metrics",
-    "disturbance",
-    "simulate",
-    # scenarios
-    "Scenario",
-    "SCENARIOS",
-    "scenario_names",
-    "run_scenario",
-]
+# the submodules under the old name are the new name's modules themselves
+for _info in pkgutil.iter_modules(_numpy_reference.__path__):
+    _module = importlib.import_module(f"pmlrs.numpy_reference.{_info.name}")
+    sys.modules[f"{__name__}.{_info.name}"] = _module
+    globals()[_info.name] = _module
+del _info, _module

@@ -54,7 +54,7 @@ class ChunkResult:
 def recorded_times(chunk: Chunk) -> NDArray[np.float64]:
     """The sample times a run of ``chunk`` that reaches ``t_end`` records (SPEC §6: every
     ``record_every``-th sample and the last)."""
-    from pmlrs.reference.simulation import sample_times
+    from pmlrs.numpy_reference.simulation import sample_times
 
     times: NDArray[np.float64] = np.asarray(sample_times(chunk.scenario.dt, chunk.scenario.t_end))
     keep = np.arange(len(times))

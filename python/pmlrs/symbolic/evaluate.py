@@ -6,14 +6,14 @@ lambdified with ``modules="numpy"``, evaluated in plain loops, and the
 channels of each variant (SPEC §2) come from
 
 - ``exact``: the lambdified analytic partials of each atom;
-- ``pml``: one :class:`pmlrs.reference.pml.PmlModel` per atom whose outputs
+- ``pml``: one :class:`pmlrs.numpy_reference.pml.PmlModel` per atom whose outputs
   are the atom's analytic channels sampled at its vertices (derivative PML
   models, SPEC §1.5);
 - ``pml-cellwise``: one PmlModel per atom of its value; a channel is the
   cell-wise partial of that model (SPEC §1.4): 0 when it repeats an axis, the
   product of the multilinear slopes along its axes otherwise.
 
-The tracking law is :func:`pmlrs.reference.lie.tracking_control`;
+The tracking law is :func:`pmlrs.numpy_reference.lie.tracking_control`;
 :func:`simulate` is a plain RK4 closed loop (SPEC §6) for tests.
 """
 
@@ -28,9 +28,9 @@ import numpy as np
 import sympy as sp
 from numpy.typing import ArrayLike, NDArray
 
-from ..reference.lie import LieTerms, check_gains, tracking_control
-from ..reference.pml import PmlModel
-from ..reference.primitives import VARIANTS
+from ..numpy_reference.lie import LieTerms, check_gains, tracking_control
+from ..numpy_reference.pml import PmlModel
+from ..numpy_reference.primitives import VARIANTS
 from .derive import atom_vertex_points, check_atom_tables
 from .grid import Grid, as_grid
 from .plant import SymbolicPlant
@@ -324,7 +324,7 @@ def simulate(
 
     ``reference_fn(t)`` gives, per output i, ``(η_r,i, ..., η_r,i^(r_i))``; a
     reference object without a state of its own (``pmlrs.references.Ellipse()``,
-    ``pmlrs.reference.references.ellipse_reference()``, ...) is accepted too and
+    ``pmlrs.numpy_reference.references.ellipse_reference()``, ...) is accepted too and
     its ``derivatives(t)`` used. Samples at ``t_k = k dt`` for ``k dt <= t_end``.
     """
     if not callable(reference_fn) and hasattr(reference_fn, "derivatives"):

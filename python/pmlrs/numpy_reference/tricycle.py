@@ -286,7 +286,7 @@ def _lie_terms(state: NDArray[np.float64], pv: PrimitiveValues, params: Tricycle
 # ---------------------------------------------------------------------------
 # the spec
 # ---------------------------------------------------------------------------
-#: The tricycle's :class:`~pmlrs.reference.spec.PlantSpec`.
+#: The tricycle's :class:`~pmlrs.numpy_reference.spec.PlantSpec`.
 TRICYCLE = PlantSpec(
     name="tricycle",
     params_type=TricycleParams,

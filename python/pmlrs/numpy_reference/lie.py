@@ -4,7 +4,7 @@ The Lie terms of a plant are the output derivatives ``η_i^(k)(X)`` for
 ``k < r_i``, the drift ``b(X)`` and the decoupling matrix ``A(X)`` of
 ``η^(r) = b + A μ``. Each plant writes them once, in terms of its primitives
 (``PlantSpec.lie_terms``, e.g.
-:func:`~pmlrs.reference.tricycle.tricycle_lie_terms`), so the variants
+:func:`~pmlrs.numpy_reference.tricycle.tricycle_lie_terms`), so the variants
 differ only in the primitives they are handed (SPEC §2). The tracking law and
 :class:`Controller` are the same for every plant.
 """

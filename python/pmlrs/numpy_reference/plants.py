@@ -1,7 +1,7 @@
 """The registry of the reference's plants (SPEC §3, §4).
 
 :data:`PLANT_SPECS` maps each plant's name to its
-:class:`~pmlrs.reference.spec.PlantSpec`; :func:`plant_spec` and
+:class:`~pmlrs.numpy_reference.spec.PlantSpec`; :func:`plant_spec` and
 :func:`resolve_plant` look a plant up by name or by its parameters. A plant
 is one module (:mod:`.tricycle`, :mod:`.quadrotor`) and one entry here.
 """

@@ -17,8 +17,8 @@ three ways (SPEC §2):
 
 A partial along a coordinate the function does not depend on is 0 in every
 variant. The plant modules name the primitives their Lie terms use
-(:class:`~pmlrs.reference.tricycle.TricyclePrimitives`,
-:class:`~pmlrs.reference.quadrotor.QuadrotorPrimitives`).
+(:class:`~pmlrs.numpy_reference.tricycle.TricyclePrimitives`,
+:class:`~pmlrs.numpy_reference.quadrotor.QuadrotorPrimitives`).
 """
 
 from __future__ import annotations
@@ -146,7 +146,7 @@ class PmlSource:
     """The ``pml`` and ``pml-cellwise`` variants (SPEC §2).
 
     The functions are grouped by the coordinates they depend on; each group
-    is one vector-valued :class:`~pmlrs.reference.pml.PmlModel` over those
+    is one vector-valued :class:`~pmlrs.numpy_reference.pml.PmlModel` over those
     coordinates. For ``pml`` its outputs are the function values *and* their
     declared analytic partials sampled at the vertices (derivative PML
     models, SPEC §1.5); for ``pml-cellwise`` only the function values, the

@@ -550,7 +550,7 @@ def _lie_terms(
 # ---------------------------------------------------------------------------
 # the spec
 # ---------------------------------------------------------------------------
-#: The quadrotor's :class:`~pmlrs.reference.spec.PlantSpec`.
+#: The quadrotor's :class:`~pmlrs.numpy_reference.spec.PlantSpec`.
 QUADROTOR = PlantSpec(
     name="quadrotor",
     params_type=QuadrotorParams,

@@ -5,7 +5,7 @@ its primitive functions and its Lie terms, and collects them, with the facts
 about its names and outputs, in one :class:`PlantSpec`. The controller, the
 simulation, the metrics and the references read only the spec, so adding a
 plant to the reference is one module plus one line in
-:data:`pmlrs.reference.plants.PLANT_SPECS`. A spec may also be built from
+:data:`pmlrs.numpy_reference.plants.PLANT_SPECS`. A spec may also be built from
 data at run time.
 """
 
@@ -90,7 +90,7 @@ class PlantSpec:
         The state index each PML coordinate is read from, in coordinate order.
     lie_terms : callable
         ``lie_terms(state, primitives, params) -> LieTerms`` with the
-        :class:`~pmlrs.reference.primitives.PrimitiveValues` at the state's
+        :class:`~pmlrs.numpy_reference.primitives.PrimitiveValues` at the state's
         coordinates, from any variant (SPEC §5).
     actuation : mapping of str to tuple
         Per physical input, what an actuator limit clips (SPEC §6.6):
