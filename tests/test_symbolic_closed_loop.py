@@ -126,3 +126,30 @@ def test_pml_controllers_of_a_new_plant_approach_the_exact_one_as_the_grid_refin
         late.append(np.max(np.abs(run.errors[len(run.t) // 2 :])))
     assert late[0] < 0.5 * np.max(np.abs(run.errors[0]))
     assert late[0] > 3 * late[1], late
+
+
+@pytest.mark.parametrize("make, name", [
+    (pmlrs.plants.tricycle, "tricycle-ellipse"),
+    (pmlrs.plants.quadrotor, "quadrotor-spiral-descent"),
+    (pmlrs.plants.pvtol, "pvtol-circle"),
+])
+def test_an_exact_controller_sharing_its_plant_s_work_changes_nothing(make, name):
+    """The exact controller of the simulated program evaluates its channels and the plant's
+    right-hand side as one pair of tapes (each value once); under noise of σ = 0 the controller
+    sees ``x + 0`` and the two run apart. Both runs are the same bit for bit, and a controller
+    believing other parameters (not shared) runs like the unshared one of its belief."""
+    plant = make()
+    base = pmlrs.Scenario.named(name)
+    sc = pmlrs.Scenario(plant, base.reference, initial_state=base.initial_state, dt=base.dt, t_end=5.0)
+    apart = {"noise": {s: 0.0 for s in plant.state_names}}
+    ctrl = pmlrs.Controller(plant, "exact")
+    shared, unshared = pmlrs.simulate(sc, ctrl), pmlrs.simulate(sc, ctrl, **apart)
+    assert shared.ok
+    for field in ("state", "mu", "eta", "inputs"):
+        np.testing.assert_array_equal(getattr(shared, field), getattr(unshared, field), err_msg=field)
+    first = next(iter(plant.parameters))
+    believed = {first: 1.1 * plant.parameters[first]}
+    mismatched = pmlrs.simulate(sc, "exact", controller_parameters=believed)
+    np.testing.assert_array_equal(
+        mismatched.state, pmlrs.simulate(sc, "exact", controller_parameters=believed, **apart).state
+    )

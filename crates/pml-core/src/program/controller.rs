@@ -9,9 +9,9 @@ use std::sync::Arc;
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 
 use super::table::ProgramTable;
-use super::{Compiled, ProgramPlant};
+use super::{Compiled, ProgramPlant, Shared};
 use crate::controller::solve;
-use crate::simulation::{LoopParts, Run};
+use crate::simulation::{control_then_rhs, LoopParts, Run};
 use crate::{
     AnyPlant, ControlError, ControllerVariant, DynController, DynRun, Gains, Grids, OutputLieTerms,
     PrimitiveSource, Reference, SimOptions, Singularity, TableSource,
@@ -66,6 +66,7 @@ impl ProgramController {
             point: vec![0.0; c.description.coordinates.len()],
             lie: vec![0.0; n + p + p * p],
             v: vec![0.0; p],
+            carried: Vec::new(),
         }
     }
 
@@ -101,19 +102,30 @@ impl ProgramController {
         scratch: &mut Scratch,
     ) -> Result<(), Singularity> {
         self.lie_into(state, scratch);
+        self.law(&scratch.lie, &mut scratch.v, reference, mu)
+    }
+
+    /// μ from the Lie tape's results `lie`, with `v` for the new inputs' targets (SPEC §5).
+    fn law(
+        &self,
+        lie: &[f64],
+        v: &mut [f64],
+        reference: &[f64],
+        mu: &mut [f64],
+    ) -> Result<(), Singularity> {
         let degrees = &self.compiled.description.relative_degrees;
-        let (n, p) = (state.len(), degrees.len());
+        let (n, p) = (self.compiled.description.n_states(), degrees.len());
         let (mut own, mut theirs) = (0, 0);
         for (i, &r) in degrees.iter().enumerate() {
             let feedback: f64 = (0..r)
-                .map(|k| self.gains[own + k] * (scratch.lie[own + k] - reference[theirs + k]))
+                .map(|k| self.gains[own + k] * (lie[own + k] - reference[theirs + k]))
                 .sum();
-            scratch.v[i] = reference[theirs + r] - feedback;
+            v[i] = reference[theirs + r] - feedback;
             own += r;
             theirs += r + 1;
         }
-        let (b, a) = scratch.lie[n..].split_at(p);
-        solve_rows(a, b, &scratch.v, mu)
+        let (b, a) = lie[n..].split_at(p);
+        solve_rows(a, b, v, mu)
     }
 }
 
@@ -158,6 +170,8 @@ struct Scratch {
     point: Vec<f64>,
     lie: Vec<f64>,
     v: Vec<f64>,
+    /// With [`Shared`] tapes: the channels, then what the right-hand side takes from them.
+    carried: Vec<f64>,
 }
 
 impl DynController for ProgramController {
@@ -233,10 +247,28 @@ impl DynController for ProgramController {
             },
             None => Simulated::Dynamic(plant),
         };
+        // the exact controller of this very program: the plant's rhs shares its channels' work
+        let shared = match &simulated {
+            Simulated::Program { compiled, .. }
+                if self.variant == ControllerVariant::Exact && compiled.same_as(&self.compiled) =>
+            {
+                Some(self.compiled.shared())
+            }
+            _ => None,
+        };
+        let mut scratch = self.scratch();
+        if let Some(shared) = shared {
+            let most = shared.first.registers().max(shared.second.registers());
+            scratch
+                .registers
+                .resize(scratch.registers.len().max(most), 0.0);
+            scratch.carried = vec![0.0; shared.first.n_outputs()];
+        }
         let parts = ProgramLoop {
             controller: self,
             simulated,
-            scratch: self.scratch(),
+            scratch,
+            shared,
         };
         Ok(Box::new(Run::new(
             parts,
@@ -264,6 +296,9 @@ struct ProgramLoop<'a> {
     controller: &'a ProgramController,
     simulated: Simulated<'a>,
     scratch: Scratch,
+    /// The exact controller of the simulated program itself: its channels and the
+    /// plant's right-hand side evaluated together.
+    shared: Option<&'a Shared>,
 }
 
 impl LoopParts for ProgramLoop<'_> {
@@ -283,6 +318,37 @@ impl LoopParts for ProgramLoop<'_> {
     ) -> Result<(), Singularity> {
         self.controller
             .control_into(state, eta_ref, mu, &mut self.scratch)
+    }
+
+    fn control_and_rhs(
+        &mut self,
+        state: &[f64],
+        eta_ref: &[f64],
+        mu: &mut [f64],
+        dstate: &mut [f64],
+    ) -> Result<(), Singularity> {
+        let Some(shared) = self.shared else {
+            return control_then_rhs(self, state, eta_ref, mu, dstate);
+        };
+        let c = &self.controller.compiled;
+        let Scratch {
+            registers,
+            lie,
+            v,
+            carried,
+            ..
+        } = &mut self.scratch;
+        shared
+            .first
+            .eval([state, &[], &c.parameters, &[]], registers, carried);
+        let (channels, passed) = carried.split_at(c.atoms.channels());
+        c.lie
+            .eval([state, &[], &c.parameters, channels], registers, lie);
+        self.controller.law(lie, v, eta_ref, mu)?;
+        shared
+            .second
+            .eval([state, mu, &c.parameters, passed], registers, dstate);
+        Ok(())
     }
 
     fn rhs(&mut self, state: &[f64], mu: &[f64], dstate: &mut [f64]) {

@@ -13,7 +13,7 @@ mod tape;
 
 use std::any::Any;
 use std::collections::HashSet;
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
 use serde_json::{Map, Value};
 
@@ -79,6 +79,16 @@ pub(crate) struct Compiled {
     pub(crate) lie: Tape,
     /// The atoms as primitive groups.
     pub(crate) atoms: AtomTable,
+    /// `channels` and `rhs` sharing their work, made when a run first needs them.
+    shared: OnceLock<Shared>,
+}
+
+/// The exact controller's channels and the plant's right-hand side at one state, each value
+/// computed once ([`tape::share`]): `first` gives the channels and what `second` needs.
+#[derive(Debug, Clone)]
+pub(crate) struct Shared {
+    pub(crate) first: Tape,
+    pub(crate) second: Tape,
 }
 
 impl Compiled {
@@ -102,6 +112,23 @@ impl Compiled {
             &self.channels,
             &self.lie,
         ]
+    }
+
+    /// [`Shared`] tapes of this program (machine code if its own tapes are).
+    pub(crate) fn shared(&self) -> &Shared {
+        self.shared.get_or_init(|| {
+            let (mut first, mut second) = tape::share(&self.channels, &self.rhs);
+            if self.channels.is_native() && self.rhs.is_native() {
+                first.compile_native();
+                second.compile_native();
+            }
+            Shared { first, second }
+        })
+    }
+
+    /// Whether `other` computes what this program does: the same tapes and parameters.
+    pub(crate) fn same_as(&self, other: &Self) -> bool {
+        self.parameters == other.parameters && self.tapes() == other.tapes()
     }
 
     /// Registers enough for any of the tapes.
@@ -467,6 +494,7 @@ fn compile(object: &Map<String, Value>) -> Result<Compiled, ControlError> {
         channels,
         lie,
         atoms,
+        shared: OnceLock::new(),
     })
 }
 

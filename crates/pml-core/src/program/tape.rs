@@ -74,7 +74,7 @@ pub const MAX_TAPE_OPS: usize = 1 << 20;
 /// `[x | u | p | c | constants | results]`, the result goes to the next slot.
 /// Loads and constants are slots, not instructions, and a product used once
 /// by a sum is fused into it (same two roundings, one dispatch).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub(super) enum Instr {
     Add(u32, u32),
     Sub(u32, u32),
@@ -172,6 +172,9 @@ pub(crate) struct Tape {
     loads: Loads,
     /// The same instructions as machine code, once [`compile_native`](Self::compile_native) made it.
     native: Option<Native>,
+    /// The validated ops and their result ops, as written (what [`share`] combines).
+    ops: Box<[Op]>,
+    results: Box<[u32]>,
 }
 
 impl PartialEq for Tape {
@@ -268,21 +271,31 @@ impl Tape {
         for slot in self.outputs.iter_mut() {
             *slot = remap(*slot);
         }
+        for op in self.ops.iter_mut() {
+            if let Op::Channel(k) = op {
+                *k = map[*k as usize] as u32;
+            }
+        }
     }
 
     /// Reorders the results: old result j becomes result `map[j]`.
     pub(crate) fn permute_outputs(&mut self, map: &[usize]) {
-        let mut outputs = self.outputs.clone();
-        for (j, &r) in self.outputs.iter().enumerate() {
-            outputs[map[j]] = r;
+        let (mut outputs, mut results) = (self.outputs.clone(), self.results.clone());
+        for (j, (&slot, &op)) in self.outputs.iter().zip(&self.results).enumerate() {
+            (outputs[map[j]], results[map[j]]) = (slot, op);
         }
-        self.outputs = outputs;
+        (self.outputs, self.results) = (outputs, results);
     }
 
     /// Compiles the (final) instructions to machine code; the tape stays
     /// interpreted where that is not possible (see [`native::compile`]).
     pub(crate) fn compile_native(&mut self) {
         self.native = native::compile(&self.instrs, &self.constants, &self.outputs, self.loads);
+    }
+
+    /// Number of results.
+    pub(crate) fn n_outputs(&self) -> usize {
+        self.outputs.len()
     }
 
     /// Whether [`eval`](Self::eval) runs machine code.
@@ -507,7 +520,150 @@ fn compile(ops: &[Op], outputs: &[u32], loads: Loads) -> Tape {
         outputs: outputs.iter().map(|&o| slot[o as usize]).collect(),
         loads,
         native: None,
+        ops: ops.into(),
+        results: outputs.into(),
     }
+}
+
+/// An op's value, for finding the ops of two tapes that compute the same one.
+#[derive(PartialEq, Eq, Hash)]
+enum Key {
+    State(u32),
+    Input(u32),
+    Param(u32),
+    Channel(u32),
+    Const(u64),
+    /// Operands are ops of the combined list; a sum's or product's in order (IEEE `+`
+    /// and `·` commute exactly).
+    Compute(Instr),
+}
+
+/// The ops of several tapes in one list, each value once, and which depend on μ.
+#[derive(Default)]
+struct Combined {
+    ops: Vec<Op>,
+    on_mu: Vec<bool>,
+    index: std::collections::HashMap<Key, u32>,
+}
+
+impl Combined {
+    /// Adds `tape`'s ops; its result ops in the list.
+    fn add(&mut self, tape: &Tape) -> Vec<u32> {
+        let mut here = Vec::with_capacity(tape.ops.len());
+        for op in tape.ops.iter() {
+            let op = match *op {
+                Op::Compute(mut instr) => {
+                    instr.map_operands(|a| here[a as usize]);
+                    Op::Compute(instr)
+                }
+                load => load,
+            };
+            here.push(self.insert(op));
+        }
+        tape.results.iter().map(|&r| here[r as usize]).collect()
+    }
+
+    fn insert(&mut self, op: Op) -> u32 {
+        let key = match op {
+            Op::State(k) => Key::State(k),
+            Op::Input(k) => Key::Input(k),
+            Op::Param(k) => Key::Param(k),
+            Op::Channel(k) => Key::Channel(k),
+            Op::Const(v) => Key::Const(v.to_bits()),
+            Op::Compute(Instr::Add(a, b)) => Key::Compute(Instr::Add(a.min(b), a.max(b))),
+            Op::Compute(Instr::Mul(a, b)) => Key::Compute(Instr::Mul(a.min(b), a.max(b))),
+            Op::Compute(instr) => Key::Compute(instr),
+        };
+        if let Some(&i) = self.index.get(&key) {
+            return i;
+        }
+        let on_mu = match op {
+            Op::Input(_) => true,
+            Op::Compute(instr) => instr.operands().iter().any(|&a| self.on_mu[a as usize]),
+            _ => false,
+        };
+        let i = self.ops.len() as u32;
+        self.ops.push(op);
+        self.on_mu.push(on_mu);
+        self.index.insert(key, i);
+        i
+    }
+}
+
+/// The exact controller's `channels` tape and the plant's `rhs` tape at one state, as two
+/// tapes that compute each of their values once (SPEC §8.4): `first` (loads x, p) gives the
+/// channels, then the values `rhs` needs that do not depend on μ; `second` (loads x, μ, p,
+/// and those values as its channels) gives ẋ. Every result is bit for bit the two tapes' own:
+/// the same operations on the same operands.
+pub(crate) fn share(channels: &Tape, rhs: &Tape) -> (Tape, Tape) {
+    let mut all = Combined::default();
+    let channel_results = all.add(channels);
+    let rhs_results = all.add(rhs);
+    // the first tape: every op free of μ, in order
+    let mut first_of = vec![u32::MAX; all.ops.len()];
+    let mut first = Vec::new();
+    for (i, op) in all.ops.iter().enumerate() {
+        if !all.on_mu[i] {
+            let mut op = *op;
+            if let Op::Compute(instr) = &mut op {
+                instr.map_operands(|a| first_of[a as usize]);
+            }
+            first_of[i] = first.len() as u32;
+            first.push(op);
+        }
+    }
+    // the second: the ops on μ, reading what is free of μ as loads (passed on if computed)
+    let mut passed: Vec<u32> = Vec::new();
+    let mut second_of = vec![u32::MAX; all.ops.len()];
+    let mut second: Vec<Op> = Vec::new();
+    let mut bring = |i: usize, second: &mut Vec<Op>, second_of: &mut Vec<u32>| {
+        if second_of[i] == u32::MAX {
+            let op = match all.ops[i] {
+                Op::Compute(_) => {
+                    passed.push(first_of[i]);
+                    Op::Channel(passed.len() as u32 - 1)
+                }
+                load => load,
+            };
+            second_of[i] = second.len() as u32;
+            second.push(op);
+        }
+        second_of[i]
+    };
+    for i in 0..all.ops.len() {
+        if all.on_mu[i] {
+            let mut op = all.ops[i];
+            if let Op::Compute(instr) = &mut op {
+                for a in instr.operands() {
+                    bring(a as usize, &mut second, &mut second_of);
+                }
+                instr.map_operands(|a| second_of[a as usize]);
+            }
+            second_of[i] = second.len() as u32;
+            second.push(op);
+        }
+    }
+    let second_results: Vec<u32> = rhs_results
+        .iter()
+        .map(|&r| bring(r as usize, &mut second, &mut second_of))
+        .collect();
+    let first_results: Vec<u32> = channel_results
+        .iter()
+        .map(|&r| first_of[r as usize])
+        .chain(passed.iter().copied())
+        .collect();
+    let loads = rhs.loads;
+    (
+        compile(&first, &first_results, Loads { inputs: 0, ..loads }),
+        compile(
+            &second,
+            &second_results,
+            Loads {
+                channels: passed.len(),
+                ..loads
+            },
+        ),
+    )
 }
 
 /// Computes the product op `a` is waiting to fuse, if any (its value is needed as such).
@@ -636,6 +792,57 @@ mod tests {
         let mut out = [0.0; 3];
         tape.eval([&[2.0, 0.5], &[4.0], &[1.0], &[7.0]], &mut regs, &mut out);
         assert_eq!(out, [2.0 * 0.5f64.sin() + 1.0, 1.0 / 16.0, 7.0]);
+    }
+
+    #[test]
+    fn shared_tapes_compute_each_value_once_and_the_same_results() {
+        // channels: [cos x0, tan(p0 tanh x1)]; rhs: [u0 cos x0, x1 + u0 tan(p0 tanh x1)·sin x0, x2]
+        let both = Loads {
+            states: 3,
+            inputs: 0,
+            params: 1,
+            channels: 0,
+        };
+        let channels = json!({"ops": [["x", 0], ["cos", 0], ["p", 0], ["x", 1], ["tanh", 3],
+            ["mul", 2, 4], ["tan", 5]], "outputs": [1, 6]});
+        let rhs = json!({"ops": [["u", 0], ["x", 0], ["cos", 1], ["mul", 2, 0], ["x", 1], ["p", 0],
+            ["tanh", 4], ["mul", 6, 5], ["tan", 7], ["sin", 1], ["mul", 0, 8], ["mul", 10, 9],
+            ["add", 4, 11], ["x", 2]], "outputs": [3, 12, 13]});
+        let channels = Tape::parse("channels", &channels, 2, both).unwrap();
+        let rhs = Tape::parse("rhs", &rhs, 3, Loads { inputs: 1, ..both }).unwrap();
+        let (first, second) = share(&channels, &rhs);
+        let transcendental = |t: &Tape| {
+            t.instrs
+                .iter()
+                .filter(|i| {
+                    matches!(
+                        i,
+                        Instr::Cos(_)
+                            | Instr::Sin(_)
+                            | Instr::SinCos(_)
+                            | Instr::Tan(_)
+                            | Instr::Tanh(_)
+                    )
+                })
+                .count()
+        };
+        // cos and sin of x0 as one sin_cos, tanh and tan once; none left for the second tape
+        assert_eq!((transcendental(&first), transcendental(&second)), (3, 0));
+        for (x, u) in [([0.3, -1.2, 4.0], 2.5), ([-2.0, 0.7, 0.0], -0.1)] {
+            let p = [1.1];
+            let run = |t: &Tape, loads: [&[f64]; 4], out: &mut [f64]| {
+                t.eval(loads, &mut vec![0.0; t.registers()], out)
+            };
+            let (mut c, mut dx) = ([0.0; 2], [0.0; 3]);
+            run(&channels, [&x, &[], &p, &[]], &mut c);
+            run(&rhs, [&x, &[u], &p, &[]], &mut dx);
+            let mut carried = vec![0.0; first.n_outputs()];
+            run(&first, [&x, &[], &p, &[]], &mut carried);
+            let mut shared = [0.0; 3];
+            run(&second, [&x, &[u], &p, &carried[2..]], &mut shared);
+            assert_eq!(carried[..2], c);
+            assert_eq!(shared, dx);
+        }
     }
 
     #[test]

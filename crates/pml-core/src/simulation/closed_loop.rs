@@ -74,7 +74,7 @@ pub(crate) trait LoopParts: Send {
 
 /// [`LoopParts::control_and_rhs`] with nothing shared: the control, then the plant under it.
 #[inline]
-fn control_then_rhs<L: LoopParts + ?Sized>(
+pub(crate) fn control_then_rhs<L: LoopParts + ?Sized>(
     parts: &mut L,
     state: &[f64],
     eta_ref: &[f64],
