@@ -41,7 +41,7 @@ pub(super) fn kernel(model: &PmlModel, kernel: Kernel) -> Option<VectorKernel> {
 }
 
 /// AVX2 is present and not switched off with `PMLRS_SIMD=0`.
-fn enabled() -> bool {
+pub(crate) fn enabled() -> bool {
     static ENABLED: OnceLock<bool> = OnceLock::new();
     *ENABLED.get_or_init(|| {
         std::env::var("PMLRS_SIMD").map_or(true, |v| v.trim() != "0")

@@ -42,7 +42,7 @@ macro_rules! vector_kernel {
 }
 
 #[cfg(target_arch = "x86_64")]
-mod avx2;
+pub(crate) mod avx2;
 mod portable;
 
 /// Largest number of axes a model may have (an evaluation visits 2^N corners).

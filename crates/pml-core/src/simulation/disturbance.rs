@@ -18,9 +18,11 @@ const SAME_TIME: f64 = 1e-12;
 /// Rotations of the noise's phasors between two fresh evaluations: bounds their rounding drift.
 const REANCHOR: u32 = 64;
 
-/// How far (relative to `|t|`, at least absolute) a time may be from the phasors' own for a
-/// rotation to stand for it: the rounding of RK4's stage times, no more.
-const STEP_TOLERANCE: f64 = 16.0 * f64::EPSILON;
+/// How far (relative to the step) the next time may be from one step on for a rotation to take
+/// the phasors there: the rounding of RK4's stage times. The rotation corrects for that
+/// remainder `ε` to first order, `e^{iωε} ≈ 1 + iωε`, which leaves `(ωε)²/2`, below 1e-16
+/// for `ω ε < 1e-8`.
+const STEP_TOLERANCE: f64 = 1e-9;
 
 /// A disturbance ready to evaluate: band-limited noise has its frequencies
 /// and phases drawn once, when the run starts.
@@ -130,6 +132,8 @@ struct Phasors {
     rotate_im: Vec<f64>,
     at: f64,
     rotations: u32,
+    /// Whether [`rotate`] runs four lanes wide (AVX2, unless `PMLRS_SIMD=0`).
+    wide: bool,
 }
 
 impl Phasors {
@@ -146,26 +150,39 @@ impl Phasors {
             rotate_im: vec![0.0; k],
             at: f64::NAN,
             rotations: 0,
+            #[cfg(target_arch = "x86_64")]
+            wide: crate::model::avx2::enabled(),
+            #[cfg(not(target_arch = "x86_64"))]
+            wide: false,
         }
     }
 
     /// The phasors at `t` (to [`STEP_TOLERANCE`]) of every state whose `scale` is not 0.
     fn advance(&mut self, t: f64, scale: &[f64]) {
-        let tolerance = STEP_TOLERANCE * t.abs().max(1.0);
-        let next = self.at + self.step;
-        if self.rotations < REANCHOR && (t - next).abs() <= tolerance {
+        let tolerance = STEP_TOLERANCE * self.step.abs();
+        // how far t is from one step on (0 for exactly one step; NaN before a step is known)
+        let late = t - (self.at + self.step);
+        if self.rotations < REANCHOR && late.abs() <= tolerance {
             for (state, &s) in scale.iter().enumerate() {
                 if s != 0.0 {
                     let span = state * NOISE_COMPONENTS..(state + 1) * NOISE_COMPONENTS;
-                    rotate(
-                        &mut self.re[span.clone()],
-                        &mut self.im[span.clone()],
-                        &self.rotate_re[span.clone()],
-                        &self.rotate_im[span],
-                    );
+                    let (re, im) = (&mut self.re[span.clone()], &mut self.im[span.clone()]);
+                    let by = Rotation {
+                        re: &self.rotate_re[span.clone()],
+                        im: &self.rotate_im[span.clone()],
+                        omegas: &self.omegas[span],
+                        late,
+                    };
+                    #[cfg(target_arch = "x86_64")]
+                    if self.wide {
+                        // SAFETY: `wide` is set only where the CPU has AVX2
+                        unsafe { rotate_avx2(re, im, &by) };
+                        continue;
+                    }
+                    rotate(re, im, &by);
                 }
             }
-            self.at = next;
+            self.at = t;
             self.rotations += 1;
             return;
         }
@@ -198,19 +215,39 @@ impl Phasors {
     }
 }
 
-/// `(re, im) *= (rotate_re, rotate_im)` as complex numbers, four at a time.
+/// One state's rotation by the step, `e^{iω_k step}`, and the remainder `late` of the time.
+struct Rotation<'a> {
+    re: &'a [f64],
+    im: &'a [f64],
+    omegas: &'a [f64],
+    late: f64,
+}
+
+/// [`rotate`] compiled for AVX2: four lanes per instruction, the same IEEE products and
+/// sums, so the same results as the baseline build's two lanes.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn rotate_avx2(re: &mut [f64], im: &mut [f64], by: &Rotation<'_>) {
+    rotate(re, im, by)
+}
+
+/// `(re, im) *= e^{iω step} (1 + iω late)` as complex numbers, four at a time (exactly the
+/// plain rotation when `late` is 0).
 #[inline(always)]
-fn rotate(re: &mut [f64], im: &mut [f64], rotate_re: &[f64], rotate_im: &[f64]) {
-    for (((a, b), c), d) in re
+fn rotate(re: &mut [f64], im: &mut [f64], by: &Rotation<'_>) {
+    for ((((a, b), c), d), w) in re
         .chunks_exact_mut(4)
         .zip(im.chunks_exact_mut(4))
-        .zip(rotate_re.chunks_exact(4))
-        .zip(rotate_im.chunks_exact(4))
+        .zip(by.re.chunks_exact(4))
+        .zip(by.im.chunks_exact(4))
+        .zip(by.omegas.chunks_exact(4))
     {
         for l in 0..4 {
+            let e = w[l] * by.late;
+            let (c, d) = (c[l] - d[l] * e, d[l] + c[l] * e);
             let (x, y) = (a[l], b[l]);
-            a[l] = x * c[l] - y * d[l];
-            b[l] = x * d[l] + y * c[l];
+            a[l] = x * c - y * d;
+            b[l] = x * d + y * c;
         }
     }
 }
@@ -399,6 +436,19 @@ mod tests {
         assert!(rotated > 100_000, "{rotated} rotations");
         // the sum itself carries ~64 ulp of its terms and ω t ~ 1e4 rad of rounding
         assert!(worst < 1e-11, "worst absolute error {worst:e}");
+    }
+
+    #[test]
+    fn wide_and_narrow_rotations_agree_bit_for_bit() {
+        let (mut wide, mut narrow) = (noise(4), noise(4));
+        narrow.phasors.wide = false;
+        for n in 0..5000 {
+            let t = n as f64 * 0.005;
+            let (mut a, mut b) = ([0.0; 2], [0.0; 2]);
+            wide.add(t, &mut a);
+            narrow.add(t, &mut b);
+            assert_eq!(a, b, "t = {t}");
+        }
     }
 
     #[test]
