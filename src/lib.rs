@@ -46,6 +46,8 @@ mod _core {
 
     #[pymodule_init]
     fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
+        #[cfg(not(feature = "abi3"))]
+        crate::model::document_call(m.py())?;
         m.add("__version__", env!("CARGO_PKG_VERSION"))?;
         // The documented limits (README "Guarantees"), from the core that enforces them.
         m.add("MAX_AXES", pml_core::MAX_AXES)?;

@@ -43,6 +43,61 @@ fn numpy_empty<'py>(py: Python<'py>, shape: &[usize], len: usize) -> PyResult<Bo
         })
 }
 
+/// The docstring of `PmlModel.__call__`, with its signature for `inspect` (SPEC §1.3).
+#[cfg(not(feature = "abi3"))]
+const CALL_DOC: &std::ffi::CStr = cr#"__call__($self, x, *, out=None, parallel=True)
+--
+
+Value at ``x`` (points ``(..., N)`` or a tuple of N coordinate arrays): ``(...,)``
+for a scalar table, ``(..., m)`` for m outputs, a NumPy float64 for one point of a
+scalar table (SPEC §1.3). ``out``: a writable C-contiguous float64 array of that
+shape to write into, not overlapping ``x``. ``parallel=False`` keeps a large batch
+on the calling thread. Outside the grid each axis follows its ``boundary`` policy;
+``"error"`` raises ``OutOfBoundsError``."#;
+
+/// Documents `PmlModel.__call__` (SPEC §1.3). pyo3 makes calling the type's `tp_call`
+/// slot, which CPython lists under `__call__` as a generic wrapper ("Call self as a
+/// function."). A method of that name in the type's dictionary, set without touching the
+/// slot, carries the docstring and forwards to the slot when called by name; `model(x)`
+/// still goes straight to the slot. The stable ABI hides the type's dictionary, so an
+/// abi3 build keeps the generic entry (the class docstring documents calling either way).
+#[cfg(not(feature = "abi3"))]
+pub(crate) fn document_call(py: Python<'_>) -> PyResult<()> {
+    use pyo3::ffi;
+    unsafe extern "C" fn forward(
+        model: *mut ffi::PyObject,
+        args: *mut ffi::PyObject,
+        kwargs: *mut ffi::PyObject,
+    ) -> *mut ffi::PyObject {
+        // SAFETY: CPython calls this with the model, an argument tuple and a keyword
+        // dict or NULL, which `PyObject_Call` takes as they are.
+        unsafe { ffi::PyObject_Call(model, args, kwargs) }
+    }
+    let def = Box::leak(Box::new(ffi::PyMethodDef {
+        ml_name: c"__call__".as_ptr(),
+        ml_meth: ffi::PyMethodDefPointer {
+            PyCFunctionWithKeywords: forward,
+        },
+        ml_flags: ffi::METH_VARARGS | ffi::METH_KEYWORDS,
+        ml_doc: CALL_DOC.as_ptr(),
+    }));
+    let ty = py.get_type::<PyPmlModel>();
+    let ty = ty.as_type_ptr();
+    // SAFETY: `ty` is PmlModel's type object, alive for the interpreter, and `def` is
+    // leaked, so it outlives the descriptor. Setting the dictionary entry directly (not
+    // through `type.__setattr__`) leaves `tp_call` as it is; `PyType_Modified` then drops
+    // the attribute caches.
+    unsafe {
+        let descriptor = Bound::from_owned_ptr_or_err(py, ffi::PyDescr_NewMethod(ty, def))?;
+        if ffi::PyDict_SetItemString((*ty).tp_dict, c"__call__".as_ptr(), descriptor.as_ptr()) != 0
+        {
+            return Err(PyErr::fetch(py));
+        }
+        ffi::PyType_Modified(ty);
+    }
+    Ok(())
+}
+
 /// A piecewise multi-linear model on a rectilinear grid (SPEC §1).
 ///
 /// Parameters
@@ -66,8 +121,7 @@ fn numpy_empty<'py>(py: Python<'py>, shape: &[usize], len: usize) -> PyResult<Bo
 /// overlapping ``x``. ``parallel=False`` keeps a large batch on the calling
 /// thread. Outside the grid each axis follows its ``boundary`` policy; ``"error"``
 /// raises ``OutOfBoundsError`` naming the axis and coordinate. ``gradient``,
-/// ``value_and_gradient`` and ``hessian`` take the same arguments. (This is the
-/// documentation of ``__call__``: Python keeps its own slot docstring there.)
+/// ``value_and_gradient`` and ``hessian`` take the same arguments.
 ///
 /// Examples
 /// --------

@@ -131,3 +131,20 @@ def test_the_pml_model_docstring_examples_run():
     assert test.examples, "no examples"
     result = doctest.DocTestRunner(optionflags=doctest.ELLIPSIS).run(test)
     assert result.failed == 0
+
+
+def test_calling_a_model_is_documented_under_its_own_name():
+    """``PmlModel.__call__`` has the call's docstring and signature, not CPython's generic
+    slot entry, and calling it by name is calling the model."""
+    import inspect
+
+    if pmlrs._core.__file__.endswith(".abi3.so"):
+        pytest.skip("the stable ABI hides the type's dictionary; the class docstring documents calling")
+    doc = pmlrs.PmlModel.__call__.__doc__
+    assert doc.startswith("Value at ``x``") and "SPEC §1.3" in doc, doc
+    assert str(inspect.signature(pmlrs.PmlModel.__call__)) == "(self, /, x, *, out=None, parallel=True)"
+    m = pmlrs.PmlModel([[0.0, 1.0], [0.0, 2.0]], [[0.0, 2.0], [1.0, 3.0]])
+    assert m.__call__([0.5, 1.0]) == m([0.5, 1.0]) == 1.5
+    np.testing.assert_array_equal(m.__call__(x=([0.0, 1.0], [0.0, 2.0]), parallel=False), [0.0, 3.0])
+    with pytest.raises(TypeError, match="missing 1 required positional argument: 'x'"):
+        m.__call__()
