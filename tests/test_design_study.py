@@ -22,10 +22,12 @@ def study(tmp_path_factory):
 def test_every_kind_runs_on_training_and_held_out_scenarios(study):
     _, report = study
     rows = report["rows"]
-    # uniform, equidistributed, occupancy, refined at 5 x 5, and the paper's 13 x 13 grid is not at this budget
-    assert {(r["kind"], r["role"]) for r in rows} == {(k, role) for k in design.KINDS[:4] for role in ("train", "held-out")}
+    # every kind but the paper's (its 13 x 13 grid is not at this budget) at 5 x 5
+    assert {(r["kind"], r["role"]) for r in rows} == {(k, role) for k in design.KINDS[:-1] for role in ("train", "held-out")}
     assert all(r["status"] == "ok" and math.isfinite(r["settled_error"]) for r in rows)
     assert {r["budget"] for r in rows} == {"5 × 5"}
+    assert all(r["vertices"] <= 25 for r in rows)  # the split grid spends the same product, differently
+    assert {r["shape"] for r in rows if r["kind"] != "split"} == {"5 × 5"}
 
 
 def test_the_report_says_what_the_numbers_support(study):
@@ -33,7 +35,7 @@ def test_the_report_says_what_the_numbers_support(study):
     text = (out / "design.md").read_text()
     rows = report["rows"]
     uniform = next(r["settled_error"] for r in rows if r["kind"] == "uniform" and r["role"] == "held-out")
-    best = max(("equidistributed", "occupancy", "refined"),
+    best = max(design.PLACED,
                key=lambda k: uniform / next(r["settled_error"] for r in rows if r["kind"] == k and r["role"] == "held-out"))
     ratio = uniform / next(r["settled_error"] for r in rows if r["kind"] == best and r["role"] == "held-out")
     assert f"5 × 5: {best} {ratio:.2g}× ({'meets' if ratio >= 2 else 'misses'} the goal ≥ 2)" in text

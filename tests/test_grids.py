@@ -74,10 +74,75 @@ def test_equidistribution_halves_the_uniform_grids_interpolation_error(f, span):
 def test_vertices_follow_the_occupancy_samples():
     rng = np.random.default_rng(0)
     samples = rng.normal(1.0, 0.05, size=(2000, 1))
-    (v,) = grids.place(lambda p: np.sin(p[:, 0]), [(-3, 3)], 11, weights=samples)
-    assert np.sum(np.abs(v - 1.0) < 0.2) >= 4  # half of the vertices (coverage 0.5) near the samples
-    (w,) = grids.place(lambda p: np.sin(p[:, 0]), [(-3, 3)], 11, weights=lambda p: np.exp(-((p[:, 0] - 1) / 0.05) ** 2))
+    for norm in grids.NORMS:
+        (v,) = grids.place(lambda p: np.sin(p[:, 0]), [(-3, 3)], 11, weights=samples, norm=norm)
+        assert np.sum(np.abs(v - 1.0) < 0.2) >= 4, norm
+    (w,) = grids.place(lambda p: np.sin(p[:, 0]), [(-3, 3)], 11, norm="mean",
+                       weights=lambda p: np.exp(-((p[:, 0] - 1) / 0.05) ** 2))
     assert np.sum(np.abs(w - 1.0) < 0.2) >= 4
+
+
+def test_the_max_norm_fixes_the_support_and_the_held_values():
+    # samples in [0.5, 1.5] and a value held by a third of them: the ends of the range, of the
+    # support and the held value are vertices; coverage sends that share of the rest outside
+    rng = np.random.default_rng(1)
+    samples = np.concatenate([rng.uniform(0.5, 1.5, 2000), np.full(1000, 1.2345)])[:, None]
+    for coverage, outside in ((0.0, 0), (0.5, 4), (1.0, 7)):  # of the 12 - 5 vertices not fixed
+        (v,) = grids.place(lambda p: np.sin(3 * p[:, 0]), [(-3, 3)], 12, weights=samples, coverage=coverage)
+        _rules(v, -3, 3, 12)
+        assert samples.min() in v and samples.max() in v and 1.2345 in v, v
+        assert np.sum((v > -3) & (v < 3) & ((v < samples.min()) | (v > samples.max()))) == outside, (coverage, v)
+    (w,) = grids.place(lambda p: np.sin(3 * p[:, 0]), [(-3, 3)], 12, weights=lambda p: (np.abs(p[:, 0] - 1) < 0.5) * 1.0,
+                       coverage=0.0)
+    assert np.all((w[1:-1] >= 0.5) & (w[1:-1] <= 1.5)), w  # a weight function's support
+
+
+@settings(max_examples=25, deadline=None)
+@given(total=st.integers(4, 2000), centre=st.floats(-1, 2), width=st.floats(0, 1), seed=st.integers(0, 2**16))
+def test_a_total_budget_with_occupancy_is_split_and_respected(total, centre, width, seed):
+    rng = np.random.default_rng(seed)
+    samples = np.stack([rng.uniform(centre - width, centre + width, 500).clip(-1, 2), rng.uniform(0, 3, 500)], axis=1)
+    v = grids.place(lambda p: np.sin(3 * p[:, 0]) + np.cos(p[:, 1]), [(-1, 2), (0, 3)], None, total=total,
+                    weights=samples)
+    counts = [len(x) for x in v]
+    assert all(c >= 2 for c in counts) and math.prod(counts) <= total
+    for x, (lo, hi), c in zip(v, [(-1, 2), (0, 3)], counts):
+        _rules(x, lo, hi, c)
+
+
+def _max_error_on(f, v, a, b):
+    x = np.linspace(a, b, 20001)
+    model = pmlrs.PmlModel([v], f(v[:, None]))
+    return float(np.max(np.abs(model(x[:, None]) - f(x[:, None]))))
+
+
+@pytest.mark.parametrize("n", [6, 9, 17])
+def test_the_max_norm_minimises_the_largest_error_where_the_samples_go(n):
+    # measured at n = 6, 9, 17: 2.1x, 2.7x, 1.7x below the mean norm's (which leaves the support's
+    # edges inside its outer cells) and 9x, 26x, 45x below uniform
+    def f(p):
+        return np.sin(3 * p[:, 0])
+
+    rng = np.random.default_rng(2)
+    samples = np.sin(rng.uniform(0, 2 * np.pi, 4000))[:, None] * 0.5 + 1.0  # arcsine on [0.5, 1.5]
+    errors = {norm: _max_error_on(f, grids.place(f, [(-3, 3)], n, weights=samples, norm=norm, coverage=0.0)[0],
+                                  samples.min(), samples.max()) for norm in grids.NORMS}
+    uniform = _max_error_on(f, np.linspace(-3, 3, n), samples.min(), samples.max())
+    assert errors["max"] <= 0.7 * errors["mean"] and errors["max"] <= 0.15 * uniform, (errors, uniform)
+
+
+@settings(max_examples=60, deadline=None)
+@given(n=st.integers(2, 30), coverage=st.floats(0, 1), centres=st.lists(st.floats(-3, 3), min_size=1, max_size=4),
+       width=st.floats(0, 1.0), held=st.lists(st.floats(-3, 3), max_size=3), periodic=st.booleans(),
+       seed=st.integers(0, 2**16))
+def test_max_norm_placement_keeps_the_rules_and_the_budget_for_any_samples(n, coverage, centres, width, held,
+                                                                            periodic, seed):
+    rng = np.random.default_rng(seed)
+    parts = [np.clip(rng.uniform(c - width, c + width, 300), -3, 3) for c in centres] + [np.full(200, h) for h in held]
+    samples = np.concatenate(parts)[:, None]
+    (v,) = grids.place(lambda p: np.tanh(2 * p[:, 0]) + np.cos(p[:, 0]), [(-3, 3)], n, weights=samples,
+                       coverage=coverage, boundary="periodic" if periodic else None)
+    _rules(v, -3, 3, n)
 
 
 def test_pmlrs_grids_is_a_module_of_pmlrs():
@@ -93,8 +158,13 @@ def test_a_plant_gets_one_grid_per_pml_coordinate():
     _rules(placed["psi"], -np.pi, np.pi, 13)
     _rules(placed["theta"], -5 * np.pi / 12, 5 * np.pi / 12, 7)
     occupied = grids.place(sc.plant, 7, scenarios=["quadrotor-spiral-descent"])
-    # the spiral keeps the tilt small: the vertices gather near hover
+    # the spiral keeps the tilt small: the vertices gather near hover, the largest tilts are
+    # vertices, and so is the yaw it holds after its turn (π/3)
     assert np.sum(np.abs(occupied["theta"]) < 0.05) >= 3
+    run = pmlrs.simulate(sc, "exact")
+    theta = run.state[:, list(run.state_names).index("theta")]
+    assert theta.min() in occupied["theta"] and theta.max() in occupied["theta"]
+    assert np.min(np.abs(occupied["psi"] - np.pi / 3)) < 1e-9
     res = pmlrs.simulate(sc, "pml", grids=occupied, t_end=5.0)
     assert res.ok
 
@@ -130,6 +200,7 @@ def test_refine_lowers_the_training_error_and_keeps_the_rules():
     (lambda: grids.place(lambda p: np.where(p[:, 0] > 0, 1.0, np.nan), [(-1, 1)], 5), pmlrs.ControlError, r"f is not finite near"),
     (lambda: grids.place(np.sin, [(0, 1)], 5, floor=0), pmlrs.ControlError, r"floor must be a finite number > 0"),
     (lambda: grids.place(np.sin, [(0, 1)], 5, coverage=2), pmlrs.ControlError, r"coverage must be a number in \[0, 1\]"),
+    (lambda: grids.place(np.sin, [(0, 1)], 5, norm="l2"), pmlrs.ControlError, r"norm must be one of \['max', 'mean'\], got 'l2'"),
     (lambda: grids.place(np.sin, [(0, 1)], 5, boundary=("periodic", 2.0)), pmlrs.ControlError,
      r"the period 2.0 must equal its range's span"),
     (lambda: grids.place(np.sin, [(0, 1), (0, 1)], [3]), pmlrs.ControlError, r"one count per axis \(2\)"),

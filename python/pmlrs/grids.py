@@ -1,9 +1,11 @@
 """Grid design: where to put a PML model's vertices for a vertex budget (SPEC §1.7, issue 13).
 
 :func:`place` equidistributes the interpolation error: on each axis the vertices split the
-integral of the density ``ρ_k = (w·|∂²f/∂x_k²|)^{1/2}`` (averaged over the other axes and
-over the function's outputs) into equal parts, the L∞-optimal spacing of linear interpolation,
-with an optional occupancy weight ``w`` — where the trajectories go. :func:`refine` then moves
+integral of the density ``ρ_k = |∂²f/∂x_k²|^{1/2}`` (averaged over the other axes and over the
+function's outputs) into equal parts, the L∞-optimal spacing of linear interpolation. Given
+occupancy (where the trajectories go) it keeps the largest error there small (``norm="max"``:
+the edges of the visited intervals and the values held are vertices, the rest equidistributed
+inside) or the mean error over the visits (``norm="mean"``). :func:`refine` then moves
 vertices to reduce the closed-loop tracking error of training scenarios. Both keep the grid
 rules of SPEC §1.1: strictly increasing vertices spanning the range, a periodic axis exactly
 one period.
@@ -12,6 +14,7 @@ one period.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 import numbers
 from collections.abc import Callable, Mapping, Sequence
@@ -24,13 +27,21 @@ from pmlrs import _core
 from pmlrs._plants import uniform_grids as uniform
 from pmlrs._validate import as_plant, real_array
 
-__all__ = ["place", "refine", "uniform", "Function", "plant_functions", "DEFAULT_FLOOR", "DEFAULT_COVERAGE", "RefineReport"]
+__all__ = ["place", "refine", "uniform", "Function", "plant_functions", "DEFAULT_FLOOR", "DEFAULT_COVERAGE", "NORMS",
+           "HELD", "RefineReport"]
 
 #: A share of the mean density added everywhere, so that a region where ``f`` is flat (or no
 #: trajectory goes) still gets vertices in proportion: 0.1 spends about a tenth of the budget so.
 DEFAULT_FLOOR = 0.1
-#: With occupancy samples, the share of the density from the whole box (the rest from the samples).
-DEFAULT_COVERAGE = 0.5
+#: With occupancy samples, per norm: for ``"max"`` the share of the vertices not fixed by the samples
+#: that goes to the range they leave unvisited; for ``"mean"`` the share of the density from the
+#: whole box (the rest from the samples).
+DEFAULT_COVERAGE = {"max": 0.2, "mean": 0.5}
+#: What the placement keeps small, given occupancy samples: ``"max"`` the largest interpolation error
+#: over where the samples go, ``"mean"`` its average over them.
+NORMS = ("max", "mean")
+#: The share of the samples at one value that makes it a held value (a vertex), with the ``"max"`` norm.
+HELD = 0.05
 #: Bins per axis of the density estimate.
 BINS = 256
 #: Fine sample points in all, when the samples are a tensor grid over the ranges.
@@ -167,20 +178,34 @@ def _vertices(edges: NDArray[np.float64], rho: NDArray[np.float64], n: int) -> N
     return v
 
 
-def _split(masses: Mapping[str, float], total: int) -> dict[str, int]:
+def _split(masses: Mapping[str, float], total: int, minimum: Mapping[str, int] | None = None) -> dict[str, int]:
     """Vertex counts ``n_k ∝ ∫ρ_k`` (which minimises Σ (∫ρ_k / n_k)² for a fixed product Π n_k), at
-    least 2 each, with ``Π n_k ≤ total``."""
+    least ``minimum[k]`` (2 by default, and lowered to 2 where the minima cannot all fit) each, with
+    ``Π n_k ≤ total``: the real optimum with the axes below their minimum held there (solved in
+    logarithms, so no product overflows), rounded down, then topped up where a vertex still fits."""
     names = list(masses)
-    m = np.array([max(masses[n], 1e-300) for n in names])
-    scale = (total / np.prod(m)) ** (1 / len(m))
-    counts = np.maximum(2, np.floor(m * scale)).astype(int)
-    while np.prod(counts) > total:  # floors at 2 can overshoot: take from the best-served axis
-        counts[np.argmax(np.where(counts > 2, counts / m, -np.inf))] -= 1
-    while True:  # spend what the flooring left, on the axis that gains most
-        gain = np.where(np.prod(counts) // counts * (counts + 1) <= total, m / counts, -np.inf)
-        if not np.isfinite(gain).any():
-            return dict(zip(names, counts.tolist()))
-        counts[np.argmax(gain)] += 1
+    log_m = np.log(np.array([max(masses[n], 1e-300) for n in names]))
+    least = np.array([max(2, (minimum or {}).get(n, 2)) for n in names])
+    if np.sum(np.log(least)) > math.log(total):
+        least[:] = 2
+    held = np.zeros(len(names), dtype=bool)
+    while True:  # water-filling: n_k = m_k · scale over the axes not held at their minimum
+        free = ~held
+        log_scale = (math.log(total) - np.sum(np.log(least[held])) - np.sum(log_m[free])) / max(int(free.sum()), 1)
+        below = free & (log_m + log_scale < np.log(least))
+        if not below.any():
+            break
+        held |= below
+    ideal = np.where(held, least, np.exp(np.minimum(log_m + log_scale, math.log(total))))
+    counts = [max(int(k), int(c)) for k, c in zip(least, np.floor(ideal * (1 - 1e-12)))]
+    while math.prod(counts) > total:  # rounding at the minima can still overshoot: the best-served axis gives
+        j = max((i for i in range(len(counts)) if counts[i] > least[i]), key=lambda i: counts[i] / math.exp(log_m[i]))
+        counts[j] -= 1
+    while True:  # spend what rounding left, on the axis that gains most
+        fits = [i for i in range(len(counts)) if math.prod(counts) // counts[i] * (counts[i] + 1) <= total]
+        if not fits:
+            return dict(zip(names, counts))
+        counts[max(fits, key=lambda i: math.exp(log_m[i]) / counts[i])] += 1
 
 
 def _masses(functions: Sequence[Function], ranges: Mapping[str, tuple[float, float]],
@@ -207,9 +232,154 @@ def _rho(mass: NDArray[np.float64], floor: float) -> NDArray[np.float64]:
     return r + (floor * mean if mean > 0 else 1.0)
 
 
+def _segments(x: NDArray[np.float64], lo: float, hi: float, n: int) -> list[tuple[float, float]]:
+    """The occupied intervals of one axis for ``n`` vertices: the sorted samples split wherever two
+    neighbours are more than half a uniform cell ``(hi − lo)/(2(n − 1))`` apart (a narrower gap is
+    not worth skipping), each interval from its least to its largest sample (a point for a
+    coordinate held constant), extended to an end of the range less than that away."""
+    x = np.sort(x[(x >= lo) & (x <= hi)])
+    if not len(x):
+        return []
+    gap = (hi - lo) / (2 * (n - 1))
+    cuts = np.flatnonzero(np.diff(x) > gap)
+    starts, ends = np.concatenate([[0], cuts + 1]), np.concatenate([cuts, [len(x) - 1]])
+    return [(lo if x[a] - lo <= gap else float(x[a]), hi if hi - x[b] <= gap else float(x[b]))
+            for a, b in zip(starts, ends)]
+
+
+def _held(x: NDArray[np.float64], lo: float, hi: float) -> list[float]:
+    """Values the samples hold, each shared (to ``(hi − lo)·1e-6``) by at least ``HELD`` of them, most
+    held first: a coordinate a reference keeps constant, such as a commanded yaw, where a vertex
+    makes the model exact."""
+    if not len(x):
+        return []
+    key = np.round((x - lo) / ((hi - lo) * 1e-6))
+    values, counts = np.unique(key, return_counts=True)
+    order = np.argsort(-counts, kind="stable")
+    return [float(np.median(x[key == values[i]])) for i in order if counts[i] >= HELD * len(x)]
+
+
+def _fixed(segments: Sequence[tuple[float, float]], lo: float, hi: float, held: Sequence[float] = ()) -> list[float]:
+    """The vertices the support fixes: the range's ends, every occupied interval's ends and the held values."""
+    out = [lo, hi]
+    for x in [*sorted(v for ab in segments for v in ab), *held]:
+        if all(abs(x - y) > (hi - lo) * 1e-9 for y in out):  # no cell narrower than that
+            out.append(x)
+    return sorted(out)
+
+
+def _fit(segments: list[tuple[float, float]], held: list[float], lo: float, hi: float,
+         n: int) -> tuple[list[tuple[float, float]], list[float]]:
+    """Drop the least held values, then join the occupied intervals across their narrowest gaps, until
+    the fixed vertices fit in ``n``."""
+    held = list(held)
+    while held and len(_fixed(segments, lo, hi, held)) > n:
+        held.pop()
+    segments = list(segments)
+    while len(_fixed(segments, lo, hi)) > n and len(segments) > 1:
+        j = int(np.argmin([segments[i + 1][0] - segments[i][1] for i in range(len(segments) - 1)]))
+        segments[j:j + 2] = [(segments[j][0], segments[j + 1][1])]
+    if len(_fixed(segments, lo, hi)) > n:  # one interval whose two ends, with the range's, exceed n
+        a, b = segments[0]
+        segments = [(lo, b)] if a - lo <= hi - b else [(a, hi)]
+    return (segments, held) if len(_fixed(segments, lo, hi)) <= n else ([], [])
+
+
+def _profile(x: NDArray[np.float64], curvature: NDArray[np.float64], a: float, b: float,
+             floor: float) -> NDArray[np.float64]:
+    """``ρ = (mean |∂²f/∂x²| of the samples in each of BINS bins of [a, b])^{1/2}``, empty bins
+    interpolated between occupied ones, plus ``floor`` times the mean."""
+    edges = np.linspace(a, b, BINS + 1)
+    index = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, BINS - 1)
+    count = np.bincount(index, minlength=BINS)
+    full = count > 0
+    centres = 0.5 * (edges[:-1] + edges[1:])
+    mean = np.bincount(index, weights=curvature, minlength=BINS)[full] / count[full]
+    return _rho(np.interp(centres, centres[full], mean), floor)
+
+
+def _support_mass(x: NDArray[np.float64], curvature: NDArray[np.float64],
+                  segments: Sequence[tuple[float, float]], floor: float) -> float:
+    """``∫ρ`` over the occupied intervals (zero-width ones add nothing)."""
+    total = 0.0
+    for a, b in segments:
+        if b > a:
+            keep = (x >= a) & (x <= b)
+            total += float(np.mean(_profile(x[keep], curvature[keep], a, b, floor)) * (b - a))
+    return total
+
+
+def _fill(a: float, b: float, m: int, rho: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``m`` vertices strictly inside ``(a, b)`` splitting ``∫ρ`` (``ρ`` on equal bins of it) equally."""
+    return _vertices(np.linspace(a, b, len(rho) + 1), rho, m + 2)[1:-1] if m else np.empty(0)
+
+
+def _max_axis(lo: float, hi: float, n: int, x: NDArray[np.float64], curvature: NDArray[np.float64],
+              box: NDArray[np.float64], floor: float, coverage: float) -> NDArray[np.float64]:
+    """``n`` vertices on ``[lo, hi]`` for the largest error over the samples ``x`` (SPEC §1.7): the
+    occupied intervals' ends and the held values are vertices; a share ``coverage`` of the others
+    goes to the gaps between intervals (by the box's ρ, ``box`` over BINS bins of the range), the
+    rest inside the intervals (by the samples' ρ), each next vertex to the part whose
+    ``∫ρ / (its vertices + 1)`` is largest (the minimax allocation)."""
+    segments, held = _fit(_segments(x, lo, hi, n), _held(x, lo, hi), lo, hi, n)
+    fixed = _fixed(segments, lo, hi, held)
+    parts = list(itertools.pairwise(fixed))
+    inside = [(a, b) for a, b in parts if any(s <= a and b <= e for s, e in segments)]
+    gaps = [p for p in parts if p not in inside]
+    range_edges = np.linspace(lo, hi, BINS + 1)
+    cdf = np.concatenate([[0.0], np.cumsum(box * np.diff(range_edges))])
+    profiles: dict[tuple[float, float], NDArray[np.float64]] = {}
+    for a, b in parts:
+        if (a, b) in inside:
+            keep = (x >= a) & (x <= b)
+            profiles[a, b] = _profile(x[keep], curvature[keep], a, b, floor)
+        else:  # the box's ρ, averaged over BINS bins of the gap
+            sub = np.linspace(a, b, BINS + 1)
+            profiles[a, b] = np.maximum(np.diff(np.interp(sub, range_edges, cdf)) / np.diff(sub), 1e-300)
+    free = n - len(fixed)
+    to_gaps = free if not inside else round(coverage * free) if gaps else 0
+    counts = dict.fromkeys(parts, 0)
+    for pool, budget in ((gaps, to_gaps), (inside, free - to_gaps)):
+        integral = {p: float(np.mean(profiles[p]) * (p[1] - p[0])) for p in pool}
+        for _ in range(budget):
+            counts[max(pool, key=lambda p: integral[p] / (counts[p] + 1))] += 1
+    interior = [_fill(a, b, counts[a, b], profiles[a, b]) for a, b in parts]
+    return np.unique(np.concatenate([np.asarray(fixed), *interior]))
+
+
+def _place_max(functions: Sequence[Function], ranges: Mapping[str, tuple[float, float]],
+               periodic: Mapping[str, bool], budget: Mapping[str, int] | int, samples: NDArray[np.float64],
+               floor: float, coverage: float) -> dict[str, NDArray[np.float64]]:
+    names = list(ranges)
+    steps = np.array([(hi - lo) / BINS for lo, hi in ranges.values()])
+    points = _tensor(ranges)
+    box = _masses(functions, ranges, periodic, points, np.ones(len(points)))
+    curvature = {n: np.zeros(len(samples)) for n in names}
+    for fn in functions:
+        cols = [names.index(a) for a in fn.axes]
+        curv = _curvature(fn, samples[:, cols], steps[cols])
+        for j, a in enumerate(fn.axes):
+            curvature[a] += curv[:, j]
+    if isinstance(budget, int):
+        # a total budget split as for the mean norm, by ∫ρ over the occupied intervals of each axis
+        masses, least, per_axis = {}, {}, max(2, round(budget ** (1 / len(names))))
+        for j, n in enumerate(names):
+            lo, hi = ranges[n]
+            segments = _segments(samples[:, j], lo, hi, per_axis)
+            least[n] = len(_fixed(segments, lo, hi, _held(samples[:, j], lo, hi)))
+            masses[n] = _support_mass(samples[:, j], curvature[n], segments, floor) or float(
+                np.mean(_rho(box[n], floor)) * (hi - lo))
+        budget = _split(masses, budget, least)
+    return {n: _max_axis(*ranges[n], budget[n], samples[:, j], curvature[n], _rho(box[n], floor), floor, coverage)
+            for j, n in enumerate(names)}
+
+
 def _place(functions: Sequence[Function], ranges: Mapping[str, tuple[float, float]], periodic: Mapping[str, bool],
            budget: Mapping[str, int] | int, samples: NDArray[np.float64] | None, weights: NDArray[np.float64] | None,
-           floor: float, coverage: float) -> dict[str, NDArray[np.float64]]:
+           floor: float, coverage: float, norm: str = "mean") -> dict[str, NDArray[np.float64]]:
+    if norm == "max" and samples is not None:
+        return _place_max(functions, ranges, periodic, budget,
+                          samples if weights is None else samples[weights > 0], floor, coverage)
     names = list(ranges)
     box = _tensor(ranges)
     mass = _masses(functions, ranges, periodic, box, np.ones(len(box)) if weights is None else weights)
@@ -237,7 +407,8 @@ def place(
     total: int | None = None,
     scenarios: Sequence[Any] | None = None,
     floor: float = DEFAULT_FLOOR,
-    coverage: float = DEFAULT_COVERAGE,
+    coverage: float | None = None,
+    norm: str = "max",
 ) -> Any:
     """Vertices for a vertex budget that equidistribute the interpolation error (SPEC §1.7).
 
@@ -263,17 +434,25 @@ def place(
         ``"periodic"`` (the range is one period) or ``("periodic", span)``, one for all axes or one
         per axis; other values (``None``, ``"extrapolate"``, ...) place as on an open interval.
     weights : callable or array_like, optional
-        Occupancy: ``weights(points) -> (K,)`` non-negative on the ranges, or sample points
-        ``(S, N)`` where the function is used (from simulated trajectories): the density is then
-        averaged over those points instead of over the whole box.
+        Occupancy: sample points ``(S, N)`` where the function is used (from simulated
+        trajectories), or ``weights(points) -> (K,)`` non-negative on the ranges (its support,
+        ``weights > 0``, with the ``"max"`` norm; a density averaged over with ``"mean"``).
     scenarios : sequence of str or Scenario, optional
         For a plant: the exact controller's trajectories on these scenarios are the occupancy.
     floor : float, default DEFAULT_FLOOR
         Added to ρ as a share of its mean, so that no region is left without vertices.
-    coverage : float, default DEFAULT_COVERAGE
-        With occupancy sample points (``weights`` points or ``scenarios``): the share of each
-        axis's density taken from the whole range rather than from the samples, so that a
-        reference the samples did not visit still finds vertices.
+    coverage : float, optional
+        With occupancy: the share of the vertices left to the range the samples do not visit, so
+        that a reference they did not cover still finds some (``DEFAULT_COVERAGE[norm]``: 0.2
+        for ``"max"``, where it is a share of the vertices the samples do not fix; 0.5 for
+        ``"mean"``, where it is a share of the density).
+    norm : {"max", "mean"}, default "max"
+        With occupancy, what to keep small: ``"max"`` the largest interpolation error over where
+        the samples go (the error after the transient is a largest error over time): the ends of
+        each occupied interval and every value the samples hold (a commanded yaw) become
+        vertices, and the others equidistribute ``|∂²f/∂x_k²|^{1/2}`` inside the intervals;
+        ``"mean"`` the error averaged over the samples: ρ from the samples' mean curvature per
+        bin, so vertices gather where the samples are most frequent.
 
     Returns
     -------
@@ -284,17 +463,20 @@ def place(
     ------
     ControlError
         A budget below 2 per axis, an empty or non-finite range, a function that is not finite on
-        its range, a period that is not the range's span.
+        its range, a period that is not the range's span, an unknown norm.
     """
     if not (isinstance(floor, numbers.Real) and math.isfinite(floor) and floor > 0):
         raise _core.ControlError(f"floor must be a finite number > 0, got {floor!r}")
+    if norm not in NORMS:
+        raise _core.ControlError(f"norm must be one of {list(NORMS)}, got {norm!r}")
+    coverage = DEFAULT_COVERAGE[norm] if coverage is None else coverage
     if not (isinstance(coverage, numbers.Real) and 0 <= coverage <= 1):
         raise _core.ControlError(f"coverage must be a number in [0, 1], got {coverage!r}")
     if _is_plant(f):
         if weights is not None or boundary is not None:
             raise TypeError("a plant's grids take their boundary from the plant and their weights from scenarios=")
         return _place_plant(f, ranges if budget is None else budget, total, scenarios, float(floor),
-                            float(coverage), ranges is not None and budget is not None)
+                            float(coverage), ranges is not None and budget is not None, norm)
     if scenarios is not None:
         raise TypeError("scenarios= is for a plant; for a function pass weights= (sample points)")
     if not callable(f):
@@ -317,7 +499,7 @@ def place(
             samples = real_array(weights, "weights")
             if samples.ndim != 2 or samples.shape[1] != n or not len(samples) or not np.all(np.isfinite(samples)):
                 raise _core.ControlError(f"weights must be finite sample points of shape (S, {n}), got {samples.shape}")
-    grids = _place([Function(tuple(names), f)], spans, periodic, counts, samples, w, float(floor), coverage)
+    grids = _place([Function(tuple(names), f)], spans, periodic, counts, samples, w, float(floor), coverage, norm)
     return [grids[k] for k in names]
 
 
@@ -390,7 +572,7 @@ def _occupancy(compiled: _core.Plant, scenarios: Sequence[Any], names: Sequence[
 
 
 def _place_plant(plant: Any, budget: Any, total: int | None, scenarios: Sequence[Any] | None, floor: float,
-                 coverage: float, extra: bool) -> dict[str, NDArray[np.float64]]:
+                 coverage: float, extra: bool, norm: str) -> dict[str, NDArray[np.float64]]:
     if extra:
         raise TypeError("place(plant, budget, scenarios=None): a plant takes no ranges (its coordinates have theirs)")
     spans, periodic, compiled = _coordinates(plant)
@@ -403,7 +585,7 @@ def _place_plant(plant: Any, budget: Any, total: int | None, scenarios: Sequence
             if periodic[n]:
                 lo, hi = spans[n]
                 samples[:, j] = lo + np.mod(samples[:, j] - lo, hi - lo)
-    return _place(plant_functions(plant), spans, periodic, counts, samples, None, floor, coverage)
+    return _place(plant_functions(plant), spans, periodic, counts, samples, None, floor, coverage, norm)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,12 +1,13 @@
 """The grid-design study (issue 13, not in the paper): placed grids against uniform ones and the
 paper's hand grid, at equal vertex budgets, on training and held-out references (SPEC §1.7).
 
-For each plant and budget (vertices per PML axis) the ``pml`` controller runs on grids of four
+For each plant and budget (vertices per PML axis) the ``pml`` controller runs on grids of these
 kinds: ``uniform``; ``equidistributed`` (:func:`pmlrs.grids.place` on the plant's primitives,
-the whole box); ``occupancy`` (the same, weighted by where the exact controller's runs of the
-training scenarios go); ``refined`` (the occupancy grid after :func:`pmlrs.grids.refine` on the
-training scenarios). At the paper's own budget the paper's grid (the plant's default) joins
-them. Every grid runs on the training scenario and on held-out ones it was not placed or refined
+the whole box); ``weighted`` (the same, weighted by how often the exact controller's runs of the
+training scenarios visit, ``norm="mean"``); ``occupancy`` (for the largest error where those runs
+go, ``norm="max"``); ``split`` (the same for the budget's product of vertices, split across the
+axes); ``refined`` (the occupancy grid after :func:`pmlrs.grids.refine` on the training
+scenarios). At the paper's own budget the paper's grid (the plant's default) joins them. Every grid runs on the training scenario and on held-out ones it was not placed or refined
 for; the measure is the error after the transient (``settled_error``, SPEC §6).
 """
 
@@ -26,10 +27,12 @@ from pmlrs import grids as placement
 from pmlrs._plants import uniform_grids
 from pmlrs.paper.tables import _md_table, _write_csv
 
-__all__ = ["DESIGN_SETUPS", "DesignSetup", "KINDS", "design_study", "REFINE_EVALUATIONS"]
+__all__ = ["DESIGN_SETUPS", "DesignSetup", "KINDS", "PLACED", "design_study", "REFINE_EVALUATIONS"]
 
 #: The grid kinds, in report order.
-KINDS = ("uniform", "equidistributed", "occupancy", "refined", "paper")
+KINDS = ("uniform", "equidistributed", "weighted", "occupancy", "split", "refined", "paper")
+#: The kinds placed by pmlrs.grids (judged against uniform and the paper's grid).
+PLACED = KINDS[1:-1]
 #: Closed-loop evaluations :func:`pmlrs.grids.refine` may spend per grid.
 REFINE_EVALUATIONS = 40
 
@@ -55,9 +58,12 @@ def _label(grids: Mapping[str, Any]) -> str:
 
 
 def _grids(setup: DesignSetup, plant: Any, budget: Any, evaluations: int) -> dict[str, dict[str, np.ndarray]]:
+    counts = budget if isinstance(budget, Mapping) else {c: budget for c in plant.pml_coordinates}
     found = {
         "equidistributed": placement.place(plant, budget),
+        "weighted": placement.place(plant, budget, scenarios=[setup.train], norm="mean"),
         "occupancy": placement.place(plant, budget, scenarios=[setup.train]),
+        "split": placement.place(plant, total=math.prod(counts.values()), scenarios=[setup.train]),
     }
     found["refined"] = placement.refine(found["occupancy"], [setup.train], max_evaluations=evaluations)[0]
     return found
@@ -90,13 +96,15 @@ def design_study(
         for budget in budgets:
             grids = {"uniform": uniform_grids(plant, budget)}
             grids.update(_grids(setup, plant, budget, evaluations))
-            if {c: len(v) for c, v in paper.items()} == {c: len(v) for c, v in next(iter(grids.values())).items()}:
+            label = _label(grids["uniform"])
+            if {c: len(v) for c, v in paper.items()} == {c: len(v) for c, v in grids["uniform"].items()}:
                 grids["paper"] = paper
             for kind, g in grids.items():
                 for role, scenario in [("train", setup.train), *(("held-out", s) for s in setup.held_out)]:
                     res = pmlrs.simulate(scenario, "pml", grids=g, t_end=t_end)
                     rows.append({
-                        "plant": plant.name, "budget": _label(g), "vertices": int(np.prod([len(v) for v in g.values()])),
+                        "plant": plant.name, "budget": label, "shape": _label(g),
+                        "vertices": int(np.prod([len(v) for v in g.values()])),
                         "per_axis": budget if isinstance(budget, int) else math.nan, "kind": kind, "scenario": scenario,
                         "role": role, "status": res.status, "settled_error": res.metrics["settled_error"],
                         "rms_error": res.metrics["rms_error"],
@@ -133,33 +141,37 @@ def report_markdown(rows: Sequence[Mapping[str, Any]], evaluations: int, wall_ti
         "",
         "Error after the transient (max ‖e_pos‖ over the second half, SPEC §6) of the pml controller on "
         "grids of equal vertex budgets: uniform; equidistributed (pmlrs.grids.place on the plant's "
-        "primitives); occupancy (weighted by the exact controller's trajectories on the training "
-        f"scenario); refined (occupancy, then pmlrs.grids.refine, {evaluations} closed-loop evaluations on "
-        f"the training scenario); the paper's grid at its budget. Wall time {wall_time:.0f} s.",
+        "primitives over the whole box); weighted (by how often the exact controller's runs of the training "
+        "scenario visit, norm=\"mean\"); occupancy (for the largest error where those runs go, "
+        "norm=\"max\": the ends of the visited intervals and held values are vertices); split (occupancy "
+        "for the budget's product of vertices, split across the axes: no more vertices in all); refined "
+        f"(occupancy, then pmlrs.grids.refine, {evaluations} closed-loop evaluations on the training "
+        f"scenario); the paper's grid at its budget. Wall time {wall_time:.0f} s.",
         "",
     ]
     for plant in dict.fromkeys(r["plant"] for r in rows):
         mine = [r for r in rows if r["plant"] == plant]
         scenarios = list(dict.fromkeys((r["scenario"], r["role"]) for r in mine))
-        header = ["budget", "grid", *(f"{s} ({role}) [m]" for s, role in scenarios)]
+        header = ["budget", "grid", "vertices per axis", *(f"{s} ({role}) [m]" for s, role in scenarios)]
         body = []
         for budget in dict.fromkeys(r["budget"] for r in mine):
             for kind in KINDS:
-                if any(r["budget"] == budget and r["kind"] == kind for r in mine):
-                    body.append([budget, kind, *(_error(mine, budget=budget, kind=kind, scenario=s)
-                                                 for s, _ in scenarios)])
+                shape = next((r["shape"] for r in mine if r["budget"] == budget and r["kind"] == kind), None)
+                if shape is not None:
+                    body.append([budget, kind, shape, *(_error(mine, budget=budget, kind=kind, scenario=s)
+                                                        for s, _ in scenarios)])
         lines += [f"## {plant}", "", *_md_table(header, body), ""]
         verdicts = []
         for budget in dict.fromkeys(r["budget"] for r in mine if r["kind"] == "uniform"):
-            ratios = {k: _held_out_ratio(mine, plant, budget, k) for k in ("equidistributed", "occupancy", "refined")}
+            ratios = {k: _held_out_ratio(mine, plant, budget, k) for k in PLACED}
             best = max(ratios, key=lambda k: ratios[k])
             verdicts.append(f"{budget}: {best} {ratios[best]:.2g}× ({'meets' if ratios[best] >= 2 else 'misses'} "
                             "the goal ≥ 2)")
-        lines += ["Held-out: uniform's error ÷ the best placed grid's, worst held-out scenario — " + "; ".join(verdicts)
-                  + ".", ""]
+        lines += ["Held-out: uniform's error ÷ the best placed grid's (at most as many vertices), worst held-out "
+                  "scenario — " + "; ".join(verdicts) + ".", ""]
         for budget in dict.fromkeys(r["budget"] for r in mine if r["kind"] == "paper"):
             held = [s for s, role in scenarios if role == "held-out"]
-            for kind in ("occupancy", "refined"):
+            for kind in PLACED[2:]:
                 worse = [s for s in held if _error(mine, budget=budget, kind=kind, scenario=s)
                          > _error(mine, budget=budget, kind="paper", scenario=s)]
                 lines.append(f"At the paper's budget {budget}, the {kind} grid "
@@ -177,11 +189,11 @@ def _figure(rows: Sequence[Mapping[str, Any]], path: Path, formats: Sequence[str
     plants = list(dict.fromkeys(r["plant"] for r in rows))
     fig = Figure(figsize=figure_size("design", n_plants=len(plants)))
     axes = fig.subplots(1, len(plants), squeeze=False)
-    colors = dict(zip(KINDS, ("0.4", "tab:blue", "tab:orange", "tab:green", "tab:red")))
+    colors = dict(zip(KINDS, ("0.4", "tab:blue", "tab:purple", "tab:orange", "tab:brown", "tab:green", "tab:red")))
     markers = {"train": "o", "held-out": "s"}
     for ax, plant in zip(axes[0], plants):
         mine = [r for r in rows if r["plant"] == plant and not math.isnan(r["per_axis"])]
-        for kind in KINDS[:4]:
+        for kind in KINDS[:-1]:
             for role, style in (("train", "-"), ("held-out", "--")):
                 for s in dict.fromkeys(r["scenario"] for r in mine if r["role"] == role):
                     pts = [(r["per_axis"], r["settled_error"] if r["status"] == "ok" else math.nan)
@@ -205,6 +217,6 @@ def _figure(rows: Sequence[Mapping[str, Any]], path: Path, formats: Sequence[str
                for k in KINDS]
     handles += [Line2D([], [], color="0.2", ls="-", marker="o", ms=4, label="training scenario"),
                 Line2D([], [], color="0.2", ls="--", marker="s", ms=4, label="held-out scenarios")]
-    fig.legend(handles=handles, loc="lower center", ncol=7, fontsize=9, frameon=False)
-    fig.tight_layout(rect=(0, 0.07, 1, 1))
+    fig.legend(handles=handles, loc="lower center", ncol=5, fontsize=9, frameon=False)
+    fig.tight_layout(rect=(0, 0.12, 1, 1))
     return save_figure(fig, path, formats)
