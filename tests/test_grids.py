@@ -185,8 +185,9 @@ def test_refine_lowers_the_training_error_and_keeps_the_rules():
     sc = "tricycle-ellipse"
     start = grids.uniform("tricycle", 7)
     refined, report = grids.refine(start, [sc], max_evaluations=25)
-    assert report.final <= report.initial and report.evaluations <= 25
-    assert list(report.history) == sorted(report.history, reverse=True)
+    assert report.final < report.initial and report.evaluations <= 25
+    # every kept move gained at least min_gain
+    assert all(b <= a * (1 - grids.DEFAULT_MIN_GAIN) for a, b in zip(report.history, report.history[1:]))
     for k, v in refined.items():
         _rules(v, start[k][0], start[k][-1], len(start[k]))
     assert pmlrs.simulate(sc, "pml", grids=refined).metrics["settled_error"] == report.final
@@ -216,6 +217,8 @@ def test_refine_lowers_the_training_error_and_keeps_the_rules():
     (lambda: grids.refine({"theta": np.linspace(-np.pi, np.pi, 5)}, []), pmlrs.ControlError, r"at least one training"),
     (lambda: grids.refine({"theta": np.linspace(-np.pi, np.pi, 5)}, ["tricycle-ellipse"], step=1.5),
      pmlrs.ControlError, r"step must be in \(0, 1\)"),
+    (lambda: grids.refine({"theta": np.linspace(-np.pi, np.pi, 5)}, ["tricycle-ellipse"], min_gain=-0.1),
+     pmlrs.ControlError, r"min_gain must be in \[0, 1\), got -0.1"),
 ])
 def test_bad_input_is_named(call, kind, match):
     with pytest.raises(kind, match=match):

@@ -28,7 +28,7 @@ from pmlrs._plants import uniform_grids as uniform
 from pmlrs._validate import as_plant, real_array
 
 __all__ = ["place", "refine", "uniform", "Function", "plant_functions", "DEFAULT_FLOOR", "DEFAULT_COVERAGE", "NORMS",
-           "HELD", "RefineReport"]
+           "HELD", "DEFAULT_MIN_GAIN", "RefineReport"]
 
 #: A share of the mean density added everywhere, so that a region where ``f`` is flat (or no
 #: trajectory goes) still gets vertices in proportion: 0.1 spends about a tenth of the budget so.
@@ -42,6 +42,8 @@ DEFAULT_COVERAGE = {"max": 0.2, "mean": 0.5}
 NORMS = ("max", "mean")
 #: The share of the samples at one value that makes it a held value (a vertex), with the ``"max"`` norm.
 HELD = 0.05
+#: The least relative drop of the objective for which :func:`refine` keeps a move.
+DEFAULT_MIN_GAIN = 0.01
 #: Bins per axis of the density estimate.
 BINS = 256
 #: Fine sample points in all, when the samples are a tensor grid over the ranges.
@@ -606,14 +608,18 @@ def refine(
     max_evaluations: int = 200,
     step: float = 0.25,
     objective: str = "settled_error",
+    min_gain: float = DEFAULT_MIN_GAIN,
 ) -> tuple[dict[str, NDArray[np.float64]], RefineReport]:
     """Move the interior vertices of ``grids`` to reduce the closed-loop tracking error (SPEC §1.7).
 
     A coordinate search: each interior vertex in turn is moved a fraction ``step`` of the way
     towards its left or right neighbour, the move kept when the objective — the mean over
     ``scenarios`` of their ``objective`` metric (default the error after the transient) under
-    ``variant`` — drops; when a sweep over every vertex keeps nothing, ``step`` halves. End
-    vertices stay, so a periodic axis keeps its exact period; the counts stay.
+    ``variant`` — drops by at least the fraction ``min_gain``; when a sweep over every vertex
+    keeps nothing, ``step`` halves. End vertices stay, so a periodic axis keeps its exact period;
+    the counts stay. Smaller gains are what moving a vertex the training runs do not constrain
+    gives by chance, and keeping them is how such vertices drift away from where a held-out
+    reference needs them.
 
     Returns
     -------
@@ -626,6 +632,8 @@ def refine(
         raise _core.ControlError(f"max_evaluations must be a positive integer, got {max_evaluations!r}")
     if not (isinstance(step, numbers.Real) and 0 < step < 1):
         raise _core.ControlError(f"step must be in (0, 1), got {step!r}")
+    if not (isinstance(min_gain, numbers.Real) and 0 <= min_gain < 1):
+        raise _core.ControlError(f"min_gain must be in [0, 1), got {min_gain!r}")
     if not scenarios:
         raise _core.ControlError("scenarios must name at least one training scenario")
     cases = [_scenario(s) for s in scenarios]
@@ -654,7 +662,7 @@ def refine(
                     trial = {k: a.copy() for k, a in current.items()}
                     trial[name][i] = v[i] + frac * (target - v[i])
                     s = score(trial)
-                    if s < best:
+                    if s < best * (1 - min_gain):
                         best, current, improved = s, trial, True
                         history.append(best)
                         v = current[name]

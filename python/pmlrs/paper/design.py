@@ -207,7 +207,7 @@ def _figure(rows: Sequence[Mapping[str, Any]], path: Path, formats: Sequence[str
         train = next(r["scenario"] for r in mine if r["role"] == "train")
         ax.set_yscale("log")
         _plain_log_ticks(ax)  # 10⁻³ as plain text at the labels' size: mathtext would set the exponent at 7 pt
-        ax.set_xlabel("vertices per PML axis", fontsize=11)
+        ax.set_xlabel("vertices per PML axis (split: their product)", fontsize=11)
         ax.set_ylabel("error after the transient [m]", fontsize=11)
         ax.set_title(f"{plant}: trained on {train}\nheld out: {held}", fontsize=10)
         ax.grid(True, which="both", alpha=0.3)
