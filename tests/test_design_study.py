@@ -27,7 +27,7 @@ def test_every_kind_runs_on_training_and_held_out_scenarios(study):
     assert all(r["status"] == "ok" and math.isfinite(r["settled_error"]) for r in rows)
     assert {r["budget"] for r in rows} == {"5 × 5"}
     assert all(r["vertices"] <= 25 for r in rows)  # the split grid spends the same product, differently
-    assert {r["shape"] for r in rows if r["kind"] != "split"} == {"5 × 5"}
+    assert {r["shape"] for r in rows if r["kind"] not in ("split", "balanced")} == {"5 × 5"}
 
 
 def test_the_report_says_what_the_numbers_support(study):
@@ -35,8 +35,9 @@ def test_the_report_says_what_the_numbers_support(study):
     text = (out / "design.md").read_text()
     rows = report["rows"]
     uniform = next(r["settled_error"] for r in rows if r["kind"] == "uniform" and r["role"] == "held-out")
-    best = max(design.PLACED,
-               key=lambda k: uniform / next(r["settled_error"] for r in rows if r["kind"] == k and r["role"] == "held-out"))
-    ratio = uniform / next(r["settled_error"] for r in rows if r["kind"] == best and r["role"] == "held-out")
-    assert f"5 × 5: {best} {ratio:.2g}× ({'meets' if ratio >= 2 else 'misses'} the goal ≥ 2)" in text
+    ratios = {k: uniform / next(r["settled_error"] for r in rows if r["kind"] == k and r["role"] == "held-out")
+              for k in design.PLACED}
+    assert "| 5 × 5 | " + " | ".join(f"{ratios[k]:.2g}×" for k in design.PLACED) + " |" in text
+    meeting = [k for k in design.PLACED if ratios[k] >= 2]
+    assert "Meets the goal at every budget: " + (", ".join(meeting) if meeting else "none") + "." in text
     assert (out / "design.csv").is_file() and (out / "figures" / "grid-design.png").is_file()

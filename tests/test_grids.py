@@ -193,6 +193,19 @@ def test_refine_lowers_the_training_error_and_keeps_the_rules():
     assert pmlrs.simulate(sc, "pml", grids=refined).metrics["settled_error"] == report.final
 
 
+def test_balance_moves_vertices_to_the_axis_the_closed_loop_needs():
+    # the tricycle's feedback tolerates a coarse w model: at 25 vertices the ellipse's error after
+    # the transient falls from 1.07 m (6 x 4, the interpolation-error split) to 0.27 m (12 x 2)
+    plant = pmlrs.Scenario.named("tricycle-ellipse").plant
+    balanced, report = grids.balance(plant, 25, ["tricycle-ellipse"])
+    assert math.prod(len(v) for v in balanced.values()) <= 25
+    assert report.final <= 0.5 * report.initial and report.evaluations <= 60
+    assert all(b <= a * (1 - grids.DEFAULT_MIN_GAIN) for a, b in zip(report.history, report.history[1:]))
+    _rules(balanced["theta"], -np.pi, np.pi, len(balanced["theta"]))
+    _rules(balanced["w"], -3.0, 3.0, len(balanced["w"]))
+    assert pmlrs.simulate("tricycle-ellipse", "pml", grids=balanced).metrics["settled_error"] == report.final
+
+
 @pytest.mark.parametrize("call, kind, match", [
     (lambda: grids.place(np.sin, [(0, 1)], 1), pmlrs.ControlError, r"budget must be at least 2.*got 1"),
     (lambda: grids.place(np.sin, [(0, 1)], 2.5), TypeError, r"budget must be an integer vertex count, got 2.5"),
@@ -215,6 +228,13 @@ def test_refine_lowers_the_training_error_and_keeps_the_rules():
     (lambda: grids.place(pmlrs.Scenario.named("tricycle-ellipse").plant, 5, scenarios=["quadrotor-chaotic"]),
      pmlrs.ControlError, r"scenario 'quadrotor-chaotic' is on the quadrotor, not the tricycle"),
     (lambda: grids.refine({"theta": np.linspace(-np.pi, np.pi, 5)}, []), pmlrs.ControlError, r"at least one training"),
+    (lambda: grids.balance("tricycle", 25, ["tricycle-ellipse"]), TypeError, r"plant must be a plant, got str"),
+    (lambda: grids.balance(pmlrs.Scenario.named("tricycle-ellipse").plant, 3, ["tricycle-ellipse"]), pmlrs.ControlError,
+     r"total must be an integer >= 2\*\*2 = 4, got 3"),
+    (lambda: grids.balance(pmlrs.Scenario.named("tricycle-ellipse").plant, 25, []), pmlrs.ControlError,
+     r"at least one training"),
+    (lambda: grids.balance(pmlrs.Scenario.named("tricycle-ellipse").plant, 25, ["tricycle-ellipse"], max_evaluations=0),
+     pmlrs.ControlError, r"max_evaluations must be a positive integer, got 0"),
     (lambda: grids.refine({"theta": np.linspace(-np.pi, np.pi, 5)}, ["tricycle-ellipse"], step=1.5),
      pmlrs.ControlError, r"step must be in \(0, 1\)"),
     (lambda: grids.refine({"theta": np.linspace(-np.pi, np.pi, 5)}, ["tricycle-ellipse"], min_gain=-0.1),

@@ -27,7 +27,7 @@ from pmlrs import _core
 from pmlrs._plants import uniform_grids as uniform
 from pmlrs._validate import as_plant, real_array
 
-__all__ = ["place", "refine", "uniform", "Function", "plant_functions", "DEFAULT_FLOOR", "DEFAULT_COVERAGE", "NORMS",
+__all__ = ["place", "refine", "balance", "uniform", "Function", "plant_functions", "DEFAULT_FLOOR", "DEFAULT_COVERAGE", "NORMS",
            "HELD", "DEFAULT_MIN_GAIN", "RefineReport"]
 
 #: A share of the mean density added everywhere, so that a region where ``f`` is flat (or no
@@ -349,39 +349,57 @@ def _max_axis(lo: float, hi: float, n: int, x: NDArray[np.float64], curvature: N
     return np.unique(np.concatenate([np.asarray(fixed), *interior]))
 
 
-def _place_max(functions: Sequence[Function], ranges: Mapping[str, tuple[float, float]],
-               periodic: Mapping[str, bool], budget: Mapping[str, int] | int, samples: NDArray[np.float64],
-               floor: float, coverage: float) -> dict[str, NDArray[np.float64]]:
-    names = list(ranges)
-    steps = np.array([(hi - lo) / BINS for lo, hi in ranges.values()])
-    points = _tensor(ranges)
-    box = _masses(functions, ranges, periodic, points, np.ones(len(points)))
-    curvature = {n: np.zeros(len(samples)) for n in names}
-    for fn in functions:
-        cols = [names.index(a) for a in fn.axes]
-        curv = _curvature(fn, samples[:, cols], steps[cols])
-        for j, a in enumerate(fn.axes):
-            curvature[a] += curv[:, j]
-    if isinstance(budget, int):
-        # a total budget split as for the mean norm, by ∫ρ over the occupied intervals of each axis
-        masses, least, per_axis = {}, {}, max(2, round(budget ** (1 / len(names))))
-        for j, n in enumerate(names):
-            lo, hi = ranges[n]
-            segments = _segments(samples[:, j], lo, hi, per_axis)
-            least[n] = len(_fixed(segments, lo, hi, _held(samples[:, j], lo, hi)))
-            masses[n] = _support_mass(samples[:, j], curvature[n], segments, floor) or float(
-                np.mean(_rho(box[n], floor)) * (hi - lo))
-        budget = _split(masses, budget, least)
-    return {n: _max_axis(*ranges[n], budget[n], samples[:, j], curvature[n], _rho(box[n], floor), floor, coverage)
-            for j, n in enumerate(names)}
+@dataclasses.dataclass(frozen=True)
+class _Support:
+    """What the ``"max"`` norm needs of the samples, computed once: per axis the samples, their
+    summed ``|∂²f/∂x_k²|`` and the box's ρ; :meth:`grids` then places any counts from it."""
+
+    ranges: Mapping[str, tuple[float, float]]
+    samples: NDArray[np.float64]
+    curvature: Mapping[str, NDArray[np.float64]]
+    box: Mapping[str, NDArray[np.float64]]
+    floor: float
+    coverage: float
+
+    @classmethod
+    def of(cls, functions: Sequence[Function], ranges: Mapping[str, tuple[float, float]],
+           periodic: Mapping[str, bool], samples: NDArray[np.float64], floor: float, coverage: float) -> _Support:
+        names = list(ranges)
+        steps = np.array([(hi - lo) / BINS for lo, hi in ranges.values()])
+        points = _tensor(ranges)
+        box = _masses(functions, ranges, periodic, points, np.ones(len(points)))
+        curvature = {n: np.zeros(len(samples)) for n in names}
+        for fn in functions:
+            cols = [names.index(a) for a in fn.axes]
+            curv = _curvature(fn, samples[:, cols], steps[cols])
+            for j, a in enumerate(fn.axes):
+                curvature[a] += curv[:, j]
+        return cls(ranges, samples, curvature, {n: _rho(box[n], floor) for n in names}, floor, coverage)
+
+    def split(self, total: int) -> dict[str, int]:
+        """Counts for a total budget, as for the mean norm with ``∫ρ`` over each axis's occupied
+        intervals; each axis keeps at least its fixed vertices where they all fit."""
+        masses, least, per_axis = {}, {}, max(2, round(total ** (1 / len(self.ranges))))
+        for j, (n, (lo, hi)) in enumerate(self.ranges.items()):
+            x = self.samples[:, j]
+            segments = _segments(x, lo, hi, per_axis)
+            least[n] = len(_fixed(segments, lo, hi, _held(x, lo, hi)))
+            masses[n] = _support_mass(x, self.curvature[n], segments, self.floor) or float(
+                np.mean(self.box[n]) * (hi - lo))
+        return _split(masses, total, least)
+
+    def grids(self, counts: Mapping[str, int]) -> dict[str, NDArray[np.float64]]:
+        return {n: _max_axis(lo, hi, counts[n], self.samples[:, j], self.curvature[n], self.box[n], self.floor,
+                             self.coverage) for j, (n, (lo, hi)) in enumerate(self.ranges.items())}
 
 
 def _place(functions: Sequence[Function], ranges: Mapping[str, tuple[float, float]], periodic: Mapping[str, bool],
            budget: Mapping[str, int] | int, samples: NDArray[np.float64] | None, weights: NDArray[np.float64] | None,
            floor: float, coverage: float, norm: str = "mean") -> dict[str, NDArray[np.float64]]:
     if norm == "max" and samples is not None:
-        return _place_max(functions, ranges, periodic, budget,
-                          samples if weights is None else samples[weights > 0], floor, coverage)
+        support = _Support.of(functions, ranges, periodic, samples if weights is None else samples[weights > 0],
+                              floor, coverage)
+        return support.grids(support.split(budget) if isinstance(budget, int) else budget)
     names = list(ranges)
     box = _tensor(ranges)
     mass = _masses(functions, ranges, periodic, box, np.ones(len(box)) if weights is None else weights)
@@ -580,24 +598,74 @@ def _place_plant(plant: Any, budget: Any, total: int | None, scenarios: Sequence
     spans, periodic, compiled = _coordinates(plant)
     names = list(spans)
     counts = _budgets(budget, total, names, "budget")
-    samples = None
-    if scenarios is not None:
-        samples = _occupancy(compiled, scenarios, names)
-        for j, n in enumerate(names):  # angles wrap into their period
-            if periodic[n]:
-                lo, hi = spans[n]
-                samples[:, j] = lo + np.mod(samples[:, j] - lo, hi - lo)
+    samples = None if scenarios is None else _wrapped(compiled, scenarios, spans, periodic)
     return _place(plant_functions(plant), spans, periodic, counts, samples, None, floor, coverage, norm)
+
+
+def _wrapped(compiled: _core.Plant, scenarios: Sequence[Any], spans: Mapping[str, tuple[float, float]],
+             periodic: Mapping[str, bool]) -> NDArray[np.float64]:
+    """The occupancy samples of ``scenarios``, angles wrapped into their period."""
+    names = list(spans)
+    samples = _occupancy(compiled, scenarios, names)
+    for j, n in enumerate(names):
+        if periodic[n]:
+            lo, hi = spans[n]
+            samples[:, j] = lo + np.mod(samples[:, j] - lo, hi - lo)
+    return samples
 
 
 @dataclasses.dataclass(frozen=True)
 class RefineReport:
-    """What :func:`refine` did: the objective before and after, and how many runs it took."""
+    """What :func:`refine` or :func:`balance` did: the objective before and after, how many runs it
+    took, and the objective after each kept move."""
 
     initial: float
     final: float
     evaluations: int
     history: tuple[float, ...]
+
+
+class _Objective:
+    """The mean over training scenarios of a closed-loop metric of a grid (``inf`` for a run that
+    does not end ok), counting its evaluations; the checks :func:`refine` and :func:`balance` share."""
+
+    def __init__(self, scenarios: Sequence[Any], variant: str, objective: str, max_evaluations: int,
+                 min_gain: float) -> None:
+        from pmlrs.simulation import _scenario
+
+        if isinstance(max_evaluations, bool) or not isinstance(max_evaluations, numbers.Integral) or max_evaluations < 1:
+            raise _core.ControlError(f"max_evaluations must be a positive integer, got {max_evaluations!r}")
+        if not (isinstance(min_gain, numbers.Real) and 0 <= min_gain < 1):
+            raise _core.ControlError(f"min_gain must be in [0, 1), got {min_gain!r}")
+        if not scenarios:
+            raise _core.ControlError("scenarios must name at least one training scenario")
+        self.cases = [_scenario(s) for s in scenarios]
+        self.variant, self.objective, self.min_gain = variant, objective, float(min_gain)
+        self.left, self.evaluations, self.history = int(max_evaluations), 0, []
+
+    def __call__(self, grids: Mapping[str, NDArray[np.float64]]) -> float:
+        from pmlrs.simulation import simulate
+
+        self.evaluations += 1
+        errors = []
+        for sc in self.cases:
+            res = simulate(sc, self.variant, grids=grids)
+            errors.append(res.metrics[self.objective] if res.ok else math.inf)
+        return float(np.mean(errors))
+
+    @property
+    def spent(self) -> bool:
+        return self.evaluations >= self.left
+
+    def better(self, score: float) -> bool:
+        """Whether ``score`` beats the best so far by ``min_gain``; the first score sets it."""
+        if self.history and not score < self.history[-1] * (1 - self.min_gain):
+            return False
+        self.history.append(score)
+        return True
+
+    def report(self) -> RefineReport:
+        return RefineReport(self.history[0], self.history[-1], self.evaluations, tuple(self.history))
 
 
 def refine(
@@ -626,47 +694,93 @@ def refine(
     grids : dict of str to ndarray
     report : RefineReport
     """
-    from pmlrs.simulation import _scenario, simulate
-
-    if isinstance(max_evaluations, bool) or not isinstance(max_evaluations, numbers.Integral) or max_evaluations < 1:
-        raise _core.ControlError(f"max_evaluations must be a positive integer, got {max_evaluations!r}")
     if not (isinstance(step, numbers.Real) and 0 < step < 1):
         raise _core.ControlError(f"step must be in (0, 1), got {step!r}")
-    if not (isinstance(min_gain, numbers.Real) and 0 <= min_gain < 1):
-        raise _core.ControlError(f"min_gain must be in [0, 1), got {min_gain!r}")
-    if not scenarios:
-        raise _core.ControlError("scenarios must name at least one training scenario")
-    cases = [_scenario(s) for s in scenarios]
+    score = _Objective(scenarios, variant, objective, max_evaluations, min_gain)
     current = {k: real_array(v, f"grids[{k!r}]").copy() for k, v in grids.items()}
-    evaluations = 0
-
-    def score(g: Mapping[str, NDArray[np.float64]]) -> float:
-        nonlocal evaluations
-        evaluations += 1
-        errors = []
-        for sc in cases:
-            res = simulate(sc, variant, grids=g)
-            errors.append(res.metrics[objective] if res.ok else math.inf)
-        return float(np.mean(errors))
-
-    best = score(current)
-    history = [best]
+    score.better(score(current))
     frac = float(step)
-    while evaluations < max_evaluations and frac > 1e-3:
+    while not score.spent and frac > 1e-3:
         improved = False
         for name, v in current.items():
             for i in range(1, len(v) - 1):
                 for target in (v[i - 1], v[i + 1]):
-                    if evaluations >= max_evaluations:
+                    if score.spent:
                         break
                     trial = {k: a.copy() for k, a in current.items()}
                     trial[name][i] = v[i] + frac * (target - v[i])
-                    s = score(trial)
-                    if s < best * (1 - min_gain):
-                        best, current, improved = s, trial, True
-                        history.append(best)
+                    if score.better(score(trial)):
+                        current, improved = trial, True
                         v = current[name]
                         break
         if not improved:
             frac /= 2
-    return current, RefineReport(history[0], best, evaluations, tuple(history))
+    return current, score.report()
+
+
+def balance(
+    plant: Any,
+    total: int,
+    scenarios: Sequence[Any],
+    *,
+    variant: str = "pml",
+    max_evaluations: int = 60,
+    objective: str = "settled_error",
+    min_gain: float = DEFAULT_MIN_GAIN,
+    floor: float = DEFAULT_FLOOR,
+    coverage: float | None = None,
+) -> tuple[dict[str, NDArray[np.float64]], RefineReport]:
+    """Split a total vertex budget across a plant's PML axes by the closed-loop error (SPEC §1.7).
+
+    Starts from ``place(plant, total=total, scenarios=scenarios)``, whose split follows the
+    interpolation error, and moves vertices between axes: a move takes vertices from one axis
+    (one, two, half of them, or all but its two ends: a single vertex may not pay off where
+    several do) and gives another axis as many as the product ``≤ total`` then allows,
+    re-placing the axes with the ``"max"`` norm on the scenarios' trajectories. The first move
+    whose objective (as in :func:`refine`) drops by at least ``min_gain`` is kept and the search
+    starts again from it; it ends when no move is kept or after ``max_evaluations`` runs. The closed loop can weigh the axes differently from the
+    interpolation error: a coordinate whose model error the feedback tolerates gives its vertices
+    to one whose error it does not.
+
+    Returns
+    -------
+    grids : dict of str to ndarray
+    report : RefineReport
+    """
+    if not _is_plant(plant):
+        raise TypeError(f"plant must be a plant, got {type(plant).__name__}")
+    if not scenarios:
+        raise _core.ControlError("scenarios must name at least one training scenario")
+    coverage = DEFAULT_COVERAGE["max"] if coverage is None else coverage
+    if not (isinstance(coverage, numbers.Real) and 0 <= coverage <= 1):
+        raise _core.ControlError(f"coverage must be a number in [0, 1], got {coverage!r}")
+    if not (isinstance(floor, numbers.Real) and math.isfinite(floor) and floor > 0):
+        raise _core.ControlError(f"floor must be a finite number > 0, got {floor!r}")
+    score = _Objective(scenarios, variant, objective, max_evaluations, min_gain)
+    spans, periodic, compiled = _coordinates(plant)
+    names = list(spans)
+    budget = _budgets(None, total, names, "total")
+    assert isinstance(budget, int)
+    support = _Support.of(plant_functions(plant), spans, periodic, _wrapped(compiled, scenarios, spans, periodic),
+                          float(floor), float(coverage))
+    counts = support.split(budget)
+    current = support.grids(counts)
+    score.better(score(current))
+    while not score.spent:
+        moved = False
+        for give, take in itertools.permutations(names, 2):
+            n = counts[give]
+            for fewer in sorted({n - 1, n - 2, (n + 2) // 2, 2} & set(range(2, n)), reverse=True):
+                if score.spent or moved:
+                    break
+                trial = {**counts, give: fewer}
+                trial[take] = budget // math.prod(c for k, c in trial.items() if k != take)
+                if trial[take] > counts[take]:
+                    grids = support.grids(trial)
+                    if score.better(score(grids)):
+                        counts, current, moved = trial, grids, True
+            if moved:
+                break
+        if not moved:
+            break
+    return current, score.report()

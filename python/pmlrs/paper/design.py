@@ -6,7 +6,8 @@ kinds: ``uniform``; ``equidistributed`` (:func:`pmlrs.grids.place` on the plant'
 the whole box); ``weighted`` (the same, weighted by how often the exact controller's runs of the
 training scenarios visit, ``norm="mean"``); ``occupancy`` (for the largest error where those runs
 go, ``norm="max"``); ``split`` (the same for the budget's product of vertices, split across the
-axes); ``refined`` (the occupancy grid after :func:`pmlrs.grids.refine` on the training
+axes); ``balanced`` (that split revised by :func:`pmlrs.grids.balance` on the training
+scenarios); ``refined`` (the occupancy grid after :func:`pmlrs.grids.refine` on the training
 scenarios). At the paper's own budget the paper's grid (the plant's default) joins them. Every grid runs on the training scenario and on held-out ones it was not placed or refined
 for; the measure is the error after the transient (``settled_error``, SPEC §6).
 """
@@ -30,7 +31,7 @@ from pmlrs.paper.tables import _md_table, _write_csv
 __all__ = ["DESIGN_SETUPS", "DesignSetup", "KINDS", "PLACED", "design_study", "REFINE_EVALUATIONS"]
 
 #: The grid kinds, in report order.
-KINDS = ("uniform", "equidistributed", "weighted", "occupancy", "split", "refined", "paper")
+KINDS = ("uniform", "equidistributed", "weighted", "occupancy", "split", "balanced", "refined", "paper")
 #: The kinds placed by pmlrs.grids (judged against uniform and the paper's grid).
 PLACED = KINDS[1:-1]
 #: Closed-loop evaluations :func:`pmlrs.grids.refine` may spend per grid.
@@ -64,6 +65,7 @@ def _grids(setup: DesignSetup, plant: Any, budget: Any, evaluations: int) -> dic
         "weighted": placement.place(plant, budget, scenarios=[setup.train], norm="mean"),
         "occupancy": placement.place(plant, budget, scenarios=[setup.train]),
         "split": placement.place(plant, total=math.prod(counts.values()), scenarios=[setup.train]),
+        "balanced": placement.balance(plant, math.prod(counts.values()), [setup.train], max_evaluations=evaluations)[0],
     }
     found["refined"] = placement.refine(found["occupancy"], [setup.train], max_evaluations=evaluations)[0]
     return found
@@ -144,7 +146,9 @@ def report_markdown(rows: Sequence[Mapping[str, Any]], evaluations: int, wall_ti
         "primitives over the whole box); weighted (by how often the exact controller's runs of the training "
         "scenario visit, norm=\"mean\"); occupancy (for the largest error where those runs go, "
         "norm=\"max\": the ends of the visited intervals and held values are vertices); split (occupancy "
-        "for the budget's product of vertices, split across the axes: no more vertices in all); refined "
+        "for the budget's product of vertices, split across the axes: no more vertices in all); balanced "
+        f"(that split revised by pmlrs.grids.balance, at most {evaluations} closed-loop evaluations on the training "
+        "scenario); refined "
         f"(occupancy, then pmlrs.grids.refine, {evaluations} closed-loop evaluations on the training "
         f"scenario); the paper's grid at its budget. Wall time {wall_time:.0f} s.",
         "",
@@ -161,14 +165,13 @@ def report_markdown(rows: Sequence[Mapping[str, Any]], evaluations: int, wall_ti
                     body.append([budget, kind, shape, *(_error(mine, budget=budget, kind=kind, scenario=s)
                                                         for s, _ in scenarios)])
         lines += [f"## {plant}", "", *_md_table(header, body), ""]
-        verdicts = []
-        for budget in dict.fromkeys(r["budget"] for r in mine if r["kind"] == "uniform"):
-            ratios = {k: _held_out_ratio(mine, plant, budget, k) for k in PLACED}
-            best = max(ratios, key=lambda k: ratios[k])
-            verdicts.append(f"{budget}: {best} {ratios[best]:.2g}× ({'meets' if ratios[best] >= 2 else 'misses'} "
-                            "the goal ≥ 2)")
-        lines += ["Held-out: uniform's error ÷ the best placed grid's (at most as many vertices), worst held-out "
-                  "scenario — " + "; ".join(verdicts) + ".", ""]
+        budgets = list(dict.fromkeys(r["budget"] for r in mine if r["kind"] == "uniform"))
+        ratios = {(b, k): _held_out_ratio(mine, plant, b, k) for b in budgets for k in PLACED}
+        everywhere = [k for k in PLACED if all(ratios[b, k] >= 2 for b in budgets)]
+        lines += ["Held-out: uniform's error ÷ each placed grid's (at most as many vertices), on the worst held-out "
+                  "scenario; the goal is ≥ 2:", "",
+                  *_md_table(["budget", *PLACED], [[b, *(f"{ratios[b, k]:.2g}×" for k in PLACED)] for b in budgets]),
+                  "", "Meets the goal at every budget: " + (", ".join(everywhere) if everywhere else "none") + ".", ""]
         for budget in dict.fromkeys(r["budget"] for r in mine if r["kind"] == "paper"):
             held = [s for s, role in scenarios if role == "held-out"]
             for kind in PLACED[2:]:
@@ -189,7 +192,8 @@ def _figure(rows: Sequence[Mapping[str, Any]], path: Path, formats: Sequence[str
     plants = list(dict.fromkeys(r["plant"] for r in rows))
     fig = Figure(figsize=figure_size("design", n_plants=len(plants)))
     axes = fig.subplots(1, len(plants), squeeze=False)
-    colors = dict(zip(KINDS, ("0.4", "tab:blue", "tab:purple", "tab:orange", "tab:brown", "tab:green", "tab:red")))
+    colors = dict(zip(KINDS, ("0.4", "tab:blue", "tab:purple", "tab:orange", "tab:brown", "tab:olive", "tab:green",
+                              "tab:red")))
     markers = {"train": "o", "held-out": "s"}
     for ax, plant in zip(axes[0], plants):
         mine = [r for r in rows if r["plant"] == plant and not math.isnan(r["per_axis"])]
@@ -207,7 +211,7 @@ def _figure(rows: Sequence[Mapping[str, Any]], path: Path, formats: Sequence[str
         train = next(r["scenario"] for r in mine if r["role"] == "train")
         ax.set_yscale("log")
         _plain_log_ticks(ax)  # 10⁻³ as plain text at the labels' size: mathtext would set the exponent at 7 pt
-        ax.set_xlabel("vertices per PML axis (split: their product)", fontsize=11)
+        ax.set_xlabel("vertices per PML axis (split, balanced: their product)", fontsize=11)
         ax.set_ylabel("error after the transient [m]", fontsize=11)
         ax.set_title(f"{plant}: trained on {train}\nheld out: {held}", fontsize=10)
         ax.grid(True, which="both", alpha=0.3)
