@@ -179,6 +179,13 @@ def test_a_symbolic_plant_is_placed_from_its_atoms():
         assert len(v) == 9 and np.all(np.diff(v) > 0)
     with pytest.raises(TypeError, match="pass the pmlrs.SymbolicPlant"):
         grids.place(pmlrs.Scenario.named("pvtol-circle").plant, 9)
+    # where the circle's runs go: the tilt they reach bounds the dense part of the grid
+    occupied = grids.place(plant, 9, scenarios=["pvtol-circle"])
+    run = pmlrs.simulate("pvtol-circle", "exact")
+    theta = run.state[:, list(run.state_names).index("theta")]
+    assert theta.min() in occupied["theta"] and theta.max() in occupied["theta"]
+    assert pmlrs.simulate("pvtol-circle", "pml", grids=occupied).metrics["settled_error"] < 0.5 * pmlrs.simulate(
+        "pvtol-circle", "pml", grids=grids.uniform(pmlrs.Scenario.named("pvtol-circle").plant, 9)).metrics["settled_error"]
 
 
 def test_refine_lowers_the_training_error_and_keeps_the_rules():
