@@ -110,6 +110,22 @@ def test_a_total_budget_with_occupancy_is_split_and_respected(total, centre, wid
         _rules(x, lo, hi, c)
 
 
+def test_samples_outside_the_box_are_left_out_and_angles_wrap():
+    # f is undefined outside [-1, 1]: samples beyond it must not reach it; on a periodic axis a
+    # sample one period away is the same point
+    def f(p):
+        return np.where(np.abs(p[:, 0]) <= 1 + 1e-2, np.sqrt(np.maximum(1.0 - p[:, 0] ** 2, 0.0)) + p[:, 0] ** 2, np.nan)
+
+    samples = np.array([[-5.0], [0.2], [0.3], [0.4], [7.0]])
+    for norm in grids.NORMS:
+        (v,) = grids.place(f, [(-1, 1)], 7, weights=samples, norm=norm)
+        _rules(v, -1, 1, 7)
+    (w,) = grids.place(np.cos, [(-np.pi, np.pi)], 9, boundary="periodic", weights=np.array([[0.5], [0.7 + 2 * np.pi]]))
+    assert 0.5 in w and np.any(np.isclose(w, 0.7, atol=1e-12)), w
+    with pytest.raises(pmlrs.ControlError, match=r"no occupancy sample lies inside the ranges"):
+        grids.place(f, [(-1, 1)], 7, weights=np.array([[3.0], [-4.0]]))
+
+
 def _max_error_on(f, v, a, b):
     x = np.linspace(a, b, 20001)
     model = pmlrs.PmlModel([v], f(v[:, None]))

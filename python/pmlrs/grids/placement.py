@@ -99,6 +99,8 @@ def _periodic(boundary: object, ranges: Mapping[str, tuple[float, float]]) -> di
 def _place(functions: Sequence[Function], ranges: Mapping[str, tuple[float, float]], periodic: Mapping[str, bool],
            budget: Mapping[str, int] | int, samples: NDArray[np.float64] | None, weights: NDArray[np.float64] | None,
            floor: float, coverage: float, norm: str = "mean") -> dict[str, NDArray[np.float64]]:
+    if samples is not None and weights is None:
+        samples = _inside(samples, ranges, periodic)
     if norm == "max" and samples is not None:
         support = _Support.of(functions, ranges, periodic, samples if weights is None else samples[weights > 0],
                               floor, coverage)
@@ -118,6 +120,21 @@ def _place(functions: Sequence[Function], ranges: Mapping[str, tuple[float, floa
     counts = _split({n: float(np.sum(rho[n] * np.diff(edges[n]))) for n in names}, budget) if isinstance(
         budget, int) else budget
     return {n: _vertices(edges[n], rho[n], counts[n]) for n in names}
+
+
+def _inside(samples: NDArray[np.float64], ranges: Mapping[str, tuple[float, float]],
+            periodic: Mapping[str, bool]) -> NDArray[np.float64]:
+    """The occupancy samples, angles wrapped into their period, without the rows outside the box
+    (where a PML's vertices cannot help, and ``f`` may not even be defined)."""
+    samples = samples.copy()
+    keep = np.ones(len(samples), dtype=bool)
+    for j, (n, (lo, hi)) in enumerate(ranges.items()):
+        if periodic[n]:
+            samples[:, j] = lo + np.mod(samples[:, j] - lo, hi - lo)
+        keep &= (samples[:, j] >= lo) & (samples[:, j] <= hi)
+    if not keep.any():
+        raise _core.ControlError(f"no occupancy sample lies inside the ranges {dict(ranges)}")
+    return samples[keep]
 
 
 def place(
@@ -160,6 +177,7 @@ def place(
         Occupancy: sample points ``(S, N)`` where the function is used (from simulated
         trajectories), or ``weights(points) -> (K,)`` non-negative on the ranges (its support,
         ``weights > 0``, with the ``"max"`` norm; a density averaged over with ``"mean"``).
+        Sample rows outside the ranges are left out; on a periodic axis they wrap first.
     scenarios : sequence of str or Scenario, optional
         For a plant: the exact controller's trajectories on these scenarios are the occupancy.
     floor : float, default DEFAULT_FLOOR
@@ -186,7 +204,8 @@ def place(
     ------
     ControlError
         A budget below 2 per axis, an empty or non-finite range, a function that is not finite on
-        its range, a period that is not the range's span, an unknown norm.
+        its range, a period that is not the range's span, an unknown norm, no occupancy sample
+        inside the ranges.
     """
     if not (isinstance(floor, numbers.Real) and math.isfinite(floor) and floor > 0):
         raise _core.ControlError(f"floor must be a finite number > 0, got {floor!r}")
@@ -301,19 +320,6 @@ def _place_plant(plant: Any, budget: Any, total: int | None, scenarios: Sequence
     spans, periodic, compiled = _coordinates(plant)
     names = list(spans)
     counts = _budgets(budget, total, names, "budget")
-    samples = None if scenarios is None else _wrapped(compiled, scenarios, spans, periodic)
+    samples = None if scenarios is None else _occupancy(compiled, scenarios, names)
     return _place(plant_functions(plant), spans, periodic, counts, samples, None, floor, coverage, norm)
-
-
-def _wrapped(compiled: _core.Plant, scenarios: Sequence[Any], spans: Mapping[str, tuple[float, float]],
-             periodic: Mapping[str, bool]) -> NDArray[np.float64]:
-    """The occupancy samples of ``scenarios``, angles wrapped into their period."""
-    names = list(spans)
-    samples = _occupancy(compiled, scenarios, names)
-    for j, n in enumerate(names):
-        if periodic[n]:
-            lo, hi = spans[n]
-            samples[:, j] = lo + np.mod(samples[:, j] - lo, hi - lo)
-    return samples
-
 

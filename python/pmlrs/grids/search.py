@@ -20,8 +20,9 @@ from pmlrs.grids.placement import (
     DEFAULT_COVERAGE,
     _budgets,
     _coordinates,
+    _inside,
     _is_plant,
-    _wrapped,
+    _occupancy,
     plant_functions,
 )
 
@@ -176,8 +177,8 @@ def balance(
     names = list(spans)
     budget = _budgets(None, total, names, "total")
     assert isinstance(budget, int)
-    support = _Support.of(plant_functions(plant), spans, periodic, _wrapped(compiled, scenarios, spans, periodic),
-                          float(floor), float(coverage))
+    samples = _inside(_occupancy(compiled, scenarios, names), spans, periodic)
+    support = _Support.of(plant_functions(plant), spans, periodic, samples, float(floor), float(coverage))
     counts = support.split(budget)
     current = support.grids(counts)
     score.better(score(current))
