@@ -191,12 +191,24 @@ def main() -> None:
     print(f"max |X - X_ref| over {len(T)} samples: pmlrs exact RK4 dt = {DT}: {target:.2e}; "
           + "; ".join(f"python-control {m} rtol = atol = {r:.0e}: {e:.2e}" for m, (r, e) in matched.items())
           + f"; pmlrs pml: {err['pml']:.2e} (a different controller)")
+    # pmlrs's own adaptive RK45 (SPEC §6.7), its tolerance matched the same way
+    def rk45(rtol: float) -> float:
+        return error(pmlrs.simulate(scenario, controller="exact", integrator="rk45", rtol=rtol, atol=rtol).state)
+
+    rk45_rtol = next(r for r in RTOLS if rk45(r) <= target)
+    rk45_rtol = next((r for r in (5 * rk45_rtol, 2 * rk45_rtol) if rk45(r) <= target), rk45_rtol)
+    rk45_error = rk45(rk45_rtol)
+    print(f"pmlrs exact RK45 rtol = atol = {rk45_rtol:.0e}: max |X - X_ref| = {rk45_error:.2e}")
     # correctness before timing: every timed trajectory within the reported tolerance of the reference
     assert target < 1e-3 and all(e <= target for _, e in matched.values()), (target, matched)
+    assert rk45_error <= target, (rk45_error, target)
 
     # the controllers are built once, as the python-control model is
     controllers = {v: pmlrs.Controller(plant, v) for v in ("exact", "pml")}
     calls = {f"pmlrs {v}": (lambda c=c: pmlrs.simulate(scenario, c)) for v, c in controllers.items()}
+    calls["pmlrs exact RK45"] = lambda: pmlrs.simulate(scenario, controllers["exact"], integrator="rk45",
+                                                       rtol=rk45_rtol, atol=rk45_rtol)
+    errors = {"pmlrs exact": err["exact"], "pmlrs pml": err["pml"], "pmlrs exact RK45": rk45_error}
     for method, (rtol, _) in matched.items():
         calls[f"python-control {method}"] = lambda m=method, r=rtol: python_control_run(sys, T, x0, m, r)
     times: dict[str, list[float]] = {name: [] for name in calls}
@@ -208,8 +220,7 @@ def main() -> None:
     columns = [m for m in METHODS]
     print(f"{'':26s} {'µs/sim s':>10s} {'max error':>10s}  " + "  ".join(f"{'× ' + m:>16s}" for m in columns))
     for name in calls:
-        method = name.split()[1]
-        e = matched[method][1] if name.startswith("python-control") else err[method]
+        e = matched[name.split()[1]][1] if name.startswith("python-control") else errors[name]
         row = f"{name:26s} {statistics.median(times[name]) * 1e6:10.1f} {e:10.2e}  "
         if name.startswith("pmlrs"):
             cells = []

@@ -6,8 +6,8 @@ use std::time::Duration;
 
 use pml_core::{
     batch_threads, check_limits, simulate_batch_until, AnyPlant, BatchController, BatchJob,
-    ControlError, ControllerVariant, Disturbance, Gains, Grids, Limit, Scenario, SimOptions,
-    SimResult, Simulator,
+    ControlError, ControllerVariant, Disturbance, Gains, Grids, Integrator, Limit, Scenario,
+    SimOptions, SimResult, Simulator,
 };
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
@@ -35,7 +35,7 @@ const SIGNAL_POLL: Duration = Duration::from_millis(5);
 /// (SPEC §6.1); ``noise`` (σ per state) adds seeded Gaussian noise to what the
 /// controller measures (SPEC §6.3), stream 0 of the generator seeded ``seed``.
 #[pyfunction]
-#[pyo3(signature = (plant, controller, reference, initial_state, dt, t_end, record_every, control_period = None, control_delay = None, noise = None, seed = None, disturbance = None, integral_gains = None, limits = None))]
+#[pyo3(signature = (plant, controller, reference, initial_state, dt, t_end, record_every, control_period = None, control_delay = None, noise = None, seed = None, disturbance = None, integral_gains = None, limits = None, integrator = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate<'py>(
     py: Python<'py>,
@@ -53,6 +53,7 @@ pub fn simulate<'py>(
     disturbance: Option<DisturbanceSpec>,
     integral_gains: Option<Vec<f64>>,
     limits: Option<Vec<LimitSpec>>,
+    integrator: Option<IntegratorSpec>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let plant = extract_plant("plant", plant)?;
     let reference = extract_reference("reference", reference)?;
@@ -68,6 +69,7 @@ pub fn simulate<'py>(
         disturbance,
         integral_gains,
         limits,
+        integrator,
     )?;
     let controller = controller.inner.clone();
     let mut simulator = Simulator::new(
@@ -92,7 +94,7 @@ pub fn simulate<'py>(
 /// Job i draws its sensor noise (SPEC §6.3) from stream ``streams[i]`` of the
 /// generator, stream i by default.
 #[pyfunction]
-#[pyo3(signature = (jobs, dt, t_end, record_every, threads = None, variant = "pml", grids = None, gains = None, control_period = None, control_delay = None, noise = None, seed = None, disturbance = None, integral_gains = None, limits = None, streams = None))]
+#[pyo3(signature = (jobs, dt, t_end, record_every, threads = None, variant = "pml", grids = None, gains = None, control_period = None, control_delay = None, noise = None, seed = None, disturbance = None, integral_gains = None, limits = None, streams = None, integrator = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate_batch<'py>(
     py: Python<'py>,
@@ -112,6 +114,7 @@ pub fn simulate_batch<'py>(
     integral_gains: Option<Vec<f64>>,
     limits: Option<Vec<LimitSpec>>,
     streams: Option<&Bound<'py, PyAny>>,
+    integrator: Option<IntegratorSpec>,
 ) -> PyResult<Bound<'py, PyList>> {
     let options = options(
         dt,
@@ -124,6 +127,7 @@ pub fn simulate_batch<'py>(
         disturbance,
         integral_gains,
         limits,
+        integrator,
     )?;
     let threads = threads.map(|t| args::count("threads", t)).transpose()?;
     let variant: ControllerVariant = variant.parse().map_err(control_error)?;
@@ -292,7 +296,7 @@ pub fn check_reference(reference: &Bound<'_, PyAny>, plant: &Bound<'_, PyAny>) -
 /// limits as a run would (SPEC §6, §6.1, §6.3, §6.4, §6.6); limits are checked
 /// against ``plant`` when it is given.
 #[pyfunction]
-#[pyo3(signature = (dt, t_end, record_every, control_period = None, control_delay = None, noise = None, seed = None, disturbance = None, limits = None, plant = None))]
+#[pyo3(signature = (dt, t_end, record_every, control_period = None, control_delay = None, noise = None, seed = None, disturbance = None, limits = None, plant = None, integrator = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn check_options(
     dt: f64,
@@ -305,6 +309,7 @@ pub fn check_options(
     disturbance: Option<DisturbanceSpec>,
     limits: Option<Vec<LimitSpec>>,
     plant: Option<&Bound<'_, PyAny>>,
+    integrator: Option<IntegratorSpec>,
 ) -> PyResult<()> {
     let options = options(
         dt,
@@ -317,6 +322,7 @@ pub fn check_options(
         disturbance,
         None,
         limits,
+        integrator,
     )?;
     match plant {
         None => Ok(()),
@@ -349,6 +355,7 @@ fn options(
     disturbance: Option<DisturbanceSpec>,
     integral_gains: Option<Vec<f64>>,
     limits: Option<Vec<LimitSpec>>,
+    integrator: Option<IntegratorSpec>,
 ) -> PyResult<SimOptions> {
     let record_every = args::count("record_every", record_every)?;
     let delay = control_delay
@@ -365,11 +372,20 @@ fn options(
         .into_iter()
         .map(|(name, lo, hi)| Limit { name, lo, hi })
         .collect();
-    options.with_limits(limits).map_err(control_error)
+    let options = options.with_limits(limits).map_err(control_error)?;
+    match integrator {
+        None => Ok(options),
+        Some((name, rtol, atol)) => Integrator::named(&name, rtol, atol)
+            .and_then(|i| options.with_integrator(i))
+            .map_err(control_error),
+    }
 }
 
 /// An actuator limit as ``pmlrs.simulate`` hands it over: ``(physical input, lo, hi)``.
 type LimitSpec = (String, f64, f64);
+
+/// The integrator as ``pmlrs.simulate`` hands it over: ``(name, rtol, atol)`` (SPEC §6.7).
+type IntegratorSpec = (String, f64, f64);
 
 /// ``options`` with sensor noise ``noise`` (σ per state) seeded ``seed`` (an
 /// integer 0 to 2^64 - 1, required with noise).

@@ -372,6 +372,7 @@ def simulate(
     disturbance: tuple[str, Sequence[float], float, float, int] | None = None,
     integral_gains: Sequence[float] | None = None,
     limits: Sequence[tuple[str, float, float]] | None = None,
+    integrator: tuple[str, float, float] | None = None,
 ) -> dict[str, Any]: ...
 def simulate_batch(
     jobs: Sequence[tuple[Plant, Controller | None, Reference, ArrayLike]],
@@ -390,6 +391,7 @@ def simulate_batch(
     integral_gains: Sequence[float] | None = None,
     limits: Sequence[tuple[str, float, float]] | None = None,
     streams: Sequence[int] | None = None,
+    integrator: tuple[str, float, float] | None = None,
 ) -> list[dict[str, Any]]: ...
 def check_options(
     dt: float,
@@ -402,6 +404,7 @@ def check_options(
     disturbance: tuple[str, Sequence[float], float, float, int] | None = None,
     limits: Sequence[tuple[str, float, float]] | None = None,
     plant: Plant | None = None,
+    integrator: tuple[str, float, float] | None = None,
 ) -> None: ...
 def scenario(name: str) -> tuple[Plant, Reference, NDArray[np.float64], float, float]: ...
 def scenario_names() -> list[str]: ...

@@ -568,6 +568,7 @@ def _parameters(
     disturbance: Any = None,
     integral: list[float] | None = None,
     limits: list[tuple[str, float, float]] | None = None,
+    integrator: tuple[str, float, float] | None = None,
 ) -> dict[str, Any]:
     grids = controller.grids
     return {
@@ -583,6 +584,9 @@ def _parameters(
         "disturbance": None if disturbance is None else disturbance.describe(),
         "integral_gains": integral,
         "limits": None if not limits else {name: (lo, hi) for name, lo, hi in limits},
+        "integrator": "rk4" if integrator is None else integrator[0],
+        "rtol": None if integrator is None else integrator[1],
+        "atol": None if integrator is None else integrator[2],
         "gains": [g.tolist() for g in controller.gains],
         "grids": None if grids is None else {k: v.tolist() for k, v in grids.items()},
     }
@@ -649,6 +653,24 @@ def _bounds(scenario: Scenario, limits: Mapping[str, Any] | None) -> list[tuple[
     return None if limits is None else _limit_specs(limits)
 
 
+#: The adaptive integrator's default tolerances: its samples then stay within ~1e-8 of the exact
+#: solution, about as close as RK4 at the scenarios' own steps (SPEC §6.7).
+DEFAULT_RTOL = 1e-8
+DEFAULT_ATOL = 1e-8
+
+
+def _integrator(integrator: object, rtol: object, atol: object) -> tuple[str, float, float] | None:
+    """The integrator for the core (SPEC §6.7): ``None`` for the default RK4; the core checks the rest."""
+    if not isinstance(integrator, str):
+        raise TypeError(f"integrator must be 'rk4' or 'rk45', got {integrator!r}")
+    if integrator == "rk4":
+        if rtol is not None or atol is not None:
+            raise TypeError("rtol and atol are tolerances of integrator='rk45'; RK4 steps with dt")
+        return None
+    return (integrator, DEFAULT_RTOL if rtol is None else real("rtol", rtol),
+            DEFAULT_ATOL if atol is None else real("atol", atol))
+
+
 def _states(value: ArrayLike, plant: _core.Plant) -> NDArray[np.float64]:
     """``initial_states`` as a (B, n_states) array, its shape named when wrong."""
     states = real_array(value, "initial_states")
@@ -679,6 +701,9 @@ def simulate(
     disturbance: Any = None,
     integral_action: Any = None,
     limits: Mapping[str, Any] | None = None,
+    integrator: str = "rk4",
+    rtol: float | None = None,
+    atol: float | None = None,
 ) -> SimResult:
     """Simulate a scenario in closed loop (SPEC §6).
 
@@ -713,6 +738,13 @@ def simulate(
     limits : mapping, optional
         Actuator limits, as for :class:`Scenario` (the scenario's when ``None``);
         ``res.saturated`` reports how often each was active.
+    integrator : {"rk4", "rk45"}, default "rk4"
+        ``"rk4"``: classic RK4 with step ``dt`` (the paper's). ``"rk45"``: adaptive
+        Dormand–Prince 5(4), SciPy's ``solve_ivp(method="RK45")`` step for step, the
+        samples every ``dt`` from its dense output (SPEC §6.7); it needs the continuous
+        law without sensor noise or limits.
+    rtol, atol : float, optional
+        The tolerances of ``"rk45"`` (default ``DEFAULT_RTOL``, ``DEFAULT_ATOL``: 1e-8).
 
     Returns
     -------
@@ -743,13 +775,14 @@ def simulate(
     disturbance = sc.disturbance if disturbance is None else disturbance
     spec = None if disturbance is None else _disturbance_spec(sc.plant, disturbance)
     bounds = _bounds(sc, limits)
+    stepper = _integrator(integrator, rtol, atol)
     raw = _core.simulate(
         sc.plant, ctrl._core, sc.reference, x0, dt, t_end, record_every, period, delay, sigma, seed, spec, integral,
-        bounds,
+        bounds, stepper,
     )
     parameters = _parameters(
         sc.plant, ctrl, dt, t_end, int(record_every), (period, int(delay)), (named, seed), disturbance, integral,
-        bounds,
+        bounds, stepper,
     )
     return _result(raw, sc, sc.plant, ctrl, parameters)
 
@@ -775,6 +808,9 @@ def simulate_batch(
     integral_action: Any = None,
     limits: Mapping[str, Any] | None = None,
     noise_streams: Sequence[int] | None = None,
+    integrator: str = "rk4",
+    rtol: float | None = None,
+    atol: float | None = None,
 ) -> list[SimResult]:
     """Simulate many initial states and/or plant parameter sets, in parallel.
 
@@ -804,7 +840,7 @@ def simulate_batch(
         run's noise does not depend on its position in the batch.
     disturbance : optional
         As for :func:`simulate`, the same for every run.
-    integral_action, limits : optional
+    integral_action, limits, integrator, rtol, atol : optional
         As for :func:`simulate`, the same for every run.
     threads : int, optional
         Worker threads; default all cores (``RAYON_NUM_THREADS`` is honoured).
@@ -860,16 +896,18 @@ def simulate_batch(
     disturbance = sc.disturbance if disturbance is None else disturbance
     spec = None if disturbance is None else _disturbance_spec(sc.plant, disturbance)
     bounds = _bounds(sc, limits)
+    stepper = _integrator(integrator, rtol, atol)
     raws = _core.simulate_batch(
         jobs, dt, t_end, record_every, threads, template.variant, template._grids, template.gains, period, delay,
-        sigma, seed, spec, integral, bounds, _noise_streams(noise_streams, count),
+        sigma, seed, spec, integral, bounds, _noise_streams(noise_streams, count), stepper,
     )
     timing = (period, int(delay))
     return [
         _result(
             raw, sc, p, c or template,
             _parameters(
-                p, c or template, dt, t_end, int(record_every), timing, (named, seed), disturbance, integral, bounds
+                p, c or template, dt, t_end, int(record_every), timing, (named, seed), disturbance, integral, bounds,
+                stepper,
             ),
         )
         for raw, p, c in zip(raws, plant_list, own)

@@ -23,6 +23,18 @@ pub enum ControlError {
         value: f64,
         requirement: &'static str,
     },
+    /// An option the adaptive integrator cannot honour: it needs the law at every
+    /// stage from the true state, and limits applied at fixed steps (SPEC §6.7).
+    #[error(
+        "integrator 'rk45' cannot run with {option}: it needs fixed steps (use the default 'rk4')"
+    )]
+    AdaptiveWith { option: &'static str },
+    /// An integrator name other than `"rk4"` and `"rk45"`.
+    #[error("integrator must be 'rk4' or 'rk45', got {name:?}")]
+    UnknownIntegrator { name: String },
+    /// The adaptive integrator's step fell below the spacing of floats at `t` (SPEC §6.7).
+    #[error("the adaptive step size fell below 10 float spacings at t={}", python_float(*.t))]
+    StepTooSmall { t: f64 },
     /// An array argument with the wrong number of entries.
     #[error("{arg} must have {expected} entries, got {found}")]
     WrongLength {

@@ -55,7 +55,7 @@ pub use controller::{
     AnyController, ControllerVariant, DynController, Gains, OutputLieTerms, SingularCause,
     Singularity, TrackingController, DET_TOLERANCE,
 };
-pub use integrator::{rk4_step, OdeSystem, Rk4};
+pub use integrator::{rk4_step, Dopri5, OdeSystem, Rk4, StepFailure};
 pub use lie::{ControlModel, LieModel, LieTerms};
 pub use plant::{
     builtin_plant, Actuation, AnyPlant, BuiltinEntry, DynPlant, MetricOutput, Plant,
@@ -77,7 +77,7 @@ pub use reference::{PolynomialReference, MAX_POLYNOMIAL_DEGREE};
 pub use scenario::{scenario_names, Scenario};
 pub use simulation::{
     batch_threads, check_limits, check_reference, simulate, simulate_batch, simulate_batch_until,
-    BatchController, BatchJob, ControlTiming, Disturbance, DynRun, ErrorMetrics, Limit, Metrics,
-    SensorNoise, SimOptions, SimResult, Simulator, Status, DIVERGENCE_BOUND, MAX_RECORDED_SAMPLES,
-    MAX_THREADS, NOISE_COMPONENTS,
+    BatchController, BatchJob, ControlTiming, Disturbance, DynRun, ErrorMetrics, Integrator, Limit,
+    Metrics, SensorNoise, SimOptions, SimResult, Simulator, Status, DIVERGENCE_BOUND,
+    MAX_RECORDED_SAMPLES, MAX_THREADS, MIN_RTOL, NOISE_COMPONENTS,
 };

@@ -6,8 +6,8 @@ use std::sync::Arc;
 
 use pml_core::{
     scenario_names, simulate, simulate_batch, AnyController, AnyPlant, BatchController, BatchJob,
-    ControllerVariant, HarmonicSegment, PathReference, Quadrotor, Reference, Scenario, SimOptions,
-    Status, Tricycle,
+    ControllerVariant, HarmonicSegment, Integrator, PathReference, Quadrotor, Reference, Scenario,
+    SimOptions, Status, Tricycle,
 };
 use proptest::prelude::*;
 
@@ -495,5 +495,97 @@ proptest! {
             prop_assert!(result.state.iter().all(|v| v.is_finite()));
             prop_assert!(result.mu.iter().all(|v| v.is_finite()));
         }
+    }
+}
+
+/// A scenario's run with options `o` and the `exact` controller.
+fn with_options(name: &str, o: SimOptions) -> Result<pml_core::SimResult, pml_core::ControlError> {
+    let s = Scenario::named(name).unwrap();
+    let c = AnyController::new(&s.plant, ControllerVariant::Exact, None, None).unwrap();
+    simulate(&s.plant, &c, s.reference.as_ref(), &s.initial_state, o)
+}
+
+#[test]
+fn the_adaptive_integrator_meets_its_tolerance_on_the_samples() {
+    // RK4 at dt/20 as the reference solution; RK45's samples (its dense output) follow it
+    // within 30 tolerances (measured: 0.9-7), closer as the tolerance tightens
+    for name in ["tricycle-ellipse", "quadrotor-spiral-descent"] {
+        let fine = with_options(
+            name,
+            SimOptions::new(0.0005, 4.0)
+                .unwrap()
+                .with_record_every(20)
+                .unwrap(),
+        )
+        .unwrap();
+        let mut previous = f64::INFINITY;
+        for tol in [1e-6, 1e-8, 1e-10] {
+            let o = SimOptions::new(0.01, 4.0)
+                .unwrap()
+                .with_integrator(Integrator::Rk45 {
+                    rtol: tol,
+                    atol: tol,
+                })
+                .unwrap();
+            let adaptive = with_options(name, o).unwrap();
+            assert_eq!(adaptive.status, Status::Ok);
+            assert_eq!(adaptive.t, fine.t);
+            let worst = adaptive
+                .state
+                .iter()
+                .zip(&fine.state)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            assert!(
+                worst < 30.0 * tol && worst < previous,
+                "{name} tol {tol}: {worst}"
+            );
+            previous = worst;
+        }
+    }
+}
+
+#[test]
+fn the_adaptive_integrator_refuses_fixed_step_options() {
+    let rk45 = || {
+        SimOptions::new(0.01, 1.0)
+            .unwrap()
+            .with_integrator(Integrator::Rk45 {
+                rtol: 1e-8,
+                atol: 1e-8,
+            })
+            .unwrap()
+    };
+    let sampled = rk45().with_control(Some(0.02), 0).unwrap();
+    assert_eq!(
+        with_options("tricycle-ellipse", sampled).unwrap_err().to_string(),
+        "integrator 'rk45' cannot run with control_period: it needs fixed steps (use the default 'rk4')"
+    );
+    let noisy = rk45().with_noise(vec![0.0; 6], 1).unwrap();
+    assert!(with_options("tricycle-ellipse", noisy)
+        .unwrap_err()
+        .to_string()
+        .contains("with noise"));
+    for (rtol, atol) in [
+        (0.0, 1e-8),
+        (1e-20, 1e-8),
+        (f64::NAN, 1e-8),
+        (1.0, 1e-8),
+        (1e-8, -1.0),
+        (1e-8, f64::INFINITY),
+    ] {
+        let err = SimOptions::new(0.01, 1.0)
+            .unwrap()
+            .with_integrator(Integrator::Rk45 { rtol, atol })
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.starts_with(if rtol == 1e-8 {
+                "atol must be"
+            } else {
+                "rtol must be"
+            }),
+            "{err}"
+        );
     }
 }

@@ -247,6 +247,9 @@ def simulate(
     disturbance: Callable[[float], ArrayLike] | None = None,
     integral_gains: Sequence[float] | None = None,
     limits: Mapping[str, tuple[float, float]] | None = None,
+    integrator: str = "rk4",
+    rtol: float = 1e-8,
+    atol: float = 1e-8,
 ) -> SimulationResult:
     """Simulate the exact plant under the tracking controller of ``variant`` (SPEC §6).
 
@@ -304,6 +307,10 @@ def simulate(
         of each (in the mapping's order) is clipped so that ``c + d a`` stays
         in ``[lo, hi]``; a clipped chain's states stop integrating outward, and
         the integrators stop while any limit is active.
+    integrator : {"rk4", "rk45"}, default "rk4"
+        ``"rk45"`` (SPEC §6.7): SciPy's ``solve_ivp(method="RK45", rtol, atol)`` of the
+        same closed loop with the samples as ``t_eval`` (continuous law, no limits);
+        step 1's control is then evaluated at each sample for the record.
 
     Returns
     -------
@@ -454,6 +461,17 @@ def simulate(
     status, message = "ok", ""
     X = np.concatenate([x0, r0, np.zeros(0 if F_I is None else len(F_I))])
     last = len(times) - 1
+    adaptive = None
+    if integrator == "rk45":
+        if every is not None or bounds:
+            raise ValueError("integrator 'rk45' needs the continuous law without limits")
+        from scipy.integrate import solve_ivp
+
+        solution = solve_ivp(f, (float(times[0]), float(times[-1])), X, method="RK45", t_eval=times,
+                             rtol=rtol, atol=atol)
+        adaptive = solution.y.T
+    elif integrator != "rk4":
+        raise ValueError(f"integrator must be 'rk4' or 'rk45', got {integrator!r}")
     for k, t_k in enumerate(times):
         if bounds:
             X = np.concatenate([project(X[:n_x]), X[n_x:]])
@@ -483,10 +501,12 @@ def simulate(
         # 3. the last sample
         if k == last:
             break
-        # 4. RK4 stages 2-4
+        # 4. RK4 stages 2-4 (or the adaptive solution's next sample)
         h = dt if k < n_regular else t_end - n_regular * dt  # the last step may be short
         try:
-            if every is None:
+            if adaptive is not None:
+                X_next = adaptive[k + 1]
+            elif every is None:
                 X_next = rk4_step(f, t_k, X, h, k1=closed_loop(t_k, X, mu1))
             else:  # the held control at every stage
                 X_next = rk4_step(lambda t, Y, held=mu1: closed_loop(t, Y, held), t_k, X, h)

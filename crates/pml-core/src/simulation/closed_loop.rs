@@ -12,8 +12,10 @@ use rand_distr::{Distribution, StandardNormal};
 use super::disturbance::Signal;
 use super::limits::Limiter;
 use super::metrics::MetricsAccumulator;
-use super::{ControlTiming, DynRun, SensorNoise, SimOptions, SimResult, Status, DIVERGENCE_BOUND};
-use crate::integrator::{OdeSystem, Rk4};
+use super::{
+    ControlTiming, DynRun, Integrator, SensorNoise, SimOptions, SimResult, Status, DIVERGENCE_BOUND,
+};
+use crate::integrator::{Dopri5, OdeSystem, Rk4, StepFailure};
 use crate::lie::LieModel;
 use crate::{
     buffer, python_list, ControlError, Plant, PlantDescription, Reference, Singularity,
@@ -324,12 +326,12 @@ impl Hold {
     }
 }
 
-impl<L: LoopParts> OdeSystem for ClosedLoop<'_, L> {
-    type Error = StageSingular;
-
-    fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), StageSingular> {
-        let n = self.parts.n_states();
-        let (state, rest) = y.split_at(n);
+impl<L: LoopParts> ClosedLoop<'_, L> {
+    /// The reference derivatives at `(t, y)` as the law takes them: `supplied`, cut to
+    /// `r_i + 1` per output in `repacked`, and under integral action shifted by `−F_I z`
+    /// in the integral's buffer (SPEC §6.5).
+    fn targets(&mut self, t: f64, y: &[f64]) {
+        let rest = &y[self.parts.n_states()..];
         let (r, z) = rest.split_at(self.n_ref);
         self.reference.derivatives(t, r, &mut self.supplied);
         if let Some(repacked) = &mut self.repacked {
@@ -340,9 +342,10 @@ impl<L: LoopParts> OdeSystem for ClosedLoop<'_, L> {
                 repacked,
             );
         }
-        let mut eta_ref = self.repacked.as_deref().unwrap_or(&self.supplied);
         if let Some(integral) = &mut self.integral {
-            integral.shifted.copy_from_slice(eta_ref);
+            integral
+                .shifted
+                .copy_from_slice(self.repacked.as_deref().unwrap_or(&self.supplied));
             let mut offset = 0;
             for ((&r_i, &gain), &z_i) in self
                 .parts
@@ -354,8 +357,40 @@ impl<L: LoopParts> OdeSystem for ClosedLoop<'_, L> {
                 integral.shifted[offset + r_i] -= gain * z_i;
                 offset += r_i + 1;
             }
-            eta_ref = &integral.shifted;
         }
+    }
+
+    /// μ at a sample of the adaptive integrator, for the record: the continuous law
+    /// from the true state (SPEC §6.7 allows nothing else), without the right-hand side.
+    fn control_at(&mut self, t: f64, y: &[f64]) -> Result<(), StageSingular> {
+        self.targets(t, y);
+        let state = &y[..self.parts.n_states()];
+        let eta_ref = match &self.integral {
+            Some(integral) => &integral.shifted[..],
+            None => self.repacked.as_deref().unwrap_or(&self.supplied),
+        };
+        self.parts
+            .control(state, eta_ref, &mut self.mu)
+            .map_err(|singularity| StageSingular {
+                t,
+                singularity,
+                state: state.to_vec(),
+            })
+    }
+}
+
+impl<L: LoopParts> OdeSystem for ClosedLoop<'_, L> {
+    type Error = StageSingular;
+
+    fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), StageSingular> {
+        let n = self.parts.n_states();
+        let (state, rest) = y.split_at(n);
+        let r = &rest[..self.n_ref];
+        self.targets(t, y);
+        let eta_ref = match &self.integral {
+            Some(integral) => &integral.shifted[..],
+            None => self.repacked.as_deref().unwrap_or(&self.supplied),
+        };
         let singular = |singularity| StageSingular {
             t,
             singularity,
@@ -515,10 +550,24 @@ impl Recorder {
     }
 }
 
+/// How a run advances from one sample to the next (SPEC §6, §6.7).
+enum Stepper {
+    /// One RK4 step of the sample interval; its first slope is the sample's.
+    Rk4(Rk4),
+    /// Adaptive steps across samples, each sample from the dense output; `slope`
+    /// is the sample's own evaluation (the first one starts the integrator).
+    Rk45 {
+        rtol: f64,
+        atol: f64,
+        slope: Vec<f64>,
+        dopri: Option<Box<Dopri5>>,
+    },
+}
+
 /// One simulation of a plant under a tracking law ([`LoopParts`]).
 pub(crate) struct Run<'a, L> {
     system: ClosedLoop<'a, L>,
-    rk4: Rk4,
+    stepper: Stepper,
     y: Vec<f64>,
     options: SimOptions,
     next: usize,
@@ -547,6 +596,19 @@ impl<'a, L: LoopParts> Run<'a, L> {
         description: &PlantDescription,
     ) -> Result<Self, ControlError> {
         let (n, p) = (parts.n_states(), parts.relative_degrees().len());
+        if options.integrator() != Integrator::Rk4 {
+            let conflict = [
+                (
+                    options.control() != ControlTiming::Continuous,
+                    "control_period",
+                ),
+                (options.noise().is_some(), "noise"),
+                (!options.limits().is_empty(), "limits"),
+            ];
+            if let Some(&(_, option)) = conflict.iter().find(|(on, _)| *on) {
+                return Err(ControlError::AdaptiveWith { option });
+            }
+        }
         let lengths = [
             ("noise", options.noise().map(|s| s.sigma.len()), n),
             (
@@ -597,7 +659,15 @@ impl<'a, L: LoopParts> Run<'a, L> {
                 parts,
                 reference,
             },
-            rk4: Rk4::new(y.len()),
+            stepper: match options.integrator() {
+                Integrator::Rk4 => Stepper::Rk4(Rk4::new(y.len())),
+                Integrator::Rk45 { rtol, atol } => Stepper::Rk45 {
+                    rtol,
+                    atol,
+                    slope: vec![0.0; y.len()],
+                    dopri: None,
+                },
+            },
             y,
             options,
             next: 0,
@@ -644,7 +714,13 @@ impl<'a, L: LoopParts> Run<'a, L> {
         }
         // 1. stage-1 control (under sampled-data control, at sampling instants
         //    only); a singular one leaves sample k unrecorded
-        if let Err(s) = self.system.rhs(t, &self.y, self.rk4.first_stage_mut()) {
+        let first = match &mut self.stepper {
+            Stepper::Rk4(rk4) => self.system.rhs(t, &self.y, rk4.first_stage_mut()),
+            // the integrator's own steps carry its slopes: a later sample needs only μ
+            Stepper::Rk45 { dopri: Some(_), .. } => self.system.control_at(t, &self.y),
+            Stepper::Rk45 { slope, .. } => self.system.rhs(t, &self.y, slope),
+        };
+        if let Err(s) = first {
             return self.stop(Status::Singular, s.message());
         }
         // 2. record sample k
@@ -656,10 +732,10 @@ impl<'a, L: LoopParts> Run<'a, L> {
         if k == last {
             return self.stop(Status::Ok, String::new());
         }
-        // 4. RK4 stages 2-4, each with its own control (or the held one)
-        let h = self.options.step_length(k);
-        if let Err(s) = self.rk4.finish_step(&mut self.system, t, h, &mut self.y) {
-            return self.stop(Status::Singular, s.message());
+        // 4. RK4 stages 2-4, each with its own control (or the held one); or
+        //    adaptive steps up to the next sample and its dense output
+        if let Err((status, message)) = self.advance_to(k) {
+            return self.stop(status, message);
         }
         // 5. divergence of X_{k+1}
         if self
@@ -676,6 +752,55 @@ impl<'a, L: LoopParts> Run<'a, L> {
             return self.stop(Status::Diverged, message);
         }
         self.next = k + 1;
+    }
+
+    /// `self.y` from sample `k` to sample `k + 1`.
+    fn advance_to(&mut self, k: usize) -> Result<(), (Status, String)> {
+        let t = self.options.sample_time(k);
+        let singular = |s: StageSingular| (Status::Singular, s.message());
+        match &mut self.stepper {
+            Stepper::Rk4(rk4) => {
+                let h = self.options.step_length(k);
+                rk4.finish_step(&mut self.system, t, h, &mut self.y)
+                    .map_err(singular)
+            }
+            Stepper::Rk45 {
+                rtol,
+                atol,
+                slope,
+                dopri,
+            } => {
+                let dopri = match dopri {
+                    Some(d) => d,
+                    None => dopri.insert(Box::new(
+                        Dopri5::new(
+                            &mut self.system,
+                            t,
+                            &self.y,
+                            slope,
+                            self.options.t_end(),
+                            *rtol,
+                            *atol,
+                        )
+                        .map_err(singular)?,
+                    )),
+                };
+                let next = self.options.sample_time(k + 1);
+                while dopri.t() < next {
+                    dopri
+                        .step(&mut self.system)
+                        .map_err(|failure| match failure {
+                            StepFailure::Stage(s) => singular(s),
+                            StepFailure::TooSmall { t } => (
+                                Status::Diverged,
+                                ControlError::StepTooSmall { t }.to_string(),
+                            ),
+                        })?;
+                }
+                dopri.dense(next, &mut self.y);
+                Ok(())
+            }
+        }
     }
 
     fn record(&mut self, t: f64, keep: bool) {

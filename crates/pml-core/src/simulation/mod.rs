@@ -1,6 +1,6 @@
-//! Closed-loop simulation (SPEC §6): fixed-step RK4 on the plant plus its
-//! reference model, μ re-evaluated at every stage, the sampling, stopping,
-//! recording and metrics of docs/conventions.md.
+//! Closed-loop simulation (SPEC §6): fixed-step RK4 (or adaptive RK45, §6.7) on
+//! the plant plus its reference model, μ re-evaluated at every stage, the
+//! sampling, stopping, recording and metrics of docs/conventions.md.
 //!
 //! [`simulate`] runs one simulation; [`Simulator`] is the same run in slices
 //! (so a caller can check for interrupts between them); [`simulate_batch`]
@@ -18,8 +18,8 @@ pub use batch::{
 };
 pub use metrics::{ErrorMetrics, Metrics};
 pub use options::{
-    ControlTiming, Disturbance, Limit, SensorNoise, SimOptions, MAX_RECORDED_SAMPLES,
-    NOISE_COMPONENTS,
+    ControlTiming, Disturbance, Integrator, Limit, SensorNoise, SimOptions, MAX_RECORDED_SAMPLES,
+    MIN_RTOL, NOISE_COMPONENTS,
 };
 
 pub(crate) use closed_loop::{control_then_rhs, LoopParts, Run, Static};

@@ -25,6 +25,7 @@ pub struct SimOptions {
     disturbance: Option<Disturbance>,
     integral: Option<Arc<[f64]>>,
     limits: Arc<[Limit]>,
+    integrator: Integrator,
 }
 
 /// An actuator limit `lo ≤ p ≤ hi` on the physical input `name` (SPEC §6.6);
@@ -124,6 +125,44 @@ pub struct SensorNoise {
     pub stream: u64,
 }
 
+/// How the closed loop is integrated between samples (SPEC §6, §6.7).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum Integrator {
+    /// Classic RK4 with the sample step `dt` (the paper's).
+    #[default]
+    Rk4,
+    /// Adaptive Dormand–Prince 5(4) (SciPy's RK45) at these tolerances; the
+    /// samples come from its dense output.
+    Rk45 {
+        /// Relative tolerance.
+        rtol: f64,
+        /// Absolute tolerance.
+        atol: f64,
+    },
+}
+
+impl Integrator {
+    /// `"rk4"` (the tolerances unused) or `"rk45"` at `rtol`, `atol`: the names of the Python API.
+    pub fn named(name: &str, rtol: f64, atol: f64) -> Result<Self, ControlError> {
+        match name {
+            "rk4" => Ok(Self::Rk4),
+            "rk45" => Ok(Self::Rk45 { rtol, atol }),
+            _ => Err(ControlError::UnknownIntegrator { name: name.into() }),
+        }
+    }
+
+    /// The name [`Integrator::named`] takes.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Rk4 => "rk4",
+            Self::Rk45 { .. } => "rk45",
+        }
+    }
+}
+
+/// The smallest relative tolerance the adaptive integrator takes: 100 machine epsilons (as SciPy).
+pub const MIN_RTOL: f64 = 100.0 * f64::EPSILON;
+
 /// When the tracking law is evaluated (SPEC §6.1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum ControlTiming {
@@ -179,6 +218,7 @@ impl SimOptions {
             disturbance: None,
             integral: None,
             limits: Arc::new([]),
+            integrator: Integrator::Rk4,
         }
         .checked()
     }
@@ -228,6 +268,34 @@ impl SimOptions {
             limits: limits.into(),
             ..self
         })
+    }
+
+    /// The integrator (SPEC §6.7): RK45 needs `MIN_RTOL ≤ rtol < 1` and a finite
+    /// `atol ≥ 0`, and the continuous law without sensor noise or limits (those are
+    /// checked when a run starts).
+    pub fn with_integrator(self, integrator: Integrator) -> Result<Self, ControlError> {
+        if let Integrator::Rk45 { rtol, atol } = integrator {
+            if !(rtol.is_finite() && (MIN_RTOL..1.0).contains(&rtol)) {
+                return Err(ControlError::InvalidParameter {
+                    name: "rtol".into(),
+                    value: rtol,
+                    requirement: "at least 100 machine epsilons (2.22e-14) and below 1",
+                });
+            }
+            if !(atol.is_finite() && atol >= 0.0) {
+                return Err(ControlError::InvalidParameter {
+                    name: "atol".into(),
+                    value: atol,
+                    requirement: "finite and >= 0",
+                });
+            }
+        }
+        Ok(Self { integrator, ..self })
+    }
+
+    /// The integrator.
+    pub fn integrator(&self) -> Integrator {
+        self.integrator
     }
 
     /// The actuator limits (empty: unlimited).

@@ -1,6 +1,7 @@
 //! Classic fixed-step fourth-order Runge–Kutta (SPEC §6), ode_solvers style:
 //! the system is a trait with an out-parameter, the stepper a struct with
-//! preallocated stage buffers, so a step allocates nothing.
+//! preallocated stage buffers, so a step allocates nothing. [`Dopri5`] is the
+//! adaptive alternative (SPEC §6.7).
 //!
 //! ```text
 //! k1 = f(t, y)
@@ -9,6 +10,10 @@
 //! k4 = f(t + h,   y + h k3)
 //! y ← y + h/6 (k1 + 2 k2 + 2 k3 + k4)
 //! ```
+
+mod dopri5;
+
+pub use dopri5::{Dopri5, StepFailure};
 
 /// A first-order system `ẏ = f(t, y)` whose evaluation may fail (e.g. a
 /// singular control law at one RK4 stage).
