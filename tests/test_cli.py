@@ -124,7 +124,21 @@ def test_run_csv_and_dt(tmp_path):
     np.testing.assert_allclose(res.t, np.arange(21) * 0.05, rtol=0, atol=1e-12)
 
 
+def test_run_with_the_adaptive_integrator(tmp_path):
+    out = tmp_path / "res.npz"
+    proc = pmlrs_cli("run", "tricycle-ellipse", "--controller", "exact", "--t-end", "1", "--integrator", "rk45",
+                     "--rtol", "1e-9", "--atol", "1e-9", "--out", out, "-q")
+    assert proc.returncode == 0, proc.stderr
+    res = pmlrs.io.load(out)
+    assert res.parameters["integrator"] == "rk45" and res.parameters["rtol"] == 1e-9
+    again = pmlrs.simulate("tricycle-ellipse", "exact", t_end=1.0, integrator="rk45", rtol=1e-9, atol=1e-9)
+    np.testing.assert_array_equal(again.state, res.state)
+
+
 BAD_ARGUMENTS = [
+    (["run", "tricycle-ellipse", "--integrator", "euler"], ["invalid choice", "euler"]),
+    (["run", "tricycle-ellipse", "--rtol", "1e-6"], ["--rtol and --atol are tolerances of --integrator rk45"]),
+    (["run", "tricycle-ellipse", "--integrator", "rk45", "--atol", "-1"], ["--atol", ">= 0"]),
     (["run", "no-such-scenario"], ["unknown scenario", "no-such-scenario", "tricycle-ellipse"]),
     (["run", "tricycle-ellipse", "--controller", "fuzzy"], ["invalid choice", "fuzzy"]),
     (["run", "tricycle-ellipse", "--dt", "0"], ["--dt", "> 0"]),

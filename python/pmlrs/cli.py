@@ -210,6 +210,8 @@ def _progress(total: int, desc: str, quiet: bool) -> Any:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     _check_scenario(args.scenario)
+    if args.integrator == "rk4" and (args.rtol is not None or args.atol is not None):
+        raise UsageError("--rtol and --atol are tolerances of --integrator rk45 (rk4 steps with --dt)")
     out = _check_output_file(args.out, RESULT_SUFFIXES, "result file") if args.out else None
     plot = _check_output_file(args.plot, PLOT_SUFFIXES, "plot file") if args.plot else None
     import pmlrs
@@ -222,7 +224,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         bar.set_postfix_str("simulating", refresh=False)
         try:
             result = pmlrs.simulate(args.scenario, controller=args.controller, dt=args.dt, t_end=args.t_end,
-                                    record_every=args.record_every)
+                                    record_every=args.record_every, integrator=args.integrator, rtol=args.rtol,
+                                    atol=args.atol)
         except (pmlrs.PmlError, pmlrs.ControlError, MemoryError) as exc:
             # raised before the run starts: the arguments do not fit together, or the recording
             # they ask for does not fit in memory
@@ -448,6 +451,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--record-every", type=_record_every, default=1, metavar="K",
                    help="record every K-th sample (and the last) for long runs; the metrics use every sample "
                         "(default: 1)")
+    p.add_argument("--integrator", default="rk4", choices=("rk4", "rk45"),
+                   help="rk4: fixed steps of dt (default, the paper's); rk45: adaptive, as SciPy's RK45, "
+                        "samples every dt (SPEC §6.7)")
+    p.add_argument("--rtol", type=_positive_float, default=None, metavar="R",
+                   help="rk45's relative tolerance (default 1e-8)")
+    p.add_argument("--atol", type=_nonnegative_float, default=None, metavar="A",
+                   help="rk45's absolute tolerance (default 1e-8)")
     p.add_argument("--out", "-o", default=None, metavar="FILE",
                    help="save the result to FILE.npz or FILE.csv (read back with pmlrs.load)")
     p.add_argument("--plot", default=None, metavar="FILE",
