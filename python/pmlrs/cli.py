@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from pmlrs.controller import VARIANTS
+from pmlrs.simulation import DEFAULT_ATOL, DEFAULT_RTOL
 
 __all__ = ["main", "build_parser"]
 
@@ -455,9 +456,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="rk4: fixed steps of dt (default, the paper's); rk45: adaptive, as SciPy's RK45, "
                         "samples every dt (SPEC §6.7)")
     p.add_argument("--rtol", type=_positive_float, default=None, metavar="R",
-                   help="rk45's relative tolerance (default 1e-8)")
+                   help=f"rk45's relative tolerance (default {DEFAULT_RTOL:g})")
     p.add_argument("--atol", type=_nonnegative_float, default=None, metavar="A",
-                   help="rk45's absolute tolerance (default 1e-8)")
+                   help=f"rk45's absolute tolerance (default {DEFAULT_ATOL:g})")
     p.add_argument("--out", "-o", default=None, metavar="FILE",
                    help="save the result to FILE.npz or FILE.csv (read back with pmlrs.load)")
     p.add_argument("--plot", default=None, metavar="FILE",
