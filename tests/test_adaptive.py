@@ -3,6 +3,8 @@ closed loop, its accuracy against a fine RK4 run, and the options it refuses."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -62,9 +64,30 @@ def test_rk45_stops_as_rk4_does():
     assert abs(runs[0].t[-1] - runs[1].t[-1]) <= 0.05 and "singular" in runs[1].message
 
 
+def test_a_scenario_carries_its_integrator_and_a_sweep_varies_it():
+    base = pmlrs.Scenario.named("tricycle-ellipse")
+    sc = dataclasses.replace(base, integrator="rk45", rtol=1e-9, t_end=2.0)
+    assert (sc.rtol, sc.atol) == (1e-9, pmlrs.simulation.DEFAULT_ATOL)
+    by_scenario = pmlrs.simulate(sc, "exact")
+    by_argument = pmlrs.simulate(base, "exact", t_end=2.0, integrator="rk45", rtol=1e-9)
+    assert np.array_equal(by_scenario.state, by_argument.state) and by_scenario.parameters["integrator"] == "rk45"
+    assert pmlrs.simulate(sc, "exact", integrator="rk4").parameters["integrator"] == "rk4"
+    with pytest.raises(pmlrs.ControlError, match="cannot run with control_period"):
+        dataclasses.replace(base, integrator="rk45", control_period=0.02)
+    with pytest.raises(TypeError, match="rtol and atol are tolerances"):
+        dataclasses.replace(base, rtol=1e-6)
+    ds = pmlrs.sweep("tricycle-ellipse", variants=["exact"], grid={"integrator": ["rk4", "rk45"]},
+                     fixed={"t_end": 2.0})
+    for integrator in ("rk4", "rk45"):
+        res = pmlrs.simulate("tricycle-ellipse", "exact", t_end=2.0, integrator=integrator)
+        assert ds.sel(integrator=integrator)["settled_error"].item() == res.metrics["settled_error"]
+    with pytest.raises(pmlrs.ControlError, match=r"must be an integrator, one of \['rk4', 'rk45'\]"):
+        pmlrs.sweep("tricycle-ellipse", grid={"integrator": ["euler"]}, fixed={"t_end": 1.0})
+
+
 @pytest.mark.parametrize("kwargs, kind, match", [
     ({"integrator": "rk23"}, pmlrs.ControlError, r"integrator must be 'rk4' or 'rk45', got \"rk23\""),
-    ({"integrator": 45}, TypeError, r"integrator must be 'rk4' or 'rk45', got 45"),
+    ({"integrator": 45}, TypeError, r"integrator must be one of \['rk4', 'rk45'\], got 45"),
     ({"rtol": 1e-6}, TypeError, r"rtol and atol are tolerances of integrator='rk45'"),
     ({"integrator": "rk45", "rtol": 0.0}, pmlrs.ControlError, r"rtol must be at least 100 machine epsilons"),
     ({"integrator": "rk45", "rtol": 1e-20}, pmlrs.ControlError, r"rtol must be at least 100 machine epsilons"),

@@ -145,7 +145,8 @@ def _constraint_data(points: NDArray[np.float64], h: NDArray[np.float64], n: int
     values = np.empty((2 * segments, points.shape[1]))
     values[0::2], values[1::2] = points[:-1], points[1:]
     continuity = np.zeros(((n - 1) * (segments - 1), points.shape[1]))
-    ends = [start[: n - 1] * h[0] ** power / factorials, end[: n - 1] * h[-1] ** power / factorials]
+    with np.errstate(over="ignore", invalid="ignore"):  # extreme durations: _solve's finiteness check names them
+        ends = [start[: n - 1] * h[0] ** power / factorials, end[: n - 1] * h[-1] ** power / factorials]
     return np.vstack([values, continuity, *ends])
 
 

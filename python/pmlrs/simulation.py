@@ -111,6 +111,12 @@ class Scenario:
         sees each input clipped to its bounds; a compensator state that drives
         one (the quadrotor's thrust ``u1 = zeta``, the tricycle's speed) is
         clipped and its chain stops integrating further out.
+    integrator : {"rk4", "rk45"}, default "rk4"
+        RK4 with step ``dt`` (the paper's), or adaptive Dormand–Prince 5(4) as
+        SciPy's RK45 with the samples every ``dt`` from its dense output (SPEC §6.7;
+        the continuous law only: no ``control_period``, ``noise`` or ``limits``).
+    rtol, atol : float, optional
+        The tolerances of ``"rk45"`` (default ``DEFAULT_RTOL``, ``DEFAULT_ATOL``: 1e-8).
 
     Raises
     ------
@@ -136,6 +142,9 @@ class Scenario:
     disturbance: Any = None
     integral_action: Any = False
     limits: Mapping[str, Any] | None = None
+    integrator: str = "rk4"
+    rtol: float | None = None
+    atol: float | None = None
 
     if TYPE_CHECKING:
         # What the constructor accepts; __post_init__ converts plant and initial_state
@@ -157,6 +166,9 @@ class Scenario:
             disturbance: Any = None,
             integral_action: Any = False,
             limits: Mapping[str, Any] | None = None,
+            integrator: str = "rk4",
+            rtol: float | None = None,
+            atol: float | None = None,
         ) -> None: ...
 
     def __post_init__(self) -> None:
@@ -193,6 +205,16 @@ class Scenario:
         if self.limits is not None:
             _core.check_options(self.dt, self.t_end, 1, limits=_limit_specs(self.limits), plant=self.plant)
             object.__setattr__(self, "limits", dict(self.limits))
+        stepper = _integrator(self.integrator, self.rtol, self.atol)
+        if stepper is not None:  # the tolerances, and the options the adaptive integrator refuses
+            _core.check_options(
+                self.dt, self.t_end, 1, self.control_period, self.control_delay,
+                None if self.noise is None else _noise_vector(self.plant, self.noise),
+                None if self.noise is None else _seed(self.seed), None,
+                None if self.limits is None else _limit_specs(self.limits), self.plant, stepper,
+            )
+            object.__setattr__(self, "rtol", stepper[1])
+            object.__setattr__(self, "atol", stepper[2])
 
     @classmethod
     def named(cls, name: str) -> Scenario:
@@ -653,6 +675,8 @@ def _bounds(scenario: Scenario, limits: Mapping[str, Any] | None) -> list[tuple[
     return None if limits is None else _limit_specs(limits)
 
 
+#: The integrators a run may use (SPEC §6, §6.7).
+INTEGRATORS = ("rk4", "rk45")
 #: The adaptive integrator's default tolerances: its samples then stay within ~1e-8 of the exact
 #: solution, about as close as RK4 at the scenarios' own steps (SPEC §6.7).
 DEFAULT_RTOL = 1e-8
@@ -662,13 +686,22 @@ DEFAULT_ATOL = 1e-8
 def _integrator(integrator: object, rtol: object, atol: object) -> tuple[str, float, float] | None:
     """The integrator for the core (SPEC §6.7): ``None`` for the default RK4; the core checks the rest."""
     if not isinstance(integrator, str):
-        raise TypeError(f"integrator must be 'rk4' or 'rk45', got {integrator!r}")
+        raise TypeError(f"integrator must be one of {list(INTEGRATORS)}, got {integrator!r}")
     if integrator == "rk4":
         if rtol is not None or atol is not None:
             raise TypeError("rtol and atol are tolerances of integrator='rk45'; RK4 steps with dt")
         return None
     return (integrator, DEFAULT_RTOL if rtol is None else real("rtol", rtol),
             DEFAULT_ATOL if atol is None else real("atol", atol))
+
+
+def _stepper(scenario: Scenario, integrator: object, rtol: object, atol: object) -> tuple[str, float, float] | None:
+    """The integrator of a run: the arguments, else the scenario's (SPEC §6.7)."""
+    if integrator is None:
+        integrator = scenario.integrator
+        rtol = scenario.rtol if rtol is None else rtol
+        atol = scenario.atol if atol is None else atol
+    return _integrator(integrator, rtol, atol)
 
 
 def _states(value: ArrayLike, plant: _core.Plant) -> NDArray[np.float64]:
@@ -701,7 +734,7 @@ def simulate(
     disturbance: Any = None,
     integral_action: Any = None,
     limits: Mapping[str, Any] | None = None,
-    integrator: str = "rk4",
+    integrator: str | None = None,
     rtol: float | None = None,
     atol: float | None = None,
 ) -> SimResult:
@@ -738,13 +771,14 @@ def simulate(
     limits : mapping, optional
         Actuator limits, as for :class:`Scenario` (the scenario's when ``None``);
         ``res.saturated`` reports how often each was active.
-    integrator : {"rk4", "rk45"}, default "rk4"
+    integrator : {"rk4", "rk45"}, optional
         ``"rk4"``: classic RK4 with step ``dt`` (the paper's). ``"rk45"``: adaptive
         Dormand–Prince 5(4), SciPy's ``solve_ivp(method="RK45")`` step for step, the
         samples every ``dt`` from its dense output (SPEC §6.7); it needs the continuous
-        law without sensor noise or limits.
+        law without sensor noise or limits. The scenario's when ``None``.
     rtol, atol : float, optional
-        The tolerances of ``"rk45"`` (default ``DEFAULT_RTOL``, ``DEFAULT_ATOL``: 1e-8).
+        The tolerances of ``"rk45"``; the scenario's when ``None`` (by default
+        ``DEFAULT_RTOL``, ``DEFAULT_ATOL``: 1e-8).
 
     Returns
     -------
@@ -775,7 +809,7 @@ def simulate(
     disturbance = sc.disturbance if disturbance is None else disturbance
     spec = None if disturbance is None else _disturbance_spec(sc.plant, disturbance)
     bounds = _bounds(sc, limits)
-    stepper = _integrator(integrator, rtol, atol)
+    stepper = _stepper(sc, integrator, rtol, atol)
     raw = _core.simulate(
         sc.plant, ctrl._core, sc.reference, x0, dt, t_end, record_every, period, delay, sigma, seed, spec, integral,
         bounds, stepper,
@@ -808,7 +842,7 @@ def simulate_batch(
     integral_action: Any = None,
     limits: Mapping[str, Any] | None = None,
     noise_streams: Sequence[int] | None = None,
-    integrator: str = "rk4",
+    integrator: str | None = None,
     rtol: float | None = None,
     atol: float | None = None,
 ) -> list[SimResult]:
@@ -896,7 +930,7 @@ def simulate_batch(
     disturbance = sc.disturbance if disturbance is None else disturbance
     spec = None if disturbance is None else _disturbance_spec(sc.plant, disturbance)
     bounds = _bounds(sc, limits)
-    stepper = _integrator(integrator, rtol, atol)
+    stepper = _stepper(sc, integrator, rtol, atol)
     raws = _core.simulate_batch(
         jobs, dt, t_end, record_every, threads, template.variant, template._grids, template.gains, period, delay,
         sigma, seed, spec, integral, bounds, _noise_streams(noise_streams, count), stepper,

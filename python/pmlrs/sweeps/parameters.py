@@ -22,6 +22,7 @@ import numpy as np
 
 from pmlrs import _core
 from pmlrs.controller import VARIANTS
+from pmlrs.simulation import INTEGRATORS
 
 __all__ = ["Parameter", "PARAMETERS", "resolve", "names"]
 
@@ -97,6 +98,11 @@ def _variant(value: Any, where: str) -> None:
         raise _core.ControlError(f"{where} must be a controller variant, one of {list(VARIANTS)}; got {value!r}")
 
 
+def _integrator(value: Any, where: str) -> None:
+    if value not in INTEGRATORS:
+        raise _core.ControlError(f"{where} must be an integrator, one of {list(INTEGRATORS)}; got {value!r}")
+
+
 def _coordinates(plant: Any) -> list[str]:
     return list(plant.pml_coordinates)
 
@@ -111,6 +117,9 @@ PARAMETERS: tuple[Parameter, ...] = (
     Parameter("control_delay", "group", "int", "computation delay in control periods (SPEC §6.1)",
               check=_at_least(0)),
     Parameter("integral_action", "group", "bool", "integral action with Q = I, R = 1 (SPEC §6.5)"),
+    Parameter("integrator", "group", "str", "the integrator, rk4 or rk45 (SPEC §6.7)", check=_integrator),
+    Parameter("rtol", "group", "real", "rk45's relative tolerance (SPEC §6.7)", check=_above(0.0)),
+    Parameter("atol", "group", "real", "rk45's absolute tolerance (SPEC §6.7)", check=_at_least(0.0)),
     Parameter("noise_seed", "group", "int", "the sensor-noise generator's seed (SPEC §6.3)", check=_at_least(0)),
     Parameter("noise", "group", "real", "σ of the sensor noise on a state (SPEC §6.3)",
               members=lambda p: list(p.state_names), check=_at_least(0.0)),

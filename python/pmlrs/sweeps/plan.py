@@ -186,7 +186,7 @@ def _group_scenario(base: Scenario, group: Mapping[str, Any], believed: Mapping[
     """``base`` with a group's options set, checked by the core as the Scenario is built, and the
     group's PML grids (``None``: the plant's defaults)."""
     changes: dict[str, Any] = {k: group[k] for k in ("dt", "t_end", "control_period", "control_delay",
-                                                     "integral_action") if k in group}
+                                                     "integral_action", "integrator", "rtol", "atol") if k in group}
     noise = dict(base.noise or {})
     noise.update({k.partition(".")[2]: v for k, v in group.items() if k.startswith("noise.")})
     limits = {k: (-float(v), float(v)) if isinstance(v, numbers.Real) else (float(v[0]), float(v[1]))

@@ -596,18 +596,8 @@ impl<'a, L: LoopParts> Run<'a, L> {
         description: &PlantDescription,
     ) -> Result<Self, ControlError> {
         let (n, p) = (parts.n_states(), parts.relative_degrees().len());
-        if options.integrator() != Integrator::Rk4 {
-            let conflict = [
-                (
-                    options.control() != ControlTiming::Continuous,
-                    "control_period",
-                ),
-                (options.noise().is_some(), "noise"),
-                (!options.limits().is_empty(), "limits"),
-            ];
-            if let Some(&(_, option)) = conflict.iter().find(|(on, _)| *on) {
-                return Err(ControlError::AdaptiveWith { option });
-            }
+        if let Some(option) = options.adaptive_conflict() {
+            return Err(ControlError::AdaptiveWith { option });
         }
         let lengths = [
             ("noise", options.noise().map(|s| s.sigma.len()), n),

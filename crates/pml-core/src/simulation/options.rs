@@ -270,10 +270,14 @@ impl SimOptions {
         })
     }
 
-    /// The integrator (SPEC §6.7): RK45 needs `MIN_RTOL ≤ rtol < 1` and a finite
-    /// `atol ≥ 0`, and the continuous law without sensor noise or limits (those are
-    /// checked when a run starts).
+    /// The integrator (SPEC §6.7): RK45 needs `MIN_RTOL ≤ rtol < 1`, a finite
+    /// `atol ≥ 0`, and the continuous law without sensor noise or limits (checked
+    /// here against the options set so far, and again when a run starts).
     pub fn with_integrator(self, integrator: Integrator) -> Result<Self, ControlError> {
+        let me = Self { integrator, ..self };
+        if let Some(option) = me.adaptive_conflict() {
+            return Err(ControlError::AdaptiveWith { option });
+        }
         if let Integrator::Rk45 { rtol, atol } = integrator {
             if !(rtol.is_finite() && (MIN_RTOL..1.0).contains(&rtol)) {
                 return Err(ControlError::InvalidParameter {
@@ -290,7 +294,22 @@ impl SimOptions {
                 });
             }
         }
-        Ok(Self { integrator, ..self })
+        Ok(me)
+    }
+
+    /// The option the adaptive integrator cannot run with, if it is chosen and one is set:
+    /// sampled-data control, sensor noise or actuator limits (SPEC §6.7).
+    pub fn adaptive_conflict(&self) -> Option<&'static str> {
+        if self.integrator == Integrator::Rk4 {
+            return None;
+        }
+        [
+            (self.control != ControlTiming::Continuous, "control_period"),
+            (self.noise.is_some(), "noise"),
+            (!self.limits.is_empty(), "limits"),
+        ]
+        .into_iter()
+        .find_map(|(on, option)| on.then_some(option))
     }
 
     /// The integrator.
