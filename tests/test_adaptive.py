@@ -7,6 +7,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from capped import run_capped
 
 import pmlrs
 from pmlrs.numpy_reference.scenarios import SCENARIOS
@@ -83,6 +84,16 @@ def test_a_scenario_carries_its_integrator_and_a_sweep_varies_it():
         assert ds.sel(integrator=integrator)["settled_error"].item() == res.metrics["settled_error"]
     with pytest.raises(pmlrs.ControlError, match=r"must be an integrator, one of \['rk4', 'rk45'\]"):
         pmlrs.sweep("tricycle-ellipse", grid={"integrator": ["euler"]}, fixed={"t_end": 1.0})
+
+
+def test_a_last_sample_rounded_past_t_end_ends_the_run():
+    # 3 · 0.1 = 0.30000000000000004 > t_end = 0.3: the integrator's bound is the last sample's time
+    # (bounded at t_end, it once stepped with h = 0 for ever); run in a timed child process
+    result = run_capped("""
+res = pmlrs.simulate("tricycle-ellipse", "exact", dt=0.1, t_end=0.3, integrator="rk45")
+assert res.ok and res.t.tolist() == [0.0, 0.1, 0.2, 3 * 0.1], res.t
+""", headroom=2 << 30, timeout=60)
+    assert result == "RESULT ok", result
 
 
 @pytest.mark.parametrize("kwargs, kind, match", [

@@ -219,8 +219,12 @@ impl Dopri5 {
         &self.y
     }
 
-    /// One accepted step (retrying shorter ones as the error control asks), not past `t_bound`.
+    /// One accepted step (retrying shorter ones as the error control asks), not past `t_bound`;
+    /// at `t_bound` there is none to take, and the call is refused as a step too small.
     pub fn step<S: OdeSystem>(&mut self, system: &mut S) -> Result<(), StepFailure<S::Error>> {
+        if self.t >= self.t_bound {
+            return Err(StepFailure::TooSmall { t: self.t });
+        }
         if self.steps > 0 {
             // first same as last: the last step's final slope is this one's first
             let (first, rest) = self.k.split_at_mut(6);
@@ -393,6 +397,8 @@ mod tests {
             }
         }
         assert_eq!(d.t(), 5.0);
+        // at the bound a further step is refused, not taken with h = 0 (a caller's loop would spin)
+        assert_eq!(d.step(&mut f), Err(StepFailure::TooSmall { t: 5.0 }));
     }
 
     #[test]

@@ -768,7 +768,8 @@ impl<'a, L: LoopParts> Run<'a, L> {
                             t,
                             &self.y,
                             slope,
-                            self.options.t_end(),
+                            // the last sample's time, which rounding may put past t_end
+                            self.options.sample_time(self.options.sample_count() - 1),
                             *rtol,
                             *atol,
                         )
