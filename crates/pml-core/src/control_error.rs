@@ -32,6 +32,12 @@ pub enum ControlError {
     /// An integrator name other than `"rk4"` and `"rk45"`.
     #[error("integrator must be 'rk4' or 'rk45', got {name:?}")]
     UnknownIntegrator { name: String },
+    /// The adaptive integrator needed too many steps between two samples (SPEC §6.7).
+    #[error(
+        "the adaptive integrator took {steps} steps between two samples by t={} (the closed loop is stiff there, or rtol/atol too tight)",
+        python_float(*.t)
+    )]
+    TooManySteps { steps: usize, t: f64 },
     /// The adaptive integrator's step fell below the spacing of floats at `t` (SPEC §6.7).
     #[error("the adaptive step size fell below 10 float spacings at t={}", python_float(*.t))]
     StepTooSmall { t: f64 },

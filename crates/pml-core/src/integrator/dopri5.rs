@@ -110,6 +110,13 @@ pub enum StepFailure<E> {
         /// Where.
         t: f64,
     },
+    /// [`Dopri5::advance_to`] took its `steps` allowed and had reached only `t`.
+    TooMany {
+        /// The steps taken.
+        steps: usize,
+        /// Where they ended.
+        t: f64,
+    },
 }
 
 /// The integrator's state: the last accepted step `[t_old, t]`, its slopes for
@@ -298,6 +305,25 @@ impl Dopri5 {
         })))
     }
 
+    /// Steps until the last accepted one reaches `target` (at most `t_bound`), at most
+    /// `max_steps` of them; returns how many it took.
+    pub fn advance_to<S: OdeSystem>(
+        &mut self,
+        system: &mut S,
+        target: f64,
+        max_steps: usize,
+    ) -> Result<usize, StepFailure<S::Error>> {
+        let mut steps = 0;
+        while self.t < target {
+            if steps == max_steps {
+                return Err(StepFailure::TooMany { steps, t: self.t });
+            }
+            self.step(system)?;
+            steps += 1;
+        }
+        Ok(steps)
+    }
+
     /// The dense output at `t` in the last accepted step `[t_old, t]` into `out`:
     /// `y_old + h Q (x, x², x³, x⁴)` with `x = (t − t_old)/h`, as SciPy evaluates it.
     pub fn dense(&self, t: f64, out: &mut [f64]) {
@@ -355,9 +381,7 @@ mod tests {
         let mut out = vec![];
         let mut y = [0.0; 2];
         for &t in samples {
-            while d.t() < t {
-                d.step(&mut f).unwrap();
-            }
+            d.advance_to(&mut f, t, usize::MAX).unwrap();
             d.dense(t, &mut y);
             out.push(y[0]);
         }
@@ -399,6 +423,21 @@ mod tests {
         assert_eq!(d.t(), 5.0);
         // at the bound a further step is refused, not taken with h = 0 (a caller's loop would spin)
         assert_eq!(d.step(&mut f), Err(StepFailure::TooSmall { t: 5.0 }));
+    }
+
+    #[test]
+    fn a_stiff_system_exhausts_its_steps_instead_of_running_on() {
+        // y' = -1e9 y: stability alone holds RK45 to steps of ~3e-9
+        let mut stiff = |_t: f64, y: &[f64], dy: &mut [f64]| -> Result<(), Infallible> {
+            dy[0] = -1e9 * y[0];
+            Ok(())
+        };
+        let mut d = Dopri5::new(&mut stiff, 0.0, &[1.0], &[-1e9], 1.0, 1e-6, 1e-9).unwrap();
+        let failure = d.advance_to(&mut stiff, 1e-2, 1000).unwrap_err();
+        assert!(
+            matches!(failure, StepFailure::TooMany { steps: 1000, t } if t < 1e-4),
+            "{failure:?}"
+        );
     }
 
     #[test]

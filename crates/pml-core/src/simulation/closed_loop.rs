@@ -550,6 +550,10 @@ impl Recorder {
     }
 }
 
+/// Adaptive steps allowed between two samples: beyond, the run ends as diverged
+/// (a stiff loop or a tolerance too tight would otherwise run on for hours).
+pub(crate) const MAX_STEPS_PER_SAMPLE: usize = 100_000;
+
 /// How a run advances from one sample to the next (SPEC §6, §6.7).
 enum Stepper {
     /// One RK4 step of the sample interval; its first slope is the sample's.
@@ -673,18 +677,31 @@ impl<'a, L: LoopParts> Run<'a, L> {
     }
 
     /// Runs at most `max_samples` samples; true once the run has ended.
+    ///
+    /// An adaptive run counts each of its integrator steps as a sample, so a slice's
+    /// time stays bounded however small the steps become.
     pub(crate) fn advance(&mut self, max_samples: usize) -> bool {
-        for _ in 0..max_samples {
-            if self.outcome.is_some() {
-                break;
-            }
-            self.sample();
+        let mut work = 0;
+        while work < max_samples && self.outcome.is_none() {
+            work += 1 + self.sample();
         }
         self.outcome.is_some()
     }
 
-    /// The loop body of docs/conventions.md for sample `k = self.next`.
-    fn sample(&mut self) {
+    /// The loop body of docs/conventions.md for sample `k = self.next`; returns the
+    /// adaptive integrator's steps taken (0 for RK4).
+    fn sample(&mut self) -> usize {
+        match self.try_sample() {
+            Ok(steps) => steps,
+            Err((status, message)) => {
+                self.stop(status, message);
+                0
+            }
+        }
+    }
+
+    /// [`Run::sample`], a stop (the last sample's `Ok` included) as the error.
+    fn try_sample(&mut self) -> Result<usize, (Status, String)> {
         let k = self.next;
         let t = self.options.sample_time(k);
         let last = self.options.sample_count() - 1;
@@ -710,9 +727,7 @@ impl<'a, L: LoopParts> Run<'a, L> {
             Stepper::Rk45 { dopri: Some(_), .. } => self.system.control_at(t, &self.y),
             Stepper::Rk45 { slope, .. } => self.system.rhs(t, &self.y, slope),
         };
-        if let Err(s) = first {
-            return self.stop(Status::Singular, s.message());
-        }
+        first.map_err(|s| (Status::Singular, s.message()))?;
         // 2. record sample k
         self.record(
             t,
@@ -720,13 +735,11 @@ impl<'a, L: LoopParts> Run<'a, L> {
         );
         // 3. the last sample
         if k == last {
-            return self.stop(Status::Ok, String::new());
+            return Err((Status::Ok, String::new()));
         }
         // 4. RK4 stages 2-4, each with its own control (or the held one); or
         //    adaptive steps up to the next sample and its dense output
-        if let Err((status, message)) = self.advance_to(k) {
-            return self.stop(status, message);
-        }
+        let steps = self.advance_to(k)?;
         // 5. divergence of X_{k+1}
         if self
             .y
@@ -739,20 +752,23 @@ impl<'a, L: LoopParts> Run<'a, L> {
                 crate::python_float(t_next),
                 python_list(&self.y[..self.system.parts.n_states()])
             );
-            return self.stop(Status::Diverged, message);
+            return Err((Status::Diverged, message));
         }
         self.next = k + 1;
+        Ok(steps)
     }
 
-    /// `self.y` from sample `k` to sample `k + 1`.
-    fn advance_to(&mut self, k: usize) -> Result<(), (Status, String)> {
+    /// `self.y` from sample `k` to sample `k + 1`; returns the adaptive integrator's
+    /// steps (at most [`MAX_STEPS_PER_SAMPLE`]; 0 for RK4).
+    fn advance_to(&mut self, k: usize) -> Result<usize, (Status, String)> {
         let t = self.options.sample_time(k);
         let singular = |s: StageSingular| (Status::Singular, s.message());
         match &mut self.stepper {
             Stepper::Rk4(rk4) => {
                 let h = self.options.step_length(k);
                 rk4.finish_step(&mut self.system, t, h, &mut self.y)
-                    .map_err(singular)
+                    .map_err(singular)?;
+                Ok(0)
             }
             Stepper::Rk45 {
                 rtol,
@@ -777,19 +793,21 @@ impl<'a, L: LoopParts> Run<'a, L> {
                     )),
                 };
                 let next = self.options.sample_time(k + 1);
-                while dopri.t() < next {
-                    dopri
-                        .step(&mut self.system)
-                        .map_err(|failure| match failure {
-                            StepFailure::Stage(s) => singular(s),
-                            StepFailure::TooSmall { t } => (
-                                Status::Diverged,
-                                ControlError::StepTooSmall { t }.to_string(),
-                            ),
-                        })?;
-                }
+                let steps = dopri
+                    .advance_to(&mut self.system, next, MAX_STEPS_PER_SAMPLE)
+                    .map_err(|failure| match failure {
+                        StepFailure::Stage(s) => singular(s),
+                        StepFailure::TooSmall { t } => (
+                            Status::Diverged,
+                            ControlError::StepTooSmall { t }.to_string(),
+                        ),
+                        StepFailure::TooMany { steps, t } => (
+                            Status::Diverged,
+                            ControlError::TooManySteps { steps, t }.to_string(),
+                        ),
+                    })?;
                 dopri.dense(next, &mut self.y);
-                Ok(())
+                Ok(steps)
             }
         }
     }
