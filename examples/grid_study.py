@@ -6,8 +6,9 @@ The tricycle's PML controller models cos θ, sin θ and tan(M tanh w) on a grid 
 runs two references — ``tricycle-ellipse`` and ``tricycle-chaotic`` — and reports
 ``settled_error``, the largest position error over the second half of the run
 (after the start transient, which all controllers share). The exact controller's
-error is the floor (~1e-9 m). Then the same vertex budgets, placed by
-``pmlrs.grids.place`` where the ellipse's trajectories go (docs/spec.md §1.7).
+error is the floor (~1e-9 m). Then the same numbers of vertices, n², placed by
+``pmlrs.grids.place`` where the ellipse's trajectories go and split across the two
+axes (docs/spec.md §1.7).
 
 Writes ``grid_study.png`` (log-log error against vertices per axis) into
 ``--out``. Runs in about 3 s.
@@ -65,11 +66,12 @@ def main(out: Path) -> None:
     order = -np.log(uniform["tricycle-ellipse"][k49] / uniform["tricycle-ellipse"][k9]) / np.log(49 / 9)
     print(f"uniform grids, error ~ n^-p from 9 to 49 vertices on the ellipse: p = {order:.1f}")
 
-    # --- Placed grids: the same budgets, where the ellipse's trajectories go ----
+    # --- Placed grids: n² vertices, where the ellipse's trajectories go --------
     placed: dict[str, list[float]] = {s: [] for s in SCENARIOS}
     budgets = VERTICES[1:]
     for n in budgets:
-        grids = pmlrs.grids.place(plant, n, scenarios=["tricycle-ellipse"])
+        # total=: at most n * n vertices in all, split across θ and w as the error asks
+        grids = pmlrs.grids.place(plant, total=n * n, scenarios=["tricycle-ellipse"])
         for s in SCENARIOS:
             placed[s].append(settled(grids, s))
 
@@ -77,18 +79,21 @@ def main(out: Path) -> None:
     for i, n in enumerate(budgets, start=1):
         print(f"{n:8d} | {uniform[SCENARIOS[0]][i]:16.3g} {uniform[SCENARIOS[1]][i]:8.3g} | "
               f"{placed[SCENARIOS[0]][i - 1]:15.3g} {placed[SCENARIOS[1]][i - 1]:8.3g}")
-    # Placed for the ellipse, 13 vertices per axis give 0.12 m on the ellipse where the
-    # uniform grid gives 0.18 m — but 0.089 m instead of 0.062 m on the chaotic
-    # reference it was not placed for: placement pays where the trajectories are known.
-    # (`pmlrs study design` compares placed, refined and uniform grids in full.)
+    # At 13² = 169 vertices the split is 42 θ × 4 w (w's vertices: the range's ends and the
+    # ellipse's extremes of w): 0.016 m on the ellipse where uniform 13 × 13 gives 0.18 m, and
+    # 0.012 m instead of 0.062 m on the chaotic reference it was not placed for. From 17²
+    # on, the chaotic error stays at 0.012 m: that reference's w leaves the range the ellipse
+    # visits, into one wide cell, and uniform grids overtake it by 33². Placement pays where
+    # the trajectories are known. (`pmlrs study design` compares placed, balanced, refined
+    # and uniform grids in full.)
 
     fig, ax = plt.subplots(figsize=(6.4, 4.6), layout="constrained")
     for s, color in zip(SCENARIOS, ("C0", "C1")):
         ax.loglog(VERTICES, uniform[s], "o-", color=color, label=f"{s}, uniform")
-        ax.loglog(budgets, placed[s], "s--", color=color, label=f"{s}, placed for the ellipse")
+        ax.loglog(budgets, placed[s], "s--", color=color, label=f"{s}, n² placed for the ellipse")
     ax.set_xticks(VERTICES, [str(n) for n in VERTICES])
     ax.set_xticks([], minor=True)
-    ax.set_xlabel("vertices per axis")
+    ax.set_xlabel("vertices per axis (placed: n² in all)")
     ax.set_ylabel("settled_error [m]")
     ax.set_title("PML controller: error after the transient against grid size")
     ax.grid(True, which="both", alpha=0.3)
