@@ -37,7 +37,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from pmlrs.controller import VARIANTS
-from pmlrs.simulation import DEFAULT_ATOL, DEFAULT_RTOL
+from pmlrs.simulation import DEFAULT_ATOL, DEFAULT_RTOL, INTEGRATORS
 
 __all__ = ["main", "build_parser"]
 
@@ -452,7 +452,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--record-every", type=_record_every, default=1, metavar="K",
                    help="record every K-th sample (and the last) for long runs; the metrics use every sample "
                         "(default: 1)")
-    p.add_argument("--integrator", default="rk4", choices=("rk4", "rk45"),
+    p.add_argument("--integrator", default="rk4", choices=INTEGRATORS,
                    help="rk4: fixed steps of dt (default, the paper's); rk45: adaptive, as SciPy's RK45, "
                         "samples every dt (SPEC §6.7)")
     p.add_argument("--rtol", type=_positive_float, default=None, metavar="R",

@@ -122,6 +122,18 @@ def _place(functions: Sequence[Function], ranges: Mapping[str, tuple[float, floa
     return {n: _vertices(edges[n], rho[n], counts[n]) for n in names}
 
 
+def _tuning(floor: object, coverage: object, norm: object) -> tuple[float, float]:
+    """``floor`` and ``coverage`` checked, the norm's default coverage for ``None``."""
+    if not (isinstance(floor, numbers.Real) and math.isfinite(floor) and floor > 0):
+        raise _core.ControlError(f"floor must be a finite number > 0, got {floor!r}")
+    if norm not in NORMS:
+        raise _core.ControlError(f"norm must be one of {list(NORMS)}, got {norm!r}")
+    coverage = DEFAULT_COVERAGE[norm] if coverage is None else coverage
+    if not (isinstance(coverage, numbers.Real) and 0 <= coverage <= 1):
+        raise _core.ControlError(f"coverage must be a number in [0, 1], got {coverage!r}")
+    return float(floor), float(coverage)
+
+
 def _inside(samples: NDArray[np.float64], ranges: Mapping[str, tuple[float, float]],
             periodic: Mapping[str, bool]) -> NDArray[np.float64]:
     """The occupancy samples, angles wrapped into their period, without the rows outside the box
@@ -207,18 +219,12 @@ def place(
         its range, a period that is not the range's span, an unknown norm, no occupancy sample
         inside the ranges.
     """
-    if not (isinstance(floor, numbers.Real) and math.isfinite(floor) and floor > 0):
-        raise _core.ControlError(f"floor must be a finite number > 0, got {floor!r}")
-    if norm not in NORMS:
-        raise _core.ControlError(f"norm must be one of {list(NORMS)}, got {norm!r}")
-    coverage = DEFAULT_COVERAGE[norm] if coverage is None else coverage
-    if not (isinstance(coverage, numbers.Real) and 0 <= coverage <= 1):
-        raise _core.ControlError(f"coverage must be a number in [0, 1], got {coverage!r}")
+    floor, coverage = _tuning(floor, coverage, norm)
     if _is_plant(f):
         if weights is not None or boundary is not None:
             raise TypeError("a plant's grids take their boundary from the plant and their weights from scenarios=")
-        return _place_plant(f, ranges if budget is None else budget, total, scenarios, float(floor),
-                            float(coverage), ranges is not None and budget is not None, norm)
+        return _place_plant(f, ranges if budget is None else budget, total, scenarios, floor, coverage,
+                            ranges is not None and budget is not None, norm)
     if scenarios is not None:
         raise TypeError("scenarios= is for a plant; for a function pass weights= (sample points)")
     if not callable(f):

@@ -17,12 +17,12 @@ from pmlrs._validate import real_array
 from pmlrs.grids._density import DEFAULT_FLOOR
 from pmlrs.grids._support import _Support
 from pmlrs.grids.placement import (
-    DEFAULT_COVERAGE,
     _budgets,
     _coordinates,
     _inside,
     _is_plant,
     _occupancy,
+    _tuning,
     plant_functions,
 )
 
@@ -165,20 +165,14 @@ def balance(
     """
     if not _is_plant(plant):
         raise TypeError(f"plant must be a plant, got {type(plant).__name__}")
-    if not scenarios:
-        raise _core.ControlError("scenarios must name at least one training scenario")
-    coverage = DEFAULT_COVERAGE["max"] if coverage is None else coverage
-    if not (isinstance(coverage, numbers.Real) and 0 <= coverage <= 1):
-        raise _core.ControlError(f"coverage must be a number in [0, 1], got {coverage!r}")
-    if not (isinstance(floor, numbers.Real) and math.isfinite(floor) and floor > 0):
-        raise _core.ControlError(f"floor must be a finite number > 0, got {floor!r}")
+    floor, coverage = _tuning(floor, coverage, "max")
     score = _Objective(scenarios, variant, objective, max_evaluations, min_gain)
     spans, periodic, compiled = _coordinates(plant)
     names = list(spans)
     budget = _budgets(None, total, names, "total")
     assert isinstance(budget, int)
     samples = _inside(_occupancy(compiled, scenarios, names), spans, periodic)
-    support = _Support.of(plant_functions(plant), spans, periodic, samples, float(floor), float(coverage))
+    support = _Support.of(plant_functions(plant), spans, periodic, samples, floor, coverage)
     counts = support.split(budget)
     current = support.grids(counts)
     score.better(score(current))

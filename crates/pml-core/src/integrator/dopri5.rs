@@ -359,17 +359,8 @@ fn next_up(t: f64) -> f64 {
 mod tests {
     use std::convert::Infallible;
 
+    use super::super::test_problem::{exact, oscillator};
     use super::*;
-
-    fn oscillator(t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), Infallible> {
-        dy[0] = y[1];
-        dy[1] = -y[0] + t.cos();
-        Ok(())
-    }
-
-    fn exact(t: f64) -> f64 {
-        t.cos() + 0.5 * t * t.sin()
-    }
 
     fn run(rtol: f64, atol: f64, samples: &[f64]) -> Vec<f64> {
         let mut f = oscillator;

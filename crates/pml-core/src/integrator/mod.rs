@@ -124,23 +124,28 @@ pub fn rk4_step<S: OdeSystem>(
     work.step(system, t, h, y)
 }
 
+/// A test problem both integrators' tests share.
 #[cfg(test)]
-mod tests {
+pub(crate) mod test_problem {
     use std::convert::Infallible;
 
-    use super::*;
-
     /// `ẏ = (y2, −y1) + (0, cos t)`: a forced oscillator with a closed-form solution.
-    fn oscillator(t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), Infallible> {
+    pub(crate) fn oscillator(t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), Infallible> {
         dy[0] = y[1];
         dy[1] = -y[0] + t.cos();
         Ok(())
     }
 
     /// y(0) = (1, 0): y1 = cos t + t sin t / 2.
-    fn exact(t: f64) -> f64 {
+    pub(crate) fn exact(t: f64) -> f64 {
         t.cos() + 0.5 * t * t.sin()
     }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::test_problem::{exact, oscillator};
+    use super::*;
 
     /// The largest error over t in (0, 4] with step `h`.
     fn error(h: f64) -> f64 {

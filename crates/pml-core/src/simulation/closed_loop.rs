@@ -326,6 +326,20 @@ impl Hold {
     }
 }
 
+/// What [`ClosedLoop::targets`] left for the law: the shifted derivatives under integral
+/// action, else the repacked ones, else those the reference supplied. (Fields, not `&self`,
+/// so that the parts stay free to borrow mutably.)
+fn law_targets<'s>(
+    integral: &'s Option<Integral>,
+    repacked: &'s Option<Vec<f64>>,
+    supplied: &'s [f64],
+) -> &'s [f64] {
+    match integral {
+        Some(integral) => &integral.shifted,
+        None => repacked.as_deref().unwrap_or(supplied),
+    }
+}
+
 impl<L: LoopParts> ClosedLoop<'_, L> {
     /// The reference derivatives at `(t, y)` as the law takes them: `supplied`, cut to
     /// `r_i + 1` per output in `repacked`, and under integral action shifted by `−F_I z`
@@ -365,10 +379,7 @@ impl<L: LoopParts> ClosedLoop<'_, L> {
     fn control_at(&mut self, t: f64, y: &[f64]) -> Result<(), StageSingular> {
         self.targets(t, y);
         let state = &y[..self.parts.n_states()];
-        let eta_ref = match &self.integral {
-            Some(integral) => &integral.shifted[..],
-            None => self.repacked.as_deref().unwrap_or(&self.supplied),
-        };
+        let eta_ref = law_targets(&self.integral, &self.repacked, &self.supplied);
         self.parts
             .control(state, eta_ref, &mut self.mu)
             .map_err(|singularity| StageSingular {
@@ -387,10 +398,7 @@ impl<L: LoopParts> OdeSystem for ClosedLoop<'_, L> {
         let (state, rest) = y.split_at(n);
         let r = &rest[..self.n_ref];
         self.targets(t, y);
-        let eta_ref = match &self.integral {
-            Some(integral) => &integral.shifted[..],
-            None => self.repacked.as_deref().unwrap_or(&self.supplied),
-        };
+        let eta_ref = law_targets(&self.integral, &self.repacked, &self.supplied);
         let singular = |singularity| StageSingular {
             t,
             singularity,

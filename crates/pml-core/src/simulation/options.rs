@@ -150,14 +150,6 @@ impl Integrator {
             _ => Err(ControlError::UnknownIntegrator { name: name.into() }),
         }
     }
-
-    /// The name [`Integrator::named`] takes.
-    pub fn name(&self) -> &'static str {
-        match self {
-            Self::Rk4 => "rk4",
-            Self::Rk45 { .. } => "rk45",
-        }
-    }
 }
 
 /// The smallest relative tolerance the adaptive integrator takes: 100 machine epsilons (as SciPy).
