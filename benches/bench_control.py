@@ -25,11 +25,16 @@ once (as the nlsys model is built once; building one costs ~1.5 ms of LQR gains)
 and ``control.input_output_response(sys, T, 0, X0=..., ...)``, end-to-end calls
 in interleaved rounds (pmlrs exact, pmlrs pml, python-control RK45, DOP853, ...),
 each the best of ``--repeat``; µs per simulated second; ratio python-control /
-pmlrs, median over rounds and min–max. ``pml`` runs a different (approximate)
+pmlrs, median over rounds and min–max. Each timed call runs with warm caches (after
+the garbage collection that precedes it, one untimed call), as calls in a user's loop
+do; ``--cold`` times the call right after the collection instead, which adds ~0.3 ms
+per pmlrs call on this machine (a cache refill that does not scale with the simulated
+time, so it inflates a per-second figure). ``pml`` runs a different (approximate)
 controller, so its row compares speed only; its error is reported alongside.
 
     pip install ".[bench]"                 # adds python-control
     python benches/bench_control.py [--t-end 60] [--rounds 5] [--repeat 3]
+    python benches/bench_control.py --cold    # each call right after a full garbage collection
     python benches/bench_control.py --quick   # 5 s horizon, 2 rounds, 1 repeat (noisy)
 """
 
@@ -119,6 +124,7 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--quick", action="store_true", help="5 s horizon, 2 rounds, 1 repeat")
+    parser.add_argument("--cold", action="store_true", help="time each call right after a full garbage collection")
     args = parser.parse_args()
     if args.quick:
         args.t_end, args.rounds, args.repeat = 5.0, 2, 1
@@ -214,8 +220,10 @@ def main() -> None:
     times: dict[str, list[float]] = {name: [] for name in calls}
     for _ in range(args.rounds):
         for name, f in calls.items():
-            times[name].append(best(f, args.repeat) / t_end)
-    print(f"\n{args.rounds} interleaved rounds, best of {args.repeat}: µs per simulated second (median); "
+            times[name].append(best(f, args.repeat, warm=not args.cold) / t_end)
+    caches = "cold caches (each call right after a full garbage collection)" if args.cold else \
+        "warm caches (an untimed call after each garbage collection)"
+    print(f"\n{args.rounds} interleaved rounds, best of {args.repeat}, {caches}: µs per simulated second (median); "
           "ratio = python-control / pmlrs, median over rounds and min–max")
     columns = [m for m in METHODS]
     print(f"{'':26s} {'µs/sim s':>10s} {'max error':>10s}  " + "  ".join(f"{'× ' + m:>16s}" for m in columns))

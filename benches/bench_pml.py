@@ -37,25 +37,30 @@ TILT = np.array([-5 * PI / 12, -DELTA, -DELTA / 2, 0.0, DELTA / 2, DELTA, 5 * PI
 GRID = [np.linspace(-PI, PI, 13), TILT, TILT]
 
 
-def best(f, repeat: int, number: int = 1) -> float:
+def best(f, repeat: int, number: int = 1, warm: bool = False) -> float:
     """Best wall time of `repeat` calls (seconds; each the mean of `number` calls)."""
-    return interleaved({"f": f}, repeat, number)["f"]
+    return interleaved({"f": f}, repeat, number, warm)["f"]
 
 
-def interleaved(calls: dict, repeat: int, number: int = 1) -> dict:
+def interleaved(calls: dict, repeat: int, number: int = 1, warm: bool = False) -> dict:
     """Best wall time (seconds) of each call over `repeat` rounds that run every call
     `number` times in a row (the mean of those), in turn: the machine's speed drifts,
     and so side-by-side ratios stay fair. Small batches want `number` > 1: a single
     call right after a garbage collection runs with cold caches (a 1e3-point batch
     then took 5-8 times its time in a loop). Python's cyclic garbage collector is off
     while a call is timed, as in `timeit`: otherwise a collection of SymPy's heap
-    (milliseconds) lands on whichever call happens to cross the threshold."""
+    (milliseconds) lands on whichever call happens to cross the threshold. With `warm`,
+    one untimed call follows the collection, so the timed calls run with warm caches, as
+    calls in a loop do: after a full collection of a large heap even a 10-element NumPy
+    sum took 80 µs instead of 0.8 here, and a 60-s pmlrs run 0.3 ms more."""
     times = {name: float("inf") for name in calls}
     for _ in range(repeat):
         for name, f in calls.items():
             gc.collect()
             gc.disable()
             try:
+                if warm:
+                    f()
                 start = time.perf_counter()
                 for _ in range(number):
                     f()

@@ -265,26 +265,56 @@ pub(crate) fn solve<D: Dim>(
 where
     DefaultAllocator: Allocator<D, D> + Allocator<D>,
 {
+    solve_inline(a, b, v)
+}
+
+/// [`solve`] inlined into its caller. The program law takes this one: called, its result's
+/// copies stalled on store forwarding (7 % of a symbolic RK45 run); the built-in laws call
+/// [`solve`], since inlined it made the quadrotor's loop 5 % slower.
+#[inline(always)]
+pub(crate) fn solve_inline<D: Dim>(
+    a: &OMatrix<f64, D, D>,
+    b: &OVector<f64, D>,
+    v: &OVector<f64, D>,
+) -> Result<OVector<f64, D>, Singularity>
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
     let finite = |m: &[f64]| m.iter().all(|x| x.is_finite());
-    if !finite(a.as_slice()) {
-        return Err(Singularity {
+    let (det, mu) = eliminate(a.clone(), v - b);
+    // one test on the way that succeeds; which check failed is sorted out apart
+    if det.abs() >= DET_TOLERANCE
+        && finite(mu.as_slice())
+        && finite(a.as_slice())
+        && finite(b.as_slice())
+        && finite(v.as_slice())
+    {
+        return Ok(mu);
+    }
+    Err(refusal(a.as_slice(), b.as_slice(), v.as_slice(), det))
+}
+
+/// Why [`solve`] refused: the first failing check of its list.
+#[cold]
+#[inline(never)]
+fn refusal(a: &[f64], b: &[f64], v: &[f64], det: f64) -> Singularity {
+    let finite = |m: &[f64]| m.iter().all(|x| x.is_finite());
+    if !finite(a) {
+        return Singularity {
             det: f64::NAN,
             cause: SingularCause::NonFiniteMatrix,
-        });
+        };
     }
-    let (det, mu) = eliminate(a.clone(), v - b);
     let cause = if det.is_nan() || det.abs() < DET_TOLERANCE {
         SingularCause::Matrix
-    } else if !finite(b.as_slice()) {
+    } else if !finite(b) {
         SingularCause::NonFiniteDrift
-    } else if !finite(v.as_slice()) {
+    } else if !finite(v) {
         SingularCause::NonFiniteReference
-    } else if !finite(mu.as_slice()) {
-        SingularCause::NonFiniteControl
     } else {
-        return Ok(mu);
+        SingularCause::NonFiniteControl
     };
-    Err(Singularity { det, cause })
+    Singularity { det, cause }
 }
 
 /// Gaussian elimination with partial pivoting (LAPACK's `getrf`/`getrs`, as
@@ -682,6 +712,11 @@ mod tests {
             cause(&a, [0.0; 2], [0.0; 2]),
             Err(SingularCause::NonFiniteMatrix)
         );
+        // an infinite entry is refused first, though μ = (0, 1) and det = ∞ come out finite
+        let a = SMatrix::<f64, 2, 2>::new(inf, 0.0, 0.0, 1.0);
+        let refused = solve(&a, &SVector::zeros(), &SVector::from([1.0, 1.0])).unwrap_err();
+        assert_eq!(refused.cause, SingularCause::NonFiniteMatrix);
+        assert!(refused.det.is_nan());
     }
 
     #[test]

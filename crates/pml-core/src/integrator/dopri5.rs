@@ -136,6 +136,8 @@ pub struct Dopri5 {
     h_abs: f64,
     stage: Vec<f64>,
     y_new: Vec<f64>,
+    /// The error estimate's unscaled components, `Σ_j E_j k_j`.
+    error: Vec<f64>,
     /// The dense output's coefficients `Q = Kᵀ P` of the last accepted step, row-major `n × 4`.
     q: Vec<f64>,
     /// Accepted steps so far.
@@ -171,6 +173,7 @@ impl Dopri5 {
             h_abs: 0.0,
             stage: zeros(),
             y_new: zeros(),
+            error: zeros(),
             q: vec![0.0; 4 * n],
             steps: 0,
         };
@@ -261,9 +264,13 @@ impl Dopri5 {
                 std::mem::swap(&mut self.y_old, &mut self.y);
                 std::mem::swap(&mut self.y, &mut self.y_new);
                 self.steps += 1;
-                for (i, q) in self.q.chunks_exact_mut(4).enumerate() {
-                    for (j, qj) in q.iter_mut().enumerate() {
-                        *qj = self.k.iter().zip(&P).map(|(k, row)| k[i] * row[j]).sum();
+                // Q = Kᵀ P, each entry summed over the slopes in order from −0.0 (as `sum` does)
+                self.q.fill(-0.0);
+                for (k, row) in self.k.iter().zip(&P) {
+                    for (q, &k) in self.q.chunks_exact_mut(4).zip(k) {
+                        for (q, &p) in q.iter_mut().zip(row) {
+                            *q += k * p;
+                        }
                     }
                 }
                 return Ok(());
@@ -277,32 +284,26 @@ impl Dopri5 {
     /// `k[1..]`; returns the scaled RMS error estimate.
     fn trial<S: OdeSystem>(&mut self, system: &mut S, t: f64, h: f64) -> Result<f64, S::Error> {
         for s in 1..6 {
-            for i in 0..self.y.len() {
-                let mut dy = 0.0;
-                for (j, a) in A[s][..s].iter().enumerate() {
-                    dy += self.k[j][i] * a;
-                }
-                self.stage[i] = self.y[i] + dy * h;
+            combine(&mut self.stage, &self.k[..s], &A[s][..s], 0.0);
+            for (stage, &y) in self.stage.iter_mut().zip(&self.y) {
+                *stage = y + *stage * h;
             }
             system.rhs(t + C[s] * h, &self.stage, &mut self.k[s])?;
         }
-        for i in 0..self.y.len() {
-            let mut dy = 0.0;
-            for (j, b) in B.iter().enumerate() {
-                dy += self.k[j][i] * b;
-            }
-            self.y_new[i] = self.y[i] + h * dy;
+        combine(&mut self.y_new, &self.k[..6], &B, 0.0);
+        for (y_new, &y) in self.y_new.iter_mut().zip(&self.y) {
+            *y_new = y + h * *y_new;
         }
         system.rhs(t + h, &self.y_new, &mut self.k[6])?;
+        combine(&mut self.error, &self.k, &E, 0.0);
         let (rtol, atol) = (self.rtol, self.atol);
-        Ok(rms((0..self.y.len()).map(|i| {
-            let mut e = 0.0;
-            for (j, w) in E.iter().enumerate() {
-                e += self.k[j][i] * w;
-            }
-            let scale = atol + self.y[i].abs().max(self.y_new[i].abs()) * rtol;
-            e * h / scale
-        })))
+        Ok(rms(self
+            .error
+            .iter()
+            .zip(self.y.iter().zip(&self.y_new))
+            .map(|(e, (y, y_new))| {
+                e * h / (atol + y.abs().max(y_new.abs()) * rtol)
+            })))
     }
 
     /// Steps until the last accepted one reaches `target` (at most `t_bound`), at most
@@ -333,6 +334,18 @@ impl Dopri5 {
         for ((o, q), y) in out.iter_mut().zip(self.q.chunks_exact(4)).zip(&self.y_old) {
             let sum: f64 = q.iter().zip(&powers).map(|(q, p)| q * p).sum();
             *o = y + h * sum;
+        }
+    }
+}
+
+/// `out = Σ_j w_j k_j` component-wise, each component summed in the order of `j` from `start`
+/// (so a step is what the scalar loop of the tableau computes), vectorised over components.
+#[inline]
+fn combine(out: &mut [f64], k: &[Vec<f64>], weights: &[f64], start: f64) {
+    out.fill(start);
+    for (k, &w) in k.iter().zip(weights) {
+        for (o, &v) in out.iter_mut().zip(k) {
+            *o += v * w;
         }
     }
 }

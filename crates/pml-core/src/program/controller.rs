@@ -10,7 +10,7 @@ use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 
 use super::table::ProgramTable;
 use super::{Compiled, ProgramPlant, Shared};
-use crate::controller::solve;
+use crate::controller::solve_inline;
 use crate::simulation::{control_then_rhs, LoopParts, Run};
 use crate::{
     AnyPlant, ControlError, ControllerVariant, DynController, DynRun, Gains, Grids, OutputLieTerms,
@@ -137,7 +137,7 @@ fn solve_rows(a: &[f64], b: &[f64], v: &[f64], mu: &mut [f64]) -> Result<(), Sin
         v: &[f64],
         mu: &mut [f64],
     ) -> Result<(), Singularity> {
-        let solved = solve(
+        let solved = solve_inline(
             &SMatrix::<f64, P, P>::from_row_slice(a),
             &SVector::<f64, P>::from_column_slice(b),
             &SVector::<f64, P>::from_column_slice(v),
@@ -151,7 +151,7 @@ fn solve_rows(a: &[f64], b: &[f64], v: &[f64], mu: &mut [f64]) -> Result<(), Sin
         3 => fixed::<3>(a, b, v, mu),
         4 => fixed::<4>(a, b, v, mu),
         p => {
-            let solved = solve(
+            let solved = solve_inline(
                 &DMatrix::from_row_slice(p, p, a),
                 &DVector::from_column_slice(b),
                 &DVector::from_column_slice(v),

@@ -64,18 +64,17 @@ impl HarmonicSegment {
     /// coordinate `i`; `powers` from [`rate_powers`](Self::rate_powers).
     #[inline]
     fn coordinate(&self, beta: f64, (s, c): (f64, f64), powers: &[f64], i: usize, out: &mut [f64]) {
-        // d^k/dβ^k of cos β and sin β, k mod 4
-        let dcos = [c, -s, -c, s];
-        let dsin = [s, c, -s, -c];
         let (a, b, c1) = (self.a[i], self.b[i], self.c1[i]);
-        for (k, slot) in out.iter_mut().enumerate() {
-            *slot = if k == 0 {
-                self.c0[i] + c1 * beta + a * c + b * s
-            } else {
-                let shape = a * dcos[k % 4] + b * dsin[k % 4];
-                let shape = if k == 1 { shape + c1 } else { shape };
-                powers[k] * shape
-            };
+        // d/dβ cycles a cos β + b sin β through these four, each sign exact in IEEE
+        let (along, across) = (a * c + b * s, b * c - a * s);
+        let shapes = [along, across, -along, -across];
+        let Some((first, rest)) = out.split_first_mut() else {
+            return;
+        };
+        *first = self.c0[i] + c1 * beta + a * c + b * s;
+        for (k, (slot, &power)) in (1..).zip(rest.iter_mut().zip(&powers[1..])) {
+            let shape = shapes[k & 3];
+            *slot = power * if k == 1 { shape + c1 } else { shape };
         }
     }
 }
