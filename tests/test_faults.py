@@ -129,19 +129,39 @@ def braking_tricycle() -> pmlrs.Scenario:
     return pmlrs.Scenario(pmlrs.Tricycle(), Ellipse((10.0, 25.0), omega=0.0), [10.0, 0.0, np.pi / 2, 0.0, 1.0, -1.0], 0.01, 20.0)
 
 
+def thrust_limited_dive() -> tuple[pmlrs.Scenario, dict]:
+    """A quadrotor told to dive at 1e6 m/s with its thrust capped at 30 N: it diverges
+    at t = 0.97, the cap active at 99 % of the samples."""
+    q = pmlrs.Quadrotor()
+    return pmlrs.Scenario(q, Spiral(vertical_rate=-1e6), q.hover_state(), 0.01, 5.0), {"u1": (0.0, 30.0)}
+
+
 @pytest.mark.parametrize("every", [1, 7, 1000])
 def test_a_run_stopped_mid_way_keeps_its_strided_samples_and_the_last(every):
+    # a sample not kept gets its physical inputs only if a stop records it
     full = pmlrs.simulate(braking_tricycle(), "exact")
     assert full.status == "singular" and 2 < len(full.t) < 2001
     strided = pmlrs.simulate(braking_tricycle(), "exact", record_every=every)
     assert strided.status == full.status and strided.message == full.message
     keep = sorted(set(range(0, len(full.t), every)) | {len(full.t) - 1})
-    np.testing.assert_array_equal(strided.t, full.t[keep])
-    np.testing.assert_array_equal(strided.state, full.state[keep])
-    np.testing.assert_array_equal(strided.mu, full.mu[keep])
+    for name in ("t", "state", "mu", "inputs", "eta", "eta_ref", "error"):
+        np.testing.assert_array_equal(getattr(strided, name), getattr(full, name)[keep], err_msg=name)
     # metrics always use every sample; stopped at t = 6.19 < t_end / 2, no settled error
     assert strided.metrics.keys() == full.metrics.keys() and math.isnan(full.metrics["settled_error"])
     np.testing.assert_array_equal(list(strided.metrics.values()), list(full.metrics.values()))
+
+
+@pytest.mark.parametrize("every", [1, 10, 1000])
+def test_a_limited_run_stopped_mid_way_records_its_last_samples_inputs(every):
+    scenario, limits = thrust_limited_dive()
+    full = pmlrs.simulate(scenario, "exact", limits=limits)
+    assert full.status == "diverged" and full.saturated["u1"] > 0.95
+    strided = pmlrs.simulate(scenario, "exact", limits=limits, record_every=every)
+    assert (strided.status, strided.message, strided.saturated) == (full.status, full.message, full.saturated)
+    keep = sorted(set(range(0, len(full.t), every)) | {len(full.t) - 1})
+    for name in ("t", "state", "mu", "inputs", "error"):
+        np.testing.assert_array_equal(getattr(strided, name), getattr(full, name)[keep], err_msg=name)
+    assert full.inputs[-1, 0] == 30.0  # the thrust the plant saw, at its cap
 
 
 def test_non_finite_references_stop_as_singular_not_nan():
