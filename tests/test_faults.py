@@ -138,7 +138,6 @@ def thrust_limited_dive() -> tuple[pmlrs.Scenario, dict]:
 
 @pytest.mark.parametrize("every", [1, 7, 1000])
 def test_a_run_stopped_mid_way_keeps_its_strided_samples_and_the_last(every):
-    # a sample not kept gets its physical inputs only if a stop records it
     full = pmlrs.simulate(braking_tricycle(), "exact")
     assert full.status == "singular" and 2 < len(full.t) < 2001
     strided = pmlrs.simulate(braking_tricycle(), "exact", record_every=every)
