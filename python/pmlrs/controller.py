@@ -9,6 +9,7 @@ and handed to the Rust core.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Union
@@ -149,6 +150,17 @@ class Controller:
     def grids(self) -> dict[str, NDArray[np.float64]] | None:
         """The PML vertex grids by coordinate; ``None`` for the exact variant."""
         return self._core.grids
+
+    @functools.cached_property
+    def _recorded(self) -> tuple[dict[str, float], tuple[tuple[float, ...], ...], dict[str, tuple[float, ...]] | None]:
+        """The model's parameters, the gains and the grids as plain numbers, as every result
+        records them: read once (a controller does not change; the getters build arrays)."""
+        grids = self.grids
+        return (
+            dict(self.plant.parameters),
+            tuple(tuple(g.tolist()) for g in self.gains),
+            None if grids is None else {k: tuple(v.tolist()) for k, v in grids.items()},
+        )
 
     @property
     def relative_degrees(self) -> tuple[int, ...]:

@@ -592,7 +592,7 @@ def _parameters(
     limits: list[tuple[str, float, float]] | None = None,
     integrator: tuple[str, float, float] | None = None,
 ) -> dict[str, Any]:
-    grids = controller.grids
+    believed, gains, grids = controller._recorded
     return {
         **plant.parameters,
         "dt": dt,
@@ -600,7 +600,7 @@ def _parameters(
         "record_every": record_every,
         "control_period": timing[0],
         "control_delay": timing[1],
-        "controller_parameters": dict(controller.plant.parameters),
+        "controller_parameters": dict(believed),
         "noise": sensing[0],
         "seed": sensing[1],
         "disturbance": None if disturbance is None else disturbance.describe(),
@@ -609,8 +609,8 @@ def _parameters(
         "integrator": "rk4" if integrator is None else integrator[0],
         "rtol": None if integrator is None else integrator[1],
         "atol": None if integrator is None else integrator[2],
-        "gains": [g.tolist() for g in controller.gains],
-        "grids": None if grids is None else {k: v.tolist() for k, v in grids.items()},
+        "gains": [list(g) for g in gains],
+        "grids": None if grids is None else {k: list(v) for k, v in grids.items()},
     }
 
 
