@@ -41,6 +41,7 @@ nav:
   - The mathematics (SPEC): spec.md
   - Conventions: conventions.md
   - Sweeps: sweeps.md
+  - Performance: performance.md
   - Examples: examples.md
   - API reference:
       - pmlrs: api/pmlrs.md

@@ -43,11 +43,12 @@ PAGES = [
     "spec.html",
     "conventions.html",
     "sweeps.html",
+    "performance.html",
     "examples.html",
 ]
 API = ["pmlrs", "references", "disturbances", "gains", "grids", "fitting", "sweeps", "control", "plots", "animation", "symbolic", "plants", "io"]
 #: The guides whose code blocks run top to bottom in one namespace.
-GUIDES = ["getting-started.md", "coming-from-scipy.md", "coming-from-python-control.md"]
+GUIDES = ["getting-started.md", "coming-from-scipy.md", "coming-from-python-control.md", "performance.md"]
 
 
 @pytest.fixture(scope="module")
