@@ -96,7 +96,7 @@ impl Signal {
                         .zip(self.phasors.re.chunks_exact(NOISE_COMPONENTS))
                     {
                         if s != 0.0 {
-                            *c = s * lane_sum(re);
+                            *c = s * self.phasors.sum(re);
                         }
                     }
                     self.cached_t = t;
@@ -155,6 +155,16 @@ impl Phasors {
             #[cfg(not(target_arch = "x86_64"))]
             wide: false,
         }
+    }
+
+    /// `Σ_k re_k` of one state's components ([`lane_sum`], four lanes wide with AVX2).
+    fn sum(&self, re: &[f64]) -> f64 {
+        #[cfg(target_arch = "x86_64")]
+        if self.wide {
+            // SAFETY: `wide` is set only where the CPU has AVX2
+            return unsafe { lane_sum_avx2(re) };
+        }
+        lane_sum(re)
     }
 
     /// The phasors at `t` (to [`STEP_TOLERANCE`]) of every state whose `scale` is not 0.
@@ -223,6 +233,13 @@ struct Rotation<'a> {
     late: f64,
 }
 
+/// [`lane_sum`] compiled for AVX2: the four lanes in one register, the same sums.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn lane_sum_avx2(terms: &[f64]) -> f64 {
+    lane_sum(terms)
+}
+
 /// [`rotate`] compiled for AVX2: four lanes per instruction, the same IEEE products and
 /// sums, so the same results as the baseline build's two lanes.
 #[cfg(target_arch = "x86_64")]
@@ -231,24 +248,23 @@ unsafe fn rotate_avx2(re: &mut [f64], im: &mut [f64], by: &Rotation<'_>) {
     rotate(re, im, by)
 }
 
-/// `(re, im) *= e^{iω step} (1 + iω late)` as complex numbers, four at a time (exactly the
-/// plain rotation when `late` is 0).
+/// `(re, im) *= e^{iω step} (1 + iω late)` as complex numbers, component by component
+/// (exactly the plain rotation when `late` is 0): a plain loop, which the compiler
+/// vectorises with contiguous loads (in groups of four it transposed them, 4× the work).
 #[inline(always)]
 fn rotate(re: &mut [f64], im: &mut [f64], by: &Rotation<'_>) {
-    for ((((a, b), c), d), w) in re
-        .chunks_exact_mut(4)
-        .zip(im.chunks_exact_mut(4))
-        .zip(by.re.chunks_exact(4))
-        .zip(by.im.chunks_exact(4))
-        .zip(by.omegas.chunks_exact(4))
+    for ((((a, b), &c), &d), &w) in re
+        .iter_mut()
+        .zip(im.iter_mut())
+        .zip(by.re)
+        .zip(by.im)
+        .zip(by.omegas)
     {
-        for l in 0..4 {
-            let e = w[l] * by.late;
-            let (c, d) = (c[l] - d[l] * e, d[l] + c[l] * e);
-            let (x, y) = (a[l], b[l]);
-            a[l] = x * c - y * d;
-            b[l] = x * d + y * c;
-        }
+        let e = w * by.late;
+        let (c, d) = (c - d * e, d + c * e);
+        let (x, y) = (*a, *b);
+        *a = x * c - y * d;
+        *b = x * d + y * c;
     }
 }
 
