@@ -269,8 +269,8 @@ where
 }
 
 /// [`solve`] inlined into its caller. The program law takes this one: called, its result's
-/// copies stalled on store forwarding (7 % of a symbolic RK45 run); the built-in laws call
-/// [`solve`], since inlined it made the quadrotor's loop 5 % slower.
+/// copies stalled on store forwarding (4–8 % of a symbolic RK45 run). The built-in laws call
+/// [`solve`]: inlined there, it made the quadrotor's loop 3–12 % slower.
 #[inline(always)]
 pub(crate) fn solve_inline<D: Dim>(
     a: &OMatrix<f64, D, D>,
