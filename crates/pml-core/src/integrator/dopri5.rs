@@ -372,7 +372,7 @@ fn next_up(t: f64) -> f64 {
 mod tests {
     use std::convert::Infallible;
 
-    use super::super::test_problem::{exact, oscillator};
+    use super::super::test_problem::{exact, failing_at, oscillator};
     use super::*;
 
     fn run(rtol: f64, atol: f64, samples: &[f64]) -> Vec<f64> {
@@ -446,16 +446,7 @@ mod tests {
 
     #[test]
     fn a_failing_stage_is_reported() {
-        let mut calls = 0;
-        let mut failing = |_t: f64, _y: &[f64], dy: &mut [f64]| {
-            calls += 1;
-            dy.fill(1.0);
-            if calls == 5 {
-                Err("stage")
-            } else {
-                Ok(())
-            }
-        };
+        let mut failing = failing_at(5, "stage");
         let mut d = Dopri5::new(&mut failing, 0.0, &[1.0], &[1.0], 1.0, 1e-6, 1e-6).unwrap();
         assert_eq!(d.step(&mut failing), Err(StepFailure::Stage("stage")));
     }

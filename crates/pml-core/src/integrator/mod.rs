@@ -140,11 +140,28 @@ pub(crate) mod test_problem {
     pub(crate) fn exact(t: f64) -> f64 {
         t.cos() + 0.5 * t * t.sin()
     }
+
+    /// `ẏ = 1` whose `n`-th evaluation fails with `message`.
+    pub(crate) fn failing_at(
+        n: usize,
+        message: &'static str,
+    ) -> impl FnMut(f64, &[f64], &mut [f64]) -> Result<(), &'static str> {
+        let mut calls = 0;
+        move |_t, _y, dy| {
+            calls += 1;
+            dy.fill(1.0);
+            if calls == n {
+                Err(message)
+            } else {
+                Ok(())
+            }
+        }
+    }
 }
 
 #[cfg(test)]
 mod tests {
-    use super::test_problem::{exact, oscillator};
+    use super::test_problem::{exact, failing_at, oscillator};
     use super::*;
 
     /// The largest error over t in (0, 4] with step `h`.
@@ -175,16 +192,7 @@ mod tests {
 
     #[test]
     fn a_failing_stage_leaves_the_state_unchanged() {
-        let mut calls = 0;
-        let mut failing = |_t: f64, _y: &[f64], dy: &mut [f64]| {
-            calls += 1;
-            dy.fill(1.0);
-            if calls == 3 {
-                Err("stage 3")
-            } else {
-                Ok(())
-            }
-        };
+        let mut failing = failing_at(3, "stage 3");
         let mut y = [1.0, 2.0];
         let result = Rk4::new(2).step(&mut failing, 0.0, 0.1, &mut y);
         assert_eq!(result, Err("stage 3"));
