@@ -2,8 +2,8 @@
 //! closed forms; every malformed part of a program is an error naming it.
 
 use pml_core::{
-    simulate, AnyController, AnyPlant, ControllerVariant, HarmonicSegment, PathReference,
-    ProgramPlant, SimOptions, Status,
+    simulate, AnyController, AnyPlant, ControllerVariant, HarmonicSegment, Integrator,
+    PathReference, ProgramPlant, SimOptions, Status,
 };
 use serde_json::{json, Value};
 
@@ -80,6 +80,57 @@ fn the_exact_loop_tracks_with_the_lqr_error_dynamics() {
     let expected = (-s3 * t / 2.0).exp() * (a * (t / 2.0).cos() + b * (t / 2.0).sin());
     let last = *result.error.last().unwrap();
     assert!((last - expected).abs() < 1e-8, "{last} vs {expected}");
+}
+
+/// The exact controller of the simulated program shares its tapes' work with the plant's
+/// right-hand side at every stage and with the record at every adaptive sample (SPEC §8.4);
+/// a controller of an equal program written otherwise (a sum's operands swapped, which IEEE
+/// rounds alike) shares nothing. Both give the same run, bit for bit, under RK4 and RK45.
+#[test]
+fn sharing_the_exact_controller_s_work_changes_nothing() {
+    let mut source = pendulum();
+    // torque = μ / cos θ: a value of the record's that does not depend on μ
+    source["tapes"]["physical_inputs"] =
+        json!({"ops": [["x", 0], ["cos", 0], ["u", 0], ["div", 2, 1]], "outputs": [3]});
+    let plant = AnyPlant::new(ProgramPlant::from_json(&source.to_string()).unwrap());
+    let mut swapped = source.clone();
+    swapped["tapes"]["rhs"]["ops"][7] = json!(["add", 6, 5]);
+    let other = AnyPlant::new(ProgramPlant::from_json(&swapped.to_string()).unwrap());
+    let segment =
+        HarmonicSegment::new(0.0, 0.0, 1.0, [0.0; 3], [0.0; 3], [0.0; 3], [0.2, 0.0, 0.0]).unwrap();
+    let reference = PathReference::new(plant.description(), vec![segment], 0.0).unwrap();
+    let rk45 = Integrator::Rk45 {
+        rtol: 1e-9,
+        atol: 1e-9,
+    };
+    for integrator in [Integrator::Rk4, rk45] {
+        let options = SimOptions::new(0.01, 5.0)
+            .unwrap()
+            .with_integrator(integrator)
+            .unwrap();
+        let runs: Vec<_> = [&plant, &other]
+            .iter()
+            .map(|believed| {
+                let controller =
+                    AnyController::new(believed, ControllerVariant::Exact, None, None).unwrap();
+                simulate(
+                    &plant,
+                    &controller,
+                    &reference,
+                    &[0.1, 0.2],
+                    options.clone(),
+                )
+                .unwrap()
+            })
+            .collect();
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let columns = |r: &pml_core::SimResult| {
+            [&r.state, &r.mu, &r.inputs, &r.eta, &r.error].map(|c| bits(c))
+        };
+        assert_eq!(runs[0].status, Status::Ok, "{}", runs[0].message);
+        assert!(runs[0].inputs.iter().all(|v| v.is_finite() && *v != 0.0));
+        assert_eq!(columns(&runs[0]), columns(&runs[1]), "{integrator:?}");
+    }
 }
 
 #[test]

@@ -9,9 +9,10 @@ use std::sync::Arc;
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 
 use super::table::ProgramTable;
+use super::tape::Tape;
 use super::{Compiled, ProgramPlant, Shared};
 use crate::controller::solve_inline;
-use crate::simulation::{control_then_rhs, LoopParts, Run};
+use crate::simulation::{control_then_record, control_then_rhs, LoopParts, Run};
 use crate::{
     AnyPlant, ControlError, ControllerVariant, DynController, DynRun, Gains, Grids, OutputLieTerms,
     PrimitiveSource, Reference, SimOptions, Singularity, TableSource,
@@ -67,6 +68,7 @@ impl ProgramController {
             lie: vec![0.0; n + p + p * p],
             v: vec![0.0; p],
             carried: Vec::new(),
+            recorded: Vec::new(),
         }
     }
 
@@ -170,8 +172,10 @@ struct Scratch {
     point: Vec<f64>,
     lie: Vec<f64>,
     v: Vec<f64>,
-    /// With [`Shared`] tapes: the channels, then what the right-hand side takes from them.
+    /// With [`Shared`] tapes: the Lie terms, then what the second tape takes from the first.
     carried: Vec<f64>,
+    /// With [`Shared`] tapes: a sample's physical inputs, then `η`.
+    recorded: Vec<f64>,
 }
 
 impl DynController for ProgramController {
@@ -258,11 +262,16 @@ impl DynController for ProgramController {
         };
         let mut scratch = self.scratch();
         if let Some(shared) = shared {
-            let most = shared.first.registers().max(shared.second.registers());
+            let tapes = shared.stage.iter().chain(&shared.sample);
+            let most = tapes.map(Tape::registers).max().unwrap_or(0);
             scratch
                 .registers
                 .resize(scratch.registers.len().max(most), 0.0);
-            scratch.carried = vec![0.0; shared.first.n_outputs()];
+            let carried = shared.stage[0]
+                .n_outputs()
+                .max(shared.sample[0].n_outputs());
+            scratch.carried = vec![0.0; carried];
+            scratch.recorded = vec![0.0; shared.sample[1].n_outputs()];
         }
         let parts = ProgramLoop {
             controller: self,
@@ -296,9 +305,37 @@ struct ProgramLoop<'a> {
     controller: &'a ProgramController,
     simulated: Simulated<'a>,
     scratch: Scratch,
-    /// The exact controller of the simulated program itself: its channels and the
-    /// plant's right-hand side evaluated together.
+    /// The exact controller of the simulated program itself: its channels and Lie terms
+    /// evaluated together with the plant's right-hand side, or with the record's values.
     shared: Option<&'a Shared>,
+}
+
+impl ProgramLoop<'_> {
+    /// μ at `state` through a pair of [`Shared`] tapes: the first's Lie terms give μ, the
+    /// second then its results into `out` (unchanged if the law refuses).
+    fn shared_law(
+        &mut self,
+        [first, second]: &[Tape; 2],
+        state: &[f64],
+        eta_ref: &[f64],
+        mu: &mut [f64],
+        out: &mut [f64],
+    ) -> Result<(), Singularity> {
+        let c = &self.controller.compiled;
+        let Scratch {
+            registers,
+            lie,
+            v,
+            carried,
+            ..
+        } = &mut self.scratch;
+        let carried = &mut carried[..first.n_outputs()];
+        first.eval([state, &[], &c.parameters, &[]], registers, carried);
+        let (terms, passed) = carried.split_at(lie.len());
+        self.controller.law(terms, v, eta_ref, mu)?;
+        second.eval([state, mu, &c.parameters, passed], registers, out);
+        Ok(())
+    }
 }
 
 impl LoopParts for ProgramLoop<'_> {
@@ -330,25 +367,29 @@ impl LoopParts for ProgramLoop<'_> {
         let Some(shared) = self.shared else {
             return control_then_rhs(self, state, eta_ref, mu, dstate);
         };
-        let c = &self.controller.compiled;
-        let Scratch {
-            registers,
-            lie,
-            v,
-            carried,
-            ..
-        } = &mut self.scratch;
-        shared
-            .first
-            .eval([state, &[], &c.parameters, &[]], registers, carried);
-        let (channels, passed) = carried.split_at(c.atoms.channels());
-        c.lie
-            .eval([state, &[], &c.parameters, channels], registers, lie);
-        self.controller.law(lie, v, eta_ref, mu)?;
-        shared
-            .second
-            .eval([state, mu, &c.parameters, passed], registers, dstate);
-        Ok(())
+        self.shared_law(&shared.stage, state, eta_ref, mu, dstate)
+    }
+
+    fn control_and_record(
+        &mut self,
+        state: &[f64],
+        eta_ref: &[f64],
+        mu: &mut [f64],
+        inputs: &mut [f64],
+        eta: &mut [f64],
+    ) -> Result<(), Singularity> {
+        let Some(shared) = self.shared else {
+            return control_then_record(self, state, eta_ref, mu, inputs, eta);
+        };
+        let mut recorded = std::mem::take(&mut self.scratch.recorded);
+        let law = self.shared_law(&shared.sample, state, eta_ref, mu, &mut recorded);
+        if law.is_ok() {
+            let (physical, output) = recorded.split_at(inputs.len());
+            inputs.copy_from_slice(physical);
+            eta.copy_from_slice(output);
+        }
+        self.scratch.recorded = recorded;
+        law
     }
 
     fn rhs(&mut self, state: &[f64], mu: &[f64], dstate: &mut [f64]) {

@@ -79,16 +79,20 @@ pub(crate) struct Compiled {
     pub(crate) lie: Tape,
     /// The atoms as primitive groups.
     pub(crate) atoms: AtomTable,
-    /// `channels` and `rhs` sharing their work, made when a run first needs them.
+    /// The exact controller's tapes sharing their work with the plant's, made when a run
+    /// first needs them.
     shared: OnceLock<Shared>,
 }
 
-/// The exact controller's channels and the plant's right-hand side at one state, each value
-/// computed once ([`tape::share`]): `first` gives the channels and what `second` needs.
+/// The exact controller's channels and Lie tape with the plant's tapes at one state, each
+/// value computed once ([`tape::share`]): a `first` tape gives the Lie terms and what its
+/// `second` needs.
 #[derive(Debug, Clone)]
 pub(crate) struct Shared {
-    pub(crate) first: Tape,
-    pub(crate) second: Tape,
+    /// At a stage: the Lie terms, then `ẋ`.
+    pub(crate) stage: [Tape; 2],
+    /// At a sample of the record: the Lie terms, then the physical inputs and `η`.
+    pub(crate) sample: [Tape; 2],
 }
 
 impl Compiled {
@@ -117,12 +121,20 @@ impl Compiled {
     /// [`Shared`] tapes of this program (machine code if its own tapes are).
     pub(crate) fn shared(&self) -> &Shared {
         self.shared.get_or_init(|| {
-            let (mut first, mut second) = tape::share(&self.channels, &self.rhs);
-            if self.channels.is_native() && self.rhs.is_native() {
-                first.compile_native();
-                second.compile_native();
+            // machine code where the backend is native (a tape too long for it stays interpreted)
+            let native = self.tapes().iter().any(|t| t.is_native());
+            let pair = |then: &[&Tape]| {
+                let (mut first, mut second) = tape::share(&self.channels, &self.lie, then);
+                if native {
+                    first.compile_native();
+                    second.compile_native();
+                }
+                [first, second]
+            };
+            Shared {
+                stage: pair(&[&self.rhs]),
+                sample: pair(&[&self.physical_inputs, &self.output]),
             }
-            Shared { first, second }
         })
     }
 

@@ -547,11 +547,16 @@ struct Combined {
 }
 
 impl Combined {
-    /// Adds `tape`'s ops; its result ops in the list.
-    fn add(&mut self, tape: &Tape) -> Vec<u32> {
+    /// Adds `tape`'s ops, its channel `k` read from the list's op `channels[k]` (those past
+    /// the end stay loads); its result ops in the list.
+    fn add(&mut self, tape: &Tape, channels: &[u32]) -> Vec<u32> {
         let mut here = Vec::with_capacity(tape.ops.len());
         for op in tape.ops.iter() {
             let op = match *op {
+                Op::Channel(k) if (k as usize) < channels.len() => {
+                    here.push(channels[k as usize]);
+                    continue;
+                }
                 Op::Compute(mut instr) => {
                     instr.map_operands(|a| here[a as usize]);
                     Op::Compute(instr)
@@ -590,15 +595,17 @@ impl Combined {
     }
 }
 
-/// The exact controller's `channels` tape and the plant's `rhs` tape at one state, as two
-/// tapes that compute each of their values once (SPEC §8.4): `first` (loads x, p) gives the
-/// channels, then the values `rhs` needs that do not depend on μ; `second` (loads x, μ, p,
-/// and those values as its channels) gives ẋ. Every result is bit for bit the two tapes' own:
-/// the same operations on the same operands.
-pub(crate) fn share(channels: &Tape, rhs: &Tape) -> (Tape, Tape) {
+/// The exact controller's `channels` and `lie` tapes and the plant's tapes `then` (loads x,
+/// μ, p) at one state, as two tapes that compute each of their values once (SPEC §8.4):
+/// `first` (loads x, p) gives the Lie tape's results from the channels, then the values
+/// `then` needs that do not depend on μ; `second` (loads x, μ, p, and those values as its
+/// channels) gives the results of every tape of `then`, in order. Every result is bit for
+/// bit the tapes' own: the same operations on the same operands.
+pub(crate) fn share(channels: &Tape, lie: &Tape, then: &[&Tape]) -> (Tape, Tape) {
     let mut all = Combined::default();
-    let channel_results = all.add(channels);
-    let rhs_results = all.add(rhs);
+    let channel_results = all.add(channels, &[]);
+    let lie_results = all.add(lie, &channel_results);
+    let rhs_results: Vec<u32> = then.iter().flat_map(|t| all.add(t, &[])).collect();
     // the first tape: every op free of μ, in order
     let mut first_of = vec![u32::MAX; all.ops.len()];
     let mut first = Vec::new();
@@ -647,12 +654,18 @@ pub(crate) fn share(channels: &Tape, rhs: &Tape) -> (Tape, Tape) {
         .iter()
         .map(|&r| bring(r as usize, &mut second, &mut second_of))
         .collect();
-    let first_results: Vec<u32> = channel_results
+    let first_results: Vec<u32> = lie_results
         .iter()
         .map(|&r| first_of[r as usize])
         .chain(passed.iter().copied())
         .collect();
-    let loads = rhs.loads;
+    // every load any of the tapes reads
+    let loads = then.iter().fold(channels.loads, |l, t| Loads {
+        states: l.states.max(t.loads.states),
+        inputs: l.inputs.max(t.loads.inputs),
+        params: l.params.max(t.loads.params),
+        channels: 0,
+    });
     (
         compile(&first, &first_results, Loads { inputs: 0, ..loads }),
         compile(
@@ -796,7 +809,7 @@ mod tests {
 
     #[test]
     fn shared_tapes_compute_each_value_once_and_the_same_results() {
-        // channels: [cos x0, tan(p0 tanh x1)]; rhs: [u0 cos x0, x1 + u0 tan(p0 tanh x1)·sin x0, x2]
+        // channels: [cos x0, tan(p0 tanh x1)]; rhs (twice): [u0 cos x0, x1 + u0 tan(p0 tanh x1)·sin x0, x2]
         let both = Loads {
             states: 3,
             inputs: 0,
@@ -808,9 +821,22 @@ mod tests {
         let rhs = json!({"ops": [["u", 0], ["x", 0], ["cos", 1], ["mul", 2, 0], ["x", 1], ["p", 0],
             ["tanh", 4], ["mul", 6, 5], ["tan", 7], ["sin", 1], ["mul", 0, 8], ["mul", 10, 9],
             ["add", 4, 11], ["x", 2]], "outputs": [3, 12, 13]});
+        // lie: [c0 · x2, c1 + x0 · c0] (the channels substituted in)
+        let lie = json!({"ops": [["c", 0], ["x", 2], ["mul", 0, 1], ["c", 1], ["x", 0], ["mul", 4, 0],
+            ["add", 3, 5]], "outputs": [2, 6]});
         let channels = Tape::parse("channels", &channels, 2, both).unwrap();
+        let lie = Tape::parse(
+            "lie",
+            &lie,
+            2,
+            Loads {
+                channels: 2,
+                ..both
+            },
+        )
+        .unwrap();
         let rhs = Tape::parse("rhs", &rhs, 3, Loads { inputs: 1, ..both }).unwrap();
-        let (first, second) = share(&channels, &rhs);
+        let (first, second) = share(&channels, &lie, &[&rhs, &rhs]);
         let transcendental = |t: &Tape| {
             t.instrs
                 .iter()
@@ -833,15 +859,17 @@ mod tests {
             let run = |t: &Tape, loads: [&[f64]; 4], out: &mut [f64]| {
                 t.eval(loads, &mut vec![0.0; t.registers()], out)
             };
-            let (mut c, mut dx) = ([0.0; 2], [0.0; 3]);
+            let (mut c, mut l, mut dx) = ([0.0; 2], [0.0; 2], [0.0; 3]);
             run(&channels, [&x, &[], &p, &[]], &mut c);
+            run(&lie, [&x, &[], &p, &c], &mut l);
             run(&rhs, [&x, &[u], &p, &[]], &mut dx);
             let mut carried = vec![0.0; first.n_outputs()];
             run(&first, [&x, &[], &p, &[]], &mut carried);
-            let mut shared = [0.0; 3];
+            let mut shared = [0.0; 6];
             run(&second, [&x, &[u], &p, &carried[2..]], &mut shared);
-            assert_eq!(carried[..2], c);
-            assert_eq!(shared, dx);
+            assert_eq!(carried[..2], l);
+            assert_eq!(shared[..3], dx);
+            assert_eq!(shared[3..], dx);
         }
     }
 

@@ -55,6 +55,21 @@ pub(crate) trait LoopParts: Send {
         control_then_rhs(self, state, eta_ref, mu, dstate)
     }
 
+    /// [`control`](Self::control) at the true `state`, then the record's
+    /// [`physical_inputs`](Self::physical_inputs) under that μ and [`output`](Self::output);
+    /// parts may share work between them.
+    #[inline]
+    fn control_and_record(
+        &mut self,
+        state: &[f64],
+        eta_ref: &[f64],
+        mu: &mut [f64],
+        inputs: &mut [f64],
+        eta: &mut [f64],
+    ) -> Result<(), Singularity> {
+        control_then_record(self, state, eta_ref, mu, inputs, eta)
+    }
+
     /// The simulated plant's output `η(X)` into `eta`.
     fn output(&mut self, state: &[f64], eta: &mut [f64]);
 
@@ -85,6 +100,22 @@ pub(crate) fn control_then_rhs<L: LoopParts + ?Sized>(
 ) -> Result<(), Singularity> {
     parts.control(state, eta_ref, mu)?;
     parts.rhs(state, mu, dstate);
+    Ok(())
+}
+
+/// [`LoopParts::control_and_record`] with nothing shared: the control, then the record's values.
+#[inline]
+pub(crate) fn control_then_record<L: LoopParts + ?Sized>(
+    parts: &mut L,
+    state: &[f64],
+    eta_ref: &[f64],
+    mu: &mut [f64],
+    inputs: &mut [f64],
+    eta: &mut [f64],
+) -> Result<(), Singularity> {
+    parts.control(state, eta_ref, mu)?;
+    parts.physical_inputs(state, mu, inputs);
+    parts.output(state, eta);
     Ok(())
 }
 
@@ -374,14 +405,21 @@ impl<L: LoopParts> ClosedLoop<'_, L> {
         }
     }
 
-    /// μ at a sample of the adaptive integrator, for the record: the continuous law
-    /// from the true state (SPEC §6.7 allows nothing else), without the right-hand side.
-    fn control_at(&mut self, t: f64, y: &[f64]) -> Result<(), StageSingular> {
+    /// μ at a sample of the adaptive integrator, with the record's physical inputs and `η`
+    /// there: the continuous law from the true state (SPEC §6.7 allows nothing else),
+    /// without the right-hand side.
+    fn sample_at(
+        &mut self,
+        t: f64,
+        y: &[f64],
+        inputs: &mut [f64],
+        eta: &mut [f64],
+    ) -> Result<(), StageSingular> {
         self.targets(t, y);
         let state = &y[..self.parts.n_states()];
         let eta_ref = law_targets(&self.integral, &self.repacked, &self.supplied);
         self.parts
-            .control(state, eta_ref, &mut self.mu)
+            .control_and_record(state, eta_ref, &mut self.mu, inputs, eta)
             .map_err(|singularity| StageSingular {
                 t,
                 singularity,
@@ -729,17 +767,23 @@ impl<'a, L: LoopParts> Run<'a, L> {
         }
         // 1. stage-1 control (under sampled-data control, at sampling instants
         //    only); a singular one leaves sample k unrecorded
-        let first = match &mut self.stepper {
-            Stepper::Rk4(rk4) => self.system.rhs(t, &self.y, rk4.first_stage_mut()),
-            // the integrator's own steps carry its slopes: a later sample needs only μ
-            Stepper::Rk45 { dopri: Some(_), .. } => self.system.control_at(t, &self.y),
-            Stepper::Rk45 { slope, .. } => self.system.rhs(t, &self.y, slope),
+        let (first, evaluated) = match &mut self.stepper {
+            Stepper::Rk4(rk4) => (self.system.rhs(t, &self.y, rk4.first_stage_mut()), false),
+            // the integrator's own steps carry its slopes: a later sample needs only μ (and
+            // the record's values, computed with it)
+            Stepper::Rk45 { dopri: Some(_), .. } => (
+                self.system
+                    .sample_at(t, &self.y, &mut self.inputs, &mut self.eta),
+                true,
+            ),
+            Stepper::Rk45 { slope, .. } => (self.system.rhs(t, &self.y, slope), false),
         };
         first.map_err(|s| (Status::Singular, s.message()))?;
         // 2. record sample k
         self.record(
             t,
             k.is_multiple_of(self.options.record_every()) || k == last,
+            evaluated,
         );
         // 3. the last sample
         if k == last {
@@ -820,7 +864,9 @@ impl<'a, L: LoopParts> Run<'a, L> {
         }
     }
 
-    fn record(&mut self, t: f64, keep: bool) {
+    /// Records sample `k` at `t` (kept in the result if `keep`); its physical inputs and `η`
+    /// are computed here unless `evaluated` (by [`ClosedLoop::sample_at`]).
+    fn record(&mut self, t: f64, keep: bool, evaluated: bool) {
         let n = self.system.parts.n_states();
         let (state, rest) = self.y.split_at(n);
         let reference_state = &rest[..self.system.n_ref];
@@ -833,10 +879,12 @@ impl<'a, L: LoopParts> Run<'a, L> {
                 (&limiter.state[..], &limiter.mu[..])
             }
         };
-        system
-            .parts
-            .physical_inputs(seen, applied, &mut self.inputs);
-        system.parts.output(state, &mut self.eta);
+        if !evaluated {
+            system
+                .parts
+                .physical_inputs(seen, applied, &mut self.inputs);
+            system.parts.output(state, &mut self.eta);
+        }
         let eta_ref = system.repacked.as_deref().unwrap_or(&system.supplied);
         let mut offset = 0;
         for (i, &r) in system.parts.relative_degrees().iter().enumerate() {

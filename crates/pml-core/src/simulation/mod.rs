@@ -22,7 +22,7 @@ pub use options::{
     MIN_RTOL, NOISE_COMPONENTS,
 };
 
-pub(crate) use closed_loop::{control_then_rhs, LoopParts, Run, Static};
+pub(crate) use closed_loop::{control_then_record, control_then_rhs, LoopParts, Run, Static};
 
 use crate::{AnyController, AnyPlant, ControlError, PlantDescription, Reference};
 
