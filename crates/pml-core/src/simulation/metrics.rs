@@ -34,33 +34,59 @@ impl Metrics {
 }
 
 /// Running sums for one [`ErrorMetrics`]; NaN everywhere without samples.
+///
+/// It holds either the errors themselves ([`push`](Self::push)) or their squares
+/// ([`push_square`](Self::push_square), for a norm: no square root per sample, and as
+/// the root is monotonic, the same largest and last errors bit for bit).
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct Accumulator {
     count: usize,
     last: f64,
     max: f64,
+    /// The sum of the squared errors.
     sum_sq: f64,
-    /// The largest error of the second half, once it has begun.
+    /// The largest value of the second half, once it has begun.
     settled: Option<f64>,
 }
 
 impl Accumulator {
     /// Adds one sample's error, `settled` if the sample is in the second half.
     pub(crate) fn push(&mut self, error: f64, settled: bool) {
+        self.keep(error, settled);
+        self.sum_sq += error * error;
+    }
+
+    /// Adds one sample's squared error, `settled` if the sample is in the second half.
+    pub(crate) fn push_square(&mut self, square: f64, settled: bool) {
+        self.keep(square, settled);
+        self.sum_sq += square;
+    }
+
+    /// The last, largest and largest settled of the values pushed.
+    fn keep(&mut self, value: f64, settled: bool) {
         self.max = if self.count == 0 {
-            error
+            value
         } else {
-            self.max.max(error)
+            self.max.max(value)
         };
         self.count += 1;
-        self.last = error;
-        self.sum_sq += error * error;
+        self.last = value;
         if settled {
-            self.settled = Some(self.settled.map_or(error, |m| m.max(error)));
+            self.settled = Some(self.settled.map_or(value, |m| m.max(value)));
         }
     }
 
+    /// The metrics of errors added by [`push`](Self::push).
     pub(crate) fn metrics(&self) -> ErrorMetrics {
+        self.metrics_with(|value| value)
+    }
+
+    /// The metrics of errors added by [`push_square`](Self::push_square).
+    pub(crate) fn metrics_of_squares(&self) -> ErrorMetrics {
+        self.metrics_with(f64::sqrt)
+    }
+
+    fn metrics_with(&self, error: impl Fn(f64) -> f64) -> ErrorMetrics {
         if self.count == 0 {
             return ErrorMetrics {
                 final_error: f64::NAN,
@@ -70,10 +96,10 @@ impl Accumulator {
             };
         }
         ErrorMetrics {
-            final_error: self.last,
-            max_error: self.max,
+            final_error: error(self.last),
+            max_error: error(self.max),
             rms_error: (self.sum_sq / self.count as f64).sqrt(),
-            settled_error: self.settled.unwrap_or(f64::NAN),
+            settled_error: self.settled.map_or(f64::NAN, error),
         }
     }
 }
@@ -106,13 +132,12 @@ impl MetricsAccumulator {
     /// Adds the error `e = η − η_r` of the sample at time `t`.
     pub(crate) fn push(&mut self, t: f64, error: &[f64]) {
         let settled = t >= self.settled_from;
-        let norm = self
+        let square = self
             .positions
             .iter()
             .map(|&i| error[i] * error[i])
-            .sum::<f64>()
-            .sqrt();
-        self.position.push(norm, settled);
+            .sum::<f64>();
+        self.position.push_square(square, settled);
         for (i, _, accumulator) in &mut self.extra {
             accumulator.push(error[*i].abs(), settled);
         }
@@ -120,7 +145,7 @@ impl MetricsAccumulator {
 
     pub(crate) fn metrics(&self) -> Metrics {
         Metrics {
-            position: self.position.metrics(),
+            position: self.position.metrics_of_squares(),
             extra: self
                 .extra
                 .iter()
@@ -147,10 +172,30 @@ mod tests {
         let metrics = m.metrics();
         assert_eq!(metrics.position.final_error, 2.0);
         assert_eq!(metrics.position.max_error, 5.0);
-        assert!((metrics.position.rms_error - (30.0f64 / 3.0).sqrt()).abs() < 1e-15);
+        // the sum of the squared norms, 25 + 1 + 4
+        assert_eq!(metrics.position.rms_error, (30.0f64 / 3.0).sqrt());
         let yaw = metrics.extra("yaw").unwrap();
         assert_eq!((yaw.final_error, yaw.max_error), (0.0, 1.0));
         assert!((yaw.rms_error - (1.25f64 / 3.0).sqrt()).abs() < 1e-15);
+    }
+
+    #[test]
+    fn squares_give_the_norms_largest_and_last_bit_for_bit() {
+        let mut m = MetricsAccumulator::new(&[0, 1], &[], 1.0);
+        let (mut norms, mut x) = (Vec::new(), 0.37f64);
+        for k in 0..1000 {
+            // a deterministic scatter of magnitudes over several decades
+            x = (x * 3.7 + 0.123).fract();
+            let e = [x.powi(3) * 10f64.powi(k % 7 - 3), (1.0 - x) * 0.01];
+            norms.push((e[0] * e[0] + e[1] * e[1]).sqrt());
+            m.push(k as f64 / 1000.0, &e);
+        }
+        let p = m.metrics().position;
+        let settled = norms[500..].iter().copied().fold(f64::MIN, f64::max);
+        assert_eq!(p.max_error, norms.iter().copied().fold(f64::MIN, f64::max));
+        assert_eq!((p.final_error, p.settled_error), (norms[999], settled));
+        let rms = (norms.iter().map(|n| n * n).sum::<f64>() / 1000.0).sqrt();
+        assert!((p.rms_error - rms).abs() <= 4.0 * f64::EPSILON * rms);
     }
 
     #[test]
