@@ -264,14 +264,16 @@ impl Dopri5 {
                 std::mem::swap(&mut self.y_old, &mut self.y);
                 std::mem::swap(&mut self.y, &mut self.y_new);
                 self.steps += 1;
-                // Q = Kᵀ P, each entry summed over the slopes in order from −0.0 (as `sum` does)
-                self.q.fill(-0.0);
-                for (k, row) in self.k.iter().zip(&P) {
-                    for (q, &k) in self.q.chunks_exact_mut(4).zip(k) {
-                        for (q, &p) in q.iter_mut().zip(row) {
-                            *q += k * p;
+                // Q = Kᵀ P, each entry summed over the slopes in order from −0.0 (as `sum` does),
+                // in registers
+                for (i, q) in self.q.chunks_exact_mut(4).enumerate() {
+                    let mut sum = [-0.0; 4];
+                    for (k, row) in self.k.iter().zip(&P) {
+                        for (s, &p) in sum.iter_mut().zip(row) {
+                            *s += k[i] * p;
                         }
                     }
+                    q.copy_from_slice(&sum);
                 }
                 return Ok(());
             }
@@ -283,19 +285,16 @@ impl Dopri5 {
     /// Stages 2–7 of a step of length `h` from `(t, self.y)` into `y_new` and
     /// `k[1..]`; returns the scaled RMS error estimate.
     fn trial<S: OdeSystem>(&mut self, system: &mut S, t: f64, h: f64) -> Result<f64, S::Error> {
+        let y = &self.y;
         for s in 1..6 {
-            combine(&mut self.stage, &self.k[..s], &A[s][..s], 0.0);
-            for (stage, &y) in self.stage.iter_mut().zip(&self.y) {
-                *stage = y + *stage * h;
-            }
+            combine(&mut self.stage, &self.k[..s], &A[s][..s], |i, sum| {
+                y[i] + sum * h
+            });
             system.rhs(t + C[s] * h, &self.stage, &mut self.k[s])?;
         }
-        combine(&mut self.y_new, &self.k[..6], &B, 0.0);
-        for (y_new, &y) in self.y_new.iter_mut().zip(&self.y) {
-            *y_new = y + h * *y_new;
-        }
+        combine(&mut self.y_new, &self.k[..6], &B, |i, sum| y[i] + h * sum);
         system.rhs(t + h, &self.y_new, &mut self.k[6])?;
-        combine(&mut self.error, &self.k, &E, 0.0);
+        combine(&mut self.error, &self.k, &E, |_, sum| sum);
         let (rtol, atol) = (self.rtol, self.atol);
         Ok(rms(self
             .error
@@ -338,17 +337,42 @@ impl Dopri5 {
     }
 }
 
-/// `out = Σ_j w_j k_j` component-wise, each component summed in the order of `j` from `start`
-/// (so a step is what the scalar loop of the tableau computes), vectorised over components.
+/// `out_i = finish(i, Σ_j w_j k_j,i)`, each sum taken in the order of `j` from 0 (so a step is
+/// what the scalar loop of the tableau computes), four components at a time in registers.
 #[inline]
-fn combine(out: &mut [f64], k: &[Vec<f64>], weights: &[f64], start: f64) {
-    out.fill(start);
-    for (k, &w) in k.iter().zip(weights) {
-        for (o, &v) in out.iter_mut().zip(k) {
-            *o += v * w;
-        }
+fn combine(out: &mut [f64], k: &[Vec<f64>], weights: &[f64], finish: impl Fn(usize, f64) -> f64) {
+    let from = out.len() - out.len() % LANES;
+    let mut chunks = out.chunks_exact_mut(LANES);
+    for (c, chunk) in chunks.by_ref().enumerate() {
+        combine_lanes::<LANES>(chunk, k, weights, c * LANES, &finish);
+    }
+    for (i, o) in chunks.into_remainder().iter_mut().enumerate() {
+        combine_lanes::<1>(std::slice::from_mut(o), k, weights, from + i, &finish);
     }
 }
+
+/// Components `from..from + W` of [`combine`] into `out`.
+#[inline(always)]
+fn combine_lanes<const W: usize>(
+    out: &mut [f64],
+    k: &[Vec<f64>],
+    weights: &[f64],
+    from: usize,
+    finish: &impl Fn(usize, f64) -> f64,
+) {
+    let mut sum = [0.0; W];
+    for (k, &w) in k.iter().zip(weights) {
+        for (s, &v) in sum.iter_mut().zip(&k[from..from + W]) {
+            *s += v * w;
+        }
+    }
+    for (i, (o, s)) in out.iter_mut().zip(sum).enumerate() {
+        *o = finish(from + i, s);
+    }
+}
+
+/// Components [`combine`] sums at a time.
+const LANES: usize = 4;
 
 /// `sqrt(mean(x²))`, SciPy's norm for the error control.
 fn rms(values: impl ExactSizeIterator<Item = f64>) -> f64 {
