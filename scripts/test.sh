@@ -26,6 +26,9 @@ echo "==> cargo test (Rust core)"
 CARGO_PROFILE_RELEASE_LTO=false CARGO_PROFILE_RELEASE_CODEGEN_UNITS=16 \
     cargo test --release --locked -p pml-core
 
+echo "==> cargo doc (the core's documentation, every link resolved)"
+RUSTDOCFLAGS="-D warnings" cargo doc --locked -p pml-core --no-deps --document-private-items --quiet
+
 echo "==> pytest against the installed wheel"
 workdir="$(mktemp -d)"
 trap 'rm -rf "$workdir"' EXIT

@@ -1,6 +1,6 @@
 //! Typed errors of plants, controllers, references and simulations.
 //!
-//! [`PmlError`](crate::PmlError) covers PML models; [`ControlError`] covers
+//! [`crate::PmlError`] covers PML models; [`ControlError`] covers
 //! everything built on them. Every message names the offending argument and
 //! value, and numbers are printed as Python's `repr` prints them
 //! ([`python_float`]), so the Python layer forwards messages unchanged and they

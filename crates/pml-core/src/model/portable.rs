@@ -450,7 +450,7 @@ fn reduce_all<const CAP: usize, const CORNERS: usize>(
     (weights[0], std::array::from_fn(|k| slopes[k][0]))
 }
 
-/// [`bucket`] on four lanes, in arithmetic the compiler can vectorise: the same
+/// [`bucket`](crate::axis::bucket) on four lanes, in arithmetic the compiler can vectorise: the same
 /// clamped `y = (x − lower)·scale`, then `⌊y⌋` from the bits of `y + 2^52` (exact for
 /// `0 ≤ y < 2^52`; the bucket table has at most 2^12 entries), one less where that
 /// sum rounded up. NaN goes to 0, as there.

@@ -2,8 +2,8 @@
 //! extended system, its Lie terms and its atoms (§8.2, §8.3) and sends one
 //! program (JSON, format `pmlrs-program` version 2, docs/spec.md §8.4); the
 //! core validates it as hostile input and evaluates its register tapes with no
-//! Python in the loop. Atoms are the groups of a run-time [`PrimitiveTable`],
-//! so the three variants come from the same [`TableSource`] as the built-ins'.
+//! Python in the loop. Atoms are the groups of a run-time [`PrimitiveTable`](crate::PrimitiveTable),
+//! so the three variants come from the same [`TableSource`](crate::TableSource) as the built-ins'.
 
 mod controller;
 mod native;

@@ -48,7 +48,7 @@ impl BatchJob {
     }
 
     /// Runs this job, giving up with [`ControlError::Cancelled`] once `cancel` is
-    /// set (looked at every [`CANCEL_CHECK_SAMPLES`] samples).
+    /// set (looked at every `CANCEL_CHECK_SAMPLES` samples).
     pub fn run_until(&self, cancel: &AtomicBool) -> Result<SimResult, ControlError> {
         let built;
         let controller = match &self.controller {

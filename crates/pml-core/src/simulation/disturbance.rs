@@ -311,7 +311,7 @@ fn horner(x: f64, coefficients: &[f64]) -> f64 {
     coefficients.iter().rev().fold(0.0, |acc, &c| acc * x + c)
 }
 
-/// The largest `|x|` [`cos`] reduces exactly enough (`n·P1`, `n·P2` exact below it).
+/// The largest `|x|` [`cos_sin`] reduces exactly enough (`n·P1`, `n·P2` exact below it).
 const COS_RANGE: f64 = 1e8;
 
 /// `(cos x, sin x)` for `|x| ≤ COS_RANGE`, to a few ulp, with no branch or call: a

@@ -3,7 +3,7 @@
 //! compensator chain), which is clipped so the input stays within its bounds;
 //! a clipped chain stops integrating further out (anti-windup).
 
-use super::closed_loop::LoopParts;
+use super::parts::LoopParts;
 use super::Limit;
 use crate::{Actuation, ControlError, PlantDescription};
 

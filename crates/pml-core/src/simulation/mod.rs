@@ -12,6 +12,9 @@ mod disturbance;
 mod limits;
 mod metrics;
 mod options;
+mod parts;
+mod recorder;
+mod sampling;
 
 pub use batch::{
     batch_threads, simulate_batch, simulate_batch_until, BatchController, BatchJob, MAX_THREADS,
@@ -22,7 +25,8 @@ pub use options::{
     MIN_RTOL, NOISE_COMPONENTS,
 };
 
-pub(crate) use closed_loop::{control_then_record, control_then_rhs, LoopParts, Run, Static};
+pub(crate) use closed_loop::Run;
+pub(crate) use parts::{control_then_record, control_then_rhs, LoopParts, Static};
 
 use crate::{AnyController, AnyPlant, ControlError, PlantDescription, Reference};
 
