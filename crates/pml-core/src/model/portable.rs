@@ -616,8 +616,40 @@ mod tests {
     /// evaluation of each point alone, bit for bit.
     #[test]
     fn portable_batches_equal_single_points_bit_for_bit() {
+        let evaluated = batches_equal_single_points(|model, which| {
+            let run = kernel(model, which);
+            assert!(
+                run.is_some()
+                    || (model.n_outputs() > MAX_GRADIENT_OUTPUTS && which != Kernel::Value)
+            );
+            run
+        });
+        assert!(
+            evaluated[0] > 10_000 && evaluated[1] > 1000,
+            "{evaluated:?}"
+        );
+    }
+
+    /// The same for the AVX2 kernel, where the CPU has it (and `PMLRS_SIMD` is not 0).
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_batches_equal_single_points_bit_for_bit() {
+        let evaluated = batches_equal_single_points(super::super::avx2::kernel);
+        let enabled = super::super::avx2::enabled();
+        assert!(
+            !enabled || (evaluated[0] > 10_000 && evaluated[1] > 1000),
+            "{evaluated:?}"
+        );
+    }
+
+    /// Every kernel `kernel` hands out, on models of 1–6 axes and several outputs, against
+    /// the scalar evaluation of each point alone, bit for bit; the points it evaluated, of
+    /// every model and of the models with a cell-corner table.
+    fn batches_equal_single_points(
+        kernel: impl Fn(&PmlModel, Kernel) -> Option<super::super::VectorKernel>,
+    ) -> [usize; 2] {
         let mut rng = Lcg(5);
-        let mut evaluated = 0;
+        let mut evaluated = [0; 2];
         for ndim in 1..=6 {
             for outputs in [1, 2, 3, 5] {
                 for seed in 0..16 {
@@ -644,7 +676,6 @@ mod tests {
                             (Kernel::ValueGradient, m * (1 + n)),
                         ] {
                             let Some(run) = kernel(&model, which) else {
-                                assert!(m > MAX_GRADIENT_OUTPUTS && which != Kernel::Value);
                                 continue;
                             };
                             let mut out = vec![0.0; count * width];
@@ -663,12 +694,15 @@ mod tests {
                                      {batch:?} vs {single:?}"
                                 );
                             }
-                            evaluated += done;
+                            evaluated[0] += done;
+                            if !model.cell_corners.is_empty() {
+                                evaluated[1] += done;
+                            }
                         }
                     }
                 }
             }
         }
-        assert!(evaluated > 10_000);
+        evaluated
     }
 }
