@@ -331,6 +331,7 @@ impl ProgramLoop<'_> {
         } = &mut self.scratch;
         let carried = &mut carried[..first.n_outputs()];
         first.eval([state, &[], &c.parameters, &[]], registers, carried);
+        // the Lie terms (as many as the unshared path's buffer holds), then the passed values
         let (terms, passed) = carried.split_at(lie.len());
         self.controller.law(terms, v, eta_ref, mu)?;
         second.eval([state, mu, &c.parameters, passed], registers, out);

@@ -659,13 +659,16 @@ pub(crate) fn share(channels: &Tape, lie: &Tape, then: &[&Tape]) -> (Tape, Tape)
         .map(|&r| first_of[r as usize])
         .chain(passed.iter().copied())
         .collect();
-    // every load any of the tapes reads
-    let loads = then.iter().fold(channels.loads, |l, t| Loads {
-        states: l.states.max(t.loads.states),
-        inputs: l.inputs.max(t.loads.inputs),
-        params: l.params.max(t.loads.params),
-        channels: 0,
-    });
+    // every load any of the tapes reads (the channels become values of the first)
+    let loads = then
+        .iter()
+        .chain([&lie])
+        .fold(channels.loads, |l, t| Loads {
+            states: l.states.max(t.loads.states),
+            inputs: l.inputs.max(t.loads.inputs),
+            params: l.params.max(t.loads.params),
+            channels: 0,
+        });
     (
         compile(&first, &first_results, Loads { inputs: 0, ..loads }),
         compile(
