@@ -72,6 +72,20 @@ fn close(a: f64, b: f64, tol: f64) -> bool {
     (a - b).abs() <= tol * (1.0 + a.abs().max(b.abs()))
 }
 
+/// Found by `random_input_never_panics`: a point 6.8e308 widths outside an extrapolated axis
+/// has a local coordinate beyond f64::MAX, and `(1 − t)·v0 + t·v1` is `−∞ + ∞` (SPEC §1.3).
+#[test]
+fn a_local_coordinate_that_overflows_gives_a_non_finite_value() {
+    let axis = Axis::new(vec![0.0, 0.1], Boundary::Extrapolate).unwrap();
+    let x = 6.787680120792836e307;
+    assert!(axis.locate(0, x).unwrap().t.is_infinite());
+    let model = PmlModel::new(vec![axis], vec![1.0, 1.0], 1).unwrap();
+    assert!(!model.value(&[x]).unwrap().is_finite());
+    // a little closer, the coordinate is finite and so is the value (with the formula's
+    // round-off of ~|t|·ε·max|V|: here 0 for the constant 1)
+    assert!(model.value(&[1e300]).unwrap().is_finite());
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(256))]
 
@@ -340,7 +354,12 @@ proptest! {
         let boundary = [Boundary::Extrapolate, Boundary::Clamp, Boundary::Error, Boundary::Periodic { period: span }][policy as usize];
         let model = PmlModel::new(vec![Axis::new(v.clone(), boundary).unwrap()], vec![1.0; v.len()], 1).unwrap();
         match model.value(&[x]) {
-            Ok(y) => prop_assert!(y.is_nan() == x.is_nan() || !x.is_finite()),
+            // NaN in, NaN out; finite in, not NaN out unless the point is so far outside an
+            // extrapolated axis that its local coordinate overflows (SPEC §1.3)
+            Ok(y) => {
+                let overflows = model.axes()[0].locate(0, x).is_ok_and(|l| l.t.is_infinite());
+                prop_assert!(y.is_nan() == x.is_nan() || !x.is_finite() || overflows, "{y} at {x}");
+            }
             Err(e) => {
                 let out_of_bounds = matches!(e, PmlError::OutOfBounds { .. });
                 prop_assert!(out_of_bounds, "unexpected error {}", e);
