@@ -68,7 +68,6 @@ impl ProgramController {
             lie: vec![0.0; n + p + p * p],
             v: vec![0.0; p],
             carried: Vec::new(),
-            recorded: Vec::new(),
         }
     }
 
@@ -174,8 +173,6 @@ struct Scratch {
     v: Vec<f64>,
     /// With [`Shared`] tapes: the Lie terms, then what the second tape takes from the first.
     carried: Vec<f64>,
-    /// With [`Shared`] tapes: a sample's physical inputs, then `η`.
-    recorded: Vec<f64>,
 }
 
 impl DynController for ProgramController {
@@ -271,12 +268,13 @@ impl DynController for ProgramController {
                 .n_outputs()
                 .max(shared.sample[0].n_outputs());
             scratch.carried = vec![0.0; carried];
-            scratch.recorded = vec![0.0; shared.sample[1].n_outputs()];
         }
+        let recorded = shared.map_or(Vec::new(), |s| vec![0.0; s.sample[1].n_outputs()]);
         let parts = ProgramLoop {
             controller: self,
             simulated,
             scratch,
+            recorded,
             shared,
         };
         Ok(Box::new(Run::new(
@@ -305,38 +303,39 @@ struct ProgramLoop<'a> {
     controller: &'a ProgramController,
     simulated: Simulated<'a>,
     scratch: Scratch,
+    /// With [`Shared`] tapes: a sample's physical inputs, then `η`.
+    recorded: Vec<f64>,
     /// The exact controller of the simulated program itself: its channels and Lie terms
     /// evaluated together with the plant's right-hand side, or with the record's values.
     shared: Option<&'a Shared>,
 }
 
-impl ProgramLoop<'_> {
-    /// μ at `state` through a pair of [`Shared`] tapes: the first's Lie terms give μ, the
-    /// second then its results into `out` (unchanged if the law refuses).
-    fn shared_law(
-        &mut self,
-        [first, second]: &[Tape; 2],
-        state: &[f64],
-        eta_ref: &[f64],
-        mu: &mut [f64],
-        out: &mut [f64],
-    ) -> Result<(), Singularity> {
-        let c = &self.controller.compiled;
-        let Scratch {
-            registers,
-            lie,
-            v,
-            carried,
-            ..
-        } = &mut self.scratch;
-        let carried = &mut carried[..first.n_outputs()];
-        first.eval([state, &[], &c.parameters, &[]], registers, carried);
-        // the Lie terms (as many as the unshared path's buffer holds), then the passed values
-        let (terms, passed) = carried.split_at(lie.len());
-        self.controller.law(terms, v, eta_ref, mu)?;
-        second.eval([state, mu, &c.parameters, passed], registers, out);
-        Ok(())
-    }
+/// μ at `state` through a pair of [`Shared`] tapes: the first's Lie terms give μ, the second
+/// then its results into `out` (unchanged if the law refuses).
+fn shared_law(
+    controller: &ProgramController,
+    scratch: &mut Scratch,
+    [first, second]: &[Tape; 2],
+    state: &[f64],
+    eta_ref: &[f64],
+    mu: &mut [f64],
+    out: &mut [f64],
+) -> Result<(), Singularity> {
+    let c = &controller.compiled;
+    let Scratch {
+        registers,
+        lie,
+        v,
+        carried,
+        ..
+    } = scratch;
+    let carried = &mut carried[..first.n_outputs()];
+    first.eval([state, &[], &c.parameters, &[]], registers, carried);
+    // the Lie terms (as many as the unshared path's buffer holds), then the passed values
+    let (terms, passed) = carried.split_at(lie.len());
+    controller.law(terms, v, eta_ref, mu)?;
+    second.eval([state, mu, &c.parameters, passed], registers, out);
+    Ok(())
 }
 
 impl LoopParts for ProgramLoop<'_> {
@@ -368,7 +367,15 @@ impl LoopParts for ProgramLoop<'_> {
         let Some(shared) = self.shared else {
             return control_then_rhs(self, state, eta_ref, mu, dstate);
         };
-        self.shared_law(&shared.stage, state, eta_ref, mu, dstate)
+        shared_law(
+            self.controller,
+            &mut self.scratch,
+            &shared.stage,
+            state,
+            eta_ref,
+            mu,
+            dstate,
+        )
     }
 
     fn control_and_record(
@@ -382,15 +389,19 @@ impl LoopParts for ProgramLoop<'_> {
         let Some(shared) = self.shared else {
             return control_then_record(self, state, eta_ref, mu, inputs, eta);
         };
-        let mut recorded = std::mem::take(&mut self.scratch.recorded);
-        let law = self.shared_law(&shared.sample, state, eta_ref, mu, &mut recorded);
-        if law.is_ok() {
-            let (physical, output) = recorded.split_at(inputs.len());
-            inputs.copy_from_slice(physical);
-            eta.copy_from_slice(output);
-        }
-        self.scratch.recorded = recorded;
-        law
+        shared_law(
+            self.controller,
+            &mut self.scratch,
+            &shared.sample,
+            state,
+            eta_ref,
+            mu,
+            &mut self.recorded,
+        )?;
+        let (physical, output) = self.recorded.split_at(inputs.len());
+        inputs.copy_from_slice(physical);
+        eta.copy_from_slice(output);
+        Ok(())
     }
 
     fn rhs(&mut self, state: &[f64], mu: &[f64], dstate: &mut [f64]) {
