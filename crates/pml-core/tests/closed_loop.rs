@@ -589,3 +589,70 @@ fn the_adaptive_integrator_refuses_fixed_step_options() {
         );
     }
 }
+
+/// The ellipse of `tricycle-ellipse`, counting its evaluations; with `state`, it claims a
+/// (constant) reference-model state, so that the loop cannot reuse its derivatives.
+#[derive(Debug)]
+struct Counted {
+    inner: Arc<dyn Reference>,
+    state: bool,
+    times: std::sync::Mutex<Vec<f64>>,
+}
+
+impl Reference for Counted {
+    fn plant(&self) -> &str {
+        self.inner.plant()
+    }
+    fn orders(&self) -> &[usize] {
+        self.inner.orders()
+    }
+    fn state_names(&self) -> &'static [&'static str] {
+        if self.state {
+            &["constant"]
+        } else {
+            &[]
+        }
+    }
+    fn initial_state(&self) -> Vec<f64> {
+        vec![0.0; self.n_states()]
+    }
+    fn rhs(&self, _t: f64, _state: &[f64], dstate: &mut [f64]) {
+        dstate.fill(0.0);
+    }
+    fn derivatives(&self, t: f64, _state: &[f64], out: &mut [f64]) {
+        self.times.lock().unwrap().push(t);
+        self.inner.derivatives(t, &[], out);
+    }
+}
+
+#[test]
+fn a_plain_trajectory_is_evaluated_once_per_stage_time() {
+    let scenario = Scenario::named("tricycle-ellipse").unwrap();
+    let controller =
+        AnyController::new(&scenario.plant, ControllerVariant::Pml, None, None).unwrap();
+    let run = |state: bool| {
+        let reference = Counted {
+            inner: Scenario::named("tricycle-ellipse").unwrap().reference,
+            state,
+            times: Default::default(),
+        };
+        let result = simulate(
+            &scenario.plant,
+            &controller,
+            &reference,
+            &scenario.initial_state,
+            SimOptions::new(0.01, 1.0).unwrap(),
+        )
+        .unwrap();
+        (result, reference.times.into_inner().unwrap())
+    };
+    let ((plain, plain_times), (stateful, stateful_times)) = (run(false), run(true));
+    // every stage asks a stateful reference; a plain one is asked once per distinct time
+    assert_eq!(stateful_times.len(), 4 * 100 + 1);
+    assert!(plain_times.windows(2).all(|w| w[0] != w[1]));
+    assert!(plain_times.len() <= 3 * 100 + 1, "{}", plain_times.len());
+    for (a, b) in plain.state.iter().zip(&stateful.state) {
+        assert_eq!(a.to_bits(), b.to_bits());
+    }
+    assert_eq!(plain.mu, stateful.mu);
+}

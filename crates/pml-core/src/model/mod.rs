@@ -465,15 +465,23 @@ impl PmlModel {
     /// The value from cells already located on each of this model's axes (`located[k]`
     /// from `axes()[k].try_locate`), into `out` (m): the corner sum of SPEC §1.3 alone,
     /// for callers that share one cell search among models on the same axes.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn value_located(&self, located: &[Location], out: &mut [f64]) {
+        match *located {
+            [a] => self.value_1d(a, out),
+            [a, b] => self.value_2d(a, b, out),
+            _ => self.value_located_n(located, out),
+        }
+    }
+
+    /// [`value_located`](Self::value_located) on three or more axes: [`combine`](Self::combine).
+    #[inline(never)]
+    fn value_located_n(&self, located: &[Location], out: &mut [f64]) {
         fn fixed<const N: usize>(located: &[Location]) -> [Location; N] {
             std::array::from_fn(|k| located[k])
         }
         let mut scratch = Vec::new();
         match self.ndim() {
-            1 => self.combine::<1, 3>(&fixed(located), Kernel::Value, out, &mut scratch),
-            2 => self.combine::<2, 6>(&fixed(located), Kernel::Value, out, &mut scratch),
             3 => self.combine::<3, 12>(&fixed(located), Kernel::Value, out, &mut scratch),
             4 => self.combine::<4, 24>(&fixed(located), Kernel::Value, out, &mut scratch),
             5 => self.combine::<5, 48>(&fixed(located), Kernel::Value, out, &mut scratch),
@@ -483,6 +491,40 @@ impl PmlModel {
                 all[..located.len()].copy_from_slice(located);
                 self.combine::<MAX_AXES, 0>(&all, Kernel::Value, out, &mut scratch)
             }
+        }
+    }
+
+    /// [`value_located`](Self::value_located) on one axis: `(1 − t)·v_σ + t·v_σ+1` per
+    /// output, the operations of [`reduce`] in its order, with nothing staged.
+    #[inline(always)]
+    fn value_1d(&self, a: Location, out: &mut [f64]) {
+        let m = self.n_outputs;
+        let base = a.index * self.strides[0];
+        let (c0, c1) = (1.0 - a.t, a.t);
+        let lo = &self.values[base..base + m];
+        let hi = &self.values[base + self.strides[0]..][..m];
+        for ((o, &l), &h) in out[..m].iter_mut().zip(lo).zip(hi) {
+            *o = c0 * l + c1 * h;
+        }
+    }
+
+    /// [`value_located`](Self::value_located) on two axes: the second axis's pairs, then
+    /// the first's, as [`reduce`] orders them.
+    #[inline(always)]
+    fn value_2d(&self, a: Location, b: Location, out: &mut [f64]) {
+        let m = self.n_outputs;
+        let (s0, s1) = (self.strides[0], self.strides[1]);
+        let base = a.index * s0 + b.index * s1;
+        let (a0, a1) = (1.0 - a.t, a.t);
+        let (b0, b1) = (1.0 - b.t, b.t);
+        let v00 = &self.values[base..base + m];
+        let v01 = &self.values[base + s1..][..m];
+        let v10 = &self.values[base + s0..][..m];
+        let v11 = &self.values[base + s0 + s1..][..m];
+        for (o, out) in out[..m].iter_mut().enumerate() {
+            let lo = b0 * v00[o] + b1 * v01[o];
+            let hi = b0 * v10[o] + b1 * v11[o];
+            *out = a0 * lo + a1 * hi;
         }
     }
 

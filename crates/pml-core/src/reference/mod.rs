@@ -68,7 +68,8 @@ pub trait Reference: Debug + Send + Sync {
     /// `ṙ = f_r(r)` into `dstate`; nothing for a plain trajectory.
     fn rhs(&self, _t: f64, _state: &[f64], _dstate: &mut [f64]) {}
 
-    /// The derivatives at time `t` and reference-model state `state` into `out`.
+    /// The derivatives at time `t` and reference-model state `state` into `out`: a function of
+    /// the two alone (the closed loop reuses them at a repeated time, SPEC §6).
     fn derivatives(&self, t: f64, state: &[f64], out: &mut [f64]);
 }
 

@@ -43,6 +43,9 @@ struct ClosedLoop<'a, L> {
     reference: &'a dyn Reference,
     /// The reference derivatives of the last evaluation, as the reference supplies them.
     supplied: Vec<f64>,
+    /// The time of `supplied` when the reference has no state of its own (its derivatives are
+    /// then a function of time alone, and RK4's stages 2 and 3 share theirs).
+    supplied_at: Option<f64>,
     /// The same, `r_i + 1` per output, when the reference supplies more than the
     /// plant needs (`None`: it supplies exactly that).
     repacked: Option<Vec<f64>>,
@@ -91,14 +94,17 @@ impl<L: LoopParts> ClosedLoop<'_, L> {
     fn targets(&mut self, t: f64, y: &[f64]) {
         let rest = &y[self.parts.n_states()..];
         let (r, z) = rest.split_at(self.n_ref);
-        self.reference.derivatives(t, r, &mut self.supplied);
-        if let Some(repacked) = &mut self.repacked {
-            repack(
-                &self.supplied,
-                self.reference.orders(),
-                self.parts.relative_degrees(),
-                repacked,
-            );
+        if self.supplied_at.map(f64::to_bits) != Some(t.to_bits()) {
+            self.reference.derivatives(t, r, &mut self.supplied);
+            if let Some(repacked) = &mut self.repacked {
+                repack(
+                    &self.supplied,
+                    self.reference.orders(),
+                    self.parts.relative_degrees(),
+                    repacked,
+                );
+            }
+            self.supplied_at = (self.n_ref == 0).then_some(t);
         }
         if let Some(integral) = &mut self.integral {
             integral
@@ -321,6 +327,7 @@ impl<'a, L: LoopParts> Run<'a, L> {
             system: ClosedLoop {
                 repacked: (supplied != needed).then(|| vec![0.0; needed]),
                 supplied: vec![0.0; supplied],
+                supplied_at: None,
                 mu: vec![0.0; p],
                 hold: Hold::new(options.control(), p),
                 sensor: options.noise().map(Sensor::new),
