@@ -468,13 +468,14 @@ impl PmlModel {
     #[inline(always)]
     pub(crate) fn value_located(&self, located: &[Location], out: &mut [f64]) {
         match *located {
-            [a] => self.value_1d(a, out),
-            [a, b] => self.value_2d(a, b, out),
+            [_] => self.value_fixed::<1, 2>(located, out),
+            [_, _] => self.value_fixed::<2, 4>(located, out),
+            [_, _, _] => self.value_fixed::<3, 8>(located, out),
             _ => self.value_located_n(located, out),
         }
     }
 
-    /// [`value_located`](Self::value_located) on three or more axes: [`combine`](Self::combine).
+    /// [`value_located`](Self::value_located) on four or more axes: [`combine`](Self::combine).
     #[inline(never)]
     fn value_located_n(&self, located: &[Location], out: &mut [f64]) {
         fn fixed<const N: usize>(located: &[Location]) -> [Location; N] {
@@ -482,7 +483,6 @@ impl PmlModel {
         }
         let mut scratch = Vec::new();
         match self.ndim() {
-            3 => self.combine::<3, 12>(&fixed(located), Kernel::Value, out, &mut scratch),
             4 => self.combine::<4, 24>(&fixed(located), Kernel::Value, out, &mut scratch),
             5 => self.combine::<5, 48>(&fixed(located), Kernel::Value, out, &mut scratch),
             6 => self.combine::<6, 96>(&fixed(located), Kernel::Value, out, &mut scratch),
@@ -494,37 +494,33 @@ impl PmlModel {
         }
     }
 
-    /// [`value_located`](Self::value_located) on one axis: `(1 − t)·v_σ + t·v_σ+1` per
-    /// output, the operations of [`reduce`] in its order, with nothing staged.
+    /// [`value_located`](Self::value_located) on `N` = 1 to 3 axes (`C` = 2^N corners): per
+    /// output, the corner values reduced as [`reduce`] orders them, with nothing staged.
     #[inline(always)]
-    fn value_1d(&self, a: Location, out: &mut [f64]) {
+    fn value_fixed<const N: usize, const C: usize>(&self, located: &[Location], out: &mut [f64]) {
         let m = self.n_outputs;
-        let base = a.index * self.strides[0];
-        let (c0, c1) = (1.0 - a.t, a.t);
-        let lo = &self.values[base..base + m];
-        let hi = &self.values[base + self.strides[0]..][..m];
-        for ((o, &l), &h) in out[..m].iter_mut().zip(lo).zip(hi) {
-            *o = c0 * l + c1 * h;
+        let mut weight = [[0.0f64; 2]; N];
+        let mut base = 0usize;
+        for (k, location) in located[..N].iter().enumerate() {
+            weight[N - 1 - k] = [1.0 - location.t, location.t];
+            base += location.index * self.strides[k];
         }
-    }
-
-    /// [`value_located`](Self::value_located) on two axes: the second axis's pairs, then
-    /// the first's, as [`reduce`] orders them.
-    #[inline(always)]
-    fn value_2d(&self, a: Location, b: Location, out: &mut [f64]) {
-        let m = self.n_outputs;
-        let (s0, s1) = (self.strides[0], self.strides[1]);
-        let base = a.index * s0 + b.index * s1;
-        let (a0, a1) = (1.0 - a.t, a.t);
-        let (b0, b1) = (1.0 - b.t, b.t);
-        let v00 = &self.values[base..base + m];
-        let v01 = &self.values[base + s1..][..m];
-        let v10 = &self.values[base + s0..][..m];
-        let v11 = &self.values[base + s0 + s1..][..m];
+        let offsets: [usize; C] = std::array::from_fn(|c| base + self.corner_offsets[c]);
+        let cell = &self.values[..offsets[C - 1] + m];
         for (o, out) in out[..m].iter_mut().enumerate() {
-            let lo = b0 * v00[o] + b1 * v01[o];
-            let hi = b0 * v10[o] + b1 * v11[o];
-            *out = a0 * lo + a1 * hi;
+            // SAFETY: every corner offset is at most the last one (sums of a subset of the
+            // strides, the last corner all of them) and `o < m`, so each index is below
+            // `cell.len()`.
+            let mut v: [f64; C] =
+                std::array::from_fn(|c| unsafe { *cell.get_unchecked(offsets[c] + o) });
+            let mut len = C;
+            for &[c0, c1] in &weight {
+                len /= 2;
+                for i in 0..len {
+                    v[i] = c0 * v[2 * i] + c1 * v[2 * i + 1];
+                }
+            }
+            *out = v[0];
         }
     }
 
