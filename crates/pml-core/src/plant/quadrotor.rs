@@ -22,33 +22,30 @@ pub struct Quadrotor {
     iz: f64,
     d: f64,
     g: f64,
+    /// The constant factors of [`gyroscopic`](Self::gyroscopic) and
+    /// [`torque_gains`](Self::torque_gains), divided once (each stage needs them twice).
+    gyroscopic: [f64; 3],
+    torque_gains: [f64; 3],
 }
 
 impl Default for Quadrotor {
     /// SPEC §4: `m = 0.7, Ix = Iy = Iz = 1.242, d = 0.3, g = 9.81`.
     fn default() -> Self {
-        Self {
-            m: 0.7,
-            ix: 1.242,
-            iy: 1.242,
-            iz: 1.242,
-            d: 0.3,
-            g: 9.81,
-        }
+        Self::with(0.7, 1.242, 1.242, 1.242, 0.3, 9.81)
     }
 }
 
 impl Quadrotor {
     /// A quadrotor; every parameter must be finite and positive.
     pub fn new(m: f64, ix: f64, iy: f64, iz: f64, d: f64, g: f64) -> Result<Self, ControlError> {
-        let plant = Self {
-            m: positive("m", m)?,
-            ix: positive("Ix", ix)?,
-            iy: positive("Iy", iy)?,
-            iz: positive("Iz", iz)?,
-            d: positive("d", d)?,
-            g: positive("g", g)?,
-        };
+        let plant = Self::with(
+            positive("m", m)?,
+            positive("Ix", ix)?,
+            positive("Iy", iy)?,
+            positive("Iz", iz)?,
+            positive("d", d)?,
+            positive("g", g)?,
+        );
         // The hover thrust ζ = m·g is a state; it must not overflow.
         if !(m * g).is_finite() {
             return Err(ControlError::InvalidParameter {
@@ -58,6 +55,20 @@ impl Quadrotor {
             });
         }
         Ok(plant)
+    }
+
+    /// The plant of these (checked) parameters.
+    fn with(m: f64, ix: f64, iy: f64, iz: f64, d: f64, g: f64) -> Self {
+        Self {
+            m,
+            ix,
+            iy,
+            iz,
+            d,
+            g,
+            gyroscopic: [(iy - iz) / ix, (iz - ix) / iy, (ix - iy) / iz],
+            torque_gains: [d / ix, d / iy, 1.0 / iz],
+        }
     }
 
     /// Mass `m` \[kg\].
@@ -120,16 +131,13 @@ impl Quadrotor {
     /// The gyroscopic term `ω̇0(ω) = ((Iy-Iz)/Ix q r, (Iz-Ix)/Iy r p, (Ix-Iy)/Iz p q)` (fix of row 11).
     pub fn gyroscopic(&self, omega: &Vector3<f64>) -> Vector3<f64> {
         let (p, q, r) = (omega[0], omega[1], omega[2]);
-        Vector3::new(
-            (self.iy - self.iz) / self.ix * q * r,
-            (self.iz - self.ix) / self.iy * r * p,
-            (self.ix - self.iy) / self.iz * p * q,
-        )
+        let [a, b, c] = self.gyroscopic;
+        Vector3::new(a * q * r, b * r * p, c * p * q)
     }
 
     /// The torque gains `D = diag(d/Ix, d/Iy, 1/Iz)` as a vector.
     pub fn torque_gains(&self) -> Vector3<f64> {
-        Vector3::new(self.d / self.ix, self.d / self.iy, 1.0 / self.iz)
+        Vector3::from(self.torque_gains)
     }
 
     /// [`Plant::rhs`] given the thrust direction `G(α)` and the Euler-rate matrix `W(θ, φ)`
