@@ -182,10 +182,8 @@ fn a_quadrotor_without_thrust_is_singular_at_the_start() {
     );
 }
 
-#[test]
-fn divergence_keeps_the_samples_so_far() {
-    // tracking a straight line along +x that crosses the divergence bound at t = 0.016
-    let start = 1e6 - 0.04;
+/// The tricycle's reference `x = start + 2.5 t`, `y = 0`.
+fn line_along_x(start: f64) -> PathReference {
     let line = HarmonicSegment::new(
         0.0,
         0.0,
@@ -196,12 +194,19 @@ fn divergence_keeps_the_samples_so_far() {
         [0.0; 3],
     )
     .unwrap();
-    let reference = PathReference::new(
+    PathReference::new(
         AnyPlant::from(Tricycle::default()).description(),
         vec![line],
         0.0,
     )
-    .unwrap();
+    .unwrap()
+}
+
+#[test]
+fn divergence_keeps_the_samples_so_far() {
+    // tracking a straight line along +x that crosses the divergence bound at t = 0.016
+    let start = 1e6 - 0.04;
+    let reference = line_along_x(start);
     let plant = AnyPlant::from(Tricycle::default());
     let controller = AnyController::new(&plant, ControllerVariant::Exact, None, None).unwrap();
     let x0 = [start, 0.0, 0.0, 0.0, 2.5, 0.0];
@@ -655,4 +660,41 @@ fn a_plain_trajectory_is_evaluated_once_per_stage_time() {
         assert_eq!(a.to_bits(), b.to_bits());
     }
     assert_eq!(plain.mu, stateful.mu);
+}
+
+/// A run that stops between recorded samples keeps the last one it computed, with that
+/// sample's physical inputs (computed only then: `record_every` skips them otherwise).
+#[test]
+fn a_run_that_stops_between_recorded_samples_keeps_the_last_one_whole() {
+    // a straight line along +x that crosses the divergence bound at t = 0.2
+    let start = 1e6 - 0.5;
+    let reference = line_along_x(start);
+    let plant = AnyPlant::from(Tricycle::default());
+    let controller = AnyController::new(&plant, ControllerVariant::Pml, None, None).unwrap();
+    let run = |every| {
+        let options = SimOptions::new(0.01, 1.0)
+            .unwrap()
+            .with_record_every(every)
+            .unwrap();
+        let x0 = [start, 0.0, 0.1, 0.2, 2.5, 0.0];
+        simulate(&plant, &controller, &reference, &x0, options).unwrap()
+    };
+    let all = run(1);
+    assert_eq!(all.status, Status::Diverged);
+    let last = all.n_samples - 1;
+    assert!(last > 10, "{last}");
+    let every = (3..last).find(|k| last % k != 0).unwrap();
+    let some = run(every);
+    assert_eq!(some.n_samples, last / every + 2);
+    let tail = |column: &[f64], n: usize| column[column.len() - column.len() / n..].to_vec();
+    assert_eq!(tail(&some.t, some.n_samples), tail(&all.t, all.n_samples));
+    assert_eq!(
+        tail(&some.state, some.n_samples),
+        tail(&all.state, all.n_samples)
+    );
+    assert_eq!(
+        tail(&some.inputs, some.n_samples),
+        tail(&all.inputs, all.n_samples)
+    );
+    assert!(some.inputs.iter().all(|v| v.is_finite() && *v != 0.0));
 }

@@ -257,6 +257,9 @@ enum Stepper {
 }
 
 /// One simulation of a plant under a tracking law ([`LoopParts`]).
+/// The physical inputs' column in the record (after t, the state and μ).
+const INPUTS: usize = 3;
+
 pub(crate) struct Run<'a, L> {
     system: ClosedLoop<'a, L>,
     stepper: Stepper,
@@ -273,6 +276,10 @@ pub(crate) struct Run<'a, L> {
     eta_ref: Vec<f64>,
     error: Vec<f64>,
     inputs: Vec<f64>,
+    /// A sample that `record_every` skips needs its physical inputs only if the run stops
+    /// there: the plant's view of it (state, then μ) for [`Run::stop`], when `deferred`.
+    view: Vec<f64>,
+    deferred: bool,
 }
 
 impl<'a, L: LoopParts> Run<'a, L> {
@@ -362,6 +369,8 @@ impl<'a, L: LoopParts> Run<'a, L> {
             eta_ref: vec![0.0; p],
             error: vec![0.0; p],
             inputs: vec![0.0; p],
+            view: vec![0.0; n + p],
+            deferred: false,
         })
     }
 
@@ -508,7 +517,8 @@ impl<'a, L: LoopParts> Run<'a, L> {
     }
 
     /// Records sample `k` at `t` (kept in the result if `keep`); its physical inputs and `η`
-    /// are computed here unless `evaluated` (by [`ClosedLoop::sample_at`]).
+    /// are computed here unless `evaluated` (by [`ClosedLoop::sample_at`]). A skipped sample's
+    /// physical inputs wait for [`stop`](Self::stop), the only place they can be recorded.
     fn record(&mut self, t: f64, keep: bool, evaluated: bool) {
         let n = self.system.parts.n_states();
         let (state, rest) = self.y.split_at(n);
@@ -522,10 +532,17 @@ impl<'a, L: LoopParts> Run<'a, L> {
                 (&limiter.state[..], &limiter.mu[..])
             }
         };
-        if !evaluated {
+        self.deferred = !keep && !evaluated;
+        if self.deferred {
+            let (view_state, view_mu) = self.view.split_at_mut(n);
+            view_state.copy_from_slice(seen);
+            view_mu.copy_from_slice(applied);
+        } else if !evaluated {
             system
                 .parts
                 .physical_inputs(seen, applied, &mut self.inputs);
+        }
+        if !evaluated {
             system.parts.output(state, &mut self.eta);
         }
         let eta_ref = system.repacked.as_deref().unwrap_or(&system.supplied);
@@ -552,6 +569,13 @@ impl<'a, L: LoopParts> Run<'a, L> {
     }
 
     fn stop(&mut self, status: Status, message: String) {
+        if self.deferred {
+            let n = self.system.parts.n_states();
+            let (seen, applied) = self.view.split_at(n);
+            if let Some(inputs) = self.recorder.staged_mut(INPUTS) {
+                self.system.parts.physical_inputs(seen, applied, inputs);
+            }
+        }
         self.recorder.commit();
         self.outcome = Some((status, message));
     }

@@ -67,6 +67,13 @@ impl Recorder {
         self.pending = true;
     }
 
+    /// Column `column` of the staged sample, if one is staged and not recorded yet.
+    pub(super) fn staged_mut(&mut self, column: usize) -> Option<&mut [f64]> {
+        let offset: usize = self.widths[..column].iter().sum();
+        self.pending
+            .then(|| &mut self.row[offset..offset + self.widths[column]])
+    }
+
     /// Records the staged sample, if it is not recorded yet.
     pub(super) fn commit(&mut self) {
         if !self.pending {
