@@ -331,6 +331,10 @@ where
 /// [`eliminate`] on the column-major storage of A (entry (row, k) at `k n + row`)
 /// and on b, in place; returns det A. Plain indices on slices, inlined, so a
 /// fixed size unrolls into registers and a run-time size shares the code.
+///
+/// Only what is read again is written: the columns left of the pivot are neither swapped
+/// nor eliminated (the factors are all they would have given; `getrf` keeps them as L),
+/// so U, det A and the solution are those of the full elimination bit for bit.
 #[inline(always)]
 fn eliminate_in_place(n: usize, a: &mut [f64], b: &mut [f64]) -> f64 {
     let (a, b) = (&mut a[..n * n], &mut b[..n]);
@@ -344,7 +348,7 @@ fn eliminate_in_place(n: usize, a: &mut [f64], b: &mut [f64]) -> f64 {
             }
         }
         if pivot != col {
-            for k in 0..n {
+            for k in col..n {
                 a.swap(at(col, k), at(pivot, k));
             }
             b.swap(col, pivot);
@@ -358,7 +362,7 @@ fn eliminate_in_place(n: usize, a: &mut [f64], b: &mut [f64]) -> f64 {
         det *= p;
         for row in col + 1..n {
             let factor = a[at(row, col)] / p;
-            for k in col..n {
+            for k in col + 1..n {
                 a[at(row, k)] -= factor * a[at(col, k)];
             }
             b[row] -= factor * b[col];
