@@ -338,39 +338,49 @@ where
 #[inline(always)]
 fn eliminate_in_place(n: usize, a: &mut [f64], b: &mut [f64]) -> f64 {
     let (a, b) = (&mut a[..n * n], &mut b[..n]);
-    let at = |row: usize, k: usize| k * n + row;
+    // SAFETY (every `get` and `set`): `row, k < n`, so `k n + row < n²`, the length of `a`.
+    let get = |a: &[f64], row: usize, k: usize| {
+        debug_assert!(row < n && k < n);
+        unsafe { *a.get_unchecked(k * n + row) }
+    };
+    let set = |a: &mut [f64], row: usize, k: usize, v: f64| {
+        debug_assert!(row < n && k < n);
+        unsafe { *a.get_unchecked_mut(k * n + row) = v }
+    };
     let mut det = 1.0;
     for col in 0..n {
         let mut pivot = col;
         for row in col + 1..n {
-            if a[at(row, col)].abs() > a[at(pivot, col)].abs() {
+            if get(a, row, col).abs() > get(a, pivot, col).abs() {
                 pivot = row;
             }
         }
         if pivot != col {
             for k in col..n {
-                a.swap(at(col, k), at(pivot, k));
+                let (x, y) = (get(a, col, k), get(a, pivot, k));
+                set(a, col, k, y);
+                set(a, pivot, k, x);
             }
             b.swap(col, pivot);
             det = -det;
         }
-        let p = a[at(col, col)];
+        let p = get(a, col, col);
         if p == 0.0 {
             b.fill(f64::NAN);
             return 0.0;
         }
         det *= p;
         for row in col + 1..n {
-            let factor = a[at(row, col)] / p;
+            let factor = get(a, row, col) / p;
             for k in col + 1..n {
-                a[at(row, k)] -= factor * a[at(col, k)];
+                set(a, row, k, get(a, row, k) - factor * get(a, col, k));
             }
             b[row] -= factor * b[col];
         }
     }
     for row in (0..n).rev() {
-        let tail: f64 = (row + 1..n).map(|k| a[at(row, k)] * b[k]).sum();
-        b[row] = (b[row] - tail) / a[at(row, row)];
+        let tail: f64 = (row + 1..n).map(|k| get(a, row, k) * b[k]).sum();
+        b[row] = (b[row] - tail) / get(a, row, row);
     }
     det
 }
