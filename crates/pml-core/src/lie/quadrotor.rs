@@ -45,6 +45,7 @@ impl<S: PrimitiveSource> LieModel<14, 4> for ControlModel<Quadrotor, S> {
         self.plant.rhs_with(state, mu, &p.g, &p.w)
     }
 
+    #[inline(always)]
     fn lie_terms_from(
         &self,
         state: &SVector<f64, 14>,
