@@ -256,10 +256,10 @@ enum Stepper {
     },
 }
 
-/// One simulation of a plant under a tracking law ([`LoopParts`]).
 /// The physical inputs' column in the record (after t, the state and μ).
 const INPUTS: usize = 3;
 
+/// One simulation of a plant under a tracking law ([`LoopParts`]).
 pub(crate) struct Run<'a, L> {
     system: ClosedLoop<'a, L>,
     stepper: Stepper,
