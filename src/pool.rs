@@ -1,28 +1,70 @@
 //! The worker threads of batch evaluation and `simulate_batch`: one rayon pool
 //! of the binding, built on first use, so a configuration the system cannot
-//! start (`RAYON_NUM_THREADS` past its thread or memory limits) degrades to one
-//! thread with a `RuntimeWarning` instead of a panic in rayon's global pool.
+//! start (`RAYON_NUM_THREADS` or `RUST_MIN_STACK` past its thread or memory limits)
+//! degrades to one thread with a `RuntimeWarning` instead of a panic in rayon's global pool.
 
 use pyo3::exceptions::{PyRuntimeError, PyRuntimeWarning};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use rayon::{ThreadPool, ThreadPoolBuilder};
 
-/// The shared pool (all cores, or `RAYON_NUM_THREADS`).
+/// More worker threads per CPU than this only cost memory: each takes a stack and, in glibc,
+/// a malloc arena. Far more, they can exhaust the address space while they start, and a
+/// thread that cannot allocate then aborts the process.
+const THREADS_PER_CPU: usize = 8;
+
+/// The stack of the threads that must start whatever `RUST_MIN_STACK` says (the one-thread
+/// fallback, a batch's worker): Rust's usual 2 MiB.
+pub(crate) const THREAD_STACK: usize = 2 << 20;
+
+/// The shared pool (all cores, or `RAYON_NUM_THREADS` up to [`THREADS_PER_CPU`] per CPU).
 pub fn pool(py: Python<'_>) -> PyResult<&'static ThreadPool> {
     static POOL: PyOnceLock<ThreadPool> = PyOnceLock::new();
     POOL.get_or_try_init(py, || {
-        let configured = py.detach(|| ThreadPoolBuilder::new().build());
+        let requested = std::env::var("RAYON_NUM_THREADS").unwrap_or_default();
+        let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let most = THREADS_PER_CPU * cpus;
+        let clamped = requested.trim().parse::<usize>().is_ok_and(|n| n > most);
+        if clamped {
+            warn(
+                py,
+                format!(
+                    "pmlrs: RAYON_NUM_THREADS = {requested:?} is more than {THREADS_PER_CPU} threads \
+                     per CPU ({cpus} CPUs); using {most}"
+                ),
+            )?;
+        }
+        let configured = py.detach(|| {
+            let builder = ThreadPoolBuilder::new();
+            if clamped {
+                builder.num_threads(most).build()
+            } else {
+                builder.build()
+            }
+        });
         configured.or_else(|error| {
-            let message = format!(
-                "pmlrs: cannot start the worker threads ({error}; RAYON_NUM_THREADS = {:?}); using one thread",
-                std::env::var("RAYON_NUM_THREADS").unwrap_or_default()
-            );
-            PyErr::warn(py, &py.get_type::<PyRuntimeWarning>(), &std::ffi::CString::new(message)?, 1)?;
+            warn(
+                py,
+                format!(
+                    "pmlrs: cannot start the worker threads ({error}; RAYON_NUM_THREADS = {requested:?}); \
+                     using one thread"
+                ),
+            )?;
             ThreadPoolBuilder::new()
                 .num_threads(1)
+                .stack_size(THREAD_STACK)
                 .build()
                 .map_err(|e| PyRuntimeError::new_err(format!("pmlrs: cannot start a worker thread ({e})")))
         })
     })
+}
+
+/// A `RuntimeWarning` with `message`.
+fn warn(py: Python<'_>, message: String) -> PyResult<()> {
+    PyErr::warn(
+        py,
+        &py.get_type::<PyRuntimeWarning>(),
+        &std::ffi::CString::new(message)?,
+        1,
+    )
 }

@@ -239,15 +239,23 @@ fn noise_streams(streams: &Bound<'_, PyAny>, jobs: usize) -> PyResult<Vec<u64>> 
 
 /// Runs the batch on a worker thread (in `pool`) while this thread, GIL released,
 /// looks for Ctrl-C every [`SIGNAL_POLL`]; an interrupt cancels the running jobs
-/// (they stop within about a thousand samples) and is raised.
+/// (they stop within about a thousand samples) and is raised. A worker thread the system
+/// cannot start leaves the batch to this thread.
 fn run_interruptibly(
     py: Python<'_>,
     batch: &[BatchJob],
     pool: &rayon::ThreadPool,
 ) -> PyResult<Vec<Result<SimResult, ControlError>>> {
     let cancel = AtomicBool::new(false);
+    let run = || pool.install(|| simulate_batch_until(batch, &cancel));
     std::thread::scope(|scope| {
-        let worker = scope.spawn(|| pool.install(|| simulate_batch_until(batch, &cancel)));
+        let spawned = std::thread::Builder::new()
+            .stack_size(crate::pool::THREAD_STACK)
+            .spawn_scoped(scope, run);
+        let Ok(worker) = spawned else {
+            // no thread to run it on: the batch runs on this one, deaf to Ctrl-C until it ends
+            return Ok(py.detach(run));
+        };
         while !worker.is_finished() {
             py.detach(|| std::thread::sleep(SIGNAL_POLL));
             if let Err(interrupt) = py.check_signals() {
