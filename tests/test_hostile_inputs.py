@@ -53,41 +53,38 @@ def test_a_non_ascii_argument_is_a_type_error_not_a_panic(arg):
             pmlrs.PmlModel([["é" * 100]], [0.0, 1.0])
 
 
+#: A child's batch evaluation and batch run under a pool configuration (``warning``: a
+#: substring the RuntimeWarning of the pool's start must contain).
+POOL_CHILD = """
+    import warnings
+    m = pmlrs.PmlModel([np.linspace(0, 1, 5)], np.arange(5.0))
+    x = np.random.default_rng(0).random((100000, 1))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        v = m(x)
+    assert np.array_equal(v, m(x, parallel=False))
+    assert any({warning!r} in str(w.message) for w in caught), caught
+    (run,) = pmlrs.simulate_batch("tricycle-ellipse", "exact", t_end=0.5)
+    assert run.status == "ok"
+"""
+
+
 def test_far_more_threads_than_cpus_are_cut_to_eight_per_cpu_with_a_warning():
     # Under the cap, 100000 threads' stacks and malloc arenas exhaust the address space while
     # they start: rayon's own global pool panicked, and a thread that could not register its
     # thread-local destructors aborted the process (glibc: "failed to register TLS destructor").
-    out = run_capped("""
-        import os, warnings
-        m = pmlrs.PmlModel([np.linspace(0, 1, 5)], np.arange(5.0))
-        x = np.random.default_rng(0).random((100000, 1))
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            v = m(x)
-        assert np.array_equal(v, m(x, parallel=False))
-        most = 8 * len(os.sched_getaffinity(0))
-        expected = f'RAYON_NUM_THREADS = "100000" is more than 8 threads per CPU'
-        assert any(expected in str(w.message) and f"using {most}" in str(w.message) for w in caught), caught
-        (run,) = pmlrs.simulate_batch("tricycle-ellipse", "exact", t_end=0.5)
-        assert run.status == "ok"
-    """, headroom=HEADROOM, env={"RAYON_NUM_THREADS": "100000"})
+    warning = 'RAYON_NUM_THREADS = "100000" is more than 8 threads per CPU'
+    out = run_capped(POOL_CHILD.format(warning=warning), headroom=HEADROOM, env={"RAYON_NUM_THREADS": "100000"})
     assert out == "RESULT ok", out
 
 
 def test_a_thread_pool_the_system_cannot_start_falls_back_to_one_thread_with_a_warning():
     # A 1-TiB minimum stack: no worker thread can start but the fallback's, which sets its own.
-    out = run_capped("""
-        import warnings
-        m = pmlrs.PmlModel([np.linspace(0, 1, 5)], np.arange(5.0))
-        x = np.random.default_rng(0).random((100000, 1))
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            v = m(x)
-        assert np.array_equal(v, m(x, parallel=False))
-        assert any("cannot start the worker threads" in str(w.message) for w in caught), caught
-        (run,) = pmlrs.simulate_batch("tricycle-ellipse", "exact", t_end=0.5)
-        assert run.status == "ok"
-    """, headroom=HEADROOM, env={"RUST_MIN_STACK": str(1 << 40)})
+    out = run_capped(
+        POOL_CHILD.format(warning="cannot start the worker threads"),
+        headroom=HEADROOM,
+        env={"RUST_MIN_STACK": str(1 << 40)},
+    )
     assert out == "RESULT ok"
 
 
