@@ -24,7 +24,9 @@ pub fn pool(py: Python<'_>) -> PyResult<&'static ThreadPool> {
         let requested = std::env::var("RAYON_NUM_THREADS").unwrap_or_default();
         let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
         let most = THREADS_PER_CPU * cpus;
-        let clamped = requested.trim().parse::<usize>().is_ok_and(|n| n > most);
+        // rayon's own reading of the variable (no trimming); 0 leaves the count to rayon
+        let clamped = requested.parse::<usize>().is_ok_and(|n| n > most);
+        let threads = if clamped { most } else { 0 };
         if clamped {
             warn(
                 py,
@@ -34,14 +36,7 @@ pub fn pool(py: Python<'_>) -> PyResult<&'static ThreadPool> {
                 ),
             )?;
         }
-        let configured = py.detach(|| {
-            let builder = ThreadPoolBuilder::new();
-            if clamped {
-                builder.num_threads(most).build()
-            } else {
-                builder.build()
-            }
-        });
+        let configured = py.detach(|| ThreadPoolBuilder::new().num_threads(threads).build());
         configured.or_else(|error| {
             warn(
                 py,

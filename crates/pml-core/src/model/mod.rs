@@ -495,7 +495,7 @@ impl PmlModel {
     }
 
     /// [`value_located`](Self::value_located) on `N` = 1 to 3 axes (`C` = 2^N corners): per
-    /// output, the corner values reduced as [`reduce`] orders them, with nothing staged.
+    /// output, the corner values in a fixed-size array, [`reduce`]d.
     #[inline(always)]
     fn value_fixed<const N: usize, const C: usize>(&self, located: &[Location], out: &mut [f64]) {
         let m = self.n_outputs;
@@ -511,16 +511,10 @@ impl PmlModel {
             // SAFETY: every corner offset is at most the last one (sums of a subset of the
             // strides, the last corner all of them) and `o < m`, so each index is below
             // `cell.len()`.
-            let mut v: [f64; C] =
+            let values: [f64; C] =
                 std::array::from_fn(|c| unsafe { *cell.get_unchecked(offsets[c] + o) });
-            let mut len = C;
-            for &[c0, c1] in &weight {
-                len /= 2;
-                for i in 0..len {
-                    v[i] = c0 * v[2 * i] + c1 * v[2 * i + 1];
-                }
-            }
-            *out = v[0];
+            let mut work = [0.0; C];
+            *out = reduce(N, &values, &mut work, &weight);
         }
     }
 
