@@ -3,7 +3,7 @@ exact and the PML controller.
 
 The scenario ``tricycle-ellipse`` (docs/spec.md §7) starts the tricycle 5 m off an
 ellipse and lets each controller steer it on: ``exact`` uses the analytic model,
-``pml`` the paper's PML models (13 vertices on θ, 7 on the steering state w).
+``pml`` the paper's PML models (13 vertices on θ and on the steering state w).
 The script simulates both for the paper's 63 s, prints their errors and writes
 into ``--out``:
 

@@ -43,14 +43,22 @@ def test_limits_match_the_reference_loop(name, variant, limits, kwargs):
     assert rust.parameters["limits"] == bounds
 
 
-@pytest.mark.parametrize("name, limits", [("quadrotor-spiral-descent", QUAD), ("tricycle-ellipse", TRI)])
-def test_the_plant_never_sees_an_input_outside_its_limits(name, limits):
-    res = pmlrs.simulate(name, "pml", limits=limits)
+@pytest.mark.parametrize(
+    "name, variant, limits, t_end",
+    [
+        ("quadrotor-spiral-descent", "pml", QUAD, None),
+        ("tricycle-ellipse", "pml", TRI, None),
+        # (bound - c)/d times d rounds to an ulp past 0.05 at some samples
+        ("tricycle-ellipse", "exact", {"u2": (-0.05, 0.05)}, 6.0),
+    ],
+)
+def test_the_plant_never_sees_an_input_outside_its_limits(name, variant, limits, t_end):
+    res = pmlrs.simulate(name, variant, t_end=t_end, limits=limits)
     assert res.ok
     for label, (lo, hi) in limits.items():
         j = res.physical_input_names.index(label)
         u = res.inputs[:, j]
-        assert np.all(u <= hi + 1e-12 * max(1.0, abs(hi))) and np.all(u >= lo - 1e-12 * max(1.0, abs(lo)))
+        assert np.all(u <= hi) and np.all(u >= lo), (u.min(), u.max())
         # at the bound exactly when saturated: the recorded fraction is the fraction of samples at a bound
         at_bound = np.isclose(u, hi, rtol=1e-12, atol=1e-14) | np.isclose(u, lo, rtol=1e-12, atol=1e-14)
         assert abs(at_bound.mean() - res.saturated[label]) <= 2 / len(u)

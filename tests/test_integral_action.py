@@ -66,11 +66,31 @@ def test_integral_action_under_model_mismatch_removes_the_steady_offset():
     assert settled(with_integral, slice(0, 3)) < settled(without, slice(0, 3)) / 50
 
 
-def test_integral_action_needs_a_controller_built_by_name():
+def test_integral_action_gives_a_controller_passed_in_the_augmented_gains():
+    # API.md: simulate(scn, controller=ctrl, integral_action=...): ctrl's variant, model
+    # and grids with the augmented chains' gains, as a controller built by name gets them
     sc = pmlrs.Scenario.named("tricycle-ellipse")
-    with pytest.raises(TypeError, match="integral_action sets the gains of a controller built by name"):
-        pmlrs.simulate(sc, pmlrs.Controller(sc.plant, "pml"), integral_action=True)
-    with pytest.raises(TypeError, match="integral_action sets the gains"):
+    grids = {"theta": np.linspace(-np.pi, np.pi, 9)}
+    ctrl = pmlrs.Controller(pmlrs.Tricycle(L=1.1), "pml", grids=grids)
+    action = pmlrs.gains.IntegralAction(q=2.0)
+    res = pmlrs.simulate(sc, ctrl, t_end=3.0, integral_action=action)
+    by_name = pmlrs.simulate(sc, "pml", t_end=3.0, grids=grids, integral_action=action, controller_parameters={"L": 1.1})
+    np.testing.assert_array_equal(res.state, by_name.state)
+    assert res.parameters["integral_gains"] == by_name.parameters["integral_gains"]
+    assert res.parameters["gains"] == by_name.parameters["gains"] != [list(g) for g in ctrl.gains]
+    batch = pmlrs.simulate_batch(sc, ctrl, t_end=3.0, integral_action=action)
+    np.testing.assert_array_equal(batch[0].state, res.state)
+    # a scenario's integral action applies to a Controller passed in, too
+    integrating = pmlrs.Scenario(sc.plant, sc.reference, sc.initial_state, sc.dt, 3.0, integral_action=True)
+    assert pmlrs.simulate(integrating, ctrl).parameters["integral_gains"] is not None
+
+
+def test_integral_action_refuses_gains_it_would_replace():
+    sc = pmlrs.Scenario.named("tricycle-ellipse")
+    own = pmlrs.Controller(sc.plant, "pml", gains=[[1.0, 3.0, 3.0], None])
+    with pytest.raises(TypeError, match="this Controller has gains of its own"):
+        pmlrs.simulate(sc, own, integral_action=True)
+    with pytest.raises(TypeError, match="integral_action sets the controller's gains"):
         pmlrs.simulate(sc, "pml", gains=[[1.0, 2.0, 3.0]] * 2, integral_action=True)
     with pytest.raises(TypeError, match="integral_action must be True, False or a pmlrs.gains.IntegralAction, got 1"):
         pmlrs.simulate(sc, "pml", integral_action=1)

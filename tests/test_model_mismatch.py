@@ -71,7 +71,21 @@ def test_bad_mismatch_is_refused_naming_the_parameter(overrides, error, message)
     assert message in str(info.value)
 
 
-def test_mismatch_configures_a_controller_built_by_name_only():
+def test_a_controller_passed_with_a_mismatch_is_rebuilt_on_its_own_model():
+    # API.md: simulate(scn, controller=ctrl, controller_parameters=...): ctrl's variant,
+    # grids and gains on its own model with the parameters replaced
     sc = pmlrs.Scenario.named("tricycle-ellipse")
-    with pytest.raises(TypeError, match="controller_parameters configure a controller built by name"):
-        pmlrs.simulate(sc, pmlrs.Controller(sc.plant, "pml"), controller_parameters={"L": 1.2})
+    grids = {"w": np.linspace(-3.0, 3.0, 9)}
+    gains = [[1.0, 3.0, 3.0], None]
+    ctrl = pmlrs.Controller(pmlrs.Tricycle(L=0.9), "pml", grids=grids, gains=gains)
+    res = pmlrs.simulate(sc, ctrl, t_end=3.0, controller_parameters={"M": 1.0})
+    expected = pmlrs.Controller(pmlrs.Tricycle(L=0.9, M=1.0), "pml", grids=grids, gains=gains)
+    np.testing.assert_array_equal(res.state, pmlrs.simulate(sc, expected, t_end=3.0).state)
+    assert res.parameters["controller_parameters"] == {"L": 0.9, "M": 1.0}
+    batch = pmlrs.simulate_batch(sc, ctrl, t_end=3.0, controller_parameters={"M": 1.0})
+    np.testing.assert_array_equal(batch[0].state, res.state)
+    # a scenario's mismatch configures controllers built by name, not a Controller passed in
+    mismatched = pmlrs.Scenario(sc.plant, sc.reference, sc.initial_state, sc.dt, 3.0, controller_parameters={"L": 2.0})
+    np.testing.assert_array_equal(
+        pmlrs.simulate(mismatched, ctrl).state, pmlrs.simulate(sc, ctrl, t_end=3.0).state
+    )

@@ -3,6 +3,7 @@ to_xarray (netCDF-safe) and plot, and a clear error naming the extra when one is
 
 from __future__ import annotations
 
+import json
 import sys
 
 import matplotlib
@@ -44,11 +45,15 @@ def test_to_xarray_has_time_by_signal_and_survives_netcdf(result, tmp_path):
     assert ds.attrs["metric_final_error"] == result.metrics["final_error"]
     assert ds.attrs["saturated_u2"] == result.saturated["u2"] > 0
     assert ds.attrs["pmlrs_version"] == pmlrs.__version__
+    assert ds["t"].attrs["units"] == "s"
     path = tmp_path / "run.nc"
     ds.to_netcdf(path, engine="scipy")
     back = xr.load_dataset(path, engine="scipy")
     np.testing.assert_array_equal(back["state"].values, result.state)
     assert back.attrs["scenario"] == "quadrotor-spiral-descent"
+    # API.md's attrs "metrics" (and "saturated"), as JSON so that netCDF keeps them
+    assert json.loads(back.attrs["metrics"]) == result.metrics
+    assert json.loads(back.attrs["saturated"]) == result.saturated
 
 
 def test_plot_draws_every_output_into_pyplot_or_given_axes(result):

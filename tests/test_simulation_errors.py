@@ -209,7 +209,7 @@ def test_mismatched_plant_reference_and_controller():
         pmlrs.Scenario(pmlrs.Tricycle(), Spiral(), np.zeros(6), 0.01, 1.0)
     with pytest.raises(pmlrs.ControlError, match="controller is for the quadrotor, but the plant is the tricycle"):
         pmlrs.simulate("tricycle-ellipse", pmlrs.Controller(pmlrs.Quadrotor()))
-    with pytest.raises(TypeError, match="grids, gains and controller_parameters configure a controller built by name"):
+    with pytest.raises(TypeError, match="grids and gains configure a controller built by name"):
         pmlrs.simulate("tricycle-ellipse", pmlrs.Controller(pmlrs.Tricycle()), gains=[[1, 1, 1]] * 2)
 
 

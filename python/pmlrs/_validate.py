@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numbers
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -54,3 +55,10 @@ def as_plant(value: Any, arg: str) -> _core.Plant:
         f"{arg} must be a pmlrs plant (pmlrs.Tricycle, pmlrs.Quadrotor or a pmlrs.SymbolicPlant), "
         f"got {type(value).__name__}"
     )
+
+
+def believed_plant(plant: _core.Plant, overrides: Mapping[str, float]) -> _core.Plant:
+    """``plant`` with the parameters a mismatched controller believes (SPEC §6.2)."""
+    if not isinstance(overrides, Mapping):
+        raise TypeError(f"controller_parameters must be a mapping of parameter name to value, got {overrides!r}")
+    return _core.with_parameters(plant, dict(overrides), "controller_parameters")

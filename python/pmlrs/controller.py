@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pmlrs import _core
-from pmlrs._validate import as_plant, real_array
+from pmlrs._validate import as_plant, believed_plant, real_array
 from pmlrs.gains import default_gains
 
 if TYPE_CHECKING:
@@ -239,6 +239,22 @@ class Controller:
             if d.shape != (r + 1,):
                 raise _core.ControlError(f"reference[{i}] must have shape ({r + 1},), got {d.shape}")
         return arrays
+
+    @property
+    def _default_gains(self) -> bool:
+        """Whether the gains are the defaults of SPEC §5 (LQR, Q = I, R = 1)."""
+        defaults = default_gains(list(self.relative_degrees))
+        return all(np.array_equal(g, d) for g, d in zip(self.gains, defaults))
+
+    def _reconfigured(
+        self, believed: Mapping[str, float] | None = None, gains: Gains = None
+    ) -> Controller:
+        """This controller's variant and grids, its model with the ``believed`` parameters
+        (model mismatch) and with ``gains`` (integral action's); itself when neither is given."""
+        if believed is None and gains is None:
+            return self
+        model = self.plant if believed is None else believed_plant(self.plant, believed)
+        return Controller(model, self.variant, self._grids, self.gains if gains is None else gains)
 
     def __reduce__(self) -> tuple[Any, ...]:
         return (Controller, (self.plant, self.variant, self._grids, self.gains))

@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pmlrs import _core
-from pmlrs._validate import as_plant, real, real_array, seed as checked_seed
+from pmlrs._validate import as_plant, believed_plant, real, real_array, seed as checked_seed
 from pmlrs.controller import Controller, Gains
 
 if TYPE_CHECKING:
@@ -103,7 +103,8 @@ class Scenario:
         Integrate each output's error and feed it back (SPEC §6.5), with the
         LQR gains of the augmented ``r_i + 1`` chain (``True``: Q = I, R = 1;
         an :class:`~pmlrs.gains.IntegralAction` chooses Q and R); the
-        controller is then built by variant name with those gains. Under
+        controller gets those gains (a :class:`Controller` passed to
+        :func:`simulate` keeps its model and grids). Under
         actuator limits the integrators stop while any limit is active (SPEC §6.6).
     limits : mapping of str to (float, float) or float, optional
         Actuator limits (SPEC §6.6): ``{physical input: (lo, hi)}`` (an infinite
@@ -192,7 +193,7 @@ class Scenario:
         # the core checks the period against dt and the delay against the horizon
         _core.check_options(self.dt, self.t_end, 1, self.control_period, self.control_delay)
         if self.controller_parameters is not None:
-            _believed(self.plant, self.controller_parameters)  # names and values checked now
+            believed_plant(self.plant, self.controller_parameters)  # names and values checked now
             object.__setattr__(self, "controller_parameters", dict(self.controller_parameters))
         if self.noise is not None:
             _core.check_options(self.dt, self.t_end, 1, noise=_noise_vector(self.plant, self.noise), seed=_seed(self.seed))
@@ -282,10 +283,16 @@ def _integral(
     action = _integral_action(on)
     if action is None:
         return gains, None
-    if not isinstance(controller, str) or gains is not None:
+    if gains is not None:
         raise TypeError(
-            "integral_action sets the gains of a controller built by name (the LQR gains of the "
-            "augmented chains); pass a variant name and no gains"
+            "integral_action sets the controller's gains (the LQR gains of the augmented chains); "
+            "pass no gains, and weigh the chains with pmlrs.gains.IntegralAction(q=..., r_weight=...)"
+        )
+    if isinstance(controller, Controller) and not controller._default_gains:
+        raise TypeError(
+            "integral_action replaces a Controller's gains by the LQR gains of the augmented chains, "
+            "but this Controller has gains of its own; build it without gains, and weigh the chains "
+            "with pmlrs.gains.IntegralAction(q=..., r_weight=...)"
         )
     controller_gains, integral = action.gains(plant.output_names, plant.relative_degrees)
     return list(controller_gains), integral
@@ -318,13 +325,6 @@ def _seed(seed: object) -> int:
     if seed is None:
         return int(np.random.SeedSequence().entropy % 2**64)  # type: ignore[operator]
     return checked_seed("seed", seed)
-
-
-def _believed(plant: _core.Plant, overrides: Mapping[str, float]) -> _core.Plant:
-    """``plant`` with the parameters a mismatched controller believes (issue 11)."""
-    if not isinstance(overrides, Mapping):
-        raise TypeError(f"controller_parameters must be a mapping of parameter name to value, got {overrides!r}")
-    return _core.with_parameters(plant, dict(overrides), "controller_parameters")
 
 
 def _state(value: ArrayLike, plant: _core.Plant, arg: str) -> NDArray[np.float64]:
@@ -448,10 +448,11 @@ class SimResult:
         One variable per field (``state``, ``mu``, ``inputs``, ``eta``, ``eta_ref``,
         ``error``, ``reference_state`` when the reference has a state), each over ``t`` × its signal dimension
         (``state_name``, ``input_name``, ``physical_input_name``, ``output_name``,
-        ``reference_state_name``, with the names as coordinates). Attributes: scenario, variant, plant,
-        status, message, pmlrs version, ``metric_<name>`` per metric,
-        ``saturated_<input>`` per physical input, and ``parameters`` as JSON
-        (netCDF-safe). Needs xarray (``pip install "pmlrs[xarray]"``).
+        ``reference_state_name``, with the names as coordinates; ``t`` in seconds). Attributes:
+        scenario, variant, plant, status, message, pmlrs version, ``metric_<name>`` per metric,
+        ``saturated_<input>`` per physical input, and ``metrics``, ``saturated`` and
+        ``parameters`` as JSON (netCDF-safe: ``json.loads(ds.attrs["metrics"])`` is
+        :attr:`metrics`). Needs xarray (``pip install "pmlrs[xarray]"``).
         """
         xr = _optional("xarray", "xarray", "SimResult.to_xarray")
         import json
@@ -467,8 +468,12 @@ class SimResult:
         flat = {k: v for k, v in attrs.items() if k not in ("metrics", "saturated")}
         flat.update({f"metric_{k}": v for k, v in attrs["metrics"].items()})
         flat.update({f"saturated_{k}": v for k, v in attrs["saturated"].items()})
+        for key in ("metrics", "saturated"):
+            flat[key] = json.dumps(attrs[key])
         flat["parameters"] = json.dumps(self.parameters, default=repr)
-        return xr.Dataset(variables, coords=coords, attrs=flat)
+        dataset = xr.Dataset(variables, coords=coords, attrs=flat)
+        dataset["t"].attrs["units"] = "s"
+        return dataset
 
     def _attrs(self) -> dict[str, Any]:
         from pmlrs import __version__
@@ -559,6 +564,12 @@ def _scenario(scenario: str | Scenario) -> Scenario:
     raise TypeError(f"scenario must be a scenario name or a pmlrs.Scenario, got {type(scenario).__name__}")
 
 
+def _own_configuration(controller: str | Controller, grids: object, gains: object) -> None:
+    """A :class:`Controller` brings its own grids and gains: passing them too is a ``TypeError``."""
+    if isinstance(controller, Controller) and (grids is not None or gains is not None):
+        raise TypeError("grids and gains configure a controller built by name; pass them to pmlrs.Controller instead")
+
+
 def _controller(
     controller: str | Controller,
     plant: _core.Plant,
@@ -567,14 +578,9 @@ def _controller(
     believed: Mapping[str, float] | None = None,
 ) -> Controller:
     if isinstance(controller, Controller):
-        if grids is not None or gains is not None or believed is not None:
-            raise TypeError(
-                "grids, gains and controller_parameters configure a controller built by name; "
-                "pass them to pmlrs.Controller instead"
-            )
-        return controller
+        return controller._reconfigured(believed, gains)
     if isinstance(controller, str):
-        model = plant if believed is None else _believed(plant, believed)
+        model = plant if believed is None else believed_plant(plant, believed)
         return Controller(model, controller, grids=grids, gains=gains)
     raise TypeError(f"controller must be a variant name or a pmlrs.Controller, got {type(controller).__name__}")
 
@@ -760,14 +766,18 @@ def simulate(
         Sampled-data control with a zero-order hold and a computation delay
         (SPEC §6.1), as for :class:`Scenario`; the scenario's when ``None``.
     controller_parameters : mapping of str to float, optional
-        Model mismatch, as for :class:`Scenario` (the scenario's when ``None``);
-        only with ``controller`` a variant name.
+        Model mismatch, as for :class:`Scenario` (the scenario's when ``None``).
+        With a :class:`Controller`: its own model with these parameters
+        replaced (its variant, grids and gains kept; the scenario's are not used).
     noise, seed : optional
         Seeded sensor noise, as for :class:`Scenario` (the scenario's when ``None``).
     disturbance : optional
         A disturbance on the plant, as for :class:`Scenario` (the scenario's when ``None``).
     integral_action : bool or pmlrs.gains.IntegralAction, optional
         Integral action, as for :class:`Scenario` (the scenario's when ``None``).
+        It sets the gains (SPEC §6.5): not with ``gains``, nor with a
+        :class:`Controller` that has gains of its own (one with the default
+        gains gets the augmented chains' gains, its model and grids kept).
     limits : mapping, optional
         Actuator limits, as for :class:`Scenario` (the scenario's when ``None``);
         ``res.saturated`` reports how often each was active.
@@ -802,6 +812,7 @@ def simulate(
     x0 = sc.initial_state if initial_state is None else _state(initial_state, sc.plant, "initial_state")
     believed = sc.controller_parameters if controller_parameters is None else controller_parameters
     on = sc.integral_action if integral_action is None else integral_action
+    _own_configuration(controller, grids, gains)
     gains, integral = _integral(sc.plant, controller, gains, on)
     ctrl = _controller(controller, sc.plant, grids, gains, believed if isinstance(controller, str) else controller_parameters)
     period, delay = _timing(sc, control_period, control_delay)
@@ -906,6 +917,7 @@ def simulate_batch(
         if plant.name != sc.plant.name:
             raise _core.ControlError(f"plants[{i}] must be a {sc.plant.name}, got {plant!r}")
     on = sc.integral_action if integral_action is None else integral_action
+    _own_configuration(controller, grids, gains)
     gains, integral = _integral(sc.plant, controller, gains, on)
     per_plant = isinstance(controller, str) and plants is not None
     believed = sc.controller_parameters if controller_parameters is None else controller_parameters
@@ -917,7 +929,7 @@ def simulate_batch(
         built: dict[tuple[tuple[str, float], ...], Controller] = {}
         own = []
         for p in plant_list:
-            key = tuple(sorted(_believed(p, believed).parameters.items()))
+            key = tuple(sorted(believed_plant(p, believed).parameters.items()))
             if key not in built:
                 built[key] = _controller(controller, p, grids, gains, believed)
             own.append(built[key])

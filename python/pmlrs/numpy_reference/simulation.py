@@ -306,7 +306,8 @@ def simulate(
         plant spec's ``actuation``: at every stage the actuated variable ``a``
         of each (in the mapping's order) is clipped so that ``c + d a`` stays
         in ``[lo, hi]``; a clipped chain's states stop integrating outward, and
-        the integrators stop while any limit is active.
+        the integrators stop while any limit is active. The recorded physical
+        inputs are within their bounds.
     integrator : {"rk4", "rk45"}, default "rk4"
         ``"rk45"`` (SPEC §6.7): SciPy's ``solve_ivp(method="RK45", rtol, atol)`` of the
         same closed loop with the samples as ``t_eval`` (continuous law, no limits);
@@ -493,7 +494,10 @@ def simulate(
         rec["state"].append(x.copy())
         x_seen, mu_seen, active, _ = seen(x, mu1)
         rec["mu"].append(mu_seen)
-        rec["inputs"].append(physical(x_seen, mu_seen, params))
+        inputs = np.array(physical(x_seen, mu_seen, params), dtype=np.float64)
+        for i, lo, hi, _, _ in bounds:  # on its bound to rounding, which may leave it an ulp out
+            inputs[i] = min(max(inputs[i], lo), hi)
+        rec["inputs"].append(inputs)
         rec["active"].append(active)
         rec["eta"].append(outputs(x))
         rec["eta_ref"].append([d[0] for d in reference.derivatives(t_k, r)])

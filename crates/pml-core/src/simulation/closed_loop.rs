@@ -525,12 +525,12 @@ impl<'a, L: LoopParts> Run<'a, L> {
         let reference_state = &rest[..self.system.n_ref];
         let system = &mut self.system;
         // the plant's view: under limits, the clipped variables of stage 1 (SPEC §6.6)
-        let (seen, applied) = match &mut system.limiter {
+        if let Some(limiter) = &mut system.limiter {
+            limiter.count();
+        }
+        let (seen, applied) = match &system.limiter {
             None => (state, &system.mu[..]),
-            Some(limiter) => {
-                limiter.count();
-                (&limiter.state[..], &limiter.mu[..])
-            }
+            Some(limiter) => (&limiter.state[..], &limiter.mu[..]),
         };
         self.deferred = !keep && !evaluated;
         if self.deferred {
@@ -541,6 +541,9 @@ impl<'a, L: LoopParts> Run<'a, L> {
             system
                 .parts
                 .physical_inputs(seen, applied, &mut self.inputs);
+            if let Some(limiter) = &system.limiter {
+                limiter.bound_inputs(&mut self.inputs);
+            }
         }
         if !evaluated {
             system.parts.output(state, &mut self.eta);
@@ -574,6 +577,9 @@ impl<'a, L: LoopParts> Run<'a, L> {
             let (seen, applied) = self.view.split_at(n);
             if let Some(inputs) = self.recorder.staged_mut(INPUTS) {
                 self.system.parts.physical_inputs(seen, applied, inputs);
+                if let Some(limiter) = &self.system.limiter {
+                    limiter.bound_inputs(inputs);
+                }
             }
         }
         self.recorder.commit();

@@ -261,6 +261,20 @@ impl Limiter {
         }
     }
 
+    /// Recorded physical inputs within their bounds: a clipped actuated variable puts its
+    /// input on a bound to rounding, which can leave it an ulp outside (SPEC §6.6).
+    pub(crate) fn bound_inputs(&self, inputs: &mut [f64]) {
+        for bound in &self.bounds {
+            let p = &mut inputs[bound.input];
+            // (comparisons keep a NaN)
+            if *p > bound.hi {
+                *p = bound.hi;
+            } else if *p < bound.lo {
+                *p = bound.lo;
+            }
+        }
+    }
+
     /// Counts the last evaluation as a sample.
     pub(crate) fn count(&mut self) {
         self.samples += 1;
