@@ -165,7 +165,11 @@ def test_the_guides_code_runs_as_written(guide, tmp_path, monkeypatch):
     assert blocks
     namespace: dict = {}
     for i, code in enumerate(blocks):
-        exec(compile(code, f"docs/{guide} (block {i + 1})", "exec"), namespace)
+        where = f"docs/{guide} (block {i + 1})"
+        exec(compile(code, where, "exec"), namespace)
+        # a top-level line that the page says gives True (`expr  # True: ...`) does
+        for claim in re.findall(r"^(\S[^#\n]*?)\s+# True\b", code, re.M):
+            assert eval(compile(claim, where, "eval"), namespace), f"{where}: {claim} is not True"
 
 
 def _load(name: str):

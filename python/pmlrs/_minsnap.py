@@ -286,6 +286,18 @@ class MinSnap(_core.PiecewisePolynomial):
         out of range, an end condition on a derivative the output does not fix.
     TypeError
         Non-numeric arrays or non-integer orders.
+
+    Notes
+    -----
+    The segments are polynomials in powers of the local time, so derivative m is
+    exact to round-off of its own size *within* the segment, which grows as
+    ``h^-m`` for a segment of duration h. The start's derivatives are single
+    coefficients and hold exactly; the end's, and the continuation after
+    ``times[-1]``, hold to that round-off. Through waypoints 0, 1, −1, 2 with
+    ``order=6`` and end derivatives ``(0.5, 0.3, 0.2, 0.1, 0.05)``, the end's 5th
+    derivative is off by 9e-11 (relative) with segments of 1 s, 2e-5 with 0.1 s,
+    and 170 % with 0.01 s. Segments of a second or more, as a vehicle's
+    waypoints have, keep every supplied derivative to ~1e-10.
     """
 
     waypoints: NDArray[np.float64]
