@@ -8,6 +8,7 @@ samples so far. No input makes a Rust panic reach Python.
 
 from __future__ import annotations
 
+import itertools
 import re
 
 import numpy as np
@@ -287,3 +288,17 @@ def test_a_batch_jobs_error_keeps_its_class():
     with pytest.raises(pmlrs.ControlError, match=r"jobs\[1\]|initial_states") as info:
         pmlrs.simulate_batch(sc, initial_states=[sc.initial_state, bad])
     assert type(info.value) is pmlrs.ControlError
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(plants=itertools.repeat(pmlrs.Tricycle())), "plants must be a sequence of plants, got repeat"),
+        (dict(plants=pmlrs.Tricycle()), "plants must be a sequence of plants, got Tricycle"),
+        (dict(noise={"x": 0.1}, noise_streams=itertools.count()), "noise_streams must be a sequence of integers"),
+    ],
+)
+def test_endless_or_single_arguments_of_a_batch_are_refused_unread(kwargs, match):
+    # an endless iterator used to be read until memory ran out
+    with pytest.raises(TypeError, match=match):
+        pmlrs.simulate_batch("tricycle-ellipse", t_end=0.1, **kwargs)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -131,6 +132,40 @@ def test_a_damaged_chunk_file_is_named(tmp_path):
     victim.write_bytes(b"not a zip file")
     with pytest.raises(SweepStoreError, match=f"delete .*{victim.name}"):
         pmlrs.sweep("tricycle-ellipse", store=tmp_path, **kw)
+
+
+@pytest.mark.parametrize("victim", ["manifest", "chunk"])
+@pytest.mark.parametrize("kind", ["fifo", "device"])
+def test_a_store_file_replaced_by_a_fifo_or_a_device_is_refused_not_read(tmp_path, victim, kind):
+    # a FIFO would block the read forever, /dev/zero would fill memory: both are refused at once
+    kw = dict(grid={"dx0.x": [0.0, 0.1]}, fixed={"t_end": 0.5}, chunk_size=1)
+    pmlrs.sweep("tricycle-ellipse", store=tmp_path, **kw)
+    path = tmp_path / "pmlrs-sweep.json" if victim == "manifest" else sorted((tmp_path / "chunks").glob("*.npz"))[0]
+    path.unlink()
+    if kind == "fifo":
+        os.mkfifo(path)
+    else:
+        path.symlink_to("/dev/zero")
+    what = "a FIFO" if kind == "fifo" else "a character device"
+    code = (f"import pmlrs\ntry:\n    pmlrs.sweep('tricycle-ellipse', store={str(tmp_path)!r}, **{kw!r})\n"
+            f"except pmlrs.sweeps.SweepStoreError as e:\n    print('REFUSED', e)\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert proc.stdout.startswith("REFUSED") and f"is {what}, not a regular file" in proc.stdout, proc
+
+
+@pytest.mark.parametrize("kind", ["fifo", "device", "deep"])
+def test_cli_refuses_a_spec_that_is_no_file_or_nests_too_deeply_with_status_2(tmp_path, kind):
+    spec = tmp_path / "spec.toml"
+    if kind == "fifo":
+        os.mkfifo(spec)
+    elif kind == "device":
+        spec.symlink_to("/dev/zero")
+    else:
+        spec.write_text('scenario = "tricycle-ellipse"\nx = ' + "[" * 100_000)
+    proc = _cli(spec, "--check", cwd=tmp_path)  # (a FIFO used to block here until the timeout)
+    assert proc.returncode == 2, (proc.stdout, proc.stderr)
+    expected = {"fifo": "is a FIFO", "device": "is a character device", "deep": "nests too deeply"}[kind]
+    assert expected in proc.stderr
 
 
 def test_a_directory_of_other_files_is_not_a_store(tmp_path):

@@ -57,7 +57,6 @@ from __future__ import annotations
 import contextlib
 import csv
 import dataclasses
-import errno
 import hashlib
 import io
 import json
@@ -65,7 +64,6 @@ import math
 import os
 import re
 import secrets
-import stat
 import zipfile
 import zlib
 from collections.abc import Iterator, Mapping
@@ -75,6 +73,8 @@ from typing import Any, BinaryIO
 
 import numpy as np
 from numpy.lib import format as npy_format
+
+from pmlrs._files import FileRefused, open_regular
 
 __all__ = [
     "save_result",
@@ -567,44 +567,18 @@ def _csv_body(labels: list[str], table: np.ndarray) -> Iterator[bytes]:
 # ---------------------------------------------------------------------------
 # loading
 # ---------------------------------------------------------------------------
-_FILE_KINDS = {
-    stat.S_IFDIR: "a directory",
-    stat.S_IFIFO: "a FIFO",
-    stat.S_IFCHR: "a character device",
-    stat.S_IFBLK: "a block device",
-    stat.S_IFSOCK: "a socket",
-}
-
-
-def _not_regular(mode: int) -> str:
-    return f"is {_FILE_KINDS.get(stat.S_IFMT(mode), 'not a regular file')}, not a regular file"
-
-
 def _open_regular(p: Path, max_bytes: int) -> tuple[BinaryIO, int]:
     """Open ``p`` (symlinks followed) for reading if it is a regular file of at most ``max_bytes``."""
     try:
-        st = os.stat(p)
+        return open_regular(p, max_bytes)
     except FileNotFoundError:
         dangling = " (a symlink to a missing file)" if os.path.islink(p) else ""
         raise FileNotFoundError(f"no such result file: {str(p)!r}{dangling}") from None
-    except OSError as e:
-        if e.errno == errno.ELOOP:
-            raise _Bad("is a symlink loop") from None
-        raise
-    if not stat.S_ISREG(st.st_mode):
-        raise _Bad(_not_regular(st.st_mode))
-    # O_NONBLOCK: should the path be swapped for a FIFO after the check, opening it does not block.
-    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0) | getattr(os, "O_BINARY", 0)
-    fd = os.open(p, flags)
-    fh = os.fdopen(fd, "rb")
-    st = os.fstat(fd)
-    if not stat.S_ISREG(st.st_mode):
-        fh.close()
-        raise _Bad(_not_regular(st.st_mode))
-    if st.st_size > max_bytes:
-        fh.close()
-        raise _Bad(f"is {st.st_size} bytes, more than the limit of {max_bytes} (max_bytes)")
-    return fh, st.st_size
+    except FileRefused as e:
+        message = str(e)
+        if message.startswith("is ") and message.endswith(f"the limit of {max_bytes}"):
+            message += " (max_bytes)"
+        raise _Bad(message) from None
 
 
 def _check_header(header: Any, versions: tuple[int, ...], keys: tuple[str, ...]) -> None:

@@ -660,12 +660,12 @@ def _noise_streams(streams: Sequence[int] | None, runs: int) -> list[int] | None
     """``noise_streams`` as the core takes them: one generator stream (0 to 2^64 - 1) per run (SPEC §6.3)."""
     if streams is None:
         return None
-    if isinstance(streams, (str, bytes)) or not hasattr(streams, "__iter__"):
+    # (a length, not only iteration: an endless iterator would be read until memory runs out)
+    if isinstance(streams, (str, bytes)) or not hasattr(streams, "__iter__") or not hasattr(streams, "__len__"):
         raise TypeError(f"noise_streams must be a sequence of integers, got {streams!r}")
-    values = [checked_seed(f"noise_streams[{i}]", s) for i, s in enumerate(streams)]
-    if len(values) != runs:
-        raise _core.ControlError(f"noise_streams must have one entry per run ({runs}), got {len(values)}")
-    return values
+    if len(streams) != runs:
+        raise _core.ControlError(f"noise_streams must have one entry per run ({runs}), got {len(streams)}")
+    return [checked_seed(f"noise_streams[{i}]", s) for i, s in enumerate(streams)]
 
 
 def _timing(scenario: Scenario, control_period: float | None, control_delay: int | None) -> tuple[Any, Any]:
@@ -903,6 +903,9 @@ def simulate_batch(
     sc = _scenario(scenario)
     dt, t_end = _times(sc, dt, t_end)
     states = [sc.initial_state] if initial_states is None else list(_states(initial_states, sc.plant))
+    if plants is not None and (isinstance(plants, (str, bytes)) or not hasattr(plants, "__len__")):
+        # (a length, not only iteration: an endless iterator would be read until memory runs out)
+        raise TypeError(f"plants must be a sequence of plants, got {type(plants).__name__}")
     plant_list = [sc.plant] if plants is None else list(plants)
     count = max(len(states), len(plant_list))
     for name, values in (("initial_states", states), ("plants", plant_list)):

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from pmlrs import _core
+from pmlrs._files import FileRefused, read_regular
 
 __all__ = ["read_spec", "KEYS"]
 
@@ -41,11 +42,14 @@ def read_spec(path: str | os.PathLike[str]) -> dict[str, Any]:
     """The keyword arguments of :func:`pmlrs.sweep` in the TOML file ``path`` (``scenario`` included)."""
     p = Path(path)
     try:
-        if p.stat().st_size > MAX_SPEC_BYTES:
-            raise _core.ControlError(f"{path}: a sweep spec must be under {MAX_SPEC_BYTES} bytes")
-        spec = tomllib.loads(p.read_text(encoding="utf-8"))
+        spec = tomllib.loads(read_regular(p, MAX_SPEC_BYTES).decode("utf-8"))
+    except FileRefused as exc:
+        raise _core.ControlError(f"{path}: a sweep spec must be a regular file of at most {MAX_SPEC_BYTES} "
+                                 f"bytes, and this one {exc}") from None
     except tomllib.TOMLDecodeError as exc:
         raise _core.ControlError(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise _core.ControlError(f"{path}: not a sweep spec: its TOML nests too deeply") from None
     except UnicodeDecodeError as exc:
         raise _core.ControlError(f"{path}: not UTF-8 text: {exc}") from None
     for key, value in spec.items():

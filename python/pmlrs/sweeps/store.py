@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from pmlrs._files import FileRefused, open_regular, read_regular
 from pmlrs.io import _atomic_write
 from pmlrs.sweeps.execute import ChunkResult
 
@@ -30,6 +31,8 @@ MANIFEST = "pmlrs-sweep.json"
 FORMAT = 1
 #: The largest chunk file read back [bytes]: a chunk of 10^4 runs is about 1 MB.
 MAX_CHUNK_BYTES = 1 << 28
+#: The largest manifest read [bytes]: one is a few hundred.
+MAX_MANIFEST_BYTES = 1 << 20
 
 
 class SweepStoreError(ValueError):
@@ -58,8 +61,8 @@ class Store:
                 raise SweepStoreError(f"store={str(path)!r} is a directory holding other files, not a pmlrs sweep store")
             return None
         try:
-            manifest = json.loads(file.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            manifest = json.loads(read_regular(file, MAX_MANIFEST_BYTES).decode("utf-8"))
+        except (OSError, FileRefused, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
             raise SweepStoreError(f"store={str(path)!r}: {MANIFEST} cannot be read: {exc}") from None
         keys = {"format": int, "pmlrs_version": str, "sweep": str, "chunk_size": int}
         if not isinstance(manifest, dict) or any(not isinstance(manifest.get(k), t) for k, t in keys.items()):
@@ -107,11 +110,10 @@ class Store:
         file = self.chunks / f"{key}.npz"
         where = f"store={str(self.path)!r}: chunk {key[:12]}"
         try:
-            if file.stat().st_size > MAX_CHUNK_BYTES:
-                raise SweepStoreError(f"{where} is larger than {MAX_CHUNK_BYTES} bytes")
-            with np.load(file, allow_pickle=False) as data:
+            fh, _ = open_regular(file, MAX_CHUNK_BYTES)
+            with fh, np.load(fh, allow_pickle=False) as data:
                 arrays = {k: data[k] for k in data.files}
-        except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+        except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:  # FileRefused is a ValueError
             raise SweepStoreError(f"{where} cannot be read ({exc}); delete {file} to compute it again") from None
         need = {"indices": "i", "status": "U", "message": "U"}
         for k, kind in need.items():
