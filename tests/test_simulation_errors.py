@@ -302,3 +302,17 @@ def test_endless_or_single_arguments_of_a_batch_are_refused_unread(kwargs, match
     # an endless iterator used to be read until memory ran out
     with pytest.raises(TypeError, match=match):
         pmlrs.simulate_batch("tricycle-ellipse", t_end=0.1, **kwargs)
+
+
+@pytest.mark.parametrize("t", ["0", True, None])
+def test_a_control_time_that_is_not_a_real_number_is_refused(t):
+    # "0" and True were taken as 0.0 and 1.0
+    ctrl = pmlrs.Controller(pmlrs.Tricycle(), "exact")
+    with pytest.raises(TypeError, match=f"t must be a real number, got {t!r}"):
+        ctrl.control(t, [5.0, 0.0, 1.5, 0.0, 2.5, 0.0], Ellipse())
+
+
+def test_a_control_without_a_reference_names_what_it_takes():
+    ctrl = pmlrs.Controller(pmlrs.Tricycle(), "exact")
+    with pytest.raises(TypeError, match="reference must be a Reference or a sequence of derivative arrays, got NoneType"):
+        ctrl.control(0.0, [5.0, 0.0, 1.5, 0.0, 2.5, 0.0], None)

@@ -215,6 +215,9 @@ def test_a_failing_chunk_is_reported_and_the_sweep_goes_on(monkeypatch):
     (dict(variants=["pml", "fuzzy"]), pmlrs.ControlError, r"variants\[1\] must be a controller variant"),
     (dict(chunk_size=0), pmlrs.ControlError, r"chunk_size must be a positive integer, got 0"),
     (dict(errors="ignore"), ValueError, r"errors must be 'continue' or 'raise'"),
+    (dict(seed=-1), pmlrs.ControlError, r"seed must be an integer from 0 to 2\*\*64 - 1, got -1"),
+    (dict(threads=0), pmlrs.ControlError, r"threads must be an integer from 1 to 1024, got 0"),
+    (dict(threads=2**64), pmlrs.ControlError, r"threads must be an integer from 1 to 1024"),
 ])
 def test_bad_input_is_refused_before_any_run(kw, kind, match, monkeypatch):
     def no_runs(*a, **k):
@@ -316,6 +319,8 @@ def test_cli_runs_a_spec_file_and_writes_netcdf(tmp_path):
     ('scenario = "tricycle-ellipse"\n[grid]\ndt = [0.0]\n', r"grid\['dt'\]\[0\] must be > 0"),
     ('scenario = "tricycle-ellipse"\ncount = "many"\n', "count must be a int"),
     ('scenario = [\n', "not valid TOML"),
+    # a spec's own key names, not the run command's flags
+    ('scenario = "tricycle-ellipse"\nbogus = 1\n', r"takes \[.*'record_every'"),
 ])
 def test_cli_refuses_a_bad_spec_with_status_2(tmp_path, text, match):
     spec = tmp_path / "spec.toml"

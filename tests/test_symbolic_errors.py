@@ -212,6 +212,18 @@ def test_derivative_that_the_program_cannot_evaluate():
     """d|θ|/dθ = sign θ: SymPy differentiates |θ|, the program has no sign."""
     with pytest.raises(UnsupportedFunctionError, match="sign"):
         unicycle(dynamics=[v * sp.cos(th), v * sp.sin(th) * sp.Abs(th), k * om], pml={})
+    # the same on a PML coordinate, where the sign is a channel of its own (it escaped as a bare Exception)
+    with pytest.raises(UnsupportedFunctionError, match=r"output 1 \(y\) uses the function sign"):
+        unicycle(dynamics=[v * sp.cos(th), v * sp.Abs(th), k * om])
+
+
+@pytest.mark.parametrize("huge", [sp.Float("1e400"), sp.Integer(10) ** 400])
+def test_a_constant_past_the_float_range_is_named_briefly(huge):
+    with pytest.raises(UnsupportedFunctionError, match=r"the non-finite constant 1\.000E\+400") as info:
+        unicycle(dynamics=[v * sp.cos(th), v * sp.sin(th) * huge, k * om])
+    assert len(str(info.value)) < 300
+    with pytest.raises(ParameterError, match="parameter k must be finite, got 1000.*beyond the float range"):
+        unicycle(parameters={k: 10**400})
 
 
 def test_duplicate_symbols():

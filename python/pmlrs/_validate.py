@@ -28,6 +28,15 @@ def seed(name: str, value: object) -> int:
     return int(value)
 
 
+def threads(name: str, value: object) -> int:
+    """A worker-thread count ``name``: an integer from 1 to ``MAX_THREADS`` (not a bool)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name} must be an integer, got {value!r}")
+    if not 1 <= int(value) <= _core.MAX_THREADS:
+        raise _core.ControlError(f"{name} must be an integer from 1 to {_core.MAX_THREADS}, got {value!r}")
+    return int(value)
+
+
 def real_array(value: ArrayLike, arg: str) -> NDArray[np.float64]:
     """``value`` as a float64 array; complex, text and other non-real data is a
     ``TypeError`` naming ``arg`` (a cast would drop imaginary parts silently)."""

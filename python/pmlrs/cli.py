@@ -170,13 +170,14 @@ def _check_output_dir(path: str) -> Path:
     return p
 
 
-def _refusal(exc: Exception) -> UsageError:
-    """A simulation refused before it ran (a bad combination of arguments), in the CLI's words."""
+def _refusal(exc: Exception, flags: bool = True) -> UsageError:
+    """A simulation refused before it ran (a bad combination of arguments), in the CLI's words
+    (``flags``: keyword names as the command line's flags; a spec file's keys keep theirs)."""
     if str(exc):
         msg = str(exc).splitlines()[0]
     else:
         msg = "out of memory" if isinstance(exc, MemoryError) else type(exc).__name__
-    return UsageError(re.sub(r"\brecord_every\b", "--record-every", msg))
+    return UsageError(re.sub(r"\brecord_every\b", "--record-every", msg) if flags else msg)
 
 
 # ---------------------------------------------------------------------------
@@ -364,7 +365,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise UsageError(f"cannot read {args.spec}: {exc.strerror or exc}") from None
     except (pmlrs.ControlError, TypeError) as exc:
-        raise _refusal(exc) from None
+        raise _refusal(exc, flags=False) from None
     out = Path(args.out) if args.out else Path(args.spec).with_suffix(".nc")
     if out.suffix not in (".nc", ".zarr"):
         raise UsageError(f"--out must end in .nc or .zarr, got {str(out)!r}")
@@ -376,7 +377,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             plan = pmlrs.sweeps.plan(**spec, traces="traces" in spec)
             chunks = len(plan.chunks(spec.get("chunk_size", 1 << 62)))
         except (pmlrs.ControlError, TypeError, ValueError) as exc:
-            raise _refusal(exc) from None
+            raise _refusal(exc, flags=False) from None
         shape = " x ".join(f"{d} {n}" for d, n in zip(plan.dims, plan.shape)) or "one point"
         print(f"pmlrs sweep: {args.spec} is valid: {plan.size} runs ({shape}), {chunks} call(s) of simulate_batch "
               "at most")
@@ -386,7 +387,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         ds = pmlrs.sweep(**spec, scheduler=args.scheduler, store=args.store, threads=args.threads,
                          progress=not args.quiet)
     except (pmlrs.ControlError, TypeError) as exc:
-        raise _refusal(exc) from None
+        raise _refusal(exc, flags=False) from None
     write(ds, out)
     status = ds["status"].values.ravel()
     counts = ", ".join(f"{k} {int((status == k).sum())}" for k in dict.fromkeys(status.tolist()))

@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pmlrs import _core
-from pmlrs._validate import as_plant, believed_plant, real_array
+from pmlrs._validate import as_plant, believed_plant, real, real_array
 from pmlrs.gains import default_gains
 
 if TYPE_CHECKING:
@@ -218,19 +218,24 @@ class Controller:
         ControlError
             Arrays of the wrong length or a non-finite state.
         """
+        t = real("t", t)
         if isinstance(reference, _core.Reference):
             _core.check_reference(reference, self.plant)
-            supplied = reference.derivatives(float(t), reference_state)
+            supplied = reference.derivatives(t, reference_state)
             derivatives = [d[: r + 1] for d, r in zip(supplied, self.relative_degrees)]
         elif reference_state is not None:
             raise TypeError("reference_state needs a reference object, not derivative arrays")
         else:
             derivatives = self._derivative_arrays(reference)
-        return self._core.control(float(t), state, np.concatenate(derivatives))
+        return self._core.control(t, state, np.concatenate(derivatives))
 
     def _derivative_arrays(self, reference: Sequence[ArrayLike]) -> list[NDArray[np.float64]]:
         degrees = self.relative_degrees
-        if isinstance(reference, (str, bytes)) or len(reference) != len(degrees):
+        if isinstance(reference, (str, bytes)) or not isinstance(reference, (Sequence, np.ndarray)):
+            raise TypeError(
+                f"reference must be a Reference or a sequence of derivative arrays, got {type(reference).__name__}"
+            )
+        if len(reference) != len(degrees):
             raise _core.ControlError(
                 f"reference must give one array per output ({len(degrees)}) of eta_r^(k), k = 0..r_i"
             )

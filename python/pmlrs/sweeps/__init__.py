@@ -18,6 +18,8 @@ from typing import Any
 import numpy as np
 
 from pmlrs import _core
+from pmlrs._validate import seed as checked_seed
+from pmlrs._validate import threads as checked_threads
 from pmlrs.simulation import Scenario
 from pmlrs.sweeps import execute
 from pmlrs.sweeps.parameters import PARAMETERS, Parameter, names
@@ -142,6 +144,10 @@ def sweep(
         raise TypeError("pass client or scheduler, not both")
     if isinstance(record_every, bool) or not isinstance(record_every, (int, np.integer)) or record_every < 1:
         raise _core.ControlError(f"record_every must be a positive integer, got {record_every!r}")
+    if seed is not None:
+        seed = checked_seed("seed", seed)
+    if threads is not None:
+        threads = checked_threads("threads", threads)
     manifest = None if store is None else Store.read_manifest(store)
     if seed is None:
         entropy: Any = np.random.SeedSequence().entropy

@@ -29,6 +29,7 @@ from .errors import (
     SymbolicPlantTypeError,
     UndeclaredSymbolError,
     UnsupportedFunctionError,
+    shortened,
 )
 from .grid import Grid, as_grid
 from .tape import SUPPORTED_FUNCTIONS
@@ -75,8 +76,7 @@ def _article(noun: str) -> str:
 
 
 def _short(value: object, limit: int = 60) -> str:
-    text = repr(value)
-    return text if len(text) <= limit else text[: limit - 3] + "..."
+    return shortened(repr(value), limit)
 
 
 def _sequence(value: object, what: str) -> list:
@@ -165,7 +165,10 @@ def _real(value: object, what: str) -> float:
         value = float(value)
     elif not isinstance(value, (numbers.Real, np.floating, np.integer)):
         raise SymbolicPlantTypeError(f"{what} must be a real number, got {_short(value)} ({type(value).__name__})")
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:  # an int past the float range
+        raise ParameterError(f"{what} must be finite, got {_short(value)}, beyond the float range") from None
     if not np.isfinite(value):
         raise ParameterError(f"{what} must be finite, got {value!r}")
     return value

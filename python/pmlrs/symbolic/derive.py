@@ -146,9 +146,10 @@ class _Sampler:
         loads.update({s: ("c", k) for k, s in enumerate(channels)})
         try:
             tape = compile_tape(exprs, loads, shared=False)
+            # (a channel's own tape, e.g. the sign(θ) of Abs(θ)'s derivative, can fail as well)
+            c = np.stack([self._channel(s) for s in channels], axis=-1) if channels else np.zeros((SAMPLE_POINTS, 0))
         except UnsupportedExpression as e:
-            raise UnsupportedFunctionError(f"{what} uses {e.what}, which pmlrs cannot compile: {e.expr}") from None
-        c = np.stack([self._channel(s) for s in channels], axis=-1) if channels else np.zeros((SAMPLE_POINTS, 0))
+            raise UnsupportedFunctionError(f"{what} uses {e.what}, which pmlrs cannot compile: {e.shown}") from None
         return tape_magnitude(tape, x=self.x, u=self.u, p=self.p, c=c)
 
     def all_zero(self, exprs: Sequence[sp.Expr], what: str) -> bool:
@@ -386,7 +387,7 @@ def atom_tables(
         except UnsupportedExpression as e:
             raise UnsupportedFunctionError(
                 f"the channels of atom a{atom} = {derivation.atom_expressions[atom]} use {e.what}, "
-                f"which pmlrs cannot compile: {e.expr}"
+                f"which pmlrs cannot compile: {e.shown}"
             ) from None
         values = evaluate_tape(tape, x=points, p=np.asarray(system.parameter_values))
         tables.append(values.reshape(shape + (count,)))

@@ -24,7 +24,13 @@ __all__ = [
     "AtomTableError",
     "ExpressionTooLargeError",
     "ProgramError",
+    "shortened",
 ]
+
+
+def shortened(text: str, limit: int) -> str:
+    """``text`` as a message quotes it: at most ``limit`` characters."""
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 class SymbolicPlantError(ValueError):

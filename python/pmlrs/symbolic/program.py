@@ -96,7 +96,7 @@ def _compile(name: str, exprs: list[sp.Expr], labels: list[str], loads: Mapping[
     except UnsupportedExpression as e:
         where = next((label for label, x in zip(labels, exprs) if x.has(e.expr)), f"the {name} tape")
         raise UnsupportedFunctionError(
-            f"{where} uses {e.what}, which pmlrs cannot compile ({e.expr}); the program's functions are "
+            f"{where} uses {e.what}, which pmlrs cannot compile ({e.shown}); the program's functions are "
             f"{', '.join(UNARY_OPS[1:])}, atan2 and powers"
         ) from None
 

@@ -78,7 +78,7 @@ def symbolic_reference(t: Any, exprs: Sequence[Any], orders: int | Sequence[int]
     try:
         tape = compile_tape(derivatives, {t: ("x", 0)})
     except UnsupportedExpression as e:
-        raise UnsupportedFunctionError(f"the reference uses {e.what}, which pmlrs cannot compile ({e.expr})") from None
+        raise UnsupportedFunctionError(f"the reference uses {e.what}, which pmlrs cannot compile ({e.shown})") from None
     program = {"format": "pmlrs-reference", "version": 1, "name": name, "orders": order,
                "duration": duration, "tape": tape}
     return _core.program_reference(json.dumps(program, separators=(",", ":")))

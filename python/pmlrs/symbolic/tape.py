@@ -33,6 +33,8 @@ import numpy as np
 import sympy as sp
 from numpy.typing import ArrayLike, NDArray
 
+from .errors import shortened
+
 __all__ = [
     "LOAD_OPS",
     "BINARY_OPS",
@@ -63,17 +65,23 @@ _RECIPROCALS = {sp.sec: "cos", sp.csc: "sin", sp.cot: "tan", sp.sech: "cosh", sp
 SUPPORTED_FUNCTIONS = tuple(_UNARY_FUNCTIONS) + tuple(_RECIPROCALS) + (sp.atan2,)
 
 
-class UnsupportedExpression(Exception):
+#: The longest expression an error message quotes [characters].
+SHOWN = 120
+
+
+class UnsupportedExpression(ValueError):
     """Raised by :func:`compile_tape` for a subexpression no op can evaluate.
 
     ``what`` is a short description (the function's name, or the constant).
-    The caller turns it into an error that names the expression's place.
+    The caller turns it into an error that names the expression's place
+    (a ``ValueError``, so that none escaping is outside the errors' contract).
     """
 
     def __init__(self, what: str, expr: sp.Basic) -> None:
         self.what = what
         self.expr = expr
-        super().__init__(f"{what} in {expr}")
+        self.shown = shortened(str(expr), SHOWN)
+        super().__init__(f"{what} in {self.shown}")
 
 
 class _Builder:
@@ -114,12 +122,12 @@ class _Builder:
 
     def _number(self, e: sp.Basic) -> int:
         if e.is_finite is False or e is sp.nan:
-            raise UnsupportedExpression(f"the non-finite constant {e}", e)
+            raise UnsupportedExpression(f"the non-finite constant {sp.N(e, 4)}", e)
         if e.is_extended_real is False or e.has(sp.I):
             raise UnsupportedExpression("a complex constant", e)
         value = float(e)
         if not math.isfinite(value):
-            raise UnsupportedExpression(f"the non-finite constant {e}", e)
+            raise UnsupportedExpression(f"the non-finite constant {sp.N(e, 4)}", e)
         return self.const(value)
 
     def _emit(self, e: sp.Basic) -> int:
@@ -203,6 +211,9 @@ def _describe_function(e: sp.Basic) -> str:
     if isinstance(e, sp.core.function.AppliedUndef):
         return f"the undefined function {e.func}"
     name = getattr(e.func, "__name__", type(e).__name__)
+    if e.func in (sp.re, sp.im, sp.arg, sp.conjugate):
+        # what SymPy writes for the derivative of e.g. Abs(t) when t may be complex
+        return f"the function {name} (declare the symbols real: sp.Symbol(..., real=True))"
     return f"the function {name}"
 
 
