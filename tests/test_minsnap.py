@@ -314,6 +314,8 @@ W, T = QUADROTOR_WAYPOINTS, QUADROTOR_TIMES
         ({"start": "fast"}, TypeError, "start must be an array of real numbers"),
         ({"name": 3}, TypeError, "name must be a str, got 3"),
         ({"times": [0.0, 1e-200, 2e-200, 3e-200]}, ValueError, "times: the segment durations"),
+        # the waypoints' size overflows, not the durations
+        ({"waypoints": W * 1e300}, ValueError, r"waypoints and times: waypoints up to .*e\+30\d over the segment"),
     ],
 )
 def test_bad_arguments_are_named(kwargs, error, message):

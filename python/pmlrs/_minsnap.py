@@ -232,8 +232,9 @@ def minimum_snap(waypoints: ArrayLike, times: ArrayLike, order: int | Sequence[i
             local = a / h[None, :, None] ** np.arange(2 * n)
             cost[outputs] = np.einsum("oki,ij,okj,k->o", a, _snap_gram(n), a, h ** (1.0 - 2 * n))
         if not (np.all(np.isfinite(local)) and np.all(np.isfinite(cost[outputs]))):
-            raise ValueError(f"times: the segment durations {h.tolist()} are too short or too long for "
-                             f"polynomial coefficients of degree {2 * n - 1} in seconds")
+            raise ValueError(f"waypoints and times: waypoints up to {np.max(np.abs(points)):.3g} over the segment "
+                             f"durations {h.tolist()} overflow the polynomial coefficients of degree {2 * n - 1} "
+                             "in seconds (or their cost)")
         coefficients[outputs, :, : 2 * n] = local
     return knots, coefficients, cost, minimised
 
