@@ -92,7 +92,13 @@ impl PyController {
         };
         let dict = PyDict::new(py);
         for name in grids.names() {
-            let vertices = grids.get(name).unwrap_or_default().to_vec();
+            let v = grids.get(name).unwrap_or_default();
+            let vertices = pml_core::buffer::collect(
+                v.len(),
+                v.iter().copied(),
+                &format!("grids['{name}']: vertices"),
+            )
+            .map_err(crate::errors::pml_error)?;
             let n = vertices.len();
             dict.set_item(name, to_array(py, vertices, &[n])?)?;
         }

@@ -82,6 +82,7 @@ pub fn is_out_of_memory(error: &pml_core::ControlError) -> bool {
     matches!(
         error,
         E::RecordingTooLarge { .. }
+            | E::OutOfMemory { .. }
             | E::Grid {
                 source: CoreError::OutOfMemory { .. },
                 ..

@@ -132,9 +132,14 @@ pub fn simulate_batch<'py>(
     let threads = threads.map(|t| args::count("threads", t)).transpose()?;
     let variant: ControllerVariant = variant.parse().map_err(control_error)?;
     let gains = gains.map(parse_gains).transpose()?;
-    let mut batch = Vec::new();
+    // The job list is reserved fallibly: all of it when `jobs` has a length, else as it grows.
+    let mut batch: Vec<BatchJob> = Vec::new();
+    if let Ok(len) = jobs.len() {
+        reserve(&mut batch, len, "simulate_batch: the job list")?;
+    }
     for (index, job) in jobs.try_iter()?.enumerate() {
         let job = job?;
+        room_for_one(&mut batch, "simulate_batch: the job list")?;
         let (plant, controller, reference, initial_state): (Bound<'_, PyAny>, Bound<'_, PyAny>, Bound<'_, PyAny>, Bound<'_, PyAny>) =
             job.extract().map_err(|_| {
                 PyTypeError::new_err(format!("jobs[{index}] must be a tuple (plant, controller or None, reference, initial_state)"))
@@ -201,17 +206,89 @@ pub fn simulate_batch<'py>(
         Some(own) => own,
         None => crate::pool::pool(py)?,
     };
-    let results = run_interruptibly(py, &batch, pool)?;
-    let dicts = batch
-        .iter()
-        .zip(results)
-        .enumerate()
-        .map(|(index, (job, result))| {
-            let result = result.map_err(|e| in_job(index, e))?;
-            result_dict(py, result, &job.plant, job.reference.n_states())
+    // Every result is kept until the last is converted: room for all of them (in Rust,
+    // then as Python objects) is checked before any run starts.
+    pml_core::check_batch_room(
+        &batch,
+        PY_RESULT_BYTES,
+        &format!(
+            "simulate_batch: the results of {} runs (with their Python objects)",
+            batch.len()
+        ),
+    )
+    .map_err(control_error)?;
+    let results = run_interruptibly(py, &batch, pool)?.map_err(control_error)?;
+    let list = new_list(py, results.len())?;
+    for (index, (job, result)) in batch.iter().zip(results).enumerate() {
+        let result = result.map_err(|e| in_job(index, e))?;
+        let bytes = pml_core::retained_bytes(job) + PY_RESULT_BYTES;
+        let dict = result_dict(py, result, &job.plant, job.reference.n_states())
+            .map_err(|e| named_memory_error(py, e, index, bytes))?;
+        // SAFETY: `list` was created with `results.len()` empty slots and `index` is
+        // below it; SET_ITEM takes over the new reference `into_ptr` gives it.
+        unsafe {
+            pyo3::ffi::PyList_SET_ITEM(
+                list.as_ptr(),
+                index as pyo3::ffi::Py_ssize_t,
+                dict.into_ptr(),
+            )
+        };
+    }
+    Ok(list)
+}
+
+/// Bytes of one result's Python objects beyond its recorded columns (the dict,
+/// nine NumPy arrays, the metrics and saturation dicts): measured about 5 KiB of
+/// resident and 7 KiB of address space per run, taken as 7 KiB.
+const PY_RESULT_BYTES: u128 = 7 << 10;
+
+/// `n` more entries of `batch`, reserved fallibly (a `MemoryError` naming `what`).
+fn reserve<T>(batch: &mut Vec<T>, n: usize, what: &str) -> PyResult<()> {
+    batch.try_reserve(n).map_err(|_| {
+        control_error(ControlError::OutOfMemory {
+            what: what.to_string(),
+            bytes: pml_core::buffer::bytes_of::<T>(batch.len().saturating_add(n)),
+            hint: String::new(),
         })
-        .collect::<PyResult<Vec<_>>>()?;
-    PyList::new(py, dicts)
+    })
+}
+
+/// Room for one more entry of `list`: when it is full, its length again (at least
+/// 16) reserved fallibly, as `push` would grow it.
+fn room_for_one<T>(list: &mut Vec<T>, what: &str) -> PyResult<()> {
+    if list.len() < list.capacity() {
+        return Ok(());
+    }
+    let more = list.len().max(16);
+    reserve(list, more, what)
+}
+
+/// A list of `len` empty slots, its allocation fallible (a `MemoryError` naming it).
+fn new_list(py: Python<'_>, len: usize) -> PyResult<Bound<'_, PyList>> {
+    let size = pyo3::ffi::Py_ssize_t::try_from(len).unwrap_or(pyo3::ffi::Py_ssize_t::MAX);
+    // SAFETY: PyList_New returns a new reference or NULL with an exception set.
+    let list =
+        unsafe { Bound::from_owned_ptr_or_err(py, pyo3::ffi::PyList_New(size)) }.map_err(|_| {
+            control_error(ControlError::OutOfMemory {
+                what: format!("simulate_batch: the list of {len} results"),
+                bytes: pml_core::buffer::bytes_of::<usize>(len),
+                hint: String::new(),
+            })
+        })?;
+    Ok(list.cast_into::<PyList>()?)
+}
+
+/// A `MemoryError` met while converting the result of job `index` (about `bytes`),
+/// with a message naming it; any other error unchanged.
+fn named_memory_error(py: Python<'_>, error: PyErr, index: usize, bytes: u128) -> PyErr {
+    if !error.is_instance_of::<pyo3::exceptions::PyMemoryError>(py) {
+        return error;
+    }
+    control_error(ControlError::OutOfMemory {
+        what: format!("simulate_batch: the Python objects of the result of jobs[{index}]"),
+        bytes,
+        hint: "; run fewer at a time".into(),
+    })
 }
 
 /// The noise stream of each of `jobs` jobs: non-negative integers, one per job.
@@ -222,12 +299,15 @@ fn noise_streams(streams: &Bound<'_, PyAny>, jobs: usize) -> PyResult<Vec<u64>> 
             streams.repr().map(|r| r.to_string()).unwrap_or_default()
         ))
     };
-    let streams = streams
-        .try_iter()
-        .map_err(|_| refused())?
-        .enumerate()
-        .map(|(i, s)| Ok(args::integer(&format!("streams[{i}]"), &s?, 0)? as u64))
-        .collect::<PyResult<Vec<_>>>()?;
+    let mut list: Vec<u64> = Vec::new();
+    reserve(&mut list, jobs, "streams")?;
+    // (one more than needed is enough to refuse a longer, or endless, iterable)
+    let items = streams.try_iter().map_err(|_| refused())?;
+    for (i, s) in items.take(jobs.saturating_add(1)).enumerate() {
+        room_for_one(&mut list, "streams")?;
+        list.push(args::integer(&format!("streams[{i}]"), &s?, 0)? as u64);
+    }
+    let streams = list;
     if streams.len() != jobs {
         return Err(crate::errors::ControlError::new_err(format!(
             "streams must have one entry per job ({jobs}), got {}",
@@ -241,11 +321,14 @@ fn noise_streams(streams: &Bound<'_, PyAny>, jobs: usize) -> PyResult<Vec<u64>> 
 /// looks for Ctrl-C every [`SIGNAL_POLL`]; an interrupt cancels the running jobs
 /// (they stop within about a thousand samples) and is raised. A worker thread the system
 /// cannot start leaves the batch to this thread.
+/// The outer error is Python's (Ctrl-C), the inner the core's (no room for the
+/// results).
+#[allow(clippy::type_complexity)]
 fn run_interruptibly(
     py: Python<'_>,
     batch: &[BatchJob],
     pool: &rayon::ThreadPool,
-) -> PyResult<Vec<Result<SimResult, ControlError>>> {
+) -> PyResult<Result<Vec<Result<SimResult, ControlError>>, ControlError>> {
     let cancel = AtomicBool::new(false);
     let run = || pool.install(|| simulate_batch_until(batch, &cancel));
     std::thread::scope(|scope| {

@@ -279,6 +279,32 @@ impl Axis {
         wrap(x, self.vertices[0], self.period)
     }
 
+    /// A copy whose buffers (vertices, cell rows: 40 bytes a vertex) are allocated
+    /// fallibly, for axes sized by user grids: a refusal is an error naming
+    /// `what` (README "Guarantees"), where `clone` would abort.
+    pub fn try_clone(&self, what: &str) -> Result<Self, PmlError> {
+        let copy = |v: &[f64], part: &str| {
+            buffer::collect(v.len(), v.iter().copied(), &format!("{what}: {part}"))
+        };
+        Ok(Self {
+            vertices: copy(&self.vertices, "vertices")?,
+            boundary: self.boundary,
+            search: self.search.clone(),
+            rows: buffer::collect(
+                self.rows.len(),
+                self.rows.iter().copied(),
+                &format!("{what}: cell rows"),
+            )?,
+            bucket_rows: buffer::collect(
+                self.bucket_rows.len(),
+                self.bucket_rows.iter().copied(),
+                &format!("{what}: bucket rows"),
+            )?,
+            period: self.period,
+            extreme_widths: self.extreme_widths,
+        })
+    }
+
     /// Number of vertices.
     pub fn len(&self) -> usize {
         self.vertices.len()

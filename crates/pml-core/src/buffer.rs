@@ -59,6 +59,25 @@ pub fn collect<T>(
     Ok(out)
 }
 
+/// Checks that `bytes` more could be allocated now, for work that will allocate
+/// that much in many small pieces (a batch's results): one fallible allocation of
+/// the total, freed at once without touching its pages. Under an address-space
+/// limit a refusal here is a clean error where the pieces would abort later.
+pub fn check_room(bytes: u128, what: &str) -> Result<(), PmlError> {
+    let refused = || PmlError::OutOfMemory {
+        what: what.to_string(),
+        bytes,
+    };
+    let len = usize::try_from(bytes).map_err(|_| refused())?;
+    let mut probe: Vec<u8> = Vec::new();
+    probe
+        .try_reserve_exact(std::hint::black_box(len))
+        .map_err(|_| refused())?;
+    // (kept observable, so the allocation is not optimised away)
+    std::hint::black_box(probe.as_mut_ptr());
+    Ok(())
+}
+
 /// `bytes` for a message: `"1.5 GiB (1610612736 bytes)"`.
 pub fn describe_bytes(bytes: u128) -> String {
     const UNITS: [&str; 5] = ["KiB", "MiB", "GiB", "TiB", "PiB"];
@@ -90,6 +109,13 @@ mod tests {
         assert!(err.to_string().starts_with("out: cannot allocate"), "{err}");
         let err = collect::<f64>(usize::MAX / 8, std::iter::empty(), "x").unwrap_err();
         assert!(matches!(err, PmlError::OutOfMemory { .. }));
+        check_room(1 << 20, "x").unwrap();
+        let err = check_room(1 << 62, "results").unwrap_err();
+        assert!(
+            err.to_string().starts_with("results: cannot allocate"),
+            "{err}"
+        );
+        assert!(check_room(u128::MAX, "x").is_err());
     }
 
     #[test]

@@ -80,6 +80,15 @@ pub enum ControlError {
         bytes: u128,
         record_every: usize,
     },
+    /// A buffer of a batch (its job list or results) the allocator refused, or that
+    /// a headroom check found no room for (README "Guarantees": a `MemoryError`).
+    /// `hint` (empty, or starting with "; ") says what to change.
+    #[error("{what}: cannot allocate {}{hint}", crate::buffer::describe_bytes(*.bytes))]
+    OutOfMemory {
+        what: String,
+        bytes: u128,
+        hint: String,
+    },
     /// Recording every 0th sample.
     #[error("record_every must be at least 1, got 0")]
     InvalidRecordEvery,

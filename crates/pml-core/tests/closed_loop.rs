@@ -413,7 +413,7 @@ fn batch_equals_serial_runs_and_may_build_controllers_per_job() {
             }
         })
         .collect();
-    for (job, result) in jobs.iter().zip(simulate_batch(&jobs)) {
+    for (job, result) in jobs.iter().zip(simulate_batch(&jobs).unwrap()) {
         assert_eq!(result.unwrap(), job.run().unwrap());
     }
 }

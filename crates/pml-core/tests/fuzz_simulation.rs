@@ -596,7 +596,7 @@ proptest! {
                 options: options.clone(),
             },
         ];
-        let batch = simulate_batch(&jobs);
+        let batch = simulate_batch(&jobs).unwrap();
         prop_assert!(same_result(batch[0].as_ref().unwrap(), &result), "batch job 0 differs");
         match (jobs[1].run(), &batch[1]) {
             (Ok(second), Ok(in_batch)) => {
@@ -726,7 +726,7 @@ proptest! {
             initial_state: x0.clone(),
             options: options.on_stream(0),
         };
-        let batch = simulate_batch(std::slice::from_ref(&job));
+        let batch = simulate_batch(std::slice::from_ref(&job)).unwrap();
         prop_assert!(same_result(batch[0].as_ref().unwrap(), &result), "the batch differs");
     }
 }

@@ -320,14 +320,44 @@ unsafe fn corners<const CAP: usize, const CORNERS: usize, const KERNEL: u8>(
                 } else {
                     0
                 };
+                // `x · 0` is ±0 for finite x, NaN for ±inf and NaN: summed over the
+                // partials, the flag of the cold path (SPEC §1.4).
+                let mut flag = zero;
                 for k in 0..CAP {
                     let mut c = weight;
                     c[CAP - 1 - k] = slope[CAP - 1 - k];
-                    scatter(out, offset + o * CAP + k, reduce(&values, &c));
+                    let partial = reduce(&values, &c);
+                    flag = _mm256_add_pd(flag, _mm256_mul_pd(partial, zero));
+                    scatter(out, offset + o * CAP + k, partial);
+                }
+                if _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_UNORD_Q>(flag, flag)) != 0 {
+                    repair::<CAP, CORNERS>(model, offsets, block, (g, o, offset + o * CAP), out);
                 }
             }
         }
     }
+}
+
+/// The cold path of [`corners`] (SPEC §1.4): group `g`'s non-finite partials of
+/// output `o` (stored from `out[first]` on) recomputed by [`super::repair_lanes`],
+/// the corners read from the table again (so the hot loop keeps them in registers).
+#[cold]
+#[inline(never)]
+fn repair<const CAP: usize, const CORNERS: usize>(
+    model: &PmlModel,
+    offsets: &[u32; CORNERS],
+    block: &Block<CAP>,
+    (g, o, first): (usize, usize, usize),
+    out: &mut [f64],
+) {
+    // SAFETY: `__m128i` is four u32 and `__m256d` four f64 (16 and 32 bytes); any
+    // bits are valid values of both arrays.
+    let base = unsafe { std::mem::transmute::<__m128i, [u32; LANES]>(block.base[g]) };
+    let lanes = |v: __m256d| unsafe { std::mem::transmute::<__m256d, [f64; LANES]>(v) };
+    let corner = |l: usize, c: usize| model.values[(base[l] + offsets[c]) as usize + o];
+    let t = std::array::from_fn(|k| lanes(block.t[k][g]));
+    let s = std::array::from_fn(|k| lanes(block.slope[k][g]));
+    super::repair_lanes::<CAP>(&corner, &t, &s, first, out);
 }
 
 /// Writes lane l of `result` to `out[l * width + offset]` (`out`: 4 × width).

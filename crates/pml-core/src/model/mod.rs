@@ -640,6 +640,16 @@ impl PmlModel {
             d.iter().for_each(|&k| c[n - 1 - k] = slope[n - 1 - k]);
             c
         };
+        // A derivative the corner sum could not give (±inf or NaN: `0·inf`, `inf − inf`)
+        // is recomputed in the robust form, the cold path (SPEC §1.4); it reads the
+        // corners from the table again, so those here stay in registers.
+        let robust = |d: f64, o: usize, mask: u16| {
+            if d.is_finite() {
+                d
+            } else {
+                self.robust_at(&located[..n], base, o, mask)
+            }
+        };
         // whole chunks of outputs together, the rest one by one
         let first = if kernel == Kernel::Value && CAP != MAX_AXES {
             match n {
@@ -667,7 +677,7 @@ impl PmlModel {
                     (0..n)
                         .filter(|k| mask & (1 << k) != 0)
                         .for_each(|k| c[n - 1 - k] = slope[n - 1 - k]);
-                    out[o] = reduce(n, values, work, &c);
+                    out[o] = robust(reduce(n, values, work, &c), o, mask);
                 }
                 Kernel::Gradient | Kernel::ValueGradient => {
                     let offset = if kernel == Kernel::ValueGradient {
@@ -677,7 +687,8 @@ impl PmlModel {
                         0
                     };
                     for k in 0..n {
-                        out[offset + o * n + k] = reduce(n, values, work, &with_slopes(&[k]));
+                        let d = reduce(n, values, work, &with_slopes(&[k]));
+                        out[offset + o * n + k] = robust(d, o, 1 << k);
                     }
                 }
                 Kernel::Hessian => {
@@ -685,6 +696,7 @@ impl PmlModel {
                         out[(o * n + j) * n + j] = 0.0;
                         for k in (j + 1)..n {
                             let h = reduce(n, values, work, &with_slopes(&[j, k]));
+                            let h = robust(h, o, 1 << j | 1 << k);
                             out[(o * n + j) * n + k] = h;
                             out[(o * n + k) * n + j] = h;
                         }
@@ -717,6 +729,175 @@ fn reduce<const CAP: usize>(
         }
     }
     work[0]
+}
+
+/// `x = m · 2^e` with `0.5 <= |m| < 1`, exactly (subnormals included); `(x, 0)`
+/// for 0 and non-finite `x`. Lets [`robust_partial`] multiply without overflow.
+fn split_exponent(x: f64) -> (f64, i32) {
+    if x == 0.0 || !x.is_finite() {
+        return (x, 0);
+    }
+    // (A subnormal is first made normal: exact, a power of two.)
+    let (x, bias) = if x.abs() < f64::MIN_POSITIVE {
+        (x * 2f64.powi(64), -64)
+    } else {
+        (x, 0)
+    };
+    let bits = x.to_bits();
+    let exponent = ((bits >> 52) & 0x7ff) as i32;
+    let mantissa = f64::from_bits((bits & !(0x7ff << 52)) | (1022 << 52));
+    (mantissa, exponent - 1022 + bias)
+}
+
+/// `m · 2^e`, rounded once (in steps of powers of two that are normal numbers).
+fn scale_by(mut m: f64, mut e: i32) -> f64 {
+    if m == 0.0 || !m.is_finite() {
+        return m;
+    }
+    while e > 1000 && m.is_finite() {
+        m *= 2f64.powi(1000);
+        e -= 1000;
+    }
+    while e < -1000 && m != 0.0 {
+        m *= 2f64.powi(-1000);
+        e += 1000;
+    }
+    m * 2f64.powi(e)
+}
+
+/// The cell-wise partial along the axes in `mask` (a bit per axis) of the
+/// `corners` = 2^n corner values `value(c)` (corner-bit order, as [`reduce`]) at
+/// `located`, computed so that it overflows only where the true partial does
+/// (SPEC §1.4): the corner differences first (`v1 − v0`, on values scaled by a
+/// power of two near 1), then each axis's `1/Δ` (a division by `Δ = width(k)`
+/// where `1/Δ` overflows), with the exponent kept apart. The cold path of every
+/// derivative kernel: called only where `−(1/Δ)·v0 + (1/Δ)·v1` gave ±inf or NaN
+/// (`0·inf`, `inf − inf`), so no finite result changes. `work` holds 2^(n−1) numbers.
+fn robust_partial(
+    value: &dyn Fn(usize) -> f64,
+    corners: usize,
+    work: &mut [f64],
+    located: &[Location],
+    mask: u16,
+    width: &dyn Fn(usize) -> f64,
+) -> f64 {
+    let n = located.len();
+    // A NaN coordinate stays NaN (README "Guarantees").
+    if located.iter().any(|l| l.t.is_nan() || l.slope.is_nan()) {
+        return f64::NAN;
+    }
+    let largest = (0..corners).fold(0.0f64, |a, c| a.max(value(c).abs()));
+    let (_, sigma) = split_exponent(largest);
+    let mut len = corners / 2;
+    for bit in 0..n {
+        let k = n - 1 - bit;
+        let (c0, c1) = if mask & (1 << k) != 0 {
+            (-1.0, 1.0)
+        } else {
+            (1.0 - located[k].t, located[k].t)
+        };
+        for i in 0..len {
+            let (a, b) = if bit == 0 {
+                (
+                    scale_by(value(2 * i), -sigma),
+                    scale_by(value(2 * i + 1), -sigma),
+                )
+            } else {
+                (work[2 * i], work[2 * i + 1])
+            };
+            work[i] = c0 * a + c1 * b;
+        }
+        len /= 2;
+    }
+    let sum = work[0];
+    if !sum.is_finite() {
+        // (only far outside the grid, where the weights themselves are huge)
+        return sum;
+    }
+    let (mut m, mut e) = split_exponent(sum);
+    e += sigma;
+    for (k, location) in located.iter().enumerate() {
+        if mask & (1 << k) == 0 {
+            continue;
+        }
+        let slope = location.slope;
+        if slope == 0.0 {
+            // a clamped coordinate outside the range: flat
+            return 0.0 * m;
+        }
+        if slope.is_finite() {
+            let (f, fe) = split_exponent(slope);
+            m *= f;
+            e += fe;
+        } else {
+            let (f, fe) = split_exponent(width(k));
+            m /= f;
+            e -= fe;
+        }
+        let (mm, me) = split_exponent(m);
+        (m, e) = (mm, e + me);
+    }
+    scale_by(m, e)
+}
+
+impl PmlModel {
+    /// [`robust_partial`] of output `o` of the cell whose corner 0 is at `base`
+    /// in the table (the scalar kernels' cold path, SPEC §1.4). Beyond six axes its
+    /// work space is allocated; if that is refused, the result stays NaN.
+    #[cold]
+    #[inline(never)]
+    fn robust_at(&self, located: &[Location], base: usize, o: usize, mask: u16) -> f64 {
+        let corners = 1usize << located.len();
+        let value = |c: usize| self.values[base + self.corner_offsets[c] + o];
+        let width = |k: usize| {
+            let v = self.axes[k].vertices();
+            v[located[k].index + 1] - v[located[k].index]
+        };
+        let mut local = [0.0; 32];
+        let mut heap = Vec::new();
+        let work: &mut [f64] = if corners <= 64 {
+            &mut local
+        } else if heap.try_reserve_exact(corners / 2).is_ok() {
+            heap.resize(corners / 2, 0.0);
+            &mut heap
+        } else {
+            return f64::NAN;
+        };
+        robust_partial(&value, corners, work, located, mask, &width)
+    }
+}
+
+/// Recomputes by [`robust_partial`] every non-finite partial a vectorized kernel
+/// stored for one group of four points (SPEC §1.4): lane l's partial along axis k
+/// at `out[l · width + first + k]`, from corner c's value `corner(l, c)` and the
+/// lanes' local coordinates `t` and slopes (per axis). The vectorized kernels
+/// exclude axes with extreme widths, so every slope is finite.
+#[cold]
+#[inline(never)]
+pub(crate) fn repair_lanes<const CAP: usize>(
+    corner: &dyn Fn(usize, usize) -> f64,
+    t: &[[f64; 4]; CAP],
+    slope: &[[f64; 4]; CAP],
+    first: usize,
+    out: &mut [f64],
+) {
+    let width = out.len() / 4;
+    let mut work = [0.0; 32];
+    for l in 0..4 {
+        let located: [Location; CAP] = std::array::from_fn(|k| Location {
+            index: 0,
+            t: t[k][l],
+            slope: slope[k][l],
+        });
+        for k in 0..CAP {
+            let entry = &mut out[l * width + first + k];
+            if !entry.is_finite() {
+                let value = |c: usize| corner(l, c);
+                *entry =
+                    robust_partial(&value, 1 << CAP, &mut work, &located, 1 << k, &|_| f64::NAN);
+            }
+        }
+    }
 }
 
 /// Outputs reduced together by [`reduce_outputs`].

@@ -343,7 +343,9 @@ fn corners<const CAP: usize, const CORNERS: usize, const KERNEL: u8>(
             table[base..base + CORNERS].try_into().unwrap()
         });
         let values = std::array::from_fn(|c| std::array::from_fn(|l| cells[l][c]));
-        emit::<CAP, CORNERS, KERNEL>(&values, &weight, &slope, 0, out);
+        if let Some(first) = emit::<CAP, CORNERS, KERNEL>(&values, &weight, &slope, 0, out) {
+            repair(model, offsets, block, (g, 0, first), out);
+        }
         return;
     }
     let span = offsets[CORNERS - 1] + m;
@@ -367,12 +369,15 @@ fn corners<const CAP: usize, const CORNERS: usize, const KERNEL: u8>(
                 *value = std::array::from_fn(|l| cells[l][offset + o]);
             }
         }
-        emit::<CAP, CORNERS, KERNEL>(&values, &weight, &slope, o, out);
+        if let Some(first) = emit::<CAP, CORNERS, KERNEL>(&values, &weight, &slope, o, out) {
+            repair(model, offsets, block, (g, o, first), out);
+        }
     }
 }
 
 /// Output `o` of a group from its corner `values` into `out` (4 × width, m outputs):
-/// the value and/or the gradient.
+/// the value and/or the gradient; where a partial is not finite, the index in a
+/// lane's row of the first partial, for the cold path.
 #[inline(always)]
 fn emit<const CAP: usize, const CORNERS: usize, const KERNEL: u8>(
     values: &[Lanes; CORNERS],
@@ -380,7 +385,7 @@ fn emit<const CAP: usize, const CORNERS: usize, const KERNEL: u8>(
     slope: &[[Lanes; 2]; CAP],
     o: usize,
     out: &mut [f64],
-) {
+) -> Option<usize> {
     let width = out.len() / LANES;
     let mut store = |entry: usize, result: Lanes| {
         if width == 1 {
@@ -393,28 +398,68 @@ fn emit<const CAP: usize, const CORNERS: usize, const KERNEL: u8>(
     };
     if KERNEL == VALUE {
         store(o, reduce(values, weight));
-        return;
+        return None;
     }
-    if KERNEL == GRADIENT {
+    // `x · 0` is ±0 for finite x, NaN for ±inf and NaN: summed over the partials, a
+    // flag for the cold path (SPEC §1.4) at two operations per partial.
+    let mut flag = [0.0; LANES];
+    let mut check = |partial: &Lanes| {
+        for l in 0..LANES {
+            flag[l] += partial[l] * 0.0;
+        }
+    };
+    let first = if KERNEL == GRADIENT {
         // (Reduced one by one, the compiler shares their common parts itself.)
         for k in 0..CAP {
             let mut c = *weight;
             c[CAP - 1 - k] = slope[CAP - 1 - k];
-            store(o * CAP + k, reduce(values, &c));
+            let partial = reduce(values, &c);
+            check(&partial);
+            store(o * CAP + k, partial);
         }
-        return;
-    }
-    let (value, gradient) = reduce_all(values, weight, slope);
-    // The outputs: m values (with the gradient), then m × CAP partials.
-    let offset = if KERNEL == VALUE_GRADIENT {
-        store(o, value);
-        width / (1 + CAP)
+        o * CAP
     } else {
-        0
+        let (value, gradient) = reduce_all(values, weight, slope);
+        // The outputs: m values (with the gradient), then m × CAP partials.
+        let offset = if KERNEL == VALUE_GRADIENT {
+            store(o, value);
+            width / (1 + CAP)
+        } else {
+            0
+        };
+        for (k, partial) in gradient.into_iter().enumerate() {
+            check(&partial);
+            store(offset + o * CAP + k, partial);
+        }
+        offset + o * CAP
     };
-    for (k, partial) in gradient.into_iter().enumerate() {
-        store(offset + o * CAP + k, partial);
-    }
+    // (NaN: some partial is not finite)
+    (flag.iter().sum::<f64>() != 0.0).then_some(first)
+}
+
+/// The cold path of [`corners`] (SPEC §1.4): group `g`'s non-finite partials of
+/// output `o` (stored from `out[first]` on) recomputed by [`super::repair_lanes`],
+/// the corners read from the table again.
+#[cold]
+#[inline(never)]
+fn repair<const CAP: usize, const CORNERS: usize>(
+    model: &PmlModel,
+    offsets: &[usize; CORNERS],
+    block: &Block<CAP>,
+    (g, o, first): (usize, usize, usize),
+    out: &mut [f64],
+) {
+    let base = block.base[g];
+    let corner = |l: usize, c: usize| {
+        if model.cell_corners.is_empty() {
+            model.values[base[l] + offsets[c] + o]
+        } else {
+            model.cell_corners[base[l] + c]
+        }
+    };
+    let t = std::array::from_fn(|k| block.t[k][g]);
+    let s = std::array::from_fn(|k| block.slope[k][g]);
+    super::repair_lanes::<CAP>(&corner, &t, &s, first, out);
 }
 
 /// The value and every partial of a group at once: each is the [`reduce`]tion it
@@ -640,6 +685,68 @@ mod tests {
             !enabled || (evaluated[0] > 10_000 && evaluated[1] > 1000),
             "{evaluated:?}"
         );
+    }
+
+    /// Models with values near f64::MAX, whose corner sums overflow (`inf − inf`): the
+    /// portable and AVX2 kernels repair the partials (the cold path, SPEC §1.4) to the
+    /// bits of the scalar evaluation, finite at every finite point inside the grid.
+    #[test]
+    fn huge_values_are_repaired_as_the_scalar_path_repairs_them() {
+        let mut kernels: Vec<fn(&PmlModel, Kernel) -> Option<super::super::VectorKernel>> =
+            vec![kernel];
+        #[cfg(target_arch = "x86_64")]
+        kernels.push(super::super::avx2::kernel);
+        let mut rng = Lcg(11);
+        let mut repaired = 0;
+        for run_kernel in kernels {
+            for ndim in 1..=4 {
+                for (outputs, seed) in [(1, 0), (2, 5), (1, 9)] {
+                    let base = model(ndim, outputs, seed);
+                    let scale = 2f64.powi(1020) / 8.0;
+                    let values = base.values().iter().map(|v| v * scale).collect();
+                    let model = PmlModel::new(base.axes().to_vec(), values, outputs).unwrap();
+                    let (n, m) = (ndim, outputs);
+                    let count = LANES * 6;
+                    let points: Vec<f64> = (0..count * n)
+                        .map(|i| {
+                            let d = model.axes()[i % n].vertices();
+                            d[0] + (d[d.len() - 1] - d[0]) * rng.next()
+                        })
+                        .collect();
+                    for (which, width) in [
+                        (Kernel::Gradient, m * n),
+                        (Kernel::ValueGradient, m * (1 + n)),
+                    ] {
+                        let Some(run) = run_kernel(&model, which) else {
+                            continue;
+                        };
+                        let mut out = vec![0.0; count * width];
+                        assert_eq!(run(&model, &points, &mut out), count);
+                        let mut single = vec![0.0; width];
+                        for (p, x) in points.chunks_exact(n).enumerate() {
+                            model.dispatch(x, which, &mut single).unwrap();
+                            let batch = &out[p * width..(p + 1) * width];
+                            assert!(
+                                batch.iter().zip(&single).all(|(&a, &b)| same(a, b)),
+                                "{which:?} at {x:?}: {batch:?} vs {single:?}"
+                            );
+                            // finite wherever the true partial is (the base model's, scaled)
+                            base.dispatch(x, which, &mut single).unwrap();
+                            for (&b, &r) in batch.iter().zip(&single) {
+                                let expected = r * scale;
+                                assert!(
+                                    b.is_finite() == expected.is_finite()
+                                        || b.abs() >= f64::MAX / 4.0,
+                                    "{which:?} at {x:?}: {b:e} vs {expected:e}"
+                                );
+                            }
+                        }
+                        repaired += count;
+                    }
+                }
+            }
+        }
+        assert!(repaired > 0);
     }
 
     /// Every kernel `kernel` hands out, on models of 1–6 axes and several outputs, against

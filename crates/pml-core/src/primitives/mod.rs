@@ -68,6 +68,30 @@ impl Grids {
         Some(&self.vertices[i])
     }
 
+    /// A copy whose vertex lists are allocated fallibly (they are sized by the
+    /// user's grids): a refusal is a [`ControlError::Grid`] naming the coordinate,
+    /// a `MemoryError` in Python (README "Guarantees").
+    pub fn try_clone(&self) -> Result<Self, ControlError> {
+        let vertices = self
+            .names
+            .iter()
+            .zip(&self.vertices)
+            .map(|(name, v)| {
+                crate::buffer::collect(v.len(), v.iter().copied(), "vertices").map_err(|source| {
+                    ControlError::Grid {
+                        name: name.clone(),
+                        source,
+                    }
+                })
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(Self {
+            plant: self.plant.clone(),
+            names: self.names.clone(),
+            vertices,
+        })
+    }
+
     /// The vertices of every coordinate, in [`names`](Self::names) order.
     pub fn vertices(&self) -> Vec<&[f64]> {
         self.vertices.iter().map(Vec::as_slice).collect()

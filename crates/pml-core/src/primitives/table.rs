@@ -7,7 +7,9 @@ use std::borrow::Cow;
 use std::fmt::Debug;
 
 use super::{lookup, Lookup};
-use crate::{Axis, ControlError, ControllerVariant, Location, PmlCoordinate, PmlModel, MAX_AXES};
+use crate::{
+    buffer, Axis, ControlError, ControllerVariant, Location, PmlCoordinate, PmlModel, MAX_AXES,
+};
 
 /// Highest order of a channel's partial (SPEC §8.3).
 pub const MAX_PARTIAL_ORDER: usize = 16;
@@ -257,10 +259,12 @@ impl<T: PrimitiveTable> TableSource<T> {
             .enumerate()
             .map(|(i, c)| {
                 let v = vertices.get(i).copied().unwrap_or_default();
-                Axis::new(v.to_vec(), c.boundary).map_err(|source| ControlError::Grid {
+                let grid = |source| ControlError::Grid {
                     name: c.name.clone(),
                     source,
-                })
+                };
+                let v = buffer::collect(v.len(), v.iter().copied(), "vertices").map_err(grid)?;
+                Axis::new(v, c.boundary).map_err(grid)
             })
             .collect::<Result<Box<[Axis]>, _>>()?;
         let cellwise = variant == ControllerVariant::PmlCellwise;
@@ -269,7 +273,19 @@ impl<T: PrimitiveTable> TableSource<T> {
             .iter()
             .enumerate()
             .map(|(g, group)| {
-                let group_axes = group.coordinates.iter().map(|&c| axes[c].clone()).collect();
+                // (copied fallibly: a grid of 10^7 vertices is 400 MB of axis per group)
+                let group_axes = group
+                    .coordinates
+                    .iter()
+                    .map(|&c| {
+                        axes[c]
+                            .try_clone("axis")
+                            .map_err(|source| ControlError::Grid {
+                                name: coordinates[c].name.clone(),
+                                source,
+                            })
+                    })
+                    .collect::<Result<Vec<Axis>, _>>()?;
                 let sampled = if cellwise {
                     let values: Vec<usize> = (0..group.channels.len())
                         .filter(|&j| group.channels[j].partial == Partial::Value)

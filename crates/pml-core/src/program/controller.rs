@@ -48,9 +48,13 @@ impl ProgramController {
                 &grids.vertices(),
             )?),
         };
+        let grids = match variant {
+            ControllerVariant::Exact => None,
+            _ => Some(grids.try_clone()?),
+        };
         Ok(Self {
             variant,
-            grids: (variant != ControllerVariant::Exact).then(|| grids.clone()),
+            grids,
             source,
             gains: gains.per_output().iter().flatten().copied().collect(),
             compiled,

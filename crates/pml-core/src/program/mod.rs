@@ -608,10 +608,13 @@ fn coordinates(value: &Value, states: &[String]) -> Result<Vec<PmlCoordinate>, C
         }
         let boundary = boundary(field(object, "boundary")?, &format!("{what}.boundary"))?;
         let vertices = numbers(field(object, "vertices")?, &format!("{what}.vertices"))?;
-        Axis::new(vertices.clone(), boundary).map_err(|source| ControlError::Grid {
+        let grid = |source| ControlError::Grid {
             name: name.clone(),
             source,
-        })?;
+        };
+        let copy = crate::buffer::collect(vertices.len(), vertices.iter().copied(), "vertices")
+            .map_err(grid)?;
+        Axis::new(copy, boundary).map_err(grid)?;
         result.push(PmlCoordinate {
             name: name.clone(),
             state,

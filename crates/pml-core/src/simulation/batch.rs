@@ -98,20 +98,140 @@ pub fn batch_threads(requested: Option<usize>, jobs: usize) -> Result<Option<usi
 /// Samples a batch job runs between looks at its cancel flag (~a millisecond).
 pub const CANCEL_CHECK_SAMPLES: usize = 1_000;
 
+/// Bytes a finished run of `job` holds until its result is dropped: the result
+/// itself, its recorded columns (each rounded up as the allocator does, plus its
+/// header) and the small parts (plant name, saturation, metrics, message).
+pub fn retained_bytes(job: &BatchJob) -> u128 {
+    let rows = job.options.recorded_count() as u128;
+    let columns: u128 = recorded_widths(job)
+        .iter()
+        .map(|&w| (rows * w as u128 * 8).next_multiple_of(16) + 16)
+        .sum();
+    std::mem::size_of::<Result<SimResult, ControlError>>() as u128 + columns + SMALL_PARTS_BYTES
+}
+
+/// The widths of the recorded columns of `job`'s run, as its recorder has them.
+fn recorded_widths(job: &BatchJob) -> [usize; 8] {
+    let (n, p) = (job.plant.n_states(), job.plant.n_inputs());
+    [1, n, p, p, p, p, p, job.reference.n_states()]
+}
+
+/// The small heap parts of one [`SimResult`] besides its columns (plant name,
+/// saturation fractions, extra metrics), generously.
+const SMALL_PARTS_BYTES: u128 = 256;
+
+/// The bytes `extra` more per job on top of [`retained_bytes`] would need for
+/// the whole batch, checked by [`buffer::check_room`](crate::buffer::check_room):
+/// a batch too large for the memory left fails before it starts, with an error
+/// naming its size (`what` says for what), instead of aborting in one of the many
+/// small allocations of its runs.
+pub fn check_batch_room(jobs: &[BatchJob], extra: u128, what: &str) -> Result<(), ControlError> {
+    let bytes: u128 = jobs.iter().map(|j| retained_bytes(j) + extra).sum();
+    if crate::buffer::check_room(bytes, what).is_ok() {
+        return Ok(());
+    }
+    // The largest run's recording alone cannot be had: the error that run would
+    // give, naming `record_every` (README "Guarantees").
+    if let Some(job) = jobs.iter().max_by_key(|j| retained_bytes(j)) {
+        let rows = job.options.recorded_count();
+        let recording: u128 = recorded_widths(job)
+            .iter()
+            .map(|&w| crate::buffer::bytes_of::<f64>(rows) * w as u128)
+            .sum();
+        if crate::buffer::check_room(recording, what).is_err() {
+            return Err(ControlError::RecordingTooLarge {
+                rows,
+                bytes: recording,
+                record_every: job.options.record_every(),
+            });
+        }
+    }
+    let hint = jobs
+        .iter()
+        .max_by_key(|j| retained_bytes(j))
+        .map(|job| {
+            format!(
+                "; its largest run records {} samples with record_every = {}; raise record_every \
+                 or run fewer at a time",
+                job.options.recorded_count(),
+                job.options.record_every()
+            )
+        })
+        .unwrap_or_default();
+    Err(ControlError::OutOfMemory {
+        what: what.to_string(),
+        bytes,
+        hint,
+    })
+}
+
 /// Runs every job in parallel on the current rayon pool (install a pool to
-/// choose the thread count); results are in job order.
-pub fn simulate_batch(jobs: &[BatchJob]) -> Vec<Result<SimResult, ControlError>> {
+/// choose the thread count); results are in job order. An error if the memory
+/// left cannot hold every job's result ([`check_batch_room`]).
+pub fn simulate_batch(
+    jobs: &[BatchJob],
+) -> Result<Vec<Result<SimResult, ControlError>>, ControlError> {
     simulate_batch_until(jobs, &AtomicBool::new(false))
 }
 
 /// [`simulate_batch`] that stops early once `cancel` is set: the jobs not yet
-/// finished then end with [`ControlError::Cancelled`].
+/// finished then end with [`ControlError::Cancelled`]. The results vector is
+/// allocated fallibly, after checking that there is room for every result.
 pub fn simulate_batch_until(
     jobs: &[BatchJob],
     cancel: &AtomicBool,
-) -> Vec<Result<SimResult, ControlError>> {
+) -> Result<Vec<Result<SimResult, ControlError>>, ControlError> {
+    let what = format!("simulate_batch: the results of {} runs", jobs.len());
+    check_batch_room(jobs, 0, &what)?;
+    let mut results = Vec::new();
+    results
+        .try_reserve_exact(jobs.len())
+        .map_err(|_| ControlError::OutOfMemory {
+            what,
+            bytes: crate::buffer::bytes_of::<Result<SimResult, ControlError>>(jobs.len()),
+            hint: "; run fewer at a time".into(),
+        })?;
+    // (an indexed collect writes into the reserved vector: no allocation)
     jobs.par_iter()
         .with_max_len(1)
         .map(|job| job.run_until(cancel))
-        .collect()
+        .collect_into_vec(&mut results);
+    Ok(results)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Scenario;
+
+    fn job(t_end: f64) -> BatchJob {
+        let s = Scenario::named("tricycle-ellipse").unwrap();
+        BatchJob {
+            controller: BatchController::Build {
+                variant: ControllerVariant::Exact,
+                grids: None,
+                gains: None,
+            },
+            reference: s.reference.clone(),
+            initial_state: s.initial_state.clone(),
+            options: SimOptions::recording(s.dt, t_end, 1).unwrap(),
+            plant: s.plant,
+        }
+    }
+
+    #[test]
+    fn batches_without_room_for_their_results_are_refused_before_they_start() {
+        let small = job(0.0);
+        // one row of 1 + 6 + 5·2 + n_ref columns, plus the result and its small parts
+        assert!(retained_bytes(&small) > std::mem::size_of::<SimResult>() as u128);
+        assert!(retained_bytes(&job(1.0)) > retained_bytes(&small));
+        check_batch_room(std::slice::from_ref(&small), 0, "x").unwrap();
+        let err =
+            check_batch_room(std::slice::from_ref(&small), 1 << 62, "the results").unwrap_err();
+        assert!(matches!(err, ControlError::OutOfMemory { .. }), "{err}");
+        assert!(
+            err.to_string().starts_with("the results: cannot allocate"),
+            "{err}"
+        );
+    }
 }

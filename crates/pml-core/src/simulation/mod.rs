@@ -17,7 +17,8 @@ mod recorder;
 mod sampling;
 
 pub use batch::{
-    batch_threads, simulate_batch, simulate_batch_until, BatchController, BatchJob, MAX_THREADS,
+    batch_threads, check_batch_room, retained_bytes, simulate_batch, simulate_batch_until,
+    BatchController, BatchJob, MAX_THREADS,
 };
 pub use metrics::{ErrorMetrics, Metrics};
 pub use options::{
