@@ -380,8 +380,13 @@ def test_hostile_polynomials_are_a_named_error_or_evaluate(knots, shape, fill, o
     except (pmlrs.ControlError, TypeError) as e:
         assert str(e)
         return
-    out = poly.derivatives(t)
+    try:
+        out = poly.derivatives(t)
+    except pmlrs.ControlError as e:  # overflow far out: a named error, not ±inf (SPEC §7)
+        assert "the reference is not finite at t=" in str(e)
+        return
     assert [len(d) for d in out] == [r + 1 for r in poly.relative_degrees]
+    assert all(np.all(np.isfinite(d)) for d in out)
 
 
 @settings(max_examples=200, deadline=None)

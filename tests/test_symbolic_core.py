@@ -173,6 +173,25 @@ def test_bad_symbolic_references_name_the_problem(args, error, message):
         pmlrs.references.Symbolic(*args)
 
 
+@pytest.mark.parametrize(
+    ("exprs", "t", "message"),
+    [
+        # derivative 0 of output 0: sqrt of a negative number, NaN (it was returned as such)
+        (lambda t: [sp.sqrt(t - sp.Rational(1, 2)), t], 0.0, r"at t=0\.0: derivative 0 of output 0 is nan"),
+        (lambda t: [t, sp.log(t)], 0.0, r"at t=0\.0: derivative 0 of output 1 is -inf"),
+        (lambda t: [t, 1 / t], 0.0, r"at t=0\.0: derivative 0 of output 1 is inf"),
+    ],
+)
+def test_a_reference_asked_where_it_is_not_finite_is_an_error(exprs, t, message):
+    s = sp.Symbol("t")
+    reference = pmlrs.references.Symbolic(s, exprs(s))
+    with pytest.raises(pmlrs.ControlError, match="the reference is not finite " + message):
+        reference.derivatives(t)
+    with pytest.raises(pmlrs.ControlError, match="the reference is not finite"):
+        reference.value(t)
+    assert np.all(np.isfinite(reference.value(2.0)))
+
+
 def test_a_reference_of_too_low_an_order_is_refused():
     t = sp.Symbol("t")
     low = pmlrs.references.Symbolic(t, [sp.cos(t), sp.sin(t)], orders=1)

@@ -203,6 +203,15 @@ pub enum ControlError {
         plant: String,
         degrees: Vec<usize>,
     },
+    /// A reference asked directly (not in a run) for derivatives that are not finite at
+    /// `t`, e.g. `sqrt(t − 1/2)` before 1/2 (SPEC §7): an error, not a NaN or ±inf result.
+    #[error("the reference is not finite at t={}: derivative {order} of output {output} is {}", python_float(*.t), python_float(*.value))]
+    ReferenceNotFinite {
+        t: f64,
+        output: usize,
+        order: usize,
+        value: f64,
+    },
     /// Two parts of a simulation (plant, controller, reference, grids) that belong to different plants.
     #[error("{what} is for the {found}, but the plant is the {expected}")]
     PlantMismatch {

@@ -82,6 +82,21 @@ pub fn reference_derivatives(
     let state = checked_state(reference, t, state)?;
     let mut out = vec![0.0; reference.n_derivatives()];
     reference.derivatives(t, &state, &mut out);
+    if let Some(flat) = out.iter().position(|d| !d.is_finite()) {
+        // which output and order the flat index is (outputs one after the other)
+        let mut start = 0;
+        for (output, &r) in reference.orders().iter().enumerate() {
+            if flat <= start + r {
+                return Err(ControlError::ReferenceNotFinite {
+                    t,
+                    output,
+                    order: flat - start,
+                    value: out[flat],
+                });
+            }
+            start += r + 1;
+        }
+    }
     Ok(out)
 }
 
