@@ -89,3 +89,15 @@ def test_a_controller_passed_with_a_mismatch_is_rebuilt_on_its_own_model():
     np.testing.assert_array_equal(
         pmlrs.simulate(mismatched, ctrl).state, pmlrs.simulate(sc, ctrl, t_end=3.0).state
     )
+
+
+def test_parameters_that_overflow_the_pml_tables_are_named():
+    # a wheelbase of 5e-324 makes K(w) = tan(M tanh w) / L infinite on the grid; the
+    # message named only grids['w'], as if the grid were at fault
+    message = r"grids\['w'\]: the plant's primitives are not finite on this grid .*parameters \(L = 5e-324, M = "
+    with pytest.raises(pmlrs.ControlError, match=message):
+        pmlrs.simulate("tricycle-ellipse", "pml", t_end=0.1, controller_parameters={"L": 5e-324})
+    sc = pmlrs.Scenario.named("tricycle-ellipse")
+    symbolic = pmlrs.Scenario(pmlrs.plants.tricycle(), sc.reference, sc.initial_state, sc.dt, 0.1)
+    with pytest.raises(pmlrs.ControlError, match=message):
+        pmlrs.simulate(symbolic, "pml", controller_parameters={"L": 5e-324})

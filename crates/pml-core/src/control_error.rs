@@ -185,6 +185,14 @@ pub enum ControlError {
     /// A grid override that is not a valid PML axis.
     #[error("grids['{name}']: {source}")]
     Grid { name: String, source: PmlError },
+    /// Primitives that are not finite at a vertex of a grid (SPEC §2): the grid reaches a
+    /// pole, or the plant's (or a mismatched controller's) parameters overflow them.
+    #[error("grids['{name}']: the plant's primitives are not finite on this grid ({source}): a vertex at a pole, or plant parameters {parameters} that overflow them")]
+    PrimitivesNotFinite {
+        name: String,
+        parameters: String,
+        source: PmlError,
+    },
     /// A primitive table that breaks SPEC §8.3's rules (a plant's, not the user's, mistake).
     #[error("primitive table: {detail}")]
     PrimitiveTable { detail: String },
@@ -311,6 +319,34 @@ pub(crate) fn finite(name: &str, value: f64) -> Result<f64, ControlError> {
             value,
             requirement: "finite",
         })
+    }
+}
+
+/// `error` of building a controller's PML tables, a grid's non-finite primitives
+/// named as such with the plant's parameters `names` = `values` (they may be what
+/// overflows them); any other error unchanged.
+pub(crate) fn with_parameters_named(
+    error: ControlError,
+    names: &[impl AsRef<str>],
+    values: &[f64],
+) -> ControlError {
+    match error {
+        ControlError::Grid {
+            name,
+            source: source @ PmlError::NonFiniteValue { .. },
+        } => {
+            let listed: Vec<String> = names
+                .iter()
+                .zip(values)
+                .map(|(n, v)| format!("{} = {}", n.as_ref(), python_float(*v)))
+                .collect();
+            ControlError::PrimitivesNotFinite {
+                name,
+                parameters: format!("({})", listed.join(", ")),
+                source,
+            }
+        }
+        other => other,
     }
 }
 

@@ -10,7 +10,7 @@ use std::sync::Arc;
 use nalgebra::SVector;
 
 use super::{Plant, PlantDescription, Quadrotor, Tricycle};
-use crate::control_error::{check_vector, python_names};
+use crate::control_error::{check_vector, python_names, with_parameters_named};
 use crate::controller::{Built, DynController};
 use crate::lie::{ControlModel, LieModel};
 use crate::{ControlError, ControllerVariant, Gains, Grids, PrimitiveTable, TableSource};
@@ -104,7 +104,9 @@ where
     ) -> Result<Arc<dyn DynController>, ControlError> {
         let model = ControlModel {
             plant: self.plant,
-            primitives: TableSource::new(variant, self.plant, &grids.vertices())?,
+            primitives: TableSource::new(variant, self.plant, &grids.vertices()).map_err(|e| {
+                with_parameters_named(e, T::PARAMETER_NAMES, &self.plant.parameter_values())
+            })?,
         };
         Ok(Arc::new(Built::new(model, gains, variant, grids)?))
     }

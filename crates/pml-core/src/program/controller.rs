@@ -11,6 +11,7 @@ use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 use super::table::ProgramTable;
 use super::tape::Tape;
 use super::{Compiled, ProgramPlant, Shared};
+use crate::control_error::with_parameters_named;
 use crate::controller::solve_inline;
 use crate::simulation::{control_then_record, control_then_rhs, LoopParts, Run};
 use crate::{
@@ -42,11 +43,16 @@ impl ProgramController {
         let gains = Gains::new(gains.per_output().to_vec(), degrees)?;
         let source = match variant {
             ControllerVariant::Exact => None,
-            _ => Some(TableSource::new(
-                variant,
-                ProgramTable(compiled.clone()),
-                &grids.vertices(),
-            )?),
+            _ => Some(
+                TableSource::new(variant, ProgramTable(compiled.clone()), &grids.vertices())
+                    .map_err(|e| {
+                        with_parameters_named(
+                            e,
+                            &compiled.description.parameter_names,
+                            &compiled.parameters,
+                        )
+                    })?,
+            ),
         };
         let grids = match variant {
             ControllerVariant::Exact => None,
