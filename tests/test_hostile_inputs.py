@@ -167,6 +167,21 @@ def test_grids_for_the_exact_controller_are_an_error_not_ignored():
     assert pmlrs.Controller(pmlrs.Tricycle(), "exact").grids is None
 
 
+@pytest.mark.parametrize("plant", [pmlrs.Tricycle(), pmlrs.plants.tricycle()], ids=["built-in", "symbolic"])
+def test_a_grid_override_may_be_a_grid_with_the_coordinates_boundary(plant):
+    # API.md: grids= overrides pml, which takes pmlrs.Grid (it was refused as "dtype object")
+    angles = np.linspace(-np.pi, np.pi, 7)
+    ctrl = pmlrs.Controller(plant, "pml", grids={"w": pmlrs.Grid(np.linspace(-3.0, 3.0, 9)),
+                                                 "theta": pmlrs.Grid(angles, boundary=("periodic", 2 * np.pi))})
+    same = pmlrs.Controller(plant, "pml", grids={"w": np.linspace(-3.0, 3.0, 9), "theta": angles})
+    np.testing.assert_array_equal(ctrl.grids["theta"], same.grids["theta"])
+    x = [1.0, 2.0, 0.3, 0.4, 2.0, 0.1]
+    np.testing.assert_array_equal(ctrl.lie_terms(x).b, same.lie_terms(x).b)
+    with pytest.raises(pmlrs.ControlError, match=r"grids\['theta'\]: a Grid with boundary 'extrapolate', but the "
+                                                  r"tricycle's coordinate 'theta' has \('periodic'"):
+        pmlrs.Controller(plant, "pml", grids={"theta": pmlrs.Grid(angles)})
+
+
 def test_a_quadrotor_whose_hover_thrust_overflows_is_refused():
     with pytest.raises(pmlrs.ControlError, match="g must be small enough that the hover thrust m·g is finite"):
         pmlrs.Quadrotor(m=1e308, g=1e308)

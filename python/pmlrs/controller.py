@@ -78,6 +78,28 @@ def _resolve_gains(gains: Gains, plant: _core.Plant) -> list[NDArray[np.float64]
     return [resolved[i] if g is None else real_array(g, f"gains[{i}]") for i, g in enumerate(gains)]
 
 
+def _vertex_overrides(grids: Mapping[str, Any] | None, plant: _core.Plant) -> dict[str, Any] | None:
+    """``grids`` with each :class:`pmlrs.Grid` replaced by its vertices, its boundary the
+    coordinate's own (SPEC §8.1); anything else is left for the core to check."""
+    if grids is None or not isinstance(grids, Mapping):
+        return grids  # type: ignore[return-value]
+    from pmlrs.symbolic.grid import Grid
+
+    coordinates = plant.pml_coordinates
+    out = {}
+    for name, grid in grids.items():
+        if isinstance(grid, Grid) and name in coordinates:
+            expected = coordinates[name][0]
+            if grid.boundary != expected:
+                raise _core.ControlError(
+                    f"grids[{name!r}]: a Grid with boundary {grid.boundary!r}, but the {plant.name}'s "
+                    f"coordinate {name!r} has {expected!r}; pass a Grid with that boundary, or the vertices"
+                )
+            grid = grid.vertices
+        out[name] = grid
+    return out
+
+
 class Controller:
     """A dynamic-feedback-linearizing tracking controller (SPEC §5).
 
@@ -90,9 +112,10 @@ class Controller:
         What supplies the primitive functions and their derivatives (SPEC §2):
         the analytic ones, PML models with derivative PML models, or PML models
         with their cell-wise derivatives.
-    grids : mapping of str to array_like, optional
+    grids : mapping of str to array_like or Grid, optional
         Vertex overrides of the PML grids by coordinate (``plant.pml_coordinates``
-        names them): tricycle ``"theta"`` (periodic, must span 2 pi) and ``"w"``;
+        names them; a :class:`pmlrs.Grid` with the coordinate's own boundary gives
+        its vertices): tricycle ``"theta"`` (periodic, must span 2 pi) and ``"w"``;
         quadrotor ``"psi"`` (periodic, must span 2 pi), ``"theta"``, ``"phi"``.
         The plant's default grids otherwise.
     gains : sequence or mapping, optional
@@ -128,7 +151,7 @@ class Controller:
         plant = as_plant(plant, "plant")
         if not isinstance(variant, str):
             raise TypeError(f"variant must be a string, got {variant!r}")
-        self._grids = None if grids is None else dict(grids)
+        self._grids = _vertex_overrides(grids, plant)
         self._core = _core.Controller(plant, variant, self._grids, _resolve_gains(gains, plant))
 
     @property
