@@ -271,7 +271,11 @@ def _draw(name: str, spec: object, count: int, rng: np.random.Generator, entry: 
     if not lo <= hi:
         raise _core.ControlError(f"{where} = {spec!r}: an empty range (lo > hi)")
     if entry.kind == "int":
+        if not -(2**63) <= lo <= hi < 2**63:
+            raise _core.ControlError(f"{where} = {spec!r}: integer bounds must lie within ±2**63")
         return rng.integers(lo, hi, size=count, endpoint=True)
+    if not np.isfinite(hi - lo):
+        raise _core.ControlError(f"{where} = {spec!r}: the range's width hi - lo must be finite")
     return rng.uniform(lo, hi, size=count)
 
 
