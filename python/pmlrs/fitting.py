@@ -295,7 +295,8 @@ def _solve(
 def _singular(unknown: int | None, shape: tuple[int, ...], smoothing: float) -> PmlError:
     near = "" if unknown is None else f" at vertex {tuple(int(i) for i in np.unravel_index(unknown, shape))}"
     given = "the samples and the roughness penalty do" if smoothing > 0 else "the samples do"
-    advice = "add samples" if smoothing > 0 else "pass smoothing > 0 or add samples"
+    # (a penalty so large that the samples' part rounds away leaves only its own null space)
+    advice = ("add samples, or lower smoothing" if smoothing > 0 else "pass smoothing > 0 or add samples")
     return PmlError(
         f"PmlModel.fit: {given} not determine every vertex value (the normal equations are "
         f"singular{near}); {advice} (SPEC §1.6)"
