@@ -452,9 +452,9 @@ proptest! {
                 // Only an override or gains can make a controller invalid, or plant
                 // parameters so extreme that a sampled primitive overflows (L ≈ 1e-308
                 // makes K(w) infinite): then the PML table is non-finite.
-                let overflow = matches!(&e, ControlError::Grid { source: PmlError::NonFiniteValue { .. }, .. });
+                let overflow = matches!(&e, ControlError::PrimitivesNotFinite { source: PmlError::NonFiniteValue { .. }, .. });
                 prop_assert!(grid.is_some() || gains.is_some() || overflow, "{}", e);
-                prop_assert!(matches!(e, ControlError::Grid { .. } | ControlError::GridsForExact | ControlError::Gains { .. } | ControlError::GainsCount { .. }), "{:?}", e);
+                prop_assert!(matches!(e, ControlError::Grid { .. } | ControlError::PrimitivesNotFinite { .. } | ControlError::GridsForExact | ControlError::Gains { .. } | ControlError::GainsCount { .. }), "{:?}", e);
                 return Ok(());
             }
         };
