@@ -6,6 +6,8 @@
 use pml_core::{Axis, Boundary, PmlModel};
 use proptest::prelude::*;
 
+mod common;
+
 /// 2^1020: values up to 5 times this are finite, their differences times 1/Δ are not.
 const HUGE: f64 = 1.123_558_209_288_947_4e307;
 
@@ -34,14 +36,7 @@ fn case() -> impl Strategy<Value = (Vec<Vec<f64>>, usize, Vec<f64>, Vec<f64>)> {
     })
 }
 
-fn model(vs: &[Vec<f64>], m: usize, values: Vec<f64>) -> PmlModel {
-    let axes = vs
-        .iter()
-        .enumerate()
-        .map(|(k, v)| Axis::numbered(k, v.clone(), Boundary::Extrapolate).unwrap())
-        .collect();
-    PmlModel::new(axes, values, m).unwrap()
-}
+use common::extrapolating as model;
 
 /// `big` (a partial of the model scaled by 2^1020) against `small` (the same partial
 /// of the unscaled model): equal after scaling to round-off of the largest corner

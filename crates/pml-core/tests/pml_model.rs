@@ -25,14 +25,8 @@ fn vertices() -> impl Strategy<Value = Vec<f64>> {
 fn model(max_axes: usize) -> impl Strategy<Value = PmlModel> {
     (prop::collection::vec(vertices(), 1..=max_axes), 1usize..=2).prop_flat_map(|(vs, m)| {
         let size: usize = vs.iter().map(Vec::len).product::<usize>() * m;
-        prop::collection::vec(-5.0f64..5.0, size).prop_map(move |values| {
-            let axes = vs
-                .iter()
-                .enumerate()
-                .map(|(k, v)| Axis::numbered(k, v.clone(), Boundary::Extrapolate).unwrap())
-                .collect();
-            PmlModel::new(axes, values, m).unwrap()
-        })
+        prop::collection::vec(-5.0f64..5.0, size)
+            .prop_map(move |values| common::extrapolating(&vs, m, values))
     })
 }
 
