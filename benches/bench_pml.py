@@ -7,9 +7,13 @@ pmlrs and interpn both writing into a given `out=` array, and both allocating th
 results as a plain call does (`alloc`); and the cost of `value_and_gradient` (one
 lookup) relative to a value (`vg/v`, both allocating). pmlrs, interpn and scipy are
 timed in interleaved rounds (best of each), so that the machine's drifting speed
-affects all alike.
+affects all alike. Each timed call follows one untimed call of the same function, as
+calls in a loop do: on this machine (a VM) a worker thread idle for more than a few
+milliseconds (here: while the peers' calls ran) took milliseconds to start again, so
+a two-thread call right after ran at about one thread's speed, for pmlrs's pool and
+numba's OpenMP alike. ``--cold`` times without that call.
 
-    python benches/bench_pml.py [--quick] [--rounds N]
+    python benches/bench_pml.py [--quick] [--rounds N] [--cold]
     PMLRS_SIMD=0 python benches/bench_pml.py   # the portable kernels (no AVX2)
 """
 
@@ -74,6 +78,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats and smaller batches")
     parser.add_argument("--rounds", type=int, default=None, help="interleaved rounds (best of them; default 7)")
+    parser.add_argument("--cold", action="store_true",
+                        help="no untimed call before each timed one (worker threads may have gone idle)")
     args = parser.parse_args()
     repeat = args.rounds or (3 if args.quick else 7)
     rng = np.random.default_rng(0)
@@ -83,7 +89,8 @@ def main() -> None:
     reference = ReferenceModel(GRID, values)
     threads = os.cpu_count() or 1
     simd = os.environ.get("PMLRS_SIMD", "").strip() != "0"
-    print(f"pmlrs {pmlrs.__version__}, {threads} cores, PMLRS_SIMD={'on' if simd else '0'};"
+    print(f"pmlrs {pmlrs.__version__}, {threads} cores, PMLRS_SIMD={'on' if simd else '0'}, "
+          f"{'cold' if args.cold else 'warm'} calls;"
           f" ns per point (best of {repeat}); ratio = peer / pmlrs")
     print(f"{'points':>8} {'threads':>7} {'pmlrs':>8} {'alloc':>8} {'val+grad':>8} {'scipy':>9} {'interpn':>8}"
           f" {'alloc':>8} {'numpy-ref':>9} {'x scipy':>8} {'x interpn':>9} {'alloc':>6} {'x ref':>7} {'vg/v':>5}")
@@ -109,7 +116,8 @@ def main() -> None:
                                                               max_threads=nthreads)
             if not parallel:
                 calls["scipy"] = lambda: rgi(x)
-            ns = {name: t / count * 1e9 for name, t in interleaved(calls, repeat, number).items()}
+            timed = interleaved(calls, repeat, number, warm=not args.cold)
+            ns = {name: t / count * 1e9 for name, t in timed.items()}
             ours, ours_alloc = ns["ours"], ns["ours alloc"]
             # Both allocate their results (value_and_gradient has no `out=`); timed one
             # after the other, not interleaved, so that each reuses its own freed buffer.
