@@ -111,9 +111,12 @@ pub fn retained_bytes(job: &BatchJob) -> u128 {
 }
 
 /// The widths of the recorded columns of `job`'s run, as its recorder has them.
-fn recorded_widths(job: &BatchJob) -> [usize; 8] {
-    let (n, p) = (job.plant.n_states(), job.plant.n_inputs());
-    [1, n, p, p, p, p, p, job.reference.n_states()]
+fn recorded_widths(job: &BatchJob) -> [usize; super::recorder::COLUMNS] {
+    super::recorder::widths(
+        job.plant.n_states(),
+        job.plant.n_inputs(),
+        job.reference.n_states(),
+    )
 }
 
 /// The small heap parts of one [`SimResult`] besides its columns (plant name,

@@ -10,7 +10,7 @@ use super::disturbance::Signal;
 use super::limits::Limiter;
 use super::metrics::MetricsAccumulator;
 use super::parts::LoopParts;
-use super::recorder::Recorder;
+use super::recorder::{self, Recorder};
 use super::sampling::{Hold, Sensor};
 use super::{DynRun, Integrator, SimOptions, SimResult, Status, DIVERGENCE_BOUND};
 use crate::integrator::{Dopri5, OdeSystem, Rk4, StepFailure};
@@ -321,8 +321,11 @@ impl<'a, L: LoopParts> Run<'a, L> {
         // the integrators start at 0, after the reference model's state
         y.extend(options.integral().map_or(vec![], |g| vec![0.0; g.len()]));
         let n_ref = reference.n_states();
-        let widths = [1, n, p, p, p, p, p, n_ref];
-        let recorder = Recorder::new(widths, options.recorded_count(), options.record_every())?;
+        let recorder = Recorder::new(
+            recorder::widths(n, p, n_ref),
+            options.recorded_count(),
+            options.record_every(),
+        )?;
         let needed: usize = parts.relative_degrees().iter().map(|r| r + 1).sum();
         let supplied = reference.n_derivatives();
         let metrics = MetricsAccumulator::new(

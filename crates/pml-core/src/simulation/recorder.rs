@@ -6,7 +6,14 @@
 use crate::{buffer, ControlError};
 
 /// The recorded columns, in [`SimResult`](super::SimResult) order.
-const COLUMNS: usize = 8;
+pub(super) const COLUMNS: usize = 8;
+
+/// The width of each recorded column (`t`, state, μ, physical inputs, η, η_r, error,
+/// reference state) of a plant of `n` states and `p` inputs (= outputs = physical
+/// inputs, SPEC §5) tracking a reference of `n_ref` states.
+pub(super) fn widths(n: usize, p: usize, n_ref: usize) -> [usize; COLUMNS] {
+    [1, n, p, p, p, p, p, n_ref]
+}
 
 /// Recorded samples, plus the latest computed sample in case it was skipped
 /// by `record_every` and the run stops before the next recorded one.
