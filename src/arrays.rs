@@ -36,10 +36,7 @@ impl FloatArray<'_> {
     pub fn into_vec(self, arg: &str) -> PyResult<Vec<f64>> {
         match self.contiguous {
             Some(v) => Ok(v),
-            None => {
-                let data = self.as_slice();
-                buffer::collect(data.len(), data.iter().copied(), arg).map_err(pml_error)
-            }
+            None => buffer::copy_of(self.as_slice(), arg).map_err(pml_error),
         }
     }
 }

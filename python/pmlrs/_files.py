@@ -34,15 +34,18 @@ def _not_regular(mode: int) -> str:
     return f"is {_FILE_KINDS.get(stat.S_IFMT(mode), 'not a regular file')}, not a regular file"
 
 
-def open_regular(path: str | os.PathLike[str], max_bytes: int) -> tuple[BinaryIO, int]:
+def open_regular(
+    path: str | os.PathLike[str], max_bytes: int, *, what: str = "file", limit: str = ""
+) -> tuple[BinaryIO, int]:
     """``path`` open for binary reading, and its size, if it is a regular file of at most
-    ``max_bytes``; :class:`FileRefused` otherwise, ``FileNotFoundError`` if it is missing."""
+    ``max_bytes``; :class:`FileRefused` otherwise, ``FileNotFoundError`` (naming it a ``what``)
+    if it is missing. ``limit`` names the argument that set ``max_bytes``, for the message."""
     p = Path(path)
     try:
         st = os.stat(p)
     except FileNotFoundError:
         dangling = " (a symlink to a missing file)" if os.path.islink(p) else ""
-        raise FileNotFoundError(f"no such file: {str(p)!r}{dangling}") from None
+        raise FileNotFoundError(f"no such {what}: {str(p)!r}{dangling}") from None
     except OSError as e:
         if e.errno == errno.ELOOP:
             raise FileRefused("is a symlink loop") from None
@@ -59,7 +62,8 @@ def open_regular(path: str | os.PathLike[str], max_bytes: int) -> tuple[BinaryIO
         raise FileRefused(_not_regular(st.st_mode))
     if st.st_size > max_bytes:
         fh.close()
-        raise FileRefused(f"is {st.st_size} bytes, more than the limit of {max_bytes}")
+        named = f" ({limit})" if limit else ""
+        raise FileRefused(f"is {st.st_size} bytes, more than the limit of {max_bytes}{named}")
     return fh, st.st_size
 
 

@@ -570,15 +570,9 @@ def _csv_body(labels: list[str], table: np.ndarray) -> Iterator[bytes]:
 def _open_regular(p: Path, max_bytes: int) -> tuple[BinaryIO, int]:
     """Open ``p`` (symlinks followed) for reading if it is a regular file of at most ``max_bytes``."""
     try:
-        return open_regular(p, max_bytes)
-    except FileNotFoundError:
-        dangling = " (a symlink to a missing file)" if os.path.islink(p) else ""
-        raise FileNotFoundError(f"no such result file: {str(p)!r}{dangling}") from None
+        return open_regular(p, max_bytes, what="result file", limit="max_bytes")
     except FileRefused as e:
-        message = str(e)
-        if message.startswith("is ") and message.endswith(f"the limit of {max_bytes}"):
-            message += " (max_bytes)"
-        raise _Bad(message) from None
+        raise _Bad(str(e)) from None
 
 
 def _check_header(header: Any, versions: tuple[int, ...], keys: tuple[str, ...]) -> None:

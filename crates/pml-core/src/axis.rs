@@ -283,23 +283,12 @@ impl Axis {
     /// fallibly, for axes sized by user grids: a refusal is an error naming
     /// `what` (README "Guarantees"), where `clone` would abort.
     pub fn try_clone(&self, what: &str) -> Result<Self, PmlError> {
-        let copy = |v: &[f64], part: &str| {
-            buffer::collect(v.len(), v.iter().copied(), &format!("{what}: {part}"))
-        };
         Ok(Self {
-            vertices: copy(&self.vertices, "vertices")?,
+            vertices: buffer::copy_of(&self.vertices, &format!("{what}: vertices"))?,
             boundary: self.boundary,
             search: self.search.clone(),
-            rows: buffer::collect(
-                self.rows.len(),
-                self.rows.iter().copied(),
-                &format!("{what}: cell rows"),
-            )?,
-            bucket_rows: buffer::collect(
-                self.bucket_rows.len(),
-                self.bucket_rows.iter().copied(),
-                &format!("{what}: bucket rows"),
-            )?,
+            rows: buffer::copy_of(&self.rows, &format!("{what}: cell rows"))?,
+            bucket_rows: buffer::copy_of(&self.bucket_rows, &format!("{what}: bucket rows"))?,
             period: self.period,
             extreme_widths: self.extreme_widths,
         })

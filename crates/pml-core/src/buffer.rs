@@ -43,6 +43,11 @@ pub fn zeroed<T: Zeroable>(len: usize, what: &str) -> Result<Vec<T>, PmlError> {
     Ok(unsafe { Vec::from_raw_parts(ptr, len, len) })
 }
 
+/// A copy of `items`, allocated fallibly ([`collect`] of the slice).
+pub fn copy_of<T: Copy>(items: &[T], what: &str) -> Result<Vec<T>, PmlError> {
+    collect(items.len(), items.iter().copied(), what)
+}
+
 /// The items of `iter` (exactly `len` of them) collected with one fallible reservation.
 pub fn collect<T>(
     len: usize,

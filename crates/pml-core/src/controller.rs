@@ -442,14 +442,10 @@ impl<const N: usize, const P: usize, M: LieModel<N, P>> Built<N, P, M> {
         variant: ControllerVariant,
         grids: &Grids,
     ) -> Result<Self, ControlError> {
-        let grids = match variant {
-            ControllerVariant::Exact => None,
-            _ => Some(grids.try_clone()?),
-        };
         Ok(Self {
             law: TrackingController::new(model, gains)?,
             variant,
-            grids,
+            grids: grids.kept_for(variant)?,
         })
     }
 }

@@ -23,7 +23,7 @@ pub use table::{
 };
 pub use tricycle::TricycleTerms;
 
-use crate::{ControlError, PlantDescription, PmlModel};
+use crate::{ControlError, ControllerVariant, PlantDescription, PmlModel};
 
 /// The PML vertex grids of one plant's controller: one list per PML
 /// coordinate, in the plant's coordinate order (SPEC §3, §4 defaults).
@@ -77,11 +77,9 @@ impl Grids {
             .iter()
             .zip(&self.vertices)
             .map(|(name, v)| {
-                crate::buffer::collect(v.len(), v.iter().copied(), "vertices").map_err(|source| {
-                    ControlError::Grid {
-                        name: name.clone(),
-                        source,
-                    }
+                crate::buffer::copy_of(v, "vertices").map_err(|source| ControlError::Grid {
+                    name: name.clone(),
+                    source,
                 })
             })
             .collect::<Result<_, _>>()?;
@@ -90,6 +88,15 @@ impl Grids {
             names: self.names.clone(),
             vertices,
         })
+    }
+
+    /// What a controller of `variant` keeps of these grids: a copy ([`try_clone`](Self::try_clone)),
+    /// none for the exact variant, which has no PML models (SPEC §2).
+    pub fn kept_for(&self, variant: ControllerVariant) -> Result<Option<Self>, ControlError> {
+        match variant {
+            ControllerVariant::Exact => Ok(None),
+            _ => self.try_clone().map(Some),
+        }
     }
 
     /// The vertices of every coordinate, in [`names`](Self::names) order.

@@ -263,7 +263,7 @@ impl<T: PrimitiveTable> TableSource<T> {
                     name: c.name.clone(),
                     source,
                 };
-                let v = buffer::collect(v.len(), v.iter().copied(), "vertices").map_err(grid)?;
+                let v = buffer::copy_of(v, "vertices").map_err(grid)?;
                 Axis::new(v, c.boundary).map_err(grid)
             })
             .collect::<Result<Box<[Axis]>, _>>()?;

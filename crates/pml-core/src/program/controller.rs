@@ -54,13 +54,9 @@ impl ProgramController {
                     })?,
             ),
         };
-        let grids = match variant {
-            ControllerVariant::Exact => None,
-            _ => Some(grids.try_clone()?),
-        };
         Ok(Self {
             variant,
-            grids,
+            grids: grids.kept_for(variant)?,
             source,
             gains: gains.per_output().iter().flatten().copied().collect(),
             compiled,

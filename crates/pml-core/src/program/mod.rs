@@ -612,8 +612,7 @@ fn coordinates(value: &Value, states: &[String]) -> Result<Vec<PmlCoordinate>, C
             name: name.clone(),
             source,
         };
-        let copy = crate::buffer::collect(vertices.len(), vertices.iter().copied(), "vertices")
-            .map_err(grid)?;
+        let copy = crate::buffer::copy_of(&vertices, "vertices").map_err(grid)?;
         Axis::new(copy, boundary).map_err(grid)?;
         result.push(PmlCoordinate {
             name: name.clone(),
