@@ -5,7 +5,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use pml_core::{
-    batch_threads, check_limits, simulate_batch_until, AnyPlant, BatchController, BatchJob,
+    batch_threads, check_for_plant, simulate_batch_until, AnyPlant, BatchController, BatchJob,
     ControlError, ControllerVariant, Disturbance, Gains, Grids, Integrator, Limit, Scenario,
     SimOptions, SimResult, Simulator,
 };
@@ -384,8 +384,8 @@ pub fn check_reference(reference: &Bound<'_, PyAny>, plant: &Bound<'_, PyAny>) -
 }
 
 /// Checks a time grid, control timing, sensor noise, disturbance and actuator
-/// limits as a run would (SPEC §6, §6.1, §6.3, §6.4, §6.6); limits are checked
-/// against ``plant`` when it is given.
+/// limits as a run would (SPEC §6, §6.1, §6.3, §6.4, §6.6); noise and limits are
+/// checked against ``plant`` (naming its states and inputs) when it is given.
 #[pyfunction]
 #[pyo3(signature = (dt, t_end, record_every, control_period = None, control_delay = None, noise = None, seed = None, disturbance = None, limits = None, plant = None, integrator = None))]
 #[allow(clippy::too_many_arguments)]
@@ -419,7 +419,7 @@ pub fn check_options(
         None => Ok(()),
         Some(plant) => {
             let plant = extract_plant("plant", plant)?;
-            check_limits(options.limits(), plant.description()).map_err(control_error)
+            check_for_plant(&options, plant.description()).map_err(control_error)
         }
     }
 }
@@ -488,9 +488,7 @@ fn with_noise(
     let seed = seed.map(|s| args::integer("seed", s, 0)).transpose()?;
     match (noise, seed) {
         (None, _) => Ok(options),
-        (Some(sigma), Some(seed)) => options
-            .with_noise(sigma, seed as u64)
-            .map_err(control_error),
+        (Some(sigma), Some(seed)) => Ok(options.with_noise(sigma, seed as u64)),
         (Some(_), None) => Err(crate::errors::ControlError::new_err(
             "noise needs a seed (an integer), so that the run can be reproduced",
         )),

@@ -87,7 +87,7 @@ def test_a_symbolic_plant_is_disturbed_like_its_twin():
          "disturbance: frequency must be finite and > 0, got 0.0"),
         (lambda: Noise({"x": 1.0}, bandwidth=-2.0), pmlrs.ControlError,
          "disturbance: bandwidth must be finite and > 0, got -2.0"),
-        (lambda: Noise({"x": -1.0}), pmlrs.ControlError, "a noise standard deviation must be finite and >= 0"),
+        (lambda: Noise({"x": -1.0}), pmlrs.ControlError, "the noise standard deviation of 'x' must be finite and >= 0, got -1.0"),
         (lambda: Noise({"x": 1.0}, seed=1.5), TypeError, "seed must be an integer, got 1.5"),
         (lambda: {"x": 1.0}, TypeError, "disturbance must be a pmlrs.disturbances.Constant, Step, Sine or Noise"),
     ],

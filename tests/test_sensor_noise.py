@@ -80,7 +80,7 @@ def test_the_measured_noise_is_gaussian_with_the_given_sigma(double_integrator):
     [
         (dict(noise={"z": 0.1}, seed=1), pmlrs.ControlError, "noise: unknown state 'z' of the tricycle"),
         (dict(noise={"x": -0.1}, seed=1), pmlrs.ControlError,
-         "noise: the standard deviation of state 0 must be finite and >= 0, got -0.1"),
+         "noise['x']: the standard deviation must be finite and >= 0, got -0.1"),
         (dict(noise={"x": float("inf")}, seed=1), pmlrs.ControlError, "must be finite and >= 0, got inf"),
         (dict(noise={"x": "big"}, seed=1), TypeError, "noise['x'] must be a real number, got 'big'"),
         (dict(noise=[0.1] * 6, seed=1), TypeError, "noise must be a mapping of state name to standard deviation"),

@@ -129,9 +129,10 @@ class Noise(Disturbance):
         super().__post_init__()
         object.__setattr__(self, "bandwidth", real("bandwidth", self.bandwidth))
         object.__setattr__(self, "seed", seed("seed", self.seed))
-        if any(v < 0 or math.isnan(v) for v in self.values.values()):
-            bad = next(v for v in self.values.values() if v < 0 or math.isnan(v))
-            raise _core.ControlError(f"disturbance: a noise standard deviation must be finite and >= 0, got {bad!r}")
+        for name, v in self.values.items():
+            if not (math.isfinite(v) and v >= 0):
+                raise _core.ControlError(f"disturbance: the noise standard deviation of {name!r} must be finite "
+                                         f"and >= 0, got {v!r}")
 
     def _spec(self, plant: _core.Plant) -> tuple[str, list[float], float, float, int]:
         return self.kind, self._vector(plant), self.bandwidth, 0.0, self.seed

@@ -196,7 +196,8 @@ class Scenario:
             believed_plant(self.plant, self.controller_parameters)  # names and values checked now
             object.__setattr__(self, "controller_parameters", dict(self.controller_parameters))
         if self.noise is not None:
-            _core.check_options(self.dt, self.t_end, 1, noise=_noise_vector(self.plant, self.noise), seed=_seed(self.seed))
+            _core.check_options(self.dt, self.t_end, 1, noise=_noise_vector(self.plant, self.noise),
+                                seed=_seed(self.seed), plant=self.plant)
             object.__setattr__(self, "noise", dict(self.noise))
         elif self.seed is not None:
             _seed(self.seed)

@@ -100,8 +100,8 @@ pub enum ControlError {
     )]
     InvalidControlPeriod { period: f64, dt: f64 },
     /// A noise standard deviation that is negative or not finite (SPEC §6.3).
-    #[error("noise: the standard deviation of state {index} must be finite and >= 0, got {}", python_float(*.value))]
-    InvalidNoise { index: usize, value: f64 },
+    #[error("noise['{state}']: the standard deviation must be finite and >= 0, got {}", python_float(*.value))]
+    InvalidNoise { state: String, value: f64 },
     /// A disturbance with a value outside its domain (SPEC §6.4).
     #[error("disturbance: {what} must be {requirement}, got {}", python_float(*.value))]
     InvalidDisturbance {

@@ -76,7 +76,7 @@ pub use reference::{
 pub use reference::{PolynomialReference, MAX_POLYNOMIAL_DEGREE};
 pub use scenario::{scenario_names, Scenario};
 pub use simulation::{
-    batch_threads, check_batch_room, check_limits, check_reference, retained_bytes, simulate,
+    batch_threads, check_batch_room, check_for_plant, check_reference, retained_bytes, simulate,
     simulate_batch, simulate_batch_until, BatchController, BatchJob, ControlTiming, Disturbance,
     DynRun, ErrorMetrics, Integrator, Limit, Metrics, SensorNoise, SimOptions, SimResult,
     Simulator, Status, DIVERGENCE_BOUND, MAX_RECORDED_SAMPLES, MAX_THREADS, MIN_RTOL,

@@ -566,7 +566,7 @@ fn the_adaptive_integrator_refuses_fixed_step_options() {
         with_options("tricycle-ellipse", sampled).unwrap_err().to_string(),
         "integrator 'rk45' cannot run with control_period: it needs fixed steps (use the default 'rk4')"
     );
-    let noisy = rk45().with_noise(vec![0.0; 6], 1).unwrap();
+    let noisy = rk45().with_noise(vec![0.0; 6], 1);
     assert!(with_options("tricycle-ellipse", noisy)
         .unwrap_err()
         .to_string()
@@ -591,6 +591,21 @@ fn the_adaptive_integrator_refuses_fixed_step_options() {
                 "rtol must be"
             }),
             "{err}"
+        );
+    }
+}
+
+/// A bad noise level is refused when the run starts, naming the plant's state.
+#[test]
+fn a_bad_noise_level_names_its_state() {
+    let options = SimOptions::new(0.01, 1.0).unwrap();
+    for (value, shown) in [(-0.5, "-0.5"), (f64::NAN, "nan"), (f64::INFINITY, "inf")] {
+        let sigma = vec![0.1, 0.0, value, 0.0, 0.0, 0.0];
+        let err =
+            with_options("tricycle-ellipse", options.clone().with_noise(sigma, 3)).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            format!("noise['theta']: the standard deviation must be finite and >= 0, got {shown}")
         );
     }
 }

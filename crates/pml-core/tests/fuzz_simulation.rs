@@ -657,7 +657,7 @@ proptest! {
         let built = SimOptions::new(0.05, 1.0)
             .and_then(|o| o.with_control(period, delay))
             .and_then(|o| match &noise {
-                Some(sigma) => o.with_noise(sigma[..n].to_vec(), seed),
+                Some(sigma) => Ok(o.with_noise(sigma[..n].to_vec(), seed)),
                 None => Ok(o),
             })
             .and_then(|o| match kind {
@@ -685,7 +685,6 @@ proptest! {
                     ControlError::InvalidControlPeriod { .. }
                         | ControlError::DelayWithoutPeriod { .. }
                         | ControlError::DelayTooLong { .. }
-                        | ControlError::InvalidNoise { .. }
                         | ControlError::InvalidDisturbance { .. }
                         | ControlError::NonFinite { .. }
                         | ControlError::InvalidLimit { .. }
@@ -698,7 +697,7 @@ proptest! {
         let result = match simulate(&plant, &controller, scenario.reference.as_ref(), &x0, options.clone()) {
             Ok(result) => result,
             Err(e) => {
-                prop_assert!(matches!(e, ControlError::UnknownLimit { .. }), "{:?}", e);
+                prop_assert!(matches!(e, ControlError::UnknownLimit { .. } | ControlError::InvalidNoise { .. }), "{:?}", e);
                 return Ok(());
             }
         };

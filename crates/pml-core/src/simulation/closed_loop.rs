@@ -298,8 +298,8 @@ impl<'a, L: LoopParts> Run<'a, L> {
         if let Some(option) = options.adaptive_conflict() {
             return Err(ControlError::AdaptiveWith { option });
         }
+        super::check_noise(&options, description)?;
         let lengths = [
-            ("noise", options.noise().map(|s| s.sigma.len()), n),
             (
                 "disturbance",
                 options.disturbance().map(|d| d.values().len()),

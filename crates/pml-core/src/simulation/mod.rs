@@ -142,10 +142,41 @@ impl<'a> Simulator<'a> {
     }
 }
 
-/// Checks actuator limits against the simulated plant: each names a physical
-/// input that can be limited (SPEC §6.6).
-pub fn check_limits(limits: &[Limit], plant: &PlantDescription) -> Result<(), ControlError> {
-    limits::Limiter::new(limits, plant).map(|_| ())
+/// Checks `options` against the simulated plant before a run: one noise level
+/// per state, each finite and ≥ 0 (SPEC §6.3), and limits that each name a
+/// physical input that can be limited (SPEC §6.6). Errors name the state or input.
+pub fn check_for_plant(options: &SimOptions, plant: &PlantDescription) -> Result<(), ControlError> {
+    check_noise(options, plant)?;
+    limits::Limiter::new(options.limits(), plant).map(|_| ())
+}
+
+/// The noise part of [`check_for_plant`], which every run also makes.
+pub(crate) fn check_noise(
+    options: &SimOptions,
+    plant: &PlantDescription,
+) -> Result<(), ControlError> {
+    let Some(noise) = options.noise() else {
+        return Ok(());
+    };
+    let names = &plant.state_names;
+    if noise.sigma.len() != names.len() {
+        return Err(ControlError::WrongLength {
+            arg: "noise".into(),
+            expected: names.len(),
+            found: noise.sigma.len(),
+        });
+    }
+    match names
+        .iter()
+        .zip(noise.sigma.iter())
+        .find(|(_, s)| !(s.is_finite() && **s >= 0.0))
+    {
+        Some((state, &value)) => Err(ControlError::InvalidNoise {
+            state: state.clone(),
+            value,
+        }),
+        None => Ok(()),
+    }
 }
 
 /// Checks that `reference` can drive `plant`: one derivative chain per output,

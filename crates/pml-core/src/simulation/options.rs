@@ -335,24 +335,17 @@ impl SimOptions {
     }
 
     /// Sensor noise of standard deviations `sigma` (one per state, finite and
-    /// ≥ 0) from a generator seeded with `seed`, stream 0; the length is checked
-    /// against the plant when a run starts.
-    pub fn with_noise(self, sigma: Vec<f64>, seed: u64) -> Result<Self, ControlError> {
-        if let Some((index, &value)) = sigma
-            .iter()
-            .enumerate()
-            .find(|(_, s)| !(s.is_finite() && **s >= 0.0))
-        {
-            return Err(ControlError::InvalidNoise { index, value });
-        }
-        Ok(Self {
+    /// ≥ 0) from a generator seeded with `seed`, stream 0; both are checked
+    /// against the plant when a run starts, so that an error names the state.
+    pub fn with_noise(self, sigma: Vec<f64>, seed: u64) -> Self {
+        Self {
             noise: Some(SensorNoise {
                 sigma: sigma.into(),
                 seed,
                 stream: 0,
             }),
             ..self
-        })
+        }
     }
 
     /// The same options with the noise generator on `stream` (a batch's run index).

@@ -285,7 +285,7 @@ mod tests {
             };
             let options = crate::SimOptions::new(0.01, 5.0).unwrap();
             let plain = run(options.clone());
-            let measured = run(options.with_noise(vec![0.0; 6], 1).unwrap());
+            let measured = run(options.with_noise(vec![0.0; 6], 1));
             assert_eq!(plain, measured, "believed {believed:?}");
         }
     }
