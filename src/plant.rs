@@ -268,6 +268,14 @@ impl PyPlant {
         with_parameters(py, &self.inner, parameters, "parameters")
     }
 
+    /// How a controller of this plant would not fit ``other``: its states, inputs,
+    /// outputs or relative degrees differ (SPEC §5), as a sentence; ``None`` when
+    /// they agree (names and parameters may differ).
+    fn mismatch(&self, other: &Bound<'_, PyAny>) -> PyResult<Option<String>> {
+        let other = extract_plant("other", other)?;
+        Ok(self.inner.description().mismatch(other.description()))
+    }
+
     /// Indices of the outputs whose error norm the position metrics use.
     #[getter]
     fn position_outputs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {

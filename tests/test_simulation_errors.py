@@ -221,7 +221,7 @@ def test_batch_errors_name_the_run():
     states[1, 4] = np.nan
     with pytest.raises(pmlrs.ControlError, match=r"jobs\[1\]: initial_state must be finite, but entry 4 \(u\) is nan"):
         pmlrs.simulate_batch("tricycle-ellipse", initial_states=states)
-    with pytest.raises(pmlrs.ControlError, match=r"plants\[0\] must be a tricycle"):
+    with pytest.raises(pmlrs.ControlError, match=r"plants\[0\] \(the quadrotor\) does not fit the scenario's tricycle: its states are"):
         pmlrs.simulate_batch("tricycle-ellipse", plants=[pmlrs.Quadrotor()])
     with pytest.raises(pmlrs.ControlError, match="threads must be at least 1, got 0"):
         pmlrs.simulate_batch("tricycle-ellipse", threads=0)
@@ -316,3 +316,24 @@ def test_a_control_without_a_reference_names_what_it_takes():
     ctrl = pmlrs.Controller(pmlrs.Tricycle(), "exact")
     with pytest.raises(TypeError, match="reference must be a Reference or a sequence of derivative arrays, got NoneType"):
         ctrl.control(0.0, [5.0, 0.0, 1.5, 0.0, 2.5, 0.0], None)
+
+
+def test_a_controller_must_fit_the_plant_structurally_not_by_name():
+    """A controller whose model lists the states in another order was accepted when the names
+    matched (a silent wrong run); one of an identical plant under another name was refused."""
+    sp = pytest.importorskip("sympy")
+    x, v, u, y = sp.symbols("x v u y")
+    t = sp.Symbol("t")
+    plant = pmlrs.SymbolicPlant([x, v], [u], [v, u], [x], name="dd")
+    sc = pmlrs.Scenario(plant, pmlrs.references.Symbolic(t, [sp.sin(t)]), initial_state=[0.0, 1.0], dt=0.01, t_end=1.0)
+    swapped = pmlrs.SymbolicPlant([v, x], [u], [u, v], [x], name="dd")
+    with pytest.raises(pmlrs.ControlError, match=r"controller is for the dd, but the plant is the dd: "
+                                                 r"its states are \[\"v\", \"x\"\], the plant's \[\"x\", \"v\"\]"):
+        pmlrs.simulate(sc, controller=pmlrs.Controller(swapped, "exact"))
+    bigger = pmlrs.SymbolicPlant([x, v, y], [u], [v, y, u], [x], name="dd")
+    with pytest.raises(pmlrs.ControlError, match=r"its states are \[\"x\", \"v\", \"y\"\]"):
+        pmlrs.simulate(sc, controller=pmlrs.Controller(bigger, "exact"))
+    same = pmlrs.SymbolicPlant([x, v], [u], [v, u], [x])  # the default name
+    ours = pmlrs.simulate(sc, controller="pml")
+    theirs = pmlrs.simulate(sc, controller=pmlrs.Controller(same, "pml"))
+    np.testing.assert_array_equal(theirs.state, ours.state)

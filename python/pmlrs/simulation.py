@@ -918,8 +918,10 @@ def simulate_batch(
     plant_list = plant_list * count if len(plant_list) == 1 else plant_list
     plant_list = [as_plant(p, f"plants[{i}]") for i, p in enumerate(plant_list)]
     for i, plant in enumerate(plant_list):
-        if plant.name != sc.plant.name:
-            raise _core.ControlError(f"plants[{i}] must be a {sc.plant.name}, got {plant!r}")
+        difference = plant.mismatch(sc.plant)
+        if difference is not None:
+            raise _core.ControlError(f"plants[{i}] (the {plant.name}) does not fit the scenario's {sc.plant.name}: "
+                                     f"{difference}")
     on = sc.integral_action if integral_action is None else integral_action
     _own_configuration(controller, grids, gains)
     gains, integral = _integral(sc.plant, controller, gains, on)

@@ -221,11 +221,13 @@ pub enum ControlError {
         value: f64,
     },
     /// Two parts of a simulation (plant, controller, reference, grids) that belong to different plants.
-    #[error("{what} is for the {found}, but the plant is the {expected}")]
+    #[error("{what} is for the {found}, but the plant is the {expected}: {detail}")]
     PlantMismatch {
         what: &'static str,
         expected: String,
         found: String,
+        /// What differs.
+        detail: String,
     },
     /// A direct control evaluation met a singular decoupling matrix or a
     /// non-finite A, b, v or μ (SPEC §5); the message starts with the cause.

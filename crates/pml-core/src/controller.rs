@@ -494,6 +494,10 @@ impl<const N: usize, const P: usize, M: LieModel<N, P> + Debug + 'static> DynCon
                 what: "controller",
                 expected: plant.name().into(),
                 found: M::Plant::NAME.into(),
+                detail: format!(
+                    "a controller of the built-in {} drives that plant only (for another, build the controller from it)",
+                    M::Plant::NAME
+                ),
             });
         };
         let parts = Static {
@@ -541,6 +545,7 @@ impl AnyController {
                     what: "grids",
                     expected: description.name.clone(),
                     found: g.plant().into(),
+                    detail: "grids are built for a plant's own PML coordinates".into(),
                 })
             }
             Some(g) => g,

@@ -426,9 +426,10 @@ fn mismatched_parts_are_errors() {
     let ellipse = PathReference::ellipse([10.0, 25.0], 0.1, [0.0; 2]).unwrap();
     let options = SimOptions::new(0.01, 1.0).unwrap();
     let err = simulate(&tricycle, &controller, &ellipse, &[0.0; 6], options.clone()).unwrap_err();
-    assert_eq!(
-        err.to_string(),
-        "controller is for the quadrotor, but the plant is the tricycle"
+    assert!(
+        err.to_string()
+            .starts_with("controller is for the quadrotor, but the plant is the tricycle: its states are [\"x\", \"y\", \"z\""),
+        "{err}"
     );
     let err = simulate(
         &quadrotor,

@@ -308,13 +308,12 @@ def _occupancy(compiled: _core.Plant, scenarios: Sequence[Any], names: Sequence[
     rows = []
     for s in scenarios:
         sc = _scenario(s)
-        if sc.plant.name != compiled.name:
-            raise _core.ControlError(f"scenario {sc.name!r} is on the {sc.plant.name}, not the {compiled.name}")
+        difference = compiled.mismatch(sc.plant)
+        if difference is not None:
+            raise _core.ControlError(f"scenario {sc.name!r} is on the {sc.plant.name}, not the {compiled.name}: "
+                                     f"{difference}")
         res = simulate(sc, "exact")
         states = list(res.state_names)
-        missing = [n for n in names if n not in states]
-        if missing:
-            raise _core.ControlError(f"PML coordinates {missing} are not states of the {compiled.name}")
         rows.append(res.state[:, [states.index(n) for n in names]])
     return np.concatenate(rows)
 

@@ -85,6 +85,26 @@ impl PlantDescription {
     pub fn n_reference_derivatives(&self) -> usize {
         self.relative_degrees.iter().map(|r| r + 1).sum()
     }
+
+    /// How this plant (a controller's model) differs from `simulated` in what its
+    /// controller relies on: the states, inputs and outputs in order, and the relative
+    /// degrees (SPEC §5). `None` when they agree; names and parameters may differ.
+    pub fn mismatch(&self, simulated: &PlantDescription) -> Option<String> {
+        let parts = [
+            ("states", &self.state_names, &simulated.state_names),
+            ("inputs", &self.input_names, &simulated.input_names),
+            ("outputs", &self.output_names, &simulated.output_names),
+        ];
+        if let Some((what, ours, theirs)) = parts.into_iter().find(|(_, a, b)| a != b) {
+            return Some(format!("its {what} are {ours:?}, the plant's {theirs:?}"));
+        }
+        (self.relative_degrees != simulated.relative_degrees).then(|| {
+            format!(
+                "its relative degrees are {:?}, the plant's {:?}",
+                self.relative_degrees, simulated.relative_degrees
+            )
+        })
+    }
 }
 
 /// A coordinate of the plant's state `state`, named after it.

@@ -239,12 +239,12 @@ impl DynController for ProgramController {
     ) -> Result<Box<dyn DynRun + 'a>, ControlError> {
         let ours = &self.compiled.description;
         let theirs = plant.description();
-        if theirs.n_states() != ours.n_states() || theirs.relative_degrees != ours.relative_degrees
-        {
+        if let Some(detail) = ours.mismatch(theirs) {
             return Err(ControlError::PlantMismatch {
                 what: "controller",
                 expected: theirs.name.clone(),
                 found: ours.name.clone(),
+                detail,
             });
         }
         let simulated = match plant.downcast_ref::<ProgramPlant>() {

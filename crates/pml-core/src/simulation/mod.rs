@@ -115,12 +115,13 @@ impl<'a> Simulator<'a> {
         initial_state: &[f64],
         options: SimOptions,
     ) -> Result<Self, ControlError> {
-        let name = plant.name();
-        if controller.plant().name() != name {
+        let (ours, theirs) = (controller.plant().description(), plant.description());
+        if let Some(detail) = ours.mismatch(theirs) {
             return Err(ControlError::PlantMismatch {
                 what: "controller",
-                expected: name.into(),
-                found: controller.plant().name().into(),
+                expected: theirs.name.clone(),
+                found: ours.name.clone(),
+                detail,
             });
         }
         check_reference(reference, plant)?;
