@@ -102,7 +102,9 @@ def sweep(
         the missing chunks, with equal results.
     traces : path, optional
         Write full traces (``state``, ``mu``, ``inputs``, ``error``, every ``record_every``-th
-        sample) to this Zarr store, chunked by run (needs one time grid: ``dt``, ``t_end`` fixed).
+        sample) to this Zarr store, chunked by run. It needs one time grid (``dt``, ``t_end`` fixed)
+        and one plant's signal names: scenarios of plants with other states, inputs or outputs are
+        refused before any run (their traces would not share the arrays' ``state_name``, ...).
     chunk_size : int, optional
         Runs per chunk; by default about CHUNK_SECONDS of work, from one run's measured cost.
     errors : {"continue", "raise"}

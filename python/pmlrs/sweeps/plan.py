@@ -375,7 +375,26 @@ def plan(
              for sc in scenarios.values()}
     if traces and (any(n in axes or n in run for n in ("dt", "t_end")) or len(times) > 1):
         raise _core.ControlError("traces need one time grid: dt and t_end cannot vary over the sweep")
+    if traces:
+        _check_one_layout(scenarios)
     return Plan(scenarios, dims, shape, axes, run, columns, entries, fixed_values, seed, record_every, traces)
+
+
+def _check_one_layout(scenarios: Mapping[str, Scenario]) -> None:
+    """Traces are arrays over one set of signal names (the first scenario's plant's): scenarios of
+    plants with other states, inputs or outputs are refused, not truncated and mislabelled."""
+    from pmlrs.sweeps.execute import TRACED
+
+    layouts = {name: tuple(tuple(getattr(sc.plant, f)) for f in TRACED.values()) for name, sc in scenarios.items()}
+    first, *others = layouts
+    for name in others:
+        if layouts[name] != layouts[first]:
+            field = next(f for f, a, b in zip(TRACED.values(), layouts[first], layouts[name]) if a != b)
+            raise _core.ControlError(
+                f"traces need one plant's signals, but the scenarios {first!r} and {name!r} have other "
+                f"{field} ({', '.join(getattr(scenarios[first].plant, field))} and "
+                f"{', '.join(getattr(scenarios[name].plant, field))}): sweep them with traces of their own"
+            )
 
 
 def _check_plant_value(name: str, entry: Parameter, value: Any, where: str, scenarios: Mapping[str, Scenario]) -> None:
