@@ -276,6 +276,13 @@ impl PyPlant {
         Ok(self.inner.description().mismatch(other.description()))
     }
 
+    /// Indices of the outputs whose axis points down (the quadrotor's z,
+    /// north-east-down): figures draw them negated, as an altitude.
+    #[getter]
+    fn downward_outputs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        PyTuple::new(py, &self.inner.description().downward_outputs)
+    }
+
     /// Indices of the outputs whose error norm the position metrics use.
     #[getter]
     fn position_outputs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {

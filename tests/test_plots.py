@@ -352,3 +352,19 @@ def test_detached_figures_stay_out_of_pyplot(tri):
     assert plt.get_fignums() == before
     assert not hasattr(fig, "number")
     assert plt.fignum_exists(plots.plot_path(tri["pml"]).number)  # outside it, pyplot again
+
+
+def test_a_user_plant_is_drawn_from_its_own_description():
+    """The plot looked its plant up by name: every user plant failed ("unknown plant"), and one
+    named like a shipped plant was drawn with that plant's conventions (z flipped)."""
+    sp = pytest.importorskip("sympy")
+    z, v, u = sp.symbols("z v u")
+    t = sp.Symbol("t")
+    for name, downward in [("lift", None), ("quadrotor", None), ("ned", ["z"])]:
+        plant = pmlrs.SymbolicPlant([z, v], [u], [v, u - 9.81], [z], name=name, downward_outputs=downward)
+        res = pmlrs.simulate(pmlrs.Scenario(plant, pmlrs.references.Symbolic(t, [1 + t]), [1, 1], 0.01, 2.0), "exact")
+        axes = np.ravel(res.plot())
+        drawn = axes[0].get_lines()[1].get_ydata()[-1]
+        assert drawn == pytest.approx(-3.0 if downward else 3.0)
+        assert axes[0].get_ylabel() == ("altitude −z [m]" if downward else "z [m]")
+        plt.close(axes[0].figure)

@@ -37,9 +37,13 @@ def test_program_format(tricycle):
     program = tricycle.program()
     assert list(program) == [
         "format", "version", "name", "state_names", "input_names", "output_names", "physical_input_names",
-        "actuation", "parameter_names", "parameters", "relative_degrees", "position_outputs", "metric_outputs",
-        "coordinates", "atoms", "tapes",
+        "actuation", "parameter_names", "parameters", "relative_degrees", "position_outputs", "downward_outputs",
+        "metric_outputs", "coordinates", "atoms", "tapes",
     ]
+    assert program["downward_outputs"] == []
+    # the key is optional: a program without it (as before) has no downward outputs
+    del program["downward_outputs"]
+    assert pmlrs._core.program_plant(json.dumps(program)).downward_outputs == ()
     assert program["format"] == "pmlrs-program" and program["version"] == 2 == pmlrs._core.PROGRAM_VERSION
     assert program["actuation"] == [["chain", [4, 5]], ["input", 1]]
     assert program["name"] == "tricycle"

@@ -25,7 +25,6 @@ from pmlrs.simulation import Scenario
 __all__ = [
     "SYMBOL",
     "UNITS",
-    "DOWNWARD",
     "INPUT_STATES",
     "Coordinate",
     "PlantInfo",
@@ -41,10 +40,6 @@ SYMBOL = {"x": "x", "y": "y", "z": "z", "psi": "ψ", "theta": "θ", "phi": "φ",
 
 #: The unit of an output (errors share their output's unit).
 UNITS = {"x": "m", "y": "m", "z": "m", "psi": "rad"}
-
-#: Outputs whose axis points down (a north-east-down frame), by plant: drawn as simulated, so a climb
-#: goes down. The quadrotor's z (SPEC §4); other plants' axes (the PVTOL's z, up) point as drawn.
-DOWNWARD: Mapping[str, frozenset[str]] = types.MappingProxyType({"quadrotor": frozenset({"z"})})
 
 #: States that are inputs of a dynamic compensator (the tricycle's speed u₁ = u and ν₁ = u̇₁, the
 #: paper's Fig. 5 / 8), drawn as input panels: state name -> (symbol, unit).
@@ -94,7 +89,7 @@ class PlantInfo:
     #: Further outputs with their own error metrics (``{name}_error``), by metric name: quadrotor ``{"yaw": 3}``.
     metric_outputs: Mapping[str, int] = dataclasses.field(hash=False)
     coordinates: tuple[Coordinate, ...]
-    #: The outputs whose axis points down (:data:`DOWNWARD`).
+    #: The outputs whose axis points down, by name (the plant's ``downward_outputs``: the quadrotor's z).
     downward: frozenset[str] = frozenset()
 
     @classmethod
@@ -112,7 +107,23 @@ class PlantInfo:
                 Coordinate(str(name), boundary, tuple(float(v) for v in vertices))
                 for name, (boundary, vertices) in plant.pml_coordinates.items()
             ),
-            downward=frozenset(DOWNWARD.get(str(plant.name), frozenset()) & set(plant.output_names)),
+            downward=frozenset(str(plant.output_names[j]) for j in plant.downward_outputs),
+        )
+
+    @classmethod
+    def of_names(cls, result: Any) -> PlantInfo:
+        """The facts a result read back from a file keeps of its plant: its names (every output a
+        position output, none downward, no PML coordinates)."""
+        outputs = tuple(result.output_names)
+        return cls(
+            name=str(result.plant),
+            state_names=tuple(result.state_names),
+            input_names=tuple(result.input_names),
+            output_names=outputs,
+            physical_input_names=tuple(result.physical_input_names),
+            position_outputs=tuple(range(len(outputs))),
+            metric_outputs=types.MappingProxyType({}),
+            coordinates=(),
         )
 
     @property
@@ -171,6 +182,16 @@ def info(x: Any) -> PlantInfo:
     plant = getattr(x, "plant", None)
     if plant is None:
         raise TypeError(f"expected a plant, a plant name or a result with a plant, got {type(x).__name__}")
+    own = getattr(x, "_plant", None)  # a result's simulated plant (pmlrs.simulation._result)
+    if isinstance(own, _core.Plant):
+        return PlantInfo.of(own)
+    if isinstance(plant, str) and hasattr(x, "output_names"):
+        # a result without its plant's description (read back from a file): a shipped plant's,
+        # if its names are that plant's, else what the result's own names tell
+        known = builtin_plants().get(plant)
+        if known is not None and (known.state_names, known.output_names) == (tuple(x.state_names), tuple(x.output_names)):
+            return known
+        return PlantInfo.of_names(x)
     return info(plant)
 
 

@@ -145,6 +145,7 @@ def quadrotor(
         state_names=["x", "y", "z", "psi", "theta", "phi", "v1", "v2", "v3", "p", "q", "r", "zeta", "xi"],
         input_names=["mu1", "mu2", "mu3", "mu4"],
         metric_outputs={"yaw": "psi"},
+        downward_outputs=["z"],
     )
 
 

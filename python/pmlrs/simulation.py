@@ -624,7 +624,7 @@ def _parameters(
 def _result(
     raw: Mapping[str, Any], scenario: Scenario, plant: _core.Plant, controller: Controller, parameters: dict[str, Any]
 ) -> SimResult:
-    return SimResult(
+    result = SimResult(
         **{k: raw[k] for k in ("t", "state", "mu", "inputs", "eta", "eta_ref", "error", "reference_state")},
         metrics=dict(raw["metrics"]),
         status=raw["status"],
@@ -640,6 +640,9 @@ def _result(
         reference_state_names=tuple(scenario.reference.state_names),
         saturated=dict(raw["saturated"]),
     )
+    # the simulated plant's own description, for figures (not a field: not saved, not compared)
+    object.__setattr__(result, "_plant", plant)
+    return result
 
 
 def _times(scenario: Scenario, dt: float | None, t_end: float | None) -> tuple[float, float]:

@@ -61,13 +61,14 @@ class Definition:
     physical_input_expressions: tuple[sp.Expr, ...]  # internal symbols
     symbol_names: tuple[str, ...]  # the extended states' symbol names (u, u_d1, ...)
     input_symbol_names: tuple[str, ...]  # the extended inputs' symbol names (u_d2, mu2, ...)
+    downward_outputs: tuple[int, ...] = ()  # drawn negated (north-east-down z)
 
     def key(self) -> tuple:
         """What equality of plants compares: the definition, not the derivation."""
         return (
             self.name, self.states, self.inputs, self.dynamics, self.outputs, self.extension,
             self.parameters, self.pml, self.physical_inputs, self.state_names, self.input_names,
-            self.output_names, self.position_outputs, self.metric_outputs,
+            self.output_names, self.position_outputs, self.metric_outputs, self.downward_outputs,
         )
 
 
@@ -201,6 +202,7 @@ def validate(
     input_names: object = None,
     output_names: object = None,
     metric_outputs: object = None,
+    downward_outputs: object = None,
 ) -> Definition:
     """Check the arguments of :class:`~pmlrs.SymbolicPlant` (SPEC §8.1).
 
@@ -368,6 +370,8 @@ def validate(
         position = tuple(sorted({_output_index(k, outputs_shown, "position_outputs") for k in keys}))
         if not position:
             raise SymbolicPlantError("position_outputs must name at least one output")
+    downward = () if downward_outputs is None else tuple(sorted(
+        {_output_index(k, outputs_shown, "downward_outputs") for k in _sequence(downward_outputs, "downward_outputs")}))
     if metric_outputs is None:
         metrics = tuple((outputs_shown[j], j) for j in range(len(H)) if j not in position)
     else:
@@ -448,6 +452,7 @@ def validate(
         output_names=outputs_shown,
         position_outputs=position,
         metric_outputs=metrics,
+        downward_outputs=downward,
         system=system,
         physical_input_expressions=tuple(physical_internal),
         symbol_names=symbol_names,

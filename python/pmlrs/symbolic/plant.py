@@ -72,6 +72,9 @@ class SymbolicPlant:
         ``{metric name: output}`` for outputs that are not position outputs and
         get metrics of their own (the quadrotor's ``{"yaw": "psi"}``); default
         every non-position output under its own name.
+    downward_outputs : sequence of str or int, optional
+        Outputs whose axis points down (the z of a north-east-down frame, as the
+        quadrotor's): figures draw them negated, as an altitude. Default none.
 
     Raises
     ------
@@ -111,10 +114,11 @@ class SymbolicPlant:
         *,
         output_names: Sequence[str] | None = None,
         metric_outputs: Mapping[str, str | int] | None = None,
+        downward_outputs: Sequence[str | int] | None = None,
     ) -> None:
         definition = validate(
             states, inputs, dynamics, outputs, extension, parameters, pml, position_outputs,
-            physical_inputs, name, state_names, input_names, output_names, metric_outputs,
+            physical_inputs, name, state_names, input_names, output_names, metric_outputs, downward_outputs,
         )
         self._setup(definition, derive(definition.system), None)
 
@@ -186,6 +190,11 @@ class SymbolicPlant:
     def metric_outputs(self) -> dict[str, int]:
         """Outputs with metrics of their own, ``{name: output index}`` (SPEC §6)."""
         return dict(self._definition.metric_outputs)
+
+    @property
+    def downward_outputs(self) -> tuple[int, ...]:
+        """Indices of the outputs whose axis points down (drawn negated, as an altitude)."""
+        return self._definition.downward_outputs
 
     @property
     def pml_coordinates(self) -> dict[str, tuple[Boundary, NDArray[np.float64]]]:

@@ -6,7 +6,7 @@ A program is plain JSON data::
      "name": str, "state_names": [...], "input_names": [...], "output_names": [...],
      "physical_input_names": [...], "parameter_names": [...], "parameters": [float...],
      "actuation": [["input", j] | ["chain", [state...]] | null, ...],
-     "relative_degrees": [int...], "position_outputs": [int...],
+     "relative_degrees": [int...], "position_outputs": [int...], "downward_outputs": [int...] (optional),
      "metric_outputs": [[output_index, name], ...],
      "coordinates": [{"name": str, "state": int, "vertices": [float...],
                       "boundary": "extrapolate" | ["periodic", float]}],
@@ -163,6 +163,7 @@ def build_program(definition: Definition, derivation: Derivation) -> dict[str, A
         "parameters": [float(v) for v in system.parameter_values],
         "relative_degrees": list(derivation.relative_degrees),
         "position_outputs": list(definition.position_outputs),
+        "downward_outputs": list(definition.downward_outputs),
         "metric_outputs": [[j, name] for name, j in definition.metric_outputs],
         "coordinates": coordinates,
         "atoms": atoms,
@@ -215,6 +216,8 @@ _KEYS = (
     "actuation", "parameter_names", "parameters", "relative_degrees", "position_outputs", "metric_outputs",
     "coordinates", "atoms", "tapes",
 )
+#: Keys a program may leave out (older programs have none of them).
+_OPTIONAL_KEYS = ("downward_outputs",)
 
 
 def _fail(path: str, message: str) -> ProgramError:
@@ -314,7 +317,7 @@ def check_program(program: object) -> None:
     if not isinstance(program, dict):
         raise _fail("program", f"expected a JSON object, got {type(program).__name__}")
     missing = [k for k in _KEYS if k not in program]
-    extra = sorted(set(program) - set(_KEYS), key=str)
+    extra = sorted(set(program) - set(_KEYS) - set(_OPTIONAL_KEYS), key=str)
     if missing or extra:
         raise _fail("program", f"missing keys {missing}, unknown keys {extra}")
     if program["format"] != PROGRAM_FORMAT:
@@ -360,6 +363,8 @@ def check_program(program: object) -> None:
         _index(j, p, f"position_outputs[{k}]")
     if not position or position != sorted(set(position)):
         raise _fail("position_outputs", f"expected distinct output indices in ascending order (at least one), got {position!r}")
+    for k, j in enumerate(_list(program.get("downward_outputs", []), "downward_outputs")):
+        _index(j, p, f"downward_outputs[{k}]")
     metrics = _list(program["metric_outputs"], "metric_outputs")
     seen_outputs, seen_names = set(), set()
     for k, entry in enumerate(metrics):

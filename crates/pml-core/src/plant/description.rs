@@ -64,6 +64,8 @@ pub struct PlantDescription {
     pub relative_degrees: Vec<usize>,
     /// The outputs whose error norm the position metrics use.
     pub position_outputs: Vec<usize>,
+    /// The outputs whose axis points down (drawn negated, as an altitude).
+    pub downward_outputs: Vec<usize>,
     /// Further outputs with metrics of their own.
     pub metric_outputs: Vec<MetricOutput>,
     /// The PML coordinates, in PML-axis order.

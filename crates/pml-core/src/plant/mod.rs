@@ -50,6 +50,9 @@ pub trait Plant<const N: usize, const P: usize>:
     const POSITION_OUTPUTS: &'static [usize];
     /// Further outputs with metrics of their own: `(output, name)`.
     const METRIC_OUTPUTS: &'static [(usize, &'static str)];
+    /// Outputs whose axis points down (a north-east-down frame's z): figures draw them
+    /// negated, as an altitude.
+    const DOWNWARD_OUTPUTS: &'static [usize] = &[];
     /// Names of the parameters, in constructor order.
     const PARAMETER_NAMES: &'static [&'static str];
 
@@ -98,6 +101,7 @@ pub trait Plant<const N: usize, const P: usize>:
             parameter_names: names(Self::PARAMETER_NAMES),
             relative_degrees: Self::RELATIVE_DEGREES.to_vec(),
             position_outputs: Self::POSITION_OUTPUTS.to_vec(),
+            downward_outputs: Self::DOWNWARD_OUTPUTS.to_vec(),
             metric_outputs: Self::METRIC_OUTPUTS
                 .iter()
                 .map(|&(output, name)| MetricOutput {

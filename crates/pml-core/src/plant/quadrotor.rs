@@ -190,6 +190,8 @@ impl Plant<14, 4> for Quadrotor {
     const RELATIVE_DEGREES: [usize; 4] = [4, 4, 4, 2];
     const POSITION_OUTPUTS: &'static [usize] = &[0, 1, 2];
     const METRIC_OUTPUTS: &'static [(usize, &'static str)] = &[(3, "yaw")];
+    /// z points down (SPEC §4, north-east-down).
+    const DOWNWARD_OUTPUTS: &'static [usize] = &[2];
 
     /// ψ (periodic, 13 vertices), θ and φ (7 vertices dense near hover; paper §V-A).
     fn pml_coordinates() -> Vec<PmlCoordinate> {

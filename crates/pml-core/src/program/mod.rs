@@ -453,6 +453,17 @@ fn compile(object: &Map<String, Value>) -> Result<Compiled, ControlError> {
             p - 1
         )));
     }
+    // optional: a program without it has no downward outputs
+    let downward_outputs = match object.get("downward_outputs") {
+        Some(_) => counts(object, "downward_outputs")?,
+        None => Vec::new(),
+    };
+    if let Some(&i) = downward_outputs.iter().find(|&&i| i >= p) {
+        return Err(bad(format!(
+            "downward_outputs: {i} is not an output (0 to {})",
+            p - 1
+        )));
+    }
     let metric_outputs = metric_outputs(field(object, "metric_outputs")?, p)?;
     let coordinates = coordinates(field(object, "coordinates")?, &state_names)?;
     let atoms = AtomTable::parse(field(object, "atoms")?, &coordinates)?;
@@ -494,6 +505,7 @@ fn compile(object: &Map<String, Value>) -> Result<Compiled, ControlError> {
         parameter_names,
         relative_degrees,
         position_outputs,
+        downward_outputs,
         metric_outputs,
         coordinates,
     };
