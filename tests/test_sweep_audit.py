@@ -30,3 +30,45 @@ def test_traces_of_scenarios_of_different_plants_are_refused_before_any_run(tmp_
         pmlrs.sweep(["tricycle-ellipse", "quadrotor-spiral-descent"], fixed={"t_end": 1.0},
                     traces=tmp_path / "t.zarr")
     assert not (tmp_path / "t.zarr").exists()
+
+
+def _counted(monkeypatch) -> list[int]:
+    """The sizes of the chunks computed from now on."""
+    calls: list[int] = []
+    real = execute.run_chunk
+
+    def counted(chunk, threads=None):
+        calls.append(chunk.size)
+        return real(chunk, threads)
+
+    monkeypatch.setattr(execute, "run_chunk", counted)
+    return calls
+
+
+def test_resuming_with_traces_writes_every_runs_traces_and_refuses_another_sweeps(tmp_path, monkeypatch):
+    pytest.importorskip("zarr")
+    kw = dict(samples={"dx0.x": (-0.5, 0.5)}, count=4, seed=2, fixed={"t_end": 1.0}, chunk_size=1)
+    store = tmp_path / "store"
+    pmlrs.sweep("tricycle-ellipse", store=store, traces=tmp_path / "whole.zarr", **kw)
+    reference = xr.open_zarr(tmp_path / "whole.zarr").load()
+    assert reference["traced"].values.all()
+    for f in sorted((store / "chunks").glob("*.npz"))[:2]:  # as if killed after two of four chunks
+        f.unlink()
+    calls = _counted(monkeypatch)
+    pmlrs.sweep("tricycle-ellipse", store=store, traces=tmp_path / "whole.zarr", **kw)
+    assert calls == [1, 1]  # the traces of the stored chunks are there: only the missing chunks run
+    xr.testing.assert_identical(xr.open_zarr(tmp_path / "whole.zarr").load(), reference)
+    # a new traces path (or the old one deleted): the stored chunks are computed again for their traces
+    calls.clear()
+    pmlrs.sweep("tricycle-ellipse", store=store, traces=tmp_path / "new.zarr", **kw)
+    assert calls == [1, 1, 1, 1]
+    xr.testing.assert_identical(xr.open_zarr(tmp_path / "new.zarr").load(), reference)
+    # another sweep's traces are not written into when resuming
+    pmlrs.sweep("tricycle-ellipse", samples={"dx0.x": (-0.5, 0.5)}, count=3, seed=9, fixed={"t_end": 3.0},
+                traces=tmp_path / "other.zarr")
+    before = xr.open_zarr(tmp_path / "other.zarr").load()
+    calls.clear()
+    with pytest.raises(FileExistsError, match=r"traces='.*other.zarr' holds the traces of another sweep"):
+        pmlrs.sweep("tricycle-ellipse", store=store, traces=tmp_path / "other.zarr", **kw)
+    assert calls == []
+    xr.testing.assert_identical(xr.open_zarr(tmp_path / "other.zarr").load(), before)

@@ -99,7 +99,9 @@ def sweep(
         ``"tcp://host:8786"``: connect to that scheduler (within ``connect_timeout`` seconds).
     store : path, optional
         A directory keeping each finished chunk: a sweep run again with the same store computes only
-        the missing chunks, with equal results.
+        the missing chunks, with equal results. With ``traces``, the stored chunks whose traces are
+        not in that traces store are computed again, so the traces equal an uninterrupted sweep's; a
+        traces store of another sweep is refused (``FileExistsError``) rather than written into.
     traces : path, optional
         Write full traces (``state``, ``mu``, ``inputs``, ``error``, every ``record_every``-th
         sample) to this Zarr store, chunked by run. It needs one time grid (``dt``, ``t_end`` fixed)
@@ -132,6 +134,8 @@ def sweep(
         A value of the wrong type.
     SweepStoreError
         A store of another pmlrs version or of another sweep.
+    FileExistsError
+        ``traces`` holds something else than a Zarr store, or, when resuming, another sweep's traces.
     ConnectionError
         A ``scheduler`` that does not answer within ``connect_timeout``.
     ImportError
@@ -171,16 +175,16 @@ def sweep(
         collector = Collector(the_plan)
         todo = []
         done = saved.done() if saved is not None else set()
+        writer = None if traces is None else Traces(traces, the_plan, chunks[0], size, digest, resume=bool(done))
         for c in chunks:
             if c.key in done:
                 result = saved.load(c.key, c.size)  # type: ignore[union-attr]
                 if not np.array_equal(result.indices, c.indices):
                     raise SweepStoreError(f"store={str(store)!r}: chunk {c.key[:12]} holds other runs")
+            if c.key in done and (writer is None or writer.written(c.indices)):
                 collector.add(result)
-            else:
+            else:  # not computed yet, or its traces are not in this traces store
                 todo.append(c)
-        writer = None if traces is None or not todo else Traces(traces, the_plan, todo[0], size,
-                                                                 resume=bool(done))
         results = execute.run_local(todo, threads) if client is None else execute.run_dask(todo, client)
         bar = _progress(progress, the_plan.size, the_plan.size - sum(c.size for c in todo), client)
         failed: list[tuple[Any, str]] = []
@@ -195,7 +199,7 @@ def sweep(
                     failed.append((c, str(result.message[0])))
                 if writer is not None:
                     writer.write(result)
-                if saved is not None and not result.failed:
+                if saved is not None and not result.failed and c.key not in done:
                     saved.save(c.key, result)
                 collector.add(result)
                 if bar is not None:

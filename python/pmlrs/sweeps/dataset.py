@@ -69,26 +69,38 @@ class Traces:
     """Full traces written to a Zarr store chunked by run, beside the dataset (``traces=``).
 
     Arrays ``state``, ``mu``, ``inputs``, ``error`` over ``(sweep_run, t, <name>)`` with the sweep's
-    flat run index; a run that stopped early is NaN after its last sample. Opened with
-    ``xarray.open_zarr(path)``.
+    flat run index; a run that stopped early is NaN after its last sample. ``traced[i]`` tells that
+    run ``i``'s rows are written (set after them), and the attribute ``pmlrs_sweep`` names the sweep
+    (the hash of its chunks), so a resumed sweep writes only into its own traces and computes again
+    the stored chunks whose traces are not there. Opened with ``xarray.open_zarr(path)``.
     """
 
-    def __init__(self, path: str | os.PathLike[str], plan: Plan, chunk: Chunk, chunk_size: int,
+    def __init__(self, path: str | os.PathLike[str], plan: Plan, chunk: Chunk, chunk_size: int, digest: str,
                  resume: bool) -> None:
         try:
             import zarr
         except ImportError:
             raise ImportError('traces= writes a Zarr store: pip install "pmlrs[zarr]"') from None
         self.path = Path(path)
-        if self.path.exists() and not resume:
+        self.about = json.dumps({"dims": list(plan.dims), "shape": list(plan.shape), "sweep": digest})
+        if self.path.exists():
             if not (self.path / ".zgroup").exists():
                 raise FileExistsError(f"traces={str(path)!r} exists and is not a Zarr store; it is not replaced")
+            own = self._sweep() == self.about
+            if own and self._complete(plan.size):
+                self.root = zarr.open_group(str(self.path), mode="a", zarr_format=2)
+                self.traced: NDArray[np.bool_] = self.root["traced"][:]
+                return
+            if resume and not own:
+                raise FileExistsError(
+                    f"traces={str(path)!r} holds the traces of another sweep; a resumed sweep does not write "
+                    "into them: pass a new path, or delete it to write this sweep's traces there"
+                )
             shutil.rmtree(self.path)
         # Zarr format 2: its fixed-width text (the signal names) is in the specification, format 3's not yet
         self.root = zarr.open_group(str(self.path), mode="a", zarr_format=2)
-        if "t" in self.root:
-            return
         times = recorded_times(chunk)
+        rows = min(chunk_size, plan.size)
         self._array("t", ("t",), data=times)
         self._array("sweep_run", ("sweep_run",), data=np.arange(plan.size))
         plant = chunk.scenario.plant
@@ -98,8 +110,32 @@ class Traces:
             if dim not in self.root:
                 self._array(dim, (dim,), data=np.array(labels, dtype=str))
             self._array(field, ("sweep_run", "t", dim), shape=(plan.size, len(times), len(labels)), dtype="f8",
-                        chunks=(min(chunk_size, plan.size), len(times), len(labels)), fill_value=math.nan)
-        self.root.attrs.update({"pmlrs_sweep": json.dumps({"dims": list(plan.dims), "shape": list(plan.shape)})})
+                        chunks=(rows, len(times), len(labels)), fill_value=math.nan)
+        # written whole, not left to a fill value: format 2 leaves unwritten chunks undefined
+        self.traced = np.zeros(plan.size, dtype=bool)
+        self._array("traced", ("sweep_run",), data=self.traced, chunks=(rows,))
+        self.root.attrs.update({"pmlrs_sweep": self.about})
+
+    def _sweep(self) -> str | None:
+        """The ``pmlrs_sweep`` attribute of the Zarr group at the path (``None``: none readable)."""
+        try:
+            return json.loads((self.path / ".zattrs").read_text(encoding="utf-8")).get("pmlrs_sweep")
+        except (OSError, ValueError, AttributeError):
+            return None
+
+    def _complete(self, size: int) -> bool:
+        """Whether every array of this sweep's traces is there (not a store cut short as it was made)."""
+        import zarr
+
+        try:
+            root = zarr.open_group(str(self.path), mode="r", zarr_format=2)
+            return all(root[k].shape[0] == size for k in ("sweep_run", "traced", *TRACED))
+        except (KeyError, OSError, ValueError):
+            return False
+
+    def written(self, indices: NDArray[np.int64]) -> bool:
+        """Whether the traces of every run of ``indices`` were in the store when it was opened."""
+        return bool(np.all(self.traced[indices]))
 
     def _array(self, name: str, dims: tuple[str, ...], **kw: Any) -> None:
         # no fill value but the traces' NaN: xarray would read a coordinate's 0 (t = 0, run 0) as missing
@@ -113,12 +149,14 @@ class Traces:
         zarr.consolidate_metadata(str(self.path))
 
     def write(self, result: ChunkResult) -> None:
-        """Write a chunk's traces into its runs' rows (consecutive runs of a group are a slice)."""
+        """Write a chunk's traces into its runs' rows (consecutive runs of a group are a slice), then
+        mark them written."""
         i = result.indices
-        for field, data in result.traces.items():
+        rows: Any = slice(int(i[0]), int(i[-1]) + 1) if i.size and np.all(np.diff(i) == 1) else None
+        for field, data in [*result.traces.items(), ("traced", np.ones(i.size, dtype=bool))]:
             array: Any = self.root[field]
-            if i.size and np.all(np.diff(i) == 1):
-                array[int(i[0]) : int(i[-1]) + 1] = data
+            if rows is not None:
+                array[rows] = data
             else:
                 for j, row in enumerate(i):
                     array[int(row)] = data[j]
