@@ -9,6 +9,7 @@ import pytest
 
 import pmlrs
 from pmlrs.sweeps import execute
+from test_sweep import _cli
 
 xr = pytest.importorskip("xarray")
 
@@ -72,3 +73,31 @@ def test_resuming_with_traces_writes_every_runs_traces_and_refuses_another_sweep
         pmlrs.sweep("tricycle-ellipse", store=store, traces=tmp_path / "other.zarr", **kw)
     assert calls == []
     xr.testing.assert_identical(xr.open_zarr(tmp_path / "other.zarr").load(), before)
+
+
+def test_integer_coordinates_beyond_32_bits_write_to_netcdf_and_read_back_equal(tmp_path):
+    from pmlrs.sweeps.dataset import read, write
+
+    seeds = [0, 2**40, 2**64 - 1]  # seeds of 2**63 and more were float64 (rounded, then refused)
+    ds = pmlrs.sweep("tricycle-ellipse", grid={"noise_seed": seeds}, fixed={"t_end": 0.2, "noise.x": 0.01})
+    assert ds["noise_seed"].dtype == np.uint64 and ds["noise_seed"].values.tolist() == seeds
+    res = pmlrs.simulate("tricycle-ellipse", t_end=0.2, noise={"x": 0.01}, seed=2**64 - 1)
+    assert ds["rms_error"].sel(noise_seed=2**64 - 1).item() == res.metrics["rms_error"]
+    for name in ("out.nc", "out.zarr"):
+        write(ds, tmp_path / name)
+        xr.testing.assert_identical(read(tmp_path / name), ds)
+    drawn = pmlrs.sweep("tricycle-ellipse", samples={"noise_seed": (2**62, 2**64 - 1)}, count=2, seed=1,
+                        fixed={"t_end": 0.2, "noise.x": 0.01})
+    write(drawn, tmp_path / "drawn.nc")
+    xr.testing.assert_identical(read(tmp_path / "drawn.nc"), drawn)
+
+
+def test_cli_writes_a_sweep_over_large_seeds_to_netcdf(tmp_path):
+    spec = tmp_path / "ns.toml"
+    spec.write_text('scenario = "tricycle-ellipse"\n[grid]\nnoise_seed = [0, 1099511627776]\n'
+                    '[fixed]\nt_end = 0.2\n"noise.x" = 0.01\n')
+    proc = _cli(spec, "--out", tmp_path / "ns.nc", "-q", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    from pmlrs.sweeps.dataset import read
+
+    assert read(tmp_path / "ns.nc")["noise_seed"].values.tolist() == [0, 2**40]

@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from pmlrs.sweeps.execute import TRACED, ChunkResult, recorded_times
 from pmlrs.sweeps.plan import Chunk, Plan
 
-__all__ = ["Collector", "Traces", "write"]
+__all__ = ["Collector", "Traces", "write", "read"]
 
 
 def _xarray() -> Any:
@@ -176,7 +176,7 @@ def write(ds: Any, path: str | os.PathLike[str]) -> Path:
             from pmlrs.io import _atomic_write
 
             with _atomic_write(target) as fh:
-                fh.write(ds.to_netcdf())  # the bytes of a netCDF-3 file (scipy's writer)
+                fh.write(_netcdf3(ds).to_netcdf())  # the bytes of a netCDF-3 file (scipy's writer)
             return target
         if target.exists() and not (target / "zarr.json").exists() and not (target / ".zgroup").exists():
             raise FileExistsError(f"out={str(path)!r} exists and is not a Zarr store; it is not replaced")
@@ -193,3 +193,38 @@ def write(ds: Any, path: str | os.PathLike[str]) -> Path:
         elif tmp.exists():
             tmp.unlink()
         raise
+
+
+#: The attribute of a 64-bit integer variable that a netCDF file holds as decimal text: its dtype.
+WIDE_INTEGER = "pmlrs_dtype"
+
+
+def _netcdf3(ds: Any) -> Any:
+    """``ds`` with its integer variables beyond 32 bits as decimal text (a ``noise_seed`` of 2**40):
+    netCDF-3 has no 64-bit integers, and xarray refuses them (blaming datetimes). :func:`read`
+    restores them."""
+    xr = _xarray()
+    wide = {}
+    for name, var in ds.variables.items():
+        if var.dtype.kind in "iu" and var.size and not (-(2**31) <= var.values.min() and var.values.max() < 2**31):
+            wide[name] = xr.Variable(var.dims, var.values.astype(str), {**var.attrs, WIDE_INTEGER: var.dtype.str})
+    if not wide:
+        return ds
+    coords = {k: v for k, v in wide.items() if k in ds.coords}
+    return ds.assign_coords(coords).assign({k: v for k, v in wide.items() if k not in coords})
+
+
+def read(path: str | os.PathLike[str]) -> Any:
+    """The dataset that :func:`write` wrote to ``path`` (``.nc`` or ``.zarr``), loaded, with the
+    integers that netCDF keeps as text as integers again (equal to the dataset written)."""
+    xr = _xarray()
+    p = Path(path)
+    with xr.open_zarr(p) if p.suffix == ".zarr" else xr.open_dataset(p) as opened:
+        ds = opened.load()
+    for name, var in list(ds.variables.items()):
+        if WIDE_INTEGER in var.attrs:
+            attrs = {k: v for k, v in var.attrs.items() if k != WIDE_INTEGER}
+            values = np.array([int(v) for v in var.values.ravel()], dtype=var.attrs[WIDE_INTEGER])
+            restored = xr.Variable(var.dims, values.reshape(var.shape), attrs)
+            ds = ds.assign_coords({name: restored}) if name in ds.coords else ds.assign({name: restored})
+    return ds

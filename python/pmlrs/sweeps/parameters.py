@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from pmlrs import _core
+from pmlrs._validate import seed as checked_seed
 from pmlrs.controller import VARIANTS
 from pmlrs.simulation import INTEGRATORS
 
@@ -93,6 +94,10 @@ def _above(bound: float) -> Callable[[Any, str], None]:
     return check
 
 
+def _seed(value: Any, where: str) -> None:
+    checked_seed(where, value)
+
+
 def _variant(value: Any, where: str) -> None:
     if value not in VARIANTS:
         raise _core.ControlError(f"{where} must be a controller variant, one of {list(VARIANTS)}; got {value!r}")
@@ -120,7 +125,7 @@ PARAMETERS: tuple[Parameter, ...] = (
     Parameter("integrator", "group", "str", "the integrator, rk4 or rk45 (SPEC §6.7)", check=_integrator),
     Parameter("rtol", "group", "real", "rk45's relative tolerance (SPEC §6.7)", check=_above(0.0)),
     Parameter("atol", "group", "real", "rk45's absolute tolerance (SPEC §6.7)", check=_at_least(0.0)),
-    Parameter("noise_seed", "group", "int", "the sensor-noise generator's seed (SPEC §6.3)", check=_at_least(0)),
+    Parameter("noise_seed", "group", "int", "the sensor-noise generator's seed (SPEC §6.3)", check=_seed),
     Parameter("noise", "group", "real", "σ of the sensor noise on a state (SPEC §6.3)",
               members=lambda p: list(p.state_names), check=_at_least(0.0)),
     Parameter("limit", "group", "real", "a symmetric actuator limit (-b, b) on a physical input (SPEC §6.6)",

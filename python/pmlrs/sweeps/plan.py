@@ -255,7 +255,18 @@ def _values(name: str, values: object, where: str, entry: Parameter) -> NDArray[
     if len(values) == 0:
         raise _core.ControlError(f"{where} is empty: a swept parameter needs at least one value")
     read = [entry.read(v, f"{where}[{i}]") for i, v in enumerate(values)]
-    return np.array(read, dtype=object if entry.kind == "str" else None)
+    return np.array(read, dtype=_dtype(entry.kind, read))
+
+
+def _dtype(kind: str, values: Sequence[Any]) -> Any:
+    """The array type of a parameter's values: integers as int64, or uint64 for seeds of 2**63 and
+    more (NumPy would make them float64 and round them), or objects beyond both."""
+    if kind == "str":
+        return object
+    if kind != "int":
+        return None
+    lo, hi = min(values), max(values)
+    return np.int64 if -(2**63) <= lo and hi < 2**63 else np.uint64 if 0 <= lo and hi < 2**64 else object
 
 
 def _draw(name: str, spec: object, count: int, rng: np.random.Generator, entry: Parameter) -> NDArray[Any]:
@@ -271,9 +282,10 @@ def _draw(name: str, spec: object, count: int, rng: np.random.Generator, entry: 
     if not lo <= hi:
         raise _core.ControlError(f"{where} = {spec!r}: an empty range (lo > hi)")
     if entry.kind == "int":
-        if not -(2**63) <= lo <= hi < 2**63:
-            raise _core.ControlError(f"{where} = {spec!r}: integer bounds must lie within ±2**63")
-        return rng.integers(lo, hi, size=count, endpoint=True)
+        dtype = _dtype("int", (lo, hi))
+        if dtype is object:
+            raise _core.ControlError(f"{where} = {spec!r}: integer bounds must lie within -2**63 .. 2**64 - 1")
+        return rng.integers(lo, hi, size=count, endpoint=True, dtype=dtype)
     if not np.isfinite(hi - lo):
         raise _core.ControlError(f"{where} = {spec!r}: the range's width hi - lo must be finite")
     return rng.uniform(lo, hi, size=count)
