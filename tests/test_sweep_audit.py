@@ -4,6 +4,8 @@ sweeps' variables and argument messages (docs/sweeps.md)."""
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -101,3 +103,33 @@ def test_cli_writes_a_sweep_over_large_seeds_to_netcdf(tmp_path):
     from pmlrs.sweeps.dataset import read
 
     assert read(tmp_path / "ns.nc")["noise_seed"].values.tolist() == [0, 2**40]
+
+
+def _spec(tmp_path, text="", name="spec.toml"):
+    spec = tmp_path / name
+    spec.write_text('scenario = "tricycle-ellipse"\n' + text + "[fixed]\nt_end = 0.5\n")
+    return spec
+
+
+def _main(*args, capsys):
+    """``pmlrs sweep ARGS`` in this process (so a test can stop its runs): the status and stderr."""
+    from pmlrs.cli import main
+
+    status = main(["sweep", *map(str, args)])
+    return status, capsys.readouterr().err
+
+
+def test_cli_checks_out_before_the_sweep_runs(tmp_path, no_runs, capsys):
+    spec = _spec(tmp_path)
+    (tmp_path / "isdir.nc").mkdir()
+    (tmp_path / "notes.nc").write_text("mine")
+    (tmp_path / "plain.zarr").write_text("mine")
+    for out, message in [(tmp_path / "missing" / "x.nc", "directory '.*missing' does not exist"),
+                         (tmp_path / "isdir.nc", "is a directory, not a netCDF file"),
+                         (tmp_path / "notes.nc", "exists and is not a netCDF file; it is not replaced"),
+                         (tmp_path / "plain.zarr", "exists and is not a Zarr store; it is not replaced"),
+                         (tmp_path / "x.csv", "must end in .nc or .zarr")]:
+        status, err = _main(spec, "--out", out, capsys=capsys)
+        assert status == 2 and len(err.splitlines()) == 1, (out, err)
+        assert re.search(rf"pmlrs sweep: error: --out '.*{out.name}'.*{message}", err), err
+    assert (tmp_path / "notes.nc").read_text() == "mine"

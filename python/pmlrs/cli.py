@@ -357,7 +357,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     import numpy as np
 
     import pmlrs
-    from pmlrs.sweeps.dataset import write
+    from pmlrs.sweeps.dataset import check_target, write
     from pmlrs.sweeps.spec import read_spec
 
     try:
@@ -366,9 +366,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         raise UsageError(f"cannot read {args.spec}: {exc.strerror or exc}") from None
     except (pmlrs.ControlError, TypeError) as exc:
         raise _refusal(exc, flags=False) from None
-    out = Path(args.out) if args.out else Path(args.spec).with_suffix(".nc")
-    if out.suffix not in (".nc", ".zarr"):
-        raise UsageError(f"--out must end in .nc or .zarr, got {str(out)!r}")
+    try:  # before the sweep runs: a bad --out would lose all its results
+        out = check_target(args.out if args.out else Path(args.spec).with_suffix(".nc"))
+    except (ValueError, OSError) as exc:
+        raise UsageError(str(exc).replace("out=", "--out ", 1)) from None
     for key in ("chunk_size", "errors"):
         if getattr(args, key) is not None:
             spec[key] = getattr(args, key)

@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from pmlrs.sweeps.execute import TRACED, ChunkResult, recorded_times
 from pmlrs.sweeps.plan import Chunk, Plan
 
-__all__ = ["Collector", "Traces", "write", "read"]
+__all__ = ["Collector", "Traces", "write", "read", "check_target"]
 
 
 def _xarray() -> Any:
@@ -162,14 +162,41 @@ class Traces:
                     array[int(row)] = data[j]
 
 
+#: The first bytes of a netCDF file: classic, 64-bit offset, CDF-5, netCDF-4 (HDF5).
+NETCDF_MAGIC = (b"CDF\x01", b"CDF\x02", b"CDF\x05", b"\x89HDF\r\n\x1a\n")
+
+
+def check_target(path: str | os.PathLike[str]) -> Path:
+    """``path`` where :func:`write` can write, checked before a sweep runs (``pmlrs sweep --out``):
+    a ``.nc`` or ``.zarr`` name in a writable directory; what is there already is a file of netCDF
+    (``.nc``) or a Zarr store (``.zarr``), the only things replaced."""
+    target = Path(path)
+    where = f"out={str(path)!r}"
+    if target.suffix not in (".nc", ".zarr"):
+        raise ValueError(f"{where} must end in .nc or .zarr")
+    parent = target.parent
+    if not parent.is_dir():
+        raise FileNotFoundError(f"{where}: directory {str(parent)!r} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise PermissionError(f"{where}: directory {str(parent)!r} is not writable")
+    if target.suffix == ".nc" and target.is_dir():
+        raise IsADirectoryError(f"{where} is a directory, not a netCDF file")
+    if target.suffix == ".nc" and target.exists():
+        with open(target, "rb") as fh:
+            head = fh.read(8)
+        if head and not head.startswith(NETCDF_MAGIC):
+            raise FileExistsError(f"{where} exists and is not a netCDF file; it is not replaced")
+    if target.suffix == ".zarr" and target.exists() and not any((target / f).exists() for f in ("zarr.json", ".zgroup")):
+        raise FileExistsError(f"{where} exists and is not a Zarr store; it is not replaced")
+    return target
+
+
 def write(ds: Any, path: str | os.PathLike[str]) -> Path:
     """Write ``ds`` to ``path`` (``.nc``: netCDF; ``.zarr``: a Zarr store) atomically: written beside
     it under a temporary name, then renamed into place, so a failed write leaves ``path`` as it was."""
     import secrets
 
-    target = Path(path)
-    if target.suffix not in (".nc", ".zarr"):
-        raise ValueError(f"out must end in .nc or .zarr, got {str(path)!r}")
+    target = check_target(path)
     tmp = target.with_name(f".{target.name}.{secrets.token_hex(8)}.tmp")
     try:
         if target.suffix == ".nc":
@@ -178,8 +205,6 @@ def write(ds: Any, path: str | os.PathLike[str]) -> Path:
             with _atomic_write(target) as fh:
                 fh.write(_netcdf3(ds).to_netcdf())  # the bytes of a netCDF-3 file (scipy's writer)
             return target
-        if target.exists() and not (target / "zarr.json").exists() and not (target / ".zgroup").exists():
-            raise FileExistsError(f"out={str(path)!r} exists and is not a Zarr store; it is not replaced")
         ds.to_zarr(tmp, mode="w-", zarr_format=2, consolidated=True)
         old = target.with_name(f".{target.name}.{secrets.token_hex(8)}.old")
         if target.exists():
