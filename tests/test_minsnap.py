@@ -182,8 +182,9 @@ def test_rest_to_rest_holds_the_end_points_and_a_moving_end_keeps_going():
     for t in (-3.0, 0.0):
         for d in derivatives(ms, t):
             np.testing.assert_allclose(d[:4], 0.0, atol=1e-15)
+    # 53 s past the end: the end's velocity round-off (~1e-14 m/s) times the time held
     for d in derivatives(ms, 100.0):
-        np.testing.assert_allclose(d, 0.0, atol=1e-12)
+        np.testing.assert_allclose(d, 0.0, atol=1e-11)
     # min jerk ending at velocity (-2, 0), acceleration (0, 0.5): a parabola afterwards, no jerk
     tri = MinSnap(TRICYCLE_WAYPOINTS, TRICYCLE_TIMES, order=3, start=[0.0, 2.0], end=[[-2.0, 0.0], [0.0, 0.5]])
     x, y = derivatives(tri, TRICYCLE_TIMES[-1] + 2.0)

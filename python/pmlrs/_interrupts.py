@@ -12,7 +12,7 @@ import sys
 import threading
 from typing import Any
 
-__all__ = ["install", "redeliver"]
+__all__ = ["install", "ignored_while_starting", "interruptible", "redeliver"]
 
 
 def redeliver(unraisable: Any, default: Any) -> None:
@@ -33,3 +33,28 @@ def install() -> Any:
     previous = sys.unraisablehook
     sys.unraisablehook = functools.partial(redeliver, default=previous)
     return previous
+
+
+def interruptible(fn: Any, arg: Any) -> Any:
+    """``fn(arg)`` in a worker process with Ctrl-C raising: a worker ignores it otherwise (see
+    :func:`ignored_while_starting`), so that one idle or still starting prints no traceback."""
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        return fn(arg)
+    finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+class ignored_while_starting:
+    """Ctrl-C ignored in this (main) thread while worker processes start: they inherit it, so a
+    Ctrl-C that lands while a worker is still importing or idle does not print its traceback;
+    :func:`interruptible` takes it up for each task. Elsewhere than the main thread, nothing."""
+
+    def __enter__(self) -> None:
+        self._previous = None
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def __exit__(self, *exc: object) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)

@@ -182,6 +182,21 @@ def _solve(h: NDArray[np.float64], n: int, data: NDArray[np.float64]) -> NDArray
     return x[:unknowns] * np.repeat(h ** (n - 0.5), 2 * n)[:, None]
 
 
+def _hold_the_end(a: NDArray[np.float64], value: NDArray[np.float64], derivatives: NDArray[np.float64],
+                  n: int) -> None:
+    """Correct the last segment's top ``n`` normalised coefficients (in place) so that its end
+    value and derivatives ``1..n-1`` (rows scaled by ``h^m / m!``) hold to round-off, not only to
+    the KKT solve's residual: the continuation after ``t_K`` starts from them (SPEC §7.1).
+
+    Row m of the end conditions is ``Σ_j C(j, m) a_j``; its columns for the powers ``n..2n-1`` are
+    a well-conditioned n × n matrix, and the correction is of the residual's size."""
+    powers = np.arange(2 * n)
+    rows = np.array([[math.comb(int(j), m) for j in powers] for m in range(n)], dtype=float)
+    target = np.vstack([value[None, :], derivatives])  # (n, outputs)
+    residual = target - rows @ a[:, -1, :].T
+    a[:, -1, n:] += np.linalg.solve(rows[:, n:], residual).T
+
+
 def minimum_snap(waypoints: ArrayLike, times: ArrayLike, order: int | Sequence[int] = 4,
                  start: ArrayLike | None = None, end: ArrayLike | None = None,
                  ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], list[int]]:
@@ -228,6 +243,7 @@ def minimum_snap(waypoints: ArrayLike, times: ArrayLike, order: int | Sequence[i
         a[:, :, 0] = points[:-1, outputs].T
         start_rows = 2 * len(h) + (n - 1) * (len(h) - 1)  # after the values and continuity rows
         a[:, 0, 1:n] = data[start_rows : start_rows + n - 1].T
+        _hold_the_end(a, points[-1, outputs], data[start_rows + n - 1 :], n)
         with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
             local = a / h[None, :, None] ** np.arange(2 * n)
             cost[outputs] = np.einsum("oki,ij,okj,k->o", a, _snap_gram(n), a, h ** (1.0 - 2 * n))
@@ -296,9 +312,9 @@ class MinSnap(_core.PiecewisePolynomial):
     coefficients and hold exactly; the end's, and the continuation after
     ``times[-1]``, hold to that round-off. Through waypoints 0, 1, −1, 2 with
     ``order=6`` and end derivatives ``(0.5, 0.3, 0.2, 0.1, 0.05)``, the end's 5th
-    derivative is off by 9e-11 (relative) with segments of 1 s, 2e-5 with 0.1 s,
-    and 170 % with 0.01 s. Segments of a second or more, as a vehicle's
-    waypoints have, keep every supplied derivative to ~1e-10.
+    derivative is off by 3e-10 (relative) with segments of 1 s, 7e-6 with 0.1 s,
+    and 400 % with 0.01 s. Segments of a second or more, as a vehicle's
+    waypoints have, keep every supplied derivative to a few 1e-10.
     """
 
     waypoints: NDArray[np.float64]

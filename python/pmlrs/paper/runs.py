@@ -149,7 +149,9 @@ def _run_tasks(
         pool = cf.ProcessPoolExecutor(max_workers=max(1, min(jobs, len(tasks))), mp_context=ctx,
                                       initializer=_interrupts.install)
         try:
-            pending = {pool.submit(fn, arg): arg for fn, arg in tasks}
+            # the first submissions start every worker (there are no more workers than tasks)
+            with _interrupts.ignored_while_starting():
+                pending = {pool.submit(_interrupts.interruptible, fn, arg): arg for fn, arg in tasks}
             while pending:
                 done, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
                 for fut in done:
@@ -157,7 +159,7 @@ def _run_tasks(
                     more = on_result(arg, fut.result()) or []
                     bar.total += len(more)
                     for fn, new_arg in more:
-                        pending[pool.submit(fn, new_arg)] = new_arg
+                        pending[pool.submit(_interrupts.interruptible, fn, new_arg)] = new_arg
                     bar.update()
         finally:
             # on an error or Ctrl-C, drop the queued tasks instead of running them all; wait for the
