@@ -174,7 +174,8 @@ def test_a_directory_of_other_files_is_not_a_store(tmp_path):
         pmlrs.sweep("tricycle-ellipse", store=tmp_path, fixed={"t_end": 0.1})
 
 
-def test_a_failing_chunk_is_reported_and_the_sweep_goes_on(monkeypatch):
+def break_cellwise(monkeypatch) -> None:
+    """From now on, simulate_batch raises for the pml-cellwise variant."""
     real = pmlrs.simulation.simulate_batch
 
     def flaky(scenario, variant, **kw):
@@ -183,6 +184,10 @@ def test_a_failing_chunk_is_reported_and_the_sweep_goes_on(monkeypatch):
         return real(scenario, variant, **kw)
 
     monkeypatch.setattr(pmlrs.simulation, "simulate_batch", flaky)
+
+
+def test_a_failing_chunk_is_reported_and_the_sweep_goes_on(monkeypatch):
+    break_cellwise(monkeypatch)
     with pytest.warns(SweepWarning, match=r"1 chunk\(s\) of the sweep failed \(1 runs.*'variant': 'pml-cellwise'.*broke"):
         ds = pmlrs.sweep("tricycle-ellipse", variants=["pml", "pml-cellwise"], fixed={"t_end": 0.5})
     assert list(ds["status"].values) == ["ok", "error"]

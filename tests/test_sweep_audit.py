@@ -11,7 +11,7 @@ import pytest
 
 import pmlrs
 from pmlrs.sweeps import execute
-from test_sweep import _cli
+from test_sweep import _cli, break_cellwise
 
 xr = pytest.importorskip("xarray")
 
@@ -133,3 +133,30 @@ def test_cli_checks_out_before_the_sweep_runs(tmp_path, no_runs, capsys):
         assert status == 2 and len(err.splitlines()) == 1, (out, err)
         assert re.search(rf"pmlrs sweep: error: --out '.*{out.name}'.*{message}", err), err
     assert (tmp_path / "notes.nc").read_text() == "mine"
+
+
+@pytest.mark.parametrize("line, message", [
+    ('errors = "foo"', "errors must be 'continue' or 'raise', got 'foo'"),
+    ("record_every = 0", "record_every must be an integer from 1 to 2**63 - 1, got 0"),
+    ("chunk_size = -3", "chunk_size must be a positive integer, got -3"),
+    ("chunk_size = 0", "chunk_size must be a positive integer, got 0"),
+    ("seed = -1", "seed must be an integer from 0 to 2**64 - 1, got -1"),
+    ("seed = 99999999999999999999", "seed must be an integer from 0 to 2**64 - 1, got 99999999999999999999"),
+    ("[grid]\ncontrol_delay = [0, 1]", "sweep point {'control_delay': 1, 'variant': 'pml'}: control_delay = 1 "
+                                       "needs a control_period"),
+])
+def test_cli_check_refuses_what_the_run_refuses_with_status_2(tmp_path, no_runs, capsys, line, message):
+    spec = _spec(tmp_path, line + "\n")
+    for extra in (["--check"], ["--out", tmp_path / "out.nc"]):
+        status, err = _main(spec, *extra, capsys=capsys)
+        assert status == 2 and len(err.splitlines()) == 1 and err.startswith(f"pmlrs sweep: error: {message}"), err
+
+
+def test_cli_a_chunk_failing_at_run_time_exits_1_with_one_line(tmp_path, monkeypatch, capsys):
+    break_cellwise(monkeypatch)
+    spec = _spec(tmp_path, 'variants = ["pml", "pml-cellwise"]\n')
+    for extra, first in ((["--errors", "raise"], "error: a chunk of 1 runs failed, first point"),
+                         ([], "1 chunk(s) of the sweep failed (1 runs, status 'error'); the first at")):
+        status, err = _main(spec, "-q", "--out", tmp_path / "out.nc", *extra, capsys=capsys)
+        assert status == 1 and len(err.splitlines()) == 1, (extra, err)
+        assert err.startswith(f"pmlrs sweep: {first}") and "cell-wise controller broke" in err, err

@@ -32,6 +32,7 @@ import os
 import re
 import sys
 import time
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
@@ -373,22 +374,32 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     for key in ("chunk_size", "errors"):
         if getattr(args, key) is not None:
             spec[key] = getattr(args, key)
+    spec.update(scheduler=args.scheduler, store=args.store, threads=args.threads)
+    try:  # what the sweep checks before any run, by the same code
+        plan = pmlrs.sweeps.check(**spec)
+        calls = sum(-(-n // spec.get("chunk_size", n)) for n in plan.group_sizes())
+    except (pmlrs.ControlError, TypeError, ValueError) as exc:  # a SweepStoreError too
+        raise _refusal(exc, flags=False) from None
     if args.check:
-        try:
-            plan = pmlrs.sweeps.plan(**spec, traces="traces" in spec)
-            chunks = len(plan.chunks(spec.get("chunk_size", 1 << 62)))
-        except (pmlrs.ControlError, TypeError, ValueError) as exc:
-            raise _refusal(exc, flags=False) from None
         shape = " x ".join(f"{d} {n}" for d, n in zip(plan.dims, plan.shape)) or "one point"
-        print(f"pmlrs sweep: {args.spec} is valid: {plan.size} runs ({shape}), {chunks} call(s) of simulate_batch "
+        print(f"pmlrs sweep: {args.spec} is valid: {plan.size} runs ({shape}), {calls} call(s) of simulate_batch "
               "at most")
         return 0
     start = time.perf_counter()
-    try:
-        ds = pmlrs.sweep(**spec, scheduler=args.scheduler, store=args.store, threads=args.threads,
-                         progress=not args.quiet)
-    except (pmlrs.ControlError, TypeError) as exc:
-        raise _refusal(exc, flags=False) from None
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", pmlrs.sweeps.SweepWarning)
+        try:
+            ds = pmlrs.sweep(**spec, progress=not args.quiet)
+        except pmlrs.sweeps.SweepError as exc:  # a chunk failed at run time (--errors raise): not a bad spec
+            raise RuntimeError(str(exc)) from None
+        except (pmlrs.ControlError, TypeError, pmlrs.sweeps.SweepStoreError) as exc:
+            raise _refusal(exc, flags=False) from None
+    failures = []
+    for w in caught:  # the sweep's own warning as one line; any other as Python shows it
+        if issubclass(w.category, pmlrs.sweeps.SweepWarning):
+            failures.append(str(w.message))
+        else:
+            warnings.showwarning(w.message, w.category, w.filename, w.lineno)
     write(ds, out)
     status = ds["status"].values.ravel()
     counts = ", ".join(f"{k} {int((status == k).sum())}" for k in dict.fromkeys(status.tolist()))
@@ -399,7 +410,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
           f"wrote {out}")
     bad = status == "error"
     if bad.any():
-        print(f"  {int(bad.sum())} runs failed: {ds['message'].values.ravel()[bad][0]}", file=sys.stderr)
+        print(f"pmlrs sweep: {failures[0] if failures else ds['message'].values.ravel()[bad][0]}", file=sys.stderr)
         return 1
     return 0
 
@@ -550,7 +561,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a chunk that raises: record its runs as errors and go on (default), or stop")
     p.add_argument("--threads", type=_positive_int, default=None, metavar="N",
                    help="threads of the in-process executor (default: all cores)")
-    p.add_argument("--check", action="store_true", help="only check the spec and count its runs")
+    p.add_argument("--check", action="store_true", help="only check the spec (as the sweep does before it runs) and count its runs")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_sweep)
     return parser

@@ -3,13 +3,17 @@
 :func:`sweep` (also ``pmlrs.sweep``) lays out the runs (:mod:`pmlrs.sweeps.plan`), runs them in
 chunks of one :func:`pmlrs.simulate_batch` call (:mod:`pmlrs.sweeps.execute`), keeps finished
 chunks in a store when asked (:mod:`pmlrs.sweeps.store`) and returns an :class:`xarray.Dataset`
-(:mod:`pmlrs.sweeps.dataset`). :data:`PARAMETERS` lists what can be swept.
+(:mod:`pmlrs.sweeps.dataset`). :func:`check` makes every check :func:`sweep` makes before any run.
+:data:`PARAMETERS` lists what can be swept.
 """
 
 from __future__ import annotations
 
 import hashlib
+import inspect
 import json
+import math
+import numbers
 import os
 import warnings
 from collections.abc import Mapping, Sequence
@@ -26,7 +30,7 @@ from pmlrs.sweeps.parameters import PARAMETERS, Parameter, names
 from pmlrs.sweeps.plan import Plan, plan
 from pmlrs.sweeps.store import Store, SweepStoreError
 
-__all__ = ["sweep", "SweepError", "SweepWarning", "SweepStoreError", "PARAMETERS", "Parameter", "names", "plan", "Plan"]
+__all__ = ["sweep", "check", "SweepError", "SweepWarning", "SweepStoreError", "PARAMETERS", "Parameter", "names", "plan", "Plan"]
 
 #: Seconds of work per chunk: long beside a task's overhead (ms), short enough to resume from.
 CHUNK_SECONDS = 2.0
@@ -141,31 +145,16 @@ def sweep(
     ImportError
         xarray (``pmlrs[xarray]``), dask.distributed (``pmlrs[dask]``) or zarr (``pmlrs[zarr]``) missing.
     """
-    from pmlrs.sweeps.dataset import Collector, Traces, _xarray
+    a = dict(locals())  # the arguments, as check() takes them
+    from pmlrs.sweeps.dataset import Collector, Traces
 
-    _xarray()
-    if errors not in ("continue", "raise"):
-        raise ValueError(f"errors must be 'continue' or 'raise', got {errors!r}")
-    if client is not None and scheduler is not None:
-        raise TypeError("pass client or scheduler, not both")
-    if isinstance(record_every, bool) or not isinstance(record_every, (int, np.integer)) or record_every < 1:
-        raise _core.ControlError(f"record_every must be a positive integer, got {record_every!r}")
-    if seed is not None:
-        seed = checked_seed("seed", seed)
-    if threads is not None:
-        threads = checked_threads("threads", threads)
-    manifest = None if store is None else Store.read_manifest(store)
-    if seed is None:
-        entropy: Any = np.random.SeedSequence().entropy
-        seed = manifest["seed"] if manifest is not None else int(entropy) % 2**63
-    the_plan = plan(scenario, controller, variants=variants, grid=grid, table=table, samples=samples, count=count,
-                    seed=seed, fixed=fixed, record_every=1 << 62 if traces is None else int(record_every),
-                    traces=traces is not None)
+    the_plan, manifest = _prepared(a)
+    seed, threads = a["seed"], a["threads"]
     own_client = None
     if scheduler is not None:
         client = own_client = execute.connect(scheduler, connect_timeout)
     try:
-        size = _chunk_size(the_plan, chunk_size, manifest, client, threads, traces is not None)
+        size = _chunk_size(the_plan, a["chunk_size"], manifest, client, threads, traces is not None)
         chunks = the_plan.chunks(size)
         digest = hashlib.sha256("".join(c.key for c in chunks).encode()).hexdigest()
         saved = None
@@ -224,6 +213,81 @@ def sweep(
             own_client.close()
 
 
+def check(scenario: str | Scenario | Sequence[str], controller: str = "pml", **arguments: Any) -> Plan:
+    """What :func:`sweep` checks before any run, for the same arguments, and the sweep's runs.
+
+    Every name and value (also each group's options, which the core checks as their Scenario is
+    built), ``errors``, ``record_every``, ``seed``, ``threads``, ``chunk_size``, ``client``,
+    ``scheduler`` and ``connect_timeout``, and a ``store``'s manifest; raises what :func:`sweep`
+    raises for them. Runs nothing and connects to no scheduler (``pmlrs sweep --check``).
+    """
+    params = inspect.signature(sweep).parameters
+    unknown = sorted(set(arguments) - set(params))
+    if unknown:
+        raise TypeError(f"sweep() got an unexpected keyword argument {unknown[0]!r}")
+    a = {k: p.default for k, p in params.items() if p.kind is p.KEYWORD_ONLY}
+    a.update(arguments, scenario=scenario, controller=controller)
+    return _prepared(a)[0]
+
+
+def _prepared(a: dict[str, Any]) -> tuple[Plan, dict[str, Any] | None]:
+    """The sweep's plan and its store's manifest (``None``: no store yet), from :func:`sweep`'s
+    arguments ``a``, every one checked; ``a["seed"]`` and ``a["threads"]`` become the ones used."""
+    from pmlrs.sweeps.dataset import _xarray
+
+    _xarray()
+    if a["errors"] not in ("continue", "raise"):
+        raise ValueError(f"errors must be 'continue' or 'raise', got {a['errors']!r}")
+    _check_cluster(a["client"], a["scheduler"], a["connect_timeout"])
+    record_every = a["record_every"]
+    if isinstance(record_every, bool) or not isinstance(record_every, (int, np.integer)):
+        raise TypeError(f"record_every must be an integer, got {record_every!r}")
+    if not 1 <= record_every < 2**63:
+        raise _core.ControlError(f"record_every must be an integer from 1 to 2**63 - 1, got {record_every!r}")
+    size = a["chunk_size"]
+    if size is not None and (isinstance(size, bool) or not isinstance(size, (int, np.integer))):
+        raise TypeError(f"chunk_size must be an integer (runs per chunk), got {size!r}")
+    if size is not None and size < 1:
+        raise _core.ControlError(f"chunk_size must be a positive integer, got {size!r}")
+    if a["seed"] is not None:
+        a["seed"] = checked_seed("seed", a["seed"])
+    if a["threads"] is not None:
+        a["threads"] = checked_threads("threads", a["threads"])
+    manifest = None if a["store"] is None else Store.read_manifest(a["store"])
+    if manifest is not None and size is not None and manifest["chunk_size"] != size:
+        raise SweepStoreError(
+            f"the store was written with chunk_size={manifest['chunk_size']}, not {size}: pass that or none to resume"
+        )
+    if a["seed"] is None:
+        entropy: Any = np.random.SeedSequence().entropy
+        a["seed"] = manifest["seed"] if manifest is not None else int(entropy) % 2**63
+    traces = a["traces"] is not None
+    the_plan = plan(**{**a, "record_every": int(record_every) if traces else 1 << 62, "traces": traces})
+    the_plan.group_sizes()  # every group's options, before any run (the probe runs the first group)
+    return the_plan, manifest
+
+
+def _check_cluster(client: Any, scheduler: Any, timeout: Any) -> None:
+    """``client``, or ``scheduler`` and ``connect_timeout``, as a Dask cluster takes them."""
+    if client is not None and scheduler is not None:
+        raise TypeError("pass client or scheduler, not both")
+    if isinstance(timeout, bool) or not isinstance(timeout, numbers.Real):
+        raise TypeError(f"connect_timeout must be a number of seconds, got {timeout!r}")
+    if not (math.isfinite(timeout) and timeout > 0):
+        raise _core.ControlError(f"connect_timeout must be a finite number of seconds > 0, got {timeout!r}")
+    if client is not None and not isinstance(client, execute._distributed().Client):
+        raise TypeError(f"client must be a distributed.Client, got {client!r}")
+    if scheduler is not None:
+        if not isinstance(scheduler, str):
+            raise TypeError(f"scheduler must be an address like 'tcp://host:8786', got {scheduler!r}")
+        try:
+            execute._distributed().comm.get_address_host_port(scheduler)
+        except ValueError as exc:
+            raise _core.ControlError(
+                f"scheduler={scheduler!r} is not a scheduler address like 'tcp://host:8786': {exc}"
+            ) from None
+
+
 def _paired(chunks: Sequence[Any], results: Any) -> Any:
     """``(chunk, result)`` for results in any order, matched by their first run index."""
     by_first = {int(c.indices[0]): c for c in chunks}
@@ -235,13 +299,6 @@ def _chunk_size(p: Plan, given: int | None, manifest: Mapping[str, Any] | None, 
                 threads: int | None, traces: bool) -> int:
     """Runs per chunk: as given, as the store was written with, or from one run's measured cost."""
     if given is not None:
-        if isinstance(given, bool) or not isinstance(given, (int, np.integer)) or given < 1:
-            raise _core.ControlError(f"chunk_size must be a positive integer, got {given!r}")
-        if manifest is not None and manifest["chunk_size"] != given:
-            raise SweepStoreError(
-                f"the store was written with chunk_size={manifest['chunk_size']}, not {given}: "
-                "pass that or none to resume"
-            )
         return int(given)
     if manifest is not None:
         return int(manifest["chunk_size"])

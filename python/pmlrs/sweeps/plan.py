@@ -124,7 +124,17 @@ class Plan:
         return any(k.partition(".")[0] in ("limit", "limit_lo", "limit_hi") for k in self.entries) or any(
             sc.limits for sc in self.scenarios.values())
 
-    def _chunk(self, rows: NDArray[np.int64]) -> Chunk:
+    def group_sizes(self) -> list[int]:
+        """The runs of each group (one call of simulate_batch per chunk of at most ``chunk_size`` of
+        them), every group's options checked by the core as its Scenario is built (what
+        :meth:`chunks` checks, without their per-run arrays)."""
+        groups = _groups(self)
+        for rows in groups:
+            self._scenario(rows)
+        return [int(rows.size) for rows in groups]
+
+    def _scenario(self, rows: NDArray[np.int64]) -> tuple[Scenario, str, dict[str, NDArray[np.float64]] | None]:
+        """The group of ``rows``: its scenario with its options set, its variant and its PML grids."""
         group = {k: self._value(k, rows) for k, e in self.entries.items() if e.level == "group"}
         base = self.scenarios[group.pop("scenario")] if "scenario" in group else next(iter(self.scenarios.values()))
         variant = group.pop("variant")
@@ -132,7 +142,12 @@ class Plan:
             sc, grids = _group_scenario(base, group, self._believed(base, rows), self.seed)
         except (_core.ControlError, TypeError, ValueError) as exc:
             raise type(exc)(f"sweep point {self.point(int(rows[0]))}: {exc}") from None
-        grids = None if variant == "exact" else grids
+        except MemoryError as exc:
+            raise MemoryError(f"sweep point {self.point(int(rows[0]))}: {exc or 'out of memory'}") from None
+        return sc, variant, None if variant == "exact" else grids
+
+    def _chunk(self, rows: NDArray[np.int64]) -> Chunk:
+        sc, variant, grids = self._scenario(rows)
         plants = self._plants(sc, rows)
         offsets = self._offsets(sc, rows)
         if plants is not None and all(p == plants[0] for p in plants):
@@ -349,7 +364,9 @@ def plan(
         if len(set(lengths.values())) > 1:
             raise _core.ControlError(f"table columns must have one length, got {lengths}")
     if samples is not None:
-        if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 1:
+        if isinstance(count, bool) or not isinstance(count, (int, np.integer)):
+            raise TypeError(f"count must be an integer (the number of random runs), got {count!r}")
+        if count < 1:
             raise _core.ControlError(f"count must be a positive integer, got {count!r}")
         rng = np.random.default_rng(seed)
         run = {k: _draw(k, v, int(count), rng, entries[k]) for k, v in samples.items()}
