@@ -337,3 +337,21 @@ def test_a_controller_must_fit_the_plant_structurally_not_by_name():
     ours = pmlrs.simulate(sc, controller="pml")
     theirs = pmlrs.simulate(sc, controller=pmlrs.Controller(same, "pml"))
     np.testing.assert_array_equal(theirs.state, ours.state)
+
+
+def test_a_small_but_well_conditioned_decoupling_matrix_is_told_apart():
+    """SPEC §5's singularity test is absolute: a 50 t barge (A = diag(2e-5, 2e-5)) stops at once;
+    the message says the plant's units, not a singular matrix, are the cause."""
+    sp = pytest.importorskip("sympy")
+    x, y, vx, vy, fx, fy, m = sp.symbols("x y vx vy Fx Fy m")
+    t = sp.Symbol("t")
+    reference = pmlrs.references.Symbolic(t, [sp.cos(0.1 * t), sp.sin(0.1 * t)])
+    for mass, status in [(1e4, "ok"), (5e4, "singular")]:
+        plant = pmlrs.SymbolicPlant([x, y, vx, vy], [fx, fy], [vx, vy, fx / m, fy / m], [x, y],
+                                    parameters={m: mass}, name="barge")
+        res = pmlrs.simulate(pmlrs.Scenario(plant, reference, [1, 0, 0, 0.1], 0.1, 10.0), "exact")
+        assert res.status == status
+    assert res.message.startswith("decoupling matrix below SPEC §5's |det A| >= 1e-9, though its rows are far "
+                                  "from dependent (a plant in large units: scale its inputs, e.g. kN for N) at t=0.0")
+    at_rest = pmlrs.simulate("tricycle-ellipse", "exact", initial_state=[0, 0, 0, 0, 0, 0], t_end=0.1)
+    assert at_rest.message.startswith("singular decoupling matrix at t=0.0")

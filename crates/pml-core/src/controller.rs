@@ -162,6 +162,10 @@ pub enum SingularCause {
     NonFiniteMatrix,
     /// `|det A| < DET_TOLERANCE`.
     Matrix,
+    /// `|det A| < DET_TOLERANCE` for a matrix that is small, not near singular (`|det A|`
+    /// over its largest row norm to the n-th at least [`WELL_CONDITIONED`]): SPEC §5's
+    /// absolute test met by a plant in large units.
+    SmallMatrix,
     /// The drift b has a NaN or infinite entry.
     NonFiniteDrift,
     /// `v = η_r^(r) − F e` is not finite (the reference derivatives, or gains that overflow).
@@ -176,6 +180,10 @@ impl SingularCause {
         match self {
             Self::NonFiniteMatrix => "non-finite decoupling matrix",
             Self::Matrix => "singular decoupling matrix",
+            Self::SmallMatrix => {
+                "decoupling matrix below SPEC §5's |det A| >= 1e-9, though its rows are far from \
+                 dependent (a plant in large units: scale its inputs, e.g. kN for N)"
+            }
             Self::NonFiniteDrift => "non-finite drift b",
             Self::NonFiniteReference => {
                 "non-finite reference term v (reference derivatives or gains)"
@@ -306,7 +314,11 @@ fn refusal(a: &[f64], b: &[f64], v: &[f64], det: f64) -> Singularity {
         };
     }
     let cause = if det.is_nan() || det.abs() < DET_TOLERANCE {
-        SingularCause::Matrix
+        if row_independence(a, b.len()) >= WELL_CONDITIONED {
+            SingularCause::SmallMatrix
+        } else {
+            SingularCause::Matrix
+        }
     } else if !finite(b) {
         SingularCause::NonFiniteDrift
     } else if !finite(v) {
@@ -315,6 +327,27 @@ fn refusal(a: &[f64], b: &[f64], v: &[f64], det: f64) -> Singularity {
         SingularCause::NonFiniteControl
     };
     Singularity { det, cause }
+}
+
+/// The ratio of `|det A|` to its largest row norm to the n-th at and above which a
+/// matrix that fails SPEC §5's absolute test is told apart as merely small: the ratio
+/// does not change when A is scaled, is 1 for a multiple of an orthogonal matrix and
+/// near 0 when A is near singular.
+pub const WELL_CONDITIONED: f64 = 1e-3;
+
+/// `|det A| / max_i ‖A_i‖ⁿ` of the column-major `n × n` matrix `a` (0 when A is 0).
+fn row_independence(a: &[f64], n: usize) -> f64 {
+    let mut m = a.to_vec();
+    let det = eliminate_in_place(n, &mut m, &mut vec![0.0; n]);
+    let largest = (0..n)
+        .map(|i| (0..n).map(|j| a[i + j * n].powi(2)).sum::<f64>().sqrt())
+        .fold(0.0, f64::max);
+    let scale = largest.powi(n as i32);
+    if scale > 0.0 {
+        det.abs() / scale
+    } else {
+        0.0
+    }
 }
 
 /// Gaussian elimination with partial pivoting (LAPACK's `getrf`/`getrs`, as
