@@ -160,3 +160,23 @@ def test_cli_a_chunk_failing_at_run_time_exits_1_with_one_line(tmp_path, monkeyp
         status, err = _main(spec, "-q", "--out", tmp_path / "out.nc", *extra, capsys=capsys)
         assert status == 1 and len(err.splitlines()) == 1, (extra, err)
         assert err.startswith(f"pmlrs sweep: {first}") and "cell-wise controller broke" in err, err
+
+
+@pytest.mark.parametrize("scenario", ["tricycle-ellipse", "quadrotor-spiral-descent", "unicycle-ellipse",
+                                      "pvtol-circle"])
+def test_what_a_chunk_records_is_known_before_any_run(scenario):
+    res = pmlrs.simulate(scenario, t_end=0.1)
+    keys = sorted(res.metrics) + [f"saturated_{k}" for k in sorted(res.saturated)] + ["t_stop"]
+    assert execute.recorded(pmlrs.Scenario.named(scenario).plant) == keys
+
+
+def test_a_sweep_whose_runs_all_failed_has_every_metric_as_nan(monkeypatch):
+    kw = dict(variants=["pml-cellwise"], fixed={"t_end": 0.5, "limit.u2": 1.0})
+    good = pmlrs.sweep("tricycle-ellipse", **kw)
+    break_cellwise(monkeypatch)
+    with pytest.warns(pmlrs.sweeps.SweepWarning):
+        bad = pmlrs.sweep("tricycle-ellipse", **kw)
+    assert list(bad.data_vars) == list(good.data_vars)
+    assert "t_stop" in bad and "saturated_u2" in bad and bad["status"].item() == "error"
+    assert isinstance(bad.settled_error, xr.DataArray) and np.isnan(bad.settled_error.item())
+    assert "after the transient" in bad["settled_error"].attrs["description"]

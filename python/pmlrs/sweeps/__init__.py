@@ -338,5 +338,4 @@ def _attrs(p: Plan, chunk_size: int) -> dict[str, Any]:
         "seed": str(p.seed),  # a string: netCDF-3 attributes have no 64-bit integers
         "chunk_size": int(chunk_size),
         "noise_streams": "run i of the run dimension draws noise stream i at every grid point",
-        "settled_error": "max position error norm over t >= t_end / 2, the error after the transient",
     }

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from pmlrs.sweeps.execute import TRACED, ChunkResult, recorded_times
+from pmlrs.sweeps.execute import TRACED, ChunkResult, recorded, recorded_times
 from pmlrs.sweeps.plan import Chunk, Plan
 
 __all__ = ["Collector", "Traces", "write", "read", "check_target"]
@@ -26,20 +26,27 @@ def _xarray() -> Any:
     return xarray
 
 
+#: What a variable holds, where its name does not say it (its attribute ``description``).
+DESCRIPTIONS = {"settled_error": "max position error norm over t >= t_end / 2, the error after the transient",
+                "t_stop": "the last sample's time [s]: t_end for a run that reached it, NaN for one with no sample"}
+
+
 class Collector:
-    """Fills one flat array per metric, and status and message, from chunk results in any order."""
+    """Fills one flat array per metric, and status and message, from chunk results in any order.
+
+    Every scenario's metrics are variables (NaN for runs that have none), also when every run
+    failed, so the dataset's variables depend on the sweep only, not on which chunks failed."""
 
     def __init__(self, plan: Plan) -> None:
         self.plan = plan
-        self.values: dict[str, NDArray[np.float64]] = {}
+        names = dict.fromkeys(k for sc in plan.scenarios.values() for k in recorded(sc.plant))
+        self.values: dict[str, NDArray[np.float64]] = {k: np.full(plan.size, math.nan) for k in names}
         self.status = np.full(plan.size, "", dtype="U8")
         self.message = np.full(plan.size, None, dtype=object)
 
     def add(self, result: ChunkResult) -> None:
         i = result.indices
         for k, v in result.values.items():
-            if k not in self.values:
-                self.values[k] = np.full(self.plan.size, math.nan)
             self.values[k][i] = v
         self.status[i] = result.status
         self.message[i] = result.message
@@ -52,8 +59,8 @@ class Collector:
         if "run" in p.dims:
             coords["run"] = ("run", np.arange(p.shape[-1]))
             coords.update({k: ("run", _coordinate(v)) for k, v in p.run_coords.items()})
-        data = {k: (p.dims, v.reshape(p.shape)) for k, v in sorted(self.values.items())
-                if p.limited or not k.startswith("saturated_")}
+        data = {k: (p.dims, v.reshape(p.shape), {"description": DESCRIPTIONS[k]} if k in DESCRIPTIONS else {})
+                for k, v in sorted(self.values.items()) if p.limited or not k.startswith("saturated_")}
         data["status"] = (p.dims, self.status.astype(str).reshape(p.shape))
         # messages as Python strings: a fixed-width array would be as wide as the longest one in every run
         message = np.array([m or "" for m in self.message], dtype=object)

@@ -20,12 +20,21 @@ from numpy.typing import NDArray
 from pmlrs import _core
 from pmlrs.sweeps.plan import Chunk
 
-__all__ = ["ChunkResult", "run_chunk", "run_local", "run_dask", "per_run_cost", "chunk_size_for", "connect"]
+__all__ = ["recorded", "ChunkResult", "run_chunk", "run_local", "run_dask", "per_run_cost", "chunk_size_for", "connect"]
 
 #: What a chunk records per run besides its metrics and saturation fractions.
 SCALARS = ("t_stop",)
 #: The traced signals (``traces=``): SimResult field -> its names field.
 TRACED = {"state": "state_names", "mu": "input_names", "inputs": "physical_input_names", "error": "output_names"}
+
+
+def recorded(plant: Any) -> list[str]:
+    """What a chunk records per run of ``plant`` besides status and message: every metric of
+    :attr:`pmlrs.SimResult.metrics` (the position error's and each metric output's, SPEC §6),
+    ``saturated_<input>`` per physical input (SPEC §6.6) and :data:`SCALARS`."""
+    errors = ["error", *(f"{name}_error" for name in plant.metric_outputs)]
+    metrics = [f"{stat}_{e}" for e in errors for stat in ("final", "max", "rms", "settled")]
+    return sorted(metrics) + [f"saturated_{u}" for u in sorted(plant.physical_input_names)] + list(SCALARS)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -74,12 +83,12 @@ def run_chunk(chunk: Chunk, threads: int | None = None) -> ChunkResult:
                                  record_every=chunk.record_every, threads=threads, noise_streams=chunk.streams.tolist())
     except (_core.ControlError, ValueError, TypeError, MemoryError) as exc:
         return ChunkResult.error(chunk, f"{type(exc).__name__}: {exc}")
-    values: dict[str, NDArray[np.float64]] = {}
-    for key in sorted(results[0].metrics):
-        values[key] = np.array([r.metrics.get(key, math.nan) for r in results])
-    for key in sorted(results[0].saturated):
-        values[f"saturated_{key}"] = np.array([r.saturated.get(key, math.nan) for r in results])
-    values["t_stop"] = np.array([r.t[-1] if len(r.t) else math.nan for r in results])
+    def value(r: Any, key: str) -> float:
+        if key == "t_stop":
+            return float(r.t[-1]) if len(r.t) else math.nan
+        return r.saturated[key[10:]] if key.startswith("saturated_") else r.metrics[key]
+
+    values = {key: np.array([value(r, key) for r in results]) for key in recorded(sc.plant)}
     traces = {}
     if chunk.traces:
         k = len(recorded_times(chunk))
