@@ -214,7 +214,7 @@ def test_a_failing_chunk_is_reported_and_the_sweep_goes_on(monkeypatch):
     (dict(samples={"L": (1.2, 0.8)}, count=3), pmlrs.ControlError, r"samples\['L'\].*empty range"),
     (dict(samples={"L": (0.8, 1.2)}), TypeError, r"samples needs count"),
     (dict(samples={"dx0.x": (-1.7e308, 1.7e308)}, count=2), pmlrs.ControlError, r"width hi - lo must be finite"),
-    (dict(samples={"vertices": (2, 2**70)}, count=2), pmlrs.ControlError, r"within -2\*\*63 \.\. 2\*\*64 - 1"),
+    (dict(samples={"control_delay": (0, 2**70)}, count=2), pmlrs.ControlError, r"within -2\*\*63 \.\. 2\*\*64 - 1"),
     (dict(samples={"L": (0.8, 1.2)}, count=0), pmlrs.ControlError, r"count must be a positive integer, got 0"),
     (dict(table={"L": [1.0, 2.0], "dx0.x": [0.0]}), pmlrs.ControlError, r"table columns must have one length"),
     (dict(grid={"dt": [0.01]}, fixed={"dt": 0.02}), pmlrs.ControlError, r"'dt' is given twice"),

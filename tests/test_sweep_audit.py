@@ -180,3 +180,76 @@ def test_a_sweep_whose_runs_all_failed_has_every_metric_as_nan(monkeypatch):
     assert "t_stop" in bad and "saturated_u2" in bad and bad["status"].item() == "error"
     assert isinstance(bad.settled_error, xr.DataArray) and np.isnan(bad.settled_error.item())
     assert "after the transient" in bad["settled_error"].attrs["description"]
+
+
+@pytest.mark.parametrize("kw, kind, match", [
+    (dict(scheduler="tcp://127.0.0.1:1", connect_timeout=-1), pmlrs.ControlError,
+     r"connect_timeout must be a finite number of seconds > 0, got -1"),
+    (dict(scheduler="tcp://127.0.0.1:1", connect_timeout="2"), TypeError, r"connect_timeout must be a number"),
+    (dict(scheduler="not a url"), pmlrs.ControlError,
+     r"scheduler='not a url' is not a scheduler address like 'tcp://host:8786'"),
+    (dict(client=object()), TypeError, r"client must be a distributed.Client, got <object"),
+    (dict(variants="pml"), TypeError, r"variants must be a list of values, got 'pml'"),
+    (dict(variants=["pml", "exact", "pml"]), pmlrs.ControlError, r"variants lists 'pml' twice"),
+    (dict(grid={"vertices": [5, 9, 5]}), pmlrs.ControlError, r"grid\['vertices'\] lists 5 twice"),
+    (dict(grid={"vertices": [2**70]}), pmlrs.ControlError,
+     r"grid\['vertices'\]\[0\] must be at most pmlrs.MAX_TABLE_ENTRIES = 2147483648 .*got 1180591620717411303424"),
+    (dict(samples={"dx0.x": (0, 1)}, count=3.0), TypeError, r"count must be an integer .*got 3.0"),
+    (dict(traces="t.zarr", record_every=10**30), pmlrs.ControlError,
+     r"record_every must be an integer from 1 to 2\*\*63 - 1, got 10{30}"),
+    (dict(chunk_size=2.0), TypeError, r"chunk_size must be an integer \(runs per chunk\), got 2.0"),
+    (dict(grid={f"noise.{s}": list(np.linspace(0, 1, 10**4)) for s in ("x", "y", "theta", "w", "u")}),
+     pmlrs.ControlError, r"a sweep of 10{20} runs \(10000 x 10000 x 10000 x 10000 x 10000\) does not fit in memory"),
+])
+def test_argument_errors_name_the_argument_and_value(kw, kind, match, no_runs, tmp_path, monkeypatch):
+    if "scheduler" in kw or "client" in kw:
+        pytest.importorskip("distributed")
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(kind, match=match):
+        pmlrs.sweep("tricycle-ellipse", fixed={"t_end": 0.5}, **kw)
+
+
+@pytest.mark.parametrize("scenario, kind, match", [
+    ([], pmlrs.ControlError, "scenario is an empty list: a sweep needs at least one scenario"),
+    (("tricycle-ellipse", 3), TypeError, "scenario must be a scenario name"),
+])
+def test_an_empty_or_mixed_scenario_list_is_named(scenario, kind, match, no_runs):
+    with pytest.raises(kind, match=match):
+        pmlrs.sweep(scenario)
+
+
+def test_a_store_path_that_is_a_file_is_a_store_error(tmp_path, no_runs):
+    (tmp_path / "probe.py").write_text("print(1)\n")
+    with pytest.raises(pmlrs.sweeps.SweepStoreError, match=r"store='.*probe.py' is not a directory"):
+        pmlrs.sweep("tricycle-ellipse", fixed={"t_end": 0.5}, store=tmp_path / "probe.py")
+
+
+def test_a_stored_chunk_without_its_metrics_is_refused_not_loaded_as_ok(tmp_path):
+    kw = dict(grid={"dx0.x": [0.0, 0.1]}, fixed={"t_end": 0.5}, chunk_size=1)
+    pmlrs.sweep("tricycle-ellipse", store=tmp_path, **kw)
+    victim = sorted((tmp_path / "chunks").glob("*.npz"))[0]
+    with np.load(victim) as data:
+        kept = {k: data[k] for k in data.files if k != "value.final_error"}
+    np.savez(victim, **kept)
+    with pytest.raises(pmlrs.sweeps.SweepStoreError,
+                       match=rf"holds other metrics than this sweep's \(\['final_error'\] .*delete .*{victim.name}"):
+        pmlrs.sweep("tricycle-ellipse", store=tmp_path, **kw)
+
+
+def test_a_run_out_of_memory_says_so(monkeypatch):
+    def no_memory(*a, **k):
+        raise MemoryError
+
+    monkeypatch.setattr(pmlrs.simulation, "simulate_batch", no_memory)
+    with pytest.warns(pmlrs.sweeps.SweepWarning):
+        ds = pmlrs.sweep("tricycle-ellipse", fixed={"t_end": 0.5}, chunk_size=1)
+    assert ds["message"].item() == "MemoryError: out of memory"
+
+
+def test_chunk_keys_name_their_grids():
+    # the grids are hashed as bytes (a list of floats was 4x a grid's memory: a bare MemoryError)
+    keys = [c.key for c in pmlrs.sweeps.plan("tricycle-ellipse", grid={"vertices": [5, 9]}).chunks(1)]
+    assert len(set(keys)) == 2
+    assert keys == [c.key for c in pmlrs.sweeps.plan("tricycle-ellipse", grid={"vertices": [5, 9]}).chunks(1)]
+    exact = pmlrs.sweeps.plan("tricycle-ellipse", "exact", grid={"vertices": [5]}).chunks(1)[0]
+    assert exact.grids is None and exact.key not in keys

@@ -133,7 +133,8 @@ def sweep(
     Raises
     ------
     ControlError
-        An unknown name, an empty list, a value out of its domain (checked before any run).
+        An unknown name, an empty list, a value listed twice in ``grid`` or ``variants``, a value
+        out of its domain (checked before any run).
     TypeError
         A value of the wrong type.
     SweepStoreError
@@ -167,7 +168,7 @@ def sweep(
         writer = None if traces is None else Traces(traces, the_plan, chunks[0], size, digest, resume=bool(done))
         for c in chunks:
             if c.key in done:
-                result = saved.load(c.key, c.size)  # type: ignore[union-attr]
+                result = saved.load(c.key, c.size, execute.recorded(c.scenario.plant))  # type: ignore[union-attr]
                 if not np.array_equal(result.indices, c.indices):
                     raise SweepStoreError(f"store={str(store)!r}: chunk {c.key[:12]} holds other runs")
             if c.key in done and (writer is None or writer.written(c.indices)):

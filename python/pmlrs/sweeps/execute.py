@@ -82,7 +82,7 @@ def run_chunk(chunk: Chunk, threads: int | None = None) -> ChunkResult:
         results = simulate_batch(sc, chunk.variant, initial_states=states, plants=plants, grids=chunk.grids,
                                  record_every=chunk.record_every, threads=threads, noise_streams=chunk.streams.tolist())
     except (_core.ControlError, ValueError, TypeError, MemoryError) as exc:
-        return ChunkResult.error(chunk, f"{type(exc).__name__}: {exc}")
+        return ChunkResult.error(chunk, f"{type(exc).__name__}: {str(exc) or 'out of memory'}")
     def value(r: Any, key: str) -> float:
         if key == "t_stop":
             return float(r.t[-1]) if len(r.t) else math.nan

@@ -98,6 +98,13 @@ def _seed(value: Any, where: str) -> None:
     checked_seed(where, value)
 
 
+def _vertex_count(value: Any, where: str) -> None:
+    _at_least(2)(value, where)
+    if value > _core.MAX_TABLE_ENTRIES:  # refused before np.linspace tries to allocate them
+        raise _core.ControlError(f"{where} must be at most pmlrs.MAX_TABLE_ENTRIES = {_core.MAX_TABLE_ENTRIES} "
+                                 f"(the vertex values of a table), got {value!r}")
+
+
 def _variant(value: Any, where: str) -> None:
     if value not in VARIANTS:
         raise _core.ControlError(f"{where} must be a controller variant, one of {list(VARIANTS)}; got {value!r}")
@@ -135,9 +142,9 @@ PARAMETERS: tuple[Parameter, ...] = (
     Parameter("limit_hi", "group", "real", "the upper actuator limit of a physical input (SPEC §6.6)",
               members=lambda p: list(p.physical_input_names)),
     Parameter("vertices", "group", "int", "uniform PML grid: vertices on every PML coordinate (SPEC §3)",
-              check=_at_least(2)),
+              check=_vertex_count),
     Parameter("vertices", "group", "int", "uniform PML grid: vertices on one PML coordinate (SPEC §3)",
-              members=_coordinates, check=_at_least(2)),
+              members=_coordinates, check=_vertex_count),
     Parameter("controller", "group", "real", "a plant parameter the controller believes (SPEC §6.2)",
               members=lambda p: list(p.parameters)),
     Parameter("mismatch", "run", "real",

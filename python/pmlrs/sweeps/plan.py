@@ -10,12 +10,13 @@ is named by a hash of everything that determines its results.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import math
 import numbers
 import pickle
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -65,7 +66,10 @@ class Chunk:
 
         h = hashlib.sha256(__version__.encode())
         h.update(pickle.dumps((self.scenario, self.variant, self.record_every, self.traces), protocol=5))
-        h.update(pickle.dumps(None if self.grids is None else sorted((k, v.tolist()) for k, v in self.grids.items())))
+        for k in sorted(self.grids or {}):  # the bytes, not a list of floats (4x the grid's memory)
+            h.update(f"{k}:{self.grids[k].size};".encode())  # type: ignore[index]
+            h.update(np.ascontiguousarray(self.grids[k], dtype=np.float64).tobytes())  # type: ignore[index]
+        h.update(b"-" if self.grids is None else b"grids")
         for array in (self.indices, self.streams, self.offsets):
             h.update(b"-" if array is None else np.ascontiguousarray(array).tobytes())
         h.update(pickle.dumps(None if self.plants is None else [sorted(p.items()) for p in self.plants]))
@@ -94,12 +98,11 @@ class Plan:
 
     @property
     def size(self) -> int:
-        return int(np.prod(self.shape, dtype=np.int64))
+        return math.prod(self.shape)
 
     def point(self, index: int) -> dict[str, Any]:
         """The swept values of run ``index``, for messages."""
-        return {k: v[index].item() if hasattr(v[index], "item") else v[index] for k, v in self.columns.items()
-                if k not in self.fixed}
+        return {k: _python(v[index]) for k, v in self.columns.items() if k not in self.fixed}
 
     def chunks(self, chunk_size: int) -> list[Chunk]:
         """The runs cut into chunks of at most ``chunk_size`` runs of one group each, in group order."""
@@ -115,8 +118,7 @@ class Plan:
 
     def _value(self, name: str, rows: NDArray[np.int64]) -> Any:
         """The one value of a group-level ``name`` over ``rows``."""
-        v = self.columns[name][rows[0]]
-        return v.item() if hasattr(v, "item") else v
+        return _python(self.columns[name][rows[0]])
 
     @property
     def limited(self) -> bool:
@@ -263,6 +265,29 @@ def _groups(p: Plan) -> list[NDArray[np.int64]]:
     return [pieces[g] for g in order]
 
 
+def _python(value: Any) -> Any:
+    """A NumPy scalar as the Python value (``5``, not ``np.int64(5)``), for messages and the core."""
+    return value.item() if hasattr(value, "item") else value
+
+
+@contextlib.contextmanager
+def _laid_out(what: str) -> Iterator[None]:
+    """Arrays of one value per run: a sweep too large for them is refused, naming ``what``."""
+    try:
+        yield
+    except (MemoryError, ValueError) as exc:  # ValueError: NumPy's "array is too big"
+        raise _core.ControlError(f"a sweep of {what} does not fit in memory ({exc or 'out of memory'})") from None
+
+
+def _distinct(values: NDArray[Any], where: str) -> NDArray[Any]:
+    """The values of a dimension, refused when one is given twice (``ds.sel`` would return both)."""
+    _, first, counts = np.unique(values, return_index=True, return_counts=True)
+    if np.any(counts > 1):
+        twice = _python(values[first[counts > 1][0]])
+        raise _core.ControlError(f"{where} lists {twice!r} twice: a dimension's values must differ")
+    return values
+
+
 def _values(name: str, values: object, where: str, entry: Parameter) -> NDArray[Any]:
     """A list of values for ``name`` read as the entry's type; an empty list is refused."""
     if isinstance(values, (str, bytes)) or not isinstance(values, (Sequence, np.ndarray)):
@@ -352,11 +377,11 @@ def plan(
     if len(scenarios) > 1:
         axes["scenario"] = np.array(list(scenarios), dtype=object)
     variant_entry = resolve("variant", next(iter(scenarios.values())).plant)
-    variant_values = _values("variant", list(variants), "variants", variant_entry)
+    variant_values = _distinct(_values("variant", variants, "variants", variant_entry), "variants")
     if len(variant_values) > 1:
         axes["variant"] = variant_values
     for name, values in grid.items():
-        axes[name] = _values(name, values, f"grid[{name!r}]", entries[name])
+        axes[name] = _distinct(_values(name, values, f"grid[{name!r}]", entries[name]), f"grid[{name!r}]")
     run: dict[str, NDArray[Any]] = {}
     if table is not None:
         run = {k: _values(k, v, f"table[{k!r}]", entries[k]) for k, v in table.items()}
@@ -369,7 +394,8 @@ def plan(
         if count < 1:
             raise _core.ControlError(f"count must be a positive integer, got {count!r}")
         rng = np.random.default_rng(seed)
-        run = {k: _draw(k, v, int(count), rng, entries[k]) for k, v in samples.items()}
+        with _laid_out(f"count={count!r} random runs"):
+            run = {k: _draw(k, v, int(count), rng, entries[k]) for k, v in samples.items()}
     fixed_values = {k: entries[k].read(v, f"fixed[{k!r}]") for k, v in fixed.items()}
     checked: dict[str, dict[str, NDArray[Any]]] = {
         "grid": {k: axes[k] for k in grid},
@@ -386,15 +412,16 @@ def plan(
             _check_plant_value(name, entries[name], v, f"samples[{name!r}]", scenarios)
     dims = tuple(axes) + (("run",) if run else ())
     shape = tuple(len(v) for v in axes.values()) + ((len(next(iter(run.values()))),) if run else ())
-    size = int(np.prod(shape, dtype=np.int64))
-    index = np.indices(shape, dtype=np.int64).reshape(len(shape), size) if shape else np.zeros((0, 1), np.int64)
+    size = math.prod(shape)
     columns: dict[str, NDArray[Any]] = {}
-    for d, (name, axis) in enumerate(axes.items()):
-        columns[name] = axis[index[d]]
-    for name, draws in run.items():
-        columns[name] = draws[index[-1]]
-    for name, value in fixed_values.items():
-        columns[name] = np.full(size, value, dtype=object if isinstance(value, str) else None)
+    with _laid_out(f"{size} runs ({' x '.join(map(str, shape))})"):
+        index = np.indices(shape, dtype=np.int64).reshape(len(shape), size) if shape else np.zeros((0, 1), np.int64)
+        for d, (name, axis) in enumerate(axes.items()):
+            columns[name] = axis[index[d]]
+        for name, draws in run.items():
+            columns[name] = draws[index[-1]]
+        for name, value in fixed_values.items():
+            columns[name] = np.full(size, value, dtype=object if isinstance(value, str) else None)
     if "variant" not in columns:
         columns["variant"] = np.full(size, variant_values[0], dtype=object)
     entries["variant"] = variant_entry
@@ -442,7 +469,9 @@ def _scenarios(scenario: object) -> dict[str, Scenario]:
         return {scenario.name: scenario}
     if isinstance(scenario, str):
         return {scenario: Scenario.named(scenario)}
-    if isinstance(scenario, Sequence) and scenario and all(isinstance(s, str) for s in scenario):
+    if isinstance(scenario, Sequence) and not isinstance(scenario, str) and len(scenario) == 0:
+        raise _core.ControlError("scenario is an empty list: a sweep needs at least one scenario")
+    if isinstance(scenario, Sequence) and all(isinstance(s, str) for s in scenario):
         if len(set(scenario)) != len(scenario):
             raise _core.ControlError(f"scenario lists a name twice: {list(scenario)}")
         return {s: Scenario.named(s) for s in scenario}

@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 import os
 import zipfile
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -56,6 +57,8 @@ class Store:
         from pmlrs import __version__
 
         file = Path(path) / MANIFEST
+        if Path(path).exists() and not Path(path).is_dir():
+            raise SweepStoreError(f"store={str(path)!r} is not a directory: a sweep store is one")
         if not file.exists():
             if Path(path).exists() and any(Path(path).iterdir()):
                 raise SweepStoreError(f"store={str(path)!r} is a directory holding other files, not a pmlrs sweep store")
@@ -105,8 +108,9 @@ class Store:
         with _atomic_write(self.chunks / f"{key}.npz") as fh:
             np.savez(fh, **arrays)  # type: ignore[arg-type]
 
-    def load(self, key: str, size: int) -> ChunkResult:
-        """The stored chunk ``key`` of ``size`` runs, every array checked."""
+    def load(self, key: str, size: int, names: Sequence[str]) -> ChunkResult:
+        """The stored chunk ``key`` of ``size`` runs recording ``names`` (:func:`execute.recorded`),
+        every array checked."""
         file = self.chunks / f"{key}.npz"
         where = f"store={str(self.path)!r}: chunk {key[:12]}"
         try:
@@ -122,4 +126,8 @@ class Store:
         values = {k[6:]: v for k, v in arrays.items() if k.startswith("value.")}
         if any(v.dtype.kind != "f" or v.shape != (size,) for v in values.values()):
             raise SweepStoreError(f"{where}: a metric is malformed; delete {file} to compute it again")
+        if sorted(values) != sorted(names):
+            odd = sorted(set(names) ^ set(values))
+            raise SweepStoreError(f"{where} holds other metrics than this sweep's ({odd} missing or extra); "
+                                  f"delete {file} to compute it again")
         return ChunkResult(arrays["indices"].astype(np.int64), values, arrays["status"], arrays["message"])
