@@ -142,8 +142,8 @@ def test_cli_checks_out_before_the_sweep_runs(tmp_path, no_runs, capsys):
     ("chunk_size = 0", "chunk_size must be a positive integer, got 0"),
     ("seed = -1", "seed must be an integer from 0 to 2**64 - 1, got -1"),
     ("seed = 99999999999999999999", "seed must be an integer from 0 to 2**64 - 1, got 99999999999999999999"),
-    ("[grid]\ncontrol_delay = [0, 1]", "sweep point {'control_delay': 1, 'variant': 'pml'}: control_delay = 1 "
-                                       "needs a control_period"),
+    ("[grid]\ncontrol_delay = [0, 1]", ("sweep point {'control_delay': 1, 'variant': 'pml'}: control_delay = 1 "
+                                       "needs a control_period")),
 ])
 def test_cli_check_refuses_what_the_run_refuses_with_status_2(tmp_path, no_runs, capsys, line, message):
     spec = _spec(tmp_path, line + "\n")
@@ -227,7 +227,7 @@ def test_a_store_path_that_is_a_file_is_a_store_error(tmp_path, no_runs):
 def test_a_stored_chunk_without_its_metrics_is_refused_not_loaded_as_ok(tmp_path):
     kw = dict(grid={"dx0.x": [0.0, 0.1]}, fixed={"t_end": 0.5}, chunk_size=1)
     pmlrs.sweep("tricycle-ellipse", store=tmp_path, **kw)
-    victim = sorted((tmp_path / "chunks").glob("*.npz"))[0]
+    victim = min((tmp_path / "chunks").glob("*.npz"))
     with np.load(victim) as data:
         kept = {k: data[k] for k in data.files if k != "value.final_error"}
     np.savez(victim, **kept)

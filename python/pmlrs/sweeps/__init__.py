@@ -274,7 +274,7 @@ def _check_cluster(client: Any, scheduler: Any, timeout: Any) -> None:
         raise TypeError("pass client or scheduler, not both")
     if isinstance(timeout, bool) or not isinstance(timeout, numbers.Real):
         raise TypeError(f"connect_timeout must be a number of seconds, got {timeout!r}")
-    if not (math.isfinite(timeout) and timeout > 0):
+    if not (math.isfinite(timeout) and float(timeout) > 0):
         raise _core.ControlError(f"connect_timeout must be a finite number of seconds > 0, got {timeout!r}")
     if client is not None and not isinstance(client, execute._distributed().Client):
         raise TypeError(f"client must be a distributed.Client, got {client!r}")

@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from pmlrs.sweeps.execute import TRACED, ChunkResult, recorded, recorded_times
 from pmlrs.sweeps.plan import Chunk, Plan
 
-__all__ = ["Collector", "Traces", "write", "read", "check_target"]
+__all__ = ["Collector", "Traces", "check_target", "read", "write"]
 
 
 def _xarray() -> Any:
@@ -59,7 +59,7 @@ class Collector:
         if "run" in p.dims:
             coords["run"] = ("run", np.arange(p.shape[-1]))
             coords.update({k: ("run", _coordinate(v)) for k, v in p.run_coords.items()})
-        data = {k: (p.dims, v.reshape(p.shape), {"description": DESCRIPTIONS[k]} if k in DESCRIPTIONS else {})
+        data: dict[str, Any] = {k: (p.dims, v.reshape(p.shape), {"description": DESCRIPTIONS[k]} if k in DESCRIPTIONS else {})
                 for k, v in sorted(self.values.items()) if p.limited or not k.startswith("saturated_")}
         data["status"] = (p.dims, self.status.astype(str).reshape(p.shape))
         # messages as Python strings: a fixed-width array would be as wide as the longest one in every run
@@ -96,7 +96,8 @@ class Traces:
             own = self._sweep() == self.about
             if own and self._complete(plan.size):
                 self.root = zarr.open_group(str(self.path), mode="a", zarr_format=2)
-                self.traced: NDArray[np.bool_] = self.root["traced"][:]
+                traced: Any = self.root["traced"]
+                self.traced: NDArray[np.bool_] = np.asarray(traced[:], dtype=bool)
                 return
             if resume and not own:
                 raise FileExistsError(
@@ -135,7 +136,7 @@ class Traces:
         import zarr
 
         try:
-            root = zarr.open_group(str(self.path), mode="r", zarr_format=2)
+            root: Any = zarr.open_group(str(self.path), mode="r", zarr_format=2)
             return all(root[k].shape[0] == size for k in ("sweep_run", "traced", *TRACED))
         except (KeyError, OSError, ValueError):
             return False
