@@ -323,12 +323,20 @@ impl PyQuarterEllipseChain {
             }
         };
         let inner = PathReference::quarter_ellipse_chain(&points, rate).map_err(control_error)?;
-        let listed: Vec<String> = points.iter().map(|p| tuple(p)).collect();
+        // a long chain is shown as numpy shows a long array: its ends
+        let listed: Vec<String> = if points.len() > 6 {
+            let ends = points[..3].iter().chain(&points[points.len() - 3..]);
+            let mut listed: Vec<String> = ends.map(|p| tuple(p)).collect();
+            listed.insert(3, "...".into());
+            listed
+        } else {
+            points.iter().map(|p| tuple(p)).collect()
+        };
         let shown = [
             ("waypoints", format!("[{}]", listed.join(", "))),
             ("rate", python_float(rate)),
         ];
-        let args = (points.clone(), rate).into_pyobject(py)?;
+        let args = (waypoint_array(py, &points)?, rate).into_pyobject(py)?;
         let base = PyReference::built(inner, "QuarterEllipseChain", &shown, args);
         Ok(PyClassInitializer::from(base).add_subclass(Self {
             waypoints: points,
@@ -339,11 +347,7 @@ impl PyQuarterEllipseChain {
     /// The passing points, shape (n, 2).
     #[getter]
     fn waypoints<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        to_array(
-            py,
-            self.waypoints.iter().flatten().copied().collect(),
-            &[self.waypoints.len(), 2],
-        )
+        waypoint_array(py, &self.waypoints)
     }
 
     /// Duration of one segment, ``(pi/2)/rate`` [s].
@@ -417,15 +421,15 @@ pub struct PyQuadrotorWaypoints;
 #[pymethods]
 impl PyQuadrotorWaypoints {
     #[new]
-    fn new(py: Python<'_>) -> PyClassInitializer<Self> {
-        let inner = PathReference::quadrotor_waypoints();
-        PyClassInitializer::from(PyReference::built(
+    fn new(py: Python<'_>) -> PyResult<PyClassInitializer<Self>> {
+        let inner = PathReference::quadrotor_waypoints().map_err(control_error)?;
+        Ok(PyClassInitializer::from(PyReference::built(
             inner,
             "QuadrotorWaypoints",
             &[],
             PyTuple::empty(py),
         ))
-        .add_subclass(Self)
+        .add_subclass(Self))
     }
 }
 
@@ -610,8 +614,16 @@ impl PyPiecewisePolynomial {
             ("orders", int_tuple(&orders)),
         ];
         let args = (
-            to_array(py, knots.clone(), &[knots.len()])?,
-            to_array(py, coefficients.clone(), &shape)?,
+            to_array(
+                py,
+                buffer::copy_of(&knots, "knots").map_err(pml_error)?,
+                &[knots.len()],
+            )?,
+            to_array(
+                py,
+                buffer::copy_of(&coefficients, "coefficients").map_err(pml_error)?,
+                &shape,
+            )?,
             orders,
             extrapolation,
             name,
@@ -628,13 +640,15 @@ impl PyPiecewisePolynomial {
     /// The knots ``t_0 < ... < t_K``, shape (K + 1,).
     #[getter]
     fn knots<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        to_array(py, self.knots.clone(), &[self.knots.len()])
+        let copy = buffer::copy_of(&self.knots, "knots").map_err(pml_error)?;
+        to_array(py, copy, &[self.knots.len()])
     }
 
     /// The coefficients, shape (n_outputs, K, n_coefficients), in ``t - t_k``.
     #[getter]
     fn coefficients<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        to_array(py, self.coefficients.clone(), &self.shape)
+        let copy = buffer::copy_of(&self.coefficients, "coefficients").map_err(pml_error)?;
+        to_array(py, copy, &self.shape)
     }
 }
 
@@ -711,4 +725,15 @@ pub fn extract_reference(arg: &str, obj: &Bound<'_, PyAny>) -> PyResult<Arc<dyn 
                 crate::args::type_name(obj)
             ))
         })
+}
+
+/// `points` as an array of shape (n, 2), copied fallibly (a chain may have millions).
+fn waypoint_array<'py>(py: Python<'py>, points: &[[f64; 2]]) -> PyResult<Bound<'py, PyAny>> {
+    let flat = buffer::collect(
+        points.len() * 2,
+        points.iter().flatten().copied(),
+        "waypoints",
+    )
+    .map_err(pml_error)?;
+    to_array(py, flat, &[points.len(), 2])
 }

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import multiprocessing
 import pickle
+import subprocess
+import sys
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -201,3 +203,30 @@ def test_results_pickle_into_another_process_and_runs_repeat_there(child):
             for field in ("t", "state", "mu", "inputs", "eta", "eta_ref", "error", "reference_state"):
                 np.testing.assert_array_equal(getattr(r, field), getattr(res, field))
             assert r.metrics == res.metrics
+
+
+FORKED = """
+import multiprocessing, numpy as np, pmlrs
+m = pmlrs.PmlModel([np.linspace(0, 1, 50)] * 3, np.arange(50.0**3).reshape(50, 50, 50))
+x = np.random.default_rng(0).random((400_000, 3))
+want = m(x)  # starts the worker pool in the parent
+sc = pmlrs.Scenario.named("tricycle-ellipse")
+runs = pmlrs.simulate_batch(sc, "pml", initial_states=[sc.initial_state] * 4, t_end=1.0)
+
+def child(_):
+    again = pmlrs.simulate_batch(sc, "pml", initial_states=[sc.initial_state] * 4, t_end=1.0)
+    return bool(np.array_equal(m(x), want) and np.array_equal(again[3].state, runs[3].state))
+
+if __name__ == "__main__":
+    with multiprocessing.get_context("fork").Pool(2) as pool:
+        print(pool.map(child, range(2)))
+"""
+
+
+def test_a_forked_child_builds_its_own_worker_pool(tmp_path):
+    """A child made by fork inherited the parent's pool without its threads: a batch there
+    waited for ever (multiprocessing's default start method on Linux)."""
+    script = tmp_path / "forked.py"
+    script.write_text(FORKED)
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "[True, True]", out.stderr[-2000:]

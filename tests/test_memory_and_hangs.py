@@ -232,3 +232,27 @@ def test_ctrl_c_interrupts_a_long_cell_call():
         timer.cancel()
         signal.signal(signal.SIGINT, previous)
     assert elapsed < 0.2 + 0.5, elapsed
+
+
+@pytest.mark.parametrize("build", [
+    "pmlrs.references.PiecewisePolynomial(np.arange(1_000_001.0), np.ones((2, 1_000_000, 8)))",
+    "pmlrs.references.QuarterEllipseChain(np.cumsum(np.ones((2_000_000, 2)), axis=0))",
+])
+@pytest.mark.parametrize("headroom", [250 << 20, 400 << 20])
+def test_a_reference_too_large_for_memory_is_a_memory_error(build, headroom):
+    """The references' own copies of their input aborted ("memory allocation of ... failed")
+    when the cap left room for the input but not for them."""
+    out = run_capped(build, headroom=headroom)
+    assert out == "RESULT ok" or "cannot allocate" in raised(out, "MemoryError")
+
+
+def test_a_long_quarter_ellipse_chain_finds_its_segment_by_bisection():
+    """The active segment was found by a scan from the end: a chain of 2e5 waypoints took
+    milliseconds per stage; its repr shows its ends, as numpy shows a long array."""
+    waypoints = np.cumsum(np.ones((200_001, 2)), axis=0)
+    chain = pmlrs.references.QuarterEllipseChain(waypoints)
+    assert "..., (199999.0, 199999.0)" in repr(chain) and len(repr(chain)) < 300
+    start = time.perf_counter()
+    for t in np.linspace(0.0, chain.duration * 200_000, 2_000):
+        chain.derivatives(t)
+    assert time.perf_counter() - start < 2.0

@@ -353,6 +353,16 @@ pub(crate) fn with_parameters_named(
 }
 
 /// Checks that `value` is finite and positive, naming it `name` in the error.
+/// An empty vector with room for `len` values, reserved fallibly: a size that comes
+/// from user input is a [`ControlError::OutOfMemory`] naming `what`, never an abort.
+pub(crate) fn reserved<T>(len: usize, what: &str) -> Result<Vec<T>, ControlError> {
+    crate::buffer::collect(len, std::iter::empty(), what).map_err(|_| ControlError::OutOfMemory {
+        what: what.to_string(),
+        bytes: crate::buffer::bytes_of::<T>(len),
+        hint: String::new(),
+    })
+}
+
 pub(crate) fn positive(name: &str, value: f64) -> Result<f64, ControlError> {
     if value.is_finite() && value > 0.0 {
         Ok(value)

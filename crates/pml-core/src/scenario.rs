@@ -84,7 +84,7 @@ static SCENARIOS: &[ScenarioRow] = &[
             let (plant, hover) = hovering();
             Ok((
                 plant,
-                Arc::new(PathReference::quadrotor_waypoints()),
+                Arc::new(PathReference::quadrotor_waypoints()?),
                 hover,
                 15.0 * PI,
             ))

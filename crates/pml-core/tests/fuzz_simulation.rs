@@ -231,7 +231,7 @@ fn build_reference(recipe: &ReferenceRecipe) -> Result<Arc<dyn Reference>, Contr
             Lorenz::default(),
             *l0,
         )?),
-        ReferenceRecipe::Waypoints => Arc::new(PathReference::quadrotor_waypoints()),
+        ReferenceRecipe::Waypoints => Arc::new(PathReference::quadrotor_waypoints().unwrap()),
     })
 }
 

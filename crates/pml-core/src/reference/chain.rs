@@ -3,7 +3,7 @@
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
 use super::{HarmonicSegment, PathReference};
-use crate::control_error::{point, positive};
+use crate::control_error::{point, positive, reserved};
 use crate::{ControlError, Plant, Tricycle};
 
 /// The paper's passing points (§VI-A-2), the `tricycle-waypoints` scenario.
@@ -54,7 +54,7 @@ impl PathReference {
                 requirement: "large enough that the chain takes a finite time, (n - 1)·π/(2·rate)",
             });
         }
-        let mut segments = Vec::with_capacity(waypoints.len() - 1);
+        let mut segments = reserved(waypoints.len() - 1, "the chain's segments")?;
         let mut starts_vertical = true;
         for i in 0..waypoints.len() - 1 {
             let ([x0, y0], [x1, y1]) = (waypoints[i], waypoints[i + 1]);

@@ -3,7 +3,7 @@
 use std::f64::consts::{FRAC_PI_3, PI};
 
 use super::{finite_all, Reference};
-use crate::control_error::finite;
+use crate::control_error::{finite, reserved};
 use crate::{ControlError, Plant, PlantDescription, Quadrotor, Tricycle};
 
 /// A path `p(t) = c0 + c1 β + a cos β + b sin β` with `β = beta0 + rate (t − start)`,
@@ -56,8 +56,8 @@ impl HarmonicSegment {
     }
 
     /// `rate^k` for `k = 0..=max_order` (each `powi`, as the derivatives were always scaled).
-    fn rate_powers(&self, max_order: usize) -> Box<[f64]> {
-        (0..=max_order).map(|k| self.rate.powi(k as i32)).collect()
+    fn rate_powers(&self, max_order: usize) -> impl Iterator<Item = f64> + '_ {
+        (0..=max_order).map(|k| self.rate.powi(k as i32))
     }
 
     /// `d^k/dt^k p_i` for `k = 0..out.len()` at angle `beta` with `(sin β, cos β) = (s, c)`,
@@ -92,8 +92,10 @@ pub struct PathReference {
     /// Per output, the path coordinate it follows (`None`: the constant `yaw`).
     coordinates: Vec<Option<usize>>,
     segments: Vec<HarmonicSegment>,
-    /// Per segment, `rate^k` up to the highest order (computed once: a stage needs them all).
-    powers: Vec<Box<[f64]>>,
+    /// Per segment, `rate^k` up to the highest order, `stride` of them (computed once: a
+    /// stage needs them all).
+    powers: Vec<f64>,
+    stride: usize,
     yaw: f64,
 }
 
@@ -128,14 +130,23 @@ impl PathReference {
                 requirement: "after the previous segment's start",
             });
         }
-        Ok(Self::unchecked(plant, segments, finite("yaw", yaw)?))
+        Self::unchecked(plant, segments, finite("yaw", yaw)?)
     }
 
-    /// [`new`](Self::new) for arguments known to be valid.
-    fn unchecked(plant: &PlantDescription, segments: Vec<HarmonicSegment>, yaw: f64) -> Self {
+    /// [`new`](Self::new) for arguments known to be valid; the powers of the rates are
+    /// reserved fallibly (a chain of many waypoints).
+    fn unchecked(
+        plant: &PlantDescription,
+        segments: Vec<HarmonicSegment>,
+        yaw: f64,
+    ) -> Result<Self, ControlError> {
         let max_order = plant.relative_degrees.iter().copied().max().unwrap_or(0);
-        Self {
-            powers: segments.iter().map(|s| s.rate_powers(max_order)).collect(),
+        let stride = max_order + 1;
+        let mut powers = reserved(segments.len().saturating_mul(stride), "the path's segments")?;
+        powers.extend(segments.iter().flat_map(|s| s.rate_powers(max_order)));
+        Ok(Self {
+            powers,
+            stride,
             plant: plant.name.clone(),
             orders: plant.relative_degrees.clone(),
             coordinates: (0..plant.relative_degrees.len())
@@ -143,7 +154,7 @@ impl PathReference {
                 .collect(),
             segments,
             yaw,
-        }
+        })
     }
 
     /// `x_r = cx + A cos ωt, y_r = cy + B sin ωt` for the tricycle (SPEC §7;
@@ -210,7 +221,7 @@ impl PathReference {
     /// 1. `(5 sin β, 0, 2 cos β + 2)`, β = π − 0.2 t, for 0 ≤ t < 2.5π;
     /// 2. `(½ cos s + 9/2, ½ sin s, 2 + s/(5π))`, s = 0.5 (t − 2.5π), for 10π s;
     /// 3. `(4 sin β + 4, 0, 3 cos β)`, β = −0.2 (t − 12.5π), from 12.5π on.
-    pub fn quadrotor_waypoints() -> Self {
+    pub fn quadrotor_waypoints() -> Result<Self, ControlError> {
         let zero = [0.0; 3];
         let segments = vec![
             HarmonicSegment {
@@ -254,12 +265,12 @@ impl PathReference {
         self.yaw
     }
 
-    /// Index of the segment active at `t` (`T_i <= t < T_{i+1}`).
+    /// Index of the segment active at `t` (`T_i <= t < T_{i+1}`; the first before `T_0`),
+    /// by bisection of the increasing starts.
     pub fn active_segment(&self, t: f64) -> usize {
         self.segments
-            .iter()
-            .rposition(|s| s.start <= t)
-            .unwrap_or(0)
+            .partition_point(|s| s.start <= t)
+            .saturating_sub(1)
     }
 }
 
@@ -274,7 +285,8 @@ impl Reference for PathReference {
 
     fn derivatives(&self, t: f64, _state: &[f64], out: &mut [f64]) {
         let active = self.active_segment(t);
-        let (segment, powers) = (&self.segments[active], &self.powers[active]);
+        let segment = &self.segments[active];
+        let powers = &self.powers[active * self.stride..(active + 1) * self.stride];
         // one angle and one sine and cosine per call, shared by every coordinate
         let beta = segment.angle(t);
         let trig = beta.sin_cos();
@@ -336,7 +348,7 @@ mod tests {
 
     #[test]
     fn quadrotor_path_is_continuous_and_closed() {
-        let path = PathReference::quadrotor_waypoints();
+        let path = PathReference::quadrotor_waypoints().unwrap();
         check_derivatives(&path, &[1.0, 20.0, 45.0]);
         let mut before = [0.0; 18];
         let mut after = [0.0; 18];

@@ -1,6 +1,7 @@
 //! Piecewise polynomial references, the form of minimum-snap trajectories (SPEC §7.1).
 
 use super::Reference;
+use crate::control_error::reserved;
 use crate::ControlError;
 
 /// The highest polynomial degree and the highest derivative order a
@@ -109,7 +110,8 @@ impl PolynomialReference {
                 value: coefficients[index],
             });
         }
-        let mut pieces = Vec::with_capacity(orders.len() * (segments + 2) * n_coefficients);
+        let total = (orders.len() * (segments + 2)).saturating_mul(n_coefficients);
+        let mut pieces = reserved(total, "the polynomial's pieces")?;
         for (i, (&degree, output)) in extrapolation_degrees
             .iter()
             .zip(coefficients.chunks_exact(segments * n_coefficients))
@@ -141,10 +143,12 @@ impl PolynomialReference {
                 pieces.push(value);
             }
         }
+        let mut kept_knots = reserved(knots.len(), "knots")?;
+        kept_knots.extend_from_slice(knots);
         Ok(Self {
             name: name.into(),
             orders: orders.to_vec(),
-            knots: knots.to_vec(),
+            knots: kept_knots,
             n_coefficients,
             pieces,
         })
