@@ -127,6 +127,8 @@ _ARRAY_COLUMNS: dict[str, str | None] = {
     "reference_state": "reference_state_names",
 }
 _STR_FIELDS = ("status", "message", "scenario", "variant", "plant")
+#: The values of a result's ``status`` (API.md).
+_STATUSES = ("ok", "singular", "diverged")
 _NAME_FIELDS = (
     "state_names",
     "input_names",

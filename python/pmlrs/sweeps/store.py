@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from pmlrs._files import FileRefused, open_regular, read_regular
-from pmlrs.io import _atomic_write
+from pmlrs.io import _STATUSES, _atomic_write
 from pmlrs.sweeps.execute import ChunkResult
 
 __all__ = ["SweepStoreError", "Store"]
@@ -110,7 +110,8 @@ class Store:
 
     def load(self, key: str, size: int, names: Sequence[str]) -> ChunkResult:
         """The stored chunk ``key`` of ``size`` runs recording ``names`` (:func:`execute.recorded`),
-        every array checked."""
+        every array checked: indices, status (``ok``, ``singular`` or ``diverged``: a failed chunk is
+        not stored), message and exactly these metrics, float64 (either byte order), nothing else."""
         file = self.chunks / f"{key}.npz"
         where = f"store={str(self.path)!r}: chunk {key[:12]}"
         try:
@@ -123,11 +124,19 @@ class Store:
         for k, kind in need.items():
             if k not in arrays or arrays[k].dtype.kind != kind or arrays[k].shape != (size,):
                 raise SweepStoreError(f"{where}: {k!r} is missing or malformed; delete {file} to compute it again")
-        values = {k[6:]: v for k, v in arrays.items() if k.startswith("value.")}
-        if any(v.dtype.kind != "f" or v.shape != (size,) for v in values.values()):
-            raise SweepStoreError(f"{where}: a metric is malformed; delete {file} to compute it again")
-        if sorted(values) != sorted(names):
-            odd = sorted(set(names) ^ set(values))
-            raise SweepStoreError(f"{where} holds other metrics than this sweep's ({odd} missing or extra); "
+        expected = {*need, *(f"value.{k}" for k in names)}
+        if set(arrays) != expected:
+            missing, extra = sorted(expected - set(arrays)), sorted(set(arrays) - expected)
+            raise SweepStoreError(f"{where} holds other metrics than this sweep's (missing {missing}, extra {extra}); "
                                   f"delete {file} to compute it again")
+        values = {k[6:]: v for k, v in arrays.items() if k.startswith("value.")}
+        for k, v in values.items():  # float64 as stored: a narrower float would lose digits silently
+            if v.dtype.kind != "f" or v.dtype.itemsize != 8 or v.shape != (size,):
+                raise SweepStoreError(f"{where}: metric {k!r} is {v.dtype} of shape {v.shape}, not float64 of "
+                                      f"shape ({size},); delete {file} to compute it again")
+        odd = sorted(set(arrays["status"].tolist()) - set(_STATUSES))
+        if odd:
+            raise SweepStoreError(f"{where}: status {odd[0]!r} is not one of {list(_STATUSES)}; "
+                                  f"delete {file} to compute it again")
+        values = {k: v.astype(np.float64, copy=False) for k, v in values.items()}
         return ChunkResult(arrays["indices"].astype(np.int64), values, arrays["status"], arrays["message"])

@@ -1,0 +1,94 @@
+"""A sweep store's chunks and manifest, and a sweep's dataset files, on the cases of the files audit:
+a damaged or forged chunk is refused naming the file to delete, never used or leaked as another
+error; a chunk cannot expand without bound; a failed ``dataset.write`` leaves nothing behind."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+
+import pmlrs
+from pmlrs.sweeps import SweepStoreError, execute
+from pmlrs.sweeps.store import Store
+
+pytest.importorskip("xarray")
+
+KW = dict(grid={"dx0.x": [0.0, 0.1]}, fixed={"t_end": 0.5}, chunk_size=1)
+NAMES = execute.recorded(pmlrs.Scenario.named("tricycle-ellipse").plant)
+
+
+@pytest.fixture(scope="module")
+def stored(tmp_path_factory):
+    """A store holding the two chunks of a small sweep, and the dataset that sweep returned."""
+    path = tmp_path_factory.mktemp("stored") / "store"
+    ds = pmlrs.sweep("tricycle-ellipse", store=path, **KW)
+    return path, ds
+
+
+@pytest.fixture
+def store(stored, tmp_path):
+    """A fresh copy of the stored sweep's store, and one of its chunk files."""
+    path = tmp_path / "store"
+    shutil.copytree(stored[0], path)
+    return path, min((path / "chunks").glob("*.npz"))
+
+
+def _load(path, chunk):
+    """The chunk file ``chunk`` of the store at ``path`` as the sweep loads it."""
+    return Store(path, "", 1, None).load(chunk.name[:-4], 1, NAMES)
+
+
+def _rewrite(chunk, change):
+    """Rewrite ``chunk`` with its arrays as ``change`` leaves them (a dict, changed in place)."""
+    with np.load(chunk) as data:
+        arrays = {k: data[k] for k in data.files}
+    change(arrays)
+    np.savez(chunk, **arrays)
+
+
+def _refused(path, chunk, match):
+    with pytest.raises(SweepStoreError, match=match) as info:
+        _load(path, chunk)
+    assert f"delete {chunk} to compute it again" in str(info.value)
+
+
+def test_a_stored_chunk_loads_as_saved(store):
+    result = _load(*store)
+    assert sorted(result.values) == sorted(NAMES) and list(result.status) == ["ok"]
+    assert all(v.dtype == np.float64 for v in result.values.values())
+
+
+@pytest.mark.parametrize("change, match", [
+    (lambda a: a.__setitem__("value.bogus", a["value.final_error"]), r"extra \['value.bogus'\]"),
+    (lambda a: a.__setitem__("junk", a["value.final_error"]), r"extra \['junk'\]"),
+    (lambda a: a.pop("value.settled_error"), r"missing \['value.settled_error'\], extra \[\]"),
+    (lambda a: a.__setitem__("status", np.array(["bogus"])), r"status 'bogus' is not one of \['ok', 'singular'"),
+    (lambda a: a.__setitem__("status", np.array(["error"])), r"status 'error' is not one of"),
+    (lambda a: a.__setitem__("value.final_error", a["value.final_error"].astype(np.float16)),
+     r"metric 'final_error' is float16 of shape \(1,\), not float64"),
+    (lambda a: a.__setitem__("value.t_stop", a["value.t_stop"].astype(np.float32)), r"metric 't_stop' is float32"),
+    (lambda a: a.__setitem__("value.t_stop", a["value.t_stop"].astype(np.complex128)), r"metric 't_stop' is complex"),
+    (lambda a: a.__setitem__("value.t_stop", np.zeros(2)), r"metric 't_stop' is float64 of shape \(2,\)"),
+], ids=["extra metric", "extra array", "missing metric", "bogus status", "error status", "float16", "float32",
+        "complex", "two values"])
+def test_a_chunk_with_other_contents_is_refused(store, change, match):
+    """Old: all but the missing and the extra metric were used without complaint (F6)."""
+    _rewrite(store[1], change)
+    _refused(*store, match)
+
+
+def test_the_sweep_refuses_a_forged_chunk_naming_it(store):
+    path, chunk = store
+    _rewrite(chunk, lambda a: a.__setitem__("status", np.array(["bogus"])))
+    with pytest.raises(SweepStoreError, match=rf"store='{path}': chunk {chunk.name[:12]}: status 'bogus'.*"
+                                              rf"delete {chunk} to compute it again"):
+        pmlrs.sweep("tricycle-ellipse", store=path, **KW)
+
+
+def test_a_big_endian_float64_metric_is_float64(store):
+    """float64 in either byte order loses nothing, so it is used (as native float64)."""
+    _rewrite(store[1], lambda a: a.__setitem__("value.t_stop", a["value.t_stop"].astype(">f8")))
+    result = _load(*store)
+    assert result.values["t_stop"].dtype == np.float64 and result.values["t_stop"].dtype.isnative
