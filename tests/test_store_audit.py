@@ -15,7 +15,7 @@ from pmlrs.sweeps.store import Store
 
 pytest.importorskip("xarray")
 
-KW = dict(grid={"dx0.x": [0.0, 0.1]}, fixed={"t_end": 0.5}, chunk_size=1)
+KW = {"grid": {"dx0.x": [0.0, 0.1]}, "fixed": {"t_end": 0.5}, "chunk_size": 1}
 NAMES = execute.recorded(pmlrs.Scenario.named("tricycle-ellipse").plant)
 
 
@@ -92,3 +92,23 @@ def test_a_big_endian_float64_metric_is_float64(store):
     _rewrite(store[1], lambda a: a.__setitem__("value.t_stop", a["value.t_stop"].astype(">f8")))
     result = _load(*store)
     assert result.values["t_stop"].dtype == np.float64 and result.values["t_stop"].dtype.isnative
+
+
+def test_every_single_bit_flip_is_refused_or_harmless(store):
+    """A flipped bit in the zip directory leaked NotImplementedError (F7); any damage is a
+    SweepStoreError naming the file, or a harmless bit (the chunk loads as it was)."""
+    path, chunk = store
+    good = _load(path, chunk)
+    data = chunk.read_bytes()
+    rng = np.random.default_rng(7)
+    for bit in rng.choice(8 * len(data), size=1500, replace=False):
+        damaged = bytearray(data)
+        damaged[bit // 8] ^= 1 << (bit % 8)
+        chunk.write_bytes(bytes(damaged))
+        try:
+            back = _load(path, chunk)
+        except SweepStoreError as e:
+            assert f"delete {chunk}" in str(e)
+        else:
+            assert all(np.array_equal(back.values[k], good.values[k], equal_nan=True) for k in NAMES)
+            assert np.array_equal(back.status, good.status) and np.array_equal(back.indices, good.indices)

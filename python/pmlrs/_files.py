@@ -12,10 +12,20 @@ from __future__ import annotations
 import errno
 import os
 import stat
+import struct
+import zipfile
+import zlib
 from pathlib import Path
+from tokenize import TokenError
 from typing import BinaryIO
 
-__all__ = ["FileRefused", "open_regular", "read_regular"]
+__all__ = ["DECODE_ERRORS", "FileRefused", "open_regular", "read_regular"]
+
+#: What zipfile and numpy raise on a damaged ``.npz``: NotImplementedError and RuntimeError for
+#: zip versions, methods and flags (encryption) they do not handle, TokenError (numpy) for some
+#: bad ``.npy`` headers; ValueError includes :class:`FileRefused`.
+DECODE_ERRORS = (zipfile.BadZipFile, zlib.error, struct.error, EOFError, ValueError, OSError, NotImplementedError,
+                 RuntimeError, OverflowError, TokenError)
 
 _FILE_KINDS = {
     stat.S_IFDIR: "a directory",

@@ -65,16 +65,14 @@ import os
 import re
 import secrets
 import zipfile
-import zlib
 from collections.abc import Iterator, Mapping
 from pathlib import Path
-from tokenize import TokenError
 from typing import Any, BinaryIO
 
 import numpy as np
 from numpy.lib import format as npy_format
 
-from pmlrs._files import FileRefused, open_regular
+from pmlrs._files import DECODE_ERRORS, FileRefused, open_regular
 
 __all__ = [
     "save_result",
@@ -611,7 +609,7 @@ def _read_npz(fh: BinaryIO, size: int, max_bytes: int) -> tuple[dict[str, np.nda
     """Arrays and header of a ``.npz``, every size checked from the zip directory and ``.npy`` headers first."""
     try:
         archive = zipfile.ZipFile(fh)
-    except (zipfile.BadZipFile, EOFError, ValueError, OSError, NotImplementedError) as e:
+    except DECODE_ERRORS as e:
         raise _Bad(f"not a valid .npz (zip) file ({e})") from None
     with archive:
         infos = archive.infolist()
@@ -673,8 +671,7 @@ def _read_member(archive: zipfile.ZipFile, info: zipfile.ZipInfo, limit: int | N
                 raise _Bad(f"{what} is {nbytes} bytes, more than the limit of {limit}")
         with archive.open(info) as member:
             return npy_format.read_array(member, allow_pickle=False)
-    # NotImplementedError: zipfile on unknown zip versions and flags; TokenError: numpy on some bad headers.
-    except (zipfile.BadZipFile, zlib.error, EOFError, ValueError, OSError, NotImplementedError, TokenError) as e:
+    except DECODE_ERRORS as e:
         raise _Bad(f"{what} is corrupt ({e})") from None
 
 

@@ -15,14 +15,13 @@ from __future__ import annotations
 
 import json
 import os
-import zipfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from pmlrs._files import FileRefused, open_regular, read_regular
+from pmlrs._files import DECODE_ERRORS, FileRefused, open_regular, read_regular
 from pmlrs.io import _STATUSES, _atomic_write
 from pmlrs.sweeps.execute import ChunkResult
 
@@ -118,7 +117,7 @@ class Store:
             fh, _ = open_regular(file, MAX_CHUNK_BYTES)
             with fh, np.load(fh, allow_pickle=False) as data:
                 arrays = {k: data[k] for k in data.files}
-        except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:  # FileRefused is a ValueError
+        except DECODE_ERRORS as exc:
             raise SweepStoreError(f"{where} cannot be read ({exc}); delete {file} to compute it again") from None
         need = {"indices": "i", "status": "U", "message": "U"}
         for k, kind in need.items():
