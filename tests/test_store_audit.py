@@ -4,19 +4,26 @@ error; a chunk cannot expand without bound; a failed ``dataset.write`` leaves no
 
 from __future__ import annotations
 
+import re
 import shutil
+import sys
+import zipfile
 
 import numpy as np
 import pytest
+from numpy.lib import format as npy_format
 
 import pmlrs
 from pmlrs.sweeps import SweepStoreError, execute
 from pmlrs.sweeps.store import Store
 
+from capped import run_capped
+
 pytest.importorskip("xarray")
 
 KW = {"grid": {"dx0.x": [0.0, 0.1]}, "fixed": {"t_end": 0.5}, "chunk_size": 1}
 NAMES = execute.recorded(pmlrs.Scenario.named("tricycle-ellipse").plant)
+linux_only = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the memory cap reads /proc/self/status")
 
 
 @pytest.fixture(scope="module")
@@ -61,16 +68,16 @@ def test_a_stored_chunk_loads_as_saved(store):
 
 
 @pytest.mark.parametrize("change, match", [
-    (lambda a: a.__setitem__("value.bogus", a["value.final_error"]), r"extra \['value.bogus'\]"),
-    (lambda a: a.__setitem__("junk", a["value.final_error"]), r"extra \['junk'\]"),
-    (lambda a: a.pop("value.settled_error"), r"missing \['value.settled_error'\], extra \[\]"),
+    (lambda a: a.__setitem__("value.bogus", a["value.final_error"]), r"unexpected member 'value.bogus.npy'"),
+    (lambda a: a.__setitem__("junk", a["value.final_error"]), r"unexpected member 'junk.npy'"),
+    (lambda a: a.pop("value.settled_error"), r"lacks the metrics \['value.settled_error'\] of this sweep"),
     (lambda a: a.__setitem__("status", np.array(["bogus"])), r"status 'bogus' is not one of \['ok', 'singular'"),
     (lambda a: a.__setitem__("status", np.array(["error"])), r"status 'error' is not one of"),
     (lambda a: a.__setitem__("value.final_error", a["value.final_error"].astype(np.float16)),
      r"metric 'final_error' is float16 of shape \(1,\), not float64"),
     (lambda a: a.__setitem__("value.t_stop", a["value.t_stop"].astype(np.float32)), r"metric 't_stop' is float32"),
     (lambda a: a.__setitem__("value.t_stop", a["value.t_stop"].astype(np.complex128)), r"metric 't_stop' is complex"),
-    (lambda a: a.__setitem__("value.t_stop", np.zeros(2)), r"metric 't_stop' is float64 of shape \(2,\)"),
+    (lambda a: a.__setitem__("value.t_stop", np.zeros(2)), r"member 'value.t_stop.npy' has shape \(2,\), expected \(1,\)"),
 ], ids=["extra metric", "extra array", "missing metric", "bogus status", "error status", "float16", "float32",
         "complex", "two values"])
 def test_a_chunk_with_other_contents_is_refused(store, change, match):
@@ -112,3 +119,46 @@ def test_every_single_bit_flip_is_refused_or_harmless(store):
         else:
             assert all(np.array_equal(back.values[k], good.values[k], equal_nan=True) for k in NAMES)
             assert np.array_equal(back.status, good.status) and np.array_equal(back.indices, good.indices)
+
+
+def _with_member(chunk, name, header, zeros):
+    """Rewrite ``chunk`` with member ``name`` replaced by the ``.npy`` ``header`` followed by
+    ``zeros`` zero bytes, deflated (a few hundred bytes per MiB)."""
+    with zipfile.ZipFile(chunk) as src:
+        members = {n: src.read(n) for n in src.namelist() if n != name}
+    with zipfile.ZipFile(chunk, "w", zipfile.ZIP_DEFLATED) as zf:
+        for n, data in members.items():
+            zf.writestr(n, data)
+        with zf.open(name, "w", force_zip64=True) as member:
+            npy_format.write_array_header_1_0(member, header)
+            block = bytes(2**24)
+            for start in range(0, zeros, len(block)):
+                member.write(block[: zeros - start])
+
+
+@linux_only
+@pytest.mark.parametrize("header, zeros, match", [
+    ({"descr": "<U134217728", "fortran_order": False, "shape": (1,)}, 2**29,
+     rf"expands to 5368\d+ bytes, more than the limit of {2**28}"),
+    ({"descr": "<U33554432", "fortran_order": False, "shape": (1,)}, 2**27, r"more than 100 times \(a zip bomb\?\)"),
+    ({"descr": "<f8", "fortran_order": False, "shape": (2**40,)}, 64,
+     r"member 'value.t_stop.npy' declares shape \(1099511627776,\) of float64"),
+    ({"descr": "<f8", "fortran_order": False, "shape": (2**22,)}, 2**25,
+     r"member 'value.t_stop.npy' has shape \(4194304,\), expected \(1,\)"),
+], ids=["512 MiB message", "128 MiB message", "8 TiB declared", "32 MiB metric"])
+def test_a_chunk_cannot_expand_without_bound(store, header, zeros, match):
+    """Old: np.load decompressed whatever the chunk declared (a 3 MB chunk read 3.2 GB; a lying
+    header raised a bare MemoryError) (F8). The child has 256 MiB of address space to spare."""
+    path, chunk = store
+    name = "message.npy" if header["descr"].startswith("<U") else "value.t_stop.npy"
+    _with_member(chunk, name, header, zeros)
+    assert chunk.stat().st_size < 2**20 + 2**17
+    code = f"""
+        from pmlrs.sweeps.store import Store
+        from pmlrs.sweeps import execute
+        names = execute.recorded(pmlrs.Scenario.named("tricycle-ellipse").plant)
+        report(lambda: Store({str(path)!r}, "", 1, None).load({chunk.name[:-4]!r}, 1, names))
+    """
+    line = run_capped(code, headroom=256 * 2**20, timeout=60, env={"RAYON_NUM_THREADS": "1"})
+    assert line.startswith("RESULT SweepStoreError") and re.search(match, line), line
+    assert f"delete {chunk}" in line

@@ -232,8 +232,7 @@ def test_a_stored_chunk_without_its_metrics_is_refused_not_loaded_as_ok(tmp_path
         kept = {k: data[k] for k in data.files if k != "value.final_error"}
     np.savez(victim, **kept)
     with pytest.raises(pmlrs.sweeps.SweepStoreError,
-                       match=rf"holds other metrics than this sweep's \(missing \['value.final_error'\], "
-                             rf"extra \[\]\).*delete .*{victim.name}"):
+                       match=rf"lacks the metrics \['value.final_error'\] of this sweep.*delete .*{victim.name}"):
         pmlrs.sweep("tricycle-ellipse", store=tmp_path, **kw)
 
 

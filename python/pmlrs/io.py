@@ -64,15 +64,14 @@ import math
 import os
 import re
 import secrets
-import zipfile
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any, BinaryIO
 
 import numpy as np
-from numpy.lib import format as npy_format
 
-from pmlrs._files import DECODE_ERRORS, FileRefused, open_regular
+from pmlrs import _files
+from pmlrs._files import FileRefused, open_regular, read_npz
 
 __all__ = [
     "save_result",
@@ -100,9 +99,9 @@ MAX_FILE_BYTES = 4 * 2**30
 #: The most a ``.npz`` may expand relative to its size on disk. Simulation data
 #: compresses about 1:1 (``save`` does not compress at all) and deflate at most
 #: ~1032:1, so 100 passes any real file and stops a zip bomb's amplification.
-MAX_COMPRESSION_RATIO = 100
+MAX_COMPRESSION_RATIO = _files.MAX_COMPRESSION_RATIO
 #: A ``.npz`` whose arrays total at most this many bytes is exempt from the ratio check.
-RATIO_FREE_BYTES = 64 * 2**20
+RATIO_FREE_BYTES = _files.RATIO_FREE_BYTES
 #: The most metadata (JSON text) read from a file: real results have a few kB.
 MAX_METADATA_BYTES = 16 * 2**20
 #: How deeply metadata values may nest (lists, dicts, tuples); real ones nest < 5.
@@ -607,72 +606,18 @@ _CSV_KEYS = _NPZ_KEYS + ("dtypes", "rows", "sha256")
 
 def _read_npz(fh: BinaryIO, size: int, max_bytes: int) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """Arrays and header of a ``.npz``, every size checked from the zip directory and ``.npy`` headers first."""
+    shapes: dict[str, tuple[int, ...] | None] = {**dict.fromkeys(_ARRAY_COLUMNS), _METADATA_KEY: ()}
     try:
-        archive = zipfile.ZipFile(fh)
-    except DECODE_ERRORS as e:
-        raise _Bad(f"not a valid .npz (zip) file ({e})") from None
-    with archive:
-        infos = archive.infolist()
-        members = {info.filename: info for info in infos}
-        if len(members) != len(infos):
-            raise _Bad("the zip archive holds two members of the same name")
-        if _METADATA_KEY + ".npy" not in members:
-            raise _Bad(f"not a pmlrs result file (no {_METADATA_KEY} entry)")
-        allowed = {name + ".npy" for name in (*_ARRAY_COLUMNS, _METADATA_KEY)}
-        for info in infos:
-            if info.filename not in allowed:
-                raise _Bad(f"unexpected member {info.filename!r} in the archive")
-            if info.flag_bits & 0x1:
-                raise _Bad(f"member {info.filename!r} is encrypted")
-            if info.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED):
-                raise _Bad(f"member {info.filename!r} uses zip compression method {info.compress_type}")
-        total = sum(info.file_size for info in infos)
-        if total > max_bytes:
-            raise _Bad(f"expands to {total} bytes, more than the limit of {max_bytes} (max_bytes)")
-        if total > RATIO_FREE_BYTES and total > MAX_COMPRESSION_RATIO * size:
-            raise _Bad(
-                f"expands to {total} bytes from {size} on disk, more than {MAX_COMPRESSION_RATIO} times "
-                "(a zip bomb?)"
-            )
-        arrays = {}
-        for info in infos:
-            name = info.filename[: -len(".npy")]
-            limit = 4 * MAX_METADATA_BYTES if name == _METADATA_KEY else None
-            arrays[name] = _read_member(archive, info, limit)
+        arrays = read_npz(fh, size, max_bytes, shapes, required=(_METADATA_KEY,), what="pmlrs result file",
+                          member_bytes={_METADATA_KEY: 4 * MAX_METADATA_BYTES}, limit="max_bytes")
+    except FileRefused as e:
+        raise _Bad(str(e)) from None
     metadata = arrays.pop(_METADATA_KEY)
-    if metadata.dtype.kind != "U" or metadata.shape != ():
+    if metadata.dtype.kind != "U":
         raise _Bad(f"{_METADATA_KEY} must be a string, got a {metadata.dtype} array of shape {metadata.shape}")
     header = _loads(str(metadata[()]), "the metadata")
     _check_header(header, _NPZ_VERSIONS, _NPZ_KEYS)
     return arrays, header
-
-
-def _read_member(archive: zipfile.ZipFile, info: zipfile.ZipInfo, limit: int | None) -> np.ndarray:
-    """One ``.npy`` member, read only once its header's shape and dtype match the member's size (and ``limit``)."""
-    what = f"member {info.filename!r}"
-    try:
-        with archive.open(info) as member:
-            version = npy_format.read_magic(member)
-            if version == (1, 0):
-                shape, _, dtype = npy_format.read_array_header_1_0(member)
-            elif version == (2, 0):
-                shape, _, dtype = npy_format.read_array_header_2_0(member)
-            else:
-                raise _Bad(f"{what} has .npy format version {version}, expected 1.0 or 2.0")
-            if dtype.hasobject:
-                raise _Bad(f"{what} holds Python objects (pickled data), which are never loaded")
-            nbytes = math.prod(shape) * dtype.itemsize
-            if member.tell() + nbytes != info.file_size:
-                raise _Bad(
-                    f"{what} declares shape {shape} of {dtype} ({nbytes} bytes) "
-                    f"but holds {info.file_size - member.tell()} bytes of data"
-                )
-            if limit is not None and nbytes > limit:
-                raise _Bad(f"{what} is {nbytes} bytes, more than the limit of {limit}")
-        with archive.open(info) as member:
-            return npy_format.read_array(member, allow_pickle=False)
-    except DECODE_ERRORS as e:
-        raise _Bad(f"{what} is corrupt ({e})") from None
 
 
 def _readline(fh: BinaryIO, limit: int, line_no: int) -> bytes:

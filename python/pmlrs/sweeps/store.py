@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from pmlrs._files import DECODE_ERRORS, FileRefused, open_regular, read_regular
+from pmlrs._files import FileRefused, open_regular, read_npz, read_regular
 from pmlrs.io import _STATUSES, _atomic_write
 from pmlrs.sweeps.execute import ChunkResult
 
@@ -29,7 +29,8 @@ __all__ = ["SweepStoreError", "Store"]
 
 MANIFEST = "pmlrs-sweep.json"
 FORMAT = 1
-#: The largest chunk file read back [bytes]: a chunk of 10^4 runs is about 1 MB.
+#: The largest chunk file read back, and the most its arrays may total [bytes] (and, above
+#: :data:`pmlrs.io.RATIO_FREE_BYTES`, 100 times its size): a chunk of 10^4 runs is about 1 MB.
 MAX_CHUNK_BYTES = 1 << 28
 #: The largest manifest read [bytes]: one is a few hundred.
 MAX_MANIFEST_BYTES = 1 << 20
@@ -113,20 +114,19 @@ class Store:
         not stored), message and exactly these metrics, float64 (either byte order), nothing else."""
         file = self.chunks / f"{key}.npz"
         where = f"store={str(self.path)!r}: chunk {key[:12]}"
-        try:
-            fh, _ = open_regular(file, MAX_CHUNK_BYTES)
-            with fh, np.load(fh, allow_pickle=False) as data:
-                arrays = {k: data[k] for k in data.files}
-        except DECODE_ERRORS as exc:
-            raise SweepStoreError(f"{where} cannot be read ({exc}); delete {file} to compute it again") from None
         need = {"indices": "i", "status": "U", "message": "U"}
+        expected = {*need, *(f"value.{k}" for k in names)}
+        try:  # no other arrays, each of one value per run, expanding to at most MAX_CHUNK_BYTES in all
+            fh, on_disk = open_regular(file, MAX_CHUNK_BYTES)
+            with fh:
+                arrays = read_npz(fh, on_disk, MAX_CHUNK_BYTES, dict.fromkeys(expected, (size,)))
+        except (OSError, FileRefused) as exc:
+            raise SweepStoreError(f"{where} cannot be read ({exc}); delete {file} to compute it again") from None
         for k, kind in need.items():
             if k not in arrays or arrays[k].dtype.kind != kind or arrays[k].shape != (size,):
                 raise SweepStoreError(f"{where}: {k!r} is missing or malformed; delete {file} to compute it again")
-        expected = {*need, *(f"value.{k}" for k in names)}
         if set(arrays) != expected:
-            missing, extra = sorted(expected - set(arrays)), sorted(set(arrays) - expected)
-            raise SweepStoreError(f"{where} holds other metrics than this sweep's (missing {missing}, extra {extra}); "
+            raise SweepStoreError(f"{where} lacks the metrics {sorted(expected - set(arrays))} of this sweep; "
                                   f"delete {file} to compute it again")
         values = {k[6:]: v for k, v in arrays.items() if k.startswith("value.")}
         for k, v in values.items():  # float64 as stored: a narrower float would lose digits silently
