@@ -69,3 +69,23 @@ macro_rules! real_argument {
         }
     )*};
 }
+
+/// A flag argument `name`: `True` or `False` (Python's or NumPy's bool), nothing else.
+pub fn flag(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<bool> {
+    let numpy_bool = obj
+        .get_type()
+        .name()
+        .is_ok_and(|n| n == "bool" || n == "bool_");
+    match obj.extract::<bool>() {
+        Ok(value) if obj.is_instance_of::<PyBool>() || numpy_bool => Ok(value),
+        _ => Err(PyTypeError::new_err(format!(
+            "{name} must be True or False, got {}",
+            obj.repr().map(|r| r.to_string()).unwrap_or_default()
+        ))),
+    }
+}
+
+/// [`flag`] for `parallel`, for `#[pyo3(from_py_with = parallel)]`.
+pub fn parallel(obj: &Bound<'_, PyAny>) -> PyResult<bool> {
+    flag("parallel", obj)
+}

@@ -323,7 +323,7 @@ impl PyPmlModel {
         py: Python<'py>,
         x: &Bound<'py, PyAny>,
         out: Option<&Bound<'py, PyAny>>,
-        parallel: bool,
+        #[pyo3(from_py_with = crate::args::parallel)] parallel: bool,
     ) -> PyResult<Bound<'py, PyAny>> {
         if out.is_none() && self.scalar {
             if let Some(point) = single_point(x, self.inner.ndim()) {
@@ -344,7 +344,7 @@ impl PyPmlModel {
         py: Python<'py>,
         x: &Bound<'py, PyAny>,
         out: Option<&Bound<'py, PyAny>>,
-        parallel: bool,
+        #[pyo3(from_py_with = crate::args::parallel)] parallel: bool,
     ) -> PyResult<Bound<'py, PyAny>> {
         self.evaluate(py, x, out, parallel, Quantity::Gradient)
     }
@@ -360,7 +360,7 @@ impl PyPmlModel {
         &self,
         py: Python<'py>,
         x: &Bound<'py, PyAny>,
-        parallel: bool,
+        #[pyo3(from_py_with = crate::args::parallel)] parallel: bool,
     ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
         let both = self.evaluate(py, x, None, parallel, Quantity::ValueGradient)?;
         let (n, m) = (self.inner.ndim(), self.inner.n_outputs());
@@ -399,7 +399,7 @@ impl PyPmlModel {
         py: Python<'py>,
         x: &Bound<'py, PyAny>,
         out: Option<&Bound<'py, PyAny>>,
-        parallel: bool,
+        #[pyo3(from_py_with = crate::args::parallel)] parallel: bool,
     ) -> PyResult<Bound<'py, PyAny>> {
         self.evaluate(py, x, out, parallel, Quantity::Hessian)
     }

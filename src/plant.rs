@@ -407,14 +407,19 @@ impl PyPlant {
     }
 
     fn __repr__(slf: &Bound<'_, Self>) -> PyResult<String> {
-        let args: Vec<String> = slf
+        let mut args: Vec<String> = slf
             .get()
             .inner
             .parameters()
             .iter()
             .map(|(n, v)| format!("{n}={}", pml_core::python_float(*v)))
             .collect();
-        Ok(format!("{}({})", slf.get_type().name()?, args.join(", ")))
+        let ty = slf.get_type().name()?;
+        if ty == "Plant" {
+            // a compiled symbolic plant: no class of its own names it
+            args.insert(0, slf.getattr("name")?.repr()?.to_string());
+        }
+        Ok(format!("{ty}({})", args.join(", ")))
     }
 }
 

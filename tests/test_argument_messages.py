@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -148,3 +150,18 @@ def test_calling_a_model_is_documented_under_its_own_name():
     np.testing.assert_array_equal(m.__call__(x=([0.0, 1.0], [0.0, 2.0]), parallel=False), [0.0, 3.0])
     with pytest.raises(TypeError, match="missing 1 required positional argument: 'x'"):
         m.__call__()
+
+
+def test_flags_reprs_and_equality_of_small_objects():
+    """parallel=0 said "'int' object is not an instance of 'bool'"; a compiled symbolic plant's
+    repr was Plant(); comparing two LieTerms raised ValueError."""
+    model = pmlrs.PmlModel([[0.0, 1.0]], [0.0, 1.0])
+    for bad in (0, 1, "yes", None):
+        with pytest.raises(TypeError, match=rf"^parallel must be True or False, got {re.escape(repr(bad))}"):
+            model(np.array([0.5]), parallel=bad)
+    assert model(np.array([0.5]), parallel=np.True_) == 0.5
+    ctrl = pmlrs.Controller(pmlrs.plants.unicycle(), "pml")
+    assert repr(ctrl).startswith("Controller(Plant('unicycle')")
+    state = np.zeros(ctrl.plant.n_states) + 0.3
+    assert ctrl.lie_terms(state) == ctrl.lie_terms(state)
+    assert ctrl.lie_terms(state) != ctrl.lie_terms(state + 0.1)

@@ -4,9 +4,13 @@ error; a chunk cannot expand without bound; a failed ``dataset.write`` leaves no
 
 from __future__ import annotations
 
+import errno
+import os
+import pathlib
 import re
 import shutil
 import sys
+import time
 import zipfile
 
 import numpy as np
@@ -19,7 +23,7 @@ from pmlrs.sweeps.store import Store
 
 from capped import run_capped
 
-pytest.importorskip("xarray")
+xr = pytest.importorskip("xarray")
 
 KW = {"grid": {"dx0.x": [0.0, 0.1]}, "fixed": {"t_end": 0.5}, "chunk_size": 1}
 NAMES = execute.recorded(pmlrs.Scenario.named("tricycle-ellipse").plant)
@@ -162,3 +166,33 @@ def test_a_chunk_cannot_expand_without_bound(store, header, zeros, match):
     line = run_capped(code, headroom=256 * 2**20, timeout=60, env={"RAYON_NUM_THREADS": "1"})
     assert line.startswith("RESULT SweepStoreError") and re.search(match, line), line
     assert f"delete {chunk}" in line
+
+
+def test_a_zarr_write_that_fills_the_disk_leaves_nothing_behind(stored, tmp_path, monkeypatch):
+    """Zarr's concurrent writes went on after the first ENOSPC, after the temporary store was
+    removed, and refilled it (F9). Here the fifth of the 18 files of a variable fails to be written,
+    and every other write is slow."""
+    pytest.importorskip("zarr")
+    from pmlrs.sweeps import dataset
+
+    ds = stored[1]
+    target = tmp_path / "s.zarr"
+    dataset.write(ds, target)
+    real, opened = pathlib.Path.open, []
+
+    def full_disk(self, mode="r", *args, **kwargs):
+        if "junk" in self.parts and any(p.name.startswith(".s.zarr.") for p in self.parents) and mode[0] in "wx":
+            opened.append(self)
+            if len(opened) == 5:
+                raise OSError(errno.ENOSPC, "No space left on device")
+            time.sleep(0.1)
+        return real(self, mode, *args, **kwargs)
+
+    monkeypatch.setattr(pathlib.Path, "open", full_disk)
+    junk = xr.Variable("k", np.arange(64.0), encoding={"chunks": (4,)})
+    with pytest.raises(OSError, match="No space left"):
+        dataset.write(ds.assign(junk=junk), target)
+    time.sleep(1.0)  # for any write still under way
+    monkeypatch.undo()
+    assert len(opened) >= 5 and sorted(os.listdir(tmp_path)) == ["s.zarr"]
+    xr.testing.assert_identical(dataset.read(target), ds)  # the earlier store is as it was

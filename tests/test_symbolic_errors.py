@@ -361,3 +361,21 @@ def test_atom_table_larger_than_the_core_accepts(monkeypatch):
     monkeypatch.setattr(_core, "MAX_TABLE_ENTRIES", 20)
     with pytest.raises(AtomTableError, match=r"atom a0 = cos\(theta\): its table of 13 vertices and 2 channels exceeds the core's 20"):
         unicycle()
+
+
+def test_messages_name_the_place_in_the_users_terms():
+    """A reference's unsupported function was shown with an internal symbol (sign(__cse0)) and no
+    output; a division by zero was called the complex number zoo; a limit on an input that cannot
+    be limited read "cannot be limited of the <plant>"."""
+    t = sp.Symbol("t", real=True)
+    with pytest.raises(UnsupportedFunctionError,
+                       match=r"^the reference's derivative 1 of output 1 uses the function sign, .*\(sign\(t - 1\)\)$"):
+        pmlrs.references.Symbolic(t, [sp.sin(t), sp.Abs(t - 1)])
+    x, v, u = sp.symbols("x v u")
+    with pytest.raises(ValueError, match=r"^dynamics\[1\] \(dv/dt\) divides by zero"):
+        pmlrs.SymbolicPlant([x, v], [u], [v, u / (x - x)], [x])
+    plant = pmlrs.SymbolicPlant([x, v], [u], [v, u], [x], physical_inputs={"P": u**2}, name="dd")
+    sc = pmlrs.Scenario(plant, pmlrs.references.Symbolic(t, [sp.sin(t)]), [0.0, 1.0], 0.01, 0.1)
+    with pytest.raises(pmlrs.ControlError, match=r"^limits: 'P' is not affine in one input or compensator state, so "
+                                                 r"it cannot be limited; the physical inputs of the dd are \[\"P\"\]$"):
+        pmlrs.simulate(sc, "exact", limits={"P": (-1.0, 1.0)})

@@ -55,6 +55,16 @@ class LieTerms:
         """``r_i = len(derivatives[i])``."""
         return tuple(len(d) for d in self.derivatives)
 
+    def __eq__(self, other: object) -> bool:
+        """Equal terms, entry by entry (the generated ``==`` compared arrays and raised)."""
+        if not isinstance(other, LieTerms):
+            return NotImplemented
+        return (self.relative_degrees == other.relative_degrees
+                and all(np.array_equal(a, b) for a, b in zip(self.derivatives, other.derivatives))
+                and np.array_equal(self.b, other.b) and np.array_equal(self.A, other.A))
+
+    __hash__ = None  # type: ignore[assignment]  # mutable arrays: not hashable
+
 
 def _resolve_gains(gains: Gains, plant: _core.Plant) -> list[NDArray[np.float64]]:
     """Per-output gains: the defaults with the given outputs overridden."""

@@ -118,7 +118,7 @@ pub enum ControlError {
         hi: f64,
     },
     /// A limit on a physical input the plant does not have, or cannot limit (SPEC §6.6).
-    #[error("limits: {detail} of the {plant}; the physical inputs are {expected}")]
+    #[error("limits: {detail}; the physical inputs of the {plant} are {expected}")]
     UnknownLimit {
         detail: String,
         plant: String,

@@ -213,7 +213,7 @@ def write(ds: Any, path: str | os.PathLike[str]) -> Path:
             with _atomic_write(target) as fh:
                 fh.write(_netcdf3(ds).to_netcdf())  # the bytes of a netCDF-3 file (scipy's writer)
             return target
-        ds.to_zarr(tmp, mode="w-", zarr_format=2, consolidated=True)
+        _write_zarr(ds, tmp)
         old = target.with_name(f".{target.name}.{secrets.token_hex(8)}.old")
         if target.exists():
             os.replace(target, old)
@@ -226,6 +226,22 @@ def write(ds: Any, path: str | os.PathLike[str]) -> Path:
         elif tmp.exists():
             tmp.unlink()
         raise
+
+
+def _write_zarr(ds: Any, path: Path) -> None:
+    """``ds`` as a Zarr store in the new directory ``path``: encoded in memory, then written here
+    file by file. Zarr's own writes to a directory run concurrently and go on after one fails (a full
+    disk), so they would refill ``path`` after :func:`write` has removed it."""
+    import zarr
+
+    encoded: dict[str, Any] = {}
+    ds.to_zarr(zarr.storage.MemoryStore(store_dict=encoded), mode="w-", zarr_format=2, consolidated=True)
+    path.mkdir()
+    for key, buffer in encoded.items():
+        file = path / key
+        file.parent.mkdir(parents=True, exist_ok=True)
+        with file.open("xb") as fh:
+            fh.write(buffer.to_bytes())
 
 
 #: The attribute of a 64-bit integer variable that a netCDF file holds as decimal text: its dtype.

@@ -131,6 +131,8 @@ def _check_functions(e: sp.Expr, what: str) -> None:
             if node.is_Number and not node.is_finite:
                 raise SymbolicPlantError(f"{what} holds the non-finite constant {node}")
             continue
+        if node is sp.zoo:
+            raise SymbolicPlantError(f"{what} divides by zero (SymPy's complex infinity zoo, e.g. from u/(x - x))")
         if node == sp.I or node.is_number and node.is_extended_real is False:
             raise UnsupportedFunctionError(f"{what} holds the complex number {node}; plants are real")
         if isinstance(node, sp.Function) and node.func in SUPPORTED_FUNCTIONS:

@@ -181,6 +181,19 @@ class SymbolicPlant:
         """The parameters by name, in definition order."""
         return {s.name: v for s, v in self._definition.parameters}
 
+    def with_parameters(self, **parameters: float) -> Any:
+        """The compiled plant (a ``pmlrs.Plant``) with some parameters replaced, by name: what a
+        controller believes in a model-mismatch study (SPEC §6.2). Unknown names and values the
+        plant refuses are ``ControlError``; ``Controller``, ``Scenario`` and ``simulate`` take it."""
+        return self.__pmlrs_plant__().with_parameters(**parameters)
+
+    @property
+    def actuation(self) -> dict[str, Any]:
+        """Per physical input, what an actuator limit on it clips (SPEC §6.6): the new input it is
+        affine in, or the compensator chain whose first state it is affine in; ``None``: it
+        cannot be limited."""
+        return self.__pmlrs_plant__().actuation
+
     @property
     def position_outputs(self) -> tuple[int, ...]:
         """Indices of the outputs whose error norm the position metrics use (SPEC §6)."""

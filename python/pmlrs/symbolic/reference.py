@@ -78,7 +78,19 @@ def symbolic_reference(t: Any, exprs: Sequence[Any], orders: int | Sequence[int]
     try:
         tape = compile_tape(derivatives, {t: ("x", 0)})
     except UnsupportedExpression as e:
-        raise UnsupportedFunctionError(f"the reference uses {e.what}, which pmlrs cannot compile ({e.shown})") from None
+        where = next(f"derivative {k} of output {j}" for j, o in enumerate(order) for k in range(o + 1)
+                     if _unsupported(sp.diff(parsed[j], t, k), t))
+        raise UnsupportedFunctionError(f"the reference's {where} uses {e.what}, which pmlrs cannot compile "
+                                       f"({e.shown})") from None
     program = {"format": "pmlrs-reference", "version": 1, "name": name, "orders": order,
                "duration": duration, "tape": tape}
     return _core.program_reference(json.dumps(program, separators=(",", ":")))
+
+
+def _unsupported(expr: sp.Expr, t: sp.Symbol) -> bool:
+    """Whether ``expr`` alone does not compile (to name the derivative that does not)."""
+    try:
+        compile_tape([expr], {t: ("x", 0)}, shared=False)
+    except UnsupportedExpression:
+        return True
+    return False

@@ -252,11 +252,15 @@ def compile_tape(
     try:
         if shared and exprs:
             replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("_cse", cls=sp.Dummy), order="none")
-            for symbol, sub in replacements:
-                builder._expr_memo[symbol] = builder.expr(sub)
+            try:
+                for symbol, sub in replacements:
+                    builder._expr_memo[symbol] = builder.expr(sub)
+                outputs = [builder.expr(e) for e in reduced]
+            except UnsupportedExpression as e:
+                # shown in the user's terms, not the shared subexpressions' symbols
+                raise UnsupportedExpression(e.what, e.expr.subs(list(reversed(replacements)))) from None
         else:
-            reduced = exprs
-        outputs = [builder.expr(e) for e in reduced]
+            outputs = [builder.expr(e) for e in exprs]
     finally:
         sys.setrecursionlimit(limit)
     return {"ops": builder.ops, "outputs": outputs}

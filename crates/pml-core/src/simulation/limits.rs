@@ -151,7 +151,12 @@ impl Limiter {
                 let input = names
                     .iter()
                     .position(|n| n == name)
-                    .ok_or_else(|| unknown(format!("'{name}' is not a physical input")))?;
+                    .ok_or_else(|| {
+                        unknown(format!(
+                            "'{name}' is not a physical input of the {}",
+                            description.name
+                        ))
+                    })?;
                 let via = match &description.actuation[input] {
                     Actuation::Input(j) => Via::Input(*j),
                     Actuation::Chain(chain) => Via::Chain(chain.clone()),
