@@ -5,6 +5,7 @@ error; a chunk cannot expand without bound; a failed ``dataset.write`` leaves no
 from __future__ import annotations
 
 import errno
+import json
 import os
 import pathlib
 import re
@@ -196,3 +197,27 @@ def test_a_zarr_write_that_fills_the_disk_leaves_nothing_behind(stored, tmp_path
     monkeypatch.undo()
     assert len(opened) >= 5 and sorted(os.listdir(tmp_path)) == ["s.zarr"]
     xr.testing.assert_identical(dataset.read(target), ds)  # the earlier store is as it was
+
+
+@pytest.mark.parametrize("field, value, shown", [
+    ("seed", 10**30, "seed=1000000000000000000000000000000"), ("seed", -5, "seed=-5"), ("seed", 2**64, "seed=1844"),
+    ("seed", True, "seed=True"), ("seed", "7", "seed='7'"), ("seed", 1.5, "seed=1.5"),
+    ("chunk_size", 0, "chunk_size=0"), ("chunk_size", True, "chunk_size=True"),
+])
+def test_a_bad_seed_or_chunk_size_in_the_manifest_is_named_as_the_manifests(store, field, value, shown):
+    """Old: a seed of 10**30 or -5 was refused as a seed of the first sweep point, which the user never
+    passed; True passed as chunk_size 1 (F10)."""
+    path = store[0]
+    manifest = json.loads((path / "pmlrs-sweep.json").read_text())
+    manifest[field] = value
+    (path / "pmlrs-sweep.json").write_text(json.dumps(manifest))
+    with pytest.raises(SweepStoreError, match=rf"store='{path}': {path / 'pmlrs-sweep.json'} has {re.escape(shown)}"):
+        pmlrs.sweep("tricycle-ellipse", store=path, **{**KW, "chunk_size": None})
+
+
+def test_a_manifest_integer_too_long_to_read_is_a_store_error(store):
+    path = store[0]
+    text = (path / "pmlrs-sweep.json").read_text()
+    (path / "pmlrs-sweep.json").write_text(re.sub(r'"seed": \d+', '"seed": ' + "9" * 5000, text))
+    with pytest.raises(SweepStoreError, match=r"pmlrs-sweep.json cannot be read: .*digits"):
+        Store.read_manifest(path)

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from pmlrs._files import FileRefused, open_regular, read_npz, read_regular
-from pmlrs.io import _STATUSES, _atomic_write
+from pmlrs.io import _STATUSES, _atomic_write, _preview
 from pmlrs.sweeps.execute import ChunkResult
 
 __all__ = ["SweepStoreError", "Store"]
@@ -65,7 +65,8 @@ class Store:
             return None
         try:
             manifest = json.loads(read_regular(file, MAX_MANIFEST_BYTES).decode("utf-8"))
-        except (OSError, FileRefused, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        # ValueError: also an integer of more digits than int() takes
+        except (OSError, ValueError, RecursionError) as exc:  # FileRefused, UnicodeDecodeError, JSONDecodeError
             raise SweepStoreError(f"store={str(path)!r}: {MANIFEST} cannot be read: {exc}") from None
         keys = {"format": int, "pmlrs_version": str, "sweep": str, "chunk_size": int}
         if not isinstance(manifest, dict) or any(not isinstance(manifest.get(k), t) for k, t in keys.items()):
@@ -76,8 +77,13 @@ class Store:
                 f"{manifest['format']}); this is pmlrs {__version__} (format {FORMAT}): its chunks may differ, "
                 "use a new store"
             )
-        if not (isinstance(manifest.get("seed"), int) or manifest.get("seed") is None) or manifest["chunk_size"] < 1:
-            raise SweepStoreError(f"store={str(path)!r}: {MANIFEST} has a bad seed or chunk_size")
+        seed, size = manifest.get("seed"), manifest["chunk_size"]
+        if not (seed is None or (type(seed) is int and 0 <= seed < 2**64)):
+            raise SweepStoreError(f"store={str(path)!r}: {file} has seed={_preview(seed)}, not an integer from 0 "
+                                  "to 2**64 - 1: the file was changed; use a new store")
+        if type(size) is not int or size < 1:
+            raise SweepStoreError(f"store={str(path)!r}: {file} has chunk_size={_preview(size)}, not a positive "
+                                  "integer: the file was changed; use a new store")
         return manifest
 
     def open(self) -> None:
