@@ -288,6 +288,22 @@ def test_failed_write_keeps_the_previous_file(result, small, tmp_path, monkeypat
 
 
 @pytest.mark.parametrize("suffix", SUFFIXES)
+@pytest.mark.parametrize("code", [errno.ENOSPC, errno.EFBIG])
+def test_a_failed_write_names_the_file(small, tmp_path, monkeypatch, suffix, code):
+    """Old: a full disk or ``ulimit -f`` said only ``[Errno 28] No space left on device`` (F10)."""
+    path = tmp_path / f"r{suffix}"
+    real_open = open
+    failure = OSError(code, os.strerror(code))
+    monkeypatch.setattr(io, "open", lambda *a, **k: _FailingFile(real_open(*a, **k), 500, failure), raising=False)
+    with pytest.raises(OSError) as info:
+        small.save(path)
+    monkeypatch.undo()
+    assert info.value.errno == code and info.value.filename == str(path)
+    assert str(info.value) == f"[Errno {code}] {os.strerror(code)} (writing it): {str(path)!r}"
+    assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize("suffix", SUFFIXES)
 def test_failed_fsync_keeps_the_previous_file(result, small, tmp_path, monkeypatch, suffix):
     """A full disk often shows only at fsync; the save must report it and keep the old file."""
     path = tmp_path / f"r{suffix}"

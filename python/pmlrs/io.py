@@ -508,9 +508,11 @@ def _atomic_write(p: Path) -> Iterator[BinaryIO]:
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, target)
-    except BaseException:
+    except BaseException as e:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
+        if isinstance(e, OSError) and e.filename is None and e.errno is not None:  # a full disk, a file size limit
+            raise OSError(e.errno, f"{e.strerror} (writing it)", str(p)) from e
         raise
     if os.name == "posix":
         # Make the rename itself durable; some file systems refuse, which changes nothing already done.
