@@ -145,3 +145,9 @@ def test_made_up_plant_gets_its_report_row():
     assert row["rms_heading_error"] == result.metrics["rms_heading_error"]
     assert np.isnan(row["rms_yaw_error"])  # the built-in plants' metric columns are always there
     assert row["deviation_from_exact"] == 0.0
+
+
+def test_uniform_grids_refuse_more_vertices_than_a_table_holds_before_allocating():
+    with pytest.raises(ValueError, match=r"at most pmlrs.MAX_TABLE_ENTRIES = 2147483648 \(a table's entries\), "
+                                         r"got 2147483649 for theta"):
+        _plants.uniform_grids("tricycle", 2**31 + 1)

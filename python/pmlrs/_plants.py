@@ -211,6 +211,9 @@ def uniform_grids(plant: Any, n: int | Mapping[str, int]) -> dict[str, np.ndarra
         k = counts.get(c.name)
         if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 2:
             raise ValueError(f"vertices per axis must be an integer >= 2, got {k!r} for {c.name}")
+        if k > _core.MAX_TABLE_ENTRIES:  # refused before np.linspace tries to allocate them
+            raise ValueError(f"vertices per axis must be at most pmlrs.MAX_TABLE_ENTRIES = {_core.MAX_TABLE_ENTRIES} "
+                             f"(a table's entries), got {k!r} for {c.name}")
     return {c.name: np.linspace(*c.range, int(counts[c.name])) for c in coordinates}
 
 
