@@ -330,6 +330,9 @@ def test_invalid_result_is_refused_before_touching_the_file(result, small, tmp_p
         dataclasses.replace(result, state=result.state[:-1]),
         dataclasses.replace(result, state_names=list(result.state_names)),
         dataclasses.replace(result, status=None),
+        dataclasses.replace(result, status="bogus"),
+        dataclasses.replace(result, metrics={"final_error": 10**400}),
+        dataclasses.replace(result, t=np.full_like(result.t, np.nan)),
         dataclasses.replace(result, t=result.t.astype(np.int64)),
         dataclasses.replace(result, parameters=_nested(200)),
     ]
@@ -631,6 +634,13 @@ def _array(key, value):
     return change
 
 
+def _saturated(value):
+    def change(header, arrays):
+        first = header["fields"]["physical_input_names"]["__tuple__"][0]
+        header["fields"]["saturated"] = {first: value}
+    return change
+
+
 def _drop(key):
     def change(header, arrays):
         header["fields"].pop(key)
@@ -666,6 +676,18 @@ INVALID = {
                            "dtype object"),
     "unhashable key": (_set("parameters", {"__dict__": [[{"a": 1}, 2]]}), "unhashable dict key"),
     "tag with extra keys": (_set("state_names", {"__tuple__": [], "x": 1}), "malformed __tuple__"),
+    # values, not only types (F11; old: loaded, and repr of a metric of 10**400 raised OverflowError)
+    "status not a status": (_set("status", "bogus"),
+                            r"field 'status' must be one of \['ok', 'singular', 'diverged'\], got 'bogus'"),
+    "metric beyond a float": (_set("metrics", {"final_error": 10**400}),
+                              r"field 'metrics': 'final_error' = 10{20}.* is beyond the range of a float"),
+    "saturation beyond a float": (_saturated(-(10**309)), r"field 'saturated': '.*' = -10{20}.* is beyond the range"),
+    "t with NaN": (_array("t", lambda a: np.where(np.arange(len(a)) == 3, np.nan, a)),
+                   r"array 't' must be finite, got t\[3\] = nan"),
+    "t with inf": (_array("t", lambda a: np.where(np.arange(len(a)) == len(a) - 1, np.inf, a)),
+                   r"array 't' must be finite, got t\[\d+\] = inf"),
+    "t decreasing": (_array("t", lambda a: np.where(np.arange(len(a)) == 5, a[3], a)),
+                     r"array 't' must be non-decreasing, got t\[4\] = \S+ before t\[5\] = \S+"),
 }
 
 

@@ -42,7 +42,9 @@ Pickled data and object arrays are never loaded. A CSV's row count and
 checksum are verified, so a truncated or edited table or metadata line is
 refused. Every field
 is checked against :class:`pmlrs.SimResult` (types, dtypes, shapes, lengths
-consistent with ``t`` and the name lists). Any problem raises
+consistent with ``t`` and the name lists) and so are some values: ``status`` is
+``"ok"``, ``"singular"`` or ``"diverged"``, metrics are within a float's range,
+``t`` is finite and non-decreasing. Any problem raises
 :class:`ResultFileError` naming the file.
 
 In the CSV, no text cell starts with ``= + - @``, a tab or a carriage return,
@@ -64,6 +66,7 @@ import math
 import os
 import re
 import secrets
+import sys
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any, BinaryIO
@@ -336,6 +339,8 @@ def _fields_problem(fields: Mapping[str, Any]) -> str | None:
     for name in _STR_FIELDS:
         if not isinstance(fields[name], str):
             return f"field {name!r} must be a str, got {type(fields[name]).__name__}"
+    if fields["status"] not in _STATUSES:
+        return f"field 'status' must be one of {list(_STATUSES)}, got {_preview(fields['status'])}"
     for name in _NAME_FIELDS:
         names = fields[name]
         if not (isinstance(names, tuple) and all(isinstance(n, str) for n in names)):
@@ -358,6 +363,10 @@ def _fields_problem(fields: Mapping[str, Any]) -> str | None:
         )
     ):
         return f"field 'saturated' must be a dict of physical input name to float, got {_preview(saturated)}"
+    for name in ("metrics", "saturated"):  # an int from JSON may be beyond a float (repr failed on 10**400)
+        for key, value in fields[name].items():
+            if isinstance(value, int) and not abs(value) <= sys.float_info.max:
+                return f"field {name!r}: {key!r} = {_preview(value)} is beyond the range of a float"
     if not isinstance(fields["parameters"], dict):
         return f"field 'parameters' must be a dict, got {type(fields['parameters']).__name__}"
     return None
@@ -374,8 +383,16 @@ def _arrays_problem(arrays: Mapping[str, Any], fields: Mapping[str, Any]) -> str
             return f"field {name!r} must be a NumPy array, got {type(array).__name__}"
         if array.dtype.kind != "f" or array.dtype.itemsize > 8:
             return f"array {name!r} must be float16, float32 or float64, got {array.dtype}"
-    if arrays["t"].ndim != 1:
-        return f"array 't' must be 1-d, got shape {arrays['t'].shape}"
+    t = arrays["t"]
+    if t.ndim != 1:
+        return f"array 't' must be 1-d, got shape {t.shape}"
+    bad = np.flatnonzero(~np.isfinite(t))
+    if bad.size:
+        return f"array 't' must be finite, got t[{bad[0]}] = {float(t[bad[0]])}"
+    bad = np.flatnonzero(np.diff(t) < 0)
+    if bad.size:
+        i = int(bad[0])
+        return f"array 't' must be non-decreasing, got t[{i}] = {float(t[i])} before t[{i + 1}] = {float(t[i + 1])}"
     samples = len(arrays["t"])
     for name, names_field in _ARRAY_COLUMNS.items():
         if names_field is None:
