@@ -488,3 +488,53 @@ def test_a_million_samples_on_ten_thousand_vertices_fit_in_seconds():
     be 80 GB), in a child capped at 3 GiB of address space beyond pmlrs."""
     result = run_capped(LARGE_FIT, headroom=3 << 30, timeout=300)
     assert result == "RESULT ok", result
+
+
+HIGH_DIMENSIONAL_FIT = """
+import time
+rng = np.random.default_rng(4)
+n = 10
+axes = [np.array([0.0, 1.0])] * n   # one cell of 2^10 corners
+points = rng.uniform(0, 1, size=(3000, n))
+coefficients = rng.normal(size=n + 1)
+values = coefficients[0] + points @ coefficients[1:] + 2 * points[:, 0] * points[:, 1] * points[:, 2]
+start = time.perf_counter()
+model = pmlrs.PmlModel.fit(points, values, axes)
+seconds = time.perf_counter() - start
+assert seconds < 20, seconds
+error = float(np.max(np.abs(model(points) - values)))  # multilinear: reproduced exactly
+assert error < 1e-9, error
+"""
+
+
+def test_a_ten_axis_fit_takes_seconds_not_minutes():
+    """WᵀW is one dense block per occupied cell: a 2^10-corner cell was a Python loop
+    over its 2^19 pairs of corners (about a minute), now one matrix product."""
+    result = run_capped(HIGH_DIMENSIONAL_FIT, headroom=2 << 30, timeout=60)
+    assert result == "RESULT ok", result
+
+
+@pytest.mark.parametrize(("shape", "samples"), [((3,) * 10, 3000), ((2,) * 16, 100), ((50, 50, 50), 10)])
+def test_a_grid_too_large_to_factor_is_refused_before_anything_is_built(shape, samples):
+    # (about 2e13, 3e14 and 1.5e11 operations to factor; the first two took hours)
+    out = run_capped(f"""
+        shape = {shape!r}
+        axes = [np.linspace(0, 1, k) for k in shape]
+        points = np.random.default_rng(0).uniform(0, 1, size=({samples}, len(shape)))
+        pmlrs.PmlModel.fit(points, points[:, 0], axes, smoothing=1.0)
+    """, headroom=1 << 29, timeout=60)
+    message = out.removeprefix("RESULT PmlError ")
+    assert message != out, out
+    assert message.startswith(f"PmlModel.fit: the normal equations of a grid of {np.prod(shape)} vertex values "
+                              f"(unknowns of shape {shape}) would take about "), message
+    assert "fit on fewer axes or fewer vertices per axis" in message
+
+
+def test_the_factor_cost_estimate_admits_the_grids_fitted_above():
+    from pmlrs.fitting import MAX_FACTOR_ENTRIES, MAX_FACTOR_FLOPS, _factor_cost
+
+    for shape in [(100, 100), (22, 22, 21), (1000, 1000), (30, 30, 30), (3,) * 8, (2,) * 12, (10**6,)]:
+        flops, entries = _factor_cost(shape)
+        assert flops <= MAX_FACTOR_FLOPS and entries <= MAX_FACTOR_ENTRIES, shape
+    # a 2 x ... x 2 grid is one dense block: (2^N)^3 operations
+    assert _factor_cost((2,) * 10)[0] == pytest.approx(2.0**30)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import functools
 import itertools
+import math
 import operator
 import warnings
 from collections.abc import Sequence
@@ -29,8 +30,16 @@ __all__ = ["FitReport", "UnconstrainedVerticesWarning", "DroppedSamplesWarning",
 #: entry makes the system numerically singular, an error (SPEC §1.6).
 SINGULAR_PIVOT = 1e-10
 
+#: The most floating-point operations, and entries, that :func:`_factor_cost` may
+#: estimate for factoring the normal matrix: about a minute, and 3 GiB; a larger
+#: grid is refused before anything is built (SPEC §1.6).
+MAX_FACTOR_FLOPS = 1e11
+MAX_FACTOR_ENTRIES = 1 << 28
+
 #: Vertices a message names before "and N more".
 _NAMED = 8
+#: Unknowns of a box that :func:`_dissected` factors whole.
+_LEAF = 64
 
 
 class UnconstrainedVerticesWarning(UserWarning):
@@ -86,6 +95,8 @@ def _fit(
     points = _sample_points(points, len(axes))
     scalar = values.ndim == 1
     samples = _sample_values(values, points.shape[0])
+    fold, shape = _unknowns(axes, boundary)
+    _check_size(shape)
     vertices, weights = interpolation_weights(axes, points, boundary)  # checks the points
     vertices = vertices.view(np.int64)  # uint64 indices below 2^31, so the same bits
     nan = np.isnan(samples).any(axis=1)
@@ -108,7 +119,6 @@ def _fit(
         keep = ~nan
         points, samples, vertices, weights = points[keep], samples[keep], vertices[keep], weights[keep]
 
-    fold, shape = _unknowns(axes, boundary)
     unknowns = int(np.prod(shape))
     count = len(samples)
     columns = fold[vertices]  # W's nonzero columns, row by row
@@ -195,6 +205,47 @@ def _unknowns(
     return fold.astype(np.int32), shape
 
 
+def _check_size(shape: tuple[int, ...]) -> None:
+    """Refuses a grid whose normal equations are too costly to factor (:func:`_factor_cost`)."""
+    flops, entries = _factor_cost(shape)
+    if flops > MAX_FACTOR_FLOPS or entries > MAX_FACTOR_ENTRIES:
+        raise PmlError(
+            f"PmlModel.fit: the normal equations of a grid of {math.prod(shape)} vertex values "
+            f"(unknowns of shape {shape}) would take about {flops:.1e} floating-point operations and "
+            f"{entries:.1e} factor entries to solve, more than the {MAX_FACTOR_FLOPS:.0e} and "
+            f"{MAX_FACTOR_ENTRIES:.1e} allowed (SPEC §1.6); fit on fewer axes or fewer vertices per axis"
+        )
+
+
+def _factor_cost(shape: tuple[int, ...]) -> tuple[float, float]:
+    """Estimated floating-point operations and entries (of L and U) of the normal matrix's
+    sparse factors on the unknowns' grid ``shape``: a vertex is coupled to those that share a
+    cell, so the factor costs what a nested dissection of the grid does (a
+    one-vertex layer across the longest axis splits a box, :func:`_dissected`); a
+    2 × … × 2 grid is one dense block."""
+    flops, entries = _dissected(tuple(shape), (0,) * len(shape))
+    return flops, 2 * entries  # L and U
+
+
+@functools.lru_cache(maxsize=1 << 12)
+def _dissected(sizes: tuple[int, ...], sides: tuple[int, ...]) -> tuple[float, float]:
+    """:func:`_factor_cost` of a box of ``sizes`` bordered by separators on ``sides[k]``
+    of its two faces across axis k: each separator is a dense front of its own unknowns
+    and those of the separators next to it, a small box a band."""
+    total = math.prod(sizes)
+    border = math.prod(m + e for m, e in zip(sizes, sides)) - total
+    k = max(range(len(sizes)), key=sizes.__getitem__)
+    if total <= _LEAF or sizes[k] < 3:  # a band two layers wide, or dense
+        band = min(total, 2 * (total // sizes[k])) + border
+        return float(total) * band**2, float(total) * band
+    layer = total // sizes[k]
+    inner = sides[:k] + (min(2, sides[k] + 1),) + sides[k + 1 :]
+    below = sizes[:k] + ((sizes[k] - 1) // 2,) + sizes[k + 1 :]
+    above = sizes[:k] + (sizes[k] - 1 - below[k],) + sizes[k + 1 :]
+    (f1, e1), (f2, e2) = _dissected(below, inner), _dissected(above, inner)
+    return f1 + f2 + float(layer) * (layer + border) ** 2, e1 + e2 + float(layer) * (layer + border)
+
+
 def _normal_equations(
     vertices: NDArray[np.int64],
     weights: NDArray[np.float64],
@@ -205,28 +256,42 @@ def _normal_equations(
 ) -> tuple[sparse.csc_array, NDArray[np.float64]]:
     """``WᵀW`` and ``Wᵀv`` on the unknowns (SPEC §1.6), where row s of W holds
     ``weights[s]`` in ``columns[s]``. A sample touches only its cell's 2^N corners, so
-    ``WᵀW`` is summed cell by cell: each cell (named by its corner 0's vertex) adds
-    ``Σ_s w_a w_b`` over its samples at its corners a, b. One pass over the samples per
-    pair of corners is about twice as fast as scipy's sparse product ``W.T @ W``."""
-    cells = vertices[:, 0]
+    ``WᵀW`` is one dense 2^N × 2^N block per occupied cell (:func:`_cell_blocks`),
+    scattered onto the unknowns of the cell's corners."""
+    cells, index = np.unique(vertices[:, 0], return_inverse=True)  # cells by their corner 0's vertex
     offsets = vertices[0] - vertices[0, 0]  # of each corner from corner 0, alike in every cell
-    by_corner = np.ascontiguousarray(weights.T)
-    rows, cols, data = [], [], []
-    for a, b in itertools.combinations_with_replacement(range(offsets.size), 2):
-        gram = np.bincount(cells, weights=by_corner[a] * by_corner[b], minlength=fold.size)
-        cell = np.flatnonzero(gram)
-        i, j = fold[cell + offsets[a]], fold[cell + offsets[b]]
-        rows += [i, j] if a != b else [i]
-        cols += [j, i] if a != b else [i]
-        data += [gram[cell]] * (2 if a != b else 1)
-    normal = sparse.csc_array(
-        (np.concatenate(data), (np.concatenate(rows), np.concatenate(cols))), shape=(unknowns, unknowns)
+    corners = fold[cells[:, np.newaxis] + offsets]  # (cells, 2^N) unknowns
+    size = offsets.size
+    rows = np.broadcast_to(corners[:, :, np.newaxis], (cells.size, size, size))
+    cols = np.broadcast_to(corners[:, np.newaxis, :], (cells.size, size, size))
+    blocks = _cell_blocks(index.reshape(-1), weights, cells.size)
+    normal = sparse.csc_array((blocks.ravel(), (rows.ravel(), cols.ravel())), shape=(unknowns, unknowns))
+    normal.eliminate_zeros()  # (blocks of samples on a cell face)
+    flat = columns.ravel()
+    rhs = np.stack(
+        [np.bincount(flat, weights=(weights * v[:, np.newaxis]).ravel(), minlength=unknowns) for v in samples.T],
+        axis=1,
     )
-    rhs = np.zeros((unknowns, samples.shape[1]))
-    for a, column in enumerate(columns.T):
-        for output, values in enumerate(samples.T):
-            rhs[:, output] += np.bincount(column, weights=by_corner[a] * values, minlength=unknowns)
     return normal, rhs
+
+
+def _cell_blocks(index: NDArray[np.intp], weights: NDArray[np.float64], cells: int) -> NDArray[np.float64]:
+    """``Σ_s w_s w_sᵀ`` over the samples of each cell (``index[s]`` the cell of sample s):
+    ``(cells, 2^N, 2^N)``. One matrix product per cell, or one pass over the samples
+    per pair of corners (a, b) where those are fewer (many cells of few corners)."""
+    size = weights.shape[1]
+    blocks = np.empty((cells, size, size))
+    if cells <= size * (size + 1) // 2:
+        order = np.argsort(index, kind="stable")
+        bounds = np.searchsorted(index[order], np.arange(cells + 1))
+        by_cell = weights[order]
+        for cell, (lo, hi) in enumerate(itertools.pairwise(bounds)):
+            np.matmul(by_cell[lo:hi].T, by_cell[lo:hi], out=blocks[cell])
+    else:
+        by_corner = np.ascontiguousarray(weights.T)
+        for a, b in itertools.combinations_with_replacement(range(size), 2):
+            blocks[:, a, b] = blocks[:, b, a] = np.bincount(index, weights=by_corner[a] * by_corner[b], minlength=cells)
+    return blocks
 
 
 def _periodic(policy: object) -> bool:
