@@ -12,7 +12,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import pmlrs
+from capped import raised, run_capped
 from pmlrs import grids
+from pmlrs.grids import _density
 
 
 def _rules(v, lo, hi, n):
@@ -159,6 +161,40 @@ def test_max_norm_placement_keeps_the_rules_and_the_budget_for_any_samples(n, co
     (v,) = grids.place(lambda p: np.tanh(2 * p[:, 0]) + np.cos(p[:, 0]), [(-3, 3)], n, weights=samples,
                        coverage=coverage, boundary="periodic" if periodic else None)
     _rules(v, -3, 3, n)
+
+
+def test_up_to_five_axes_are_sampled_on_the_tensor_grid_and_more_on_a_bounded_latin_hypercube():
+    for n in range(1, 6):  # as before: a tensor grid of bin centres, 9 or more per axis
+        per_axis = int(_density.TENSOR_POINTS ** (1 / n))
+        points = _density._box_samples({f"x{k}": (0.0, 2.0) for k in range(n)})
+        assert per_axis >= 9 and points.shape == (per_axis**n, n)
+        assert np.array_equal(np.unique(points[:, -1]), (np.arange(per_axis) + 0.5) * 2.0 / per_axis)
+    for n in (6, 9, 16):  # every axis fine (each of its strata once), the probes bounded
+        points = _density._box_samples({f"x{k}": (-1.0, 1.0) for k in range(n)})
+        count = len(points)
+        assert count * (2 * n + 1) * n <= _density.PROBE_COORDINATES
+        for x in points.T:
+            assert np.array_equal(np.sort(x), -1.0 + (np.arange(count) + 0.5) * 2.0 / count)
+        assert np.array_equal(points, _density._box_samples({f"x{k}": (-1.0, 1.0) for k in range(n)}))  # fixed seed
+
+
+@pytest.mark.parametrize("n", [8, 16])
+def test_many_axes_are_placed_in_bounded_memory(n):
+    # 9^N tensor points took 47 GB at 8 axes
+    out = run_capped(f"""
+        f = lambda p: np.sum(p**2, axis=1) + np.tanh(5 * p[:, 0])
+        v = pmlrs.grids.place(f, [(0, 1)] * {n}, 5)
+        assert len(v) == {n} and all(len(x) == 5 and x[0] == 0 and x[-1] == 1 and np.all(np.diff(x) > 0) for x in v)
+        assert np.sum(v[0] < 0.5) >= 3  # the tanh's curvature is near 0
+    """, headroom=1 << 30, timeout=120)
+    assert out == "RESULT ok", out
+
+
+def test_more_than_max_axes_are_refused_before_anything_is_sampled():
+    out = run_capped("""
+        pmlrs.grids.place(lambda p: p[:, 0], [(0, 1)] * 17, 3)
+    """, headroom=1 << 28, timeout=60)
+    assert raised(out, "ControlError") == "ranges: 17 axes, more than pmlrs.MAX_AXES = 16"
 
 
 def test_pmlrs_grids_is_a_module_of_pmlrs():

@@ -18,6 +18,12 @@ DEFAULT_FLOOR = 0.1
 BINS = 256
 #: Fine sample points in all, when the samples are a tensor grid over the ranges.
 TENSOR_POINTS = 1 << 17
+#: The fewest points per axis of that tensor grid (so up to 5 axes); with more axes the
+#: samples are a Latin hypercube instead, fine along every axis.
+TENSOR_MIN = 9
+#: Coordinates of the curvature probes in all (points × (2N + 1) probes × N) of a Latin
+#: hypercube, which bounds its memory, 64 MiB, on any number of axes.
+PROBE_COORDINATES = 1 << 23
 
 
 @dataclasses.dataclass(frozen=True)
@@ -59,12 +65,21 @@ def _curvature(fn: Function, points: NDArray[np.float64], steps: NDArray[np.floa
     return out
 
 
-def _tensor(ranges: Mapping[str, tuple[float, float]]) -> NDArray[np.float64]:
-    """Fine sample points covering the ranges (a tensor grid of bin centres)."""
-    per_axis = max(9, int(TENSOR_POINTS ** (1 / max(len(ranges), 1))))
-    axes = [lo + (np.arange(per_axis) + 0.5) * (hi - lo) / per_axis for lo, hi in ranges.values()]
-    mesh = np.meshgrid(*axes, indexing="ij")
-    return np.stack([m.ravel() for m in mesh], axis=1)
+def _box_samples(ranges: Mapping[str, tuple[float, float]]) -> NDArray[np.float64]:
+    """Fine sample points covering the ranges: a tensor grid of bin centres, at most
+    ``TENSOR_POINTS``, while it has ``TENSOR_MIN`` per axis; on more axes a Latin hypercube
+    (each axis's coordinates the centres of as many equal strata, paired at random with a
+    fixed seed) of ``PROBE_COORDINATES / ((2N + 1) N)`` points, so that the curvature's
+    probes stay bounded however many axes there are."""
+    n = len(ranges)
+    per_axis = int(TENSOR_POINTS ** (1 / n))
+    if per_axis >= TENSOR_MIN:
+        axes = [lo + (np.arange(per_axis) + 0.5) * (hi - lo) / per_axis for lo, hi in ranges.values()]
+        mesh = np.meshgrid(*axes, indexing="ij")
+        return np.stack([m.ravel() for m in mesh], axis=1)
+    count = PROBE_COORDINATES // ((2 * n + 1) * n)
+    rng = np.random.default_rng(0)
+    return np.stack([lo + (rng.permutation(count) + 0.5) * (hi - lo) / count for lo, hi in ranges.values()], axis=1)
 
 
 def _mass(x: NDArray[np.float64], weight: NDArray[np.float64], lo: float, hi: float,

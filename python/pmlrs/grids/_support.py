@@ -12,11 +12,11 @@ from numpy.typing import NDArray
 from pmlrs.grids._density import (
     BINS,
     Function,
+    _box_samples,
     _curvature,
     _masses,
     _rho,
     _split,
-    _tensor,
     _vertices,
 )
 
@@ -156,7 +156,7 @@ class _Support:
            periodic: Mapping[str, bool], samples: NDArray[np.float64], floor: float, coverage: float) -> _Support:
         names = list(ranges)
         steps = np.array([(hi - lo) / BINS for lo, hi in ranges.values()])
-        points = _tensor(ranges)
+        points = _box_samples(ranges)
         box = _masses(functions, ranges, periodic, points, np.ones(len(points)))
         curvature = {n: np.zeros(len(samples)) for n in names}
         for fn in functions:

@@ -16,10 +16,10 @@ from pmlrs.grids._density import (
     BINS,
     DEFAULT_FLOOR,
     Function,
+    _box_samples,
     _masses,
     _rho,
     _split,
-    _tensor,
     _vertices,
 )
 from pmlrs.grids._support import _Support
@@ -66,6 +66,8 @@ def _budgets(budget: object, total: object, names: Sequence[str], arg: str) -> d
 
 
 def _ranges(ranges: object, names: Sequence[str]) -> dict[str, tuple[float, float]]:
+    if len(names) > _core.MAX_AXES:  # before anything is sampled
+        raise _core.ControlError(f"ranges: {len(names)} axes, more than pmlrs.MAX_AXES = {_core.MAX_AXES}")
     if not isinstance(ranges, Sequence) or len(ranges) != len(names):
         raise _core.ControlError(f"ranges must hold one (lo, hi) per axis ({len(names)}), got {ranges!r}")
     out = {}
@@ -106,7 +108,7 @@ def _place(functions: Sequence[Function], ranges: Mapping[str, tuple[float, floa
                               floor, coverage)
         return support.grids(support.split(budget) if isinstance(budget, int) else budget)
     names = list(ranges)
-    box = _tensor(ranges)
+    box = _box_samples(ranges)
     mass = _masses(functions, ranges, periodic, box, np.ones(len(box)) if weights is None else weights)
     rho = {n: _rho(mass[n], floor) for n in names}
     if samples is not None and weights is None:
@@ -239,7 +241,7 @@ def place(
     samples = w = None
     if weights is not None:
         if callable(weights):
-            samples = _tensor(spans)
+            samples = _box_samples(spans)
             w = real_array(weights(samples), "weights(points)")
             if w.shape != (len(samples),) or not np.all(np.isfinite(w)) or np.any(w < 0):
                 raise _core.ControlError(f"weights(points) must return ({len(samples)},) finite values >= 0")
