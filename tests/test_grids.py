@@ -5,6 +5,7 @@ refuse bad input by name (SPEC §1.7)."""
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -195,6 +196,50 @@ def test_more_than_max_axes_are_refused_before_anything_is_sampled():
         pmlrs.grids.place(lambda p: p[:, 0], [(0, 1)] * 17, 3)
     """, headroom=1 << 28, timeout=60)
     assert raised(out, "ControlError") == "ranges: 17 axes, more than pmlrs.MAX_AXES = 16"
+
+
+def test_a_range_too_narrow_for_its_magnitude_or_its_budget_is_refused_by_name():
+    # these returned 100 vertices of 9 distinct values, or NaN vertices
+    with pytest.raises(pmlrs.ControlError, match=r"^ranges\[x0\] = \(1000000000000000\.0, 1000000000000001\.0\) is "
+                       r"too narrow for its magnitude: its width 1 is 8 times the float64 resolution there, fewer "
+                       r"than the 256 bins placement needs"):
+        grids.place(lambda p: p[:, 0] ** 2, [(1e15, 1e15 + 1)], 100)
+    for norm in grids.NORMS:  # 450 float64 numbers cannot hold 5000 vertices
+        with pytest.raises(pmlrs.ControlError, match=r"^ranges\[x0\] = \(1\.0, 1\.0000000000001\) is too narrow for "
+                           r"5000 strictly increasing float64 vertices: its width 9\.99e-14 is 450 times"):
+            grids.place(np.sin, [(1.0, 1.0 + 1e-13)], 5000, weights=np.array([[1.0], [1.0 + 1e-13]]), norm=norm)
+
+
+def test_a_narrow_range_is_placed_in_units_of_its_width():
+    # the curvature's step squared, ((hi - lo)/256)^2, underflowed below widths of 1e-160
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for lo, hi in [(0.0, 1e-200), (-1e-300, 1e-300)]:
+            (v,) = grids.place(lambda p: np.tanh(p[:, 0] * (8 / hi)), [(lo, hi)], 9)
+            _rules(v, lo, hi, 9)
+            assert np.sum(np.abs(v) < 0.25 * hi) >= 3, v  # where tanh bends, as on a range of width 1
+        (w,) = grids.place(lambda p: np.tanh(p[:, 0] * 8), [(-1.0, 1.0)], 9)
+        np.testing.assert_allclose(v / 1e-300, w, rtol=1e-6, atol=1e-9)
+
+
+@settings(max_examples=60, deadline=None)
+@given(magnitude=st.floats(-310, 300), negative=st.booleans(), relative=st.floats(-16.5, 2), n=st.integers(2, 300),
+       norm=st.sampled_from(grids.NORMS), occupied=st.booleans())
+def test_any_range_gives_valid_vertices_or_an_error_naming_it(magnitude, negative, relative, n, norm, occupied):
+    # lo = ±10^magnitude, and a width from below its float64 spacing to 100 |lo|
+    lo = (-1.0 if negative else 1.0) * 10.0**magnitude
+    hi = lo + 10.0 ** (magnitude + relative)
+    if not (np.isfinite(hi) and hi > lo):
+        return
+    weights = np.linspace(lo, hi, 50)[:, None] if occupied else None
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            (v,) = grids.place(lambda p: np.sin(3 * (p[:, 0] - lo) / (hi - lo)), [(lo, hi)], n, weights=weights, norm=norm)
+    except pmlrs.ControlError as e:
+        assert str(e).startswith(f"ranges[x0] = ({lo!r}, {hi!r}) is too narrow for "), e
+    else:
+        _rules(v, lo, hi, n)
 
 
 def test_pmlrs_grids_is_a_module_of_pmlrs():

@@ -40,8 +40,9 @@ class Function:
 
 
 def _curvature(fn: Function, points: NDArray[np.float64], steps: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``|∂²f/∂x_k²|`` at ``points`` for every axis k, ``(K, N)``: central second differences with
-    step ``steps[k]``, summed over outputs each scaled by its spread (so outputs count alike)."""
+    """``|∂²f/∂x_k²|`` at ``points`` for every axis k, ``(K, N)``, in units of the range's width
+    ``BINS · steps[k]`` (its square would underflow for a narrow range): central second differences
+    with step ``steps[k]``, summed over outputs each scaled by its spread (so outputs count alike)."""
     k, n = points.shape
     probes = [points]
     for j in range(n):
@@ -60,7 +61,7 @@ def _curvature(fn: Function, points: NDArray[np.float64], steps: NDArray[np.floa
     scale = np.where(spread > 0, spread, 1.0)
     out = np.empty((k, n))
     for j in range(n):
-        d2 = (values[1 + 2 * j] - 2 * values[0] + values[2 + 2 * j]) / steps[j] ** 2
+        d2 = (values[1 + 2 * j] - 2 * values[0] + values[2 + 2 * j]) * BINS**2
         out[:, j] = np.sum(np.abs(d2) / scale, axis=1)
     return out
 
@@ -148,10 +149,11 @@ def _masses(functions: Sequence[Function], ranges: Mapping[str, tuple[float, flo
     return mass
 
 
-def _rho(mass: NDArray[np.float64], floor: float) -> NDArray[np.float64]:
+def _rho(mass: NDArray[np.float64], floor: float, width: float) -> NDArray[np.float64]:
     """``ρ = sqrt(mass)`` (functions add under the root: ρ² = Σ w·|∂²f/∂x²|), plus ``floor`` times its
-    mean (uniform when the mass is zero everywhere)."""
-    r = np.sqrt(np.maximum(mass, 0.0))
+    mean (uniform when the mass is zero everywhere); ``mass`` is in units of the range's ``width``
+    (:func:`_curvature`), ρ per unit of the coordinate."""
+    r = np.sqrt(np.maximum(mass, 0.0)) / width
     mean = r.mean()
     return r + (floor * mean if mean > 0 else 1.0)
 

@@ -22,6 +22,8 @@ from pmlrs.grids._density import (
 
 #: The share of the samples at one value that makes it a held value (a vertex), with the ``"max"`` norm.
 HELD = 0.05
+#: The narrowest cell, and occupied interval, as a share of the range (:func:`_narrowest`).
+_NARROWEST = 1e-9
 
 
 def _segments(x: NDArray[np.float64], lo: float, hi: float, n: int) -> list[tuple[float, float]]:
@@ -51,11 +53,17 @@ def _held(x: NDArray[np.float64], lo: float, hi: float) -> list[float]:
     return [float(np.median(x[key == values[i]])) for i in order if counts[i] >= HELD * len(x)]
 
 
+def _narrowest(lo: float, hi: float) -> float:
+    """The narrowest cell or occupied interval on ``[lo, hi]``, narrower ones being points:
+    ``_NARROWEST`` of the range, and wide enough for BINS bins (twice) in float64."""
+    return max((hi - lo) * _NARROWEST, 2 * BINS * float(np.spacing(max(abs(lo), abs(hi)))))
+
+
 def _fixed(segments: Sequence[tuple[float, float]], lo: float, hi: float, held: Sequence[float] = ()) -> list[float]:
     """The vertices the support fixes: the range's ends, every occupied interval's ends and the held values."""
     out = [lo, hi]
     for x in [*sorted(v for ab in segments for v in ab), *held]:
-        if all(abs(x - y) > (hi - lo) * 1e-9 for y in out):  # no cell narrower than that
+        if all(abs(x - y) > _narrowest(lo, hi) for y in out):
             out.append(x)
     return sorted(out)
 
@@ -78,26 +86,27 @@ def _fit(segments: list[tuple[float, float]], held: list[float], lo: float, hi: 
 
 
 def _profile(x: NDArray[np.float64], curvature: NDArray[np.float64], a: float, b: float,
-             floor: float) -> NDArray[np.float64]:
+             floor: float, width: float) -> NDArray[np.float64]:
     """``ρ = (mean |∂²f/∂x²| of the samples in each of BINS bins of [a, b])^{1/2}``, empty bins
-    interpolated between occupied ones, plus ``floor`` times the mean."""
+    interpolated between occupied ones, plus ``floor`` times the mean (``curvature`` in units of
+    the axis range's ``width``)."""
     edges = np.linspace(a, b, BINS + 1)
     index = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, BINS - 1)
     count = np.bincount(index, minlength=BINS)
     full = count > 0
     centres = 0.5 * (edges[:-1] + edges[1:])
     mean = np.bincount(index, weights=curvature, minlength=BINS)[full] / count[full]
-    return _rho(np.interp(centres, centres[full], mean), floor)
+    return _rho(np.interp(centres, centres[full], mean), floor, width)
 
 
 def _support_mass(x: NDArray[np.float64], curvature: NDArray[np.float64],
-                  segments: Sequence[tuple[float, float]], floor: float) -> float:
-    """``∫ρ`` over the occupied intervals (zero-width ones add nothing)."""
+                  segments: Sequence[tuple[float, float]], floor: float, lo: float, hi: float) -> float:
+    """``∫ρ`` over the occupied intervals (those narrower than :func:`_narrowest` add nothing)."""
     total = 0.0
     for a, b in segments:
-        if b > a:
+        if b - a > _narrowest(lo, hi):
             keep = (x >= a) & (x <= b)
-            total += float(np.mean(_profile(x[keep], curvature[keep], a, b, floor)) * (b - a))
+            total += float(np.mean(_profile(x[keep], curvature[keep], a, b, floor, hi - lo)) * (b - a))
     return total
 
 
@@ -124,7 +133,7 @@ def _max_axis(lo: float, hi: float, n: int, x: NDArray[np.float64], curvature: N
     for a, b in parts:
         if (a, b) in inside:
             keep = (x >= a) & (x <= b)
-            profiles[a, b] = _profile(x[keep], curvature[keep], a, b, floor)
+            profiles[a, b] = _profile(x[keep], curvature[keep], a, b, floor, hi - lo)
         else:  # the box's ρ, averaged over BINS bins of the gap
             sub = np.linspace(a, b, BINS + 1)
             profiles[a, b] = np.maximum(np.diff(np.interp(sub, range_edges, cdf)) / np.diff(sub), 1e-300)
@@ -164,7 +173,8 @@ class _Support:
             curv = _curvature(fn, samples[:, cols], steps[cols])
             for j, a in enumerate(fn.axes):
                 curvature[a] += curv[:, j]
-        return cls(ranges, samples, curvature, {n: _rho(box[n], floor) for n in names}, floor, coverage)
+        rho = {n: _rho(box[n], floor, hi - lo) for n, (lo, hi) in ranges.items()}
+        return cls(ranges, samples, curvature, rho, floor, coverage)
 
     def split(self, total: int) -> dict[str, int]:
         """Counts for a total budget, as for the mean norm with ``∫ρ`` over each axis's occupied
@@ -174,7 +184,7 @@ class _Support:
             x = self.samples[:, j]
             segments = _segments(x, lo, hi, per_axis)
             least[n] = len(_fixed(segments, lo, hi, _held(x, lo, hi)))
-            masses[n] = _support_mass(x, self.curvature[n], segments, self.floor) or float(
+            masses[n] = _support_mass(x, self.curvature[n], segments, self.floor, lo, hi) or float(
                 np.mean(self.box[n]) * (hi - lo))
         return _split(masses, total, least)
 

@@ -75,8 +75,20 @@ def _ranges(ranges: object, names: Sequence[str]) -> dict[str, tuple[float, floa
         pair = real_array(r, f"ranges[{n}]")
         if pair.shape != (2,) or not np.all(np.isfinite(pair)) or not pair[0] < pair[1]:
             raise _core.ControlError(f"ranges[{n}] must be finite (lo, hi) with lo < hi, got {r!r}")
-        out[n] = (float(pair[0]), float(pair[1]))
+        lo, hi = float(pair[0]), float(pair[1])
+        if hi - lo < BINS * _spacing(lo, hi):  # the density's bins would coincide
+            raise _core.ControlError(
+                f"ranges[{n}] = ({lo!r}, {hi!r}) is too narrow for its magnitude: its width {hi - lo:.3g} is "
+                f"{(hi - lo) / _spacing(lo, hi):.3g} times the float64 resolution there, fewer than the {BINS} bins "
+                f"placement needs; widen it, or shift the coordinate nearer 0")
+        out[n] = (lo, hi)
     return out
+
+
+def _spacing(lo: float, hi: float) -> float:
+    """The float64 resolution on ``[lo, hi]``: the spacing at its larger end, at least the smallest
+    normal number (subnormal numbers lose precision)."""
+    return max(float(np.spacing(max(abs(lo), abs(hi)))), float(np.finfo(np.float64).tiny))
 
 
 def _periodic(boundary: object, ranges: Mapping[str, tuple[float, float]]) -> dict[str, bool]:
@@ -106,22 +118,37 @@ def _place(functions: Sequence[Function], ranges: Mapping[str, tuple[float, floa
     if norm == "max" and samples is not None:
         support = _Support.of(functions, ranges, periodic, samples if weights is None else samples[weights > 0],
                               floor, coverage)
-        return support.grids(support.split(budget) if isinstance(budget, int) else budget)
+        counts = support.split(budget) if isinstance(budget, int) else budget
+        return _checked(support.grids(counts), ranges, counts)
     names = list(ranges)
     box = _box_samples(ranges)
     mass = _masses(functions, ranges, periodic, box, np.ones(len(box)) if weights is None else weights)
-    rho = {n: _rho(mass[n], floor) for n in names}
+    rho = {n: _rho(mass[n], floor, hi - lo) for n, (lo, hi) in ranges.items()}
     if samples is not None and weights is None:
         # occupancy: a share (1 - coverage) of each axis's vertices follows the samples, the rest the box
         used = _masses(functions, ranges, periodic, samples, np.ones(len(samples)))
-        for n in names:
-            occupied = _rho(used[n], floor)
+        for n, (lo, hi) in ranges.items():
+            occupied = _rho(used[n], floor, hi - lo)
             # (scaled back to the box's ∫ρ, which splits a total budget across the axes)
             rho[n] = ((1 - coverage) * occupied / occupied.sum() + coverage * rho[n] / rho[n].sum()) * rho[n].sum()
     edges = {n: np.linspace(lo, hi, BINS + 1) for n, (lo, hi) in ranges.items()}
     counts = _split({n: float(np.sum(rho[n] * np.diff(edges[n]))) for n in names}, budget) if isinstance(
         budget, int) else budget
-    return {n: _vertices(edges[n], rho[n], counts[n]) for n in names}
+    return _checked({n: _vertices(edges[n], rho[n], counts[n]) for n in names}, ranges, counts)
+
+
+def _checked(grids: dict[str, NDArray[np.float64]], ranges: Mapping[str, tuple[float, float]],
+             counts: Mapping[str, int]) -> dict[str, NDArray[np.float64]]:
+    """``grids`` if they keep the rules of SPEC §1.1 (``counts[n]`` finite, strictly increasing
+    vertices); a range too narrow for them in float64 is an error naming it."""
+    for n, v in grids.items():
+        lo, hi = ranges[n]
+        if len(v) != counts[n] or not (np.all(np.isfinite(v)) and np.all(np.diff(v) > 0)):
+            raise _core.ControlError(
+                f"ranges[{n}] = ({lo!r}, {hi!r}) is too narrow for {counts[n]} strictly increasing float64 "
+                f"vertices: its width {hi - lo:.3g} is {(hi - lo) / _spacing(lo, hi):.3g} times "
+                f"the float64 resolution there; widen it, or use fewer vertices")
+    return grids
 
 
 def _tuning(floor: object, coverage: object, norm: object) -> tuple[float, float]:
