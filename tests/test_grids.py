@@ -179,14 +179,15 @@ def test_up_to_five_axes_are_sampled_on_the_tensor_grid_and_more_on_a_bounded_la
         assert np.array_equal(points, _density._box_samples({f"x{k}": (-1.0, 1.0) for k in range(n)}))  # fixed seed
 
 
-@pytest.mark.parametrize("n", [8, 16])
-def test_many_axes_are_placed_in_bounded_memory(n):
+@pytest.mark.parametrize(("n", "budget"), [(8, 5), (16, 3)])
+def test_many_axes_are_placed_in_bounded_memory(n, budget):
     # 9^N tensor points took 47 GB at 8 axes
     out = run_capped(f"""
         f = lambda p: np.sum(p**2, axis=1) + np.tanh(5 * p[:, 0])
-        v = pmlrs.grids.place(f, [(0, 1)] * {n}, 5)
-        assert len(v) == {n} and all(len(x) == 5 and x[0] == 0 and x[-1] == 1 and np.all(np.diff(x) > 0) for x in v)
-        assert np.sum(v[0] < 0.5) >= 3  # the tanh's curvature is near 0
+        v = pmlrs.grids.place(f, [(0, 1)] * {n}, {budget})
+        assert len(v) == {n} and all(len(x) == {budget} and x[0] == 0 and x[-1] == 1 and np.all(np.diff(x) > 0)
+                                     for x in v)
+        assert np.sum(v[0] < 0.5) >= {budget} // 2 + 1  # the tanh's curvature is near 0
     """, headroom=1 << 30, timeout=120)
     assert out == "RESULT ok", out
 
@@ -343,10 +344,64 @@ def test_balance_moves_vertices_to_the_axis_the_closed_loop_needs():
      pmlrs.ControlError, r"step must be in \(0, 1\)"),
     (lambda: grids.refine({"theta": np.linspace(-np.pi, np.pi, 5)}, ["tricycle-ellipse"], min_gain=-0.1),
      pmlrs.ControlError, r"min_gain must be in \[0, 1\), got -0.1"),
+    # (these were numpy errors naming no argument, or misleading)
+    (lambda: grids.place(np.sin, [], 5), pmlrs.ControlError,
+     r"^ranges must hold one \(lo, hi\) per axis, for at least one axis, got \[\]$"),
+    (lambda: grids.place(np.sin, 0.5, 5), pmlrs.ControlError, r"^ranges must hold one \(lo, hi\) per axis.*got 0.5$"),
+    (lambda: grids.place(np.sin, [(0, 1)], 5, weights=lambda p: np.zeros(len(p))), pmlrs.ControlError,
+     r"^weights\(points\) is 0 at all 131072 points of the ranges: it must be > 0 where the model is used$"),
+    (lambda: grids.place(np.sin, [(0, 1)], 5, weights=lambda p: np.zeros(len(p)), norm="mean"), pmlrs.ControlError,
+     r"^weights\(points\) is 0 at all"),
+    (lambda: grids.place(np.sin, [(0, 1)], 10**20), pmlrs.ControlError,
+     (r"^budget: the table of f on \['x0'\] would have 100000000000000000000 vertex values, more than "
+      r"pmlrs.MAX_TABLE_ENTRIES = 2147483648$")),
+    (lambda: grids.place(lambda p: p[:, 0] * p[:, 1], [(0, 1), (0, 1)], np.array([10**5, 10**5])), pmlrs.ControlError,
+     r"^budget: the table of f on \['x0', 'x1'\] would have 100000 x 100000 = 10000000000 vertex values"),
+    (lambda: grids.place(lambda p: p[:, 0] * p[:, 1], [(0, 1), (0, 1)], None, total=10**20), pmlrs.ControlError,
+     r"^total: the table of f on \['x0', 'x1'\] would have \d+ x \d+ = \d+ vertex values, more than"),
+    (lambda: grids.place(lambda p: np.array(["a"] * len(p)), [(0, 1)], 5), TypeError,
+     r"^f\(points\) must be an array of real numbers, got dtype <U1$"),
+    (lambda: grids.place(lambda p: np.exp(1j * p[:, 0]), [(0, 1)], 5), TypeError,
+     r"^f\(points\) must be an array of real numbers, got dtype complex128$"),
+    (lambda: grids.place(pmlrs.Scenario.named("tricycle-ellipse").plant, 5, scenarios=[]), pmlrs.ControlError,
+     r"^scenarios must name at least one scenario$"),
+    (lambda: grids.place(pmlrs.Scenario.named("tricycle-ellipse").plant, 5, scenarios="tricycle-ellipse"), TypeError,
+     (r"^scenarios must be a sequence of scenario names or Scenario objects, got the string 'tricycle-ellipse'; "
+      r"pass \['tricycle-ellipse'\] for one$")),
+    (lambda: grids.place(pmlrs.Scenario.named("tricycle-ellipse").plant, 5,
+                         scenarios=pmlrs.Scenario.named("tricycle-ellipse")), TypeError, r"got Scenario$"),
+    (lambda: grids.refine({"theta": np.linspace(-np.pi, np.pi, 5)}, "tricycle-ellipse"), TypeError,
+     r"got the string 'tricycle-ellipse'"),
 ])
 def test_bad_input_is_named(call, kind, match):
     with pytest.raises(kind, match=match):
         call()
+
+
+def test_ranges_and_budgets_may_be_numpy_arrays():
+    def f(p):
+        return np.sin(3 * p[:, 0]) + np.cos(p[:, 1])
+
+    expected = grids.place(f, [(0.0, 1.0), (-1.0, 2.0)], [5, 7])
+    for ranges, budget in [(np.array([[0.0, 1.0], [-1.0, 2.0]]), np.array([5, 7])),
+                           ([np.array([0.0, 1.0]), (-1, 2)], [np.int64(5), np.int32(7)])]:
+        for a, b in zip(grids.place(f, ranges, budget), expected):
+            np.testing.assert_array_equal(a, b)
+    (v,) = grids.place(np.sin, np.array([[0.0, 1.0]]), np.array(5))
+    _rules(v, 0.0, 1.0, 5)
+
+
+def test_a_scenario_whose_exact_run_stops_at_its_start_is_named():
+    # at speed 0 the tricycle's decoupling matrix is singular: the run has no samples
+    import dataclasses
+
+    sc = pmlrs.Scenario.named("tricycle-ellipse")
+    x0 = sc.initial_state.copy()
+    x0[4] = 0.0
+    stopped = dataclasses.replace(sc, initial_state=x0)
+    with pytest.raises(pmlrs.ControlError, match=r"^scenarios\[1\] \('tricycle-ellipse'\): the exact controller's run "
+                       r"stopped at its start with status 'singular' \(singular decoupling matrix at t=0\.0"):
+        grids.place(sc.plant, 5, scenarios=["tricycle-ellipse", stopped])
 
 
 def test_the_readme_grid_design_runs_as_written():

@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pmlrs import _core
+from pmlrs._validate import real_array
 
 #: A share of the mean density added everywhere, so that a region where ``f`` is flat (or no
 #: trajectory goes) still gets vertices in proportion: 0.1 spends about a tenth of the budget so.
@@ -50,7 +51,7 @@ def _curvature(fn: Function, points: NDArray[np.float64], steps: NDArray[np.floa
             p = points.copy()
             p[:, j] += sign * steps[j]
             probes.append(p)
-    values = np.asarray(fn.value(np.concatenate(probes)), dtype=np.float64)
+    values = real_array(fn.value(np.concatenate(probes)), f"{fn.name}(points)")
     if values.shape[:1] != (k * (2 * n + 1),) or values.ndim > 2:
         raise _core.ControlError(f"{fn.name}(points) must return ({len(probes) * k},) or (K, m) values, got {values.shape}")
     values = values.reshape(2 * n + 1, k, -1)

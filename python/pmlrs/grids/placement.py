@@ -41,6 +41,8 @@ def _budgets(budget: object, total: object, names: Sequence[str], arg: str) -> d
         if isinstance(total, bool) or not isinstance(total, numbers.Integral) or total < 2 ** len(names):
             raise _core.ControlError(f"total must be an integer >= 2**{len(names)} = {2 ** len(names)}, got {total!r}")
         return int(total)
+    if isinstance(budget, np.ndarray):  # an array of counts, or one count
+        budget = budget.item() if budget.ndim == 0 else list(budget)
     if isinstance(budget, Mapping):
         unknown = sorted(set(budget) - set(names))
         if unknown:
@@ -65,13 +67,18 @@ def _budgets(budget: object, total: object, names: Sequence[str], arg: str) -> d
     return out
 
 
-def _ranges(ranges: object, names: Sequence[str]) -> dict[str, tuple[float, float]]:
-    if len(names) > _core.MAX_AXES:  # before anything is sampled
-        raise _core.ControlError(f"ranges: {len(names)} axes, more than pmlrs.MAX_AXES = {_core.MAX_AXES}")
-    if not isinstance(ranges, Sequence) or len(ranges) != len(names):
-        raise _core.ControlError(f"ranges must hold one (lo, hi) per axis ({len(names)}), got {ranges!r}")
+def _ranges(ranges: object) -> dict[str, tuple[float, float]]:
+    """``ranges`` (a sequence of (lo, hi), or an (N, 2) array) by axis name: ``x0``, ``x1``, ..."""
+    pairs: Sequence[Any] | NDArray[Any] | None = None
+    if (isinstance(ranges, Sequence) and not isinstance(ranges, str)) or (
+            isinstance(ranges, np.ndarray) and ranges.ndim >= 1):
+        pairs = ranges
+    if pairs is None or not len(pairs):
+        raise _core.ControlError(f"ranges must hold one (lo, hi) per axis, for at least one axis, got {ranges!r}")
+    if len(pairs) > _core.MAX_AXES:  # before anything is sampled
+        raise _core.ControlError(f"ranges: {len(pairs)} axes, more than pmlrs.MAX_AXES = {_core.MAX_AXES}")
     out = {}
-    for n, r in zip(names, ranges):
+    for n, r in zip((f"x{k}" for k in range(len(pairs))), pairs):
         pair = real_array(r, f"ranges[{n}]")
         if pair.shape != (2,) or not np.all(np.isfinite(pair)) or not pair[0] < pair[1]:
             raise _core.ControlError(f"ranges[{n}] must be finite (lo, hi) with lo < hi, got {r!r}")
@@ -113,13 +120,15 @@ def _periodic(boundary: object, ranges: Mapping[str, tuple[float, float]]) -> di
 def _place(functions: Sequence[Function], ranges: Mapping[str, tuple[float, float]], periodic: Mapping[str, bool],
            budget: Mapping[str, int] | int, samples: NDArray[np.float64] | None, weights: NDArray[np.float64] | None,
            floor: float, coverage: float, norm: str = "mean") -> dict[str, NDArray[np.float64]]:
+    if not isinstance(budget, int):
+        _tables(functions, budget, "budget")
     if samples is not None and weights is None:
         samples = _inside(samples, ranges, periodic)
     if norm == "max" and samples is not None:
         support = _Support.of(functions, ranges, periodic, samples if weights is None else samples[weights > 0],
                               floor, coverage)
         counts = support.split(budget) if isinstance(budget, int) else budget
-        return _checked(support.grids(counts), ranges, counts)
+        return _checked(support.grids(_tables(functions, counts, "total")), ranges, counts)
     names = list(ranges)
     box = _box_samples(ranges)
     mass = _masses(functions, ranges, periodic, box, np.ones(len(box)) if weights is None else weights)
@@ -134,7 +143,20 @@ def _place(functions: Sequence[Function], ranges: Mapping[str, tuple[float, floa
     edges = {n: np.linspace(lo, hi, BINS + 1) for n, (lo, hi) in ranges.items()}
     counts = _split({n: float(np.sum(rho[n] * np.diff(edges[n]))) for n in names}, budget) if isinstance(
         budget, int) else budget
+    _tables(functions, counts, "total")
     return _checked({n: _vertices(edges[n], rho[n], counts[n]) for n in names}, ranges, counts)
+
+
+def _tables(functions: Sequence[Function], counts: Mapping[str, int], arg: str) -> Mapping[str, int]:
+    """``counts``, if every function's table on them has at most ``MAX_TABLE_ENTRIES`` vertex values
+    (checked before any grid is built)."""
+    for fn in functions:
+        size = math.prod(counts[a] for a in fn.axes)
+        if size > _core.MAX_TABLE_ENTRIES:
+            shape = " x ".join(str(counts[a]) for a in fn.axes) + " = " if len(fn.axes) > 1 else ""
+            raise _core.ControlError(f"{arg}: the table of {fn.name} on {list(fn.axes)} would have {shape}{size} "
+                                     f"vertex values, more than pmlrs.MAX_TABLE_ENTRIES = {_core.MAX_TABLE_ENTRIES}")
+    return counts
 
 
 def _checked(grids: dict[str, NDArray[np.float64]], ranges: Mapping[str, tuple[float, float]],
@@ -205,9 +227,9 @@ def place(
         :meth:`PmlModel.from_function`); or a plant (a built-in ``Tricycle`` / ``Quadrotor`` or a
         :class:`~pmlrs.SymbolicPlant`), whose primitive functions (its atoms) are placed for at once
         on its PML coordinates (their default grids' spans).
-    ranges : sequence of (lo, hi)
-        The span of each axis (function form).
-    budget : int, sequence of int or mapping
+    ranges : sequence of (lo, hi), or array of shape (N, 2)
+        The span of each axis (function form), at most ``pmlrs.MAX_AXES`` of them.
+    budget : int, sequence or array of int, or mapping
         Vertices per axis (at least 2), the same on every axis for an int; for a plant, a mapping
         ``{coordinate: count}`` may name each. ``total=`` instead gives the product of the counts,
         split across the axes in proportion to their ``∫ρ``.
@@ -244,9 +266,15 @@ def place(
     Raises
     ------
     ControlError
-        A budget below 2 per axis, an empty or non-finite range, a function that is not finite on
-        its range, a period that is not the range's span, an unknown norm, no occupancy sample
-        inside the ranges.
+        A budget below 2 per axis, or one whose table would exceed ``pmlrs.MAX_TABLE_ENTRIES``
+        vertex values; no ranges, more than ``pmlrs.MAX_AXES``, an empty or non-finite range, or
+        one too narrow in float64 for its magnitude or its vertices; a function that is not finite
+        on its range; a period that is not the range's span; an unknown norm; no occupancy sample
+        inside the ranges, a weights function that is 0 everywhere, a scenario whose exact run
+        stops at its start.
+    TypeError
+        A function whose values are not real numbers (complex, text); ``scenarios`` that is not
+        a sequence (a single name: pass a list).
     """
     floor, coverage = _tuning(floor, coverage, norm)
     if _is_plant(f):
@@ -260,9 +288,9 @@ def place(
         raise TypeError(f"f must be a callable f(points) or a plant, got {type(f).__name__}")
     if ranges is None:
         raise TypeError("place(f, ranges, budget): ranges is missing")
-    n = len(ranges) if isinstance(ranges, Sequence) else 0
-    names = [f"x{k}" for k in range(n)]
-    spans = _ranges(ranges, names)
+    spans = _ranges(ranges)
+    names = list(spans)
+    n = len(names)
     periodic = _periodic(boundary, spans)
     counts = _budgets(budget, total, names, "budget")
     samples = w = None
@@ -272,6 +300,9 @@ def place(
             w = real_array(weights(samples), "weights(points)")
             if w.shape != (len(samples),) or not np.all(np.isfinite(w)) or np.any(w < 0):
                 raise _core.ControlError(f"weights(points) must return ({len(samples)},) finite values >= 0")
+            if not np.any(w > 0):
+                raise _core.ControlError(f"weights(points) is 0 at all {len(samples)} points of the ranges: "
+                                         f"it must be > 0 where the model is used")
         else:
             samples = real_array(weights, "weights")
             if samples.ndim != 2 or samples.shape[1] != n or not len(samples) or not np.all(np.isfinite(samples)):
@@ -330,18 +361,34 @@ def _coordinates(plant: Any) -> tuple[dict[str, tuple[float, float]], dict[str, 
     return spans, periodic, compiled
 
 
-def _occupancy(compiled: _core.Plant, scenarios: Sequence[Any], names: Sequence[str]) -> NDArray[np.float64]:
+def _scenario_list(scenarios: object, kind: str = "scenario") -> list[Any]:
+    """``scenarios``, a sequence of scenario names or ``Scenario`` objects, as a list of at least one."""
+    if isinstance(scenarios, str):
+        raise TypeError(f"scenarios must be a sequence of scenario names or Scenario objects, got the string "
+                        f"{scenarios!r}; pass [{scenarios!r}] for one")
+    if not isinstance(scenarios, Sequence):
+        raise TypeError(f"scenarios must be a sequence of scenario names or Scenario objects, got "
+                        f"{type(scenarios).__name__}")
+    if not scenarios:
+        raise _core.ControlError(f"scenarios must name at least one {kind}")
+    return list(scenarios)
+
+
+def _occupancy(compiled: _core.Plant, scenarios: object, names: Sequence[str]) -> NDArray[np.float64]:
     """The PML coordinates along the exact controller's runs of ``scenarios``: ``(S, N)``."""
     from pmlrs.simulation import _scenario, simulate
 
     rows = []
-    for s in scenarios:
+    for i, s in enumerate(_scenario_list(scenarios)):
         sc = _scenario(s)
         difference = compiled.mismatch(sc.plant)
         if difference is not None:
             raise _core.ControlError(f"scenario {sc.name!r} is on the {sc.plant.name}, not the {compiled.name}: "
                                      f"{difference}")
         res = simulate(sc, "exact")
+        if not len(res.t):
+            raise _core.ControlError(f"scenarios[{i}] ({sc.name!r}): the exact controller's run stopped at its start "
+                                     f"with status {res.status!r} ({res.message}), so it has no occupancy")
         states = list(res.state_names)
         rows.append(res.state[:, [states.index(n) for n in names]])
     return np.concatenate(rows)

@@ -22,6 +22,7 @@ from pmlrs.grids.placement import (
     _inside,
     _is_plant,
     _occupancy,
+    _scenario_list,
     _tuning,
     plant_functions,
 )
@@ -53,9 +54,7 @@ class _Objective:
             raise _core.ControlError(f"max_evaluations must be a positive integer, got {max_evaluations!r}")
         if not (isinstance(min_gain, numbers.Real) and 0 <= min_gain < 1):
             raise _core.ControlError(f"min_gain must be in [0, 1), got {min_gain!r}")
-        if not scenarios:
-            raise _core.ControlError("scenarios must name at least one training scenario")
-        self.cases = [_scenario(s) for s in scenarios]
+        self.cases = [_scenario(s) for s in _scenario_list(scenarios, "training scenario")]
         self.variant, self.objective, self.min_gain = variant, objective, float(min_gain)
         self.left, self.evaluations, self.history = int(max_evaluations), 0, []
 
