@@ -267,11 +267,9 @@ def _normal_equations(
     blocks = _cell_blocks(index.reshape(-1), weights, cells.size)
     normal = sparse.csc_array((blocks.ravel(), (rows.ravel(), cols.ravel())), shape=(unknowns, unknowns))
     normal.eliminate_zeros()  # (blocks of samples on a cell face)
-    flat = columns.ravel()
-    rhs = np.stack(
-        [np.bincount(flat, weights=(weights * v[:, np.newaxis]).ravel(), minlength=unknowns) for v in samples.T],
-        axis=1,
-    )
+    rhs = np.empty((unknowns, samples.shape[1]))
+    for output, v in enumerate(samples.T):
+        rhs[:, output] = np.bincount(columns.ravel(), weights=(weights * v[:, np.newaxis]).ravel(), minlength=unknowns)
     return normal, rhs
 
 
