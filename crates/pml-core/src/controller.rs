@@ -163,7 +163,7 @@ pub enum SingularCause {
     /// `|det A| < DET_TOLERANCE`.
     Matrix,
     /// `|det A| < DET_TOLERANCE` for a matrix that is small, not near singular (`|det A|`
-    /// over its largest row norm to the n-th at least [`WELL_CONDITIONED`]): SPEC §5's
+    /// over its largest row norm to the n-th at least `WELL_CONDITIONED`, 1e-3): SPEC §5's
     /// absolute test met by a plant in large units.
     SmallMatrix,
     /// The drift b has a NaN or infinite entry.
@@ -333,7 +333,7 @@ fn refusal(a: &[f64], b: &[f64], v: &[f64], det: f64) -> Singularity {
 /// matrix that fails SPEC §5's absolute test is told apart as merely small: the ratio
 /// does not change when A is scaled, is 1 for a multiple of an orthogonal matrix and
 /// near 0 when A is near singular.
-pub const WELL_CONDITIONED: f64 = 1e-3;
+pub(crate) const WELL_CONDITIONED: f64 = 1e-3;
 
 /// `|det A| / max_i ‖A_i‖ⁿ` of the column-major `n × n` matrix `a` (0 when A is 0).
 fn row_independence(a: &[f64], n: usize) -> f64 {
