@@ -5,6 +5,7 @@ refuse bad input by name (SPEC §1.7)."""
 from __future__ import annotations
 
 import math
+import time
 import warnings
 
 import numpy as np
@@ -415,3 +416,24 @@ def test_the_readme_grid_design_runs_as_written():
     placed = namespace["res"].metrics["settled_error"]
     uniform = pmlrs.simulate("quadrotor-chaotic", "pml", grids=grids.uniform("quadrotor", 9)).metrics["settled_error"]
     assert placed < 0.5 * uniform
+
+
+def test_vertices_left_by_rounding_are_spent_in_steps_not_one_at_a_time():
+    """A function flat along two axes left ~4e8 vertices to spend one per pass (the call never
+    returned); the counts equal the one-vertex-at-a-time rule's."""
+    from pmlrs.grids import _density
+
+    start = time.perf_counter()
+    counts = _density._split({"a": 5.5e-9, "b": 5.5e-9, "c": 1.0}, 10**10)
+    assert time.perf_counter() - start < 1.0 and math.prod(counts.values()) <= 10**10
+    assert counts == {"a": 4, "b": 3, "c": 833333333}
+
+
+def test_values_near_the_float_maximum_place_as_their_shape_does():
+    """Second differences of values near f64::MAX overflowed, and the NaN became vertices."""
+    shape = pmlrs.grids.place(lambda p: np.sin(3 * p[:, 0]), [(0.0, 2.0)], 7)
+    for scale in (1e300, 1.7e308 / 2):
+        big = pmlrs.grids.place(lambda p, s=scale: s * np.sin(3 * p[:, 0]), [(0.0, 2.0)], 7)
+        np.testing.assert_allclose(big[0], shape[0], rtol=1e-12)
+    flat = pmlrs.grids.place(lambda p: np.full(len(p), 1.7e308), [(0.0, 1.0)], 5)
+    np.testing.assert_array_equal(flat[0], np.linspace(0.0, 1.0, 5))

@@ -58,6 +58,10 @@ def _curvature(fn: Function, points: NDArray[np.float64], steps: NDArray[np.floa
     if not np.all(np.isfinite(values)):
         bad = np.argwhere(~np.isfinite(values))[0]
         raise _core.ControlError(f"{fn.name} is not finite near {points[bad[1]].tolist()} (within one step of the range)")
+    # each output in units of a power of two near its largest value (exact, so results do not move):
+    # differences of values near the float maximum overflowed, and the NaN became vertices
+    _, exponent = np.frexp(np.max(np.abs(values), axis=(0, 1)))
+    values = np.ldexp(values, -exponent)
     spread = np.ptp(values[0], axis=0)
     scale = np.where(spread > 0, spread, 1.0)
     out = np.empty((k, n))
@@ -128,10 +132,19 @@ def _split(masses: Mapping[str, float], total: int, minimum: Mapping[str, int] |
         j = max((i for i in range(len(counts)) if counts[i] > least[i]), key=lambda i: counts[i] / math.exp(log_m[i]))
         counts[j] -= 1
     while True:  # spend what rounding left, on the axis that gains most
-        fits = [i for i in range(len(counts)) if math.prod(counts) // counts[i] * (counts[i] + 1) <= total]
+        product = math.prod(counts)
+        fits = [i for i in range(len(counts)) if product // counts[i] * (counts[i] + 1) <= total]
         if not fits:
             return dict(zip(names, counts))
-        counts[max(fits, key=lambda i: math.exp(log_m[i]) / counts[i])] += 1
+        gain = {i: math.exp(log_m[i]) / counts[i] for i in fits}
+        best = max(fits, key=gain.__getitem__)
+        room = total // (product // counts[best]) - counts[best]
+        # one vertex at a time would pick this axis again while m/(n + t) stays above every other
+        # axis's gain (which can only lose axes that fit): take those steps at once, one vertex
+        # short of the bound so that round-off cannot take one the single steps would not
+        rival = max((gain[i] for i in fits if i != best), default=0.0)
+        ahead = room if rival == 0.0 else int(math.exp(log_m[best]) / rival) - counts[best] - 1
+        counts[best] += max(1, min(room, ahead))
 
 
 def _masses(functions: Sequence[Function], ranges: Mapping[str, tuple[float, float]],
