@@ -244,7 +244,8 @@ impl PyPmlModel {
     ///     Mismatched shapes, no samples, non-finite points or values (NaN values with
     ///     ``nan_policy="raise"``), a negative or non-finite smoothing, an unknown
     ///     nan_policy, and a singular system: with ``smoothing=0``, fewer samples than
-    ///     vertex values or vertices no sample constrains.
+    ///     vertex values or vertices no sample constrains; a grid whose factorisation
+    ///     would be out of reach (docs/spec.md §1.6), naming its shape and the estimate.
     /// OutOfBoundsError
     ///     A point outside an ``"error"`` axis (the message names the sample and axis).
     ///
