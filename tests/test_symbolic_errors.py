@@ -313,14 +313,15 @@ def test_unreachable_output_of_a_chain_fails_after_n_minus_p_plus_1_derivatives(
 
 def test_exponentially_growing_lie_derivatives_stop_at_the_size_limit():
     """L_f^k of a chain of products grows ~2.4x per step: refused at MAX_EXPRESSION_NODES
-    (lowered here from 20000, which this plant reaches in about 25 s, to 2000), in a
-    capped, timed child."""
+    (lowered here from 20000, which this plant reaches in about 25 s, to 500, reached at
+    L_f^8 in under 1 s even beside a release build on 2 cores: 20 s is a wide margin, and
+    20000 nodes already take longer), in a capped, timed child."""
     result = run_capped(
         """
         import time
         import sympy as sp
         from pmlrs.symbolic import derive
-        derive.MAX_EXPRESSION_NODES = 2000
+        derive.MAX_EXPRESSION_NODES = 500
         zs = sp.symbols("z0:16")
         u1 = sp.Symbol("u1")
         dynamics = [zs[i + 1] * sp.cos(zs[i]) for i in range(15)] + [u1]
@@ -335,7 +336,7 @@ def test_exponentially_growing_lie_derivatives_stop_at_the_size_limit():
         headroom=2 << 30,
     )
     assert result.startswith("RESULT ExpressionTooLargeError "), result
-    assert re.search(r"L_f\^\d+ h of output 0 \(z0\) has more than 2000", result), result
+    assert re.search(r"L_f\^\d+ h of output 0 \(z0\) has more than 500 ", result), result
 
 
 def test_a_cancellation_sympy_keeps_is_zero_by_the_numeric_test():
