@@ -45,6 +45,20 @@ pub fn integer(name: &str, obj: &Bound<'_, PyAny>, min: usize) -> PyResult<usize
     }
 }
 
+/// A worker-thread count `name`: an integer (not a bool) from 1 to
+/// [`pml_core::MAX_THREADS`], the range named whatever side it misses.
+pub fn threads(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<usize> {
+    match integer(name, obj, 1) {
+        Ok(n) if n <= pml_core::MAX_THREADS => Ok(n),
+        Err(e) if e.is_instance_of::<PyTypeError>(obj.py()) => Err(e),
+        _ => Err(ControlError::new_err(format!(
+            "{name} must be an integer from 1 to {}, got {}",
+            pml_core::MAX_THREADS,
+            obj.repr().map(|r| r.to_string()).unwrap_or_default()
+        ))),
+    }
+}
+
 /// A real-number argument `name` (not a bool): Python and NumPy ints and floats.
 pub fn real(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<f64> {
     let refused = || {

@@ -129,7 +129,7 @@ pub fn simulate_batch<'py>(
         limits,
         integrator,
     )?;
-    let threads = threads.map(|t| args::count("threads", t)).transpose()?;
+    let threads = threads.map(|t| args::threads("threads", t)).transpose()?;
     let variant: ControllerVariant = variant.parse().map_err(control_error)?;
     let gains = gains.map(parse_gains).transpose()?;
     // The job list is reserved fallibly: all of it when `jobs` has a length, else as it grows.

@@ -15,12 +15,15 @@ RUN = dict(scenario="tricycle-ellipse", controller="exact", t_end=0.1)
 @pytest.mark.parametrize(
     ("threads", "error", "message"),
     [
-        (-1, pmlrs.ControlError, "threads must be at least 1, got -1"),
-        (0, pmlrs.ControlError, "threads must be at least 1, got 0"),
+        (-1, pmlrs.ControlError, "threads must be an integer from 1 to 1024, got -1"),
+        (0, pmlrs.ControlError, "threads must be an integer from 1 to 1024, got 0"),
+        (1025, pmlrs.ControlError, "threads must be an integer from 1 to 1024, got 1025"),
+        (np.int64(2000), pmlrs.ControlError, "threads must be an integer from 1 to 1024, got np.int64(2000)"),
+        (10**20, pmlrs.ControlError, "threads must be an integer from 1 to 1024, got 100000000000000000000"),
         (2.5, TypeError, "threads must be an integer, got 2.5"),
         (True, TypeError, "threads must be an integer, got True"),
         ("2", TypeError, "threads must be an integer, got '2'"),
-        (2**70, pmlrs.ControlError, "threads must be at most 18446744073709551615, got 1180591620717411303424"),
+        (2**70, pmlrs.ControlError, "threads must be an integer from 1 to 1024, got 1180591620717411303424"),
     ],
 )
 def test_bad_thread_counts_name_threads(threads, error, message):

@@ -172,7 +172,7 @@ def test_an_absurd_thread_count_is_refused_at_once(threads):
     out = run(f"""
         pmlrs.simulate_batch("tricycle-ellipse", "exact", t_end=0.1, threads={threads})
     """, timeout=30)
-    assert raised(out, "ControlError") == f"threads: cannot start {threads} worker threads (need 1 to 1024)"
+    assert raised(out, "ControlError") == f"threads must be an integer from 1 to 1024, got {threads}"
 
 
 def test_more_threads_than_runs_start_only_one_per_run():

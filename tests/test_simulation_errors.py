@@ -223,7 +223,7 @@ def test_batch_errors_name_the_run():
         pmlrs.simulate_batch("tricycle-ellipse", initial_states=states)
     with pytest.raises(pmlrs.ControlError, match=r"plants\[0\] \(the quadrotor\) does not fit the scenario's tricycle: its states are"):
         pmlrs.simulate_batch("tricycle-ellipse", plants=[pmlrs.Quadrotor()])
-    with pytest.raises(pmlrs.ControlError, match="threads must be at least 1, got 0"):
+    with pytest.raises(pmlrs.ControlError, match="threads must be an integer from 1 to 1024, got 0"):
         pmlrs.simulate_batch("tricycle-ellipse", threads=0)
 
 
