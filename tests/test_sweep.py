@@ -320,6 +320,25 @@ def test_cli_runs_a_spec_file_and_writes_netcdf(tmp_path):
     np.testing.assert_array_equal(ds["rms_error"].values, api["rms_error"].values)
 
 
+def test_cli_runs_the_plan_it_checked(tmp_path, monkeypatch, capsys):
+    """pmlrs sweep made its plan twice (check, then sweep): ~4 us per run, 2.5 s for 600000 runs."""
+    from pmlrs import cli
+
+    made = []
+
+    def plan(*args, _plan=pmlrs.sweeps.plan, **kwargs):
+        made.append(args)
+        return _plan(*args, **kwargs)
+
+    monkeypatch.setattr(pmlrs.sweeps, "plan", plan)
+    spec = tmp_path / "spec.toml"
+    spec.write_text('scenario = "tricycle-ellipse"\nseed = 2\ncount = 2\n[fixed]\nt_end = 0.2\n'
+                    '[samples]\n"dx0.x" = [-0.1, 0.1]\n')
+    assert cli.main(["sweep", str(spec), "--out", str(tmp_path / "out.nc"), "--quiet"]) == 0
+    assert "2 runs (ok 2)" in capsys.readouterr().out
+    assert len(made) == 1
+
+
 @pytest.mark.parametrize("text, match", [
     ('scenario = "tricycle-ellipse"\ngrids = {}\n', "unknown key 'grids'"),
     ('grid = {}\n', "needs a scenario"),

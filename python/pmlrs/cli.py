@@ -374,13 +374,14 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     for key in ("chunk_size", "errors"):
         if getattr(args, key) is not None:
             spec[key] = getattr(args, key)
-    spec.update(scheduler=args.scheduler, store=args.store, threads=args.threads)
-    try:  # what the sweep checks before any run, by the same code
-        plan = pmlrs.sweeps.check(**spec)
-        calls = sum(-(-n // spec.get("chunk_size", n)) for n in plan.group_sizes())
+    spec.update(scheduler=args.scheduler, store=args.store, threads=args.threads, progress=not args.quiet)
+    try:  # what the sweep checks before any run, by the same code; the sweep runs this plan
+        checked = pmlrs.sweeps._checked(**spec)
     except (pmlrs.ControlError, TypeError, ValueError) as exc:  # a SweepStoreError too
         raise _refusal(exc, flags=False) from None
+    plan = checked[0]
     if args.check:
+        calls = sum(-(-n // spec.get("chunk_size", n)) for n in plan.group_sizes())
         shape = " x ".join(f"{d} {n}" for d, n in zip(plan.dims, plan.shape)) or "one point"
         print(f"pmlrs sweep: {args.spec} is valid: {plan.size} runs ({shape}), {calls} call(s) of simulate_batch "
               "at most")
@@ -389,7 +390,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", pmlrs.sweeps.SweepWarning)
         try:
-            ds = pmlrs.sweep(**spec, progress=not args.quiet)
+            ds = pmlrs.sweeps._run(*checked)
         except pmlrs.sweeps.SweepError as exc:  # a chunk failed at run time (--errors raise): not a bad spec
             raise RuntimeError(str(exc)) from None
         except (pmlrs.ControlError, TypeError, pmlrs.sweeps.SweepStoreError) as exc:

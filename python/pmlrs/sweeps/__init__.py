@@ -147,13 +147,19 @@ def sweep(
         xarray (``pmlrs[xarray]``), dask.distributed (``pmlrs[dask]``) or zarr (``pmlrs[zarr]``) missing.
     """
     a = dict(locals())  # the arguments, as check() takes them
+    return _run(*_prepared(a), a)
+
+
+def _run(the_plan: Plan, manifest: dict[str, Any] | None, a: dict[str, Any]) -> Any:
+    """:func:`sweep` of the arguments ``a`` once :func:`_prepared` has checked them and made
+    ``the_plan`` (``pmlrs sweep`` runs the plan it checked, not another one)."""
     from pmlrs.sweeps.dataset import Collector, Traces
 
-    the_plan, manifest = _prepared(a)
-    seed, threads = a["seed"], a["threads"]
+    seed, threads, client, scheduler = a["seed"], a["threads"], a["client"], a["scheduler"]
+    store, traces, errors, progress = a["store"], a["traces"], a["errors"], a["progress"]
     own_client = None
     if scheduler is not None:
-        client = own_client = execute.connect(scheduler, connect_timeout)
+        client = own_client = execute.connect(scheduler, a["connect_timeout"])
     try:
         size = _chunk_size(the_plan, a["chunk_size"], manifest, client, threads, traces is not None)
         chunks = the_plan.chunks(size)
@@ -206,7 +212,7 @@ def sweep(
             warnings.warn(
                 f"{len(failed)} chunk(s) of the sweep failed ({sum(c.size for c, _ in failed)} runs, status 'error'); "
                 f"the first at {the_plan.point(int(failed[0][0].indices[0]))}: {failed[0][1]}",
-                SweepWarning, stacklevel=2,
+                SweepWarning, stacklevel=3,
             )
         return collector.dataset(_attrs(the_plan, size))
     finally:
@@ -222,13 +228,20 @@ def check(scenario: str | Scenario | Sequence[str], controller: str = "pml", **a
     ``scheduler`` and ``connect_timeout``, and a ``store``'s manifest; raises what :func:`sweep`
     raises for them. Runs nothing and connects to no scheduler (``pmlrs sweep --check``).
     """
+    return _checked(scenario, controller, **arguments)[0]
+
+
+def _checked(scenario: str | Scenario | Sequence[str], controller: str = "pml",
+             **arguments: Any) -> tuple[Plan, dict[str, Any] | None, dict[str, Any]]:
+    """:func:`check`'s plan with the store's manifest and the checked arguments: what
+    :func:`_run` takes to run that plan."""
     params = inspect.signature(sweep).parameters
     unknown = sorted(set(arguments) - set(params))
     if unknown:
         raise TypeError(f"sweep() got an unexpected keyword argument {unknown[0]!r}")
     a = {k: p.default for k, p in params.items() if p.kind is p.KEYWORD_ONLY}
     a.update(arguments, scenario=scenario, controller=controller)
-    return _prepared(a)[0]
+    return (*_prepared(a), a)
 
 
 def _prepared(a: dict[str, Any]) -> tuple[Plan, dict[str, Any] | None]:
