@@ -656,9 +656,9 @@ proptest! {
         let controller = AnyController::new(&plant, ControllerVariant::ALL[variant], None, None).unwrap();
         let built = SimOptions::new(0.05, 1.0)
             .and_then(|o| o.with_control(period, delay))
-            .and_then(|o| match &noise {
-                Some(sigma) => Ok(o.with_noise(sigma[..n].to_vec(), seed)),
-                None => Ok(o),
+            .map(|o| match &noise {
+                Some(sigma) => o.with_noise(sigma[..n].to_vec(), seed),
+                None => o,
             })
             .and_then(|o| match kind {
                 Some(k) => o.with_disturbance(disturbance(k, values[..n].to_vec(), a, b, seed)),

@@ -72,6 +72,16 @@ impl Tricycle {
         self.curvature_and_slope(w).1
     }
 
+    /// `(cos ψ, sech² w)` with `ψ = M tanh w`, from one `exp`: both are even in `w`, and
+    /// with `e = e^{−2|w|}`, `|tanh w| = (1 − e)/(1 + e)` and `sech² w = 4e/(1 + e)²`.
+    /// The physical inputs' factors (docs/conventions.md), to a few ulp of libm's.
+    #[inline]
+    fn steering_factors(&self, w: f64) -> (f64, f64) {
+        let e = (-2.0 * w.abs()).exp();
+        let (below, above) = (1.0 - e, 1.0 + e);
+        ((self.m * (below / above)).cos(), 4.0 * e / (above * above))
+    }
+
     /// `(K(w), K'(w))`, sharing `M tanh w` (bit for bit the values of
     /// [`curvature`](Self::curvature) and [`curvature_slope`](Self::curvature_slope)).
     #[inline]
@@ -136,25 +146,20 @@ impl Plant<6, 2> for Tricycle {
     /// Driving speed `v_s = u / cos ψ` and steering rate `u2 = ψ̇ = M sech²(w) μ2`.
     fn physical_inputs(&self, state: &Vector6<f64>, mu: &SVector<f64, 2>) -> Vector2<f64> {
         let (w, u) = (state[3], state[4]);
-        Vector2::new(
-            u / self.steering_angle(w).cos(),
-            self.m / w.cosh().powi(2) * mu[1],
-        )
+        let (cos, sech2) = self.steering_factors(w);
+        Vector2::new(u / cos, self.m * sech2 * mu[1])
     }
 
-    /// `v_s = u / cos ψ` and `u2 = M sech²(w) μ2` are linear in `u` and `μ2`: one `tanh`,
-    /// `cos` and `cosh` where two evaluations take two of each.
+    /// `v_s = u / cos ψ` and `u2 = M sech²(w) μ2` are linear in `u` and `μ2`: the
+    /// factors of [`physical_inputs`](Plant::physical_inputs) once, where two evaluations
+    /// take them twice.
     fn input_affine(
         &self,
         state: &Vector6<f64>,
         _mu: &Vector2<f64>,
     ) -> Option<(Vector2<f64>, Vector2<f64>)> {
-        let w = state[3];
-        let d = Vector2::new(
-            1.0 / self.steering_angle(w).cos(),
-            self.m / w.cosh().powi(2),
-        );
-        Some((Vector2::zeros(), d))
+        let (cos, sech2) = self.steering_factors(state[3]);
+        Some((Vector2::zeros(), Vector2::new(1.0 / cos, self.m * sech2)))
     }
 
     const PARAMETER_NAMES: &'static [&'static str] = &["L", "M"];

@@ -24,23 +24,29 @@ const REANCHOR: u32 = 64;
 /// for `ω ε < 1e-8`.
 const STEP_TOLERANCE: f64 = 1e-9;
 
+/// Cosines per state of band-limited noise (SPEC §6.4).
+const K: usize = NOISE_COMPONENTS;
+
 /// A disturbance ready to evaluate: band-limited noise has its frequencies
 /// and phases drawn once, when the run starts.
 pub(crate) struct Signal {
     kind: Disturbance,
-    /// Noise: its components.
+    /// Noise: the disturbed states' components.
     phasors: Phasors,
-    /// Noise: `σ_i √(2/K)`, so that a state's variance over time is `σ_i²`.
+    /// Noise: the states whose σ is not 0, in state order (the others stay bit for bit).
+    disturbed: Vec<usize>,
+    /// Noise: per disturbed state `σ √(2/K)`, so that its variance over time is `σ²`.
     scale: Vec<f64>,
-    /// Noise at the last time evaluated: RK4's stages 2 and 3 share a time, and a
-    /// step's stage 4 is the next step's stage 1 (to rounding, [`SAME_TIME`]).
+    /// Noise at the last time evaluated, per disturbed state: RK4's stages 2 and 3 share
+    /// a time, and a step's stage 4 is the next step's stage 1 (to rounding, [`SAME_TIME`]).
     cached_t: f64,
     cached: Vec<f64>,
 }
 
 impl Signal {
     pub(crate) fn new(kind: &Disturbance) -> Self {
-        let (mut omegas, mut phases, mut scale) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut omegas, mut phases) = (Vec::new(), Vec::new());
+        let (mut disturbed, mut scale) = (Vec::new(), Vec::new());
         if let Disturbance::Noise {
             sigma,
             bandwidth,
@@ -50,22 +56,29 @@ impl Signal {
             let mut rng = ChaCha8Rng::seed_from_u64(*seed);
             // (0, bandwidth] Hz: `1 - u` for u uniform in [0, 1)
             let unit = Uniform::new(0.0f64, 1.0).expect("a valid range");
-            for _ in sigma.iter() {
-                for _ in 0..NOISE_COMPONENTS {
-                    let frequency = bandwidth * (1.0 - unit.sample(&mut rng));
-                    let phase = TAU * unit.sample(&mut rng);
-                    omegas.push(TAU * frequency);
-                    phases.push(phase);
+            let norm = (2.0 / K as f64).sqrt();
+            // every state draws its components, so a state's noise does not depend on
+            // which other states are disturbed
+            for (state, &s) in sigma.iter().enumerate() {
+                let (mut w, mut p) = ([0.0; K], [0.0; K]);
+                for (w, p) in w.iter_mut().zip(&mut p) {
+                    *w = TAU * (bandwidth * (1.0 - unit.sample(&mut rng)));
+                    *p = TAU * unit.sample(&mut rng);
+                }
+                if s != 0.0 {
+                    omegas.push(w);
+                    phases.push(p);
+                    disturbed.push(state);
+                    scale.push(s * norm);
                 }
             }
-            let norm = (2.0 / NOISE_COMPONENTS as f64).sqrt();
-            scale = sigma.iter().map(|s| s * norm).collect();
         }
         Self {
             kind: kind.clone(),
             phasors: Phasors::new(omegas, phases),
             cached: vec![0.0; scale.len()],
             cached_t: f64::NAN,
+            disturbed,
             scale,
         }
     }
@@ -86,68 +99,59 @@ impl Signal {
                 phase,
             } => add(dx, amplitudes, (TAU * frequency * t + phase).sin()),
             Disturbance::Noise { .. } => {
+                // (NaN before the first time: not the same)
                 let same = (t - self.cached_t).abs() <= SAME_TIME * t.abs().max(1.0);
                 if !same {
-                    self.phasors.advance(t, &self.scale);
-                    for ((c, &s), re) in self
-                        .cached
-                        .iter_mut()
-                        .zip(&self.scale)
-                        .zip(self.phasors.re.chunks_exact(NOISE_COMPONENTS))
-                    {
-                        if s != 0.0 {
-                            *c = s * self.phasors.sum(re);
-                        }
+                    self.phasors.advance(t, &mut self.cached);
+                    for (c, &s) in self.cached.iter_mut().zip(&self.scale) {
+                        *c *= s;
                     }
                     self.cached_t = t;
                 }
-                for ((d, &c), &s) in dx.iter_mut().zip(&self.cached).zip(&self.scale) {
-                    if s != 0.0 {
-                        *d += c;
-                    }
+                for (&state, &c) in self.disturbed.iter().zip(&self.cached) {
+                    dx[state] += c;
                 }
             }
         }
     }
 }
 
-/// `dx += factor · values`, skipping the zero entries (undisturbed states stay bit for bit).
 /// Band-limited noise's components as phasors `e^{i(ω_k t + φ_k)}` at the time `at`
-/// (SPEC §6.4). RK4 asks for the noise every half step, so the next time is usually
-/// `at + step`: a rotation by the stored `e^{iω_k step}` then advances each component
-/// in six flops, where a fresh evaluation takes a cosine and a sine. Fresh evaluations
-/// happen at the first time, after [`REANCHOR`] rotations and whenever the step changes.
+/// (SPEC §6.4), `K` per disturbed state. RK4 asks for the noise every half step, so
+/// the next time is usually `at + step`: a rotation by the stored `e^{iω_k step}` then
+/// advances each component in a few flops, where a fresh evaluation takes a cosine and a
+/// sine. Fresh evaluations happen at the first time, after [`REANCHOR`] rotations and
+/// whenever the step changes.
 struct Phasors {
-    /// Per state, `NOISE_COMPONENTS` frequencies ω [rad/s] and phases, apart (so the
-    /// loops vectorise), and the largest ω.
-    omegas: Vec<f64>,
-    phases: Vec<f64>,
+    /// Frequencies ω [rad/s] and phases, and the largest ω.
+    omegas: Vec<[f64; K]>,
+    phases: Vec<[f64; K]>,
     max_omega: f64,
     /// `cos` and `sin` of `ω_k at + φ_k`.
-    re: Vec<f64>,
-    im: Vec<f64>,
+    re: Vec<[f64; K]>,
+    im: Vec<[f64; K]>,
     /// `cos` and `sin` of `ω_k step` (`step` NaN: none yet).
     step: f64,
-    rotate_re: Vec<f64>,
-    rotate_im: Vec<f64>,
+    rotate_re: Vec<[f64; K]>,
+    rotate_im: Vec<[f64; K]>,
     at: f64,
     rotations: u32,
-    /// Whether [`rotate`] runs four lanes wide (AVX2, unless `PMLRS_SIMD=0`).
+    /// Whether [`rotate_and_sum`] runs four lanes wide (AVX2, unless `PMLRS_SIMD=0`).
     wide: bool,
 }
 
 impl Phasors {
-    fn new(omegas: Vec<f64>, phases: Vec<f64>) -> Self {
-        let k = omegas.len();
+    fn new(omegas: Vec<[f64; K]>, phases: Vec<[f64; K]>) -> Self {
+        let states = omegas.len();
         Self {
-            max_omega: omegas.iter().fold(0.0, |m: f64, &w| m.max(w)),
+            max_omega: omegas.iter().flatten().fold(0.0, |m: f64, &w| m.max(w)),
             omegas,
             phases,
-            re: vec![0.0; k],
-            im: vec![0.0; k],
+            re: vec![[0.0; K]; states],
+            im: vec![[0.0; K]; states],
             step: f64::NAN,
-            rotate_re: vec![0.0; k],
-            rotate_im: vec![0.0; k],
+            rotate_re: vec![[0.0; K]; states],
+            rotate_im: vec![[0.0; K]; states],
             at: f64::NAN,
             rotations: 0,
             #[cfg(target_arch = "x86_64")]
@@ -157,41 +161,37 @@ impl Phasors {
         }
     }
 
-    /// `Σ_k re_k` of one state's components ([`lane_sum`], four lanes wide with AVX2).
-    fn sum(&self, re: &[f64]) -> f64 {
+    /// [`rotate_and_sum`] (four lanes wide with AVX2); without the first-order
+    /// correction when `late` is 0, as most of RK4's half steps are: the same bits, since the
+    /// cosine and sine of `ω_k step` are never 0, so `cos − sin·0` is `cos` exactly.
+    fn rotate(&mut self, late: f64, sums: &mut [f64]) {
+        let exact = late == 0.0;
         #[cfg(target_arch = "x86_64")]
         if self.wide {
             // SAFETY: `wide` is set only where the CPU has AVX2
-            return unsafe { lane_sum_avx2(re) };
+            unsafe {
+                if exact {
+                    rotate_and_sum_avx2::<false>(self, late, sums)
+                } else {
+                    rotate_and_sum_avx2::<true>(self, late, sums)
+                }
+            }
+            return;
         }
-        lane_sum(re)
+        if exact {
+            rotate_and_sum::<false>(self, late, sums)
+        } else {
+            rotate_and_sum::<true>(self, late, sums)
+        }
     }
 
-    /// The phasors at `t` (to [`STEP_TOLERANCE`]) of every state whose `scale` is not 0.
-    fn advance(&mut self, t: f64, scale: &[f64]) {
+    /// The phasors at `t` (to [`STEP_TOLERANCE`]), and into `sums` each state's `Σ_k cos`.
+    fn advance(&mut self, t: f64, sums: &mut [f64]) {
         let tolerance = STEP_TOLERANCE * self.step.abs();
         // how far t is from one step on (0 for exactly one step; NaN before a step is known)
         let late = t - (self.at + self.step);
         if self.rotations < REANCHOR && late.abs() <= tolerance {
-            for (state, &s) in scale.iter().enumerate() {
-                if s != 0.0 {
-                    let span = state * NOISE_COMPONENTS..(state + 1) * NOISE_COMPONENTS;
-                    let (re, im) = (&mut self.re[span.clone()], &mut self.im[span.clone()]);
-                    let by = Rotation {
-                        re: &self.rotate_re[span.clone()],
-                        im: &self.rotate_im[span.clone()],
-                        omegas: &self.omegas[span],
-                        late,
-                    };
-                    #[cfg(target_arch = "x86_64")]
-                    if self.wide {
-                        // SAFETY: `wide` is set only where the CPU has AVX2
-                        unsafe { rotate_avx2(re, im, &by) };
-                        continue;
-                    }
-                    rotate(re, im, &by);
-                }
-            }
+            self.rotate(late, sums);
             self.at = t;
             self.rotations += 1;
             return;
@@ -201,79 +201,118 @@ impl Phasors {
         let known = (step - self.step).abs() <= tolerance;
         if step > 0.0 && step.is_finite() && !known {
             self.step = step;
-            for (k, &w) in self.omegas.iter().enumerate() {
-                (self.rotate_im[k], self.rotate_re[k]) = (w * step).sin_cos();
+            for ((omegas, re), im) in self
+                .omegas
+                .iter()
+                .zip(&mut self.rotate_re)
+                .zip(&mut self.rotate_im)
+            {
+                for ((&w, re), im) in omegas.iter().zip(re).zip(im) {
+                    (*im, *re) = (w * step).sin_cos();
+                }
             }
         }
         let fast = t.abs() * self.max_omega + TAU <= COS_RANGE;
-        for (state, &s) in scale.iter().enumerate() {
-            if s == 0.0 {
-                continue;
-            }
-            for k in state * NOISE_COMPONENTS..(state + 1) * NOISE_COMPONENTS {
-                let x = self.omegas[k] * t + self.phases[k];
-                (self.re[k], self.im[k]) = if fast {
+        for (state, sum) in sums.iter_mut().enumerate() {
+            let (re, im) = (&mut self.re[state], &mut self.im[state]);
+            for ((re, im), (&w, &p)) in re
+                .iter_mut()
+                .zip(im.iter_mut())
+                .zip(self.omegas[state].iter().zip(&self.phases[state]))
+            {
+                let x = w * t + p;
+                (*re, *im) = if fast {
                     cos_sin(x)
                 } else {
                     let (sin, cos) = x.sin_cos();
                     (cos, sin)
                 };
             }
+            *sum = lane_sum(re);
         }
         self.at = t;
         self.rotations = 0;
     }
 }
 
-/// One state's rotation by the step, `e^{iω_k step}`, and the remainder `late` of the time.
-struct Rotation<'a> {
-    re: &'a [f64],
-    im: &'a [f64],
-    omegas: &'a [f64],
+/// [`rotate_and_sum`] with AVX2 intrinsics: each four-lane register is four components,
+/// so its running sum is the four lanes of [`lane_sum`]; the same IEEE products and sums
+/// (no fused multiply-add), so the same bits as the portable loop.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn rotate_and_sum_avx2<const LATE: bool>(
+    phasors: &mut Phasors,
     late: f64,
+    sums: &mut [f64],
+) {
+    use std::arch::x86_64::{
+        _mm256_add_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_set1_pd, _mm256_setzero_pd,
+        _mm256_storeu_pd, _mm256_sub_pd,
+    };
+    let p = phasors;
+    let late = _mm256_set1_pd(late);
+    let states = p.re.iter_mut().zip(p.im.iter_mut());
+    let rotations = p.rotate_re.iter().zip(&p.rotate_im).zip(&p.omegas);
+    for ((sum, (a, b)), ((c, d), w)) in sums.iter_mut().zip(states).zip(rotations) {
+        let mut lanes = _mm256_setzero_pd();
+        for j in (0..K).step_by(4) {
+            // SAFETY: j + 4 <= K, the length of every array
+            let e = _mm256_mul_pd(_mm256_loadu_pd(w.as_ptr().add(j)), late);
+            let (cj, dj) = (
+                _mm256_loadu_pd(c.as_ptr().add(j)),
+                _mm256_loadu_pd(d.as_ptr().add(j)),
+            );
+            let c = _mm256_sub_pd(cj, _mm256_mul_pd(dj, e));
+            let d = _mm256_add_pd(dj, _mm256_mul_pd(cj, e));
+            let (x, y) = (
+                _mm256_loadu_pd(a.as_ptr().add(j)),
+                _mm256_loadu_pd(b.as_ptr().add(j)),
+            );
+            let re = _mm256_sub_pd(_mm256_mul_pd(x, c), _mm256_mul_pd(y, d));
+            let im = _mm256_add_pd(_mm256_mul_pd(x, d), _mm256_mul_pd(y, c));
+            _mm256_storeu_pd(a.as_mut_ptr().add(j), re);
+            _mm256_storeu_pd(b.as_mut_ptr().add(j), im);
+            lanes = _mm256_add_pd(lanes, re);
+        }
+        let mut l = [0.0; 4];
+        _mm256_storeu_pd(l.as_mut_ptr(), lanes);
+        *sum = (l[0] + l[1]) + (l[2] + l[3]);
+    }
 }
 
-/// [`lane_sum`] compiled for AVX2: the four lanes in one register, the same sums.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn lane_sum_avx2(terms: &[f64]) -> f64 {
-    lane_sum(terms)
-}
-
-/// [`rotate`] compiled for AVX2: four lanes per instruction, the same IEEE products and
-/// sums, so the same results as the baseline build's two lanes.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn rotate_avx2(re: &mut [f64], im: &mut [f64], by: &Rotation<'_>) {
-    rotate(re, im, by)
-}
-
-/// `(re, im) *= e^{iω step} (1 + iω late)` as complex numbers, component by component
-/// (exactly the plain rotation when `late` is 0): a plain loop, which the compiler
-/// vectorises with contiguous loads (in groups of four it transposed them, 4× the work).
+/// Every phasor `*= e^{iω step} (1 + iω late)` as complex numbers (`LATE` false: the plain
+/// rotation, for `late` 0), and into `sums` each state's new real parts summed as
+/// [`lane_sum`] does: lane `l` holds every 4th component, in one pass.
 #[inline(always)]
-fn rotate(re: &mut [f64], im: &mut [f64], by: &Rotation<'_>) {
-    for ((((a, b), &c), &d), &w) in re
-        .iter_mut()
-        .zip(im.iter_mut())
-        .zip(by.re)
-        .zip(by.im)
-        .zip(by.omegas)
-    {
-        let e = w * by.late;
-        let (c, d) = (c - d * e, d + c * e);
-        let (x, y) = (*a, *b);
-        *a = x * c - y * d;
-        *b = x * d + y * c;
+fn rotate_and_sum<const LATE: bool>(phasors: &mut Phasors, late: f64, sums: &mut [f64]) {
+    let p = phasors;
+    let states = p.re.iter_mut().zip(p.im.iter_mut());
+    let rotations = p.rotate_re.iter().zip(&p.rotate_im).zip(&p.omegas);
+    for ((sum, (a, b)), ((c, d), w)) in sums.iter_mut().zip(states).zip(rotations) {
+        // a plain loop, which the compiler vectorises with contiguous loads (in groups
+        // of four it transposed them, 4× the work)
+        for ((((a, b), &c), &d), &w) in a.iter_mut().zip(b.iter_mut()).zip(c).zip(d).zip(w) {
+            let (c, d) = if LATE {
+                let e = w * late;
+                (c - d * e, d + c * e)
+            } else {
+                (c, d)
+            };
+            let (x, y) = (*a, *b);
+            *a = x * c - y * d;
+            *b = x * d + y * c;
+        }
+        *sum = lane_sum(a);
     }
 }
 
 /// `Σ_k terms_k` summed in four interleaved lanes (a fixed order, so the sum
 /// vectorises): `(l0 + l1) + (l2 + l3)`, lane `l` holding every 4th term.
 #[inline(always)]
-fn lane_sum(terms: &[f64]) -> f64 {
+fn lane_sum(terms: &[f64; K]) -> f64 {
     let mut lanes = [0.0; 4];
     for chunk in terms.chunks_exact(4) {
+        let chunk: &[f64; 4] = chunk.try_into().expect("chunks of four");
         for l in 0..4 {
             lanes[l] += chunk[l];
         }
@@ -344,6 +383,7 @@ fn cos_sin(x: f64) -> (f64, f64) {
     )
 }
 
+/// `dx += factor · values`, skipping the zero entries (undisturbed states stay bit for bit).
 #[inline]
 fn add(dx: &mut [f64], values: &[f64], factor: f64) {
     for (d, &v) in dx.iter_mut().zip(values) {
@@ -421,12 +461,11 @@ mod tests {
 
     /// The noise from libm's cosines, term by term (what the phasors must reproduce).
     fn direct(signal: &Signal, t: f64) -> f64 {
-        let k = NOISE_COMPONENTS;
         let p = &signal.phasors;
-        let sum: f64 = (k..2 * k)
-            .map(|i| (p.omegas[i] * t + p.phases[i]).cos())
+        let sum: f64 = (0..K)
+            .map(|i| (p.omegas[0][i] * t + p.phases[0][i]).cos())
             .sum();
-        signal.scale[1] * sum
+        signal.scale[0] * sum
     }
 
     #[test]
@@ -464,6 +503,28 @@ mod tests {
             wide.add(t, &mut a);
             narrow.add(t, &mut b);
             assert_eq!(a, b, "t = {t}");
+        }
+    }
+
+    #[test]
+    fn an_exact_step_skips_the_correction_bit_for_bit() {
+        for wide in [false, true] {
+            let (mut plain, mut corrected) = (noise(5), noise(5));
+            plain.phasors.wide &= wide;
+            corrected.phasors.wide &= wide;
+            let (mut a, mut b) = ([0.0; 2], [0.0; 2]);
+            plain.add(0.0, &mut a);
+            corrected.add(0.0, &mut b);
+            plain.add(0.005, &mut a);
+            corrected.add(0.005, &mut b);
+            for _ in 0..50 {
+                let (mut x, mut y) = ([0.0], [0.0]);
+                plain.phasors.rotate(0.0, &mut x);
+                rotate_and_sum::<true>(&mut corrected.phasors, 0.0, &mut y);
+                assert_eq!(x[0].to_bits(), y[0].to_bits());
+            }
+            assert_eq!(plain.phasors.re, corrected.phasors.re);
+            assert_eq!(plain.phasors.im, corrected.phasors.im);
         }
     }
 

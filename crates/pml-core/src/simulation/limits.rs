@@ -13,6 +13,10 @@ struct Bound {
     input: usize,
     lo: f64,
     hi: f64,
+    /// Where `p` counts as on or past a bound: `lo`, `hi`, moved in by
+    /// [`CHAIN_BOUND_SLACK`] for a chain.
+    lo_within: f64,
+    hi_within: f64,
     via: Via,
 }
 
@@ -21,22 +25,30 @@ struct Bound {
 pub(crate) const CHAIN_BOUND_SLACK: f64 = 1e-12;
 
 impl Bound {
+    fn new(input: usize, lo: f64, hi: f64, via: Via) -> Self {
+        let slack = |b: f64| match via {
+            Via::Chain(_) => CHAIN_BOUND_SLACK * b.abs().max(1.0),
+            Via::Input(_) => 0.0,
+        };
+        Self {
+            input,
+            lo,
+            hi,
+            lo_within: lo + slack(lo),
+            hi_within: hi - slack(hi),
+            via,
+        }
+    }
+
     /// `None` when `p = c + d·a` is within the bounds (a chain: not on one either);
     /// else the sign of `a` that points further out, and the `a` that puts `p`
     /// on that bound (`None` when `p` does not depend on `a`).
+    #[inline]
     fn clip(&self, c: f64, d: f64, a: f64) -> Option<(f64, Option<f64>)> {
-        let chain = matches!(self.via, Via::Chain(_));
-        let slack = |b: f64| {
-            if chain {
-                CHAIN_BOUND_SLACK * b.abs().max(1.0)
-            } else {
-                0.0
-            }
-        };
         let raw = c + d * a;
-        let (target, side) = if raw > self.hi - slack(self.hi) {
+        let (target, side) = if raw > self.hi_within {
             (self.hi, 1.0)
-        } else if raw < self.lo + slack(self.lo) {
+        } else if raw < self.lo_within {
             (self.lo, -1.0)
         } else {
             return None;
@@ -50,6 +62,8 @@ impl Bound {
 struct Probe {
     state: Vec<f64>,
     mu: Vec<f64>,
+    /// μ = 0, for a projection.
+    zeros: Vec<f64>,
     /// Per physical input: its value, or its `c` when the plant gives `c`, `d` itself.
     values: Vec<f64>,
     /// Per physical input: its `d` when the plant gives it.
@@ -71,18 +85,15 @@ impl Probe {
         state: &[f64],
         mu: Option<&[f64]>,
     ) {
-        self.state.copy_from_slice(state);
-        match mu {
-            Some(mu) => self.mu.copy_from_slice(mu),
-            None => self.mu.fill(0.0),
-        }
-        if parts.input_affine(&self.state, &self.mu, &mut self.values, &mut self.slopes) {
-            for (k, bound) in bounds.iter().enumerate() {
-                self.c[k] = self.values[bound.input];
-                self.d[k] = self.slopes[bound.input];
+        let mu = mu.unwrap_or(&self.zeros);
+        if parts.input_affine(state, mu, &mut self.values, &mut self.slopes) {
+            for ((c, d), bound) in self.c.iter_mut().zip(&mut self.d).zip(bounds) {
+                (*c, *d) = (self.values[bound.input], self.slopes[bound.input]);
             }
             return;
         }
+        self.state.copy_from_slice(state);
+        self.mu.copy_from_slice(mu);
         for (a, out) in [(0.0, &mut self.c), (1.0, &mut self.d)] {
             for bound in bounds {
                 match &bound.via {
@@ -166,12 +177,7 @@ impl Limiter {
                         )))
                     }
                 };
-                Ok(Bound {
-                    input,
-                    lo: limit.lo,
-                    hi: limit.hi,
-                    via,
-                })
+                Ok(Bound::new(input, limit.lo, limit.hi, via))
             })
             .collect::<Result<Vec<_>, _>>()?;
         let (n, p) = (description.n_states(), description.n_inputs());
@@ -185,6 +191,7 @@ impl Limiter {
             probe: Probe {
                 state: vec![0.0; n],
                 mu: vec![0.0; p],
+                zeros: vec![0.0; p],
                 values: vec![0.0; p],
                 slopes: vec![0.0; p],
                 c: vec![0.0; count],
@@ -207,15 +214,18 @@ impl Limiter {
         if !std::mem::take(&mut self.fresh) {
             self.probe.read_off(parts, &self.bounds, state, Some(mu));
         }
-        for (k, bound) in self.bounds.iter().enumerate() {
-            let (c, d) = (self.probe.c[k], self.probe.d[k]);
+        let mut any = false;
+        let read = self.probe.c.iter().zip(&self.probe.d);
+        let last = self.active.iter_mut().zip(self.direction.iter_mut());
+        for ((bound, (&c, &d)), (active, direction)) in self.bounds.iter().zip(read).zip(last) {
             let value = match bound.via {
                 Via::Input(j) => &mut self.mu[j],
                 Via::Chain(ref chain) => &mut self.state[chain[0]],
             };
             let clip = bound.clip(c, d, *value);
-            self.active[k] = clip.is_some();
-            self.direction[k] = match clip {
+            *active = clip.is_some();
+            any |= *active;
+            *direction = match clip {
                 Some((outward, Some(clipped))) => {
                     *value = clipped;
                     outward
@@ -223,7 +233,7 @@ impl Limiter {
                 _ => 0.0,
             };
         }
-        self.active.contains(&true)
+        any
     }
 
     /// Keeps the compensator within the limits at a sample (SPEC §6.6): a chain
