@@ -101,3 +101,32 @@ def test_parameters_that_overflow_the_pml_tables_are_named():
     symbolic = pmlrs.Scenario(pmlrs.plants.tricycle(), sc.reference, sc.initial_state, sc.dt, 0.1)
     with pytest.raises(pmlrs.ControlError, match=message):
         pmlrs.simulate(symbolic, "pml", controller_parameters={"L": 5e-324})
+
+
+@pytest.mark.parametrize(
+    "scenario, overrides, message",
+    [
+        ("pvtol-circle", {"m": 0.0}, "controller_parameters: m must be finite and positive, got 0.0"),
+        ("pvtol-circle", {"J": -1.0}, "controller_parameters: J must be finite and positive, got -1.0"),
+        ("tricycle-ellipse", {"L": 0.0}, "controller_parameters: L must be finite and positive, got 0.0"),
+    ],
+)
+def test_symbolic_parameters_declared_positive_are_refused_before_any_table(scenario, overrides, message):
+    # a believed PVTOL mass of 0 was blamed on grids['theta'] (T/m infinite there), J = -1
+    # ran: the plants' symbols are declared positive, so the core refuses what pvtol() refuses
+    named = pmlrs.Scenario.named(scenario)
+    plant = named.plant if scenario == "pvtol-circle" else plants.tricycle()
+    sc = pmlrs.Scenario(plant, named.reference, named.initial_state, named.dt, 0.1)
+    for variant in ("pml", "exact"):
+        with pytest.raises(pmlrs.ControlError) as info:
+            pmlrs.simulate(sc, variant, controller_parameters=overrides)
+        assert str(info.value) == message
+    with pytest.raises(pmlrs.ControlError) as info:
+        pmlrs.simulate_batch(sc, "pml", controller_parameters=overrides)
+    assert str(info.value) == message
+    with pytest.raises(pmlrs.ControlError) as info:
+        pmlrs.Scenario(plant, named.reference, named.initial_state, named.dt, 0.1, controller_parameters=overrides)
+    assert str(info.value) == message
+    with pytest.raises(pmlrs.ControlError) as info:
+        plant.with_parameters(**overrides)
+    assert str(info.value) == message.replace("controller_parameters", "parameters")

@@ -87,6 +87,14 @@ def test_non_finite_parameter(value):
         unicycle(parameters={k: value})
 
 
+@pytest.mark.parametrize("value", [0.0, -2.0])
+def test_parameter_declared_positive_needs_a_positive_value(value):
+    positive = sp.Symbol("k", positive=True)
+    with pytest.raises(ParameterError, match=rf"parameter k is declared positive, so it must be > 0, got {value}"):
+        unicycle(dynamics=[v * sp.cos(th), v * sp.sin(th), positive * om], parameters={positive: value})
+    assert unicycle(parameters={k: -2.0}).parameters == {"k": -2.0}  # a plain symbol takes either sign
+
+
 @pytest.mark.parametrize("value", ["1.0", True, 1 + 2j, None, sp.Symbol("z")])
 def test_parameter_that_is_not_a_real_number(value):
     with pytest.raises(SymbolicPlantTypeError, match="parameter k must be a real number"):

@@ -37,8 +37,8 @@ def test_program_format(tricycle):
     program = tricycle.program()
     assert list(program) == [
         "format", "version", "name", "state_names", "input_names", "output_names", "physical_input_names",
-        "actuation", "parameter_names", "parameters", "relative_degrees", "position_outputs", "downward_outputs",
-        "metric_outputs", "coordinates", "atoms", "tapes",
+        "actuation", "parameter_names", "parameters", "positive_parameters", "relative_degrees", "position_outputs",
+        "downward_outputs", "metric_outputs", "coordinates", "atoms", "tapes",
     ]
     assert program["downward_outputs"] == []
     # the key is optional: a program without it (as before) has no downward outputs
@@ -239,6 +239,9 @@ MUTATIONS = {
     "parameter count": (_append(("parameters",), 1.0), "parameters"),
     "parameter nan": (_set(("parameters", 0), float("nan")), r"parameters\[0\]"),
     "parameter string": (_set(("parameters", 0), "1.0"), r"parameters\[0\]"),
+    "positive parameter 0": (_set(("parameters", 0), 0.0), r"parameters\[0\]: declared positive, got 0.0"),
+    "positive index": (_set(("positive_parameters",), [2]), r"positive_parameters\[0\]: index 2"),
+    "positive repeated": (_set(("positive_parameters",), [0, 0]), "positive_parameters: repeats a parameter"),
     "degree sum": (_set(("relative_degrees", 0), 2), "relative_degrees"),
     "degree bool": (_set(("relative_degrees", 0), True), r"relative_degrees\[0\]"),
     "position unsorted": (_set(("position_outputs",), [1, 0]), "position_outputs"),

@@ -181,7 +181,8 @@ def _atom_table(plant):
 
 def test_tricycle_atoms(tricycle):
     """SPEC §8.3: cos θ, sin θ and K(w) = tan(M tanh w)/L, with SPEC §3's derivatives."""
-    th, w, L, M = sp.symbols("theta w L M")
+    th, w = sp.symbols("theta w")
+    L, M = sp.symbols("L M", positive=True)  # as plants.tricycle() declares them
     assert _atom_table(tricycle) == [
         ("a0", sp.cos(th), ("theta",), ((), ("theta",), ("theta", "theta"))),
         ("a1", sp.sin(th), ("theta",), ((), ("theta",), ("theta", "theta"))),
@@ -206,7 +207,8 @@ def test_quadrotor_atoms(quadrotor):
     makes ``-s = -sin φ`` the atom (an exact sign flip of s in every variant),
     just as ``G3 = -cos θ cos φ / m`` keeps its sign.
     """
-    psi, th, ph, m = sp.symbols("psi theta phi m")
+    psi, th, ph = sp.symbols("psi theta phi")
+    m = sp.Symbol("m", positive=True)  # as plants.quadrotor() declares it
     G1 = -(sp.cos(ph) * sp.cos(psi) * sp.sin(th) + sp.sin(ph) * sp.sin(psi)) / m
     G2 = -(sp.cos(ph) * sp.sin(th) * sp.sin(psi) - sp.sin(ph) * sp.cos(psi)) / m
     G3 = -(sp.cos(th) * sp.cos(ph)) / m

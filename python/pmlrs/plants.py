@@ -59,7 +59,7 @@ def tricycle(L: float = 1.0, M: float = np.pi / 3, grids: Mapping[str, Grid | Ar
     """
     _core.Tricycle(L, M)  # the built-in's parameter checks
     x, y, th, w, u, mu2 = sp.symbols("x y theta w u mu2")
-    L_, M_ = sp.symbols("L M")
+    L_, M_ = sp.symbols("L M", positive=True)
     K = sp.tan(M_ * sp.tanh(w)) / L_
     return SymbolicPlant(
         states=[x, y, th, w],
@@ -109,7 +109,7 @@ def quadrotor(
     x, y, z, psi, th, ph = sp.symbols("x y z psi theta phi")
     v1, v2, v3, p, q, r = sp.symbols("v1 v2 v3 p q r")
     u1, u2, u3, u4 = sp.symbols("u1 u2 u3 u4")
-    m_, Ix_, Iy_, Iz_, d_, g_ = sp.symbols("m Ix Iy Iz d g")
+    m_, Ix_, Iy_, Iz_, d_, g_ = sp.symbols("m Ix Iy Iz d g", positive=True)
     sin, cos, tan = sp.sin, sp.cos, sp.tan
     # α̇ = W(θ, φ) ω
     W = sp.Matrix([
@@ -228,7 +228,7 @@ def pvtol(
         if not (isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value) and value > 0):
             raise ValueError(f"{label} must be a finite positive number, got {value!r}")
     x, z, th, vx, vz, om, T, tau = sp.symbols("x z theta vx vz omega T tau")
-    m_, J_, g_ = sp.symbols("m J g")
+    m_, J_, g_ = sp.symbols("m J g", positive=True)
     default = {"theta": Grid(PVTOL_TILT, "extrapolate")}
     return SymbolicPlant(
         states=[x, z, th, vx, vz, om],

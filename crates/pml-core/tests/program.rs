@@ -194,6 +194,50 @@ fn malformed_programs_are_errors_naming_the_part() {
         .starts_with("program: not valid JSON"));
 }
 
+/// A parameter listed in `positive_parameters` must be positive in the program and in
+/// every plant made from it with other values (a controller's belief, SPEC §6.2).
+#[test]
+fn positive_parameters_refuse_values_that_are_not_positive() {
+    let mut program = pendulum();
+    program["positive_parameters"] = json!([0]);
+    let plant = ProgramPlant::from_json(&program.to_string()).unwrap();
+    assert!(plant.with_parameters(&[2.0]).is_ok());
+    for value in [0.0, -1.0] {
+        let err = plant.with_parameters(&[value]).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            format!("g_over_l must be finite and positive, got {value:?}")
+        );
+    }
+    assert!(ProgramPlant::from_json(&pendulum().to_string())
+        .unwrap()
+        .with_parameters(&[0.0])
+        .is_ok());
+    for (positive, parameters, message) in [
+        (
+            json!([1]),
+            json!([9.81]),
+            "program: positive_parameters: 1 is repeated or not a parameter",
+        ),
+        (
+            json!([0, 0]),
+            json!([9.81]),
+            "program: positive_parameters: 0 is repeated or not a parameter",
+        ),
+        (
+            json!([0]),
+            json!([0.0]),
+            "program: parameters[0] (g_over_l) must be positive, got 0.0",
+        ),
+    ] {
+        let mut program = pendulum();
+        program["positive_parameters"] = positive;
+        program["parameters"] = parameters;
+        let err = ProgramPlant::from_json(&program.to_string()).unwrap_err();
+        assert_eq!(err.to_string(), message);
+    }
+}
+
 /// Every leaf of `value` with its JSON pointer.
 fn leaves(value: &Value, path: String, out: &mut Vec<String>) {
     match value {

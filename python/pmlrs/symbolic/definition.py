@@ -219,7 +219,7 @@ def validate(
     states = _symbols(states, "states")
     inputs = _symbols(inputs, "inputs")
 
-    # parameters: every other free symbol, with a finite value
+    # parameters: every other free symbol, with a finite value (positive if its symbol is)
     if parameters is None:
         parameters = {}
     if not isinstance(parameters, Mapping):
@@ -228,7 +228,10 @@ def validate(
     for key, value in parameters.items():
         if not isinstance(key, sp.Symbol):
             raise SymbolicPlantTypeError(f"parameters: every key must be a SymPy Symbol, got {_short(key)}")
-        params.append((key, _real(value, f"parameter {key}")))
+        number = _real(value, f"parameter {key}")
+        if key.is_positive and not number > 0:
+            raise ParameterError(f"parameter {key} is declared positive, so it must be > 0, got {number!r}")
+        params.append((key, number))
 
     # distinct symbols (by name: names identify states, inputs and parameters in the program)
     owner: dict[str, str] = {}

@@ -53,7 +53,9 @@ class SymbolicPlant:
         input order.
     parameters : mapping of Symbol to float, optional
         The value of every other free symbol (finite). Parameters stay
-        parameters in the compiled program.
+        parameters in the compiled program. A symbol declared positive
+        (``sp.Symbol("m", positive=True)``) needs a value > 0, here and in
+        :meth:`with_parameters` or ``controller_parameters``.
     pml : mapping of Symbol to Grid or array_like, optional
         The PML coordinates: physical states with their grid (plain vertices
         extrapolate).

@@ -5,6 +5,7 @@ A program is plain JSON data::
     {"format": "pmlrs-program", "version": 2,
      "name": str, "state_names": [...], "input_names": [...], "output_names": [...],
      "physical_input_names": [...], "parameter_names": [...], "parameters": [float...],
+     "positive_parameters": [int...] (optional),
      "actuation": [["input", j] | ["chain", [state...]] | null, ...],
      "relative_degrees": [int...], "position_outputs": [int...], "downward_outputs": [int...] (optional),
      "metric_outputs": [[output_index, name], ...],
@@ -36,7 +37,9 @@ A program is plain JSON data::
   vertices, ``pml-cellwise`` the cell-wise partials of the atom's value model
   (0 when a local axis repeats).
 - Parameters are loads (``["p", i]``) in every tape; PML tables are sampled
-  with the program's ``parameters``.
+  with the program's ``parameters``. ``positive_parameters`` index those whose
+  symbol is declared positive: the core refuses a value <= 0 for them, also in
+  ``with_parameters`` (a controller's belief).
 
 :func:`check_program` validates a program as hostile input.
 """
@@ -161,6 +164,7 @@ def build_program(definition: Definition, derivation: Derivation) -> dict[str, A
         "actuation": actuation(definition),
         "parameter_names": [s.name for s in system.parameters],
         "parameters": [float(v) for v in system.parameter_values],
+        "positive_parameters": [k for k, (symbol, _) in enumerate(definition.parameters) if symbol.is_positive],
         "relative_degrees": list(derivation.relative_degrees),
         "position_outputs": list(definition.position_outputs),
         "downward_outputs": list(definition.downward_outputs),
@@ -217,7 +221,7 @@ _KEYS = (
     "coordinates", "atoms", "tapes",
 )
 #: Keys a program may leave out (older programs have none of them).
-_OPTIONAL_KEYS = ("downward_outputs",)
+_OPTIONAL_KEYS = ("downward_outputs", "positive_parameters")
 
 
 def _fail(path: str, message: str) -> ProgramError:
@@ -351,6 +355,13 @@ def check_program(program: object) -> None:
     for k, v in enumerate(values):
         if not _is_float(v):
             raise _fail(f"parameters[{k}]", f"expected a finite number, got {v!r}")
+    positive = _list(program.get("positive_parameters", []), "positive_parameters")
+    for k, i in enumerate(positive):
+        _index(i, n_params, f"positive_parameters[{k}]")
+        if values[i] <= 0:
+            raise _fail(f"parameters[{i}]", f"declared positive, got {values[i]!r}")
+    if len(set(positive)) != len(positive):
+        raise _fail("positive_parameters", f"repeats a parameter: {positive!r}")
 
     degrees = _list(program["relative_degrees"], "relative_degrees", p)
     for j, r in enumerate(degrees):

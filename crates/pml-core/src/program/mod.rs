@@ -24,7 +24,7 @@ pub use tape::MAX_TAPE_OPS;
 use self::controller::ProgramController;
 use self::table::{AtomTable, ChannelOrder};
 use self::tape::{Loads, Tape};
-use crate::control_error::check_vector;
+use crate::control_error::{check_vector, positive, python_float};
 use crate::{
     Actuation, AnyPlant, Axis, Boundary, ControlError, ControllerVariant, DynController, DynPlant,
     Gains, Grids, MetricOutput, PlantDescription, PmlCoordinate,
@@ -70,6 +70,9 @@ impl Backend {
 pub(crate) struct Compiled {
     pub(crate) description: PlantDescription,
     pub(crate) parameters: Vec<f64>,
+    /// The parameters (indices) that must be positive: a value of any other sign
+    /// is refused as the plant's constructor refuses it (SPEC §8.4).
+    pub(crate) positive: Vec<usize>,
     pub(crate) rhs: Tape,
     pub(crate) output: Tape,
     pub(crate) physical_inputs: Tape,
@@ -203,6 +206,9 @@ impl ProgramPlant {
     pub fn with_parameters(&self, values: &[f64]) -> Result<Self, ControlError> {
         let names = &self.compiled.description.parameter_names;
         check_vector("parameters", values, names)?;
+        for &i in &self.compiled.positive {
+            positive(&names[i], values[i])?;
+        }
         let mut object = document(&self.source, "pmlrs-program", PROGRAM_VERSION)?;
         object.insert("parameters".into(), serde_json::json!(values));
         let mut compiled = Compiled::clone(&self.compiled);
@@ -431,6 +437,26 @@ fn compile(object: &Map<String, Value>) -> Result<Compiled, ControlError> {
             parameters.len()
         )));
     }
+    // optional: a program without it has no parameter that must be positive
+    let positive = match object.get("positive_parameters") {
+        Some(_) => counts(object, "positive_parameters")?,
+        None => Vec::new(),
+    };
+    let mut seen = HashSet::new();
+    for &i in &positive {
+        if i >= parameters.len() || !seen.insert(i) {
+            return Err(bad(format!(
+                "positive_parameters: {i} is repeated or not a parameter"
+            )));
+        }
+        if parameters[i] <= 0.0 {
+            return Err(bad(format!(
+                "parameters[{i}] ({}) must be positive, got {}",
+                parameter_names[i],
+                python_float(parameters[i])
+            )));
+        }
+    }
     let relative_degrees = counts(object, "relative_degrees")?;
     if relative_degrees.len() != p || relative_degrees.contains(&0) {
         return Err(bad(format!(
@@ -512,6 +538,7 @@ fn compile(object: &Map<String, Value>) -> Result<Compiled, ControlError> {
     Ok(Compiled {
         description,
         parameters,
+        positive,
         rhs,
         output,
         physical_inputs,
