@@ -203,13 +203,20 @@ def reproduce(
         study_jobs = (_study_jobs(study_scenarios or STUDY_SCENARIOS, study_vertices, t_end, simulator)
                       if study else [])
         names_sorted = sorted(names, key=lambda n: (not plant_of(n).three_d, names.index(n)))
-        tasks: list[tuple[Callable[[Any], Any], Any]] = [(_study_task, j) for j in study_jobs]
+        # the grid-design study and the animations are the longest tasks: first, so that the
+        # shorter ones fill the other workers meanwhile
+        tasks: list[tuple[Callable[[Any], Any], Any]] = []
+        if design:
+            tasks.append((_design_task, _DesignJob(str(out), formats, t_end)))
+        tasks += [(_animation_task, _AnimationJob(str(out), n, t_end)) for n in (_animated(names) if animations else [])]
+        tasks += [(_study_task, j) for j in study_jobs]
         tasks += [(_scenario_task, _ScenarioJob(n, str(out), t_end, formats, save_results, simulator))
                   for n in names_sorted]
         rows: list[dict[str, Any]] = []
         study_rows: list[dict[str, Any]] = []
         figures: list[Figure] = []
         files: list[Path] = []
+        design_files: list[Path] = []
         studies_left = [len(study_jobs)]
 
         def collect(arg: Any, value: Any) -> list[tuple[Callable[[Any], Any], Any]]:
@@ -217,6 +224,10 @@ def reproduce(
                 r, f = value
                 rows.extend(r)
                 figures.extend(f)
+            elif isinstance(arg, _DesignJob):
+                design_files.extend(value)
+            elif isinstance(arg, _AnimationJob):
+                pass
             elif isinstance(arg, _StudyJob):
                 study_rows.extend(value)
                 studies_left[0] -= 1
@@ -252,10 +263,7 @@ def reproduce(
                 "threshold. Summary in robustness.md.",
                 "robustness", 0.0, formats))
         if design:
-            from pmlrs.paper.design import design_study
-
-            written = design_study(out, formats=formats, t_end=t_end)["files"]
-            files += [f for f in written if f.parent.name != "figures"]
+            files += [f for f in design_files if f.parent.name != "figures"]
             figures.append(Figure(
                 "figures/grid-design",
                 "Error after the transient of the pml controller on grids of equal budgets: uniform, "
@@ -266,7 +274,6 @@ def reproduce(
         if animations:
             for scenario in _animated(names):
                 stem = f"figures/{scenario}-animation"
-                pmlrs.simulate(scenario, "pml", t_end=t_end).animate(out / f"{stem}.gif", frames=ANIMATION_FRAMES)
                 figures.append(Figure(stem, f"{scenario}: the pml run's vehicle following its reference "
                                       "(dotted), the trail solid.", "animation", 0.0, ("gif",)))
         files.append(write_results(out, version))
@@ -283,6 +290,39 @@ def reproduce(
 
 #: Frames of each animation in ``pmlrs paper`` (at 20 per second).
 ANIMATION_FRAMES = 80
+
+
+@dataclasses.dataclass(frozen=True)
+class _DesignJob:
+    """The grid-design study of :func:`reproduce`, as one task."""
+
+    out: str
+    formats: tuple[str, ...]
+    t_end: float | None
+
+
+def _design_task(job: _DesignJob) -> list[Path]:
+    """:func:`pmlrs.paper.design.design_study` into ``job.out``; the files it wrote."""
+    from pmlrs.paper.design import design_study
+
+    return list(design_study(job.out, formats=job.formats, t_end=job.t_end)["files"])
+
+
+@dataclasses.dataclass(frozen=True)
+class _AnimationJob:
+    """One animation of :func:`reproduce`: the pml run of ``scenario``."""
+
+    out: str
+    scenario: str
+    t_end: float | None
+
+
+def _animation_task(job: _AnimationJob) -> None:
+    """``figures/<scenario>-animation.gif`` of the pml run (:meth:`pmlrs.SimResult.animate`)."""
+    import pmlrs
+
+    path = Path(job.out) / "figures" / f"{job.scenario}-animation.gif"
+    pmlrs.simulate(job.scenario, "pml", t_end=job.t_end).animate(path, frames=ANIMATION_FRAMES)
 
 
 def _animated(names: Sequence[str]) -> list[str]:
