@@ -471,7 +471,18 @@ fn exact_t(x: f64, a: f64, b: f64) -> f64 {
 /// `lower + ((x - lower) mod period)`, in `[lower, lower + period)` as SPEC §1.2 has it.
 #[inline]
 fn wrap(x: f64, lower: f64, period: f64) -> f64 {
-    let wrapped = lower + (x - lower).rem_euclid(period);
+    let y = x - lower;
+    // within one period of the range (a heading that has gone once around), the remainder
+    // by a subtraction or an addition: `rem_euclid`'s bits (`y − period` is exact there,
+    // Sterbenz, and `rem_euclid` itself adds `period` to a negative `y`), without its `fmod`
+    let remainder = if y >= period && y < 2.0 * period {
+        y - period
+    } else if y < 0.0 && y > -period {
+        y + period
+    } else {
+        y.rem_euclid(period)
+    };
+    let wrapped = lower + remainder;
     // `rem_euclid` can round up to `period` itself; that point is `lower` again.
     // (A comparison, not `f64::min`, so that NaN stays NaN.)
     if wrapped >= lower + period {
@@ -484,6 +495,42 @@ fn wrap(x: f64, lower: f64, period: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn wrap_is_the_euclidean_remainder_bit_for_bit() {
+        let by_definition = |x: f64, lower: f64, period: f64| {
+            let wrapped = lower + (x - lower).rem_euclid(period);
+            if wrapped >= lower + period {
+                lower
+            } else {
+                wrapped
+            }
+        };
+        let tau = std::f64::consts::TAU;
+        for (lower, period) in [
+            (-std::f64::consts::PI, tau),
+            (0.0, tau),
+            (-0.0, 1.0),
+            (3.0, 0.1),
+            (-1e-300, 3e-300),
+        ] {
+            let mut xs = vec![f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e300, -1e300];
+            for k in -40..=40 {
+                for f in [0.0, 1e-17, 0.25, 0.5, 0.999_999_999_999, 1.0 - f64::EPSILON] {
+                    let x = lower + (k as f64 + f) * period;
+                    xs.extend([x, x.next_up(), x.next_down()]);
+                }
+            }
+            for x in xs {
+                let (got, want) = (wrap(x, lower, period), by_definition(x, lower, period));
+                assert_eq!(
+                    got.to_bits(),
+                    want.to_bits(),
+                    "x = {x:e}, lower = {lower}, period = {period}"
+                );
+            }
+        }
+    }
 
     /// σ by its definition: the number of interior vertices at or below x (SPEC §1.2).
     fn sigma(d: &[f64], x: f64) -> usize {
