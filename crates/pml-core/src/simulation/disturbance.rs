@@ -15,7 +15,7 @@ use super::options::{Disturbance, NOISE_COMPONENTS};
 /// band-limited noise: `t_k + h` and `(k + 1)·dt` differ by rounding only.
 const SAME_TIME: f64 = 1e-12;
 
-/// Rotations of the noise's phasors between two fresh evaluations: bounds their rounding drift.
+/// Advances of the noise's phasors between two fresh evaluations: bounds their rounding drift.
 const REANCHOR: u32 = 64;
 
 /// How far (relative to the step) the next time may be from one step on for a rotation to take
@@ -102,7 +102,7 @@ impl Signal {
                 // (NaN before the first time: not the same)
                 let same = (t - self.cached_t).abs() <= SAME_TIME * t.abs().max(1.0);
                 if !same {
-                    self.phasors.advance(t, &mut self.cached);
+                    self.phasors.evaluate(t, &mut self.cached);
                     for (c, &s) in self.cached.iter_mut().zip(&self.scale) {
                         *c *= s;
                     }
@@ -117,11 +117,12 @@ impl Signal {
 }
 
 /// Band-limited noise's components as phasors `e^{i(ω_k t + φ_k)}` at the time `at`
-/// (SPEC §6.4), `K` per disturbed state. RK4 asks for the noise every half step, so
-/// the next time is usually `at + step`: a rotation by the stored `e^{iω_k step}` then
-/// advances each component in a few flops, where a fresh evaluation takes a cosine and a
-/// sine. Fresh evaluations happen at the first time, after [`REANCHOR`] rotations and
-/// whenever the step changes.
+/// (SPEC §6.4), `K` per disturbed state. RK4 asks for the noise every half step δ, so
+/// the next time is usually `at + δ` or `at + 2δ`: the first is a rotation by the stored
+/// `e^{iω_k δ}` summed without keeping it (a peek), the second a rotation by `e^{iω_k 2δ}`
+/// that advances the phasors, a few flops a component each where a fresh evaluation takes
+/// a cosine and a sine. Fresh evaluations happen at the first times, after [`REANCHOR`]
+/// advances and whenever the times leave that pattern.
 struct Phasors {
     /// Frequencies ω [rad/s] and phases, and the largest ω.
     omegas: Vec<[f64; K]>,
@@ -130,14 +131,37 @@ struct Phasors {
     /// `cos` and `sin` of `ω_k at + φ_k`.
     re: Vec<[f64; K]>,
     im: Vec<[f64; K]>,
-    /// `cos` and `sin` of `ω_k step` (`step` NaN: none yet).
+    /// δ (NaN: none yet), and the rotations by δ and by 2δ.
     step: f64,
-    rotate_re: Vec<[f64; K]>,
-    rotate_im: Vec<[f64; K]>,
+    half: Rotations,
+    full: Rotations,
     at: f64,
-    rotations: u32,
-    /// Whether [`rotate_and_sum`] runs four lanes wide (AVX2, unless `PMLRS_SIMD=0`).
+    advances: u32,
+    /// Whether [`turn`] runs four lanes wide (AVX2, unless `PMLRS_SIMD=0`).
     wide: bool,
+}
+
+/// `cos` and `sin` of `ω_k s` for one time step `s`, per disturbed state.
+struct Rotations {
+    re: Vec<[f64; K]>,
+    im: Vec<[f64; K]>,
+}
+
+impl Rotations {
+    fn new(states: usize) -> Self {
+        Self {
+            re: vec![[0.0; K]; states],
+            im: vec![[0.0; K]; states],
+        }
+    }
+
+    fn set(&mut self, omegas: &[[f64; K]], step: f64) {
+        for ((omegas, re), im) in omegas.iter().zip(&mut self.re).zip(&mut self.im) {
+            for ((&w, re), im) in omegas.iter().zip(re).zip(im) {
+                (*im, *re) = (w * step).sin_cos();
+            }
+        }
+    }
 }
 
 impl Phasors {
@@ -150,10 +174,10 @@ impl Phasors {
             re: vec![[0.0; K]; states],
             im: vec![[0.0; K]; states],
             step: f64::NAN,
-            rotate_re: vec![[0.0; K]; states],
-            rotate_im: vec![[0.0; K]; states],
+            half: Rotations::new(states),
+            full: Rotations::new(states),
             at: f64::NAN,
-            rotations: 0,
+            advances: 0,
             #[cfg(target_arch = "x86_64")]
             wide: crate::model::avx2::enabled(),
             #[cfg(not(target_arch = "x86_64"))]
@@ -161,56 +185,61 @@ impl Phasors {
         }
     }
 
-    /// [`rotate_and_sum`] (four lanes wide with AVX2); without the first-order
-    /// correction when `late` is 0, as most of RK4's half steps are: the same bits, since the
-    /// cosine and sine of `ω_k step` are never 0, so `cos − sin·0` is `cos` exactly.
-    fn rotate(&mut self, late: f64, sums: &mut [f64]) {
+    /// [`turn`] by δ (`ADVANCE` false: a peek) or by 2δ (`ADVANCE`: the phasors move),
+    /// four lanes wide with AVX2; without the first-order correction when `late` is 0, as
+    /// most of RK4's stage times are: the same bits, since the cosine and sine of `ω_k δ`
+    /// are never 0, so `cos − sin·0` is `cos` exactly.
+    fn rotate<const ADVANCE: bool>(&mut self, late: f64, sums: &mut [f64]) {
+        let on = Turn {
+            re: &mut self.re,
+            im: &mut self.im,
+            by: if ADVANCE { &self.full } else { &self.half },
+            omegas: &self.omegas,
+            late,
+        };
         let exact = late == 0.0;
         #[cfg(target_arch = "x86_64")]
         if self.wide {
             // SAFETY: `wide` is set only where the CPU has AVX2
             unsafe {
                 if exact {
-                    rotate_and_sum_avx2::<false>(self, late, sums)
+                    turn_avx2::<false, ADVANCE>(on, sums)
                 } else {
-                    rotate_and_sum_avx2::<true>(self, late, sums)
+                    turn_avx2::<true, ADVANCE>(on, sums)
                 }
             }
             return;
         }
         if exact {
-            rotate_and_sum::<false>(self, late, sums)
+            turn::<false, ADVANCE>(on, sums)
         } else {
-            rotate_and_sum::<true>(self, late, sums)
+            turn::<true, ADVANCE>(on, sums)
         }
     }
 
-    /// The phasors at `t` (to [`STEP_TOLERANCE`]), and into `sums` each state's `Σ_k cos`.
-    fn advance(&mut self, t: f64, sums: &mut [f64]) {
+    /// Into `sums` each state's `Σ_k cos(ω_k t + φ_k)` (to [`STEP_TOLERANCE`]).
+    fn evaluate(&mut self, t: f64, sums: &mut [f64]) {
         let tolerance = STEP_TOLERANCE * self.step.abs();
-        // how far t is from one step on (0 for exactly one step; NaN before a step is known)
-        let late = t - (self.at + self.step);
-        if self.rotations < REANCHOR && late.abs() <= tolerance {
-            self.rotate(late, sums);
+        // how far t is from δ and from 2δ on (NaN before δ is known)
+        let ahead = t - (self.at + self.step);
+        if ahead.abs() <= tolerance {
+            self.rotate::<false>(ahead, sums);
+            return;
+        }
+        let late = t - (self.at + 2.0 * self.step);
+        if self.advances < REANCHOR && late.abs() <= tolerance {
+            self.rotate::<true>(late, sums);
             self.at = t;
-            self.rotations += 1;
+            self.advances += 1;
             return;
         }
         // a fresh evaluation; a new step (none yet: NaN) gets its rotations
         let step = t - self.at;
-        let known = (step - self.step).abs() <= tolerance;
+        let known = (step - self.step).abs() <= tolerance || late.abs() <= tolerance;
         if step > 0.0 && step.is_finite() && !known {
             self.step = step;
-            for ((omegas, re), im) in self
-                .omegas
-                .iter()
-                .zip(&mut self.rotate_re)
-                .zip(&mut self.rotate_im)
-            {
-                for ((&w, re), im) in omegas.iter().zip(re).zip(im) {
-                    (*im, *re) = (w * step).sin_cos();
-                }
-            }
+            self.half.set(&self.omegas, step);
+            self.full.set(&self.omegas, 2.0 * step);
         }
         let fast = t.abs() * self.max_omega + TAU <= COS_RANGE;
         for (state, sum) in sums.iter_mut().enumerate() {
@@ -231,48 +260,77 @@ impl Phasors {
             *sum = lane_sum(re);
         }
         self.at = t;
-        self.rotations = 0;
+        self.advances = 0;
     }
 }
 
-/// [`rotate_and_sum`] with AVX2 intrinsics: each four-lane register is four components,
-/// so its running sum is the four lanes of [`lane_sum`]; the same IEEE products and sums
-/// (no fused multiply-add), so the same bits as the portable loop.
+/// What [`turn`] works on: every disturbed state's phasors, the rotation, the frequencies,
+/// and the remainder `late` of the time.
+struct Turn<'a> {
+    re: &'a mut [[f64; K]],
+    im: &'a mut [[f64; K]],
+    by: &'a Rotations,
+    omegas: &'a [[f64; K]],
+    late: f64,
+}
+
+/// One disturbed state's phasors (`re`, `im`), rotation (`cos`, `sin`) and frequencies.
+type StateTurn<'a> = (
+    &'a mut [f64; K],
+    &'a mut [f64; K],
+    &'a [f64; K],
+    &'a [f64; K],
+    &'a [f64; K],
+);
+
+impl<'a> Turn<'a> {
+    fn states(self) -> impl Iterator<Item = StateTurn<'a>> {
+        let rotations = self.by.re.iter().zip(&self.by.im).zip(self.omegas);
+        self.re
+            .iter_mut()
+            .zip(self.im.iter_mut())
+            .zip(rotations)
+            .map(|((a, b), ((c, d), w))| (a, b, c, d, w))
+    }
+}
+
+/// [`turn`] with AVX2 intrinsics: each four-lane register is four components, so its
+/// running sum is the four lanes of [`lane_sum`]; the same IEEE products and sums (no fused
+/// multiply-add), so the same bits as the portable loop.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn rotate_and_sum_avx2<const LATE: bool>(
-    phasors: &mut Phasors,
-    late: f64,
-    sums: &mut [f64],
-) {
+unsafe fn turn_avx2<const LATE: bool, const ADVANCE: bool>(on: Turn<'_>, sums: &mut [f64]) {
     use std::arch::x86_64::{
         _mm256_add_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_set1_pd, _mm256_setzero_pd,
         _mm256_storeu_pd, _mm256_sub_pd,
     };
-    let p = phasors;
-    let late = _mm256_set1_pd(late);
-    let states = p.re.iter_mut().zip(p.im.iter_mut());
-    let rotations = p.rotate_re.iter().zip(&p.rotate_im).zip(&p.omegas);
-    for ((sum, (a, b)), ((c, d), w)) in sums.iter_mut().zip(states).zip(rotations) {
+    let late = _mm256_set1_pd(on.late);
+    for (sum, (a, b, c, d, w)) in sums.iter_mut().zip(on.states()) {
         let mut lanes = _mm256_setzero_pd();
         for j in (0..K).step_by(4) {
             // SAFETY: j + 4 <= K, the length of every array
-            let e = _mm256_mul_pd(_mm256_loadu_pd(w.as_ptr().add(j)), late);
-            let (cj, dj) = (
+            let (mut c, mut d) = (
                 _mm256_loadu_pd(c.as_ptr().add(j)),
                 _mm256_loadu_pd(d.as_ptr().add(j)),
             );
-            let c = _mm256_sub_pd(cj, _mm256_mul_pd(dj, e));
-            let d = _mm256_add_pd(dj, _mm256_mul_pd(cj, e));
+            if LATE {
+                let e = _mm256_mul_pd(_mm256_loadu_pd(w.as_ptr().add(j)), late);
+                (c, d) = (
+                    _mm256_sub_pd(c, _mm256_mul_pd(d, e)),
+                    _mm256_add_pd(d, _mm256_mul_pd(c, e)),
+                );
+            }
             let (x, y) = (
                 _mm256_loadu_pd(a.as_ptr().add(j)),
                 _mm256_loadu_pd(b.as_ptr().add(j)),
             );
-            let re = _mm256_sub_pd(_mm256_mul_pd(x, c), _mm256_mul_pd(y, d));
-            let im = _mm256_add_pd(_mm256_mul_pd(x, d), _mm256_mul_pd(y, c));
-            _mm256_storeu_pd(a.as_mut_ptr().add(j), re);
-            _mm256_storeu_pd(b.as_mut_ptr().add(j), im);
-            lanes = _mm256_add_pd(lanes, re);
+            let real = _mm256_sub_pd(_mm256_mul_pd(x, c), _mm256_mul_pd(y, d));
+            if ADVANCE {
+                let imaginary = _mm256_add_pd(_mm256_mul_pd(x, d), _mm256_mul_pd(y, c));
+                _mm256_storeu_pd(a.as_mut_ptr().add(j), real);
+                _mm256_storeu_pd(b.as_mut_ptr().add(j), imaginary);
+            }
+            lanes = _mm256_add_pd(lanes, real);
         }
         let mut l = [0.0; 4];
         _mm256_storeu_pd(l.as_mut_ptr(), lanes);
@@ -280,18 +338,24 @@ unsafe fn rotate_and_sum_avx2<const LATE: bool>(
     }
 }
 
-/// Every phasor `*= e^{iω step} (1 + iω late)` as complex numbers (`LATE` false: the plain
-/// rotation, for `late` 0), and into `sums` each state's new real parts summed as
-/// [`lane_sum`] does: lane `l` holds every 4th component, in one pass.
+/// Every phasor times `by`'s `e^{iω s} (1 + iω late)` (`LATE` false: the plain rotation, for
+/// `late` 0), kept if `ADVANCE`, and into `sums` each state's rotated real parts summed as
+/// [`lane_sum`] does: lane `l` holds every 4th component.
 #[inline(always)]
-fn rotate_and_sum<const LATE: bool>(phasors: &mut Phasors, late: f64, sums: &mut [f64]) {
-    let p = phasors;
-    let states = p.re.iter_mut().zip(p.im.iter_mut());
-    let rotations = p.rotate_re.iter().zip(&p.rotate_im).zip(&p.omegas);
-    for ((sum, (a, b)), ((c, d), w)) in sums.iter_mut().zip(states).zip(rotations) {
+fn turn<const LATE: bool, const ADVANCE: bool>(on: Turn<'_>, sums: &mut [f64]) {
+    let late = on.late;
+    for (sum, (a, b, c, d, w)) in sums.iter_mut().zip(on.states()) {
+        let mut real = [0.0; K];
         // a plain loop, which the compiler vectorises with contiguous loads (in groups
         // of four it transposed them, 4× the work)
-        for ((((a, b), &c), &d), &w) in a.iter_mut().zip(b.iter_mut()).zip(c).zip(d).zip(w) {
+        for (((((r, a), b), &c), &d), &w) in real
+            .iter_mut()
+            .zip(a.iter_mut())
+            .zip(b.iter_mut())
+            .zip(c)
+            .zip(d)
+            .zip(w)
+        {
             let (c, d) = if LATE {
                 let e = w * late;
                 (c - d * e, d + c * e)
@@ -299,10 +363,13 @@ fn rotate_and_sum<const LATE: bool>(phasors: &mut Phasors, late: f64, sums: &mut
                 (c, d)
             };
             let (x, y) = (*a, *b);
-            *a = x * c - y * d;
-            *b = x * d + y * c;
+            *r = x * c - y * d;
+            if ADVANCE {
+                *a = *r;
+                *b = x * d + y * c;
+            }
         }
-        *sum = lane_sum(a);
+        *sum = lane_sum(&real);
     }
 }
 
@@ -472,7 +539,7 @@ mod tests {
     fn rotated_phasors_stay_on_the_direct_sum() {
         // RK4's stage times for 10 minutes at dt = 0.01, then times off the step
         let mut signal = noise(3);
-        let (h, mut worst, mut rotated) = (0.01, 0.0f64, 0u32);
+        let (h, mut worst, mut fresh) = (0.01, 0.0f64, 0u32);
         let mut times: Vec<f64> = (0..60_000)
             .flat_map(|n| {
                 let t = n as f64 * h;
@@ -482,13 +549,16 @@ mod tests {
         times.extend([600.003, 600.2, 599.0, 1e4, 1e4 + 0.005]);
         for t in times {
             let mut dx = [0.0; 2];
-            let before = signal.phasors.rotations;
+            let before = signal.phasors.at;
             signal.add(t, &mut dx);
-            rotated += u32::from(signal.phasors.rotations > before);
+            let p = &signal.phasors;
+            // an evaluation that neither peeked nor advanced started afresh
+            fresh += u32::from(p.at != before && p.advances == 0);
             worst = worst.max((dx[1] - direct(&signal, t)).abs());
             assert_eq!(dx[0], 0.0);
         }
-        assert!(rotated > 100_000, "{rotated} rotations");
+        // one fresh start per REANCHOR advances (one a step), and a few off the pattern
+        assert!(fresh < 60_000 / REANCHOR + 10, "{fresh} fresh evaluations");
         // the sum itself carries ~64 ulp of its terms and ω t ~ 1e4 rad of rounding
         assert!(worst < 1e-11, "worst absolute error {worst:e}");
     }
@@ -513,15 +583,27 @@ mod tests {
             plain.phasors.wide &= wide;
             corrected.phasors.wide &= wide;
             let (mut a, mut b) = ([0.0; 2], [0.0; 2]);
-            plain.add(0.0, &mut a);
-            corrected.add(0.0, &mut b);
-            plain.add(0.005, &mut a);
-            corrected.add(0.005, &mut b);
-            for _ in 0..50 {
+            for t in [0.0, 0.005] {
+                plain.add(t, &mut a);
+                corrected.add(t, &mut b);
+            }
+            // the plain turn (`late` 0) against the corrected one at `late` 0
+            fn compare<const ADVANCE: bool>(plain: &mut Phasors, c: &mut Phasors) {
                 let (mut x, mut y) = ([0.0], [0.0]);
-                plain.phasors.rotate(0.0, &mut x);
-                rotate_and_sum::<true>(&mut corrected.phasors, 0.0, &mut y);
+                plain.rotate::<ADVANCE>(0.0, &mut x);
+                let on = Turn {
+                    re: &mut c.re,
+                    im: &mut c.im,
+                    by: if ADVANCE { &c.full } else { &c.half },
+                    omegas: &c.omegas,
+                    late: 0.0,
+                };
+                turn::<true, ADVANCE>(on, &mut y);
                 assert_eq!(x[0].to_bits(), y[0].to_bits());
+            }
+            for _ in 0..25 {
+                compare::<false>(&mut plain.phasors, &mut corrected.phasors);
+                compare::<true>(&mut plain.phasors, &mut corrected.phasors);
             }
             assert_eq!(plain.phasors.re, corrected.phasors.re);
             assert_eq!(plain.phasors.im, corrected.phasors.im);
