@@ -18,10 +18,10 @@ const SAME_TIME: f64 = 1e-12;
 /// Advances of the noise's phasors between two fresh evaluations: bounds their rounding drift.
 const REANCHOR: u32 = 64;
 
-/// How far (relative to the step) the next time may be from one step on for a rotation to take
-/// the phasors there: the rounding of RK4's stage times. The rotation corrects for that
-/// remainder `ε` to first order, `e^{iωε} ≈ 1 + iωε`, which leaves `(ωε)²/2`, below 1e-16
-/// for `ω ε < 1e-8`.
+/// How far (relative to the step δ) the next time may be from `at + δ` or `at + 2δ` for a
+/// rotation to take the phasors there: the rounding of RK4's stage times. The rotation
+/// corrects for that remainder `ε` to first order, `e^{iωε} ≈ 1 + iωε`, which leaves
+/// `(ωε)²/2`, below 1e-16 for `ω ε < 1e-8`.
 const STEP_TOLERANCE: f64 = 1e-9;
 
 /// Cosines per state of band-limited noise (SPEC §6.4).
