@@ -312,14 +312,16 @@ def test_study_tables(paper_dir):
     with open(paper_dir / "study.csv") as fh:
         rows = list(csv.DictReader(fh))
     for plant in ("tricycle", "quadrotor"):
-        prow = [r for r in rows if r["plant"] == plant]
-        assert sum(r["variant"] == "exact" for r in prow) == 1
-        for variant in ("pml", "pml-cellwise"):
-            got = sorted(int(r["vertices"]) for r in prow if r["variant"] == variant and r["grid"] == "uniform")
-            assert got == list(STUDY_N)
-            assert sum(r["variant"] == variant and r["grid"] == "paper" for r in prow) == 1
+        for integral in ("False", "True"):  # every run also with integral action (SPEC §6.5)
+            prow = [r for r in rows if r["plant"] == plant and r["integral_action"] == integral]
+            assert sum(r["variant"] == "exact" for r in prow) == 1
+            for variant in ("pml", "pml-cellwise"):
+                got = sorted(int(r["vertices"]) for r in prow if r["variant"] == variant and r["grid"] == "uniform")
+                assert got == list(STUDY_N)
+                assert sum(r["variant"] == variant and r["grid"] == "paper" for r in prow) == 1
     md = (paper_dir / "study.md").read_text()
     assert "## tricycle" in md and "## quadrotor" in md
+    assert "integral action: max, 2nd half [m]" in md and "With integral action (Q = I, R = 1):" in md
 
 
 def test_index_html_shows_every_figure(paper_dir):

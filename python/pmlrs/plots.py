@@ -808,6 +808,28 @@ def _plain_log_ticks(ax: Axes) -> None:
     ax.tick_params(axis="y", which="both", labelsize=_SMALL)
 
 
+def _draw_integral_action(ax: Any, rows: Sequence[Mapping[str, Any]], key: str, markers: Mapping[str, str],
+                          handles: dict[str, Any]) -> None:
+    """The grid study's runs with integral action on one panel: dotted, open markers (SPEC §6.5)."""
+    for r in rows:
+        if r["variant"] == "exact" and r.get("status", "ok") == "ok" and np.isfinite(r.get(key, np.nan)) and r[key] > 0:
+            line = ax.axhline(r[key], color=VARIANT_COLORS["exact"], linestyle=":", linewidth=1.4)
+            handles.setdefault("exact, integral action", line)
+    for variant, marker in markers.items():
+        ok = sorted((r for r in rows if r["variant"] == variant and r.get("grid", "uniform") == "uniform"
+                     and r.get("status", "ok") == "ok" and np.isfinite(r.get(key, np.nan))),
+                    key=lambda r: r["vertices"])
+        if ok:
+            (line,) = ax.plot([r["vertices"] for r in ok], [max(r[key], 1e-16) for r in ok], marker=marker,
+                              color=VARIANT_COLORS[variant], linestyle=":", linewidth=1.3, markersize=5,
+                              markerfacecolor="none")
+            handles.setdefault(f"{variant}, integral action", line)
+        for r in rows:
+            if r["variant"] == variant and r.get("grid", "uniform") == "uniform" and r not in ok:
+                ax.plot([r["vertices"]], [1.0], marker="x", color=VARIANT_COLORS[variant], markersize=9,
+                        linestyle="none", transform=ax.get_xaxis_transform(), clip_on=False)
+
+
 def plot_grid_study(rows: Sequence[Mapping[str, Any]], title: str | None = None, *, ax: Any = None) -> Figure:
     """Log-log tracking error against PML vertices per axis, one column per plant
     (built-in plants first, in the scenario table's order).
@@ -819,7 +841,9 @@ def plot_grid_study(rows: Sequence[Mapping[str, Any]], title: str | None = None,
     ``tail_max_error`` (the largest position error over the second half of
     the run) and ``deviation_from_exact`` (the largest distance of the run's
     path from the exact controller's). Runs whose status is not ``ok`` are
-    drawn as crosses on the top edge of their panel.
+    drawn as crosses on the top edge of their panel. Rows with a true
+    ``integral_action`` (SPEC §6.5) are drawn in the error-after-the-transient
+    panel only, dotted with open markers (their exact floor dotted too).
 
     Rows of panels (x log scale): RMS position error (linear y, it varies
     little: the initial transient dominates it); the error after the
@@ -854,8 +878,10 @@ def plot_grid_study(rows: Sequence[Mapping[str, Any]], title: str | None = None,
     # one legend for every panel: the entries in the order first drawn
     handles: dict[str, Any] = {}
     for col, plant in enumerate(plants):
-        prow = [r for r in rows if r["plant"] == plant]
-        scenario = prow[0].get("scenario", plant)
+        every = [r for r in rows if r["plant"] == plant]
+        scenario = every[0].get("scenario", plant)
+        prow = [r for r in every if not r.get("integral_action", False)]
+        irow = [r for r in every if r.get("integral_action", False)]
         exact = [r for r in prow if r["variant"] == "exact"]
         ticks: set[int] = set()
         for (key, ylabel, floor, logy), ax_ in zip(panels, axes[:, col]):
@@ -896,6 +922,8 @@ def plot_grid_study(rows: Sequence[Mapping[str, Any]], title: str | None = None,
                                            markersize=12, markeredgecolor="k", markeredgewidth=0.5,
                                            linestyle="none")
                         handles.setdefault(f"{variant}, the paper's grid", line)
+            if key == "tail_max_error":
+                _draw_integral_action(ax_, irow, key, markers, handles)
             if key == "deviation_from_exact":
                 ref = sorted((r for r in prow if r["variant"] == "pml" and r.get("grid", "uniform") == "uniform"
                               and r.get("status", "ok") == "ok" and r[key] > 0), key=lambda r: r["vertices"])
@@ -914,8 +942,9 @@ def plot_grid_study(rows: Sequence[Mapping[str, Any]], title: str | None = None,
             ax_.set_xticks(sorted(ticks))
             ax_.set_xticklabels([str(t) for t in sorted(ticks)])
             ax_.xaxis.set_minor_locator(NullLocator())
-    # each variant's two entries in one column (the legend fills columns first), then the floor and guide
-    order = [f"{v}, {g}" for v in ("pml", "pml-cellwise") for g in ("uniform grids", "the paper's grid")]
+    # each variant's entries in one column (the legend fills columns first), then the floor and guide
+    order = [f"{v}, {g}" for v in ("pml", "pml-cellwise")
+             for g in ("uniform grids", "the paper's grid", "integral action")]
     labels = sorted(handles, key=lambda k: order.index(k) if k in order else len(order))
     handles = {k: handles[k] for k in labels}
     if own:

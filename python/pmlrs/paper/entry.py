@@ -82,12 +82,13 @@ def grid_study(
     progress: bool = True,
     simulator: Simulator | None = None,
     record_every: int = 1,
+    integral_action: bool = True,
 ) -> Report:
     """Only the grid-resolution study of :func:`reproduce` (``pmlrs study``).
 
     Writes ``study.csv``, ``study.md``, ``figures/grid-study.*`` and :data:`MARKER` into
     ``out_dir``, which is replaced whole as in :func:`reproduce`. Parameters are those of
-    :func:`reproduce`.
+    :func:`reproduce` (``integral_action`` is its ``study_integral_action``).
     """
     start = time.perf_counter()
     t_end = _check_t_end(t_end)
@@ -96,7 +97,8 @@ def grid_study(
     final = Path(out_dir)
     with _staged_output(out_dir) as out:
         rows: list[dict[str, Any]] = []
-        tasks = [(_study_task, j) for j in _study_jobs(scenarios or STUDY_SCENARIOS, vertices, t_end, simulator)]
+        tasks = [(_study_task, j)
+                 for j in _study_jobs(scenarios or STUDY_SCENARIOS, vertices, t_end, simulator, bool(integral_action))]
         _run_tasks(tasks, jobs or _default_jobs(), progress, "pmlrs study", lambda _a, r: rows.extend(r))
         rows, files, figure = _study_figure_task(_StudyFigureJob(str(out), tuple(rows), formats, t_end))
     files = [final / p.relative_to(out) for p in files] + [final / MARKER]
@@ -119,6 +121,7 @@ def reproduce(
     robustness_runs: int = 0,
     design: bool = False,
     animations: bool = False,
+    study_integral_action: bool = True,
 ) -> Report:
     """Run every paper experiment and write figures, tables and ``index.html``.
 
@@ -154,7 +157,8 @@ def reproduce(
     simulator : callable, optional
         ``simulator(scenario, variant, t_end, grids) -> SimResult``, a
         module-level function (it is sent to worker processes); default
-        :func:`simulate_variant` (the Rust closed loop).
+        :func:`simulate_variant` (the Rust closed loop). The study's runs with
+        integral action call it with the keyword ``integral_action=True`` too.
     record_every : int
         Record every k-th sample of each run (:func:`pmlrs.simulate`), for long
         horizons; the metrics use every sample, the figures and the tail and
@@ -169,6 +173,9 @@ def reproduce(
     animations : bool, default False
         Also write ``figures/<scenario>-animation.gif`` for the first scenario of each plant, the
         pml run (:meth:`pmlrs.SimResult.animate`), shown in index.html.
+    study_integral_action : bool, default True
+        The grid-resolution study also repeats every run with integral action (SPEC §6.5,
+        Q = I, R = 1): how fine a grid the PML controllers need to track to 1 mm with it.
 
     Returns
     -------
@@ -200,8 +207,8 @@ def reproduce(
     with _staged_output(out_dir) as out:
         # The study's simulations first (they are quick and its figure waits for all of them), then the
         # scenarios with a 3-D path (their figures are the slowest tasks), then the others.
-        study_jobs = (_study_jobs(study_scenarios or STUDY_SCENARIOS, study_vertices, t_end, simulator)
-                      if study else [])
+        study_jobs = (_study_jobs(study_scenarios or STUDY_SCENARIOS, study_vertices, t_end, simulator,
+                                  bool(study_integral_action)) if study else [])
         names_sorted = sorted(names, key=lambda n: (not plant_of(n).three_d, names.index(n)))
         # the grid-design study and the animations are the longest tasks: first, so that the
         # shorter ones fill the other workers meanwhile

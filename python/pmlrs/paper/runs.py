@@ -32,16 +32,19 @@ def simulate_variant(
     t_end: float | None = None,
     grids: Mapping[str, Any] | None = None,
     record_every: int = 1,
+    integral_action: bool = False,
 ) -> Any:
     """Run ``scenario`` under ``variant`` with the Rust closed loop (:func:`pmlrs.simulate`).
 
     ``grids`` overrides the controller's PML grids (as ``pmlrs.Controller(...,
-    grids=...)``); ``None`` keeps SPEC's. ``record_every`` is :func:`pmlrs.simulate`'s.
+    grids=...)``); ``None`` keeps SPEC's. ``record_every`` and ``integral_action`` (SPEC §6.5)
+    are :func:`pmlrs.simulate`'s.
     """
     import pmlrs
 
     return pmlrs.simulate(scenario, controller=variant, t_end=t_end,
-                          grids=None if grids is None else dict(grids), record_every=record_every)
+                          grids=None if grids is None else dict(grids), record_every=record_every,
+                          integral_action=integral_action)
 
 
 def path_deviation(result: Any, baseline: Any) -> float:

@@ -28,6 +28,10 @@ from pmlrs.paper.table1 import TILT_NOTATION, TILT_VERTICES
 from pmlrs.paper.tables import _fmt, _horizon_note, _md_table, _write_csv
 
 
+#: The error after the transient the findings judge the runs with integral action by [m]: 1 mm.
+INTEGRAL_GOAL = 1e-3
+
+
 @dataclasses.dataclass(frozen=True)
 class _StudyJob:
     scenario: str
@@ -36,37 +40,48 @@ class _StudyJob:
     t_end: float | None
     include_exact: bool
     simulator: Simulator | None
+    #: Also every run with integral action (SPEC §6.5), against the exact controller with it.
+    integral_action: bool = False
 
 
-def _study_row(job: _StudyJob, result: Any, exact: Any, grid: str, vertices: int) -> dict[str, Any]:
+def _study_row(job: _StudyJob, result: Any, exact: Any, grid: str, vertices: int,
+               integral_action: bool) -> dict[str, Any]:
     row = _row(job.scenario, job.variant if grid != "exact" else "exact", result, exact)
     row["grid"] = grid
     row["vertices"] = vertices
+    row["integral_action"] = integral_action
     return row
 
 
 def _study_task(job: _StudyJob) -> list[dict[str, Any]]:
     simulate = job.simulator or simulate_variant
-    exact = simulate(job.scenario, "exact", job.t_end, None)
-    plant = _plants.info(exact)
     rows: list[dict[str, Any]] = []
-    if job.include_exact:
-        rows.append(_study_row(job, exact, exact, "exact", 0))
-    paper = simulate(job.scenario, job.variant, job.t_end, None)
-    # SPEC's grids are drawn at their coarsest axis' vertex count
-    rows.append(_study_row(job, paper, exact, "paper", min(len(c.vertices) for c in plant.coordinates)))
-    for n in job.vertices:
-        result = simulate(job.scenario, job.variant, job.t_end, uniform_grids(plant, n))
-        rows.append(_study_row(job, result, exact, "uniform", n))
+    for integral in (False, True) if job.integral_action else (False,):
+        # a custom simulator without integral action is called as before, with four arguments
+        def run(variant: str, grids: Mapping[str, Any] | None, integral: bool = integral) -> Any:
+            if integral:
+                return simulate(job.scenario, variant, job.t_end, grids, integral_action=True)
+            return simulate(job.scenario, variant, job.t_end, grids)
+
+        exact = run("exact", None)
+        plant = _plants.info(exact)
+        if job.include_exact:
+            rows.append(_study_row(job, exact, exact, "exact", 0, integral))
+        # SPEC's grids are drawn at their coarsest axis' vertex count
+        coarsest = min(len(c.vertices) for c in plant.coordinates)
+        rows.append(_study_row(job, run(job.variant, None), exact, "paper", coarsest, integral))
+        for n in job.vertices:
+            rows.append(_study_row(job, run(job.variant, uniform_grids(plant, n)), exact, "uniform", n, integral))
     return rows
 
 
 def _study_jobs(scenarios: Mapping[str, str], vertices: Sequence[int], t_end: float | None,
-                simulator: Simulator | None) -> list[_StudyJob]:
+                simulator: Simulator | None, integral_action: bool = True) -> list[_StudyJob]:
     jobs = []
     for scenario in scenarios.values():
         for i, variant in enumerate(PML_VARIANTS):
-            jobs.append(_StudyJob(scenario, variant, tuple(int(n) for n in vertices), t_end, i == 0, simulator))
+            jobs.append(_StudyJob(scenario, variant, tuple(int(n) for n in vertices), t_end, i == 0, simulator,
+                                  integral_action))
     return jobs
 
 
@@ -136,9 +151,51 @@ def _slope(rows: list[dict[str, Any]], key: str = "deviation_from_exact") -> flo
     return float(np.polyfit(x, y, 1)[0])
 
 
+def _with_integral(rows: Sequence[dict[str, Any]], integral: bool) -> list[dict[str, Any]]:
+    """The rows run with integral action (SPEC §6.5), or without (a row without the key: without)."""
+    return [r for r in rows if bool(r.get("integral_action", False)) is integral]
+
+
+def _from_on(rows: Sequence[dict[str, Any]], good: Any) -> int | None:
+    """The smallest vertex count from which ``good(row)`` holds on every finer grid of ``rows``."""
+    for r in rows:
+        if all(good(q) for q in rows if q["vertices"] >= r["vertices"]):
+            return int(r["vertices"])
+    return None
+
+
+def _uniform_rows(rows: Sequence[dict[str, Any]], variant: str) -> list[dict[str, Any]]:
+    return sorted((r for r in rows if r["variant"] == variant and r["grid"] == "uniform"), key=lambda r: r["vertices"])
+
+
+def _integral_finding(variant_rows: Sequence[dict[str, Any]], paper_row: dict[str, Any] | None,
+                      plain_paper: dict[str, Any] | None) -> str:
+    """One variant's sentence on integral action: its error after the transient on SPEC's grid and
+    the grids from which it is within :data:`INTEGRAL_GOAL`."""
+    parts = ["With integral action (Q = I, R = 1):"]
+    if paper_row is not None:
+        text = (f"{_fmt(paper_row['tail_max_error'])} m after the transient on SPEC's grid" if paper_row["status"] == "ok"
+                else f"status {paper_row['status']} on SPEC's grid")
+        if plain_paper is not None and plain_paper["status"] == "ok":
+            text += f" ({_fmt(plain_paper['tail_max_error'])} m without)"
+        parts.append(text + ";")
+    if variant_rows:
+        n_goal = _from_on(variant_rows, lambda r: r["status"] == "ok" and r["tail_max_error"] <= INTEGRAL_GOAL)
+        finest = variant_rows[-1]
+        if n_goal is not None:
+            parts.append(f"at most {INTEGRAL_GOAL:g} m from n = {n_goal} vertices per axis on "
+                         f"({_fmt(finest['tail_max_error'])} m at n = {finest['vertices']}).")
+        else:
+            parts.append(f"above {INTEGRAL_GOAL:g} m even on the finest grid tested "
+                         f"({_fmt(finest['tail_max_error'])} m at n = {finest['vertices']}"
+                         + ("" if finest["status"] == "ok" else f", status {finest['status']}") + ").")
+    return " ".join(parts)
+
+
 def _study_markdown(rows: list[dict[str, Any]], t_end: float | None) -> str:
     plants = _plants.ordered(r["plant"] for r in rows)
     infos = [_plants.info(p) for p in plants]
+    integral = bool(_with_integral(rows, True))
     lines = [
         "# Grid-resolution study: tracking error against PML vertices per axis",
         "",
@@ -151,49 +208,58 @@ def _study_markdown(rows: list[dict[str, Any]], t_end: float | None) -> str:
         + "). "
         f"Horizon: {_horizon_note(t_end)}. `max ‖η−η_exact‖` is the largest distance of the "
         "run's path from the exact controller's; `max, 2nd half` the largest position error over the "
-        "second half of the run, after the initial transient.",
+        "second half of the run, after the initial transient."
+        + (" The `integral action` columns repeat each run with integral action on every output (SPEC §6.5, "
+           "the default gains Q = I, R = 1), their RMS ratio to the exact controller's with integral action; "
+           f"the findings say from which n their error after the transient stays within {INTEGRAL_GOAL:g} m."
+           if integral else ""),
         "",
     ]
     for plant in plants:
-        prow = [r for r in rows if r["plant"] == plant]
+        every = [r for r in rows if r["plant"] == plant]
+        prow, irow = _with_integral(every, False), _with_integral(every, True)
         exact = next((r for r in prow if r["variant"] == "exact"), None)
-        lines += [f"## {plant} ({prow[0]['scenario']})", ""]
+        exact_i = next((r for r in irow if r["variant"] == "exact"), None)
+        lines += [f"## {plant} ({every[0]['scenario']})", ""]
         if exact is not None:
             lines.append(f"Exact controller: RMS position error {_fmt(exact['rms_error'])} m, "
                          f"largest error over the second half {_fmt(exact['tail_max_error'])} m "
-                         f"(status {exact['status']}).")
+                         f"(status {exact['status']})"
+                         + (f"; with integral action {_fmt(exact_i['rms_error'])} m and "
+                            f"{_fmt(exact_i['tail_max_error'])} m (status {exact_i['status']})." if exact_i else "."))
             lines.append("")
+
+        def integral_cells(r: dict[str, Any]) -> list[Any]:
+            twin = next((q for q in irow if (q["variant"], q["grid"], q["vertices"]) ==
+                         (r["variant"], r["grid"], r["vertices"])), None)
+            if twin is None:
+                return ["–", "–"]
+            if twin["status"] != "ok":
+                return [twin["status"], twin["status"]]
+            return [twin["rms_ratio_to_exact"], twin["tail_max_error"]]
+
         body = []
         for variant in PML_VARIANTS:
-            vrows = sorted((r for r in prow if r["variant"] == variant and r["grid"] == "uniform"),
-                           key=lambda r: r["vertices"])
             paper = [r for r in prow if r["variant"] == variant and r["grid"] == "paper"]
-            for r in paper + vrows:
+            for r in paper + _uniform_rows(prow, variant):
                 body.append([variant, "paper" if r["grid"] == "paper" else r["vertices"], r["status"],
                              r["rms_error"], r["rms_ratio_to_exact"], r["tail_max_error"],
-                             r["deviation_from_exact"]])
+                             r["deviation_from_exact"]] + (integral_cells(r) if integral else []))
         lines += _md_table(
             ["variant", "vertices per axis", "status", "RMS [m]", "RMS/exact", "max, 2nd half [m]",
-             "max ‖η−η_exact‖ [m]"],
+             "max ‖η−η_exact‖ [m]"]
+            + (["integral action: RMS/exact", "integral action: max, 2nd half [m]"] if integral else []),
             body,
-            "|:---|---:|:---|---:|---:|---:|---:|",
+            "|:---|---:|:---|---:|---:|---:|---:|" + ("---:|---:|" if integral else ""),
         )
         lines += ["", "Findings:", ""]
         for variant in PML_VARIANTS:
-            vrows = sorted((r for r in prow if r["variant"] == variant and r["grid"] == "uniform"),
-                           key=lambda r: r["vertices"])
+            vrows = _uniform_rows(prow, variant)
             if not vrows:
                 continue
             slope = _slope(vrows)
-            within = [r["vertices"] for r in vrows
-                      if r["status"] == "ok" and abs(r["rms_ratio_to_exact"] - 1) <= 0.01]
             # the smallest n from which every finer grid is within 1 %
-            n_same = None
-            for r in vrows:
-                finer = [q for q in vrows if q["vertices"] >= r["vertices"]]
-                if all(q["vertices"] in within for q in finer):
-                    n_same = r["vertices"]
-                    break
+            n_same = _from_on(vrows, lambda r: r["status"] == "ok" and abs(r["rms_ratio_to_exact"] - 1) <= 0.01)
             paper_row = next((r for r in prow if r["variant"] == variant and r["grid"] == "paper"), None)
             bad = [r["vertices"] for r in vrows if r["status"] != "ok"]
             parts = [f"- **{plant}, {variant}**:"]
@@ -218,6 +284,9 @@ def _study_markdown(rows: list[dict[str, Any]], t_end: float | None) -> str:
                            else f"better than every uniform grid tested (up to n = {vrows[-1]['vertices']})")
                 parts.append(f"SPEC's (paper's) grid: RMS/exact {_fmt(paper_row['rms_ratio_to_exact'])}, "
                              f"error after the transient {_fmt(paper_row['tail_max_error'])} m — {verdict}.")
+            if integral:
+                paper_i = next((r for r in irow if r["variant"] == variant and r["grid"] == "paper"), None)
+                parts.append(_integral_finding(_uniform_rows(irow, variant), paper_i, paper_row))
             lines.append(" ".join(parts))
         lines.append("")
     return "\n".join(lines)
@@ -229,7 +298,7 @@ def _study_markdown(rows: list[dict[str, Any]], t_end: float | None) -> str:
 def _study_columns(rows: Sequence[dict[str, Any]]) -> tuple[str, ...]:
     """The columns of ``study.csv``, with the RMS of every extra metric (the quadrotor's yaw)."""
     extra = tuple(f"rms_{m}_error" for m in report_metrics(r["plant"] for r in rows))
-    return ("plant", "scenario", "variant", "grid", "vertices", "status", "samples", "t_final",
+    return ("plant", "scenario", "variant", "integral_action", "grid", "vertices", "status", "samples", "t_final",
             "final_error", "max_error", "rms_error", "rms_ratio_to_exact",
             *extra, "tail_max_error", "deviation_from_exact", "message")
 
@@ -250,9 +319,10 @@ def _study_figure_task(job: _StudyFigureJob) -> tuple[list[dict[str, Any]], list
     rows = [dict(r) for r in job.rows]
     plants = _plants.ordered(r["plant"] for r in rows)
     for plant in plants:
-        _add_ratios_study([r for r in rows if r["plant"] == plant])
-    rows.sort(key=lambda r: (plants.index(r["plant"]), VARIANTS.index(r["variant"]),
-                             r["grid"] != "paper", r["vertices"]))
+        for integral in (False, True):
+            _add_ratios_study(_with_integral([r for r in rows if r["plant"] == plant], integral))
+    rows.sort(key=lambda r: (plants.index(r["plant"]), bool(r.get("integral_action", False)),
+                             VARIANTS.index(r["variant"]), r["grid"] != "paper", r["vertices"]))
     _write_csv(out / "study.csv", rows, _study_columns(rows))
     (out / "study.md").write_text(_study_markdown(rows, job.t_end), encoding="utf-8")
     stem = "figures/grid-study"
@@ -262,7 +332,10 @@ def _study_figure_task(job: _StudyFigureJob) -> tuple[list[dict[str, Any]], list
                "variants: top, the RMS position error; middle, the largest position error over the second "
                "half of the run (after the transient), the exact controller dashed as the floor in both; "
                "bottom, the largest distance of each PML run's path from the exact controller's, with an "
-               "n⁻² guide. Stars: the paper's grids. Scenarios: "
+               "n⁻² guide. Stars: the paper's grids."
+               + (" Dotted, open markers: the same runs with integral action (middle panel)."
+                  if _with_integral(rows, True) else "")
+               + " Scenarios: "
                + ", ".join(sorted({r["scenario"] for r in rows})) + ".")
     files = [out / "study.csv", out / "study.md"] + [out / f"{stem}.{fmt}" for fmt in job.formats]
     return rows, files, Figure(stem, caption, "study", 0, job.formats)
