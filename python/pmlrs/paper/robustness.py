@@ -14,6 +14,12 @@ A run succeeds when it reaches ``t_end`` (status ``ok``) and its error after the
 transient (max over the second half) is below the scenario's threshold: 0.1 m, a
 tenth of the tricycle's wheelbase L = 1 m and a third of the quadrotor's arm d = 0.3 m
 — within it the vehicle stays on its path.
+
+Because run ``i`` of every cell sees the same draws, each PML run is also compared with
+the exact controller's run ``i`` (same integral action): ``settled_vs_exact`` is the ratio
+of their errors after the transient. A PML variant is *as robust* as the exact controller
+in a cell when its success rate is within :data:`SUCCESS_MARGIN` of the exact one's and
+the median paired ratio within :data:`RATIO_MARGIN` of 1.
 """
 
 from __future__ import annotations
@@ -40,6 +46,10 @@ CONTROL_RATES = (50.0, 100.0, 200.0)
 SPREAD = 0.2
 #: Time step of every run: 200 Hz control needs dt ≤ 5 ms.
 DT = 0.005
+#: How far (absolute) a PML variant's success rate may be from the exact controller's and still count as the same.
+SUCCESS_MARGIN = 0.05
+#: How far (relative) the median paired error ratio to the exact controller may be from 1 and still count as the same.
+RATIO_MARGIN = 0.1
 
 
 @dataclasses.dataclass(frozen=True)
@@ -125,6 +135,17 @@ def _cell_runs(setup: RobustnessSetup, variant: str, integral: bool, scales: np.
     return rows
 
 
+def _pair_with_exact(rows: Sequence[dict[str, Any]]) -> None:
+    """Each run's ``settled_vs_exact``: its error after the transient ÷ that of the exact controller's
+    run with the same index, scenario and integral action (same draws); NaN when either stopped early."""
+    exact = {(r["scenario"], r["integral_action"], r["run"]): r["settled_error"]
+             for r in rows if r["variant"] == "exact"}
+    for r in rows:
+        base = exact.get((r["scenario"], r["integral_action"], r["run"]), math.nan)
+        ok = math.isfinite(base) and base > 0 and math.isfinite(r["settled_error"])
+        r["settled_vs_exact"] = r["settled_error"] / base if ok else math.nan
+
+
 def _summary(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
     cells: dict[tuple[str, str, bool], list[Mapping[str, Any]]] = {}
     for r in rows:
@@ -134,12 +155,16 @@ def _summary(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
         ok = [r for r in cell if r["status"] == "ok"]
         settled = np.array([r["settled_error"] for r in ok]) if ok else np.array([math.nan])
         rms = np.array([r["rms_error"] for r in ok]) if ok else np.array([math.nan])
+        paired = np.array([r["settled_vs_exact"] for r in cell if math.isfinite(r["settled_vs_exact"])])
+        quantiles = np.percentile(paired, [10, 50, 90]) if paired.size else np.full(3, math.nan)
         out.append({
             "scenario": scenario, "variant": variant, "integral_action": integral, "runs": len(cell),
             "success_rate": sum(r["success"] for r in cell) / len(cell),
             "ok_rate": len(ok) / len(cell),
             "settled_median": float(np.median(settled)), "settled_p90": float(np.percentile(settled, 90)),
             "rms_median": float(np.median(rms)), "rms_p90": float(np.percentile(rms, 90)),
+            "paired_runs": int(paired.size), "paired_p10": float(quantiles[0]),
+            "paired_median": float(quantiles[1]), "paired_p90": float(quantiles[2]),
         })
     return out
 
@@ -208,6 +233,7 @@ def robustness_study(
         for variant in VARIANTS:
             for integral in (False, True):
                 rows += _cell_runs(setup, variant, integral, scales, _groups(runs, 50), seed, t_end, threads)
+    _pair_with_exact(rows)
     summary = _summary(rows)
     files: list[Path] = []
     if out_dir is not None:
@@ -233,19 +259,50 @@ def report_markdown(summary: Sequence[Mapping[str, Any]], runs: int, seed: int, 
         "",
     ]
     header = ["scenario", "variant", "integral", "success", "ok", "settled median [m]", "settled p90 [m]",
-              "RMS median [m]", "RMS p90 [m]"]
+              "RMS median [m]", "RMS p90 [m]", "settled ÷ exact's, paired: median (p10–p90)"]
     body = [[s["scenario"], s["variant"], "yes" if s["integral_action"] else "no", f"{s['success_rate']:.0%}",
-             f"{s['ok_rate']:.0%}", s["settled_median"], s["settled_p90"], s["rms_median"], s["rms_p90"]]
+             f"{s['ok_rate']:.0%}", s["settled_median"], s["settled_p90"], s["rms_median"], s["rms_p90"],
+             "–" if s["variant"] == "exact" or not s["paired_runs"]
+             else f"{s['paired_median']:.3g} ({s['paired_p10']:.3g}–{s['paired_p90']:.3g})"]
             for s in summary]
     lines += _md_table(header, body)
-    lines += ["", "## As robust as the exact controller?", ""]
+    lines += [
+        "", "## As robust as the exact controller?", "",
+        "Run i of every cell sees the same plant draws, noise, control rate and wind, so each PML run is "
+        "compared with the exact controller's run i: the ratio of their errors after the transient. A PML "
+        f"variant counts as *as robust* when its success rate is within {SUCCESS_MARGIN * 100:.0f} points of the "
+        f"exact controller's and its median paired ratio within {RATIO_MARGIN:.0%} of 1; *less robust* when its "
+        "success rate is lower or its median ratio higher than that, *more robust* when the other way.",
+        "",
+    ]
     for scenario in dict.fromkeys(s["scenario"] for s in summary):
         for integral in (False, True):
             cell = {s["variant"]: s for s in summary if s["scenario"] == scenario and s["integral_action"] == integral}
             exact = cell["exact"]
-            parts = [f"{v} {cell[v]['success_rate']:.0%} (settled median {cell[v]['settled_median']:.2g} m)"
+            parts = [f"{v} {_verdict(cell[v], exact)} (success {cell[v]['success_rate']:.0%}, "
+                     f"error after the transient {_ratio_text(cell[v])} the exact's)"
                      for v in VARIANTS if v != "exact"]
             lines.append(f"- {scenario}, integral action {'on' if integral else 'off'}: exact "
                          f"{exact['success_rate']:.0%} (settled median {exact['settled_median']:.2g} m); "
                          + "; ".join(parts) + ".")
     return "\n".join(lines) + "\n"
+
+
+def _verdict(cell: Mapping[str, Any], exact: Mapping[str, Any]) -> str:
+    """``as robust``, ``less robust`` or ``more robust`` than the exact controller (module docstring)."""
+    gap = cell["success_rate"] - exact["success_rate"]
+    ratio = cell["paired_median"]
+    if not math.isfinite(ratio):
+        return "not compared (no pair of runs that both reached the end)"
+    if gap < -SUCCESS_MARGIN or ratio > 1 + RATIO_MARGIN:
+        return "less robust"
+    if gap > SUCCESS_MARGIN or ratio < 1 - RATIO_MARGIN:
+        return "more robust"
+    return "as robust"
+
+
+def _ratio_text(cell: Mapping[str, Any]) -> str:
+    """The median paired ratio in words, with its 10–90 % range."""
+    if not math.isfinite(cell["paired_median"]):
+        return "not paired with"
+    return f"{cell['paired_median']:.3g}× (p10–p90 {cell['paired_p10']:.3g}–{cell['paired_p90']:.3g}×)"
