@@ -24,6 +24,7 @@ from hypothesis import strategies as st
 import pmlrs
 from pmlrs import numpy_reference as ref
 from pmlrs.numpy_reference.references import PolynomialReference, minimum_snap_coefficients
+from pmlrs._minsnap import MAX_ORDER
 from pmlrs.references import MinSnap, PiecewisePolynomial
 
 #: The joints of the paper's quadrotor path (SPEC §7, eq. 30-32) with ψ_r = 0,
@@ -299,8 +300,8 @@ W, T = QUADROTOR_WAYPOINTS, QUADROTOR_TIMES
         ({"times": [0.0, 2.0, 2.0, 3.0]}, ValueError,
          r"times must be strictly increasing, but times\[2\] = 2.0 follows times\[1\] = 2.0"),
         ({"times": [-1.5e308, 1.5e308, 1.6e308, 1.7e308]}, ValueError, r"times\[1\] - times\[0\] must be finite, got inf"),
-        ({"order": 0}, ValueError, r"order\[0\] must be an integer from 1 to 16, got 0"),
-        ({"order": 17}, ValueError, "from 1 to 16, got 17"),
+        ({"order": 0}, ValueError, r"order\[0\] must be an integer from 1 to 6, got 0"),
+        ({"order": 7}, ValueError, "from 1 to 6, got 7"),
         ({"order": 2.0}, TypeError, "order must be an integer or one integer per output, got 2.0"),
         ({"order": True}, TypeError, "order must be an integer or one integer per output, got True"),
         ({"order": (4, 4)}, ValueError, r"order must give one integer per output \(4\), got 2"),
@@ -403,3 +404,70 @@ def test_hostile_waypoints_are_a_value_or_type_error(points, times, order):
         assert str(e)
         return
     assert np.all(np.isfinite(ms.coefficients)) and ms.value(float(ms.times[-1])).shape == (len(points[0]),)
+
+
+def _kkt_in_60_digits(points, times, n):
+    """The QP of SPEC §7.1 as written, rest to rest, in local-time powers, solved with 60-digit
+    arithmetic (mpmath): the oracle for the double-precision solve's accuracy."""
+    import mpmath as mp
+
+    with mp.workdps(60):
+        h = [mp.mpf(b) - mp.mpf(a) for a, b in zip(times[:-1], times[1:])]
+        segments, width = len(h), 2 * n
+        size = segments * width
+        rows, rhs = [], []
+
+        def row(entries, value):
+            r = [mp.mpf(0)] * size
+            for col, v in entries:
+                r[col] += v
+            rows.append(r)
+            rhs.append(mp.mpf(value))
+
+        def derivative(k, m, at):  # the m-th derivative of segment k at local time `at`
+            return [(k * width + j, mp.ff(j, m) * at ** (j - m)) for j in range(m, width)]
+
+        for k in range(segments):
+            row(derivative(k, 0, mp.mpf(0)), points[k])
+            row(derivative(k, 0, h[k]), points[k + 1])
+        for k in range(1, segments):
+            for m in range(1, n):
+                row(derivative(k - 1, m, h[k - 1]) + [(c, -v) for c, v in derivative(k, m, mp.mpf(0))], 0)
+        for m in range(1, n):
+            row(derivative(0, m, mp.mpf(0)), 0)
+            row(derivative(segments - 1, m, h[-1]), 0)
+        gram = mp.zeros(size, size)
+        for k in range(segments):
+            for i in range(n, width):
+                for j in range(n, width):
+                    power = i + j - 2 * n + 1
+                    gram[k * width + i, k * width + j] = 2 * mp.ff(i, n) * mp.ff(j, n) * h[k] ** power / power
+        count = len(rows)
+        kkt = mp.zeros(size + count, size + count)
+        for a in range(size):
+            for b in range(size):
+                kkt[a, b] = gram[a, b]
+        for r, entries in enumerate(rows):
+            for col, v in enumerate(entries):
+                kkt[size + r, col] = kkt[col, size + r] = v
+        x = mp.lu_solve(kkt, mp.matrix([0] * size + rhs))
+        return np.array([[float(x[k * width + j] * h[k] ** j) for j in range(width)] for k in range(segments)])
+
+
+@pytest.mark.parametrize("n", range(1, MAX_ORDER + 1))
+@pytest.mark.parametrize("durations", [(1.0, 1.0, 1.0), (0.1, 10.0, 0.1), (0.01, 1.0), (1.0, 100.0, 1.0)])
+def test_every_allowed_order_is_accurate_against_a_60_digit_solve(n, durations):
+    """Up to MAX_ORDER the coefficients hold to 1e-9 of their size (per segment, in normalised time)
+    on even and uneven segments; beyond it the double-precision solve is wrong with a small residual."""
+    times = np.concatenate([[0.0], np.cumsum(durations)])
+    points = np.random.default_rng(n).uniform(-5, 5, len(times))
+    ms = MinSnap(points[:, None], times, order=n)
+    h = np.diff(times)
+    ours = ms.coefficients[0] * h[:, None] ** np.arange(2 * n)
+    exact = _kkt_in_60_digits(points, times, n)
+    np.testing.assert_allclose(ours, exact, rtol=0, atol=1e-9 * np.max(np.abs(exact)))
+
+
+def test_orders_past_the_accurate_ones_are_refused():
+    with pytest.raises(ValueError, match=f"order\\[0\\] must be an integer from 1 to {MAX_ORDER}, got {MAX_ORDER + 1}"):
+        MinSnap([[0.0], [1.0]], [0.0, 1.0], order=MAX_ORDER + 1)

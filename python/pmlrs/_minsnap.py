@@ -20,9 +20,13 @@ from numpy.typing import ArrayLike, NDArray
 from pmlrs import _core
 from pmlrs._validate import real_array
 
-#: The highest minimised derivative: the polynomials' degree ``2n - 1`` stays
-#: within the core's ``MAX_POLYNOMIAL_DEGREE`` (31).
-MAX_ORDER = (_core.MAX_POLYNOMIAL_DEGREE + 1) // 2
+#: The highest minimised derivative (SPEC §7.1). In powers of the normalised time the KKT
+#: system of degree ``2n - 1`` loses about a digit per order: against a 60-digit solve, the
+#: coefficients are within 1e-11 (relative) up to n = 6 on even and uneven segments
+#: (0.01–100 s), but off by 1e-8 at n = 8, 1e-5 at n = 10 and wholly wrong from n = 13,
+#: with a small residual all the same. So orders stop at 6 (degree 11, smooth to
+#: derivative 10), well below the core's ``MAX_POLYNOMIAL_DEGREE`` (31).
+MAX_ORDER = 6
 
 #: The largest residual of the KKT system, relative to its size, that is accepted.
 RESIDUAL_TOLERANCE = 1e-10
@@ -275,7 +279,7 @@ class MinSnap(_core.PiecewisePolynomial):
         When each waypoint is passed, finite and strictly increasing.
     order : int or sequence of int, default 4
         The minimised derivative ``n_i`` per output (one int for all): 4 is
-        minimum snap (the quadrotor), 3 minimum jerk (the tricycle); 1 to 16.
+        minimum snap (the quadrotor), 3 minimum jerk (the tricycle); 1 to 6 (:data:`MAX_ORDER`).
     orders : int or sequence of int, optional
         The highest derivative supplied per output (at least the plant's relative
         degree, at most 31); default ``order``.
