@@ -61,16 +61,28 @@ pub fn threads(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<usize> {
 
 /// A real-number argument `name` (not a bool): Python and NumPy ints and floats.
 pub fn real(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<f64> {
-    let refused = || {
-        PyTypeError::new_err(format!(
-            "{name} must be a real number, got {}",
-            obj.repr().map(|r| r.to_string()).unwrap_or_default()
-        ))
-    };
     if obj.is_instance_of::<PyBool>() {
-        return Err(refused());
+        return Err(not_real(name, obj));
     }
-    obj.extract::<f64>().map_err(|_| refused())
+    obj.extract::<f64>().map_err(|_| not_real(name, obj))
+}
+
+/// Why `obj` is not a real number `name`: an integer too large for a float (a
+/// `ControlError`, as the Python layer says it) or not a number at all (a `TypeError`).
+pub fn not_real(name: &str, obj: &Bound<'_, PyAny>) -> PyErr {
+    let repr = obj.repr().map(|r| r.to_string()).unwrap_or_default();
+    if obj.is_instance_of::<pyo3::types::PyInt>() && !obj.is_instance_of::<PyBool>() {
+        let brief = if repr.len() <= 40 {
+            repr
+        } else {
+            format!("{}... ({} digits)", &repr[..12], repr.len())
+        };
+        ControlError::new_err(format!(
+            "{name} = {brief} is too large for a float (at most ~1.8e308)"
+        ))
+    } else {
+        PyTypeError::new_err(format!("{name} must be a real number, got {repr}"))
+    }
 }
 
 /// `fn $f(obj) -> PyResult<f64>`: [`real`] for the argument `$name`, for

@@ -505,12 +505,8 @@ fn with_parameters<'py>(
         } else {
             value.extract::<f64>().ok()
         };
-        let number = number.ok_or_else(|| {
-            PyTypeError::new_err(format!(
-                "{arg}['{name}'] must be a real number, got {}",
-                value.repr().map(|r| r.to_string()).unwrap_or_default()
-            ))
-        })?;
+        let number =
+            number.ok_or_else(|| crate::args::not_real(&format!("{arg}['{name}']"), &value))?;
         pairs.push((name, number));
     }
     let plant = plant.with_parameters(arg, &pairs).map_err(|e| match e {

@@ -172,6 +172,15 @@ def test_bad_limits_are_refused_naming_the_argument():
         pmlrs.simulate(sc, limits={"v_s": (math.nan, 1.0)})
     with pytest.raises(pmlrs.ControlError, match=r"limits\['v_s'\].*lower bound must not exceed"):
         pmlrs.simulate(sc, limits={"v_s": (2.0, 1.0)})
+    # a pair of infinite bounds on one side admits no finite input: refused, not a limit active at every sample
+    for bounds in [(math.inf, math.inf), (-math.inf, -math.inf)]:
+        for name in ("v_s", "u2"):
+            with pytest.raises(pmlrs.ControlError, match=rf"limits\['{name}'\].*admit a finite value"):
+                pmlrs.simulate(sc, limits={name: bounds})
+            with pytest.raises(pmlrs.ControlError, match="admit a finite value"):
+                pmlrs.simulate_batch(sc, limits={name: bounds}, t_end=0.1)
+    free = pmlrs.simulate(sc, "exact", t_end=2.0, limits={"u2": (-math.inf, math.inf), "v_s": (-math.inf, 5.0)})
+    assert free.saturated == {"v_s": 0.0, "u2": 0.0}
     with pytest.raises(pmlrs.ControlError, match=r"limits\['u2'\] = -1.0: a symmetric bound"):
         pmlrs.simulate(sc, limits={"u2": -1.0})
     with pytest.raises(pmlrs.ControlError, match=r"'thrust' is not a physical input of the tricycle"):

@@ -168,3 +168,41 @@ def test_flags_reprs_and_equality_of_small_objects():
     state = np.zeros(ctrl.plant.n_states) + 0.3
     assert ctrl.lie_terms(state) == ctrl.lie_terms(state)
     assert ctrl.lie_terms(state) != ctrl.lie_terms(state + 0.1)
+
+
+@pytest.mark.parametrize("call", [pmlrs.simulate, pmlrs.simulate_batch])
+@pytest.mark.parametrize(("seed", "error", "message"), [
+    (1.5, TypeError, "seed must be an integer, got 1.5"),
+    ("a", TypeError, "seed must be an integer, got 'a'"),
+    (True, TypeError, "seed must be an integer, got True"),
+    (-3, pmlrs.ControlError, "seed must be an integer from 0 to 2\\*\\*64 - 1, got -3"),
+])
+def test_a_bad_seed_is_refused_without_noise_too(call, seed, error, message):
+    with pytest.raises(error, match=message):
+        call(**RUN, seed=seed)
+
+
+@pytest.mark.parametrize(("options", "message"), [
+    ({"control_period": 10**400}, r"control_period = 100000000000\.\.\. \(401 digits\) is too large for a float"),
+    ({"limits": {"u2": 10**400}}, r"limits\['u2'\] = 100000000000\.\.\. \(401 digits\) is too large"),
+    ({"limits": {"u2": (0, -(10**400))}}, r"limits\['u2'\]\[1\] = -10000000000\.\.\. \(402 digits\) is too large"),
+    ({"noise": {"x": 10**400}, "seed": 1}, r"noise\['x'\] = 100000000000\.\.\. \(401 digits\) is too large"),
+    ({"controller_parameters": {"L": 10**400}}, r"controller_parameters\['L'\] = 100000000000\.\.\. \(401 digits\)"),
+])
+def test_an_integer_beyond_the_float_range_is_named_briefly(options, message):
+    with pytest.raises(pmlrs.ControlError, match=message) as info:
+        pmlrs.simulate(**RUN, **options)
+    assert len(str(info.value)) < 200
+
+
+def test_numpy_scalars_and_0d_arrays_are_numbers_everywhere():
+    """API.md: every function accepts NumPy arrays; a 0-d array or NumPy scalar is its number."""
+    plain = pmlrs.simulate(**RUN, control_period=0.02, control_delay=1, limits={"u2": 0.1, "v_s": (0.0, 3.0)},
+                           noise={"x": 0.1}, seed=3, integral_action=True)
+    numpy = pmlrs.simulate(**RUN, control_period=np.array(0.02), control_delay=np.array(1),
+                           limits={"u2": np.array(0.1), "v_s": np.array([0.0, 3.0])}, noise={"x": np.float64(0.1)},
+                           seed=np.uint64(3), integral_action=np.bool_(True))
+    np.testing.assert_array_equal(plain.state, numpy.state)
+    np.testing.assert_array_equal(plain.mu, numpy.mu)
+    with pytest.raises(TypeError, match=r"limits\['u2'\] must be a real number, got np.True_"):
+        pmlrs.simulate(**RUN, limits={"u2": np.True_})

@@ -33,6 +33,23 @@ def test_sampled_runs_match_the_reference_loop(name, variant, period, delay):
     assert (rust.parameters["control_period"], rust.parameters["control_delay"]) == (period, delay)
 
 
+@pytest.mark.parametrize("t_end", [1.234, 1.225, 1.2])
+def test_the_sample_after_a_short_last_step_keeps_the_hold(t_end):
+    """Only clock samples k·dt are sampling instants (SPEC §6.1): t_end = 1.234 ends on sample 124 at
+    1.234, and 124 mod 2 = 0 must not make it one; 1.225 ends on sample 123, 1.2 on the clock."""
+    period = 0.02
+    rust = pmlrs.simulate("tricycle-ellipse", "exact", t_end=t_end, control_period=period, control_delay=1)
+    numpy = ref.run_scenario("tricycle-ellipse", "exact", t_end=t_end, control_period=period, control_delay=1)
+    assert assert_same_run(rust, numpy) < TOL
+    clock = np.isclose(rust.t / 0.01, np.round(rust.t / 0.01), rtol=0, atol=1e-6)
+    if not clock[-1]:
+        np.testing.assert_array_equal(rust.mu[-1], rust.mu[-2])
+    # an instant changes the hold, also at the end when it is on the clock
+    instants = np.flatnonzero(clock & (np.round(rust.t / 0.01).astype(int) % 2 == 0))
+    changed = np.flatnonzero(np.any(np.diff(rust.mu, axis=0) != 0, axis=1)) + 1
+    assert set(changed) <= set(instants)
+
+
 def test_the_continuous_law_is_the_default_and_unchanged():
     default = pmlrs.simulate("quadrotor-spiral-descent", controller="pml", t_end=2.0)
     explicit = pmlrs.simulate("quadrotor-spiral-descent", controller="pml", t_end=2.0, control_period=None)

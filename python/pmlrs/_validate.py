@@ -13,10 +13,18 @@ from pmlrs import _core
 
 
 def real(name: str, value: object) -> float:
-    """A real-number argument ``name`` (not a bool) as a float."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+    """A real-number argument ``name`` (not a bool; a NumPy scalar or 0-d array too) as a float;
+    an integer too large for a float is a ``ControlError`` naming it, not a bare ``OverflowError``."""
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value[()]
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name} must be a real number, got {value!r}")
-    return float(value)
+    try:
+        return float(value)
+    except OverflowError:
+        text = repr(value)
+        brief = text if len(text) <= 40 else f"{text[:12]}... ({len(text)} digits)"
+        raise _core.ControlError(f"{name} = {brief} is too large for a float (at most ~1.8e308)") from None
 
 
 def seed(name: str, value: object) -> int:

@@ -271,6 +271,8 @@ def _integral_action(on: object) -> Any:
 
     if isinstance(on, IntegralAction):
         return on
+    if isinstance(on, np.bool_):
+        on = bool(on)
     if not isinstance(on, bool):
         raise TypeError(f"integral_action must be True, False or a pmlrs.gains.IntegralAction, got {on!r}")
     return IntegralAction() if on else None
@@ -308,6 +310,8 @@ def _limit_specs(limits: object) -> list[tuple[str, float, float]]:
     for name, bounds in limits.items():
         if not isinstance(name, str):
             raise TypeError(f"limits: a physical input name must be a str, got {name!r}")
+        if isinstance(bounds, np.ndarray) and bounds.ndim == 0:  # a 0-d array is a bound b, as its number
+            bounds = bounds[()]
         if not isinstance(bounds, (str, numbers.Real)) and hasattr(bounds, "__len__"):  # a pair, array included
             if len(bounds) != 2:
                 raise TypeError(f"limits[{name!r}] must be (lo, hi) or a bound b for (-b, b), got {bounds!r}")
@@ -654,6 +658,8 @@ def _times(scenario: Scenario, dt: float | None, t_end: float | None) -> tuple[f
 def _sensing(scenario: Scenario, noise: Mapping[str, float] | None, seed: int | None) -> tuple[Any, Any, Any]:
     """Noise as given to the core (σ per state), as recorded (by name), and the seed; the scenario's when ``None``."""
     noise = scenario.noise if noise is None else noise
+    if seed is not None:  # checked also without noise: a bad seed is an error wherever it is given
+        checked_seed("seed", seed)
     if noise is None:
         return None, None, None
     vector = _noise_vector(scenario.plant, noise)

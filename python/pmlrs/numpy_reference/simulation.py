@@ -477,8 +477,9 @@ def simulate(
         if bounds:
             X = np.concatenate([project(X[:n_x]), X[n_x:]])
         x, r = split(X)
-        # 1. stage-1 control (sampled-data: at sampling instants only)
-        if every is None or k % every == 0:
+        # 1. stage-1 control (sampled-data: at sampling instants only, clock samples k·dt with
+        #    k mod N = 0; the sample after a short last step keeps the hold)
+        if every is None or (k % every == 0 and k <= n_regular):
             try:
                 computed = mu_at(t_k, X)
             except SingularControlError as err:

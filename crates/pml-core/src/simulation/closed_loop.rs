@@ -409,7 +409,8 @@ impl<'a, L: LoopParts> Run<'a, L> {
         let due = match &mut self.system.hold {
             None => true,
             Some(hold) => {
-                hold.due = k.is_multiple_of(hold.every);
+                // the sample after a short last step is not on the clock: it keeps the hold
+                hold.due = k.is_multiple_of(hold.every) && self.options.on_clock(k);
                 hold.due
             }
         };

@@ -234,8 +234,8 @@ impl SimOptions {
     }
 
     /// Actuator limits on named physical inputs (SPEC §6.6): no NaN bound,
-    /// `lo ≤ hi`, each input once; the names are checked against the plant
-    /// when a run starts.
+    /// `lo ≤ hi`, some finite value within (`lo < +∞`, `hi > −∞`), each input once;
+    /// the names are checked against the plant when a run starts.
     pub fn with_limits(self, limits: Vec<Limit>) -> Result<Self, ControlError> {
         for (i, limit) in limits.iter().enumerate() {
             let bad = |requirement| {
@@ -251,6 +251,9 @@ impl SimOptions {
             }
             if limit.lo > limit.hi {
                 return bad("the lower bound must not exceed the upper one");
+            }
+            if limit.lo == f64::INFINITY || limit.hi == f64::NEG_INFINITY {
+                return bad("the bounds must admit a finite value (a lower bound of +inf or an upper one of -inf admits none)");
             }
             if limits[..i].iter().any(|l| l.name == limit.name) {
                 return bad("each physical input may be limited once");
@@ -455,6 +458,12 @@ impl SimOptions {
         self.regular_steps + 1 + usize::from(self.short_step)
     }
 
+    /// Whether sample `k` is on the clock `k·dt`: every sample but the one after a
+    /// short last step (SPEC §6.1: only clock samples are sampling instants).
+    pub fn on_clock(&self, k: usize) -> bool {
+        k <= self.regular_steps
+    }
+
     /// Time of sample `k`: `k·dt`, or `t_end` for the sample after a short last step.
     pub fn sample_time(&self, k: usize) -> f64 {
         if k > self.regular_steps {
@@ -549,6 +558,27 @@ mod tests {
             assert_eq!(err.to_string(), message);
         }
         assert!(o.clone().with_control(Some(0.5), 2).is_ok());
+    }
+
+    #[test]
+    fn limits_must_admit_a_finite_value() {
+        let o = SimOptions::new(0.01, 1.0).unwrap();
+        let limit = |lo, hi| Limit {
+            name: "u".into(),
+            lo,
+            hi,
+        };
+        let inf = f64::INFINITY;
+        for (lo, hi) in [(inf, inf), (-inf, -inf)] {
+            let err = o.clone().with_limits(vec![limit(lo, hi)]).unwrap_err();
+            assert!(
+                err.to_string().contains("must admit a finite value"),
+                "{err}"
+            );
+        }
+        for (lo, hi) in [(-inf, inf), (-inf, 0.0), (0.0, inf), (1.0, 1.0)] {
+            assert!(o.clone().with_limits(vec![limit(lo, hi)]).is_ok());
+        }
     }
 
     #[test]
