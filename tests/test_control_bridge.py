@@ -57,6 +57,22 @@ def test_a_genuinely_singular_state_raises():
         control.input_output_response(closed_loop(sc, ctrl), [0.0, 0.1], 0, X0=stopped)
 
 
+def test_a_plant_at_rest_at_the_singular_origin_raises_too():
+    """X = 0 is the state python-control's zero-input pass uses, but a plant that is really there
+    (the tricycle at rest at the origin, an equilibrium under μ = 0) is singular as in pmlrs.simulate."""
+    sc = pmlrs.Scenario.named("tricycle-ellipse")
+    ctrl = pmlrs.Controller(sc.plant, "exact")
+    origin = np.zeros(sc.plant.n_states)
+    assert pmlrs.simulate(sc, ctrl, initial_state=origin, t_end=1.0).status == "singular"
+    with pytest.raises(pmlrs.SingularControlError, match="singular decoupling matrix"):
+        control.input_output_response(closed_loop(sc, ctrl), [0.0, 0.1], 0, X0=origin)
+    # a direct call at the origin: the zero-input answer once, then the singularity
+    law = pmlrs.control.controller_nlsys(ctrl, sc.reference)
+    np.testing.assert_array_equal(law.output(1.0, [], origin), np.zeros(2))
+    with pytest.raises(pmlrs.SingularControlError):
+        law.output(1.0, [], origin)
+
+
 def test_bad_arguments_and_a_missing_extra(monkeypatch):
     sc = pmlrs.Scenario.named("tricycle-ellipse")
     with pytest.raises(TypeError, match="controller must be a pmlrs.Controller"):

@@ -74,3 +74,32 @@ def test_the_core_checks_its_streams(setup, streams, error, message):
     jobs = [(sc.plant, controller, sc.reference, x) for x in states[:2]]
     with pytest.raises(error, match=message):
         _core.simulate_batch(jobs, 0.01, 0.1, 1, noise=[0.01] * sc.plant.n_states, seed=1, streams=streams)
+
+
+def test_each_batch_run_records_its_stream_and_replays_from_its_own_parameters():
+    name = "tricycle-ellipse"
+    states = np.tile(pmlrs.Scenario.named(name).initial_state, (3, 1))
+    for streams in (None, [7, 3, 11]):
+        runs = pmlrs.simulate_batch(name, "pml", initial_states=states, t_end=1.0, noise={"x": 0.05}, seed=4,
+                                    noise_streams=streams)
+        assert [r.parameters["noise_stream"] for r in runs] == (streams or [0, 1, 2])
+        for run in runs:
+            p = run.parameters
+            again = pmlrs.simulate_batch(name, "pml", initial_states=run.state[:1], t_end=1.0, noise=p["noise"],
+                                         seed=p["seed"], noise_streams=[p["noise_stream"]])[0]
+            np.testing.assert_array_equal(again.state, run.state)
+    single = pmlrs.simulate(name, "pml", t_end=1.0, noise={"x": 0.05}, seed=4)
+    assert single.parameters["noise_stream"] == 0
+    assert pmlrs.simulate(name, "pml", t_end=1.0).parameters["noise_stream"] is None
+
+
+def test_per_plant_runs_record_the_parameters_their_controllers_believed():
+    sc = pmlrs.Scenario.named("tricycle-ellipse")
+    other = pmlrs.Tricycle(L=1.4, M=1.2)
+    runs = pmlrs.simulate_batch(sc, "pml", plants=[pmlrs.Tricycle(), other], t_end=1.0)
+    single = pmlrs.simulate(pmlrs.Scenario(other, sc.reference, sc.initial_state, sc.dt, sc.t_end, name=sc.name),
+                            "pml", t_end=1.0)
+    np.testing.assert_array_equal(runs[1].state, single.state)
+    assert runs[1].parameters["controller_parameters"] == single.parameters["controller_parameters"] == \
+        {"L": 1.4, "M": 1.2}
+    assert runs[0].parameters["controller_parameters"] == dict(pmlrs.Tricycle().parameters)

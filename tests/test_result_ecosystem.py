@@ -34,6 +34,23 @@ def test_to_pandas_is_indexed_by_t_with_labelled_columns(result):
     assert (df.attrs["scenario"], df.attrs["variant"], df.attrs["status"]) == ("quadrotor-spiral-descent", "pml", "ok")
 
 
+@pytest.mark.parametrize("names", [("a\tb", "v", "w"), ("x", "x", "y")])
+def test_to_pandas_labels_columns_as_the_saved_csv_does(names, tmp_path):
+    """Unprintable or repeated names: ``state[j]`` in both, and no column lost to a repeated label."""
+    import csv
+    import dataclasses
+
+    res = pmlrs.simulate("tricycle-ellipse", "exact", t_end=0.05)
+    res = dataclasses.replace(res, state_names=names + res.state_names[3:])
+    df = res.to_pandas()
+    res.save(tmp_path / "run.csv")
+    with open(tmp_path / "run.csv", newline="", encoding="utf-8") as fh:
+        header = next(row for row in csv.reader(fh) if row and not row[0].startswith("#"))
+    assert ["t", *df.columns] == header
+    assert [c for c in df.columns if c.startswith("state")] == [f"state[{j}]" for j in range(res.state.shape[1])]
+    np.testing.assert_array_equal(df.filter(like="state[").to_numpy(), res.state)
+
+
 def test_to_xarray_has_time_by_signal_and_survives_netcdf(result, tmp_path):
     import xarray as xr
 

@@ -105,17 +105,25 @@ def controller_nlsys(controller: Controller, reference: _core.Reference, name: s
     _core.check_reference(reference, plant)
     n_ref = reference.n_states
 
+    # the time of a zero-input pass answered with 0 (None: the last call was not one)
+    zero_pass: list[float | None] = [None]
+
     def law(t: float, r: Any, x: Any, params: Any) -> Any:
         try:
-            return controller.control(t, x, reference, np.asarray(r, dtype=np.float64) if n_ref else None)
+            mu = controller.control(t, x, reference, np.asarray(r, dtype=np.float64) if n_ref else None)
         except _core.SingularControlError:
             # python-control resolves an interconnection by evaluating every output on
-            # zero inputs first; a law singular there (the built-ins are, at X = 0) gives
-            # 0 for that pass (NaN would spread through its connection matrix product),
-            # which the next pass replaces. A genuine singularity raises.
-            if np.any(np.asarray(x)):
+            # zero inputs first, then on the connected ones; a law singular at X = 0 (the
+            # built-ins are) gives 0 for that first pass (NaN would spread through its
+            # connection matrix product). The connected pass comes next at the same t: if it
+            # is X = 0 too, the plant really is there, and the singularity raises (SPEC §5).
+            if np.any(np.asarray(x)) or zero_pass[0] == t:
+                zero_pass[0] = None
                 raise
+            zero_pass[0] = t
             return np.zeros(plant.n_inputs)
+        zero_pass[0] = None
+        return mu
 
     signals = {"inputs": list(plant.state_names), "outputs": list(plant.input_names), "name": name}
     if not n_ref:  # a static law

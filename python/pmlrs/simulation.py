@@ -434,15 +434,18 @@ class SimResult:
     def to_pandas(self) -> Any:
         """The recorded samples as a :class:`pandas.DataFrame` indexed by ``t`` [s].
 
-        One column per signal, named ``<field>.<name>`` as in a saved CSV
+        One column per signal, labelled as in a saved CSV: ``<field>.<name>``
         (``state.x``, ``mu.mu1``, ``inputs.v_s``, ``eta.x``, ``eta_ref.x``,
-        ``error.x``, ``reference_state.<name>``); ``df.attrs`` holds scenario,
+        ``error.x``, ``reference_state.<name>``), or ``<field>[j]`` for a field whose
+        names are repeated or unprintable; ``df.attrs`` holds scenario,
         variant, plant, status, message, metrics, saturated and the pmlrs version.
         Needs pandas (``pip install "pmlrs[pandas]"``).
         """
+        from pmlrs.io import _column_labels  # (io reads results: imported here, not at the top)
+
         pd = _optional("pandas", "pandas", "SimResult.to_pandas")
-        columns = {f"{field}.{name}": data[:, j] for field, _, names, data in self._signals()
-                   for j, name in enumerate(names)}
+        columns = {label: data[:, j] for field, _, names, data in self._signals()
+                   for j, label in enumerate(_column_labels(field, tuple(names)))}
         frame = pd.DataFrame(columns, index=pd.Index(np.asarray(self.t), name="t"))
         frame.attrs.update(self._attrs())
         return frame
@@ -597,13 +600,18 @@ def _parameters(
     t_end: float,
     record_every: int,
     timing: tuple[Any, int],
-    sensing: tuple[Any, Any] = (None, None),
+    sensing: tuple[Any, Any, Any] = (None, None, None),
     disturbance: Any = None,
     integral: list[float] | None = None,
     limits: list[tuple[str, float, float]] | None = None,
     integrator: tuple[str, float, float] | None = None,
+    believed_by_run: Mapping[str, float] | None = None,
 ) -> dict[str, Any]:
+    """What a result records it was run with; ``believed_by_run``: the controller's model parameters
+    when the run's controller is not ``controller`` itself (built by the core for the run's plant)."""
     believed, gains, grids = controller._recorded
+    if believed_by_run is not None:
+        believed = believed_by_run
     return {
         **plant.parameters,
         "dt": dt,
@@ -614,6 +622,7 @@ def _parameters(
         "controller_parameters": dict(believed),
         "noise": sensing[0],
         "seed": sensing[1],
+        "noise_stream": sensing[2],
         "disturbance": None if disturbance is None else disturbance.describe(),
         "integral_gains": integral,
         "limits": None if not limits else {name: (lo, hi) for name, lo, hi in limits},
@@ -836,8 +845,8 @@ def simulate(
         bounds, stepper,
     )
     parameters = _parameters(
-        sc.plant, ctrl, dt, t_end, int(record_every), (period, int(delay)), (named, seed), disturbance, integral,
-        bounds, stepper,
+        sc.plant, ctrl, dt, t_end, int(record_every), (period, int(delay)), (named, seed, None if named is None else 0),
+        disturbance, integral, bounds, stepper,
     )
     return _result(raw, sc, sc.plant, ctrl, parameters)
 
@@ -892,7 +901,9 @@ def simulate_batch(
         generator seeded ``seed``, so results do not depend on ``threads``.
     noise_streams : sequence of int, optional
         One per run: run i draws stream ``noise_streams[i]`` (default i), so a
-        run's noise does not depend on its position in the batch.
+        run's noise does not depend on its position in the batch. Each result
+        records its stream in ``parameters["noise_stream"]``: a batch of that one
+        run with ``noise_streams=[stream]`` and the recorded seed replays it.
     disturbance : optional
         As for :func:`simulate`, the same for every run.
     integral_action, limits, integrator, rtol, atol : optional
@@ -958,18 +969,21 @@ def simulate_batch(
     spec = None if disturbance is None else _disturbance_spec(sc.plant, disturbance)
     bounds = _bounds(sc, limits)
     stepper = _stepper(sc, integrator, rtol, atol)
+    streams = _noise_streams(noise_streams, count)
     raws = _core.simulate_batch(
         jobs, dt, t_end, record_every, threads, template.variant, template._grids, template.gains, period, delay,
-        sigma, seed, spec, integral, bounds, _noise_streams(noise_streams, count), stepper,
+        sigma, seed, spec, integral, bounds, streams, stepper,
     )
     timing = (period, int(delay))
+    # a run without a controller of its own had one built by the core for its plant: it believed that plant
     return [
         _result(
             raw, sc, p, c or template,
             _parameters(
-                p, c or template, dt, t_end, int(record_every), timing, (named, seed), disturbance, integral, bounds,
-                stepper,
+                p, c or template, dt, t_end, int(record_every), timing,
+                (named, seed, None if named is None else (i if streams is None else streams[i])), disturbance,
+                integral, bounds, stepper, None if c is not None else dict(p.parameters),
             ),
         )
-        for raw, p, c in zip(raws, plant_list, own)
+        for i, (raw, p, c) in enumerate(zip(raws, plant_list, own))
     ]
