@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import pickle
 
 import numpy as np
 import pytest
@@ -151,3 +152,74 @@ def test_save_rejects_unknown_suffix(results, tmp_path):
 def test_load_is_exported():
     """``pmlrs.load`` is :func:`pmlrs.io.load` (re-exported by the package)."""
     assert pmlrs.load is io.load
+
+
+def _faller(downward):
+    """A user plant whose one output points down (or not): SPEC §8.1's ``downward_outputs``."""
+    sp = pytest.importorskip("sympy")
+    z, v, u = sp.symbols("z v u")
+    t = sp.Symbol("t")
+    plant = pmlrs.SymbolicPlant([z, v], [u], [v, u + 9.81], [z], name="faller", downward_outputs=downward)
+    return pmlrs.simulate(pmlrs.Scenario(plant, pmlrs.references.Symbolic(t, [1 + t]), [1, 1], 0.01, 2.0), "exact")
+
+
+def _drawn(res):
+    """The first axes' label and the plotted output of ``res.plot()``."""
+    import matplotlib.pyplot as plt
+
+    axes = np.ravel(res.plot())
+    label, line = axes[0].get_ylabel(), axes[0].get_lines()[1].get_ydata().copy()
+    plt.close(axes[0].figure)
+    return label, line
+
+
+@pytest.mark.parametrize("suffix", SUFFIXES)
+def test_a_loaded_result_is_drawn_as_the_live_one(results, tmp_path, suffix):
+    """Audit F3: the plant's orientation was not saved, so a loaded user plant's z was drawn un-negated
+    and labelled "z [m]"; the file now keeps what figures take from the plant (format 4)."""
+    pytest.importorskip("matplotlib")
+    from pmlrs import _plants
+
+    live = _faller(["z"])
+    path = tmp_path / f"faller{suffix}"
+    live.save(path)
+    loaded = io.load(path)
+    assert _plants.info(loaded) == _plants.info(live)
+    (label, drawn), (label_live, drawn_live) = _drawn(loaded), _drawn(live)
+    assert label == label_live == "altitude −z [m]"
+    assert drawn.tobytes() == drawn_live.tobytes() and drawn[-1] == pytest.approx(-3.0)
+    assert io.read_metadata(path)["plant_description"] == {
+        "position_outputs": [0], "metric_outputs": {}, "downward_outputs": [0], "coordinates": []}
+    # a shipped plant's whole description, PML coordinates included, and through pickling
+    for k, res in enumerate(results):
+        res.save(tmp_path / f"r{k}{suffix}")
+        back = pickle.loads(pickle.dumps(io.load(tmp_path / f"r{k}{suffix}")))
+        assert _plants.info(back) == _plants.info(res)
+
+
+def test_a_file_of_format_3_still_loads_without_the_description(tmp_path):
+    """Old files have no plant description: drawn from the names (a user plant) as before."""
+    pytest.importorskip("matplotlib")
+    import json
+
+    live = _faller(["z"])
+    live.save(tmp_path / "new.npz")
+    with np.load(tmp_path / "new.npz") as data:
+        arrays = {k: data[k] for k in data.files}
+    header = json.loads(str(arrays.pop("__metadata__")))
+    header["format_version"] = 3
+    del header["plant_description"]
+    np.savez(tmp_path / "v3.npz", **arrays, __metadata__=np.array(json.dumps(header)))
+    old = io.load(tmp_path / "v3.npz")
+    assert_results_equal(live, old)
+    assert _drawn(old)[0] == "z [m]"
+
+
+def test_save_refuses_a_description_that_does_not_fit_the_result(results, tmp_path):
+    """What load would refuse is refused before a byte is written (the description is checked too)."""
+    res = dataclasses.replace(results[0])
+    object.__setattr__(res, "_plant_description", {
+        "position_outputs": [0, 5], "metric_outputs": {}, "downward_outputs": [], "coordinates": []})
+    with pytest.raises(ValueError, match="cannot save .*position_outputs must be distinct output indices below 2"):
+        io.save_result(res, tmp_path / "r.npz")
+    assert not list(tmp_path.iterdir())

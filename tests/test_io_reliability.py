@@ -25,7 +25,7 @@ from hypothesis import strategies as st
 from numpy.lib import format as npy_format
 
 import pmlrs
-from pmlrs import io
+from pmlrs import _plants, io
 
 from capped import run_capped
 from test_io import assert_results_equal
@@ -73,7 +73,7 @@ def npz_parts(res):
     arrays = {k: fields.pop(k) for k in io._ARRAY_COLUMNS}
     header = json.loads(io._dumps({
         "format": "pmlrs-result", "format_version": io.FORMAT_VERSION, "pmlrs_version": pmlrs.__version__,
-        "result_type": "SimResult", "fields": fields,
+        "result_type": "SimResult", "plant_description": _plants.info(res).saved(), "fields": fields,
     }))
     return header, arrays
 
@@ -407,7 +407,7 @@ def test_csv_records_rows_and_checksum(result, tmp_path):
     path = tmp_path / "r.csv"
     result.save(path)
     meta = io.read_metadata(path)
-    assert meta["format_version"] == io.FORMAT_VERSION == 3
+    assert meta["format_version"] == io.FORMAT_VERSION == 4
     assert meta["rows"] == len(result.t)
     assert len(meta["sha256"]) == 64
     # the checksum is the last metadata line and covers every other line of the file
@@ -435,7 +435,8 @@ def test_csv_of_format_version_2_still_loads(result, tmp_path):
     lines = path.read_bytes().splitlines(keepends=True)
     at = max(i for i, line in enumerate(lines) if line.startswith(b"#"))
     meta, table = lines[:at], lines[at + 1 :]
-    meta = [line.replace(b"# format_version = 3", b"# format_version = 2") for line in meta]
+    meta = [line.replace(b"# format_version = 4", b"# format_version = 2") for line in meta
+            if not line.startswith(b"# plant_description")]
     digest = hashlib.sha256(b"".join(table)).hexdigest()
     path.write_bytes(b"".join(meta) + f'# sha256 = "{digest}"\n'.encode() + b"".join(table))
     assert_results_equal(result, io.load(path))
@@ -463,6 +464,7 @@ def test_npz_of_format_version_1_still_loads(small, tmp_path):
     """Version 2 changed only the CSV; a version-1 .npz has the same layout."""
     header, arrays = npz_parts(small)
     header["format_version"] = 1
+    del header["plant_description"]
     write_npz(tmp_path / "v1.npz", header, arrays)
     assert_results_equal(small, io.load(tmp_path / "v1.npz"))
 
@@ -634,6 +636,16 @@ def _array(key, value):
     return change
 
 
+def _describe(key, value):
+    """Set (``None``: drop) one entry of the plant's description."""
+    def change(header, arrays):
+        if value is None:
+            header["plant_description"].pop(key)
+        else:
+            header["plant_description"][key] = value
+    return change
+
+
 def _saturated(value):
     def change(header, arrays):
         first = header["fields"]["physical_input_names"]["__tuple__"][0]
@@ -688,6 +700,22 @@ INVALID = {
                    r"array 't' must be finite, got t\[\d+\] = inf"),
     "t decreasing": (_array("t", lambda a: np.where(np.arange(len(a)) == 5, a[3], a)),
                      r"array 't' must be non-decreasing, got t\[4\] = \S+ before t\[5\] = \S+"),
+    # the plant's description (format 4, audit F3): indices within the outputs, coordinates of states
+    "no plant description": (lambda h, a: h.pop("plant_description"), r"metadata has the keys .* \(format version 4\)"),
+    "plant description in version 3": (_header("format_version", 3), r"expected .* \(format version 3\)"),
+    "description a list": (_header("plant_description", []), "'plant_description' must be a dict with the keys"),
+    "description lacks a key": (_describe("coordinates", None), "'plant_description' must be a dict with the keys"),
+    "downward beyond the outputs": (_describe("downward_outputs", [4]), "downward_outputs must be distinct output indices below 4"),
+    "downward a bool": (_describe("downward_outputs", [True]), "downward_outputs must be distinct"),
+    "downward twice": (_describe("downward_outputs", [2, 2]), "downward_outputs must be distinct"),
+    "position negative": (_describe("position_outputs", [-1, 0, 1]), "position_outputs must be distinct"),
+    "metric a float": (_describe("metric_outputs", {"yaw": 3.0}), "metric_outputs must map names to output indices"),
+    "coordinate of no state": (_describe("coordinates", [["nope", "extrapolate", [0.0, 1.0]]]), "a coordinate must be"),
+    "coordinate twice": (_describe("coordinates", [["psi", "extrapolate", [0.0, 1.0]]] * 2), "once per state"),
+    "coordinate boundary unknown": (_describe("coordinates", [["psi", "wrap", [0.0, 1.0]]]), "a coordinate must be"),
+    "coordinate period zero": (_describe("coordinates", [["psi", ["periodic", 0.0], [0.0, 1.0]]]), "a coordinate must be"),
+    "coordinate decreasing": (_describe("coordinates", [["psi", "extrapolate", [1.0, 0.0]]]), "strictly increasing"),
+    "coordinate of one vertex": (_describe("coordinates", [["psi", "extrapolate", [0.0]]]), "a coordinate must be"),
 }
 
 
@@ -708,12 +736,16 @@ def test_invalid_npz_contents_are_refused(result, tmp_path, case):
         ("# result.status", "# result.status = 5", "'status' must be a str"),
         ("# result.state_names", '# result.state_names = ["x"]', "'state_names' must be a tuple"),
         ("# format =", '# format = "other"', "not a pmlrs result"),
-        ("# format_version", "# format_version = 4", "newer than this pmlrs reads"),
+        ("# format_version", "# format_version = 5", "newer than this pmlrs reads"),
         ("# dtypes", '# dtypes = {"t": "<i8"}', "dtypes must name the arrays"),
         ("# rows", "# rows = -1", "rows must be a non-negative int"),
         ("# sha256", '# sha256 = "abc"', "sha256 must be 64 hex digits"),
         ("# result.plant", "# result.plant", "not a '# key = <json>' line"),
         ("# result.variant", '# result.variant = "pml"\n# result.variant = "exact"', "new key"),
+        ("# plant_description", ('# plant_description = {"position_outputs": [0, 1, 2], "metric_outputs": {}, '
+                                 '"downward_outputs": [7], "coordinates": []}'),
+         "downward_outputs must be distinct output indices below 4"),
+        ("# plant_description", "# pmlrs_note = 1", r"metadata has the keys .* \(format version 4\)"),
     ],
 )
 def test_invalid_csv_contents_are_refused(result, tmp_path, line, new, match):

@@ -112,8 +112,31 @@ class PlantInfo:
 
     @classmethod
     def of_names(cls, result: Any) -> PlantInfo:
-        """The facts a result read back from a file keeps of its plant: its names (every output a
-        position output, none downward, no PML coordinates)."""
+        """The facts a result without its plant's description (read back from a file of format 3 or
+        older) keeps of its plant: its names (every output a position output, none downward, no PML
+        coordinates)."""
+        every = range(len(result.output_names))
+        return cls.of_saved(result, {"position_outputs": every, "metric_outputs": {}, "downward_outputs": (),
+                                     "coordinates": ()})
+
+    def saved(self) -> dict[str, Any]:
+        """The facts figures take from the plant beyond a result's names, as plain data for a result
+        file (:mod:`pmlrs.io`, format 4: SPEC §6, §8.1), so a loaded result draws as the live one.
+        :meth:`of_saved` inverts it."""
+        return {
+            "position_outputs": list(self.position_outputs),
+            "metric_outputs": dict(self.metric_outputs),
+            "downward_outputs": [j for j, name in enumerate(self.output_names) if name in self.downward],
+            "coordinates": [
+                [c.name, list(c.boundary) if isinstance(c.boundary, tuple) else c.boundary, list(c.vertices)]
+                for c in self.coordinates
+            ],
+        }
+
+    @classmethod
+    def of_saved(cls, result: Any, saved: Mapping[str, Any]) -> PlantInfo:
+        """The description of a result read back from a file: its names and the facts :meth:`saved`
+        wrote (checked by :mod:`pmlrs.io` on load)."""
         outputs = tuple(result.output_names)
         return cls(
             name=str(result.plant),
@@ -121,9 +144,13 @@ class PlantInfo:
             input_names=tuple(result.input_names),
             output_names=outputs,
             physical_input_names=tuple(result.physical_input_names),
-            position_outputs=tuple(range(len(outputs))),
-            metric_outputs=types.MappingProxyType({}),
-            coordinates=(),
+            position_outputs=tuple(saved["position_outputs"]),
+            metric_outputs=types.MappingProxyType(dict(saved["metric_outputs"])),
+            coordinates=tuple(
+                Coordinate(name, tuple(boundary) if isinstance(boundary, list) else boundary, tuple(vertices))
+                for name, boundary, vertices in saved["coordinates"]
+            ),
+            downward=frozenset(outputs[j] for j in saved["downward_outputs"]),
         )
 
     @property
@@ -185,9 +212,13 @@ def info(x: Any) -> PlantInfo:
     own = getattr(x, "_plant", None)  # a result's simulated plant (pmlrs.simulation._result)
     if isinstance(own, _core.Plant):
         return PlantInfo.of(own)
+    saved = getattr(x, "_plant_description", None)  # a result read back from a file of format 4 (pmlrs.io)
+    if isinstance(saved, Mapping):
+        return PlantInfo.of_saved(x, saved)
     if isinstance(plant, str) and hasattr(x, "output_names"):
-        # a result without its plant's description (read back from a file): a shipped plant's,
-        # if its names are that plant's, else what the result's own names tell
+        # a result without its plant's description (from a file of format 3 or older, or rebuilt by
+        # dataclasses.replace): a shipped plant's, if its names are that plant's, else what the
+        # result's own names tell
         known = builtin_plants().get(plant)
         if known is not None and (known.state_names, known.output_names) == (tuple(x.state_names), tuple(x.output_names)):
             return known

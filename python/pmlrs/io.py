@@ -9,8 +9,9 @@ suffix:
     One array per array field of the result (``t``, ``state``, ``mu``,
     ``inputs``, ``eta``, ``eta_ref``, ``error``, ``reference_state``) and one
     JSON string, ``__metadata__``, with every other field (scenario, variant,
-    plant, parameters, names, metrics, status, message) and the library
-    version. The round trip is exact, dtypes and shapes included.
+    plant, parameters, names, metrics, status, message), the library
+    version and the plant's description (below). The round trip is exact,
+    dtypes and shapes included.
 ``.csv``
     ``#`` comment lines with the same metadata (``# result.scenario = <json>``
     for the result's fields, ``# pmlrs_version = <json>`` etc.), the number of
@@ -20,6 +21,13 @@ suffix:
     ``eta_ref.x``, ``error.x``, ``reference_state.<name>``), then one row per
     sample. Numbers are written with Python's shortest round-trip ``repr``, so
     the round trip is exact too (for float16/32/64 arrays).
+
+Both keep, as ``plant_description``, what figures take from the plant beyond
+the names (SPEC §6, §8.1): ``position_outputs``, ``metric_outputs``,
+``downward_outputs`` (output indices) and ``coordinates`` (the PML coordinates),
+so a loaded result is drawn as the live one (an output that points down as the
+altitude −z). Files of format 3 or older have none, and their results are drawn
+from a shipped plant's description or from the names alone.
 
 Metadata values are encoded as ASCII JSON (every string round-trips, lone
 surrogates and line separators included); tuples and NumPy arrays inside them
@@ -44,7 +52,8 @@ refused. Every field
 is checked against :class:`pmlrs.SimResult` (types, dtypes, shapes, lengths
 consistent with ``t`` and the name lists) and so are some values: ``status`` is
 ``"ok"``, ``"singular"`` or ``"diverged"``, metrics are within a float's range,
-``t`` is finite and non-decreasing. Any problem raises
+``t`` is finite and non-decreasing; the plant's description names outputs and
+states the result has. Any problem raises
 :class:`ResultFileError` naming the file.
 
 In the CSV, no text cell starts with ``= + - @``, a tab or a carriage return,
@@ -61,6 +70,7 @@ import csv
 import dataclasses
 import hashlib
 import io
+import itertools
 import json
 import math
 import os
@@ -89,12 +99,19 @@ __all__ = [
 ]
 
 #: Version of the on-disk layout written by :func:`save_result`. Version 2
-#: added the CSV row count and checksum; ``.npz`` files of version 1 (same
-#: layout) still load, CSV files of version 1 (no way to detect truncation) do not.
-FORMAT_VERSION = 3
-_NPZ_VERSIONS = (1, 2, 3)
+#: added the CSV row count and checksum, version 4 the plant's description;
+#: ``.npz`` files of version 1 (same layout) still load, CSV files of version 1
+#: (no way to detect truncation) do not.
+FORMAT_VERSION = 4
+_NPZ_VERSIONS = (1, 2, 3, 4)
 #: CSV version 2 checksums the table; version 3 every line but the checksum's own.
-_CSV_VERSIONS = (2, 3)
+_CSV_VERSIONS = (2, 3, 4)
+#: The header key of the plant's description (format 4 on), and its keys
+#: (:meth:`pmlrs._plants.PlantInfo.saved`).
+_PLANT_KEY = "plant_description"
+_PLANT_KEYS = ("position_outputs", "metric_outputs", "downward_outputs", "coordinates")
+#: A PML coordinate's boundary besides ``["periodic", P]``: the policies' spellings (``pmlrs.PmlModel``, SPEC §8.1).
+_BOUNDARIES = ("extrapolate", "clamp", "error")
 
 #: Default ``max_bytes`` of :func:`load`: the largest file read, and the most
 #: a ``.npz`` may expand to (4 GiB: a quadrotor run of 1e7 samples is ~3 GB).
@@ -406,6 +423,47 @@ def _arrays_problem(arrays: Mapping[str, Any], fields: Mapping[str, Any]) -> str
     return None
 
 
+def _description_problem(description: Any, fields: Mapping[str, Any]) -> str | None:
+    """What is wrong with a plant description (:data:`_PLANT_KEY`) given valid ``fields``, or None."""
+    where = f"{_PLANT_KEY!r}"
+    if not (isinstance(description, dict) and set(description) == set(_PLANT_KEYS)):
+        return f"{where} must be a dict with the keys {list(_PLANT_KEYS)}, got {_preview(description)}"
+    n = len(fields["output_names"])
+
+    def indices(value: Any, distinct: bool = True) -> bool:
+        return (isinstance(value, list) and all(isinstance(j, int) and not isinstance(j, bool) and 0 <= j < n
+                                                for j in value)
+                and (not distinct or len(set(value)) == len(value)))
+
+    for key in ("position_outputs", "downward_outputs"):
+        if not indices(description[key]):
+            return f"{where}: {key} must be distinct output indices below {n}, got {_preview(description[key])}"
+    metrics = description["metric_outputs"]
+    if not (isinstance(metrics, dict) and all(isinstance(k, str) for k in metrics)
+            and indices(list(metrics.values()), distinct=False)):
+        return f"{where}: metric_outputs must map names to output indices below {n}, got {_preview(metrics)}"
+    coordinates = description["coordinates"]
+    if not isinstance(coordinates, list):
+        return f"{where}: coordinates must be a list, got {_preview(coordinates)}"
+    seen: set[str] = set()
+    for c in coordinates:
+        ok = isinstance(c, list) and len(c) == 3 and isinstance(c[0], str) and c[0] in fields["state_names"]
+        ok = ok and c[0] not in seen and (
+            c[1] in _BOUNDARIES if isinstance(c[1], str)
+            else isinstance(c[1], list) and len(c[1]) == 2 and c[1][0] == "periodic"
+            and isinstance(c[1][1], float) and math.isfinite(c[1][1]) and c[1][1] > 0
+        )
+        vertices = c[2] if ok else None
+        ok = ok and isinstance(vertices, list) and len(vertices) >= 2 and all(
+            isinstance(v, float) and math.isfinite(v) for v in vertices
+        ) and all(a < b for a, b in itertools.pairwise(vertices))
+        if not ok:
+            return (f"{where}: a coordinate must be [state name, boundary, strictly increasing finite vertices], "
+                    f"once per state, got {_preview(c)}")
+        seen.add(c[0])
+    return None
+
+
 def _with_defaults(values: Mapping[str, Any]) -> dict[str, Any]:
     defaults = {
         f.name: f.default if f.default is not dataclasses.MISSING else f.default_factory()
@@ -474,11 +532,19 @@ def save_result(result: Any, path: str | os.PathLike[str]) -> Path:
     problem = _fields_problem(fields) or _arrays_problem(arrays, fields)
     if problem:
         raise ValueError(f"cannot save {str(p)!r}: {problem}")
+    from pmlrs import _plants
+
+    # what figures take from the plant (its live description, else what load would have)
+    description = _plants.info(result).saved()
+    problem = _description_problem(description, fields)
+    if problem:
+        raise ValueError(f"cannot save {str(p)!r}: {problem}")
     header: dict[str, Any] = {
         "format": _CSV_MAGIC,
         "format_version": FORMAT_VERSION,
         "pmlrs_version": _library_version(),
         "result_type": type(result).__name__,
+        _PLANT_KEY: description,
     }
     if suffix == ".csv":
         labels, table = _csv_table(arrays, fields)
@@ -609,8 +675,9 @@ def _check_header(header: Any, versions: tuple[int, ...], keys: tuple[str, ...])
             f"format version {version} cannot be read from this kind of file (readable: {list(versions)}); "
             "CSV files of version 1 record no row count or checksum, so truncation would go unnoticed"
         )
+    keys = keys + ((_PLANT_KEY,) if version >= 4 else ())
     if set(header) != set(keys):
-        raise _Bad(f"metadata has the keys {sorted(header)}, expected {sorted(keys)}")
+        raise _Bad(f"metadata has the keys {sorted(header)}, expected {sorted(keys)} (format version {version})")
     if not isinstance(header["pmlrs_version"], str):
         raise _Bad(f"pmlrs_version must be a str, got {_preview(header['pmlrs_version'])}")
     if header["result_type"] != "SimResult":
@@ -766,6 +833,8 @@ def _read(path: str | os.PathLike[str], max_bytes: int) -> tuple[dict[str, Any],
             arrays, header = (_read_npz if suffix == ".npz" else _read_csv)(fh, size, max_bytes)
         fields = _with_defaults(header["fields"])
         problem = _fields_problem(fields) or _arrays_problem(arrays, fields)
+        if not problem and _PLANT_KEY in header:
+            problem = _description_problem(header[_PLANT_KEY], fields)
         if problem:
             raise _Bad(problem)
     except _Bad as e:
@@ -777,9 +846,10 @@ def read_metadata(path: str | os.PathLike[str], *, max_bytes: int = MAX_FILE_BYT
     """The metadata of a result file, checked like :func:`load` does.
 
     Returns a dict with ``pmlrs_version`` (of the library that wrote it),
-    ``format_version``, ``result_type`` and ``fields`` (the non-array fields:
-    scenario, variant, plant, parameters, names, metrics, status, message);
-    a CSV's also has ``dtypes``, ``rows`` and ``sha256``.
+    ``format_version``, ``result_type``, ``fields`` (the non-array fields:
+    scenario, variant, plant, parameters, names, metrics, status, message)
+    and, from format 4, ``plant_description`` (what figures take from the
+    plant); a CSV's also has ``dtypes``, ``rows`` and ``sha256``.
     """
     return _read(path, max_bytes)[1]
 
@@ -798,7 +868,8 @@ def load(path: str | os.PathLike[str], *, max_bytes: int = MAX_FILE_BYTES) -> An
     Returns
     -------
     pmlrs.SimResult
-        Equal field by field to the result that was saved (arrays bit for bit).
+        Equal field by field to the result that was saved (arrays bit for bit),
+        and drawn as it was (the plant's description of format 4 files).
 
     Raises
     ------
@@ -812,4 +883,9 @@ def load(path: str | os.PathLike[str], *, max_bytes: int = MAX_FILE_BYTES) -> An
     ValueError
         For an unknown suffix.
     """
-    return _sim_result()(**_read(path, max_bytes)[0])
+    fields, header = _read(path, max_bytes)
+    result = _sim_result()(**fields)
+    if _PLANT_KEY in header:
+        # not a field (SimResult has none for it): what pmlrs._plants.info draws the result from
+        object.__setattr__(result, "_plant_description", header[_PLANT_KEY])
+    return result
