@@ -53,3 +53,62 @@ def test_bad_arguments_are_named(runs, tmp_path, kw, match):
     kw = dict(kw, path=tmp_path / kw["path"])
     with pytest.raises(ValueError, match=match):
         animate(runs["tricycle-ellipse"], **kw)
+
+
+class _Captured(Exception):
+    """Raised by the stand-in FuncAnimation: the figure and the frame function, before any file."""
+
+
+def _scene(res, monkeypatch, tmp_path):
+    """The figure ``animate(res)`` builds and its frame function (nothing is written)."""
+    import matplotlib.animation
+
+    def capture(fig, draw, **kwargs):
+        raise _Captured(fig, draw)
+
+    monkeypatch.setattr(matplotlib.animation, "FuncAnimation", capture)
+    with pytest.raises(_Captured) as info:
+        animate(res, tmp_path / "run.gif", frames=5)
+    assert not list(tmp_path.iterdir())
+    return info.value.args
+
+
+def test_a_heading_is_drawn_as_the_documented_segment(runs, monkeypatch, tmp_path):
+    """Audit F5: the docstring promised the steering w, never drawn; it now says what is drawn,
+    a segment from the position along θ (length L, or enlarged to 4 % of the path)."""
+    import pmlrs.animation
+
+    assert "steering ``w`` if present" not in pmlrs.animation.__doc__
+    res = runs["tricycle-ellipse"]
+    fig, draw = _scene(res, monkeypatch, tmp_path)
+    k = len(res.t) - 1
+    draw(4)  # the last frame is the last sample
+    body = fig.axes[0].get_lines()[2].get_xydata()
+    theta = res.state[k, res.state_names.index("theta")]
+    assert body.shape == (2, 2) and body[0] == pytest.approx(res.eta[k])
+    step = body[1] - body[0]
+    assert np.arctan2(step[1], step[0]) == pytest.approx(np.arctan2(np.sin(theta), np.cos(theta)))
+    assert np.hypot(*step) >= res.parameters["L"]
+
+
+def test_a_loaded_result_is_animated_as_the_live_one(monkeypatch, tmp_path):
+    """Audit F3: a user plant's downward output was animated un-negated after save/load."""
+    sp = pytest.importorskip("sympy")
+    x, z, vx, vz, ux, uz = sp.symbols("x z vx vz ux uz")
+    t = sp.Symbol("t")
+    plant = pmlrs.SymbolicPlant([x, z, vx, vz], [ux, uz], [vx, vz, ux, uz + 9.81], [x, z], name="faller",
+                                downward_outputs=["z"])
+    live = pmlrs.simulate(pmlrs.Scenario(plant, pmlrs.references.Symbolic(t, [t, 1 + t]), [0, 1, 1, 1], 0.01, 1.0),
+                          "exact")
+    (tmp_path / "files").mkdir()
+    live.save(tmp_path / "files" / "r.npz")
+    loaded = pmlrs.load(tmp_path / "files" / "r.npz")
+    scenes = []
+    for k, res in enumerate((live, loaded)):
+        (tmp_path / str(k)).mkdir()
+        fig, draw = _scene(res, monkeypatch, tmp_path / str(k))
+        draw(4)
+        ax = fig.axes[0]
+        scenes.append((ax.get_ylabel(), ax.get_ylim(), ax.get_lines()[1].get_xydata()))
+    assert scenes[0][:2] == scenes[1][:2] and scenes[0][0] == "altitude −z [m]"
+    assert scenes[0][2].tobytes() == scenes[1][2].tobytes() and scenes[0][2][-1, 1] == pytest.approx(-2.0)

@@ -3,9 +3,11 @@
 :func:`animate` (also :meth:`pmlrs.SimResult.animate`) draws the path over the position outputs
 (planar or 3-D, an axis that points down drawn as the altitude −z, going up), the reference
 drawn ahead, and the vehicle at each frame. The vehicle's body comes from its states, by name
-(:data:`BODIES`): a heading ``theta`` in the plane draws an oriented body of length ``L`` with its
-steering ``w`` if present; an attitude ``psi``, ``theta``, ``phi`` in 3-D draws the four arms of
-length ``d`` (ZYX Euler angles, SPEC §4). A plant without those states is drawn as a point.
+(:data:`BODIES`): a heading ``theta`` in the plane draws a segment of length ``L`` from the
+position along the heading (SPEC §3); an attitude ``psi``, ``theta``, ``phi`` in 3-D draws the four
+arms of length ``d`` (ZYX Euler angles, SPEC §4). A plant without those states is drawn as a point.
+A steering angle (the tricycle's ``M tanh w``) is not drawn: no plant's description says which
+state steers.
 ``.gif`` is written with Pillow (matplotlib's dependency); ``.mp4`` with ffmpeg from
 imageio-ffmpeg (``pip install "pmlrs[animate]"``).
 """
