@@ -226,6 +226,21 @@ pub fn float64_scalar(py: Python<'_>, value: f64) -> PyResult<Bound<'_, PyAny>> 
     float64.bind(py).call1((value,))
 }
 
+/// `shape` as Python prints a tuple: `(10,)`, `(10, 2)`.
+fn python_shape(shape: &[usize]) -> String {
+    match shape {
+        [one] => format!("({one},)"),
+        _ => format!(
+            "({})",
+            shape
+                .iter()
+                .map(usize::to_string)
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    }
+}
+
 /// Moves `data` into a new NumPy array of `shape` (no copy).
 pub fn to_array<'py>(
     py: Python<'py>,
@@ -236,30 +251,45 @@ pub fn to_array<'py>(
 }
 
 /// Checks a caller-provided `out` array (shape, layout, no overlap with `reads`,
-/// the input it is computed from) and returns it writable.
+/// the input it is computed from) and returns it writable; a refusal says which
+/// requirement `out` fails.
 pub fn output_array<'py>(
     out: &Bound<'py, PyAny>,
     shape: &[usize],
     reads: &[f64],
 ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-    let wrong = || {
-        let found = out
-            .getattr("shape")
-            .and_then(|s| s.str())
-            .map(|s| s.to_string())
-            .unwrap_or_else(|_| crate::args::type_name(out));
+    let wrong = |found: String| {
         crate::errors::PmlError::new_err(format!(
-            "out: expected a writable C-contiguous float64 array of shape {shape:?}, got {found}"
+            "out: expected a writable C-contiguous float64 array of shape {}, got {found}",
+            python_shape(shape)
         ))
     };
-    let array = out.cast::<PyArrayDyn<f64>>().map_err(|_| wrong())?;
-    // (An unaligned `out` cannot be written as a slice.)
+    let Ok(array) = out.cast::<PyArrayDyn<f64>>() else {
+        let dtype = out
+            .getattr("dtype")
+            .and_then(|d| d.getattr("str"))
+            .and_then(|d| d.str())
+            .map(|d| format!("an array of dtype '{d}'"));
+        return Err(wrong(dtype.unwrap_or_else(|_| crate::args::type_name(out))));
+    };
     let writeable = out
         .getattr("flags")?
         .getattr("writeable")?
         .extract::<bool>()?;
-    if array.shape() != shape || !array.is_c_contiguous() || !array.is_aligned() || !writeable {
-        return Err(wrong());
+    if array.shape() != shape {
+        return Err(wrong(format!("shape {}", python_shape(array.shape()))));
+    }
+    // (An unaligned `out` cannot be written as a slice.)
+    let failed = [
+        (!writeable, "a read-only array"),
+        (
+            !array.is_c_contiguous(),
+            "an array that is not C-contiguous",
+        ),
+        (!array.is_aligned(), "an array that is not aligned"),
+    ];
+    if let Some((_, why)) = failed.iter().find(|(bad, _)| *bad) {
+        return Err(wrong((*why).to_string()));
     }
     check_no_overlap(array, reads, "x")?;
     if array.try_readwrite().is_err() {

@@ -201,6 +201,13 @@ impl PyPmlModel {
         }
         let (scalar, n_outputs) = table_kind(&axes, &shape)?;
         let values = result.read("f(points)")?.into_vec("f(points)")?;
+        // the table is f's values: a non-finite one is f's, not an argument `values` the caller never gave
+        if let Some((index, value)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(crate::errors::PmlError::new_err(format!(
+                "f(points): entry {index} (flat, C order) is not finite ({})",
+                pml_core::compact_float(*value)
+            )));
+        }
         Self::from_table(axes, values, n_outputs, scalar)
     }
 
@@ -393,7 +400,7 @@ impl PyPmlModel {
         Ok((value, gradient))
     }
 
-    /// Cell-wise Hessian at ``x``: ``(..., N, N)`` or ``(..., m, N, N)``; zero diagonal (SPEC §1.4).
+    /// Cell-wise Hessian at ``x``: ``(..., N, N)`` or ``(..., m, N, N)``; zero diagonal (SPEC §1.4), NaN at a NaN coordinate.
     #[pyo3(signature = (x, *, out = None, parallel = true))]
     fn hessian<'py>(
         &self,
@@ -745,6 +752,13 @@ fn single_point(x: &Bound<'_, PyAny>, n: usize) -> Option<[f64; MAX_AXES]> {
         return None;
     }
     for (p, item) in point.iter_mut().zip(items) {
+        // Python floats and ints only: anything else (a NumPy scalar, a Decimal) takes the
+        // array path, which accepts or refuses it as every other query form does
+        if !(item.is_exact_instance_of::<pyo3::types::PyFloat>()
+            || item.is_instance_of::<pyo3::types::PyInt>())
+        {
+            return None;
+        }
         *p = item.extract::<f64>().ok()?;
     }
     Some(point)

@@ -119,14 +119,24 @@ def test_non_numeric_values():
 def test_wrong_out_arrays():
     model = pmlrs.PmlModel(AXES, VALUES)
     x = np.zeros((4, 2))
-    with pytest.raises(ValueError, match=r"out: expected a writable C-contiguous float64 array of shape \[4\], got \(5,\)"):
+    expected = r"out: expected a writable C-contiguous float64 array of shape \(4,\), got "
+    with pytest.raises(ValueError, match=expected + r"shape \(5,\)$"):
         model(x, out=np.empty(5))
-    with pytest.raises(ValueError, match="out: expected a writable"):
+    # each refusal says which requirement failed
+    with pytest.raises(ValueError, match=expected + "an array of dtype '<f4'$"):
         model(x, out=np.empty(4, dtype=np.float32))
+    with pytest.raises(ValueError, match=expected + "an array of dtype '>f8'$"):
+        model(x, out=np.empty(4, dtype=">f8"))
+    with pytest.raises(ValueError, match=expected + "list$"):
+        model(x, out=[0.0] * 4)
     readonly = np.empty(4)
     readonly.flags.writeable = False
-    with pytest.raises(ValueError, match="out: expected a writable"):
+    with pytest.raises(ValueError, match=expected + "a read-only array$"):
         model(x, out=readonly)
+    with pytest.raises(ValueError, match=expected + "an array that is not C-contiguous$"):
+        model(x, out=np.empty(8)[::2])
+    with pytest.raises(ValueError, match=r"of shape \(4, 2\), got an array that is not C-contiguous$"):
+        model.gradient(x, out=np.empty((4, 2), order="F"))
 
 
 def test_from_function_whose_result_has_the_wrong_shape():
@@ -149,3 +159,46 @@ def test_extreme_inputs_never_crash(rng):
     model = pmlrs.PmlModel([[0.0, 1.0, 2.0], [-1.0, 1.0]], rng.normal(size=(3, 2)), "error")
     with pytest.raises(pmlrs.OutOfBoundsError):
         model(points)
+
+
+@pytest.mark.parametrize("boundary", ["extrapolate", "clamp", "error", ("periodic", 2.0)])
+def test_a_nan_coordinate_gives_a_nan_hessian_diagonal_too(boundary):
+    """SPEC §1.2: NaN values and NaN derivatives, the Hessian's zero diagonal included."""
+    one = pmlrs.PmlModel([[0.0, 1.0, 2.0]], [0.0, 1.0, 0.0], boundary)
+    assert np.isnan(one.hessian([np.nan])).all()
+    two = pmlrs.PmlModel([[0.0, 1.0], [0.0, 1.0]], [[0.0, 1.0], [2.0, 3.0]])
+    assert np.isnan(two.hessian([1.0, np.nan])).all()
+    assert np.isnan(two.hessian(np.array([[0.5, 0.5], [np.nan, 0.5]]))[1]).all()
+    np.testing.assert_array_equal(np.diag(two.hessian([0.5, 0.5])), [0.0, 0.0])
+
+
+def test_extreme_numbers_are_named_briefly():
+    model = pmlrs.PmlModel([[0.0, 1.0]], [0.0, 1.0], boundary="error")
+    for x, text in [(1e300, "1e+300"), (-5e-324, "-5e-324"), (-2e16, "-2e+16")]:
+        with pytest.raises(pmlrs.OutOfBoundsError) as info:
+            model([x])
+        assert str(info.value) == f"x: coordinate {text} on axis 0 is outside [0, 1] (boundary 'error')"
+    with pytest.raises(ValueError, match=r"vertex 2 \(1e-300\) does not exceed vertex 1 \(1e-300\)") as info:
+        pmlrs.PmlModel([[0.0, 1e-300, 1e-300]], [0.0, 1.0, 2.0])
+    assert len(str(info.value)) < 150
+    with pytest.raises(ValueError, match=r"coordinate 2\.5 on axis 0 is outside \[0, 1\]"):
+        model([2.5])  # plain digits where they are short, as before
+
+
+def test_from_function_blames_f_for_a_non_finite_value():
+    axes = [np.linspace(0.0, 1.0, 3)]
+    with pytest.raises(ValueError, match=r"f\(points\): entry 1 \(flat, C order\) is not finite \(NaN\)"):
+        pmlrs.PmlModel.from_function(lambda p: np.where(p[:, 0] == 0.5, np.nan, p[:, 0]), axes)
+
+
+def test_a_query_is_read_alike_by_every_method():
+    """A single point of Python floats takes a fast path; anything else is read as an array, by every
+    method alike (a Decimal is refused by the value as by the gradient)."""
+    from decimal import Decimal
+
+    scalar = pmlrs.PmlModel([[0.0, 1.0]] * 2, [[0.0, 1.0], [2.0, 3.0]])
+    for call in (scalar, scalar.gradient, scalar.hessian):
+        with pytest.raises(TypeError, match="x"):
+            call([Decimal("0.5"), 0.5])
+    assert scalar([np.float64(0.5), 0.5]) == scalar([0.5, 0.5]) == scalar(np.array([0.5, 0.5]))
+    assert scalar([1, 0]) == 2.0

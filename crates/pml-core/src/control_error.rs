@@ -252,6 +252,18 @@ pub enum ControlError {
     Cancelled,
 }
 
+/// `value` in a message: plainly (`0.5`, `3`) where that is short, and as Python's
+/// `repr(float)` for magnitudes below 1e-4 or from 1e16 (`1e+300`, `5e-324`), which plain
+/// digits would write out to hundreds of characters.
+pub fn compact_float(value: f64) -> String {
+    let magnitude = value.abs();
+    if value.is_finite() && value != 0.0 && !(1e-4..1e16).contains(&magnitude) {
+        python_float(value)
+    } else {
+        value.to_string()
+    }
+}
+
 /// `value` as Python's `repr(float)` prints it: shortest round-trip digits,
 /// `1e-05` / `1e+16` exponents, `nan`, `inf`.
 pub fn python_float(value: f64) -> String {
@@ -414,6 +426,24 @@ mod tests {
         assert_eq!(python_float(f64::NAN), "nan");
         assert_eq!(python_float(f64::NEG_INFINITY), "-inf");
         assert_eq!(python_list(&[1.0, 0.5]), "[1.0, 0.5]");
+    }
+
+    #[test]
+    fn compact_floats_are_plain_where_short_and_python_repr_beyond() {
+        for (value, text) in [
+            (0.0, "0"),
+            (1.0, "1"),
+            (-2.5, "-2.5"),
+            (1e-4, "0.0001"),
+            (9.5e15, "9500000000000000"),
+            (1e16, "1e+16"),
+            (1e300, "1e+300"),
+            (-5e-324, "-5e-324"),
+            (f64::NAN, "NaN"),
+            (f64::INFINITY, "inf"),
+        ] {
+            assert_eq!(compact_float(value), text);
+        }
     }
 
     #[test]

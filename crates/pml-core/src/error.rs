@@ -20,14 +20,18 @@ pub enum PmlError {
     #[error("axes[{axis}]: needs at least 2 vertices, got {count}")]
     TooFewVertices { axis: usize, count: usize },
     /// A NaN or infinite vertex.
-    #[error("axes[{axis}]: vertex {index} is not finite ({value})")]
+    #[error("axes[{axis}]: vertex {index} is not finite ({})", crate::compact_float(*.value))]
     NonFiniteVertex {
         axis: usize,
         index: usize,
         value: f64,
     },
     /// Vertices must be strictly increasing (SPEC §1.1).
-    #[error("axes[{axis}]: vertices must be strictly increasing, but vertex {index} ({value}) does not exceed vertex {previous_index} ({previous})")]
+    #[error(
+        "axes[{axis}]: vertices must be strictly increasing, but vertex {index} ({}) does not exceed vertex {previous_index} ({})",
+        crate::compact_float(*.value),
+        crate::compact_float(*.previous)
+    )]
     NotIncreasing {
         axis: usize,
         index: usize,
@@ -42,20 +46,27 @@ pub enum PmlError {
     #[error("values: the grid needs {expected} entries, got {found}")]
     ValuesLength { expected: usize, found: usize },
     /// A NaN or infinite vertex value.
-    #[error("values: entry {index} (flat, C order) is not finite ({value})")]
+    #[error("values: entry {index} (flat, C order) is not finite ({})", crate::compact_float(*.value))]
     NonFiniteValue { index: usize, value: f64 },
     /// The boundary list does not give one policy per axis.
     #[error("boundary: expected one policy per axis ({expected}), got {found}")]
     BoundaryCount { expected: usize, found: usize },
     /// A periodic axis must span exactly one period (SPEC §1.2).
-    #[error("boundary[{axis}]: periodic period {period} must equal the axis span {span}")]
+    #[error(
+        "boundary[{axis}]: periodic period {} must equal the axis span {}",
+        crate::compact_float(*.period),
+        crate::compact_float(*.span)
+    )]
     PeriodMismatch { axis: usize, period: f64, span: f64 },
     /// A query point with the wrong number of coordinates.
     #[error("x: expected {expected} coordinates per point, got {found}")]
     WrongDimension { expected: usize, found: usize },
     /// A coordinate outside an axis whose policy is `error`.
     #[error(
-        "x: coordinate {value} on axis {axis} is outside [{lower}, {upper}] (boundary 'error')"
+        "x: coordinate {} on axis {axis} is outside [{}, {}] (boundary 'error')",
+        crate::compact_float(*.value),
+        crate::compact_float(*.lower),
+        crate::compact_float(*.upper)
     )]
     OutOfBounds {
         axis: usize,
@@ -85,8 +96,10 @@ pub enum PmlError {
     /// wrapped model is only continuous when they agree).
     #[error(
         "values: periodic axis {axis} needs equal values at its first and last vertex, \
-         but entry {first_index} is {first} and entry {last_index} is {last} (flat, C order; \
+         but entry {first_index} is {} and entry {last_index} is {} (flat, C order; \
          tolerance {tolerance:e} of the largest |value| plus {floor:e})",
+        crate::compact_float(*.first),
+        crate::compact_float(*.last),
         floor = crate::PERIODIC_SEAM_FLOOR
     )]
     PeriodicSeam {
@@ -98,7 +111,10 @@ pub enum PmlError {
         tolerance: f64,
     },
     /// A fit sample with a NaN or infinite coordinate (SPEC §1.6).
-    #[error("points[{index}]: coordinate {value} on axis {axis} is not finite; a fit needs finite sample points")]
+    #[error(
+        "points[{index}]: coordinate {} on axis {axis} is not finite; a fit needs finite sample points",
+        crate::compact_float(*.value)
+    )]
     NonFiniteSample {
         index: usize,
         axis: usize,
@@ -106,8 +122,11 @@ pub enum PmlError {
     },
     /// A fit sample outside an axis whose policy is `error` (SPEC §1.6).
     #[error(
-        "points[{index}]: coordinate {value} on axis {axis} is outside [{lower}, {upper}] \
-         (boundary 'error'); drop the sample or give axis {axis} another boundary policy"
+        "points[{index}]: coordinate {} on axis {axis} is outside [{}, {}] \
+         (boundary 'error'); drop the sample or give axis {axis} another boundary policy",
+        crate::compact_float(*.value),
+        crate::compact_float(*.lower),
+        crate::compact_float(*.upper)
     )]
     SampleOutOfBounds {
         index: usize,

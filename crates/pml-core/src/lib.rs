@@ -50,7 +50,7 @@ pub use model::{
 };
 pub use weights::interpolation_weights;
 
-pub use control_error::{python_float, python_list, ControlError};
+pub use control_error::{compact_float, python_float, python_list, ControlError};
 pub use controller::{
     AnyController, ControllerVariant, DynController, Gains, OutputLieTerms, SingularCause,
     Singularity, TrackingController, DET_TOLERANCE,

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import functools
 import itertools
+import math
 import numbers
 import operator
 from collections.abc import Callable, Sequence
@@ -214,9 +215,13 @@ def _check_periodic_seams(table: NDArray[np.float64], boundary: tuple[Policy, ..
 
 
 def _rust_float(value: float) -> str:
-    """``value`` printed as the core's messages print it (Rust's ``{}``: the
-    shortest round-trip digits, never an exponent, no trailing ``.0``)."""
-    return format(Decimal(repr(float(value))), "f").removesuffix(".0")
+    """``value`` printed as the core's messages print it (``compact_float``): Rust's ``{}`` (the
+    shortest round-trip digits, no exponent, no trailing ``.0``) from 1e-4 to below 1e16, and
+    Python's ``repr`` beyond (``1e+300``, ``5e-324``), which plain digits would spell out in full."""
+    value = float(value)
+    if math.isfinite(value) and value != 0.0 and not 1e-4 <= abs(value) < 1e16:
+        return repr(value)
+    return format(Decimal(repr(value)), "f").removesuffix(".0")
 
 
 # ---------------------------------------------------------------------------

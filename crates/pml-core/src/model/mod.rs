@@ -692,8 +692,14 @@ impl PmlModel {
                     }
                 }
                 Kernel::Hessian => {
+                    // the diagonal is 0 for a multilinear function, NaN at a NaN coordinate (SPEC §1.2)
+                    let diagonal = if located[..n].iter().any(|l| l.t.is_nan()) {
+                        f64::NAN
+                    } else {
+                        0.0
+                    };
                     for j in 0..n {
-                        out[(o * n + j) * n + j] = 0.0;
+                        out[(o * n + j) * n + j] = diagonal;
                         for k in (j + 1)..n {
                             let h = reduce(n, values, work, &with_slopes(&[j, k]));
                             let h = robust(h, o, 1 << j | 1 << k);
