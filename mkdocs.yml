@@ -36,8 +36,8 @@ nav:
   - Home: index.md
   - Getting started: getting-started.md
   - Coming from scipy: coming-from-scipy.md
-  - Coming from python-control: coming-from-python-control.md
   - How it works: how-it-works.md
+  - Coming from python-control: coming-from-python-control.md
   - The mathematics (SPEC): spec.md
   - Conventions: conventions.md
   - Sweeps: sweeps.md

@@ -58,7 +58,7 @@ def main(out: Path) -> None:
         print(f"python-control, {label}: {seconds:.2f} s; max |x, y difference| from pmlrs.simulate {gap:.1e} m")
     # SciPy's default tolerances (rtol 1e-3) leave 1.2e-3 m between the two, tight
     # ones 3.4e-7 m: what is left is mostly RK4's error at dt = 0.01 s, since a 4x
-    # smaller step brings pmlrs to within 3.7e-8 m of the same response.
+    # smaller step brings pmlrs to within 4e-8 m of the same response.
     finer = pmlrs.simulate(scenario, controller="pml", t_end=T_END, dt=0.0025, record_every=4)
     gap = np.abs(response.outputs.T - finer.state)[:, :2].max()
     print(f"pmlrs.simulate with dt = 0.0025 s: max |x, y difference| {gap:.1e} m")

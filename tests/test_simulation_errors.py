@@ -355,3 +355,9 @@ def test_a_small_but_well_conditioned_decoupling_matrix_is_told_apart():
                                   "from dependent (a plant in large units: scale its inputs, e.g. kN for N) at t=0.0")
     at_rest = pmlrs.simulate("tricycle-ellipse", "exact", initial_state=[0, 0, 0, 0, 0, 0], t_end=0.1)
     assert at_rest.message.startswith("singular decoupling matrix at t=0.0")
+    # a PML model whose terms cancel to round-off (sin θ is 0 at all three vertices of a 3-vertex
+    # grid): A ~ 1e-16 reads well conditioned, but its rows are zero rows, not small units
+    coarse = pmlrs.Controller(pmlrs.Tricycle(), "pml", grids=pmlrs.grids.uniform(pmlrs.Tricycle(), 3))
+    stopped = pmlrs.simulate("tricycle-ellipse", coarse, t_end=0.1)
+    assert np.abs(coarse.lie_terms(pmlrs.Scenario.named("tricycle-ellipse").initial_state).A).max() < 1e-12
+    assert stopped.message.startswith("singular decoupling matrix at t=0.0"), stopped.message

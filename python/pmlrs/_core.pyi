@@ -11,13 +11,21 @@ from numpy.typing import ArrayLike, NDArray
 __version__: str
 _P = TypeVar("_P", bound="Plant")
 MAX_AXES: int
+"""The most axes of a PML model (SPEC §1.1)."""
 MAX_POLYNOMIAL_DEGREE: int
+"""The highest degree of a piecewise-polynomial reference and of the derivatives it supplies (SPEC §7.1)."""
 MAX_TABLE_ENTRIES: int
+"""The most stored values (vertices × outputs) of a PML model, checked before anything is allocated (SPEC §1.1)."""
 PERIODIC_SEAM_TOLERANCE: float
+"""How far (relative to the largest |value|) a periodic axis's first and last vertex values may differ (SPEC §1.2)."""
 PERIODIC_SEAM_FLOOR: float
+"""The absolute part of the seam tolerance, for tables near zero (SPEC §1.2)."""
 MAX_RECORDED_SAMPLES: int
+"""The most samples one run records; raise ``record_every`` for longer horizons (SPEC §6)."""
 MAX_THREADS: int
+"""The most worker threads a batch call accepts (``threads=``)."""
 MAX_PROGRAM_BYTES: int
+"""The largest compiled symbolic-plant program the core loads (SPEC §8)."""
 PROGRAM_VERSION: int
 MAX_CHANNEL_ORDER: int
 DISTURBANCE_NOISE_COMPONENTS: int

@@ -4,8 +4,8 @@ Every reference supplies, per output i, ``eta_r,i`` and its time derivatives
 up to the plant's relative degree (3 for the tricycle's ``x, y``; 4 for the
 quadrotor's ``x, y, z`` and 2 for its yaw)::
 
-    ref.plant                  # "tricycle" | "quadrotor"
-    ref.relative_degrees       # (3, 3) | (4, 4, 4, 2)
+    ref.plant                  # a name: "tricycle", "quadrotor", "minsnap", "symbolic", ...
+    ref.relative_degrees       # (3, 3) | (4, 4, 4, 2): the derivatives supplied per output
     ref.derivatives(t, state)  # list of (r_i + 1,) arrays
     ref.value(t, state)        # eta_r, (n_outputs,)
 

@@ -63,7 +63,7 @@ class Scenario:
     plant : Tricycle, Quadrotor or SymbolicPlant
         The simulated plant (and, unless a controller is given, the model of
         the controller built for it); a :class:`pmlrs.SymbolicPlant` is
-        compiled, and ``plant`` is then its compiled ``pmlrs.Plant``.
+        compiled, and ``plant`` is then its compiled plant (a ``pmlrs._core.Plant``, as the built-ins are).
     reference : pmlrs.references.Reference
         A reference for that plant: one derivative chain per output, each of
         at least the output's relative degree (SPEC §8.5).

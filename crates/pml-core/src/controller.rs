@@ -163,8 +163,8 @@ pub enum SingularCause {
     /// `|det A| < DET_TOLERANCE`.
     Matrix,
     /// `|det A| < DET_TOLERANCE` for a matrix that is small, not near singular (`|det A|`
-    /// over its largest row norm to the n-th at least `WELL_CONDITIONED`, 1e-3): SPEC §5's
-    /// absolute test met by a plant in large units.
+    /// over its largest row norm to the n-th at least `WELL_CONDITIONED`, 1e-3, and no row
+    /// at round-off, below `ROUND_OFF_ROW`): SPEC §5's absolute test met by a plant in large units.
     SmallMatrix,
     /// The drift b has a NaN or infinite entry.
     NonFiniteDrift,
@@ -314,7 +314,9 @@ fn refusal(a: &[f64], b: &[f64], v: &[f64], det: f64) -> Singularity {
         };
     }
     let cause = if det.is_nan() || det.abs() < DET_TOLERANCE {
-        if row_independence(a, b.len()) >= WELL_CONDITIONED {
+        if row_independence(a, b.len()) >= WELL_CONDITIONED
+            && smallest_row(a, b.len()) >= ROUND_OFF_ROW
+        {
             SingularCause::SmallMatrix
         } else {
             SingularCause::Matrix
@@ -334,6 +336,18 @@ fn refusal(a: &[f64], b: &[f64], v: &[f64], det: f64) -> Singularity {
 /// does not change when A is scaled, is 1 for a multiple of an orthogonal matrix and
 /// near 0 when A is near singular.
 pub(crate) const WELL_CONDITIONED: f64 = 1e-3;
+
+/// The row norm of A below which a row is round-off of O(1) terms, not a plant's small
+/// units (SPEC §5): a PML model whose terms cancel (a 3-vertex grid) gives rows of ~1e-16,
+/// which are zero rows, however well their ratio reads.
+pub(crate) const ROUND_OFF_ROW: f64 = 1e-12;
+
+/// `min_i ‖A_i‖` of the column-major `n × n` matrix `a`.
+fn smallest_row(a: &[f64], n: usize) -> f64 {
+    (0..n)
+        .map(|i| (0..n).map(|j| a[i + j * n].powi(2)).sum::<f64>().sqrt())
+        .fold(f64::INFINITY, f64::min)
+}
 
 /// `|det A| / max_i ‖A_i‖ⁿ` of the column-major `n × n` matrix `a` (0 when A is 0).
 fn row_independence(a: &[f64], n: usize) -> f64 {

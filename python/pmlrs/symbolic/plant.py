@@ -184,7 +184,7 @@ class SymbolicPlant:
         return {s.name: v for s, v in self._definition.parameters}
 
     def with_parameters(self, **parameters: float) -> Any:
-        """The compiled plant (a ``pmlrs.Plant``) with some parameters replaced, by name: what a
+        """The compiled plant (a ``pmlrs._core.Plant``) with some parameters replaced, by name: what a
         controller believes in a model-mismatch study (SPEC §6.2). Unknown names and values the
         plant refuses are ``ControlError``; ``Controller``, ``Scenario`` and ``simulate`` take it."""
         return self.__pmlrs_plant__().with_parameters(**parameters)
