@@ -352,14 +352,21 @@ impl PyQuarterEllipseChain {
 
     /// Duration of one segment, ``(pi/2)/rate`` [s].
     #[getter]
-    fn duration(&self) -> f64 {
+    fn segment_duration(&self) -> f64 {
         FRAC_PI_2 / self.rate
     }
 
     /// Time at which the last segment reaches the last waypoint [s].
     #[getter]
     fn t_end(&self) -> f64 {
-        (self.waypoints.len() - 1) as f64 * self.duration()
+        (self.waypoints.len() - 1) as f64 * self.segment_duration()
+    }
+
+    /// How long the trajectory is meant to run, as every reference says it: to the last
+    /// waypoint, :attr:`t_end` [s] (one segment is :attr:`segment_duration`).
+    #[getter]
+    fn duration(&self) -> f64 {
+        self.t_end()
     }
 }
 
@@ -663,7 +670,13 @@ fn per_output(
     let Some(obj) = obj else {
         return Ok(vec![default; count]);
     };
-    if obj.hasattr("__index__")? {
+    // an int (or NumPy integer, or 0-d array) stands for every output; an array of them is a
+    // sequence (every ndarray has `__index__`, so its dimension decides)
+    let ndim = obj
+        .getattr("ndim")
+        .ok()
+        .and_then(|d| d.extract::<usize>().ok());
+    if ndim == Some(0) || (ndim.is_none() && obj.hasattr("__index__")?) {
         return Ok(vec![integer(name, obj, 0)?; count]);
     }
     let items: Vec<Bound<'_, PyAny>> = obj

@@ -206,3 +206,31 @@ def test_numpy_scalars_and_0d_arrays_are_numbers_everywhere():
     np.testing.assert_array_equal(plain.mu, numpy.mu)
     with pytest.raises(TypeError, match=r"limits\['u2'\] must be a real number, got np.True_"):
         pmlrs.simulate(**RUN, limits={"u2": np.True_})
+
+
+def test_numpy_arrays_are_orders_of_every_reference():
+    """API.md: NumPy arrays wherever a sequence is taken (orders, extrapolation degrees, expressions)."""
+    sp = pytest.importorskip("sympy")
+    c = np.zeros((2, 1, 4))
+    plain = pmlrs.references.PiecewisePolynomial([0, 1], c, orders=(3, 3), extrapolation_degree=(1, 2))
+    arrays = pmlrs.references.PiecewisePolynomial([0, 1], c, orders=np.array([3, 3]),
+                                                  extrapolation_degree=np.array([1, 2]))
+    assert arrays.relative_degrees == plain.relative_degrees == (3, 3)
+    assert pmlrs.references.PiecewisePolynomial([0, 1], c, orders=np.array(3)).relative_degrees == (3, 3)
+    t = sp.Symbol("t", real=True)
+    ref = pmlrs.references.Symbolic(t, np.array([t, 2 * t], dtype=object), orders=np.array([3, 3]))
+    assert ref.relative_degrees == (3, 3)
+    with pytest.raises(pmlrs.symbolic.SymbolicPlantError, match="uses another symbol named t"):
+        pmlrs.references.Symbolic(t, [2 * sp.Symbol("t"), t])
+
+
+def test_a_chain_names_its_waypoints_and_rate_not_its_segments():
+    chain = pmlrs.references.QuarterEllipseChain
+    with pytest.raises(pmlrs.ControlError, match=r"waypoint 1 at \(1e\+308, 1\) cannot be joined to waypoint 0 at "
+                                                 r"\(-1e\+308, 0\) by a quarter ellipse: Δx overflows"):
+        chain([[-1e308, 0], [1e308, 1]])
+    with pytest.raises(pmlrs.ControlError, match=r"^rate must be .*rate⁴ is finite"):
+        chain(rate=1e300)
+    paper = chain()
+    assert paper.duration == paper.t_end == pytest.approx(20 * np.pi)
+    assert paper.segment_duration == pytest.approx(5 * np.pi)

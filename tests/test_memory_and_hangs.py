@@ -253,6 +253,6 @@ def test_a_long_quarter_ellipse_chain_finds_its_segment_by_bisection():
     chain = pmlrs.references.QuarterEllipseChain(waypoints)
     assert "..., (199999.0, 199999.0)" in repr(chain) and len(repr(chain)) < 300
     start = time.perf_counter()
-    for t in np.linspace(0.0, chain.duration * 200_000, 2_000):
+    for t in np.linspace(0.0, chain.duration, 2_000):
         chain.derivatives(t)
     assert time.perf_counter() - start < 2.0

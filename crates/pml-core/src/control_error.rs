@@ -309,13 +309,14 @@ pub(crate) fn point(x: f64, y: f64) -> String {
     format!("({}, {})", short(x), short(y))
 }
 
-/// Six significant digits without trailing zeros (Python's `:g` for ordinary magnitudes).
+/// Six significant digits without trailing zeros (Python's `:g` for ordinary magnitudes;
+/// beyond them, as [`compact_float`] writes, not a 300-digit integer).
 fn short(v: f64) -> String {
     if !v.is_finite() {
         return python_float(v);
     }
     let rounded: f64 = format!("{v:.5e}").parse().unwrap_or(v);
-    let text = format!("{rounded}");
+    let text = compact_float(rounded);
     if text == "-0" {
         "-0".into()
     } else {
@@ -450,5 +451,6 @@ mod tests {
     fn waypoints_print_like_python_g() {
         assert_eq!(point(26.0, -30.5), "(26, -30.5)");
         assert_eq!(point(1.0 / 3.0, 0.0), "(0.333333, 0)");
+        assert_eq!(point(1e308, -2.5e-300), "(1e+308, -2.5e-300)");
     }
 }

@@ -14,6 +14,7 @@ import numbers
 from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
 import sympy as sp
 
 from .errors import SymbolicPlantError, SymbolicPlantTypeError, UnsupportedFunctionError
@@ -27,6 +28,8 @@ DEFAULT_ORDER = 4
 def _orders(orders: int | Sequence[int] | None, count: int) -> list[int]:
     if orders is None:
         return [DEFAULT_ORDER] * count
+    if isinstance(orders, np.ndarray):  # a NumPy array is its number or its list (API.md)
+        orders = orders.item() if orders.ndim == 0 else orders.tolist()
     if isinstance(orders, numbers.Integral) and not isinstance(orders, bool):
         orders = [int(orders)] * count
     if isinstance(orders, (str, bytes)) or not isinstance(orders, Sequence):
@@ -55,6 +58,8 @@ def symbolic_reference(t: Any, exprs: Sequence[Any], orders: int | Sequence[int]
 
     if not isinstance(t, sp.Symbol):
         raise SymbolicPlantTypeError(f"t must be a SymPy symbol, got {t!r}")
+    if isinstance(exprs, np.ndarray) and exprs.ndim == 1:  # e.g. an object array of expressions
+        exprs = exprs.tolist()
     if isinstance(exprs, (str, bytes)) or not isinstance(exprs, Sequence) or not exprs:
         raise SymbolicPlantTypeError(f"exprs must be a non-empty sequence of SymPy expressions, got {exprs!r}")
     if not isinstance(name, str):
@@ -64,6 +69,12 @@ def symbolic_reference(t: Any, exprs: Sequence[Any], orders: int | Sequence[int]
     except (sp.SympifyError, TypeError) as e:
         raise SymbolicPlantTypeError(f"exprs must be SymPy expressions: {e}") from None
     for j, e in enumerate(parsed):
+        twins = [s for s in e.free_symbols if s != t and s.name == t.name]
+        if twins:  # Symbol("t") beside Symbol("t", real=True): two symbols to SymPy
+            raise SymbolicPlantError(
+                f"exprs[{j}] = {e} uses another symbol named {t} (assumptions {twins[0].assumptions0}) than the "
+                f"time symbol {t} (assumptions {t.assumptions0}); build the expressions from the time symbol itself"
+            )
         other = sorted(str(s) for s in e.free_symbols if s != t)
         if other:
             raise SymbolicPlantError(f"exprs[{j}] = {e} depends on {', '.join(other)}; a reference depends on {t} only")

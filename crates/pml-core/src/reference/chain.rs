@@ -45,13 +45,16 @@ impl PathReference {
         }
         let rate = positive("rate", rate)?;
         let duration = FRAC_PI_2 / rate;
-        // Every segment's start time must be finite (the errors of the segments
-        // themselves would name their internal fields, not `rate`).
-        if !(duration * (waypoints.len() - 1) as f64).is_finite() {
+        // Every segment's start time must be finite, and so must the rates' powers its
+        // derivatives multiply by (rate³ for the tricycle's third derivative); the errors
+        // of the segments themselves would name their internal fields, not `rate`.
+        if !(duration * (waypoints.len() - 1) as f64).is_finite() || !rate.powi(4).is_finite() {
             return Err(ControlError::InvalidParameter {
                 name: "rate".into(),
                 value: rate,
-                requirement: "large enough that the chain takes a finite time, (n - 1)·π/(2·rate)",
+                requirement:
+                    "large enough that the chain takes a finite time, (n - 1)·π/(2·rate), \
+                              and small enough that rate⁴ is finite",
             });
         }
         let mut segments = reserved(waypoints.len() - 1, "the chain's segments")?;
@@ -60,17 +63,24 @@ impl PathReference {
             let ([x0, y0], [x1, y1]) = (waypoints[i], waypoints[i + 1]);
             let (dx, dy) = (x1 - x0, y1 - y0);
             for (name, delta) in [("Δx", dx), ("Δy", dy)] {
-                if delta == 0.0 {
-                    return Err(ControlError::Waypoint {
-                        index: i + 1,
-                        x: x1,
-                        y: y1,
-                        detail: format!(
-                            " cannot be joined to waypoint {i} at {} by a quarter ellipse: {name} = 0",
-                            point(x0, y0)
-                        ),
-                    });
-                }
+                // a zero or an overflowing difference: no quarter ellipse (named here, not
+                // through the segment's internal fields)
+                let problem = if delta == 0.0 {
+                    "= 0"
+                } else if !delta.is_finite() {
+                    "overflows"
+                } else {
+                    continue;
+                };
+                return Err(ControlError::Waypoint {
+                    index: i + 1,
+                    x: x1,
+                    y: y1,
+                    detail: format!(
+                        " cannot be joined to waypoint {i} at {} by a quarter ellipse: {name} {problem}",
+                        point(x0, y0)
+                    ),
+                });
             }
             if i > 0 {
                 check_joint(waypoints, i, starts_vertical)?;
