@@ -246,14 +246,15 @@ pub struct PyEllipse;
 #[pymethods]
 impl PyEllipse {
     #[new]
-    #[pyo3(signature = (semi_axes = [10.0, 25.0], omega = 0.1, centre = [0.0, 0.0]),
+    #[pyo3(signature = (semi_axes = vec![10.0, 25.0], omega = 0.1, centre = vec![0.0, 0.0]),
            text_signature = "(semi_axes=(10.0, 25.0), omega=0.1, centre=(0.0, 0.0))")]
     fn new(
         py: Python<'_>,
-        semi_axes: [f64; 2],
+        semi_axes: Vec<f64>,
         omega: f64,
-        centre: [f64; 2],
+        centre: Vec<f64>,
     ) -> PyResult<PyClassInitializer<Self>> {
+        let (semi_axes, centre) = (fixed("semi_axes", &semi_axes)?, fixed("centre", &centre)?);
         let inner = PathReference::ellipse(semi_axes, omega, centre).map_err(control_error)?;
         let shown = [
             ("semi_axes", tuple(&semi_axes)),
@@ -464,7 +465,7 @@ pub struct PyChaoticTricycle;
 impl PyChaoticTricycle {
     #[new]
     #[pyo3(signature = (V = 1.0, k = 0.02, tau = 0.1, sigma = 10.0, rho = 28.0, beta = 8.0 / 3.0,
-                        initial_state = [0.0, 0.0, FRAC_PI_2, 1.0, 1.0, 1.0]),
+                        initial_state = vec![0.0, 0.0, FRAC_PI_2, 1.0, 1.0, 1.0]),
            text_signature = "(V=1.0, k=0.02, tau=0.1, sigma=10.0, rho=28.0, beta=2.6666666666666665, initial_state=(0.0, 0.0, 1.5707963267948966, 1.0, 1.0, 1.0))")]
     #[allow(non_snake_case, clippy::too_many_arguments)]
     fn new(
@@ -475,8 +476,9 @@ impl PyChaoticTricycle {
         sigma: f64,
         rho: f64,
         beta: f64,
-        initial_state: [f64; 6],
+        initial_state: Vec<f64>,
     ) -> PyResult<PyClassInitializer<Self>> {
+        let initial_state: [f64; 6] = fixed("initial_state", &initial_state)?;
         let lorenz = Lorenz::new(sigma, rho, beta).map_err(control_error)?;
         let inner =
             ChaoticTricycle::new(V, k, tau, lorenz, initial_state).map_err(control_error)?;
@@ -516,20 +518,24 @@ pub struct PyChaoticQuadrotor;
 #[pymethods]
 impl PyChaoticQuadrotor {
     #[new]
-    #[pyo3(signature = (tau = 0.05, scale = 0.05, origin = [0.0, 0.0, -1.0], sigma = 10.0, rho = 28.0,
-                        beta = 8.0 / 3.0, initial_state = [1.0, 1.0, 1.0]),
+    #[pyo3(signature = (tau = 0.05, scale = 0.05, origin = vec![0.0, 0.0, -1.0], sigma = 10.0, rho = 28.0,
+                        beta = 8.0 / 3.0, initial_state = vec![1.0, 1.0, 1.0]),
            text_signature = "(tau=0.05, scale=0.05, origin=(0.0, 0.0, -1.0), sigma=10.0, rho=28.0, beta=2.6666666666666665, initial_state=(1.0, 1.0, 1.0))")]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
         tau: f64,
         scale: f64,
-        origin: [f64; 3],
+        origin: Vec<f64>,
         sigma: f64,
         rho: f64,
         beta: f64,
-        initial_state: [f64; 3],
+        initial_state: Vec<f64>,
     ) -> PyResult<PyClassInitializer<Self>> {
+        let (origin, initial_state): ([f64; 3], [f64; 3]) = (
+            fixed("origin", &origin)?,
+            fixed("initial_state", &initial_state)?,
+        );
         let lorenz = Lorenz::new(sigma, rho, beta).map_err(control_error)?;
         let inner = ChaoticQuadrotor::new(tau, scale, origin, lorenz, initial_state)
             .map_err(control_error)?;
@@ -548,6 +554,16 @@ impl PyChaoticQuadrotor {
                 .add_subclass(Self),
         )
     }
+}
+
+/// `values` as the `N` numbers the argument `name` takes, or an error that names it.
+fn fixed<const N: usize>(name: &str, values: &[f64]) -> PyResult<[f64; N]> {
+    values.try_into().map_err(|_| {
+        ControlError::new_err(format!(
+            "{name} must have {N} entries, got {}",
+            values.len()
+        ))
+    })
 }
 
 /// Per output, one polynomial per segment between knots (SPEC §7.1); the form of

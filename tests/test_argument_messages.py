@@ -234,3 +234,15 @@ def test_a_chain_names_its_waypoints_and_rate_not_its_segments():
     paper = chain()
     assert paper.duration == paper.t_end == pytest.approx(20 * np.pi)
     assert paper.segment_duration == pytest.approx(5 * np.pi)
+
+
+@pytest.mark.parametrize(("build", "message"), [
+    (lambda R: R.Ellipse(semi_axes=[1]), "semi_axes must have 2 entries, got 1"),
+    (lambda R: R.Ellipse(centre=[1, 2, 3]), "centre must have 2 entries, got 3"),
+    (lambda R: R.ChaoticTricycle(initial_state=[1, 2]), "initial_state must have 6 entries, got 2"),
+    (lambda R: R.ChaoticQuadrotor(origin=[1, 2]), "origin must have 3 entries, got 2"),
+    (lambda R: R.ChaoticQuadrotor(initial_state=[1]), "initial_state must have 3 entries, got 1"),
+])
+def test_reference_constructors_name_a_wrong_length_argument(build, message):
+    with pytest.raises(pmlrs.ControlError, match=f"^{message}$"):
+        build(pmlrs.references)
