@@ -607,6 +607,10 @@ impl PyPiecewisePolynomial {
         name: &str,
     ) -> PyResult<PyClassInitializer<Self>> {
         let knots = vector_array("knots", knots)?.into_vec("knots")?;
+        if knots.len() < 2 {
+            // the core's own check names the knots (a shape for fewer than one segment would not)
+            PolynomialReference::new(name, &knots, &[], 1, &[0], &[0]).map_err(control_error)?;
+        }
         let view = float_view("coefficients", coefficients)?;
         let shape = match *view.shape() {
             [outputs, segments, n] if segments + 1 == knots.len() => [outputs, segments, n],

@@ -343,7 +343,10 @@ def test_bad_arguments_are_named(kwargs, error, message):
          r"orders must give one integer per output \(2\), got 1"),
         (([0.0, 1.0], [[[1.0]]]), {"orders": 1.5}, TypeError, "orders must be an integer or one integer per output"),
         (([0.0, 1.0], [[[1.0]]]), {"orders": [-1]}, pmlrs.ControlError, r"orders\[0\] must be at least 0, got -1"),
-        (([0.0, 1.0], np.zeros((0, 1, 1))), {}, pmlrs.ControlError, "orders must have 1 entries, got 0"),
+        (([0.0, 1.0], np.zeros((0, 1, 1))), {}, pmlrs.ControlError,
+         r"the number of outputs \(coefficients.shape\[0\]\) must be at least 1, got 0"),
+        (([], np.zeros((1, 0, 3))), {}, pmlrs.ControlError, "the number of knots must be at least 2, got 0"),
+        (([0.0], np.zeros((1, 0, 3))), {}, pmlrs.ControlError, "the number of knots must be at least 2, got 1"),
     ],
 )
 def test_piecewise_polynomial_refuses_bad_input(args, kwargs, error, message):

@@ -388,3 +388,11 @@ def test_messages_name_the_place_in_the_users_terms():
     with pytest.raises(pmlrs.ControlError, match=r"^limits: 'P' is not affine in one input or compensator state, so "
                                                  r"it cannot be limited; the physical inputs of the dd are \[\"P\"\]$"):
         pmlrs.simulate(sc, "exact", limits={"P": (-1.0, 1.0)})
+
+
+def test_a_piecewise_reference_names_piecewise_not_its_condition():
+    t = sp.Symbol("t", real=True)
+    with pytest.raises(UnsupportedFunctionError, match=r"uses the function Piecewise, which pmlrs cannot compile"):
+        pmlrs.references.Symbolic(t, [sp.Piecewise((t, t < 1), (2 - t, True)), t])
+    with pytest.raises(UnsupportedFunctionError, match=r"uses the function Piecewise"):
+        pmlrs.references.Symbolic(t, [sp.sin(t) + sp.Piecewise((t, t < 1), (2 - t, True)), t])

@@ -246,6 +246,14 @@ def compile_tape(
         A function, symbol or constant that no op evaluates.
     """
     exprs = [sp.sympify(e) for e in exprs]
+    # a condition (Piecewise's t < 1) is a subexpression CSE would compile first: name the
+    # outermost function the user wrote, Piecewise, not the comparison inside it
+    for e in exprs:
+        for node in sp.preorder_traversal(e):
+            if isinstance(node, (sp.Piecewise, sp.Rel)) or (
+                isinstance(node, sp.logic.boolalg.Boolean) and not isinstance(node, sp.Symbol)
+            ):
+                raise UnsupportedExpression(_describe_function(node), node)
     builder = _Builder(loads)
     limit = sys.getrecursionlimit()
     sys.setrecursionlimit(max(limit, 20000))

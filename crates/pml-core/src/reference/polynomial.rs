@@ -55,10 +55,11 @@ impl PolynomialReference {
             });
         }
         if orders.is_empty() {
-            return Err(ControlError::WrongLength {
-                arg: "orders".into(),
-                expected: 1,
-                found: 0,
+            // one order per output: none means no output was given
+            return Err(ControlError::InvalidParameter {
+                name: "the number of outputs (coefficients.shape[0])".into(),
+                value: 0.0,
+                requirement: "at least 1",
             });
         }
         if let Some(i) = orders.iter().position(|&r| r > MAX_POLYNOMIAL_DEGREE) {
@@ -331,7 +332,7 @@ mod tests {
         assert!(new(&[-1e308, 1e308], &c, 2, &[1], &[0]).contains("got inf"));
         assert_eq!(
             new(&[0.0, 1.0], &c, 2, &[], &[]),
-            "orders must have 1 entries, got 0"
+            "the number of outputs (coefficients.shape[0]) must be at least 1, got 0.0"
         );
         assert_eq!(
             new(&[0.0, 1.0], &c, 2, &[32], &[0]),
