@@ -246,3 +246,8 @@ def test_a_chain_names_its_waypoints_and_rate_not_its_segments():
 def test_reference_constructors_name_a_wrong_length_argument(build, message):
     with pytest.raises(pmlrs.ControlError, match=f"^{message}$"):
         build(pmlrs.references)
+
+
+def test_a_spiral_names_an_overflowing_rate_ratio():
+    with pytest.raises(pmlrs.ControlError, match=r"^vertical_rate / angular_rate must be finite, got inf"):
+        pmlrs.references.Spiral(vertical_rate=1e308, angular_rate=1e-10)

@@ -198,7 +198,15 @@ impl PathReference {
                 requirement: "non-zero",
             });
         }
-        // z0 + v_z t = z0 + (v_z/ω) β with β = ω t
+        // z0 + v_z t = z0 + (v_z/ω) β with β = ω t; a ratio that overflows is the
+        // arguments' fault, named as such (not the segment's field c1)
+        if !(vz / omega).is_finite() {
+            return Err(ControlError::InvalidParameter {
+                name: "vertical_rate / angular_rate".into(),
+                value: vz / omega,
+                requirement: "finite",
+            });
+        }
         let segment = HarmonicSegment::new(
             0.0,
             0.0,
