@@ -600,15 +600,17 @@ def _parameters(
     t_end: float,
     record_every: int,
     timing: tuple[Any, int],
-    sensing: tuple[Any, Any, Any] = (None, None, None),
+    sensing: tuple[Any, Any] = (None, None),
     disturbance: Any = None,
     integral: list[float] | None = None,
     limits: list[tuple[str, float, float]] | None = None,
     integrator: tuple[str, float, float] | None = None,
     believed_by_run: Mapping[str, float] | None = None,
+    stream: int = 0,
 ) -> dict[str, Any]:
     """What a result records it was run with; ``believed_by_run``: the controller's model parameters
-    when the run's controller is not ``controller`` itself (built by the core for the run's plant)."""
+    when the run's controller is not ``controller`` itself (built by the core for the run's plant);
+    ``stream``: the run's noise stream (SPEC §6.3), recorded when there is noise."""
     believed, gains, grids = controller._recorded
     if believed_by_run is not None:
         believed = believed_by_run
@@ -622,7 +624,7 @@ def _parameters(
         "controller_parameters": dict(believed),
         "noise": sensing[0],
         "seed": sensing[1],
-        "noise_stream": sensing[2],
+        "noise_stream": None if sensing[0] is None else stream,
         "disturbance": None if disturbance is None else disturbance.describe(),
         "integral_gains": integral,
         "limits": None if not limits else {name: (lo, hi) for name, lo, hi in limits},
@@ -845,8 +847,8 @@ def simulate(
         bounds, stepper,
     )
     parameters = _parameters(
-        sc.plant, ctrl, dt, t_end, int(record_every), (period, int(delay)), (named, seed, None if named is None else 0),
-        disturbance, integral, bounds, stepper,
+        sc.plant, ctrl, dt, t_end, int(record_every), (period, int(delay)), (named, seed), disturbance, integral,
+        bounds, stepper,
     )
     return _result(raw, sc, sc.plant, ctrl, parameters)
 
@@ -980,9 +982,8 @@ def simulate_batch(
         _result(
             raw, sc, p, c or template,
             _parameters(
-                p, c or template, dt, t_end, int(record_every), timing,
-                (named, seed, None if named is None else (i if streams is None else streams[i])), disturbance,
-                integral, bounds, stepper, None if c is not None else dict(p.parameters),
+                p, c or template, dt, t_end, int(record_every), timing, (named, seed), disturbance, integral,
+                bounds, stepper, None if c is not None else dict(p.parameters), i if streams is None else streams[i],
             ),
         )
         for i, (raw, p, c) in enumerate(zip(raws, plant_list, own))

@@ -342,20 +342,21 @@ pub(crate) const WELL_CONDITIONED: f64 = 1e-3;
 /// which are zero rows, however well their ratio reads.
 pub(crate) const ROUND_OFF_ROW: f64 = 1e-12;
 
+/// The row norms `‖A_i‖` of the column-major `n × n` matrix `a`.
+fn row_norms(a: &[f64], n: usize) -> impl Iterator<Item = f64> + '_ {
+    (0..n).map(move |i| (0..n).map(|j| a[i + j * n].powi(2)).sum::<f64>().sqrt())
+}
+
 /// `min_i ‖A_i‖` of the column-major `n × n` matrix `a`.
 fn smallest_row(a: &[f64], n: usize) -> f64 {
-    (0..n)
-        .map(|i| (0..n).map(|j| a[i + j * n].powi(2)).sum::<f64>().sqrt())
-        .fold(f64::INFINITY, f64::min)
+    row_norms(a, n).fold(f64::INFINITY, f64::min)
 }
 
 /// `|det A| / max_i ‖A_i‖ⁿ` of the column-major `n × n` matrix `a` (0 when A is 0).
 fn row_independence(a: &[f64], n: usize) -> f64 {
     let mut m = a.to_vec();
     let det = eliminate_in_place(n, &mut m, &mut vec![0.0; n]);
-    let largest = (0..n)
-        .map(|i| (0..n).map(|j| a[i + j * n].powi(2)).sum::<f64>().sqrt())
-        .fold(0.0, f64::max);
+    let largest = row_norms(a, n).fold(0.0, f64::max);
     let scale = largest.powi(n as i32);
     if scale > 0.0 {
         det.abs() / scale

@@ -246,14 +246,6 @@ def compile_tape(
         A function, symbol or constant that no op evaluates.
     """
     exprs = [sp.sympify(e) for e in exprs]
-    # a condition (Piecewise's t < 1) is a subexpression CSE would compile first: name the
-    # outermost function the user wrote, Piecewise, not the comparison inside it
-    for e in exprs:
-        for node in sp.preorder_traversal(e):
-            if isinstance(node, (sp.Piecewise, sp.Rel)) or (
-                isinstance(node, sp.logic.boolalg.Boolean) and not isinstance(node, sp.Symbol)
-            ):
-                raise UnsupportedExpression(_describe_function(node), node)
     builder = _Builder(loads)
     limit = sys.getrecursionlimit()
     sys.setrecursionlimit(max(limit, 20000))
@@ -265,6 +257,13 @@ def compile_tape(
                     builder._expr_memo[symbol] = builder.expr(sub)
                 outputs = [builder.expr(e) for e in reduced]
             except UnsupportedExpression as e:
+                # a condition (Piecewise's t < 1) is a subexpression CSE compiles first: name the
+                # outermost function the user wrote, Piecewise, not the comparison inside it
+                for node in (n for x in exprs for n in sp.preorder_traversal(x)):
+                    if isinstance(node, (sp.Piecewise, sp.Rel)) or (
+                        isinstance(node, sp.logic.boolalg.Boolean) and not isinstance(node, sp.Symbol)
+                    ):
+                        raise UnsupportedExpression(_describe_function(node), node) from None
                 # shown in the user's terms, not the shared subexpressions' symbols
                 raise UnsupportedExpression(e.what, e.expr.subs(list(reversed(replacements)))) from None
         else:

@@ -466,10 +466,10 @@ impl SimOptions {
 
     /// Time of sample `k`: `k·dt`, or `t_end` for the sample after a short last step.
     pub fn sample_time(&self, k: usize) -> f64 {
-        if k > self.regular_steps {
-            self.t_end
-        } else {
+        if self.on_clock(k) {
             k as f64 * self.dt
+        } else {
+            self.t_end
         }
     }
 
