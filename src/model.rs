@@ -754,12 +754,13 @@ fn single_point(x: &Bound<'_, PyAny>, n: usize) -> Option<[f64; MAX_AXES]> {
     for (p, item) in point.iter_mut().zip(items) {
         // Python floats and ints only: anything else (a NumPy scalar, a Decimal) takes the
         // array path, which accepts or refuses it as every other query form does
-        if !(item.is_exact_instance_of::<pyo3::types::PyFloat>()
-            || item.is_instance_of::<pyo3::types::PyInt>())
-        {
+        *p = if let Ok(float) = item.cast_exact::<pyo3::types::PyFloat>() {
+            float.value()
+        } else if item.is_instance_of::<pyo3::types::PyInt>() {
+            item.extract::<f64>().ok()?
+        } else {
             return None;
-        }
-        *p = item.extract::<f64>().ok()?;
+        };
     }
     Some(point)
 }
