@@ -106,8 +106,11 @@ def test_threads_running_simulations_give_the_serial_results():
         np.testing.assert_array_equal(a.mu, b.mu)
         assert a.metrics == b.metrics
     for batch in batches:
+        # a batch steps runs together (SPEC §6.8): its lone runs to 1e-12, and the same
+        # bits from either thread
+        np.testing.assert_array_equal(batch[0].state, batches[0][0].state)
         for a, b in zip(batch, serial[::2]):
-            np.testing.assert_array_equal(a.state, b.state)
+            np.testing.assert_allclose(a.state, b.state, rtol=1e-12, atol=1e-12)
 
 
 def test_the_gil_is_released_during_a_long_evaluation(model):

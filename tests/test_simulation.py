@@ -168,15 +168,21 @@ def batch_jobs():
 
 
 def test_batch_of_initial_states_equals_serial_runs():
+    """Runs stepped four at a time (SPEC §6.8) are their lone runs to 1e-12 (the lanes' sine,
+    cosine and exponential are a few ulp from libm's), the same bits on any thread count."""
     scenario, states = batch_jobs()
     batch = pmlrs.simulate_batch(scenario, "pml", initial_states=states, t_end=3.0)
     one_thread = pmlrs.simulate_batch(scenario, "pml", initial_states=states, t_end=3.0, threads=1)
     for x0, a, b in zip(states, batch, one_thread):
         serial = pmlrs.simulate(scenario, "pml", t_end=3.0, initial_state=x0)
-        for name in ("t", "state", "mu", "inputs", "eta_ref", "error"):
-            np.testing.assert_array_equal(getattr(a, name), getattr(serial, name))
-            np.testing.assert_array_equal(getattr(b, name), getattr(serial, name))
-        assert a.metrics == serial.metrics and a.status == serial.status
+        np.testing.assert_array_equal(a.t, serial.t)
+        for name in ("state", "mu", "inputs", "eta_ref", "error"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+            np.testing.assert_allclose(getattr(a, name), getattr(serial, name), rtol=1e-12, atol=1e-12)
+        assert a.status == serial.status
+        assert a.metrics.keys() == serial.metrics.keys()
+        for key, value in serial.metrics.items():
+            assert a.metrics[key] == pytest.approx(value, rel=1e-12, abs=1e-12), key
 
 
 def test_batch_of_parameter_sets_builds_each_controller_for_its_plant():

@@ -14,14 +14,16 @@
 
 use std::fmt::{self, Debug};
 use std::str::FromStr;
+use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
 use nalgebra::allocator::Allocator;
 use nalgebra::{DefaultAllocator, Dim, OMatrix, OVector, SVector};
 
-use crate::lie::{LieModel, LieTerms};
+use crate::lanes::{F4, M4};
+use crate::lie::{LaneTerms, LieModel, LieTerms};
 use crate::primitives::Grids;
-use crate::simulation::{DynRun, Run, Static};
+use crate::simulation::{DynRun, LaneGroup, LaneResults, Run, Static};
 use crate::{AnyPlant, ControlError, Plant, Reference, SimOptions};
 
 /// `|det A|` below this is singular (SPEC §5).
@@ -260,6 +262,76 @@ impl<const N: usize, const P: usize, M: LieModel<N, P>> TrackingController<N, P,
     }
 }
 
+impl<const N: usize, const P: usize, M: LieModel<N, P>> TrackingController<N, P, M> {
+    /// [`law`](Self::law) for four states at once (SPEC §6.8): μ per lane, and the lanes
+    /// whose μ [`solve`] would accept (finite A, b, v and μ, `|det A| ≥ DET_TOLERANCE`).
+    /// The others' μ means nothing; the batch runs them again alone, for the refusal.
+    #[inline(always)]
+    pub(crate) fn law_lanes(&self, terms: &LaneTerms<N, P>, reference: &[f64]) -> ([F4; P], M4) {
+        let mut v = [F4::default(); P];
+        let (mut own, mut theirs) = (0, 0);
+        for (i, &r) in M::Plant::RELATIVE_DEGREES.iter().enumerate() {
+            let mut feedback = F4::splat(-0.0);
+            for k in 0..r {
+                let error = terms.derivatives[own + k] - F4::splat(reference[theirs + k]);
+                feedback = feedback + F4::splat(self.gains[own + k]) * error;
+            }
+            v[i] = F4::splat(reference[theirs + r]) - feedback;
+            own += r;
+            theirs += r + 1;
+        }
+        let rhs: [F4; P] = std::array::from_fn(|i| v[i] - terms.drift[i]);
+        let (det, mu) = eliminate_lanes(terms.decoupling, rhs);
+        let mut ok = det.abs().ge(F4::splat(DET_TOLERANCE));
+        for x in mu
+            .iter()
+            .chain(&terms.drift)
+            .chain(&v)
+            .chain(terms.decoupling.iter().flatten())
+        {
+            ok = ok & x.is_finite();
+        }
+        (mu, ok)
+    }
+}
+
+/// [`eliminate_in_place`] in four lanes on a row-major `a`: each lane's pivot is its own
+/// (the first largest), and `b` becomes `A⁻¹ b`; returns `|det A|` (0 for a zero pivot).
+#[inline(always)]
+fn eliminate_lanes<const P: usize>(mut a: [[F4; P]; P], mut b: [F4; P]) -> (F4, [F4; P]) {
+    let mut det = F4::splat(1.0);
+    for col in 0..P {
+        for row in col + 1..P {
+            // rows col and row trade places in the lanes where row's entry is larger
+            let swap = a[row][col].abs().gt(a[col][col].abs());
+            let (upper, lower) = a.split_at_mut(row);
+            for (x, y) in upper[col][col..].iter_mut().zip(&mut lower[0][col..]) {
+                (*x, *y) = (swap.select(*y, *x), swap.select(*x, *y));
+            }
+            (b[col], b[row]) = (swap.select(b[row], b[col]), swap.select(b[col], b[row]));
+        }
+        let p = a[col][col];
+        det = det * p;
+        let (upper, lower) = a.split_at_mut(col + 1);
+        let pivot = &upper[col];
+        for (offset, below) in lower.iter_mut().enumerate() {
+            let factor = below[col] / p;
+            for (x, &y) in below[col + 1..].iter_mut().zip(&pivot[col + 1..]) {
+                *x = *x - factor * y;
+            }
+            b[col + 1 + offset] = b[col + 1 + offset] - factor * b[col];
+        }
+    }
+    for row in (0..P).rev() {
+        let tail = a[row][row + 1..]
+            .iter()
+            .zip(&b[row + 1..])
+            .fold(F4::splat(-0.0), |acc, (&x, &y)| acc + x * y);
+        b[row] = (b[row] - tail) / a[row][row];
+    }
+    (det.abs(), b)
+}
+
 /// `μ = A⁻¹(v − b)`, refusing (in this order) a non-finite A, a singular A, a
 /// non-finite b or v, and a non-finite μ.
 ///
@@ -472,6 +544,26 @@ pub trait DynController: Debug + Send + Sync {
         initial_state: &[f64],
         options: SimOptions,
     ) -> Result<Box<dyn DynRun + 'a>, ControlError>;
+
+    /// Whether [`run_lanes`](Self::run_lanes) steps runs four at a time (SPEC §6.8).
+    fn has_lanes(&self) -> bool {
+        false
+    }
+
+    /// Up to four runs of `plant` from `initial_states` stepped together (SPEC §6.8), as
+    /// [`start`](Self::start) would run each: `None` when this controller does not compute
+    /// in lanes or drives another kind of plant. Everything is checked by the caller, and
+    /// `options` are plain; `cancel` set ends it with [`ControlError::Cancelled`].
+    fn run_lanes(
+        &self,
+        _plant: &AnyPlant,
+        _reference: &dyn Reference,
+        _initial_states: &[&[f64]],
+        _options: &SimOptions,
+        _cancel: &AtomicBool,
+    ) -> Option<Result<LaneResults, ControlError>> {
+        None
+    }
 }
 
 /// The tracking law of a built-in plant's model, for the run-time interface.
@@ -562,6 +654,32 @@ impl<const N: usize, const P: usize, M: LieModel<N, P> + Debug + 'static> DynCon
             plant.description(),
         )?;
         Ok(Box::new(run))
+    }
+
+    fn has_lanes(&self) -> bool {
+        self.law.model().has_lanes()
+    }
+
+    fn run_lanes(
+        &self,
+        plant: &AnyPlant,
+        reference: &dyn Reference,
+        initial_states: &[&[f64]],
+        options: &SimOptions,
+        cancel: &AtomicBool,
+    ) -> Option<Result<LaneResults, ControlError>> {
+        let simulated = plant
+            .downcast_ref::<M::Plant>()
+            .filter(|_| self.has_lanes())?;
+        Some(crate::simulation::run_lanes(&LaneGroup {
+            plant: simulated,
+            law: &self.law,
+            reference,
+            initial_states,
+            options,
+            description: plant.description(),
+            cancel,
+        }))
     }
 }
 

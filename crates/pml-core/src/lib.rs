@@ -34,6 +34,7 @@ mod weights;
 mod control_error;
 mod controller;
 mod integrator;
+pub mod lanes;
 pub mod lie;
 mod plant;
 pub mod primitives;
@@ -78,7 +79,7 @@ pub use scenario::{scenario_names, Scenario};
 pub use simulation::{
     batch_threads, check_batch_room, check_for_plant, check_reference, retained_bytes, simulate,
     simulate_batch, simulate_batch_until, BatchController, BatchJob, ControlTiming, Disturbance,
-    DynRun, ErrorMetrics, Integrator, Limit, Metrics, SensorNoise, SimOptions, SimResult,
-    Simulator, Status, DIVERGENCE_BOUND, MAX_RECORDED_SAMPLES, MAX_THREADS, MIN_RTOL,
+    DynRun, ErrorMetrics, Integrator, LaneResults, Limit, Metrics, SensorNoise, SimOptions,
+    SimResult, Simulator, Status, DIVERGENCE_BOUND, MAX_RECORDED_SAMPLES, MAX_THREADS, MIN_RTOL,
     NOISE_COMPONENTS,
 };

@@ -11,6 +11,7 @@ mod tricycle;
 
 use nalgebra::{SMatrix, SVector};
 
+use crate::lanes::{from_lanes, lane, F4, LANES};
 use crate::Plant;
 
 /// The Lie terms of one state.
@@ -25,6 +26,17 @@ pub struct LieTerms<const N: usize, const P: usize> {
     pub drift: SVector<f64, P>,
     /// The decoupling matrix `A`.
     pub decoupling: SMatrix<f64, P, P>,
+}
+
+/// [`LieTerms`] of four states at once (SPEC §6.8), one [`F4`] per entry.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LaneTerms<const N: usize, const P: usize> {
+    /// `η_i^(k)` for `k < r_i`, output-major.
+    pub derivatives: [F4; N],
+    /// The drift `b`.
+    pub drift: [F4; P],
+    /// The decoupling matrix `A`, row-major.
+    pub decoupling: [[F4; P]; P],
 }
 
 /// A plant seen through a primitive source: what the controller knows.
@@ -52,6 +64,27 @@ pub trait LieModel<const N: usize, const P: usize>: Send + Sync {
 
     /// Whether the primitives are the analytic functions (the `exact` variant, SPEC §2).
     fn is_exact(&self) -> bool;
+
+    /// Whether [`lie_terms_lanes`](Self::lie_terms_lanes) computes in lanes: a batch
+    /// steps its runs four at a time only then (SPEC §6.8).
+    fn has_lanes(&self) -> bool {
+        false
+    }
+
+    /// The Lie terms of four states at once: lane by lane unless the model writes them
+    /// over [`F4`].
+    #[inline]
+    fn lie_terms_lanes(&self, state: &[F4; N]) -> LaneTerms<N, P> {
+        let terms: [LieTerms<N, P>; LANES] =
+            std::array::from_fn(|l| self.lie_terms(&SVector::from(lane(state, l))));
+        LaneTerms {
+            derivatives: from_lanes(|l| terms[l].derivatives.into()),
+            drift: from_lanes(|l| terms[l].drift.into()),
+            decoupling: std::array::from_fn(|i| {
+                from_lanes(|l| std::array::from_fn(|j| terms[l].decoupling[(i, j)]))
+            }),
+        }
+    }
 
     /// The model plant's `Ẋ = f(X, μ)` (bit for bit [`Plant::rhs`]) reusing `channels`,
     /// the exact primitives at `state`, instead of evaluating its functions again.

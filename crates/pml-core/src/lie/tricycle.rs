@@ -2,7 +2,8 @@
 
 use nalgebra::{Matrix2, Vector2, Vector6};
 
-use super::{ControlModel, LieModel, LieTerms};
+use super::{ControlModel, LaneTerms, LieModel, LieTerms};
+use crate::lanes::{Real, F4};
 use crate::{PrimitiveSource, Tricycle, TricycleTerms};
 
 /// ```text
@@ -44,23 +45,53 @@ impl<S: PrimitiveSource> LieModel<6, 2> for ControlModel<Tricycle, S> {
     }
 
     fn lie_terms_from(&self, state: &Vector6<f64>, channels: &Self::Channels) -> LieTerms<6, 2> {
-        let (x, y, u, nu) = (state[0], state[1], state[4], state[5]);
-        let p = TricycleTerms::from_channels(channels);
-        let (u2, u3) = (u * u, u * u * u);
+        let (derivatives, drift, [a, b]) = terms(state[0], state[1], state[4], state[5], channels);
         LieTerms {
-            derivatives: Vector6::new(
-                x,
-                p.c * u,
-                p.c * nu + p.c1 * p.k * u2,
-                y,
-                p.s * u,
-                p.s * nu + p.s1 * p.k * u2,
-            ),
-            drift: Vector2::new(
-                p.c2 * p.k * p.k * u3 + 3.0 * p.c1 * p.k * u * nu,
-                p.s2 * p.k * p.k * u3 + 3.0 * p.s1 * p.k * u * nu,
-            ),
-            decoupling: Matrix2::new(p.c, p.c1 * p.k1 * u2, p.s, p.s1 * p.k1 * u2),
+            derivatives: derivatives.into(),
+            drift: drift.into(),
+            decoupling: Matrix2::new(a[0], a[1], b[0], b[1]),
         }
     }
+
+    fn has_lanes(&self) -> bool {
+        true
+    }
+
+    #[inline(always)]
+    fn lie_terms_lanes(&self, state: &[F4; 6]) -> LaneTerms<6, 2> {
+        let mut channels = [F4::default(); TricycleTerms::CHANNELS];
+        self.primitives
+            .at_lanes(&[state[2], state[3]], &mut channels);
+        let (derivatives, drift, decoupling) =
+            terms(state[0], state[1], state[4], state[5], &channels);
+        LaneTerms {
+            derivatives,
+            drift,
+            decoupling,
+        }
+    }
+}
+
+/// The terms above at `x, y, u, ν` from the channels `C, S, C1, S1, C2, S2, K, K1`
+/// ([`TricycleTerms`]' layout): `(η stacked, b, A row-major)`.
+#[inline(always)]
+fn terms<R: Real>(x: R, y: R, u: R, nu: R, p: &[R; 8]) -> ([R; 6], [R; 2], [[R; 2]; 2]) {
+    let [c, s, c1, s1, c2, s2, k, k1] = *p;
+    let (u2, u3) = (u * u, u * u * u);
+    let three = R::splat(3.0);
+    (
+        [
+            x,
+            c * u,
+            c * nu + c1 * k * u2,
+            y,
+            s * u,
+            s * nu + s1 * k * u2,
+        ],
+        [
+            c2 * k * k * u3 + three * c1 * k * u * nu,
+            s2 * k * k * u3 + three * s1 * k * u * nu,
+        ],
+        [[c, c1 * k1 * u2], [s, s1 * k1 * u2]],
+    )
 }

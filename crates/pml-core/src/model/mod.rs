@@ -3,6 +3,7 @@
 
 use rayon::prelude::*;
 
+use crate::lanes::{Real, F4, LANES};
 use crate::{buffer, Axis, Boundary, Location, PmlError};
 
 /// Compile-time tags shared by the vectorized kernels: what a kernel computes,
@@ -44,6 +45,8 @@ macro_rules! vector_kernel {
 #[cfg(target_arch = "x86_64")]
 pub(crate) mod avx2;
 mod portable;
+
+pub(crate) use portable::locate_lanes;
 
 /// Largest number of axes a model may have (an evaluation visits 2^N corners).
 pub const MAX_AXES: usize = 16;
@@ -475,6 +478,63 @@ impl PmlModel {
         }
     }
 
+    /// [`value_located`](Self::value_located) at four points at once (SPEC §6.8): lane l's
+    /// cell on axis k is `cells[k].0[l]` with local coordinate `cells[k].1.0[l]`. One to
+    /// three axes reduce their corners in lanes, each lane in `value_located`'s order;
+    /// more go lane by lane.
+    #[inline(always)]
+    pub(crate) fn value_located_lanes(&self, cells: &[([usize; LANES], F4)], out: &mut [F4]) {
+        match cells.len() {
+            1 => self.value_fixed_lanes::<1, 2>(cells, out),
+            2 => self.value_fixed_lanes::<2, 4>(cells, out),
+            3 => self.value_fixed_lanes::<3, 8>(cells, out),
+            _ => {
+                // (as `value_located_n`, which allocates its scratch anyway)
+                let mut one = vec![0.0; self.n_outputs];
+                let mut located = [Location::default(); MAX_AXES];
+                for l in 0..LANES {
+                    for (location, (index, t)) in located.iter_mut().zip(cells) {
+                        (location.index, location.t) = (index[l], t.0[l]);
+                    }
+                    self.value_located(&located[..cells.len()], &mut one);
+                    for (o, &v) in out.iter_mut().zip(one.iter()) {
+                        o.0[l] = v;
+                    }
+                }
+            }
+        }
+    }
+
+    /// [`value_located_lanes`](Self::value_located_lanes) on `N` = 1 to 3 axes (`C` = 2^N).
+    #[inline(always)]
+    fn value_fixed_lanes<const N: usize, const C: usize>(
+        &self,
+        cells: &[([usize; LANES], F4)],
+        out: &mut [F4],
+    ) {
+        let m = self.n_outputs;
+        let mut weight = [[F4::default(); 2]; N];
+        let mut base = [0usize; LANES];
+        for (k, (index, t)) in cells[..N].iter().enumerate() {
+            weight[N - 1 - k] = [F4::splat(1.0) - *t, *t];
+            for (b, &i) in base.iter_mut().zip(index) {
+                *b += i * self.strides[k];
+            }
+        }
+        let last = base.iter().max().copied().unwrap_or(0) + self.corner_offsets[C - 1] + m;
+        let cell = &self.values[..last];
+        for (o, out) in out[..m].iter_mut().enumerate() {
+            // SAFETY: as in `value_fixed`, for each lane's base; `cell` reaches the largest.
+            let values: [F4; C] = std::array::from_fn(|c| {
+                F4(std::array::from_fn(|l| unsafe {
+                    *cell.get_unchecked(base[l] + self.corner_offsets[c] + o)
+                }))
+            });
+            let mut work = [F4::default(); C];
+            *out = reduce(N, &values, &mut work, &weight);
+        }
+    }
+
     /// [`value_located`](Self::value_located) on four or more axes: [`combine`](Self::combine).
     #[inline(never)]
     fn value_located_n(&self, located: &[Location], out: &mut [f64]) {
@@ -717,12 +777,12 @@ impl PmlModel {
 /// with `coefficients[b] = (c0, c1)` for bit b of the corner number (the last axis first);
 /// `work` (2^(n-1) numbers) keeps the corners intact for the next reduction.
 #[inline(always)]
-fn reduce<const CAP: usize>(
+fn reduce<const CAP: usize, R: Real>(
     n: usize,
-    values: &[f64],
-    work: &mut [f64],
-    coefficients: &[[f64; 2]; CAP],
-) -> f64 {
+    values: &[R],
+    work: &mut [R],
+    coefficients: &[[R; 2]; CAP],
+) -> R {
     let mut len = values.len() / 2;
     let [c0, c1] = coefficients[0];
     for i in 0..len {

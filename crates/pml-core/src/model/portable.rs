@@ -146,7 +146,12 @@ struct AxisLanes<'a> {
 
 impl<'a> AxisLanes<'a> {
     fn new(model: &'a PmlModel, k: usize, stride: usize) -> Self {
-        let axis = &model.axes[k];
+        Self::of(&model.axes[k], stride)
+    }
+
+    /// `axis` with one step of `stride`.
+    #[inline(always)]
+    fn of(axis: &'a Axis, stride: usize) -> Self {
         let d = axis.vertices();
         let (search, scale, last, first_cell): (u8, f64, f64, &[u32]) = match *axis.search() {
             Search::Buckets {
@@ -220,6 +225,37 @@ fn locate_groups<const CAP: usize, const POLICY: u8, const SEARCH: u8>(
         }
     }
     true
+}
+
+/// [`Axis::try_locate`] at four coordinates, bit for bit (the closed loop's lane
+/// batches, SPEC §6.8): each lane's cell and local coordinate, `None` if a lane lies
+/// outside an `error` axis. An axis with extreme widths is located lane by lane.
+#[inline(always)]
+pub(crate) fn locate_lanes(axis: &Axis, x: Lanes) -> Option<([usize; LANES], Lanes)> {
+    if axis.has_extreme_widths() {
+        let mut out = ([0; LANES], [0.0; LANES]);
+        for ((cell, t), &v) in out.0.iter_mut().zip(&mut out.1).zip(&x) {
+            let found = axis.try_locate(v)?;
+            (*cell, *t) = (found.index, found.t);
+        }
+        return Some(out);
+    }
+    let lanes = AxisLanes::of(axis, 0);
+    macro_rules! by_search {
+        ($policy:expr) => {
+            match lanes.search {
+                BUCKETS => locate::<$policy, BUCKETS>(&lanes, x, false),
+                _ => locate::<$policy, COMPUTED>(&lanes, x, false),
+            }
+        };
+    }
+    let (cell, t, _) = match axis.boundary() {
+        Boundary::Extrapolate => by_search!(EXTRAPOLATE),
+        Boundary::Clamp => by_search!(CLAMP),
+        Boundary::Error => by_search!(ERROR),
+        Boundary::Periodic { .. } => by_search!(PERIODIC),
+    }?;
+    Some((cell, t))
 }
 
 /// The lookup of [`Axis::locate`] on four lanes: cells, local coordinates and

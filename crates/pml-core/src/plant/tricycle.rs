@@ -6,6 +6,7 @@ use nalgebra::{SVector, Vector2, Vector6};
 
 use super::{angle_grid, coordinate, linspace, Actuation, Plant, PmlCoordinate};
 use crate::control_error::positive;
+use crate::lanes::{math, Real, F4};
 use crate::ControlError;
 
 /// The tricycle robot: wheel base `L` and steering bound `M` (SPEC §3).
@@ -95,6 +96,21 @@ impl Tricycle {
 }
 
 impl Tricycle {
+    /// `(K(w), K'(w))` of four lanes (SPEC §6.8), [`curvature_and_slope`](Self::curvature_and_slope)
+    /// to a few ulp: `tanh |w|` and `sech² w` from one `e^{−2|w|}` (as `steering_factors`),
+    /// `tan ψ` from one sine and cosine of ψ.
+    #[inline(always)]
+    pub(crate) fn curvature_and_slope_lanes(&self, w: F4) -> (F4, F4) {
+        let (one, l) = (F4::splat(1.0), F4::splat(self.l));
+        let e = math::exp(F4::splat(-2.0) * w.abs());
+        let above = one + e;
+        let magnitude = (one - e) / above;
+        let tanh = magnitude.zip(w, f64::copysign);
+        let (sin, cos) = math::sin_cos(F4::splat(self.m) * tanh);
+        let sech2 = F4::splat(4.0) * e / (above * above);
+        (sin / cos / l, F4::splat(self.m) * sech2 / (cos * cos) / l)
+    }
+
     /// [`Plant::rhs`] given `cos θ`, `sin θ` and `K(w)` at `state` (e.g. the exact
     /// primitives the controller has just computed there).
     #[inline]
@@ -106,9 +122,15 @@ impl Tricycle {
         sin: f64,
         curvature: f64,
     ) -> Vector6<f64> {
-        let (u, nu) = (state[4], state[5]);
-        Vector6::new(u * cos, u * sin, u * curvature, mu[1], nu, mu[0])
+        field(&(*state).into(), &(*mu).into(), cos, sin, curvature).into()
     }
+}
+
+/// `Ẋ` (SPEC §3) at `state` under `mu`, given `cos θ`, `sin θ` and `K(w)` there.
+#[inline(always)]
+fn field<R: Real>(state: &[R; 6], mu: &[R; 2], cos: R, sin: R, curvature: R) -> [R; 6] {
+    let (u, nu) = (state[4], state[5]);
+    [u * cos, u * sin, u * curvature, mu[1], nu, mu[0]]
 }
 
 impl Plant<6, 2> for Tricycle {
@@ -137,6 +159,18 @@ impl Plant<6, 2> for Tricycle {
     fn rhs(&self, state: &Vector6<f64>, mu: &Vector2<f64>) -> Vector6<f64> {
         let (theta, w) = (state[2], state[3]);
         self.rhs_with(state, mu, theta.cos(), theta.sin(), self.curvature(w))
+    }
+
+    #[inline(always)]
+    fn rhs_lanes(&self, state: &[F4; 6], mu: &[F4; 2]) -> [F4; 6] {
+        let (sin, cos) = math::sin_cos(state[2]);
+        field(
+            state,
+            mu,
+            cos,
+            sin,
+            self.curvature_and_slope_lanes(state[3]).0,
+        )
     }
 
     fn output(&self, state: &Vector6<f64>) -> Vector2<f64> {

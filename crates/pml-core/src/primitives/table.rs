@@ -7,6 +7,8 @@ use std::borrow::Cow;
 use std::fmt::Debug;
 
 use super::{lookup, Lookup};
+use crate::lanes::{F4, LANES};
+use crate::model::locate_lanes;
 use crate::{
     buffer, Axis, ControlError, ControllerVariant, Location, PmlCoordinate, PmlModel, MAX_AXES,
 };
@@ -121,6 +123,13 @@ pub trait PrimitiveTable: Debug + Send + Sync {
     /// The analytic channels of `group` at `z` (its coordinates' values) into `out`.
     fn fill(&self, group: usize, z: &[f64], out: &mut [f64]);
 
+    /// [`fill_all`](Self::fill_all) at four points at once (SPEC §6.8), as
+    /// [`PrimitiveSource::at_lanes`]: lane by lane unless the table writes it over [`F4`].
+    #[inline]
+    fn fill_all_lanes(&self, z: &[F4], out: &mut [F4]) {
+        per_lane(z, out, |z, out| self.fill_all(z, out));
+    }
+
     /// Every group's analytic channels at `z` (every coordinate) into `out`, group
     /// by group; a table whose groups share work (trigonometry) fills them at once.
     #[inline]
@@ -144,8 +153,42 @@ pub trait PrimitiveSource: Send + Sync {
     /// The channels at `z` (every PML coordinate) into `out` (every channel).
     fn at(&self, z: &[f64], out: &mut [f64]);
 
+    /// [`at`](Self::at) at four points at once (SPEC §6.8), `z` and `out` one entry per
+    /// coordinate and channel: lane by lane unless the source vectorises. At most
+    /// [`MAX_AXES`] coordinates and 64 channels stay on the stack.
+    #[inline]
+    fn at_lanes(&self, z: &[F4], out: &mut [F4]) {
+        per_lane(z, out, |z, out| self.at(z, out));
+    }
+
     /// Whether the channels are the table's analytic functions (the `exact` variant).
     fn is_exact(&self) -> bool;
+}
+
+/// Most channels a lane-by-lane [`PrimitiveSource::at_lanes`] fills (the quadrotor has 36).
+pub(crate) const LANE_CHANNELS: usize = 64;
+
+/// `f` (a point's coordinates into its channels) lane by lane over four points.
+#[inline(always)]
+fn per_lane(z: &[F4], out: &mut [F4], f: impl Fn(&[f64], &mut [f64])) {
+    let (mut stack, mut heap) = ([0.0; MAX_AXES + LANE_CHANNELS], Vec::new());
+    let scratch = match stack.get_mut(..z.len() + out.len()) {
+        Some(scratch) => scratch,
+        None => {
+            heap.resize(z.len() + out.len(), 0.0);
+            &mut heap[..]
+        }
+    };
+    let (point, channels) = scratch.split_at_mut(z.len());
+    for l in 0..LANES {
+        for (p, zi) in point.iter_mut().zip(z) {
+            *p = zi.0[l];
+        }
+        f(point, channels);
+        for (o, &c) in out.iter_mut().zip(channels.iter()) {
+            o.0[l] = c;
+        }
+    }
 }
 
 /// Numbers a cell-wise lookup may write for one group: value, gradient, Hessian and one 0.
@@ -352,6 +395,24 @@ impl<T: PrimitiveTable> PrimitiveSource for TableSource<T> {
         matches!(self.mode, Mode::Exact)
     }
 
+    /// `exact`: the table's lane fill; `pml`: each lane's cells searched as [`at`](Self::at)
+    /// searches them, the corners reduced in lanes; `pml-cellwise`: lane by lane.
+    #[inline(always)]
+    fn at_lanes(&self, z: &[F4], out: &mut [F4]) {
+        match &self.mode {
+            Mode::Exact => self.table.fill_all_lanes(z, out),
+            // the cells in arrays of the table's own size: no wider buffer to clear each stage
+            Mode::Pml(models) => match self.axes.len() {
+                1 => self.pml_lanes::<1>(models, z, out),
+                2 => self.pml_lanes::<2>(models, z, out),
+                3 => self.pml_lanes::<3>(models, z, out),
+                4 => self.pml_lanes::<4>(models, z, out),
+                _ => per_lane(z, out, |z, out| self.at(z, out)),
+            },
+            _ => per_lane(z, out, |z, out| self.at(z, out)),
+        }
+    }
+
     #[inline]
     fn at(&self, z: &[f64], out: &mut [f64]) {
         match &self.mode {
@@ -403,6 +464,36 @@ impl<T: PrimitiveTable> PrimitiveSource for TableSource<T> {
                         plan.with_point(z, |x| lookup(model, x, Lookup::Partial(&h.axes), all));
                         out[h.channel] = all[h.value];
                     }
+                }
+            }
+        }
+    }
+}
+
+impl<T: PrimitiveTable> TableSource<T> {
+    /// [`PrimitiveSource::at_lanes`] of the `pml` variant on `A` coordinates: each
+    /// coordinate's cells searched once for all four lanes (as [`at`](PrimitiveSource::at)
+    /// searches them, bit for bit) and shared by every group on it.
+    #[inline(always)]
+    fn pml_lanes<const A: usize>(&self, models: &[PmlModel], z: &[F4], out: &mut [F4]) {
+        let mut located = [([0; LANES], F4::default()); A];
+        for ((location, axis), x) in located.iter_mut().zip(self.axes.iter()).zip(z) {
+            match locate_lanes(axis, x.0) {
+                Some((cells, t)) => *location = (cells, F4(t)),
+                // only an `error` axis refuses a point; the models are built without one
+                None => return out.fill(F4::splat(f64::NAN)),
+            }
+        }
+        for (plan, model) in self.plans.iter().zip(models.iter()) {
+            let out = &mut out[plan.offset..plan.offset + plan.len];
+            match plan.span {
+                Some((start, end)) => model.value_located_lanes(&located[start..end], out),
+                None => {
+                    let mut cells = [([0; LANES], F4::default()); A];
+                    for (cell, &a) in cells.iter_mut().zip(plan.axes.iter()) {
+                        *cell = located[a];
+                    }
+                    model.value_located_lanes(&cells[..plan.axes.len()], out);
                 }
             }
         }

@@ -4,6 +4,7 @@
 use std::sync::LazyLock;
 
 use super::{Channel, Group, PrimitiveTable};
+use crate::lanes::{math, F4};
 use crate::{Plant, PmlCoordinate, Tricycle};
 
 /// The tricycle's primitives at `(θ, w)`: `C, S` stand for cos θ, sin θ and
@@ -88,6 +89,15 @@ impl PrimitiveTable for Tricycle {
             let (k, k1) = self.curvature_and_slope(z[0]);
             out.copy_from_slice(&[k, k1]);
         }
+    }
+
+    /// Both groups in lanes: one vector sine and cosine of θ, and
+    /// [`Tricycle::curvature_and_slope_lanes`].
+    #[inline(always)]
+    fn fill_all_lanes(&self, z: &[F4], out: &mut [F4]) {
+        let (s, c) = math::sin_cos(z[0]);
+        let (k, k1) = self.curvature_and_slope_lanes(z[1]);
+        out[..TricycleTerms::CHANNELS].copy_from_slice(&[c, s, -s, c, -c, -s, k, k1]);
     }
 }
 

@@ -1,11 +1,14 @@
 //! Many independent simulations on the current rayon pool.
 
+use std::ops::Range;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use rayon::prelude::*;
 
-use super::{SimOptions, SimResult, Simulator};
+use super::lanes::plain;
+use super::{check_reference, SimOptions, SimResult, Simulator};
+use crate::lanes::LANES;
 use crate::primitives::Grids;
 use crate::{AnyController, AnyPlant, ControlError, ControllerVariant, Gains, Reference};
 
@@ -194,12 +197,97 @@ pub fn simulate_batch_until(
             bytes: crate::buffer::bytes_of::<Result<SimResult, ControlError>>(jobs.len()),
             hint: "; run fewer at a time".into(),
         })?;
-    // (an indexed collect writes into the reserved vector: no allocation)
-    jobs.par_iter()
+    let groups = lane_groups(jobs);
+    let per_group: Vec<Vec<Result<SimResult, ControlError>>> = groups
+        .par_iter()
         .with_max_len(1)
-        .map(|job| job.run_until(cancel))
-        .collect_into_vec(&mut results);
+        .map(|group| run_group(&jobs[group.clone()], cancel))
+        .collect();
+    results.extend(per_group.into_iter().flatten());
     Ok(results)
+}
+
+/// The batch cut into consecutive groups: up to four jobs that may share lanes (SPEC
+/// §6.8), or one job alone.
+fn lane_groups(jobs: &[BatchJob]) -> Vec<Range<usize>> {
+    let mut groups = Vec::with_capacity(jobs.len());
+    let mut start = 0;
+    while start < jobs.len() {
+        let mut end = start + 1;
+        if lane_ready(&jobs[start]) {
+            while end < jobs.len()
+                && end - start < LANES
+                && same_lanes(&jobs[start], &jobs[end])
+                && lane_ready(&jobs[end])
+            {
+                end += 1;
+            }
+        }
+        groups.push(start..end);
+        start = end;
+    }
+    groups
+}
+
+/// A job whose controller computes in lanes, with plain options and every check a lone
+/// run makes passed (a job that fails one runs alone, for its error).
+fn lane_ready(job: &BatchJob) -> bool {
+    let BatchController::Shared(controller) = &job.controller else {
+        return false;
+    };
+    controller.dynamic().has_lanes()
+        && plain(&job.options, job.reference.as_ref())
+        && controller
+            .plant()
+            .description()
+            .mismatch(job.plant.description())
+            .is_none()
+        && check_reference(job.reference.as_ref(), &job.plant).is_ok()
+        && job
+            .plant
+            .check_state("initial_state", &job.initial_state)
+            .is_ok()
+}
+
+/// Whether `other` runs as `first` does but from its own initial state.
+fn same_lanes(first: &BatchJob, other: &BatchJob) -> bool {
+    let (BatchController::Shared(a), BatchController::Shared(b)) =
+        (&first.controller, &other.controller)
+    else {
+        return false;
+    };
+    Arc::ptr_eq(a, b)
+        && Arc::ptr_eq(&first.reference, &other.reference)
+        && first.plant == other.plant
+        && first.options == other.options
+}
+
+/// One group's results, in its jobs' order: a group of several in lanes, each lane given
+/// up (and a group the controller cannot step together) run alone.
+fn run_group(jobs: &[BatchJob], cancel: &AtomicBool) -> Vec<Result<SimResult, ControlError>> {
+    let alone = |job: &BatchJob| job.run_until(cancel);
+    let lanes = match (&jobs[0].controller, jobs.len()) {
+        (BatchController::Shared(controller), 2..) => {
+            let states: Vec<&[f64]> = jobs.iter().map(|j| &j.initial_state[..]).collect();
+            controller.dynamic().run_lanes(
+                &jobs[0].plant,
+                jobs[0].reference.as_ref(),
+                &states,
+                &jobs[0].options,
+                cancel,
+            )
+        }
+        _ => None,
+    };
+    match lanes {
+        Some(Ok(mut results)) => jobs
+            .iter()
+            .zip(results.iter_mut())
+            .map(|(job, result)| result.take().map_or_else(|| alone(job), Ok))
+            .collect(),
+        // a refused recording (or a cancel) is each lone run's own to report
+        _ => jobs.iter().map(alone).collect(),
+    }
 }
 
 #[cfg(test)]

@@ -229,7 +229,7 @@ impl<L: LoopParts> OdeSystem for ClosedLoop<'_, L> {
 }
 
 /// `supplied` (orders `o_i + 1` per output) cut to `r_i + 1` per output into `out`.
-fn repack(supplied: &[f64], orders: &[usize], degrees: &[usize], out: &mut [f64]) {
+pub(super) fn repack(supplied: &[f64], orders: &[usize], degrees: &[usize], out: &mut [f64]) {
     let (mut from, mut to) = (0, 0);
     for (&o, &r) in orders.iter().zip(degrees) {
         out[to..to + r + 1].copy_from_slice(&supplied[from..from + r + 1]);
@@ -599,23 +599,12 @@ impl<'a, L: LoopParts> Run<'a, L> {
             (None, _) => vec![0.0; self.inputs.len()],
             (Some(limiter), _) => limiter.fractions(),
         };
-        let [t, state, mu, inputs, eta, eta_ref, error, reference_state] = self.recorder.columns;
-        SimResult {
-            plant: self.name,
-            n_samples: self.recorder.rows,
-            t,
-            state,
-            mu,
-            inputs,
-            eta,
-            eta_ref,
-            error,
-            reference_state,
-            metrics: self.metrics.metrics(),
+        self.recorder.into_result(
+            self.name,
+            self.metrics.metrics(),
             saturated,
-            status,
-            message,
-        }
+            (status, message),
+        )
     }
 }
 

@@ -9,6 +9,7 @@
 mod batch;
 mod closed_loop;
 mod disturbance;
+mod lanes;
 mod limits;
 mod metrics;
 mod options;
@@ -27,6 +28,8 @@ pub use options::{
 };
 
 pub(crate) use closed_loop::Run;
+pub use lanes::LaneResults;
+pub(crate) use lanes::{run as run_lanes, Group as LaneGroup};
 pub(crate) use parts::{control_then_record, control_then_rhs, LoopParts, Static};
 
 use crate::{AnyController, AnyPlant, ControlError, PlantDescription, Reference};

@@ -3,6 +3,7 @@
 //!
 //! [`SimResult`]: super::SimResult
 
+use super::{Metrics, SimResult, Status};
 use crate::{buffer, ControlError};
 
 /// The recorded columns, in [`SimResult`](super::SimResult) order.
@@ -79,6 +80,33 @@ impl Recorder {
         let offset: usize = self.widths[..column].iter().sum();
         self.pending
             .then(|| &mut self.row[offset..offset + self.widths[column]])
+    }
+
+    /// The result of a run that recorded here, with its metrics, saturation and outcome.
+    pub(super) fn into_result(
+        self,
+        plant: String,
+        metrics: Metrics,
+        saturated: Vec<f64>,
+        (status, message): (Status, String),
+    ) -> SimResult {
+        let [t, state, mu, inputs, eta, eta_ref, error, reference_state] = self.columns;
+        SimResult {
+            plant,
+            n_samples: self.rows,
+            t,
+            state,
+            mu,
+            inputs,
+            eta,
+            eta_ref,
+            error,
+            reference_state,
+            metrics,
+            saturated,
+            status,
+            message,
+        }
     }
 
     /// Records the staged sample, if it is not recorded yet.
