@@ -347,6 +347,74 @@ mod tests {
             .max((m.settled_error - n.settled_error).abs())
     }
 
+    /// A lane whose control turns singular (the tricycle at rest: `det A = u² K' (…)`) is
+    /// run again alone: its result is a lone run's, bit for bit; the others go on in lanes.
+    #[test]
+    fn a_lane_given_up_is_its_lone_run() {
+        let scenario = Scenario::named("tricycle-ellipse").unwrap();
+        let controller = Arc::new(
+            AnyController::new(&scenario.plant, ControllerVariant::Pml, None, None).unwrap(),
+        );
+        let options = SimOptions::new(0.01, 2.0).unwrap();
+        let mut jobs = jobs(&scenario, &controller, &options, 4);
+        jobs[2].initial_state[4] = 0.0;
+        let batch = simulate_batch(&jobs).unwrap();
+        let stopped = batch[2].as_ref().unwrap();
+        assert_eq!(stopped.status, Status::Singular, "{}", stopped.message);
+        // (as text: its metrics are NaN, which `==` never matches)
+        assert_eq!(format!("{stopped:?}"), format!("{:?}", lone(&jobs[2])));
+        for i in [0, 1, 3] {
+            let result = batch[i].as_ref().unwrap();
+            assert_eq!(result.status, Status::Ok);
+            assert!(difference(result, &lone(&jobs[i])) <= 1e-12);
+        }
+    }
+
+    /// The portable build of the loop gives the AVX2 build's bits (no FMA in either).
+    #[test]
+    fn every_build_of_the_loop_gives_the_same_bits() {
+        let scenario = Scenario::named("tricycle-waypoints").unwrap();
+        let plant = scenario.plant.downcast_ref::<crate::Tricycle>().unwrap();
+        for variant in [ControllerVariant::Exact, ControllerVariant::Pml] {
+            let tricycle = crate::Tricycle::default();
+            let law = crate::TrackingController::new(
+                crate::ControlModel {
+                    plant: tricycle,
+                    primitives: crate::TableSource::new(
+                        variant,
+                        tricycle,
+                        &crate::Grids::default_of(&tricycle.description()).vertices(),
+                    )
+                    .unwrap(),
+                },
+                &crate::Gains::lqr(&[3, 3]).unwrap(),
+            )
+            .unwrap();
+            let x0 = scenario.initial_state.clone();
+            let mut x1 = x0.clone();
+            x1[2] += 0.3;
+            let states = [&x0[..], &x1[..], &x0[..]];
+            let options = SimOptions::new(0.01, 3.0).unwrap();
+            let group = Group {
+                plant,
+                law: &law,
+                reference: scenario.reference.as_ref(),
+                initial_states: &states,
+                options: &options,
+                description: &scenario.plant.description().clone(),
+                cancel: &AtomicBool::new(false),
+            };
+            let (dispatched, portable) = (run(&group).unwrap(), run_lanes(&group).unwrap());
+            for (a, b) in dispatched.iter().zip(&portable).take(3) {
+                let (a, b) = (a.as_ref().unwrap(), b.as_ref().unwrap());
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&a.state), bits(&b.state), "{variant}");
+                assert_eq!(bits(&a.mu), bits(&b.mu), "{variant}");
+            }
+            assert!(dispatched[3].is_none() && portable[3].is_none());
+        }
+    }
+
     #[test]
     fn a_batch_in_lanes_is_its_lone_runs_to_1e_12() {
         for name in ["tricycle-ellipse", "tricycle-waypoints"] {
