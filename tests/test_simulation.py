@@ -168,7 +168,7 @@ def batch_jobs():
 
 
 def test_batch_of_initial_states_equals_serial_runs():
-    """Runs stepped four at a time (SPEC §6.8) are their lone runs to 1e-12 (the lanes' sine,
+    """Runs stepped eight at a time (SPEC §6.8) are their lone runs to 1e-12 (the lanes' sine,
     cosine and exponential are a few ulp from libm's), the same bits on any thread count."""
     scenario, states = batch_jobs()
     batch = pmlrs.simulate_batch(scenario, "pml", initial_states=states, t_end=3.0)

@@ -20,7 +20,7 @@ use std::sync::Arc;
 use nalgebra::allocator::Allocator;
 use nalgebra::{DefaultAllocator, Dim, OMatrix, OVector, SVector};
 
-use crate::lanes::{F4, M4};
+use crate::lanes::{F8, M8};
 use crate::lie::{LaneTerms, LieModel, LieTerms};
 use crate::primitives::Grids;
 use crate::simulation::{DynRun, LaneGroup, LaneResults, Run, Static};
@@ -263,26 +263,26 @@ impl<const N: usize, const P: usize, M: LieModel<N, P>> TrackingController<N, P,
 }
 
 impl<const N: usize, const P: usize, M: LieModel<N, P>> TrackingController<N, P, M> {
-    /// [`law`](Self::law) for four states at once (SPEC §6.8): μ per lane, and the lanes
+    /// [`law`](Self::law) for eight states at once (SPEC §6.8): μ per lane, and the lanes
     /// whose μ [`solve`] would accept (finite A, b, v and μ, `|det A| ≥ DET_TOLERANCE`).
     /// The others' μ means nothing; the batch runs them again alone, for the refusal.
     #[inline(always)]
-    pub(crate) fn law_lanes(&self, terms: &LaneTerms<N, P>, reference: &[f64]) -> ([F4; P], M4) {
-        let mut v = [F4::default(); P];
+    pub(crate) fn law_lanes(&self, terms: &LaneTerms<N, P>, reference: &[f64]) -> ([F8; P], M8) {
+        let mut v = [F8::default(); P];
         let (mut own, mut theirs) = (0, 0);
         for (i, &r) in M::Plant::RELATIVE_DEGREES.iter().enumerate() {
-            let mut feedback = F4::splat(-0.0);
+            let mut feedback = F8::splat(-0.0);
             for k in 0..r {
-                let error = terms.derivatives[own + k] - F4::splat(reference[theirs + k]);
-                feedback = feedback + F4::splat(self.gains[own + k]) * error;
+                let error = terms.derivatives[own + k] - F8::splat(reference[theirs + k]);
+                feedback = feedback + F8::splat(self.gains[own + k]) * error;
             }
-            v[i] = F4::splat(reference[theirs + r]) - feedback;
+            v[i] = F8::splat(reference[theirs + r]) - feedback;
             own += r;
             theirs += r + 1;
         }
-        let rhs: [F4; P] = std::array::from_fn(|i| v[i] - terms.drift[i]);
+        let rhs: [F8; P] = std::array::from_fn(|i| v[i] - terms.drift[i]);
         let (det, mu) = eliminate_lanes(terms.decoupling, rhs);
-        let mut ok = det.abs().ge(F4::splat(DET_TOLERANCE));
+        let mut ok = det.abs().ge(F8::splat(DET_TOLERANCE));
         for x in mu
             .iter()
             .chain(&terms.drift)
@@ -295,11 +295,11 @@ impl<const N: usize, const P: usize, M: LieModel<N, P>> TrackingController<N, P,
     }
 }
 
-/// [`eliminate_in_place`] in four lanes on a row-major `a`: each lane's pivot is its own
+/// [`eliminate_in_place`] in lanes on a row-major `a`: each lane's pivot is its own
 /// (the first largest), and `b` becomes `A⁻¹ b`; returns `|det A|` (0 for a zero pivot).
 #[inline(always)]
-fn eliminate_lanes<const P: usize>(mut a: [[F4; P]; P], mut b: [F4; P]) -> (F4, [F4; P]) {
-    let mut det = F4::splat(1.0);
+fn eliminate_lanes<const P: usize>(mut a: [[F8; P]; P], mut b: [F8; P]) -> (F8, [F8; P]) {
+    let mut det = F8::splat(1.0);
     for col in 0..P {
         for row in col + 1..P {
             // rows col and row trade places in the lanes where row's entry is larger
@@ -326,7 +326,7 @@ fn eliminate_lanes<const P: usize>(mut a: [[F4; P]; P], mut b: [F4; P]) -> (F4, 
         let tail = a[row][row + 1..]
             .iter()
             .zip(&b[row + 1..])
-            .fold(F4::splat(-0.0), |acc, (&x, &y)| acc + x * y);
+            .fold(F8::splat(-0.0), |acc, (&x, &y)| acc + x * y);
         b[row] = (b[row] - tail) / a[row][row];
     }
     (det.abs(), b)
@@ -545,12 +545,12 @@ pub trait DynController: Debug + Send + Sync {
         options: SimOptions,
     ) -> Result<Box<dyn DynRun + 'a>, ControlError>;
 
-    /// Whether [`run_lanes`](Self::run_lanes) steps runs four at a time (SPEC §6.8).
+    /// Whether [`run_lanes`](Self::run_lanes) steps runs eight at a time (SPEC §6.8).
     fn has_lanes(&self) -> bool {
         false
     }
 
-    /// Up to four runs of `plant` from `initial_states` stepped together (SPEC §6.8), as
+    /// Up to eight runs of `plant` from `initial_states` stepped together (SPEC §6.8), as
     /// [`start`](Self::start) would run each: `None` when this controller does not compute
     /// in lanes or drives another kind of plant. Everything is checked by the caller, and
     /// `options` are plain; `cancel` set ends it with [`ControlError::Cancelled`].

@@ -1,11 +1,11 @@
-//! Sine, cosine and the exponential of four lanes at once (SPEC §6.8).
+//! Sine, cosine and the exponential of eight lanes at once (SPEC §6.8).
 //!
 //! Cephes's reductions and polynomials (Moshier, *Methods and Programs for Mathematical
 //! Functions*), branch-free across the lanes so that they vectorise: ≤ 2 ulp from libm
 //! in the tests below. A lane outside the range where the reduction is exact, or not
 //! finite, takes libm's value (a rare branch, for the whole vector).
 
-use super::{F4, LANES};
+use super::{F8, LANES};
 
 /// `|x|` up to which the sine's three-part reduction by π/4 is exact (Cephes: 2^30).
 const SIN_LIMIT: f64 = (1u64 << 28) as f64;
@@ -55,24 +55,24 @@ const EXP_Q: [f64; 4] = [
 /// `⌊y⌋` for `|y| < 2^51` without a rounding instruction (SSE2 has none): the nearest
 /// integer from adding and subtracting `1.5·2^52`, one less where that rounded up.
 #[inline(always)]
-fn floor(y: F4) -> F4 {
-    let shift = F4::splat(6_755_399_441_055_744.0);
+fn floor(y: F8) -> F8 {
+    let shift = F8::splat(6_755_399_441_055_744.0);
     let nearest = (y + shift) - shift;
-    nearest.gt(y).select(nearest - F4::splat(1.0), nearest)
+    nearest.gt(y).select(nearest - F8::splat(1.0), nearest)
 }
 
 /// Horner's scheme, the highest coefficient first.
 #[inline(always)]
-fn polynomial<const K: usize>(x: F4, coefficients: &[f64; K]) -> F4 {
+fn polynomial<const K: usize>(x: F8, coefficients: &[f64; K]) -> F8 {
     coefficients[1..]
         .iter()
-        .fold(F4::splat(coefficients[0]), |acc, &c| acc * x + F4::splat(c))
+        .fold(F8::splat(coefficients[0]), |acc, &c| acc * x + F8::splat(c))
 }
 
 /// `(sin x, cos x)` lane by lane.
 #[inline(always)]
-pub fn sin_cos(x: F4) -> (F4, F4) {
-    let splat = F4::splat;
+pub fn sin_cos(x: F8) -> (F8, F8) {
+    let splat = F8::splat;
     let ax = x.abs();
     // the octant, made even (Cephes: an odd j and y go up by one)
     let y = floor(ax * splat(FRAC_4_PI));
@@ -88,9 +88,9 @@ pub fn sin_cos(x: F4) -> (F4, F4) {
     let c = (splat(1.0) - splat(0.5) * zz) + zz * zz * polynomial(zz, &COS);
     let (sin, cos) = (swap.select(c, s), swap.select(s, c));
     // the sign bits: x's, flipped in the upper octants; the cosine's where exactly one flips
-    let sign = |m: super::M4| F4(m.0.map(|b| f64::from_bits(b & (1 << 63))));
-    let flip = |v: F4, by: F4| v.zip(by, |v, s| f64::from_bits(v.to_bits() ^ s.to_bits()));
-    let negative = F4(x.0.map(|v| f64::from_bits(v.to_bits() & (1 << 63))));
+    let sign = |m: super::M8| F8(m.0.map(|b| f64::from_bits(b & (1 << 63))));
+    let flip = |v: F8, by: F8| v.zip(by, |v, s| f64::from_bits(v.to_bits() ^ s.to_bits()));
+    let negative = F8(x.0.map(|v| f64::from_bits(v.to_bits() & (1 << 63))));
     let mut sin = flip(flip(sin, negative), sign(upper));
     let mut cos = flip(flip(cos, sign(upper)), sign(swap));
     let reduced = ax.le(splat(SIN_LIMIT));
@@ -106,8 +106,8 @@ pub fn sin_cos(x: F4) -> (F4, F4) {
 
 /// `e^x` lane by lane.
 #[inline(always)]
-pub fn exp(x: F4) -> F4 {
-    let splat = F4::splat;
+pub fn exp(x: F8) -> F8 {
+    let splat = F8::splat;
     let n = floor(x * splat(LOG2_E) + splat(0.5));
     let r = (x - n * splat(LN2[0])) - n * splat(LN2[1]);
     let rr = r * r;
@@ -115,7 +115,7 @@ pub fn exp(x: F4) -> F4 {
     let er = splat(1.0) + splat(2.0) * (p / (polynomial(rr, &EXP_Q) - p));
     // 2^n from its exponent bits: n + 1023 sits in the low bits of n + 1023 + 2^52
     let biased = n + splat(1023.0 + 4_503_599_627_370_496.0);
-    let scale = F4(biased
+    let scale = F8(biased
         .0
         .map(|b| f64::from_bits((b.to_bits() - 4_503_599_627_370_496f64.to_bits()) << 52)));
     let mut value = er * scale;
@@ -175,7 +175,7 @@ mod tests {
     /// of libm's count as exact (a sine's zero: the reduction's absolute error is ~1e-30).
     fn worst(
         points: &[f64],
-        lanes: impl Fn(F4) -> F4,
+        lanes: impl Fn(F8) -> F8,
         scalar: impl Fn(f64) -> f64,
         bound: f64,
         absolute: f64,
@@ -183,7 +183,7 @@ mod tests {
         points
             .chunks_exact(LANES)
             .flat_map(|c| {
-                let x = F4(c.try_into().unwrap());
+                let x = F8(c.try_into().unwrap());
                 let found = lanes(x);
                 (0..LANES).map(move |i| (found.0[i], x.0[i]))
             })
@@ -211,7 +211,7 @@ mod tests {
             eprintln!("|x| < {range:e}: sin {s} ulp, cos {c} ulp");
         }
         // the signs of zero, as libm's
-        let (s, c) = sin_cos(F4([0.0, -0.0, 1.0, -1.0]));
+        let (s, c) = sin_cos(F8([0.0, -0.0, 1.0, -1.0, 0.5, -0.5, 2.0, -2.0]));
         assert_eq!(
             s.0.map(f64::to_bits)[..2],
             [0.0f64.to_bits(), (-0.0f64).to_bits()]
@@ -225,7 +225,18 @@ mod tests {
             let e = worst(&points(range), exp, f64::exp, 2.0, 0.0);
             eprintln!("|x| < {range}: exp {e} ulp");
         }
-        let tiny = exp(F4([-750.0, 710.0, f64::NEG_INFINITY, f64::INFINITY]));
-        assert_eq!(tiny.0, [0.0, f64::INFINITY, 0.0, f64::INFINITY]);
+        let special = [
+            -750.0,
+            710.0,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+        ];
+        let tails = exp(F8(special));
+        assert_eq!(tails.0[..4], [0.0, f64::INFINITY, 0.0, f64::INFINITY]);
+        assert_eq!(tails.0[4..6], [1.0, 1.0]);
     }
 }

@@ -1,29 +1,32 @@
-//! Four runs in lock step (SPEC §6.8): the number type of a lane batch.
+//! Eight runs in lock step (SPEC §6.8): the number type of a lane batch.
 //!
-//! [`F4`] holds one `f64` per run; its arithmetic is the IEEE operation lane by lane
-//! (plain fixed-size loops the compiler maps to AVX2 inside a `target_feature` function
-//! and to SSE2 or NEON pairs elsewhere; no FMA contraction), so a lane's arithmetic is
+//! [`F8`] holds one `f64` per run; its arithmetic is the IEEE operation lane by lane
+//! (plain fixed-size code the compiler maps to two AVX2 vectors inside a `target_feature`
+//! function and to SSE2 or NEON ones elsewhere; no FMA contraction). Eight lanes, not
+//! four: a stage is a long chain of dependent operations (lookup, Lie terms, three
+//! dependent divisions of the law, the plant), and two independent vectors per step of
+//! it keep the core busy; sixteen spill (BENCHMARKS.md), so a lane's arithmetic is
 //! the scalar code's bit for bit. Only the transcendentals of [`math`] differ from
-//! libm's, by a few ulp. [`Real`] lets one formula serve `f64` and `F4`.
+//! libm's, by a few ulp. [`Real`] lets one formula serve `f64` and `F8`.
 
 pub mod math;
 
 use std::ops::{Add, BitAnd, Div, Mul, Neg, Not, Sub};
 
 /// Runs stepped together.
-pub const LANES: usize = 4;
+pub const LANES: usize = 8;
 
 /// One `f64` per lane.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[repr(align(32))]
-pub struct F4(pub [f64; LANES]);
+pub struct F8(pub [f64; LANES]);
 
 /// One truth value per lane, as a comparison's all-ones or all-zeros lane (the form the
 /// vector instructions take and give).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct M4(pub [u64; LANES]);
+pub struct M8(pub [u64; LANES]);
 
-/// A lane of `M4` from a truth value.
+/// A lane of `M8` from a truth value.
 #[inline(always)]
 const fn bits(b: bool) -> u64 {
     if b {
@@ -33,7 +36,7 @@ const fn bits(b: bool) -> u64 {
     }
 }
 
-impl F4 {
+impl F8 {
     /// Every lane `v`.
     #[inline(always)]
     pub const fn splat(v: f64) -> Self {
@@ -60,36 +63,36 @@ impl F4 {
 
     /// `self > other` (false where either is NaN).
     #[inline(always)]
-    pub fn gt(self, other: Self) -> M4 {
-        M4(std::array::from_fn(|i| bits(self.0[i] > other.0[i])))
+    pub fn gt(self, other: Self) -> M8 {
+        M8(std::array::from_fn(|i| bits(self.0[i] > other.0[i])))
     }
 
     /// `self >= other` (false where either is NaN).
     #[inline(always)]
-    pub fn ge(self, other: Self) -> M4 {
-        M4(std::array::from_fn(|i| bits(self.0[i] >= other.0[i])))
+    pub fn ge(self, other: Self) -> M8 {
+        M8(std::array::from_fn(|i| bits(self.0[i] >= other.0[i])))
     }
 
     /// `self <= other` (false where either is NaN).
     #[inline(always)]
-    pub fn le(self, other: Self) -> M4 {
-        M4(std::array::from_fn(|i| bits(self.0[i] <= other.0[i])))
+    pub fn le(self, other: Self) -> M8 {
+        M8(std::array::from_fn(|i| bits(self.0[i] <= other.0[i])))
     }
 
     /// Finite lanes.
     #[inline(always)]
-    pub fn is_finite(self) -> M4 {
+    pub fn is_finite(self) -> M8 {
         self.abs().lt(Self::splat(f64::INFINITY))
     }
 
     /// `self < other` (false where either is NaN).
     #[inline(always)]
-    pub fn lt(self, other: Self) -> M4 {
-        M4(std::array::from_fn(|i| bits(self.0[i] < other.0[i])))
+    pub fn lt(self, other: Self) -> M8 {
+        M8(std::array::from_fn(|i| bits(self.0[i] < other.0[i])))
     }
 }
 
-impl M4 {
+impl M8 {
     /// Every lane `v`.
     #[inline(always)]
     pub const fn splat(v: bool) -> Self {
@@ -110,8 +113,8 @@ impl M4 {
 
     /// `if_true` where set, else `if_false`.
     #[inline(always)]
-    pub fn select(self, if_true: F4, if_false: F4) -> F4 {
-        F4(std::array::from_fn(|i| {
+    pub fn select(self, if_true: F8, if_false: F8) -> F8 {
+        F8(std::array::from_fn(|i| {
             let m = self.0[i];
             f64::from_bits((if_true.0[i].to_bits() & m) | (if_false.0[i].to_bits() & !m))
         }))
@@ -130,7 +133,7 @@ impl M4 {
     }
 }
 
-impl BitAnd for M4 {
+impl BitAnd for M8 {
     type Output = Self;
 
     #[inline(always)]
@@ -139,7 +142,7 @@ impl BitAnd for M4 {
     }
 }
 
-impl Not for M4 {
+impl Not for M8 {
     type Output = Self;
 
     #[inline(always)]
@@ -150,14 +153,17 @@ impl Not for M4 {
 
 macro_rules! lane_operator {
     ($trait:ident, $method:ident, $op:tt) => {
-        impl $trait for F4 {
+        impl $trait for F8 {
             type Output = Self;
 
             #[inline(always)]
             fn $method(self, other: Self) -> Self {
-                // written out lane by lane: the form the vectoriser turns into one instruction
-                let ([a0, a1, a2, a3], [b0, b1, b2, b3]) = (self.0, other.0);
-                Self([a0 $op b0, a1 $op b1, a2 $op b2, a3 $op b3])
+                // written out lane by lane: the form the vectoriser turns into two instructions
+                let (a, b) = (self.0, other.0);
+                Self([
+                    a[0] $op b[0], a[1] $op b[1], a[2] $op b[2], a[3] $op b[3],
+                    a[4] $op b[4], a[5] $op b[5], a[6] $op b[6], a[7] $op b[7],
+                ])
             }
         }
     };
@@ -168,7 +174,7 @@ lane_operator!(Sub, sub, -);
 lane_operator!(Mul, mul, *);
 lane_operator!(Div, div, /);
 
-impl Neg for F4 {
+impl Neg for F8 {
     type Output = Self;
 
     #[inline(always)]
@@ -177,8 +183,8 @@ impl Neg for F4 {
     }
 }
 
-/// A number a formula of the closed loop is written over: `f64` for one run, [`F4`] for
-/// four. The same operations in the same order give each lane the `f64` result.
+/// A number a formula of the closed loop is written over: `f64` for one run, [`F8`] for
+/// eight. The same operations in the same order give each lane the `f64` result.
 pub trait Real:
     Copy
     + Add<Output = Self>
@@ -198,55 +204,65 @@ impl Real for f64 {
     }
 }
 
-impl Real for F4 {
+impl Real for F8 {
     #[inline(always)]
     fn splat(v: f64) -> Self {
-        F4::splat(v)
+        F8::splat(v)
     }
 }
 
 /// Lane `lane` of `values`, one number per entry.
 #[inline(always)]
-pub fn lane<const K: usize>(values: &[F4; K], lane: usize) -> [f64; K] {
+pub fn lane<const K: usize>(values: &[F8; K], lane: usize) -> [f64; K] {
     std::array::from_fn(|j| values[j].0[lane])
 }
 
-/// `K` entries of four lanes from `f(lane)`, the lane's entries.
+/// `K` entries of the lanes from `f(lane)`, the lane's entries.
 #[inline(always)]
-pub fn from_lanes<const K: usize>(f: impl Fn(usize) -> [f64; K]) -> [F4; K] {
+pub fn from_lanes<const K: usize>(f: impl Fn(usize) -> [f64; K]) -> [F8; K] {
     let rows: [[f64; K]; LANES] = std::array::from_fn(f);
-    std::array::from_fn(|j| F4(std::array::from_fn(|l| rows[l][j])))
+    std::array::from_fn(|j| F8(std::array::from_fn(|l| rows[l][j])))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    /// Four values in lanes 0–3 and again in 4–7.
+    fn twice<T: Copy + Default>(v: [T; 4]) -> [T; LANES] {
+        std::array::from_fn(|i| v[i % 4])
+    }
+
     #[test]
     fn lanes_are_the_scalar_operations() {
-        let (a, b) = (F4([1.5, -0.0, f64::NAN, 3.0]), F4([0.1, 2.0, 1.0, -7.0]));
-        let bits = |x: F4| x.0.map(f64::to_bits);
+        let (a, b) = (
+            F8(twice([1.5, -0.0, f64::NAN, 3.0])),
+            F8(twice([0.1, 2.0, 1.0, -7.0])),
+        );
+        let bits = |x: F8| x.0.map(f64::to_bits);
         for (lanes, scalar) in [
             (a + b, [1.5 + 0.1, -0.0 + 2.0, f64::NAN, 3.0 - 7.0]),
             (a - b, [1.5 - 0.1, -2.0, f64::NAN, 10.0]),
             (a * b, [1.5 * 0.1, -0.0, f64::NAN, -21.0]),
             (a / b, [1.5 / 0.1, -0.0, f64::NAN, 3.0 / -7.0]),
         ] {
-            assert_eq!(bits(lanes), F4(scalar).0.map(f64::to_bits));
+            assert_eq!(bits(lanes), F8(twice(scalar)).0.map(f64::to_bits));
         }
-        assert_eq!(a.gt(b), M4::from_bools([true, false, false, true]));
-        assert_eq!(a.ge(a), M4::from_bools([true, true, false, true]));
-        assert_eq!(a.is_finite(), M4::from_bools([true, true, false, true]));
+        let mask = |b: [bool; 4]| M8::from_bools(twice(b));
+        assert_eq!(a.gt(b), mask([true, false, false, true]));
+        assert_eq!(a.ge(a), mask([true, true, false, true]));
+        assert_eq!(a.is_finite(), mask([true, true, false, true]));
         assert_eq!(
-            F4([1.0, f64::INFINITY, -f64::INFINITY, 0.0]).is_finite(),
-            M4::from_bools([true, false, false, true])
+            F8(twice([1.0, f64::INFINITY, -f64::INFINITY, 0.0])).is_finite(),
+            mask([true, false, false, true])
         );
-        let picked = M4::from_bools([true, false, true, false]).select(a, b);
-        assert_eq!(picked.0[0], 1.5);
-        assert_eq!(picked.0[1], 2.0);
+        let picked = mask([true, false, true, false]).select(a, b);
+        assert_eq!((picked.0[0], picked.0[1], picked.0[5]), (1.5, 2.0, 2.0));
         assert!(picked.0[2].is_nan());
-        let some = M4::from_bools([true, false, true, true]);
-        assert!((!M4::splat(false)).all() && !(some & M4::splat(true)).all() && some.any());
-        assert!(!M4::splat(false).any() && some.get(0) && !some.get(1));
+        let some = mask([true, false, true, true]);
+        assert!((!M8::splat(false)).all() && !(some & M8::splat(true)).all() && some.any());
+        assert!(!M8::splat(false).any() && some.get(0) && !some.get(1));
+        assert_eq!(lane(&[a, b], 3), [3.0, -7.0]);
+        assert_eq!(from_lanes(|l| [l as f64])[0].0[7], 7.0);
     }
 }

@@ -11,7 +11,7 @@ mod tricycle;
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::lanes::{from_lanes, lane, F4, LANES};
+use crate::lanes::{from_lanes, lane, F8, LANES};
 use crate::Plant;
 
 /// The Lie terms of one state.
@@ -28,15 +28,15 @@ pub struct LieTerms<const N: usize, const P: usize> {
     pub decoupling: SMatrix<f64, P, P>,
 }
 
-/// [`LieTerms`] of four states at once (SPEC §6.8), one [`F4`] per entry.
+/// [`LieTerms`] of eight states at once (SPEC §6.8), one [`F8`] per entry.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LaneTerms<const N: usize, const P: usize> {
     /// `η_i^(k)` for `k < r_i`, output-major.
-    pub derivatives: [F4; N],
+    pub derivatives: [F8; N],
     /// The drift `b`.
-    pub drift: [F4; P],
+    pub drift: [F8; P],
     /// The decoupling matrix `A`, row-major.
-    pub decoupling: [[F4; P]; P],
+    pub decoupling: [[F8; P]; P],
 }
 
 /// A plant seen through a primitive source: what the controller knows.
@@ -66,15 +66,15 @@ pub trait LieModel<const N: usize, const P: usize>: Send + Sync {
     fn is_exact(&self) -> bool;
 
     /// Whether [`lie_terms_lanes`](Self::lie_terms_lanes) computes in lanes: a batch
-    /// steps its runs four at a time only then (SPEC §6.8).
+    /// steps its runs eight at a time only then (SPEC §6.8).
     fn has_lanes(&self) -> bool {
         false
     }
 
-    /// The Lie terms of four states at once: lane by lane unless the model writes them
-    /// over [`F4`].
+    /// The Lie terms of eight states at once: lane by lane unless the model writes them
+    /// over [`F8`].
     #[inline]
-    fn lie_terms_lanes(&self, state: &[F4; N]) -> LaneTerms<N, P> {
+    fn lie_terms_lanes(&self, state: &[F8; N]) -> LaneTerms<N, P> {
         let terms: [LieTerms<N, P>; LANES] =
             std::array::from_fn(|l| self.lie_terms(&SVector::from(lane(state, l))));
         LaneTerms {

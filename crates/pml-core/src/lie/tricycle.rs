@@ -3,7 +3,7 @@
 use nalgebra::{Matrix2, Vector2, Vector6};
 
 use super::{ControlModel, LaneTerms, LieModel, LieTerms};
-use crate::lanes::{Real, F4};
+use crate::lanes::{Real, F8};
 use crate::{PrimitiveSource, Tricycle, TricycleTerms};
 
 /// ```text
@@ -58,8 +58,8 @@ impl<S: PrimitiveSource> LieModel<6, 2> for ControlModel<Tricycle, S> {
     }
 
     #[inline(always)]
-    fn lie_terms_lanes(&self, state: &[F4; 6]) -> LaneTerms<6, 2> {
-        let mut channels = [F4::default(); TricycleTerms::CHANNELS];
+    fn lie_terms_lanes(&self, state: &[F8; 6]) -> LaneTerms<6, 2> {
+        let mut channels = [F8::default(); TricycleTerms::CHANNELS];
         self.primitives
             .at_lanes(&[state[2], state[3]], &mut channels);
         let (derivatives, drift, decoupling) =

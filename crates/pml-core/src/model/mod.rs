@@ -3,7 +3,7 @@
 
 use rayon::prelude::*;
 
-use crate::lanes::{Real, F4, LANES};
+use crate::lanes::{Real, F8, LANES};
 use crate::{buffer, Axis, Boundary, Location, PmlError};
 
 /// Compile-time tags shared by the vectorized kernels: what a kernel computes,
@@ -478,12 +478,12 @@ impl PmlModel {
         }
     }
 
-    /// [`value_located`](Self::value_located) at four points at once (SPEC §6.8): lane l's
+    /// [`value_located`](Self::value_located) at eight points at once (SPEC §6.8): lane l's
     /// cell on axis k is `cells[k].0[l]` with local coordinate `cells[k].1.0[l]`. One to
     /// three axes reduce their corners in lanes, each lane in `value_located`'s order;
     /// more go lane by lane.
     #[inline(always)]
-    pub(crate) fn value_located_lanes(&self, cells: &[([usize; LANES], F4)], out: &mut [F4]) {
+    pub(crate) fn value_located_lanes(&self, cells: &[([usize; LANES], F8)], out: &mut [F8]) {
         match cells.len() {
             1 => self.value_fixed_lanes::<1, 2>(cells, out),
             2 => self.value_fixed_lanes::<2, 4>(cells, out),
@@ -509,14 +509,14 @@ impl PmlModel {
     #[inline(always)]
     fn value_fixed_lanes<const N: usize, const C: usize>(
         &self,
-        cells: &[([usize; LANES], F4)],
-        out: &mut [F4],
+        cells: &[([usize; LANES], F8)],
+        out: &mut [F8],
     ) {
         let m = self.n_outputs;
-        let mut weight = [[F4::default(); 2]; N];
+        let mut weight = [[F8::default(); 2]; N];
         let mut base = [0usize; LANES];
         for (k, (index, t)) in cells[..N].iter().enumerate() {
-            weight[N - 1 - k] = [F4::splat(1.0) - *t, *t];
+            weight[N - 1 - k] = [F8::splat(1.0) - *t, *t];
             for (b, &i) in base.iter_mut().zip(index) {
                 *b += i * self.strides[k];
             }
@@ -525,12 +525,12 @@ impl PmlModel {
         let cell = &self.values[..last];
         for (o, out) in out[..m].iter_mut().enumerate() {
             // SAFETY: as in `value_fixed`, for each lane's base; `cell` reaches the largest.
-            let values: [F4; C] = std::array::from_fn(|c| {
-                F4(std::array::from_fn(|l| unsafe {
+            let values: [F8; C] = std::array::from_fn(|c| {
+                F8(std::array::from_fn(|l| unsafe {
                     *cell.get_unchecked(base[l] + self.corner_offsets[c] + o)
                 }))
             });
-            let mut work = [F4::default(); C];
+            let mut work = [F8::default(); C];
             *out = reduce(N, &values, &mut work, &weight);
         }
     }

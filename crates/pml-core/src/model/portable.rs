@@ -227,14 +227,17 @@ fn locate_groups<const CAP: usize, const POLICY: u8, const SEARCH: u8>(
     true
 }
 
-/// [`Axis::try_locate`] at four coordinates, bit for bit (the closed loop's lane
-/// batches, SPEC §6.8): each lane's cell and local coordinate, `None` if a lane lies
+/// [`Axis::try_locate`] at the closed loop's lane coordinates, bit for bit (SPEC §6.8):
+/// each lane's cell and local coordinate, located four at a time; `None` if a lane lies
 /// outside an `error` axis. An axis with extreme widths is located lane by lane.
 #[inline(always)]
-pub(crate) fn locate_lanes(axis: &Axis, x: Lanes) -> Option<([usize; LANES], Lanes)> {
+pub(crate) fn locate_lanes(
+    axis: &Axis,
+    x: &[f64; crate::lanes::LANES],
+) -> Option<([usize; crate::lanes::LANES], [f64; crate::lanes::LANES])> {
+    let mut out = ([0; crate::lanes::LANES], [0.0; crate::lanes::LANES]);
     if axis.has_extreme_widths() {
-        let mut out = ([0; LANES], [0.0; LANES]);
-        for ((cell, t), &v) in out.0.iter_mut().zip(&mut out.1).zip(&x) {
+        for ((cell, t), &v) in out.0.iter_mut().zip(&mut out.1).zip(x) {
             let found = axis.try_locate(v)?;
             (*cell, *t) = (found.index, found.t);
         }
@@ -242,20 +245,29 @@ pub(crate) fn locate_lanes(axis: &Axis, x: Lanes) -> Option<([usize; LANES], Lan
     }
     let lanes = AxisLanes::of(axis, 0);
     macro_rules! by_search {
-        ($policy:expr) => {
+        ($policy:expr, $x:expr) => {
             match lanes.search {
-                BUCKETS => locate::<$policy, BUCKETS>(&lanes, x, false),
-                _ => locate::<$policy, COMPUTED>(&lanes, x, false),
+                BUCKETS => locate::<$policy, BUCKETS>(&lanes, $x, false),
+                _ => locate::<$policy, COMPUTED>(&lanes, $x, false),
             }
         };
     }
-    let (cell, t, _) = match axis.boundary() {
-        Boundary::Extrapolate => by_search!(EXTRAPOLATE),
-        Boundary::Clamp => by_search!(CLAMP),
-        Boundary::Error => by_search!(ERROR),
-        Boundary::Periodic { .. } => by_search!(PERIODIC),
-    }?;
-    Some((cell, t))
+    for ((x, cells), ts) in x
+        .chunks_exact(LANES)
+        .zip(out.0.chunks_exact_mut(LANES))
+        .zip(out.1.chunks_exact_mut(LANES))
+    {
+        let x: Lanes = x.try_into().ok()?;
+        let (cell, t, _) = match axis.boundary() {
+            Boundary::Extrapolate => by_search!(EXTRAPOLATE, x),
+            Boundary::Clamp => by_search!(CLAMP, x),
+            Boundary::Error => by_search!(ERROR, x),
+            Boundary::Periodic { .. } => by_search!(PERIODIC, x),
+        }?;
+        cells.copy_from_slice(&cell);
+        ts.copy_from_slice(&t);
+    }
+    Some(out)
 }
 
 /// The lookup of [`Axis::locate`] on four lanes: cells, local coordinates and

@@ -24,7 +24,7 @@ pub(crate) use quadrotor::quadrotor_state;
 pub use quadrotor::Quadrotor;
 pub use tricycle::Tricycle;
 
-use crate::lanes::{from_lanes, lane, F4};
+use crate::lanes::{from_lanes, lane, F8};
 use crate::ControlError;
 
 /// A built-in plant: `N` states, `P` inputs and `P` outputs (square), with
@@ -60,10 +60,10 @@ pub trait Plant<const N: usize, const P: usize>:
     /// The exact right-hand side `Ẋ = f(X, μ)` of the extended system.
     fn rhs(&self, state: &SVector<f64, N>, mu: &SVector<f64, P>) -> SVector<f64, N>;
 
-    /// [`rhs`](Self::rhs) of four states at once (SPEC §6.8): lane by lane unless the
-    /// plant writes it over [`F4`](crate::lanes::F4).
+    /// [`rhs`](Self::rhs) of eight states at once (SPEC §6.8): lane by lane unless the
+    /// plant writes it over [`F8`](crate::lanes::F8).
     #[inline]
-    fn rhs_lanes(&self, state: &[F4; N], mu: &[F4; P]) -> [F4; N] {
+    fn rhs_lanes(&self, state: &[F8; N], mu: &[F8; P]) -> [F8; N] {
         from_lanes(|l| {
             self.rhs(&SVector::from(lane(state, l)), &SVector::from(lane(mu, l)))
                 .into()

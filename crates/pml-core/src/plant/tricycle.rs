@@ -6,7 +6,7 @@ use nalgebra::{SVector, Vector2, Vector6};
 
 use super::{angle_grid, coordinate, linspace, Actuation, Plant, PmlCoordinate};
 use crate::control_error::positive;
-use crate::lanes::{math, Real, F4};
+use crate::lanes::{math, Real, F8};
 use crate::ControlError;
 
 /// The tricycle robot: wheel base `L` and steering bound `M` (SPEC §3).
@@ -96,19 +96,19 @@ impl Tricycle {
 }
 
 impl Tricycle {
-    /// `(K(w), K'(w))` of four lanes (SPEC §6.8), [`curvature_and_slope`](Self::curvature_and_slope)
+    /// `(K(w), K'(w))` of eight lanes (SPEC §6.8), [`curvature_and_slope`](Self::curvature_and_slope)
     /// to a few ulp: `tanh |w|` and `sech² w` from one `e^{−2|w|}` (as `steering_factors`),
     /// `tan ψ` from one sine and cosine of ψ.
     #[inline(always)]
-    pub(crate) fn curvature_and_slope_lanes(&self, w: F4) -> (F4, F4) {
-        let (one, l) = (F4::splat(1.0), F4::splat(self.l));
-        let e = math::exp(F4::splat(-2.0) * w.abs());
+    pub(crate) fn curvature_and_slope_lanes(&self, w: F8) -> (F8, F8) {
+        let (one, l) = (F8::splat(1.0), F8::splat(self.l));
+        let e = math::exp(F8::splat(-2.0) * w.abs());
         let above = one + e;
         let magnitude = (one - e) / above;
         let tanh = magnitude.zip(w, f64::copysign);
-        let (sin, cos) = math::sin_cos(F4::splat(self.m) * tanh);
-        let sech2 = F4::splat(4.0) * e / (above * above);
-        (sin / cos / l, F4::splat(self.m) * sech2 / (cos * cos) / l)
+        let (sin, cos) = math::sin_cos(F8::splat(self.m) * tanh);
+        let sech2 = F8::splat(4.0) * e / (above * above);
+        (sin / cos / l, F8::splat(self.m) * sech2 / (cos * cos) / l)
     }
 
     /// [`Plant::rhs`] given `cos θ`, `sin θ` and `K(w)` at `state` (e.g. the exact
@@ -162,7 +162,7 @@ impl Plant<6, 2> for Tricycle {
     }
 
     #[inline(always)]
-    fn rhs_lanes(&self, state: &[F4; 6], mu: &[F4; 2]) -> [F4; 6] {
+    fn rhs_lanes(&self, state: &[F8; 6], mu: &[F8; 2]) -> [F8; 6] {
         let (sin, cos) = math::sin_cos(state[2]);
         field(
             state,

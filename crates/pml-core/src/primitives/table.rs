@@ -7,7 +7,7 @@ use std::borrow::Cow;
 use std::fmt::Debug;
 
 use super::{lookup, Lookup};
-use crate::lanes::{F4, LANES};
+use crate::lanes::{F8, LANES};
 use crate::model::locate_lanes;
 use crate::{
     buffer, Axis, ControlError, ControllerVariant, Location, PmlCoordinate, PmlModel, MAX_AXES,
@@ -123,10 +123,10 @@ pub trait PrimitiveTable: Debug + Send + Sync {
     /// The analytic channels of `group` at `z` (its coordinates' values) into `out`.
     fn fill(&self, group: usize, z: &[f64], out: &mut [f64]);
 
-    /// [`fill_all`](Self::fill_all) at four points at once (SPEC §6.8), as
-    /// [`PrimitiveSource::at_lanes`]: lane by lane unless the table writes it over [`F4`].
+    /// [`fill_all`](Self::fill_all) at eight points at once (SPEC §6.8), as
+    /// [`PrimitiveSource::at_lanes`]: lane by lane unless the table writes it over [`F8`].
     #[inline]
-    fn fill_all_lanes(&self, z: &[F4], out: &mut [F4]) {
+    fn fill_all_lanes(&self, z: &[F8], out: &mut [F8]) {
         per_lane(z, out, |z, out| self.fill_all(z, out));
     }
 
@@ -153,11 +153,11 @@ pub trait PrimitiveSource: Send + Sync {
     /// The channels at `z` (every PML coordinate) into `out` (every channel).
     fn at(&self, z: &[f64], out: &mut [f64]);
 
-    /// [`at`](Self::at) at four points at once (SPEC §6.8), `z` and `out` one entry per
+    /// [`at`](Self::at) at eight points at once (SPEC §6.8), `z` and `out` one entry per
     /// coordinate and channel: lane by lane unless the source vectorises. At most
     /// [`MAX_AXES`] coordinates and 64 channels stay on the stack.
     #[inline]
-    fn at_lanes(&self, z: &[F4], out: &mut [F4]) {
+    fn at_lanes(&self, z: &[F8], out: &mut [F8]) {
         per_lane(z, out, |z, out| self.at(z, out));
     }
 
@@ -168,9 +168,9 @@ pub trait PrimitiveSource: Send + Sync {
 /// Most channels a lane-by-lane [`PrimitiveSource::at_lanes`] fills (the quadrotor has 36).
 pub(crate) const LANE_CHANNELS: usize = 64;
 
-/// `f` (a point's coordinates into its channels) lane by lane over four points.
+/// `f` (a point's coordinates into its channels) lane by lane over the lanes' points.
 #[inline(always)]
-fn per_lane(z: &[F4], out: &mut [F4], f: impl Fn(&[f64], &mut [f64])) {
+fn per_lane(z: &[F8], out: &mut [F8], f: impl Fn(&[f64], &mut [f64])) {
     let (mut stack, mut heap) = ([0.0; MAX_AXES + LANE_CHANNELS], Vec::new());
     let scratch = match stack.get_mut(..z.len() + out.len()) {
         Some(scratch) => scratch,
@@ -398,7 +398,7 @@ impl<T: PrimitiveTable> PrimitiveSource for TableSource<T> {
     /// `exact`: the table's lane fill; `pml`: each lane's cells searched as [`at`](Self::at)
     /// searches them, the corners reduced in lanes; `pml-cellwise`: lane by lane.
     #[inline(always)]
-    fn at_lanes(&self, z: &[F4], out: &mut [F4]) {
+    fn at_lanes(&self, z: &[F8], out: &mut [F8]) {
         match &self.mode {
             Mode::Exact => self.table.fill_all_lanes(z, out),
             // the cells in arrays of the table's own size: no wider buffer to clear each stage
@@ -472,16 +472,16 @@ impl<T: PrimitiveTable> PrimitiveSource for TableSource<T> {
 
 impl<T: PrimitiveTable> TableSource<T> {
     /// [`PrimitiveSource::at_lanes`] of the `pml` variant on `A` coordinates: each
-    /// coordinate's cells searched once for all four lanes (as [`at`](PrimitiveSource::at)
+    /// coordinate's cells searched once for all the lanes (as [`at`](PrimitiveSource::at)
     /// searches them, bit for bit) and shared by every group on it.
     #[inline(always)]
-    fn pml_lanes<const A: usize>(&self, models: &[PmlModel], z: &[F4], out: &mut [F4]) {
-        let mut located = [([0; LANES], F4::default()); A];
+    fn pml_lanes<const A: usize>(&self, models: &[PmlModel], z: &[F8], out: &mut [F8]) {
+        let mut located = [([0; LANES], F8::default()); A];
         for ((location, axis), x) in located.iter_mut().zip(self.axes.iter()).zip(z) {
-            match locate_lanes(axis, x.0) {
-                Some((cells, t)) => *location = (cells, F4(t)),
+            match locate_lanes(axis, &x.0) {
+                Some((cells, t)) => *location = (cells, F8(t)),
                 // only an `error` axis refuses a point; the models are built without one
-                None => return out.fill(F4::splat(f64::NAN)),
+                None => return out.fill(F8::splat(f64::NAN)),
             }
         }
         for (plan, model) in self.plans.iter().zip(models.iter()) {
@@ -489,7 +489,7 @@ impl<T: PrimitiveTable> TableSource<T> {
             match plan.span {
                 Some((start, end)) => model.value_located_lanes(&located[start..end], out),
                 None => {
-                    let mut cells = [([0; LANES], F4::default()); A];
+                    let mut cells = [([0; LANES], F8::default()); A];
                     for (cell, &a) in cells.iter_mut().zip(plan.axes.iter()) {
                         *cell = located[a];
                     }

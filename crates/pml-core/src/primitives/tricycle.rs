@@ -4,7 +4,7 @@
 use std::sync::LazyLock;
 
 use super::{Channel, Group, PrimitiveTable};
-use crate::lanes::{math, F4};
+use crate::lanes::{math, F8};
 use crate::{Plant, PmlCoordinate, Tricycle};
 
 /// The tricycle's primitives at `(θ, w)`: `C, S` stand for cos θ, sin θ and
@@ -94,7 +94,7 @@ impl PrimitiveTable for Tricycle {
     /// Both groups in lanes: one vector sine and cosine of θ, and
     /// [`Tricycle::curvature_and_slope_lanes`].
     #[inline(always)]
-    fn fill_all_lanes(&self, z: &[F4], out: &mut [F4]) {
+    fn fill_all_lanes(&self, z: &[F8], out: &mut [F8]) {
         let (s, c) = math::sin_cos(z[0]);
         let (k, k1) = self.curvature_and_slope_lanes(z[1]);
         out[..TricycleTerms::CHANNELS].copy_from_slice(&[c, s, -s, c, -c, -s, k, k1]);

@@ -1,9 +1,9 @@
-//! Four runs of one batch stepped together (SPEC §6.8).
+//! Eight runs of one batch stepped together (SPEC §6.8).
 //!
 //! Runs that share the plant, the controller, a plain reference (no state of its own) and
 //! plain options (continuous control, RK4, no noise, disturbance, integral action or
-//! limits) differ only in their initial states. Their stages are computed four at a
-//! time in [`F4`] lanes: the reference once per stage time for all four, the Lie terms,
+//! limits) differ only in their initial states. Their stages are computed eight at a
+//! time in [`F8`] lanes: the reference once per stage time for all eight, the Lie terms,
 //! the law and the plant's right-hand side in lanes. Each run records what a run alone
 //! records (docs/conventions.md), its outputs and physical inputs per lane. A lane
 //! whose run does not end well (a refused control, a non-finite value, divergence) is
@@ -18,7 +18,7 @@ use super::closed_loop::repack;
 use super::metrics::MetricsAccumulator;
 use super::recorder::{self, Recorder};
 use super::{ControlTiming, Integrator, SimOptions, SimResult, Status, DIVERGENCE_BOUND};
-use crate::lanes::{lane, F4, LANES, M4};
+use crate::lanes::{lane, F8, LANES, M8};
 use crate::lie::LieModel;
 use crate::{ControlError, Plant, PlantDescription, Reference, TrackingController};
 
@@ -74,7 +74,7 @@ struct Lane {
 }
 
 /// What a group of runs shares (SPEC §6.8): `plant` under `law` tracking `reference` (checked,
-/// and [`plain`] with `options`), from `initial_states` (one to four, each checked);
+/// and [`plain`] with `options`), from `initial_states` (one to eight, each checked);
 /// `cancel` set gives up with [`ControlError::Cancelled`].
 pub(crate) struct Group<'a, const N: usize, const P: usize, Pl, M> {
     pub(crate) plant: &'a Pl,
@@ -99,7 +99,7 @@ pub(crate) fn run<const N: usize, const P: usize, Pl: Plant<N, P>, M: LieModel<N
     run_lanes(group)
 }
 
-/// [`run_lanes`] compiled for AVX2: every lane operation inlined into it is four wide.
+/// [`run_lanes`] compiled for AVX2: every lane operation inlined into it is in AVX2 vectors.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn run_avx2<const N: usize, const P: usize, Pl: Plant<N, P>, M: LieModel<N, P>>(
@@ -108,7 +108,7 @@ unsafe fn run_avx2<const N: usize, const P: usize, Pl: Plant<N, P>, M: LieModel<
     run_lanes(group)
 }
 
-/// The loop of docs/conventions.md for four runs at once.
+/// The loop of docs/conventions.md for eight runs at once.
 #[inline(always)]
 fn run_lanes<const N: usize, const P: usize, Pl: Plant<N, P>, M: LieModel<N, P>>(
     group: &Group<N, P, Pl, M>,
@@ -148,9 +148,9 @@ fn run_lanes<const N: usize, const P: usize, Pl: Plant<N, P>, M: LieModel<N, P>>
         });
     }
     // the lanes past the runs asked for repeat the first run, and are never recorded
-    let mut x: [F4; N] =
-        std::array::from_fn(|j| F4(std::array::from_fn(|l| initial_states[l.min(runs - 1)][j])));
-    let mut alive = M4::from_bools(std::array::from_fn(|l| l < runs));
+    let mut x: [F8; N] =
+        std::array::from_fn(|j| F8(std::array::from_fn(|l| initial_states[l.min(runs - 1)][j])));
+    let mut alive = M8::from_bools(std::array::from_fn(|l| l < runs));
     let last = options.sample_count() - 1;
     for k in 0..=last {
         if k > 0 && k.is_multiple_of(CANCEL_CHECK_SAMPLES) && cancel.load(Ordering::Relaxed) {
@@ -183,18 +183,18 @@ fn run_lanes<const N: usize, const P: usize, Pl: Plant<N, P>, M: LieModel<N, P>>
         }
         // 4. RK4 stages 2-4, each with its own control
         let h = options.step_length(k);
-        let (half, sixth) = (F4::splat(h / 2.0), F4::splat(h / 6.0));
-        let along = |k: &[F4; N], by: F4| -> [F4; N] { std::array::from_fn(|j| x[j] + by * k[j]) };
+        let (half, sixth) = (F8::splat(h / 2.0), F8::splat(h / 6.0));
+        let along = |k: &[F8; N], by: F8| -> [F8; N] { std::array::from_fn(|j| x[j] + by * k[j]) };
         let (_, k2, ok2) = stage(plant, law, targets.at(t + h / 2.0), &along(&k1, half));
         let (_, k3, ok3) = stage(plant, law, targets.at(t + h / 2.0), &along(&k2, half));
-        let (_, k4, ok4) = stage(plant, law, targets.at(t + h), &along(&k3, F4::splat(h)));
-        let two = F4::splat(2.0);
-        let next: [F4; N] =
+        let (_, k4, ok4) = stage(plant, law, targets.at(t + h), &along(&k3, F8::splat(h)));
+        let two = F8::splat(2.0);
+        let next: [F8; N] =
             std::array::from_fn(|j| x[j] + sixth * (k1[j] + two * k2[j] + two * k3[j] + k4[j]));
         // 5. divergence of X_{k+1}
-        let mut bounded = M4::splat(true);
+        let mut bounded = M8::splat(true);
         for v in &next {
-            bounded = bounded & v.abs().le(F4::splat(DIVERGENCE_BOUND));
+            bounded = bounded & v.abs().le(F8::splat(DIVERGENCE_BOUND));
         }
         alive = alive & ok2 & ok3 & ok4 & bounded;
         // a lane given up keeps its last state, so that it stays finite and cheap
@@ -216,7 +216,7 @@ fn run_lanes<const N: usize, const P: usize, Pl: Plant<N, P>, M: LieModel<N, P>>
     Ok(results)
 }
 
-/// One RK4 stage of four runs at `state` for the reference derivatives `eta_ref`: μ, `Ẋ`,
+/// One RK4 stage of eight runs at `state` for the reference derivatives `eta_ref`: μ, `Ẋ`,
 /// and the lanes whose control the law accepted. (A function, not a closure, so that it
 /// inlines into the AVX2 loop.)
 #[inline(always)]
@@ -224,8 +224,8 @@ fn stage<const N: usize, const P: usize, Pl: Plant<N, P>, M: LieModel<N, P>>(
     plant: &Pl,
     law: &TrackingController<N, P, M>,
     eta_ref: &[f64],
-    state: &[F4; N],
-) -> ([F4; P], [F4; N], M4) {
+    state: &[F8; N],
+) -> ([F8; P], [F8; N], M8) {
     let (mu, ok) = law.law_lanes(&law.model().lie_terms_lanes(state), eta_ref);
     (mu, plant.rhs_lanes(state, &mu), ok)
 }
@@ -423,12 +423,12 @@ mod tests {
                 let controller =
                     Arc::new(AnyController::new(&scenario.plant, variant, None, None).unwrap());
                 assert!(controller.dynamic().has_lanes());
-                // seven runs: a full group and a group of three; a short last step; a stride
+                // eleven runs: a full group and a group of three; a short last step; a stride
                 for options in [
                     SimOptions::new(0.01, 10.0).unwrap(),
                     SimOptions::recording(0.01, 4.005, 7).unwrap(),
                 ] {
-                    let jobs = jobs(&scenario, &controller, &options, 7);
+                    let jobs = jobs(&scenario, &controller, &options, 11);
                     let batch = simulate_batch(&jobs).unwrap();
                     let mut worst: f64 = 0.0;
                     for (job, result) in jobs.iter().zip(&batch) {
