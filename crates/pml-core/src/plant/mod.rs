@@ -61,7 +61,7 @@ pub trait Plant<const N: usize, const P: usize>:
     fn rhs(&self, state: &SVector<f64, N>, mu: &SVector<f64, P>) -> SVector<f64, N>;
 
     /// [`rhs`](Self::rhs) of eight states at once (SPEC §6.8): lane by lane unless the
-    /// plant writes it over [`F8`](crate::lanes::F8).
+    /// plant writes it over [`F8`].
     #[inline]
     fn rhs_lanes(&self, state: &[F8; N], mu: &[F8; P]) -> [F8; N] {
         from_lanes(|l| {

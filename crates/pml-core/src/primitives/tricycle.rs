@@ -92,7 +92,7 @@ impl PrimitiveTable for Tricycle {
     }
 
     /// Both groups in lanes: one vector sine and cosine of θ, and
-    /// [`Tricycle::curvature_and_slope_lanes`].
+    /// `Tricycle::curvature_and_slope_lanes`.
     #[inline(always)]
     fn fill_all_lanes(&self, z: &[F8], out: &mut [F8]) {
         let (s, c) = math::sin_cos(z[0]);

@@ -6,7 +6,7 @@
 use super::{Metrics, SimResult, Status};
 use crate::{buffer, ControlError};
 
-/// The recorded columns, in [`SimResult`](super::SimResult) order.
+/// The recorded columns, in [`SimResult`] order.
 pub(super) const COLUMNS: usize = 8;
 
 /// The width of each recorded column (`t`, state, μ, physical inputs, η, η_r, error,
