@@ -207,7 +207,7 @@ pub fn simulate_batch_until(
     Ok(results)
 }
 
-/// The batch cut into consecutive groups: up to four jobs that may share lanes (SPEC
+/// The batch cut into consecutive groups: up to eight ([`LANES`]) jobs that may share lanes (SPEC
 /// §6.8), or one job alone.
 fn lane_groups(jobs: &[BatchJob]) -> Vec<Range<usize>> {
     let mut groups = Vec::with_capacity(jobs.len());
